@@ -1,0 +1,57 @@
+"""Message types, protobuf schemas and the Recorder protocol."""
+
+from oatrace.trace._codec import (
+    SCHEMA_MAJOR,
+    decode,
+    encode,
+    file_descriptor_set,
+    log_time_ns,
+    schema_name,
+    topic,
+)
+from oatrace.trace._messages import (
+    STATIC_MESSAGES,
+    CertificateData,
+    ControllerStep,
+    EllipsoidSet,
+    Event,
+    Input,
+    Message,
+    ModelInfo,
+    Obstacle,
+    Prediction,
+    RunMeta,
+    ScenarioChange,
+    State,
+    World,
+)
+from oatrace.trace._recorder import FanoutRecorder, MemoryRecorder, Recorder, RecorderBase, replay
+
+__all__ = [
+    "SCHEMA_MAJOR",
+    "STATIC_MESSAGES",
+    "CertificateData",
+    "ControllerStep",
+    "EllipsoidSet",
+    "Event",
+    "FanoutRecorder",
+    "Input",
+    "MemoryRecorder",
+    "Message",
+    "ModelInfo",
+    "Obstacle",
+    "Prediction",
+    "Recorder",
+    "RecorderBase",
+    "RunMeta",
+    "ScenarioChange",
+    "State",
+    "World",
+    "decode",
+    "encode",
+    "file_descriptor_set",
+    "log_time_ns",
+    "replay",
+    "schema_name",
+    "topic",
+]

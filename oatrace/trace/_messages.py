@@ -1,0 +1,212 @@
+"""Typed messages the simulation loop emits to a Recorder.
+
+Each dataclass mirrors one protobuf message of ``schemas/oatrace.proto``; the codec
+(`oatrace.trace._codec`) converts between them. Arrays are float64 numpy arrays;
+times are simulated nanoseconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from oatrace.core import FloatArray, Mode, SolverStats
+
+
+def _arr(x: object) -> FloatArray:
+    return np.asarray(x, dtype=np.float64)
+
+
+@dataclass(frozen=True, slots=True)
+class ModelInfo:
+    """The robot model as recorded: names, sample time dt [s], constraints.
+
+    Linear models also record z+ = A z + B u + G_w w with ||w||_2 <= w_bound.
+    State constraints: state_H z <= state_g. Input box: u_lower <= u <= u_upper.
+    """
+
+    robot: str
+    name: str
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    dt: float
+    u_lower: FloatArray
+    u_upper: FloatArray
+    state_H: FloatArray
+    state_g: FloatArray
+    position_index: tuple[int, ...]
+    A: FloatArray | None = None
+    B: FloatArray | None = None
+    G_w: FloatArray | None = None
+    w_bound: float = 0.0
+    extra: dict[str, FloatArray] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class Obstacle:
+    """Convex polytope {p : H p <= g} in the plane; H: (q, 2), g: (q,)."""
+
+    scenario: int
+    name: str
+    H: FloatArray
+    g: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class World:
+    """Environment box lower <= p <= upper, every scenario's obstacles, start and goal."""
+
+    lower: FloatArray
+    upper: FloatArray
+    obstacles: tuple[Obstacle, ...]
+    scenarios: tuple[int, ...]
+    robot_radius: float
+    start: FloatArray
+    goal: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class ScenarioChange:
+    t_ns: int
+    scenario: int
+    previous: int
+
+
+@dataclass(frozen=True, slots=True)
+class State:
+    """z: (n,) state at simulated time t_ns."""
+
+    t_ns: int
+    robot: str
+    z: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class Input:
+    """u: (m,) input applied over [t, t + dt); lower/upper: bounds in force."""
+
+    t_ns: int
+    robot: str
+    u: FloatArray
+    lower: FloatArray
+    upper: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerStep:
+    """One controller step: mode, membership claim and promise, solver stats, decision values."""
+
+    t_ns: int
+    robot: str
+    mode: Mode
+    family: str
+    k: int
+    target_family: str
+    target_k: int
+    stats: SolverStats
+    decision: dict[str, FloatArray] = field(default_factory=dict)
+    fallback: bool = False
+    scenario: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class CertificateData:
+    """Numbers that certify one offline claim; ``kind`` says which claim.
+
+    Kinds used by the set-theoretic controller (see oatrace.analysis.certificates):
+    ``rpi``, ``one_step``, ``containment``.
+    """
+
+    kind: str
+    data: dict[str, FloatArray]
+    tolerance: float
+
+
+@dataclass(frozen=True, slots=True)
+class EllipsoidSet:
+    """T^family_index = {z : (z - center)^T P^{-1} (z - center) <= 1}; P: (n, n) > 0.
+
+    W: ((n+m), (n+m)) extended ellipsoid {(z - c, u - u_eq)^T W^{-1} (.) <= 1} whose
+    projection on z is the set (W_zz = P). halfspaces: (q, n+1) rows [h, b], h^T z <= b
+    imposed on the set during design (state box, environment, convexified obstacles).
+    """
+
+    family: str
+    index: int
+    scenario: int
+    center: FloatArray
+    P: FloatArray
+    u_eq: FloatArray
+    local_gain: bool = False
+    K: FloatArray | None = None
+    W: FloatArray | None = None
+    certificates: tuple[CertificateData, ...] = ()
+    halfspaces: FloatArray | None = None
+    halfspace_labels: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """A discrete event: level info|warning|error, kind (solver_failure, fallback, end, ...)."""
+
+    t_ns: int
+    level: str
+    kind: str
+    text: str
+    data: dict[str, FloatArray] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class Prediction:
+    """Predicted trajectory at t_ns: states (N+1, n), inputs (N, m)."""
+
+    t_ns: int
+    robot: str
+    states: FloatArray
+    inputs: FloatArray
+
+
+Message = (
+    ModelInfo
+    | World
+    | ScenarioChange
+    | State
+    | Input
+    | ControllerStep
+    | EllipsoidSet
+    | Event
+    | Prediction
+)
+
+STATIC_MESSAGES = (ModelInfo, World, EllipsoidSet)
+
+
+@dataclass(frozen=True, slots=True)
+class RunMeta:
+    """Run metadata (MCAP metadata record ``oatrace``; all values strings there)."""
+
+    experiment: str
+    seed: int
+    config_toml: str
+    config_hash: str
+    description: str = ""
+    extra: dict[str, str] = field(default_factory=dict)
+
+
+__all__ = [
+    "STATIC_MESSAGES",
+    "CertificateData",
+    "ControllerStep",
+    "EllipsoidSet",
+    "Event",
+    "Input",
+    "Message",
+    "ModelInfo",
+    "Obstacle",
+    "Prediction",
+    "RunMeta",
+    "ScenarioChange",
+    "State",
+    "World",
+]

@@ -1,0 +1,162 @@
+"""`oatrace report`: the paper's figures from a recording, and a Markdown summary.
+
+Figures depend only on the recorded data (never on the controller): path with the
+obstacles and the ellipsoids used (seed 000 Fig. 3), inputs against their bounds
+(Fig. 5), the set-membership index over time (Fig. 6), speed (Fig. 4).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from oatrace.analysis.check import check_recording
+
+
+def _polygon(H: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Vertices (counter-clockwise) of the bounded planar polygon {p : H p <= g}."""
+    pts = []
+    for i in range(len(g)):
+        for j in range(i + 1, len(g)):
+            M = H[[i, j]]
+            if abs(np.linalg.det(M)) > 1e-12:
+                p = np.linalg.solve(M, g[[i, j]])
+                if np.all(H @ p <= g + 1e-9):
+                    pts.append(p)
+    P = np.unique(np.round(np.array(pts), 12), axis=0)
+    c = P.mean(axis=0)
+    return P[np.argsort(np.arctan2(P[:, 1] - c[1], P[:, 0] - c[0]))]
+
+
+def _ellipse(center: np.ndarray, P: np.ndarray, idx: tuple[int, int]) -> np.ndarray:
+    i = list(idx)
+    L = np.linalg.cholesky(P[np.ix_(i, i)])
+    t = np.linspace(0, 2 * np.pi, 96)
+    return center[i] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
+
+
+def write_report(path: str, out_dir: str) -> str:
+    """Write fig_path.png, fig_inputs.png, fig_membership.png, fig_speed.png and report.md."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from oatrace.record.reader import load
+
+    rec = load(path)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (robot, model), = list(rec.models.items())[:1]
+    st, inp, steps = rec.states(robot), rec.inputs(robot), rec.steps(robot)
+    px, py = (model.state_names[i] for i in model.position_index)
+    pidx = tuple(model.position_index)
+    world = rec.world
+
+    # Fig. 3: path, obstacles, ellipsoids used.
+    fig, ax = plt.subplots(figsize=(6.4, 7.2))
+    if world is not None:
+        lo, hi = world.lower, world.upper
+        ax.plot([lo[0], hi[0], hi[0], lo[0], lo[0]], [lo[1], lo[1], hi[1], hi[1], lo[1]], "k-", lw=1)
+        styles = ["-", "--", ":", "-."]
+        for o in world.obstacles:
+            v = _polygon(o.H, o.g)
+            v = np.vstack([v, v[:1]])
+            ls = styles[list(world.scenarios).index(o.scenario) % 4] if o.scenario in world.scenarios else "-"
+            ax.fill(v[:, 0], v[:, 1], color="tab:red", alpha=0.25)
+            ax.plot(v[:, 0], v[:, 1], color="tab:red", ls=ls, lw=1.5)
+            ax.text(*v[:-1].mean(axis=0), f"{o.name}\n(O{o.scenario})", ha="center", va="center", fontsize=8)
+        ax.plot(*world.start[:2], "ko", ms=6, label="start")
+        ax.plot(*world.goal[:2], "k*", ms=12, label="goal")
+    used = set(zip(steps["family"], steps["k"], strict=True)) if len(steps) else set()
+    first = True
+    for fam, sets in rec.sets.items():
+        for s in sets:
+            b = _ellipse(s.center, s.P, pidx)
+            if (fam, s.index) in used:
+                ax.plot(b[:, 0], b[:, 1], color="tab:blue", lw=0.6, alpha=0.7,
+                        label="sets used" if first else None)
+                first = False
+            else:
+                ax.plot(b[:, 0], b[:, 1], color="tab:gray", lw=0.3, alpha=0.3)
+    ax.plot(st[px], st[py], "k.-", ms=2, lw=1, label="trajectory")
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{px} [m]")
+    ax.set_ylabel(f"{py} [m]")
+    ax.set_title(f"{rec.meta.get('experiment', Path(path).stem)}: path, obstacles, ellipsoids")
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig_path.png", dpi=130)
+    plt.close(fig)
+
+    # Fig. 5: inputs against bounds.
+    names = model.input_names
+    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names)), sharex=True)
+    for a, nm in zip(np.atleast_1d(axes), names, strict=True):
+        a.step(inp["t"], inp[nm], where="post", lw=1, label=nm)
+        a.plot(inp["t"], inp[f"{nm}_lo"], "r--", lw=0.8)
+        a.plot(inp["t"], inp[f"{nm}_hi"], "r--", lw=0.8, label="bounds")
+        a.set_ylabel(nm)
+        a.legend(loc="upper right", fontsize=8)
+    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
+    fig.suptitle("inputs against their bounds")
+    fig.tight_layout()
+    fig.savefig(out / "fig_inputs.png", dpi=130)
+    plt.close(fig)
+
+    # Fig. 6: the set-membership signal.
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for fam in sorted(set(steps["family"])) if len(steps) else []:
+        s = steps[steps["family"] == fam]
+        ax.plot(s["t"], s["k"], ".", ms=3, label=fam or "(none)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("k(t)")
+    ax.set_title("set-membership index k(t) = min{k : z(t) in T_k}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig_membership.png", dpi=130)
+    plt.close(fig)
+
+    # Fig. 4: speed.
+    fig, ax = plt.subplots(figsize=(7, 2.6))
+    vel = [n for n in model.state_names if n.startswith("v")]
+    if vel:
+        ax.plot(st["t"], np.sqrt(sum(st[n] ** 2 for n in vel)), lw=1, label="||v||")
+        for n in vel:
+            ax.plot(st["t"], st[n], lw=0.7, label=n)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("[m/s]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig_speed.png", dpi=130)
+    plt.close(fig)
+
+    res = check_recording(rec)
+    lines = [
+        f"# Report: {Path(path).name}",
+        "",
+        f"- experiment: `{rec.meta.get('experiment', '?')}`, seed {rec.meta.get('seed', '?')}, "
+        f"config hash `{rec.meta.get('config_hash', '?')}`",
+        f"- {len(st)} state samples, {len(steps)} controller steps, "
+        f"{sum(len(v) for v in rec.sets.values())} sets in {len(rec.sets)} families",
+        f"- modes: {steps['mode'].value_counts().to_dict() if len(steps) else {}}",
+        "",
+        "| certificate | verdict | margin | where | reason |",
+        "|---|---|---|---|---|",
+    ]
+    for c in res.certificates:
+        lines.append(f"| {c.name} | {c.verdict.value} | {c.margin:.3g} | {c.where or ''} | {c.reason} |")
+    if res.problems:
+        lines += ["", "Problems:", *[f"- {p}" for p in res.problems]]
+    lines += [
+        "",
+        "![path](fig_path.png)",
+        "![inputs](fig_inputs.png)",
+        "![membership](fig_membership.png)",
+        "![speed](fig_speed.png)",
+        "",
+    ]
+    md = out / "report.md"
+    md.write_text("\n".join(lines))
+    return str(md)

@@ -1,0 +1,249 @@
+"""`oatrace` command line: run / check / view / report / list.
+
+Exit codes: 0 every certificate holds (or matches --expect), 1 a certificate is
+violated (or differs from --expect), 2 bad input (config, unreadable recording).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+app = typer.Typer(
+    name="oatrace",
+    help="Run obstacle-avoidance controllers, record every run (MCAP + rerun), and "
+    "re-certify recordings from the data alone.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console(stderr=False)
+err = Console(stderr=True)
+
+
+def _fail(msg: str, code: int = 2) -> typer.Exit:
+    err.print(f"[bold red]error:[/] {msg}", highlight=False, soft_wrap=True)
+    return typer.Exit(code)
+
+
+@app.command("list")
+def list_cmd(
+    experiments: Annotated[Path, typer.Option(help="Folder of experiment TOML files.")] = Path(
+        "experiments"
+    ),
+) -> None:
+    """List the experiments with their one-line descriptions.
+
+    Example: oatrace list
+    """
+    from oatrace.sim.experiment import describe
+
+    files = sorted(experiments.glob("*.toml")) if experiments.is_dir() else []
+    if not files:
+        raise _fail(f"no experiments in {experiments}/")
+    for f in files:
+        console.print(f"[bold]{f.stem:<24}[/] {describe(f)}", highlight=False)
+
+
+@app.command()
+def run(
+    name: Annotated[str, typer.Argument(help="Experiment name (experiments/NAME.toml) or a TOML path.")],
+    out: Annotated[Path | None, typer.Option(help="Output MCAP path [runs/NAME.mcap].")] = None,
+    seed: Annotated[int | None, typer.Option(help="Random seed (default: the config's).")] = None,
+    no_rrd: Annotated[bool, typer.Option("--no-rrd", help="Do not write the rerun .rrd view.")] = False,
+    check: Annotated[bool, typer.Option(help="Check the recording after the run.")] = True,
+) -> None:
+    """Run an experiment, record it to MCAP (+ .rrd), and print the certificate verdicts.
+
+    Example: oatrace run lti-single --seed 3 --out runs/lti-3.mcap
+    """
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    from oatrace.core import OatraceError
+    from oatrace.sim import load_experiment
+
+    try:
+        cfg = load_experiment(name)
+    except OatraceError as e:
+        raise _fail(str(e)) from None
+    out = out or Path("runs") / f"{cfg.name}.mcap"
+    try:
+        summary = _run_to(cfg, out, seed=seed, rrd=not no_rrd)
+    except OatraceError as e:
+        raise _fail(str(e)) from None
+    console.print(
+        f"[bold]{cfg.name}[/]: {summary.steps} steps, {summary.final_t:g} s simulated, "
+        f"{summary.n_sets} sets designed in {summary.design_time_s:.1f} s, "
+        f"T_0 reached at {summary.reached_terminal_at} s, {summary.fallbacks} fallbacks -> {out}",
+        highlight=False,
+    )
+    if check:
+        _check([out], None, None, None)
+
+
+def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool):  # noqa: ANN001, ANN202
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from oatrace.core import DesignError
+    from oatrace.record import McapRecorder
+    from oatrace.sim import run_experiment
+    from oatrace.trace import FanoutRecorder
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sinks = [McapRecorder(str(out))]
+    rrd_path = out.with_suffix(".rrd")
+    if rrd:
+        try:
+            from oatrace.record import RerunRecorder
+        except ImportError:
+            err.print("rerun-sdk is not installed (extra 'viewer'): writing no .rrd")
+        else:
+            sinks.append(RerunRecorder(str(rrd_path)))
+    tasks: dict[str, int] = {}
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(), console=err, transient=True, disable=not err.is_terminal,
+    ) as bar:
+
+        def progress(done: int, total: int, text: str) -> None:
+            key = "run" if text == "run" else "design"
+            if key not in tasks:
+                tasks[key] = bar.add_task(
+                    "closed loop" if key == "run" else "offline sets", total=total
+                )
+            bar.update(tasks[key], completed=done, total=max(total, done),
+                       description="closed loop" if key == "run" else f"offline sets: {text}")
+
+        try:
+            with FanoutRecorder(sinks) as rec:
+                return run_experiment(cfg, rec, seed=seed, progress=progress)
+        except DesignError:
+            for p in (out, rrd_path):
+                p.unlink(missing_ok=True)
+            raise
+
+
+def _check(paths: list[Path], json_out: Path | None, junit_out: Path | None,
+           expect: Path | None) -> None:
+    from oatrace.analysis.check import (
+        check_paths,
+        compare_expect,
+        exit_code,
+        load_expect,
+        render_table,
+        to_json,
+        to_junit,
+    )
+    from oatrace.core import OatraceError
+
+    missing = [p for p in paths if not p.exists()]
+    if missing:
+        raise _fail(f"no such file or directory: {missing[0]}")
+    expected = None
+    if expect is not None:
+        try:
+            expected = load_expect(str(expect))
+        except (OSError, ValueError, OatraceError) as e:
+            raise _fail(f"cannot read expected verdicts {expect}: {e}") from None
+    results = check_paths([str(p) for p in paths])
+    render_table(results, console)
+    if json_out is not None and str(json_out) == "-":
+        sys.stdout.write(to_json(results) + "\n")
+    elif json_out is not None:
+        json_out.write_text(to_json(results))
+    if junit_out:
+        junit_out.write_text(to_junit(results))
+    mismatches = compare_expect(results, expected) if expected is not None else None
+    if mismatches:
+        for line in mismatches:
+            err.print(f"[red]expect:[/] {line}", highlight=False)
+    elif expected is not None:
+        console.print(f"all verdicts match {expect}", highlight=False)
+    code = exit_code(results, mismatches)
+    if code:
+        raise typer.Exit(code)
+
+
+@app.command()
+def check(
+    paths: Annotated[list[Path], typer.Argument(help="Recordings (.mcap) or folders of them.")],
+    json_out: Annotated[
+        Path | None, typer.Option("--json", help="Write verdicts as JSON (- for stdout).")
+    ] = None,
+    junit: Annotated[Path | None, typer.Option("--junit", help="Write JUnit XML for CI.")] = None,
+    expect: Annotated[
+        Path | None, typer.Option(help="Expected verdicts (JSON); exit 0 iff they match.")
+    ] = None,
+) -> None:
+    """Recompute every certificate of recordings from the recorded numbers alone.
+
+    Needs no solver and no viewer. Exit 0 all hold, 1 a certificate is violated,
+    2 a recording is unreadable, truncated or corrupt.
+
+    Example: oatrace check recordings/ --expect recordings/expected.json --junit check.xml
+    """
+    _check(paths, json_out, junit, expect)
+
+
+@app.command()
+def view(
+    path: Annotated[Path, typer.Argument(help="An MCAP recording.")],
+    rrd_out: Annotated[Path | None, typer.Option(help="Where to write the .rrd [beside the MCAP].")] = None,
+    spawn: Annotated[bool, typer.Option(help="Open the native rerun viewer.")] = False,
+    web: Annotated[bool, typer.Option(help="Serve the web viewer (blocks; Ctrl-C to stop).")] = False,
+) -> None:
+    """Replay an MCAP recording through the rerun sink: write (or open, or serve) the view.
+
+    Example: oatrace view recordings/lti-single.mcap --rrd-out /tmp/lti.rrd && rerun /tmp/lti.rrd
+    """
+    from oatrace.core import OatraceError
+
+    if not path.exists():
+        raise _fail(f"no such file: {path}")
+    try:
+        from oatrace.record.view import view as _view
+    except ImportError:
+        raise _fail("rerun-sdk is not installed: pip install 'oatrace[viewer]'") from None
+    try:
+        out = _view(str(path), rrd_out=None if rrd_out is None else str(rrd_out),
+                    spawn=spawn, web=web)
+    except OatraceError as e:
+        raise _fail(str(e)) from None
+    if out:
+        console.print(f"wrote {out} (open with: rerun {out})", highlight=False)
+
+
+@app.command()
+def report(
+    path: Annotated[Path, typer.Argument(help="An MCAP recording.")],
+    out: Annotated[Path | None, typer.Option(help="Output folder [reports/<stem>/].")] = None,
+) -> None:
+    """Write the figures (PNG) and a Markdown summary with the certificate table.
+
+    Example: oatrace report recordings/lti-single.mcap --out reports/lti
+    """
+    from oatrace.core import OatraceError
+
+    if not path.exists():
+        raise _fail(f"no such file: {path}")
+    try:
+        from oatrace.analysis.report import write_report
+    except ImportError:
+        raise _fail("matplotlib is not installed: pip install 'oatrace[report]'") from None
+    out = out or Path("reports") / path.stem
+    try:
+        md = write_report(str(path), str(out))
+    except OatraceError as e:
+        raise _fail(str(e)) from None
+    console.print(f"wrote {md}", highlight=False)
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:  # pragma: no cover
+        sys.exit(130)

@@ -1,0 +1,712 @@
+"""The rerun sink: typed messages -> a rerun recording (.rrd file, live viewer, web viewer).
+
+The only module of oatrace that imports ``rerun``. It consumes the same typed
+messages as the MCAP sink, live during a run or replayed from an MCAP file, so the
+viewer shows exactly the data that was certified.
+
+Layout of the recording (timeline ``sim_time``, a duration from ``t_ns``):
+
+- ``map/environment``                      box ``lower <= p <= upper`` (static)
+- ``map/obstacles/scenario<i>/<name>``     every polytope ``{p : H p <= g}`` (static, faint)
+- ``map/active_obstacles``                 the obstacles of the scenario in force (over time)
+- ``map/sets/<family>/<index>``            ellipsoid boundaries ``c + chol(P_pp) [cos t, sin t]``
+- ``map/active_set``                       the set ``T^family_k`` claimed at each step
+- ``map/robot``, ``map/trail``, ``map/prediction``, ``map/start``, ``map/goal``
+- ``plots/state/<name>``, ``plots/speed``, ``plots/input/<name>`` (+ ``_lo``, ``_hi``)
+- ``plots/membership/k``, ``plots/membership/target_k`` (the paper's Fig. 6)
+- ``plots/solver/solve_time_ms``, ``plots/scenario``, ``events``
+
+With several robots the per-robot entities get a ``/<robot>`` suffix
+(``map/robot/<robot>``, ``plots/input/<robot>/<name>``, ...).
+
+Time-series messages are buffered in Python lists and sent with ``send_columns``
+(one call per entity and flush) — two orders of magnitude faster than one
+``log`` call per sample (``benchmarks/bench_rerun.py``). Buffers are flushed every
+``flush_rows`` steps and at ``close()``, so memory stays bounded on long runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from oatrace.core import FloatArray
+from oatrace.trace import (
+    ControllerStep,
+    EllipsoidSet,
+    Event,
+    Input,
+    Message,
+    ModelInfo,
+    Prediction,
+    RecorderBase,
+    RunMeta,
+    ScenarioChange,
+    State,
+    World,
+)
+
+TIMELINE = "sim_time"
+"""Name of the rerun timeline: simulated time, a duration since t = 0."""
+
+ELLIPSE_POINTS = 64
+"""Number of points sampled on each ellipse boundary."""
+
+# Colours (RGBA). Obstacles red-ish, sets blue-ish translucent, trail black.
+ENVIRONMENT_COLOR = (90, 90, 90, 255)
+OBSTACLE_COLOR = (210, 40, 40, 255)
+INACTIVE_OBSTACLE_COLOR = (210, 40, 40, 70)
+SET_COLOR = (40, 100, 230, 90)
+ACTIVE_SET_COLOR = (20, 70, 220, 255)
+TRAIL_COLOR = (0, 0, 0, 255)
+ROBOT_COLOR = (255, 140, 0, 255)
+PREDICTION_COLOR = (30, 160, 60, 255)
+START_COLOR = (30, 160, 60, 255)
+GOAL_COLOR = (150, 30, 180, 255)
+BOUND_COLOR = (150, 150, 150, 255)
+SERIES_COLORS = (
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+)
+
+_LEVELS = {"info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR", "debug": "DEBUG"}
+_SPEED_NAMES = (("vx", "vy"), ("v_x", "v_y"), ("xdot", "ydot"), ("dx", "dy"), ("v",), ("speed",))
+
+
+def _esc(part: str) -> str:
+    return rr.escape_entity_path_part(str(part))
+
+
+def _ui(points: float) -> rr.components.Radius:
+    """A radius in UI points (independent of the map's scale)."""
+    return rr.components.Radius.ui_points(points)
+
+
+def polygon_2d(
+    H: FloatArray,
+    g: FloatArray,
+    lower: FloatArray | None = None,
+    upper: FloatArray | None = None,
+    tol: float = 1e-9,
+) -> FloatArray | None:
+    """Vertices (v, 2) of the planar polytope {p : H p <= g}, counter-clockwise.
+
+    With ``lower``/``upper`` the polytope is first clipped to the box
+    lower <= p <= upper (so half-plane walls are drawn within the environment).
+    Intersects every pair of boundary lines h_i^T p = g_i, keeps the points feasible
+    for all rows (within ``tol`` scaled by the row norm), removes duplicates and
+    sorts by angle around the centroid. Returns None if fewer than 3 vertices
+    remain (empty, degenerate or unbounded set).
+
+    >>> polygon_2d(np.array([[1., 0], [0, 1], [-1, 0], [0, -1]]), np.ones(4)).tolist()
+    [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
+    """
+    H = np.asarray(H, dtype=np.float64).reshape(-1, 2)
+    g = np.asarray(g, dtype=np.float64).reshape(-1)
+    if lower is not None and upper is not None:
+        lo = np.asarray(lower, dtype=np.float64).reshape(-1)[:2]
+        hi = np.asarray(upper, dtype=np.float64).reshape(-1)[:2]
+        if lo.size == 2 and hi.size == 2 and np.all(np.isfinite(np.r_[lo, hi])):
+            H = np.vstack([H, np.eye(2), -np.eye(2)])
+            g = np.concatenate([g, hi, -lo])
+    q = H.shape[0]
+    if q < 3 or g.shape[0] != q:
+        return None
+    i, j = np.triu_indices(q, k=1)
+    M = np.stack([H[i], H[j]], axis=1)  # (pairs, 2, 2)
+    det = np.linalg.det(M)
+    scale = np.linalg.norm(H[i], axis=1) * np.linalg.norm(H[j], axis=1)
+    ok = np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)
+    if not ok.any():
+        return None
+    rhs = np.stack([g[i], g[j]], axis=1)[ok]
+    pts = np.linalg.solve(M[ok], rhs[..., None])[..., 0]
+    slack = pts @ H.T - g
+    feasible = np.all(slack <= tol * np.maximum(np.linalg.norm(H, axis=1), 1.0), axis=1)
+    pts = pts[feasible]
+    if pts.shape[0] < 3:
+        return None
+    span = max(float(np.ptp(pts, axis=0).max()), 1e-12)
+    _, keep = np.unique(np.round(pts / span, 9), axis=0, return_index=True)
+    pts = pts[np.sort(keep)]
+    if pts.shape[0] < 3:
+        return None
+    c = pts.mean(axis=0)
+    return pts[np.argsort(np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0]))]
+
+
+def ellipse_2d(
+    center: FloatArray, P: FloatArray, idx: Sequence[int] = (0, 1), n: int = ELLIPSE_POINTS
+) -> FloatArray | None:
+    """(n, 2) closed boundary of the projection of {z : (z-c)^T P^{-1} (z-c) <= 1} on ``idx``.
+
+    The projection is the ellipse with shape matrix P_pp = P[idx, idx]; its boundary
+    is c_p + chol(P_pp) [cos t, sin t], t in [0, 2 pi] (a semi-definite P_pp uses
+    its symmetric square root). Returns None if P_pp is zero or not finite, or idx
+    is out of range.
+
+    >>> np.round(ellipse_2d(np.zeros(2), 4 * np.eye(2), n=5), 6).tolist()[:2]
+    [[2.0, 0.0], [0.0, 2.0]]
+    """
+    c = np.asarray(center, dtype=np.float64).reshape(-1)
+    P = np.atleast_2d(np.asarray(P, dtype=np.float64))
+    ii = list(idx[:2])
+    if len(ii) < 2 or max(ii) >= min(c.size, P.shape[0], P.shape[1]):
+        return None
+    Ppp = P[np.ix_(ii, ii)]
+    Ppp = 0.5 * (Ppp + Ppp.T)
+    if not np.all(np.isfinite(Ppp)):
+        return None
+    try:
+        L = np.linalg.cholesky(Ppp)
+    except np.linalg.LinAlgError:  # semi-definite: a degenerate (flat) ellipse
+        w, V = np.linalg.eigh(Ppp)
+        if w.max(initial=0.0) <= 0.0:
+            return None
+        L = V * np.sqrt(np.clip(w, 0.0, None))
+    t = np.linspace(0.0, 2.0 * np.pi, n)
+    return c[ii] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
+
+
+def _closed(v: FloatArray) -> FloatArray:
+    return np.vstack([v, v[:1]])
+
+
+def _times(t_ns: Sequence[int]) -> rr.TimeColumn:
+    return rr.TimeColumn(TIMELINE, duration=np.asarray(t_ns, dtype=np.int64).astype("timedelta64[ns]"))
+
+
+@dataclass
+class _RobotBuffer:
+    """Buffered time series of one robot (flushed with send_columns)."""
+
+    state_t: list[int] = field(default_factory=list)
+    state_z: list[FloatArray] = field(default_factory=list)
+    input_t: list[int] = field(default_factory=list)
+    input_u: list[FloatArray] = field(default_factory=list)
+    input_lo: list[FloatArray] = field(default_factory=list)
+    input_hi: list[FloatArray] = field(default_factory=list)
+    step_t: list[int] = field(default_factory=list)
+    step_k: list[int] = field(default_factory=list)
+    step_target_k: list[int] = field(default_factory=list)
+    step_solve_ms: list[float] = field(default_factory=list)
+    set_t: list[int] = field(default_factory=list)
+    set_strips: list[list[FloatArray]] = field(default_factory=list)
+    pred_t: list[int] = field(default_factory=list)
+    pred_strips: list[list[FloatArray]] = field(default_factory=list)
+    trail: list[FloatArray] = field(default_factory=list)
+    last_set: tuple[str, int] | None = None
+    styled: bool = False
+
+    def rows(self) -> int:
+        return max(len(self.state_t), len(self.input_t), len(self.step_t))
+
+    def clear(self) -> None:
+        """Drop the flushed rows; keep the trail, the last active set and the styling flag."""
+        for lst in (
+            self.state_t, self.state_z, self.input_t, self.input_u, self.input_lo, self.input_hi,
+            self.step_t, self.step_k, self.step_target_k, self.step_solve_ms,
+            self.set_t, self.set_strips, self.pred_t, self.pred_strips,
+        ):
+            lst.clear()
+
+
+class RerunRecorder(RecorderBase):
+    """A Recorder writing a rerun recording; an explicit ``rr.RecordingStream``, no global.
+
+    path: the .rrd file to write (None: no file; then spawn or serve_web must be set).
+    spawn: also stream to a native viewer started in a separate process.
+    serve_web: also host a gRPC server and a web viewer connected to it (returns
+    immediately; keep the process alive to keep serving).
+    flush_rows: buffered steps per robot that trigger a ``send_columns`` flush.
+
+    Static messages (ModelInfo, World, EllipsoidSet) are logged static; sinks are
+    attached and the blueprint built when the first time-series message arrives
+    (or at close), once the model names are known. ``close()`` flushes and
+    finishes the file; it is idempotent, and ``with RerunRecorder(...)`` closes on
+    exceptions too.
+    """
+
+    def __init__(
+        self,
+        path: str | None,
+        *,
+        application_id: str = "oatrace",
+        spawn: bool = False,
+        serve_web: bool = False,
+        flush_rows: int = 10_000,
+    ) -> None:
+        if path is None and not spawn and not serve_web:
+            raise ValueError("RerunRecorder needs a path, spawn=True or serve_web=True")
+        if flush_rows < 1:
+            raise ValueError(f"flush_rows must be >= 1, got {flush_rows}")
+        self.path = None if path is None else str(path)
+        self.spawn = spawn
+        self.serve_web = serve_web
+        self.flush_rows = flush_rows
+        self.web_uri: str | None = None
+        self._rec = rr.RecordingStream(application_id)
+        self._meta: RunMeta | None = None
+        self._models: dict[str, ModelInfo] = {}
+        self._world: World | None = None
+        self._obstacle_polys: list[tuple[int, str, FloatArray]] = []  # (scenario, name, loop)
+        self._sets: dict[tuple[str, int], EllipsoidSet] = {}
+        self._set_strips: dict[tuple[str, int], FloatArray] = {}
+        self._pending_static: list[Message] = []
+        self._robots: dict[str, _RobotBuffer] = {}
+        self._multi = False
+        self._committed = False
+        self._closed = False
+        self._t_first: int | None = None
+        self._t_last: int | None = None
+        self._scenario: int | None = None
+        self._scen_t: list[int] = []
+        self._scen_v: list[int] = []
+        self._scen_last_t = 0
+        self._active_obs_t: list[int] = []
+        self._active_obs_s: list[int] = []
+        self._event_t: list[int] = []
+        self._event_text: list[str] = []
+        self._event_level: list[str] = []
+
+    # -- Recorder protocol ------------------------------------------------------------
+
+    def open(self, meta: RunMeta) -> None:
+        self._meta = meta
+
+    def write(self, msg: Message) -> None:
+        if self._closed:
+            raise RuntimeError("write after close")
+        if isinstance(msg, (ModelInfo, World, EllipsoidSet)):
+            if self._committed:
+                self._log_static(msg)
+            else:
+                self._pending_static.append(msg)
+            return
+        self._commit()
+        t = int(msg.t_ns)
+        self._t_first = t if self._t_first is None else min(self._t_first, t)
+        self._t_last = t if self._t_last is None else max(self._t_last, t)
+        if isinstance(msg, State):
+            b = self._buf(msg.robot)
+            z = np.asarray(msg.z, dtype=np.float64).reshape(-1)
+            b.state_t.append(t)
+            b.state_z.append(z)
+            p = self._position(msg.robot, z)
+            if p is not None:
+                b.trail.append(p)
+        elif isinstance(msg, Input):
+            b = self._buf(msg.robot)
+            b.input_t.append(t)
+            b.input_u.append(np.asarray(msg.u, dtype=np.float64).reshape(-1))
+            b.input_lo.append(np.asarray(msg.lower, dtype=np.float64).reshape(-1))
+            b.input_hi.append(np.asarray(msg.upper, dtype=np.float64).reshape(-1))
+        elif isinstance(msg, ControllerStep):
+            self._on_step(t, msg)
+        elif isinstance(msg, ScenarioChange):
+            self._on_scenario(t, msg)
+        elif isinstance(msg, Event):
+            self._event_t.append(t)
+            self._event_text.append(f"[{msg.kind}] {msg.text}" if msg.kind else msg.text)
+            self._event_level.append(_LEVELS.get(msg.level.lower(), msg.level.upper() or "INFO"))
+        elif isinstance(msg, Prediction):
+            b = self._buf(msg.robot)
+            X = np.atleast_2d(np.asarray(msg.states, dtype=np.float64))
+            idx = self._pos_index(msg.robot)
+            b.pred_t.append(t)
+            b.pred_strips.append([X[:, idx]] if X.shape[0] > 1 and X.shape[1] > max(idx) else [])
+        else:  # pragma: no cover - the Message union is closed
+            raise TypeError(f"RerunRecorder cannot record {type(msg).__name__}")
+        if any(b.rows() >= self.flush_rows for b in self._robots.values()):
+            self._flush()
+
+    def flush(self) -> None:
+        """Send everything buffered so far (time series, trail) to the sinks; keep recording."""
+        if not self._committed:
+            self._commit()
+        self._finish_scenarios()
+        self._flush()
+        for robot, b in self._robots.items():
+            if len(b.trail) >= 2:
+                self._rec.log(
+                    self._path("map/trail", robot),
+                    rr.LineStrips2D([np.asarray(b.trail)], colors=[TRAIL_COLOR], radii=_ui(1.0)),
+                    static=True,
+                )
+        self._rec.flush()
+
+    def close(self) -> None:
+        """Flush and finish the outputs (the .rrd footer); idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.flush()
+        finally:
+            self._rec.disconnect()
+
+    # -- buffering helpers --------------------------------------------------------------
+
+    def _buf(self, robot: str) -> _RobotBuffer:
+        b = self._robots.get(robot)
+        if b is None:
+            b = self._robots[robot] = _RobotBuffer()
+        return b
+
+    def _path(self, base: str, robot: str) -> str:
+        return f"{base}/{_esc(robot)}" if self._multi else base
+
+    def _pos_index(self, robot: str) -> list[int]:
+        m = self._models.get(robot)
+        if m is not None and len(m.position_index) >= 2:
+            return [int(m.position_index[0]), int(m.position_index[1])]
+        return [0, 1]
+
+    def _position(self, robot: str, z: FloatArray) -> FloatArray | None:
+        idx = self._pos_index(robot)
+        return z[idx] if z.size > max(idx) else None
+
+    def _set_index(self) -> list[int]:
+        """Position block of the sets: the first model's position_index, default (0, 1)."""
+        return self._pos_index(next(iter(self._models))) if self._models else [0, 1]
+
+    def _on_step(self, t: int, msg: ControllerStep) -> None:
+        b = self._buf(msg.robot)
+        b.step_t.append(t)
+        b.step_k.append(int(msg.k))
+        b.step_target_k.append(int(msg.target_k))
+        b.step_solve_ms.append(1e3 * float(msg.stats.solve_time_s))
+        key = (msg.family, int(msg.k))
+        if key != b.last_set:
+            b.last_set = key
+            strip = self._set_strips.get(key)
+            b.set_t.append(t)
+            b.set_strips.append([] if strip is None else [strip])
+        if self._scenario is None:
+            self._start_scenario(int(msg.scenario))
+
+    def _start_scenario(self, s: int) -> None:
+        t0 = 0 if self._t_first is None else self._t_first
+        self._scenario = s
+        self._scen_t.append(t0)
+        self._scen_v.append(s)
+        self._scen_last_t = t0
+        self._active_obs_t.append(t0)
+        self._active_obs_s.append(s)
+
+    def _on_scenario(self, t: int, msg: ScenarioChange) -> None:
+        if self._scenario is None:
+            self._start_scenario(int(msg.previous))
+        self._scen_last_t = t
+        self._scen_t += [t, t]
+        self._scen_v += [self._scenario, int(msg.scenario)]
+        self._scenario = int(msg.scenario)
+        self._active_obs_t.append(t)
+        self._active_obs_s.append(int(msg.scenario))
+
+    def _finish_scenarios(self) -> None:
+        if self._scenario is None and self._world is not None and self._world.scenarios:
+            self._start_scenario(int(self._world.scenarios[0]))
+        if self._scenario is not None and self._t_last is not None and self._scen_last_t < self._t_last:
+            self._scen_t.append(self._t_last)
+            self._scen_v.append(self._scenario)
+
+    # -- static data ------------------------------------------------------------------------
+
+    def _commit(self) -> None:
+        """Attach the sinks (with the blueprint) and log the buffered static messages."""
+        if self._committed:
+            return
+        self._committed = True
+        self._multi = len(self._models_in(self._pending_static)) > 1
+        for m in self._pending_static:
+            if isinstance(m, ModelInfo):
+                self._models[m.robot] = m
+        sinks: list = []
+        if self.path is not None:
+            sinks.append(rr.FileSink(self.path))
+        if self.spawn:
+            rr.spawn(connect=False, recording=self._rec)
+            sinks.append(rr.GrpcSink())
+        server = None
+        if self.serve_web:
+            server = rr.GrpcServerSink()
+            sinks.append(server)
+        self._rec.set_sinks(*sinks, default_blueprint=self.blueprint())
+        if server is not None:
+            self.web_uri = server.uri
+            rr.serve_web_viewer(connect_to=server.uri)
+        if self._meta is not None:
+            meta = self._meta
+            self._rec.send_recording_name(meta.experiment or "oatrace")
+            self._rec.send_property(
+                "oatrace",
+                rr.AnyValues(
+                    experiment=meta.experiment,
+                    seed=str(meta.seed),
+                    config_hash=meta.config_hash,
+                    description=meta.description,
+                    **{k: str(v) for k, v in meta.extra.items() if k.isidentifier()},
+                ),
+            )
+        pending, self._pending_static = self._pending_static, []
+        # World and models first: sets need the position index.
+        pending.sort(key=lambda m: 0 if isinstance(m, ModelInfo) else 1 if isinstance(m, World) else 2)
+        for m in pending:
+            self._log_static(m)
+
+    @staticmethod
+    def _models_in(msgs: list[Message]) -> set[str]:
+        return {m.robot for m in msgs if isinstance(m, ModelInfo)}
+
+    def _log_static(self, msg: Message) -> None:
+        rec = self._rec
+        if isinstance(msg, ModelInfo):
+            self._models[msg.robot] = msg
+        elif isinstance(msg, World):
+            self._world = msg
+            lo = np.asarray(msg.lower, dtype=np.float64).reshape(-1)
+            hi = np.asarray(msg.upper, dtype=np.float64).reshape(-1)
+            if lo.size >= 2 and hi.size >= 2:
+                box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+                rec.log(
+                    "map/environment",
+                    rr.LineStrips2D([_closed(box)], colors=[ENVIRONMENT_COLOR], radii=_ui(1.5)),
+                    static=True,
+                )
+            self._obstacle_polys = []
+            for ob in msg.obstacles:
+                v = polygon_2d(ob.H, ob.g, msg.lower, msg.upper)
+                if v is None:
+                    continue
+                self._obstacle_polys.append((int(ob.scenario), ob.name, _closed(v)))
+                rec.log(
+                    f"map/obstacles/scenario{int(ob.scenario)}/{_esc(ob.name)}",
+                    rr.LineStrips2D(
+                        [_closed(v)], colors=[INACTIVE_OBSTACLE_COLOR], radii=_ui(1.0), labels=[ob.name]
+                    ),
+                    static=True,
+                )
+            for name, p, color in (("start", msg.start, START_COLOR), ("goal", msg.goal, GOAL_COLOR)):
+                p = np.asarray(p, dtype=np.float64).reshape(-1)
+                if p.size >= 2:
+                    rec.log(
+                        f"map/{name}",
+                        rr.Points2D([p[:2]], colors=[color], radii=_ui(5.0), labels=[name]),
+                        static=True,
+                    )
+        elif isinstance(msg, EllipsoidSet):
+            key = (msg.family, int(msg.index))
+            self._sets[key] = msg
+            strip = ellipse_2d(msg.center, msg.P, self._set_index())
+            if strip is None:
+                return
+            self._set_strips[key] = strip
+            rec.log(
+                f"map/sets/{_esc(msg.family)}/{int(msg.index)}",
+                rr.LineStrips2D([strip], colors=[SET_COLOR], radii=_ui(0.75)),
+                static=True,
+            )
+
+    def _obstacle_strips(self, scenario: int) -> tuple[list[FloatArray], list[str]]:
+        rows = [(v, name) for s, name, v in self._obstacle_polys if s == scenario]
+        return [v for v, _ in rows], [name for _, name in rows]
+
+    # -- flushing time series -----------------------------------------------------------
+
+    def _scalars(self, entity: str, t: Sequence[int], values: FloatArray) -> None:
+        self._rec.send_columns(
+            entity, indexes=[_times(t)], columns=rr.Scalars.columns(scalars=np.asarray(values, np.float64))
+        )
+
+    def _strips(
+        self,
+        entity: str,
+        t: Sequence[int],
+        rows: Sequence[Sequence[FloatArray]],
+        labels: Sequence[Sequence[str]] | None = None,
+    ) -> None:
+        flat = [s for row in rows for s in row]
+        lengths = [len(row) for row in rows]
+        if labels is not None:
+            flat_labels = [x for row in labels for x in row]
+            cols = rr.LineStrips2D.columns(strips=flat, labels=flat_labels)
+        else:
+            cols = rr.LineStrips2D.columns(strips=flat)
+        self._rec.send_columns(entity, indexes=[_times(t)], columns=cols.partition(lengths))
+
+    def _style(self, entity: str, name: str, color: Sequence[int], width: float = 1.5) -> None:
+        self._rec.log(entity, rr.SeriesLines(colors=[color], names=[name], widths=[width]), static=True)
+
+    def _names(self, robot: str, kind: str, n: int) -> list[str]:
+        m = self._models.get(robot)
+        names = list(m.state_names if kind == "state" else m.input_names) if m is not None else []
+        prefix = "z" if kind == "state" else "u"
+        return [names[i] if i < len(names) else f"{prefix}{i}" for i in range(n)]
+
+    def _speed(self, robot: str, Z: FloatArray) -> FloatArray | None:
+        names = self._names(robot, "state", Z.shape[1])
+        for combo in _SPEED_NAMES:
+            if all(c in names for c in combo):
+                cols = Z[:, [names.index(c) for c in combo]]
+                return np.abs(cols[:, 0]) if len(combo) == 1 else np.linalg.norm(cols, axis=1)
+        return None
+
+    def _flush_robot(self, robot: str, b: _RobotBuffer) -> None:
+        first = not b.styled
+        b.styled = True
+        if b.state_t:
+            Z = np.vstack(b.state_z)
+            names = self._names(robot, "state", Z.shape[1])
+            for i, name in enumerate(names):
+                entity = self._path("plots/state", robot) + f"/{_esc(name)}"
+                if first:
+                    self._style(entity, name, SERIES_COLORS[i % len(SERIES_COLORS)])
+                self._scalars(entity, b.state_t, Z[:, i])
+            speed = self._speed(robot, Z)
+            if speed is not None:
+                entity = self._path("plots/speed", robot)
+                if first:
+                    self._style(entity, "speed", SERIES_COLORS[0])
+                self._scalars(entity, b.state_t, speed)
+            idx = self._pos_index(robot)
+            if Z.shape[1] > max(idx):
+                radius = self._world.robot_radius if self._world is not None else 0.0
+                self._rec.send_columns(
+                    self._path("map/robot", robot),
+                    indexes=[_times(b.state_t)],
+                    columns=rr.Points2D.columns(positions=Z[:, idx]),
+                )
+                if first:
+                    self._rec.log(
+                        self._path("map/robot", robot),
+                        rr.Points2D.from_fields(
+                            colors=[ROBOT_COLOR],
+                            radii=[radius] if radius > 0 else _ui(5.0),
+                            labels=[robot] if self._multi else None,
+                        ),
+                        static=True,
+                    )
+        if b.input_t:
+            U, LO, HI = np.vstack(b.input_u), np.vstack(b.input_lo), np.vstack(b.input_hi)
+            names = self._names(robot, "input", U.shape[1])
+            base = self._path("plots/input", robot)
+            for i, name in enumerate(names):
+                color = SERIES_COLORS[i % len(SERIES_COLORS)]
+                entity = f"{base}/{_esc(name)}"
+                if first:
+                    self._style(entity, name, color)
+                self._scalars(entity, b.input_t, U[:, i])
+                for suffix, B in (("_lo", LO), ("_hi", HI)):
+                    if B.shape[1] <= i or not np.isfinite(B[:, i]).any():
+                        continue
+                    col = np.where(np.isfinite(B[:, i]), B[:, i], np.nan)
+                    if first:
+                        self._style(f"{entity}{suffix}", f"{name}{suffix}", color, width=1.0)
+                    self._scalars(f"{entity}{suffix}", b.input_t, col)
+        if b.step_t:
+            k_entity = self._path("plots/membership/k", robot)
+            tk_entity = self._path("plots/membership/target_k", robot)
+            st_entity = self._path("plots/solver/solve_time_ms", robot)
+            if first:
+                self._style(k_entity, "k", SERIES_COLORS[0], width=2.0)
+                self._style(tk_entity, "target k", BOUND_COLOR, width=1.0)
+                self._style(st_entity, "solve time [ms]", SERIES_COLORS[3])
+            self._scalars(k_entity, b.step_t, np.asarray(b.step_k, dtype=np.float64))
+            self._scalars(tk_entity, b.step_t, np.asarray(b.step_target_k, dtype=np.float64))
+            self._scalars(st_entity, b.step_t, np.asarray(b.step_solve_ms))
+        if b.set_t:
+            entity = self._path("map/active_set", robot)
+            if first:
+                self._rec.log(
+                    entity, rr.LineStrips2D.from_fields(colors=[ACTIVE_SET_COLOR], radii=_ui(2.0)), static=True
+                )
+            self._strips(entity, b.set_t, b.set_strips)
+        if b.pred_t:
+            entity = self._path("map/prediction", robot)
+            if first:
+                self._rec.log(
+                    entity, rr.LineStrips2D.from_fields(colors=[PREDICTION_COLOR], radii=_ui(1.5)), static=True
+                )
+            self._strips(entity, b.pred_t, b.pred_strips)
+        b.clear()
+
+    def _flush(self) -> None:
+        for robot, b in self._robots.items():
+            self._flush_robot(robot, b)
+        self._flush_shared()
+
+    def _flush_shared(self) -> None:
+        if self._scen_t:
+            self._style("plots/scenario", "scenario", SERIES_COLORS[4], width=2.0)
+            self._scalars("plots/scenario", self._scen_t, np.asarray(self._scen_v, dtype=np.float64))
+        if self._active_obs_t:
+            rows, labels = zip(*(self._obstacle_strips(s) for s in self._active_obs_s), strict=True)
+            self._rec.log(
+                "map/active_obstacles",
+                rr.LineStrips2D.from_fields(colors=[OBSTACLE_COLOR], radii=_ui(2.0)),
+                static=True,
+            )
+            self._strips("map/active_obstacles", self._active_obs_t, rows, labels)
+        if self._event_t:
+            self._rec.send_columns(
+                "events",
+                indexes=[_times(self._event_t)],
+                columns=rr.TextLog.columns(text=self._event_text, level=self._event_level),
+            )
+        self._scen_t, self._scen_v, self._active_obs_t, self._active_obs_s = [], [], [], []
+        self._event_t, self._event_text, self._event_level = [], [], []
+
+    # -- blueprint ------------------------------------------------------------------------
+
+    def blueprint(self) -> rrb.Blueprint:
+        """The layout saved into the file: the map on the left, time series on the right."""
+        bounds = None
+        world = self._world or next((m for m in self._pending_static if isinstance(m, World)), None)
+        if world is not None:
+            lo = np.asarray(world.lower, dtype=np.float64).reshape(-1)
+            hi = np.asarray(world.upper, dtype=np.float64).reshape(-1)
+            if lo.size >= 2 and hi.size >= 2 and np.all(np.isfinite(np.r_[lo[:2], hi[:2]])):
+                pad = 0.05 * float(np.max(hi[:2] - lo[:2]))
+                bounds = rrb.VisualBounds2D(
+                    x_range=[lo[0] - pad, hi[0] + pad], y_range=[lo[1] - pad, hi[1] + pad]
+                )
+        has_speed = any(
+            all(c in m.state_names for c in combo) for m in self._models.values() for combo in _SPEED_NAMES
+        )
+        right: list[rrb.View | rrb.Container] = [
+            rrb.TimeSeriesView(name="Inputs and bounds", origin="/plots/input"),
+            rrb.TimeSeriesView(name="Set membership index k (Fig. 6)", origin="/plots/membership"),
+            rrb.TimeSeriesView(name="Solver time [ms]", origin="/plots/solver"),
+        ]
+        if has_speed:
+            right.append(rrb.TimeSeriesView(name="Speed", origin="/plots/speed"))
+        right.append(
+            rrb.Tabs(
+                rrb.TimeSeriesView(name="State", origin="/plots/state"),
+                rrb.TimeSeriesView(name="Scenario", origin="/plots/scenario"),
+                rrb.TextLogView(name="Events", origin="/events"),
+            )
+        )
+        return rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial2DView(name="Map", origin="/map", visual_bounds=bounds),
+                rrb.Vertical(*right),
+                column_shares=[3, 2],
+            ),
+            rrb.TimePanel(timeline=TIMELINE),
+            collapse_panels=False,
+        )
+
+
+__all__ = ["ELLIPSE_POINTS", "TIMELINE", "RerunRecorder", "ellipse_2d", "polygon_2d"]

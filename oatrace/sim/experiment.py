@@ -1,0 +1,264 @@
+"""Experiment configurations: TOML -> frozen, validated dataclasses.
+
+Every field is checked on load; a bad config raises `ConfigError` with one line
+naming the file and the field, before anything runs or is written.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from oatrace.core import ConfigError, FloatArray
+from oatrace.sets import Polytope
+
+CONTROLLERS = ("settheoretic-lti",)
+"""Controllers an experiment can name (see `oatrace.sim.loop.build_controller`)."""
+
+
+@dataclass(frozen=True)
+class ObstacleConfig:
+    """A convex polygonal obstacle {p : H p <= g} of one scenario.
+
+    Given either as ``box = [x_lo, x_hi, y_lo, y_hi]`` [m] or as ``H`` (q x 2), ``g`` (q).
+    """
+
+    name: str
+    scenario: int
+    H: FloatArray
+    g: FloatArray
+
+    @property
+    def polytope(self) -> Polytope:
+        return Polytope(H=self.H, g=self.g)
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Planar double integrator z = (x, y, vx, vy), u = (ax, ay)."""
+
+    kind: str = "double_integrator"
+    """Model name; only ``double_integrator`` for now."""
+    dt: float = 0.5
+    """Sample time T [s] (zero-order hold)."""
+    a_max: float = 0.5
+    """Input box |ax|, |ay| <= a_max [m/s^2]."""
+    v_max: float = 0.4
+    """Speed box |vx|, |vy| <= v_max [m/s]."""
+    w_bound: float = 0.005
+    """Disturbance bound ||w||_2 <= w_bound (w acts on all four states, m and m/s)."""
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Environment box, start and goal, obstacles of every scenario."""
+
+    env_lo: FloatArray
+    """Lower corner of the environment box [m], shape (2,)."""
+    env_hi: FloatArray
+    """Upper corner of the environment box [m], shape (2,)."""
+    start: FloatArray
+    """Initial state z(0) = (x, y, vx, vy)."""
+    goal: FloatArray
+    """Goal z_f = (x, y, 0, 0)."""
+    robot_radius: float
+    """Required clearance between the robot centre and every obstacle [m]."""
+    obstacles: tuple[ObstacleConfig, ...]
+    """Obstacles of all scenarios."""
+    scenarios: tuple[int, ...]
+    """Scenario ids in use (the first is in force at t = 0)."""
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Closed-loop simulation settings."""
+
+    duration_s: float = 200.0
+    """Maximum simulated time [s]."""
+    hold_s: float = 10.0
+    """Stop this long after the state entered the terminal set T_0 [s] (0: run to duration)."""
+    disturbance: str = "uniform_ball"
+    """``uniform_ball`` (w uniform in the ball ||w|| <= w_bound), ``none``."""
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One experiment: what to run, on what, for how long; loaded from TOML."""
+
+    name: str
+    description: str
+    seed: int
+    controller: str
+    model: ModelConfig
+    world: WorldConfig
+    sim: SimConfig
+    controller_params: dict[str, Any] = field(default_factory=dict)
+    """The ``[controller]`` table, passed to the controller's own config class."""
+    source: str = ""
+    """The TOML text this config was loaded from (recorded as an attachment)."""
+
+    @property
+    def config_hash(self) -> str:
+        return hashlib.sha256(self.source.encode()).hexdigest()[:16]
+
+
+def _vec(where: str, x: Any, n: int | None = None) -> FloatArray:
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where} must be a list of numbers, got {x!r}") from None
+    if a.ndim != 1 or (n is not None and a.size != n) or not np.all(np.isfinite(a)):
+        raise ConfigError(f"{where} must be {n or 'a list of'} finite numbers, got {x!r}")
+    return a
+
+
+def _pos(where: str, x: Any, *, allow_zero: bool = False) -> float:
+    if not isinstance(x, int | float) or isinstance(x, bool) or not np.isfinite(x):
+        raise ConfigError(f"{where} must be a number, got {x!r}")
+    if x < 0 or (x == 0 and not allow_zero):
+        raise ConfigError(f"{where} must be {'>= 0' if allow_zero else '> 0'}, got {x!r}")
+    return float(x)
+
+
+def _table(cls: type, where: str, d: dict[str, Any]) -> Any:
+    known = {f.name for f in fields(cls)}
+    extra = set(d) - known
+    if extra:
+        raise ConfigError(f"{where}: unknown key(s) {sorted(extra)}; known: {sorted(known)}")
+    return cls(**d)
+
+
+def _obstacle(where: str, d: dict[str, Any]) -> ObstacleConfig:
+    if not isinstance(d, dict) or "name" not in d:
+        raise ConfigError(f"{where} needs a name")
+    name = str(d["name"])
+    scenario = int(d.get("scenario", 0))
+    if "box" in d:
+        b = _vec(f"{where}.box", d["box"], 4)
+        if b[0] >= b[1] or b[2] >= b[3]:
+            raise ConfigError(f"{where}.box must be [x_lo, x_hi, y_lo, y_hi] with lo < hi")
+        p = Polytope.box(b[[0, 2]], b[[1, 3]])
+        return ObstacleConfig(name=name, scenario=scenario, H=p.H, g=p.g)
+    if "H" in d and "g" in d:
+        H = np.asarray(d["H"], dtype=float)
+        g = _vec(f"{where}.g", d["g"])
+        if H.ndim != 2 or H.shape != (g.size, 2):
+            raise ConfigError(f"{where}.H must be (q, 2) with q = len(g)")
+        return ObstacleConfig(name=name, scenario=scenario, H=H, g=g)
+    raise ConfigError(f"{where} needs box = [x_lo, x_hi, y_lo, y_hi] or H and g")
+
+
+def parse_experiment(text: str, *, origin: str = "<string>") -> ExperimentConfig:
+    """Parse and validate an experiment TOML text. Raises ConfigError (one line)."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{origin}: malformed TOML: {e}") from None
+    try:
+        return _build(raw, text, origin)
+    except ConfigError as e:
+        msg = str(e)
+        raise ConfigError(msg if msg.startswith(origin) else f"{origin}: {msg}") from None
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{origin}: {e}") from None
+
+
+def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
+    exp = raw.get("experiment")
+    if not isinstance(exp, dict) or "name" not in exp:
+        raise ConfigError("missing [experiment] table with a name")
+    controller = exp.get("controller", "settheoretic-lti")
+    if controller not in CONTROLLERS:
+        raise ConfigError(f"experiment.controller {controller!r} unknown; known: {CONTROLLERS}")
+    seed = exp.get("seed", 0)
+    if not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"experiment.seed must be a non-negative integer, got {seed!r}")
+
+    model = _table(ModelConfig, "[model]", raw.get("model", {}))
+    if model.kind != "double_integrator":
+        raise ConfigError(f"model.kind {model.kind!r} unknown; known: ('double_integrator',)")
+    for f in ("dt", "a_max", "v_max"):
+        _pos(f"model.{f}", getattr(model, f))
+    _pos("model.w_bound", model.w_bound, allow_zero=True)
+
+    sim = _table(SimConfig, "[sim]", raw.get("sim", {}))
+    _pos("sim.duration_s", sim.duration_s)
+    _pos("sim.hold_s", sim.hold_s, allow_zero=True)
+    if sim.disturbance not in ("uniform_ball", "none"):
+        raise ConfigError(f"sim.disturbance must be uniform_ball or none, got {sim.disturbance!r}")
+
+    w = raw.get("world")
+    if not isinstance(w, dict):
+        raise ConfigError("missing [world] table")
+    lo, hi = _vec("world.env_lo", w.get("env_lo"), 2), _vec("world.env_hi", w.get("env_hi"), 2)
+    if np.any(lo >= hi):
+        raise ConfigError("world.env_lo must be below world.env_hi")
+    start, goal = _vec("world.start", w.get("start"), 4), _vec("world.goal", w.get("goal"), 4)
+    radius = _pos("world.robot_radius", w.get("robot_radius", 0.0), allow_zero=True)
+    obstacles = tuple(
+        _obstacle(f"world.obstacles[{i}]", o) for i, o in enumerate(w.get("obstacles", []))
+    )
+    scenarios = tuple(sorted({o.scenario for o in obstacles})) or (0,)
+    if "scenarios" in w:
+        scenarios = tuple(int(s) for s in w["scenarios"])
+    for name, z in (("start", start), ("goal", goal)):
+        p = z[:2]
+        if np.any(p < lo + radius) or np.any(p > hi - radius):
+            raise ConfigError(f"world.{name} {p.tolist()} is outside the environment box")
+        for o in obstacles:
+            if o.polytope.contains(p, margin=radius):
+                raise ConfigError(
+                    f"world.{name} {p.tolist()} is inside obstacle {o.name!r} "
+                    f"(scenario {o.scenario}) inflated by robot_radius {radius}"
+                )
+    if np.any(np.abs(goal[2:]) > 0):
+        raise ConfigError("world.goal must be at rest (zero velocity)")
+    world = WorldConfig(
+        env_lo=lo, env_hi=hi, start=start, goal=goal, robot_radius=radius,
+        obstacles=obstacles, scenarios=scenarios,
+    )
+    ctrl = raw.get("controller", {})
+    if not isinstance(ctrl, dict):
+        raise ConfigError("[controller] must be a table")
+    if "R_u" in ctrl:
+        R = np.asarray(ctrl["R_u"], dtype=float)
+        if R.shape != (2, 2) or not np.allclose(R, R.T):
+            raise ConfigError("controller.R_u must be a symmetric 2x2 matrix")
+        if np.linalg.eigvalsh(R).min() <= 0:
+            raise ConfigError(
+                f"controller.R_u must be positive definite; eigenvalues {np.linalg.eigvalsh(R)}"
+            )
+    return ExperimentConfig(
+        name=str(exp["name"]), description=str(exp.get("description", "")), seed=seed,
+        controller=controller, model=model, world=world, sim=sim,
+        controller_params=dict(ctrl), source=text,
+    )
+
+
+def load_experiment(name_or_path: str, *, search: Path | None = None) -> ExperimentConfig:
+    """Load ``experiments/<name>.toml`` (or a path to a TOML file) and validate it."""
+    p = Path(name_or_path)
+    if p.suffix != ".toml":
+        p = (search or Path("experiments")) / f"{name_or_path}.toml"
+    if not p.is_file():
+        known = ", ".join(list_experiments(search)) or "none"
+        raise ConfigError(f"unknown experiment {name_or_path!r} (no {p}); known: {known}")
+    return parse_experiment(p.read_text(encoding="utf-8"), origin=str(p))
+
+
+def list_experiments(search: Path | None = None) -> list[str]:
+    d = search or Path("experiments")
+    return sorted(f.stem for f in d.glob("*.toml")) if d.is_dir() else []
+
+
+def describe(path: Path) -> str:
+    """The one-line description of an experiment file, without validating it."""
+    try:
+        return str(tomllib.loads(path.read_text())["experiment"].get("description", ""))
+    except (OSError, tomllib.TOMLDecodeError, KeyError, TypeError):
+        return "(unreadable)"

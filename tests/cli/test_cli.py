@@ -1,0 +1,96 @@
+"""The command line as a user meets it: exit codes, one-line errors, nothing written on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from oatrace.cli import app
+
+ROOT = Path(__file__).resolve().parents[2]
+runner = CliRunner()
+
+
+def test_help_of_every_command_has_an_example():
+    for cmd in ("run", "check", "view", "report", "list"):
+        r = runner.invoke(app, [cmd, "--help"])
+        assert r.exit_code == 0, r.output
+        assert "Example: oatrace" in r.output
+
+
+def test_list_shows_descriptions(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    r = runner.invoke(app, ["list"])
+    assert r.exit_code == 0 and "lti-single" in r.output and "double integrator" in r.output
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("[experiment\nname='x'", "malformed TOML"),
+        ((ROOT / "tests/data/small.toml").read_text().replace("start = [6.5, 1.5", "start = [4.0, 4.0"),
+         "inside obstacle"),
+    ],
+)
+def test_run_bad_config_exit_2_nothing_written(tmp_path, monkeypatch, text, needle):
+    monkeypatch.chdir(tmp_path)
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    r = runner.invoke(app, ["run", str(cfg), "--out", str(tmp_path / "out.mcap")])
+    assert r.exit_code == 2
+    assert needle in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "out.mcap").exists() and not (tmp_path / "runs").exists()
+
+
+def test_run_unknown_experiment(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    r = runner.invoke(app, ["run", "no-such-experiment", "--out", str(tmp_path / "x.mcap")])
+    assert r.exit_code == 2 and "unknown experiment" in r.output
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_check_missing_file_exit_2(tmp_path):
+    r = runner.invoke(app, ["check", str(tmp_path / "nope.mcap")])
+    assert r.exit_code == 2 and "no such file" in r.output
+
+
+def test_check_garbage_file_exit_2_no_traceback(tmp_path):
+    p = tmp_path / "garbage.mcap"
+    p.write_bytes(b"this is not an mcap file at all" * 10)
+    r = runner.invoke(app, ["check", str(p)])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+
+
+def test_check_imports_no_solver_or_viewer(small_mcap, tmp_path):
+    """`oatrace check` must not lean on the code that produced the run (SPEC §2)."""
+    code = (
+        "import sys\n"
+        "from oatrace.cli.app import app\n"
+        "try:\n"
+        f"    app([ 'check', {str(small_mcap)!r}, '--json', {str(tmp_path / 'v.json')!r}])\n"
+        "except SystemExit as e:\n"
+        "    code = e.code\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
+        "('cvxpy', 'clarabel', 'casadi', 'rerun', 'matplotlib'))\n"
+        "print('IMPORTED', bad)\n"
+        "sys.exit(code)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert "IMPORTED []" in r.stdout, r.stdout + r.stderr
+    assert r.returncode == 0, r.stdout + r.stderr
+    verdicts = json.loads((tmp_path / "v.json").read_text())
+    assert verdicts  # the JSON holds the verdicts of the run
+
+
+def test_run_small_end_to_end(tmp_path, monkeypatch, small_cfg):
+    pytest.importorskip("cvxpy")
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "small.mcap"
+    r = runner.invoke(app, ["run", str(ROOT / "tests/data/small.toml"), "--out", str(out), "--no-rrd"])
+    assert r.exit_code == 0, r.output
+    assert out.exists() and "holds" in r.output

@@ -22,11 +22,13 @@ With several robots the per-robot entities get a ``/<robot>`` suffix
 Time-series messages are buffered in Python lists and sent with ``send_columns``
 (one call per entity and flush) — two orders of magnitude faster than one
 ``log`` call per sample (``benchmarks/bench_rerun.py``). Buffers are flushed every
-``flush_rows`` steps and at ``close()``, so memory stays bounded on long runs.
+``flush_every`` messages and at ``close()``, so memory stays bounded on long runs.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -34,7 +36,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from oatrace.core import FloatArray
+from oatrace.core import FloatArray, OatraceError
 from oatrace.trace import (
     ControllerStep,
     EllipsoidSet,
@@ -81,6 +83,13 @@ SERIES_COLORS = (
 
 _LEVELS = {"info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR", "debug": "DEBUG"}
 _SPEED_NAMES = (("vx", "vy"), ("v_x", "v_y"), ("xdot", "ydot"), ("dx", "dy"), ("v",), ("speed",))
+
+
+def _has_display() -> bool:
+    """False on a Linux box without X11/Wayland, where the native viewer cannot start."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return any(os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"))
 
 
 def _esc(part: str) -> str:
@@ -183,7 +192,9 @@ def _closed(v: FloatArray) -> FloatArray:
 
 
 def _times(t_ns: Sequence[int]) -> rr.TimeColumn:
-    return rr.TimeColumn(TIMELINE, duration=np.asarray(t_ns, dtype=np.int64).astype("timedelta64[ns]"))
+    return rr.TimeColumn(
+        TIMELINE, duration=np.asarray(t_ns, dtype=np.int64).astype("timedelta64[ns]")
+    )
 
 
 @dataclass
@@ -204,19 +215,26 @@ class _RobotBuffer:
     set_strips: list[list[FloatArray]] = field(default_factory=list)
     pred_t: list[int] = field(default_factory=list)
     pred_strips: list[list[FloatArray]] = field(default_factory=list)
-    trail: list[FloatArray] = field(default_factory=list)
+    trail: list[FloatArray] = field(default_factory=list)  # (rows, 2) blocks, one per flush
     last_set: tuple[str, int] | None = None
-    styled: bool = False
-
-    def rows(self) -> int:
-        return max(len(self.state_t), len(self.input_t), len(self.step_t))
 
     def clear(self) -> None:
-        """Drop the flushed rows; keep the trail, the last active set and the styling flag."""
+        """Drop the flushed rows; keep the trail and the last active set."""
         for lst in (
-            self.state_t, self.state_z, self.input_t, self.input_u, self.input_lo, self.input_hi,
-            self.step_t, self.step_k, self.step_target_k, self.step_solve_ms,
-            self.set_t, self.set_strips, self.pred_t, self.pred_strips,
+            self.state_t,
+            self.state_z,
+            self.input_t,
+            self.input_u,
+            self.input_lo,
+            self.input_hi,
+            self.step_t,
+            self.step_k,
+            self.step_target_k,
+            self.step_solve_ms,
+            self.set_t,
+            self.set_strips,
+            self.pred_t,
+            self.pred_strips,
         ):
             lst.clear()
 
@@ -225,10 +243,12 @@ class RerunRecorder(RecorderBase):
     """A Recorder writing a rerun recording; an explicit ``rr.RecordingStream``, no global.
 
     path: the .rrd file to write (None: no file; then spawn or serve_web must be set).
-    spawn: also stream to a native viewer started in a separate process.
-    serve_web: also host a gRPC server and a web viewer connected to it (returns
-    immediately; keep the process alive to keep serving).
-    flush_rows: buffered steps per robot that trigger a ``send_columns`` flush.
+    spawn: also stream to a native viewer started in a separate process (raises
+    OatraceError up front on a Linux box without a display).
+    serve_web: also host a gRPC server (port 9876) and a web viewer (port 9090)
+    connected to it; both live until ``close()``, so keep the process alive to
+    keep serving. ``web_uri`` is the gRPC address the viewer reads from.
+    flush_every: buffered time-series messages that trigger a ``send_columns`` flush.
 
     Static messages (ModelInfo, World, EllipsoidSet) are logged static; sinks are
     attached and the blueprint built when the first time-series message arrives
@@ -244,26 +264,40 @@ class RerunRecorder(RecorderBase):
         application_id: str = "oatrace",
         spawn: bool = False,
         serve_web: bool = False,
-        flush_rows: int = 10_000,
+        flush_every: int = 50_000,
     ) -> None:
         if path is None and not spawn and not serve_web:
             raise ValueError("RerunRecorder needs a path, spawn=True or serve_web=True")
-        if flush_rows < 1:
-            raise ValueError(f"flush_rows must be >= 1, got {flush_rows}")
+        if flush_every < 1:
+            raise ValueError(f"flush_every must be >= 1, got {flush_every}")
+        if spawn and not _has_display():
+            raise OatraceError(
+                "no display for the native rerun viewer (DISPLAY / WAYLAND_DISPLAY unset): "
+                "write the .rrd and open it elsewhere, or serve the web viewer"
+            )
         self.path = None if path is None else str(path)
         self.spawn = spawn
         self.serve_web = serve_web
-        self.flush_rows = flush_rows
+        self.flush_every = flush_every
+        self._buffered = 0
+        self._handlers = {
+            State: self._on_state,
+            Input: self._on_input,
+            ControllerStep: self._on_step,
+            ScenarioChange: self._on_scenario,
+            Event: self._on_event,
+            Prediction: self._on_prediction,
+        }
         self.web_uri: str | None = None
         self._rec = rr.RecordingStream(application_id)
         self._meta: RunMeta | None = None
         self._models: dict[str, ModelInfo] = {}
         self._world: World | None = None
         self._obstacle_polys: list[tuple[int, str, FloatArray]] = []  # (scenario, name, loop)
-        self._sets: dict[tuple[str, int], EllipsoidSet] = {}
         self._set_strips: dict[tuple[str, int], FloatArray] = {}
         self._pending_static: list[Message] = []
         self._robots: dict[str, _RobotBuffer] = {}
+        self._styled: set[str] = set()  # entities whose static styling is logged
         self._multi = False
         self._committed = False
         self._closed = False
@@ -287,48 +321,50 @@ class RerunRecorder(RecorderBase):
     def write(self, msg: Message) -> None:
         if self._closed:
             raise RuntimeError("write after close")
-        if isinstance(msg, (ModelInfo, World, EllipsoidSet)):
-            if self._committed:
-                self._log_static(msg)
-            else:
-                self._pending_static.append(msg)
-            return
-        self._commit()
-        t = int(msg.t_ns)
-        self._t_first = t if self._t_first is None else min(self._t_first, t)
-        self._t_last = t if self._t_last is None else max(self._t_last, t)
-        if isinstance(msg, State):
-            b = self._buf(msg.robot)
-            z = np.asarray(msg.z, dtype=np.float64).reshape(-1)
-            b.state_t.append(t)
-            b.state_z.append(z)
-            p = self._position(msg.robot, z)
-            if p is not None:
-                b.trail.append(p)
-        elif isinstance(msg, Input):
-            b = self._buf(msg.robot)
-            b.input_t.append(t)
-            b.input_u.append(np.asarray(msg.u, dtype=np.float64).reshape(-1))
-            b.input_lo.append(np.asarray(msg.lower, dtype=np.float64).reshape(-1))
-            b.input_hi.append(np.asarray(msg.upper, dtype=np.float64).reshape(-1))
-        elif isinstance(msg, ControllerStep):
-            self._on_step(t, msg)
-        elif isinstance(msg, ScenarioChange):
-            self._on_scenario(t, msg)
-        elif isinstance(msg, Event):
-            self._event_t.append(t)
-            self._event_text.append(f"[{msg.kind}] {msg.text}" if msg.kind else msg.text)
-            self._event_level.append(_LEVELS.get(msg.level.lower(), msg.level.upper() or "INFO"))
-        elif isinstance(msg, Prediction):
-            b = self._buf(msg.robot)
-            X = np.atleast_2d(np.asarray(msg.states, dtype=np.float64))
-            idx = self._pos_index(msg.robot)
-            b.pred_t.append(t)
-            b.pred_strips.append([X[:, idx]] if X.shape[0] > 1 and X.shape[1] > max(idx) else [])
-        else:  # pragma: no cover - the Message union is closed
+        handler = self._handlers.get(type(msg))
+        if handler is None:
+            if isinstance(msg, (ModelInfo, World, EllipsoidSet)):
+                if self._committed:
+                    self._log_static(msg)
+                else:
+                    self._pending_static.append(msg)
+                return
             raise TypeError(f"RerunRecorder cannot record {type(msg).__name__}")
-        if any(b.rows() >= self.flush_rows for b in self._robots.values()):
+        if not self._committed:
+            self._commit()
+        t = int(msg.t_ns)
+        if self._t_first is None:
+            self._t_first = self._t_last = t
+        elif t > self._t_last:
+            self._t_last = t
+        handler(t, msg)
+        self._buffered += 1
+        if self._buffered >= self.flush_every:
             self._flush()
+
+    def _on_state(self, t: int, msg: State) -> None:
+        b = self._buf(msg.robot)
+        b.state_t.append(t)
+        b.state_z.append(msg.z)
+
+    def _on_input(self, t: int, msg: Input) -> None:
+        b = self._buf(msg.robot)
+        b.input_t.append(t)
+        b.input_u.append(msg.u)
+        b.input_lo.append(msg.lower)
+        b.input_hi.append(msg.upper)
+
+    def _on_event(self, t: int, msg: Event) -> None:
+        self._event_t.append(t)
+        self._event_text.append(f"[{msg.kind}] {msg.text}" if msg.kind else msg.text)
+        self._event_level.append(_LEVELS.get(msg.level.lower(), msg.level.upper() or "INFO"))
+
+    def _on_prediction(self, t: int, msg: Prediction) -> None:
+        b = self._buf(msg.robot)
+        X = np.atleast_2d(np.asarray(msg.states, dtype=np.float64))
+        idx = self._pos_index(msg.robot)
+        b.pred_t.append(t)
+        b.pred_strips.append([X[:, idx]] if X.shape[0] > 1 and X.shape[1] > max(idx) else [])
 
     def flush(self) -> None:
         """Send everything buffered so far (time series, trail) to the sinks; keep recording."""
@@ -337,10 +373,11 @@ class RerunRecorder(RecorderBase):
         self._finish_scenarios()
         self._flush()
         for robot, b in self._robots.items():
-            if len(b.trail) >= 2:
+            trail = np.vstack(b.trail) if b.trail else np.zeros((0, 2))
+            if trail.shape[0] >= 2:
                 self._rec.log(
                     self._path("map/trail", robot),
-                    rr.LineStrips2D([np.asarray(b.trail)], colors=[TRAIL_COLOR], radii=_ui(1.0)),
+                    rr.LineStrips2D([trail], colors=[TRAIL_COLOR], radii=_ui(1.0)),
                     static=True,
                 )
         self._rec.flush()
@@ -371,10 +408,6 @@ class RerunRecorder(RecorderBase):
         if m is not None and len(m.position_index) >= 2:
             return [int(m.position_index[0]), int(m.position_index[1])]
         return [0, 1]
-
-    def _position(self, robot: str, z: FloatArray) -> FloatArray | None:
-        idx = self._pos_index(robot)
-        return z[idx] if z.size > max(idx) else None
 
     def _set_index(self) -> list[int]:
         """Position block of the sets: the first model's position_index, default (0, 1)."""
@@ -417,9 +450,14 @@ class RerunRecorder(RecorderBase):
     def _finish_scenarios(self) -> None:
         if self._scenario is None and self._world is not None and self._world.scenarios:
             self._start_scenario(int(self._world.scenarios[0]))
-        if self._scenario is not None and self._t_last is not None and self._scen_last_t < self._t_last:
+        if (
+            self._scenario is not None
+            and self._t_last is not None
+            and self._scen_last_t < self._t_last
+        ):
             self._scen_t.append(self._t_last)
             self._scen_v.append(self._scenario)
+            self._scen_last_t = self._t_last
 
     # -- static data ------------------------------------------------------------------------
 
@@ -444,8 +482,9 @@ class RerunRecorder(RecorderBase):
             sinks.append(server)
         self._rec.set_sinks(*sinks, default_blueprint=self.blueprint())
         if server is not None:
-            self.web_uri = server.uri
-            rr.serve_web_viewer(connect_to=server.uri)
+            # the server binds every interface; a local browser connects to the loopback
+            self.web_uri = server.uri.replace("://0.0.0.0:", "://127.0.0.1:")
+            rr.serve_web_viewer(connect_to=self.web_uri)
         if self._meta is not None:
             meta = self._meta
             self._rec.send_recording_name(meta.experiment or "oatrace")
@@ -461,7 +500,9 @@ class RerunRecorder(RecorderBase):
             )
         pending, self._pending_static = self._pending_static, []
         # World and models first: sets need the position index.
-        pending.sort(key=lambda m: 0 if isinstance(m, ModelInfo) else 1 if isinstance(m, World) else 2)
+        pending.sort(
+            key=lambda m: 0 if isinstance(m, ModelInfo) else 1 if isinstance(m, World) else 2
+        )
         for m in pending:
             self._log_static(m)
 
@@ -493,11 +534,17 @@ class RerunRecorder(RecorderBase):
                 rec.log(
                     f"map/obstacles/scenario{int(ob.scenario)}/{_esc(ob.name)}",
                     rr.LineStrips2D(
-                        [_closed(v)], colors=[INACTIVE_OBSTACLE_COLOR], radii=_ui(1.0), labels=[ob.name]
+                        [_closed(v)],
+                        colors=[INACTIVE_OBSTACLE_COLOR],
+                        radii=_ui(1.0),
+                        labels=[ob.name],
                     ),
                     static=True,
                 )
-            for name, p, color in (("start", msg.start, START_COLOR), ("goal", msg.goal, GOAL_COLOR)):
+            for name, p, color in (
+                ("start", msg.start, START_COLOR),
+                ("goal", msg.goal, GOAL_COLOR),
+            ):
                 p = np.asarray(p, dtype=np.float64).reshape(-1)
                 if p.size >= 2:
                     rec.log(
@@ -507,7 +554,6 @@ class RerunRecorder(RecorderBase):
                     )
         elif isinstance(msg, EllipsoidSet):
             key = (msg.family, int(msg.index))
-            self._sets[key] = msg
             strip = ellipse_2d(msg.center, msg.P, self._set_index())
             if strip is None:
                 return
@@ -524,9 +570,27 @@ class RerunRecorder(RecorderBase):
 
     # -- flushing time series -----------------------------------------------------------
 
-    def _scalars(self, entity: str, t: Sequence[int], values: FloatArray) -> None:
+    def _once(self, entity: str, archetype: rr.AsComponents) -> None:
+        """Log the static styling of ``entity`` the first time it receives data."""
+        if entity not in self._styled:
+            self._styled.add(entity)
+            self._rec.log(entity, archetype, static=True)
+
+    def _scalars(
+        self,
+        entity: str,
+        t: Sequence[int],
+        values: FloatArray,
+        *,
+        name: str,
+        color: Sequence[int],
+        width: float = 1.5,
+    ) -> None:
+        self._once(entity, rr.SeriesLines(colors=[color], names=[name], widths=[width]))
         self._rec.send_columns(
-            entity, indexes=[_times(t)], columns=rr.Scalars.columns(scalars=np.asarray(values, np.float64))
+            entity,
+            indexes=[_times(t)],
+            columns=rr.Scalars.columns(scalars=np.asarray(values, np.float64)),
         )
 
     def _strips(
@@ -534,8 +598,13 @@ class RerunRecorder(RecorderBase):
         entity: str,
         t: Sequence[int],
         rows: Sequence[Sequence[FloatArray]],
+        *,
+        color: Sequence[int],
+        width: float,
         labels: Sequence[Sequence[str]] | None = None,
     ) -> None:
+        """One row per time: a batch of strips (possibly empty: nothing drawn then)."""
+        self._once(entity, rr.LineStrips2D.from_fields(colors=[color], radii=_ui(width)))
         flat = [s for row in rows for s in row]
         lengths = [len(row) for row in rows]
         if labels is not None:
@@ -544,9 +613,6 @@ class RerunRecorder(RecorderBase):
         else:
             cols = rr.LineStrips2D.columns(strips=flat)
         self._rec.send_columns(entity, indexes=[_times(t)], columns=cols.partition(lengths))
-
-    def _style(self, entity: str, name: str, color: Sequence[int], width: float = 1.5) -> None:
-        self._rec.log(entity, rr.SeriesLines(colors=[color], names=[name], widths=[width]), static=True)
 
     def _names(self, robot: str, kind: str, n: int) -> list[str]:
         m = self._models.get(robot)
@@ -562,102 +628,126 @@ class RerunRecorder(RecorderBase):
                 return np.abs(cols[:, 0]) if len(combo) == 1 else np.linalg.norm(cols, axis=1)
         return None
 
+    def _bounds(self, robot: str, B: FloatArray, i: int, which: int) -> FloatArray | None:
+        """Column i of the recorded bounds, else the model's constant bound; None if unbounded."""
+        if B.ndim == 2 and B.shape[1] > i:
+            col = B[:, i]
+        else:
+            m = self._models.get(robot)
+            box = None if m is None else (m.u_lower, m.u_upper)[which]
+            if box is None or np.size(box) <= i:
+                return None
+            col = np.full(B.shape[0], float(np.asarray(box).reshape(-1)[i]))
+        return np.where(np.isfinite(col), col, np.nan) if np.isfinite(col).any() else None
+
     def _flush_robot(self, robot: str, b: _RobotBuffer) -> None:
-        first = not b.styled
-        b.styled = True
         if b.state_t:
             Z = np.vstack(b.state_z)
-            names = self._names(robot, "state", Z.shape[1])
-            for i, name in enumerate(names):
-                entity = self._path("plots/state", robot) + f"/{_esc(name)}"
-                if first:
-                    self._style(entity, name, SERIES_COLORS[i % len(SERIES_COLORS)])
-                self._scalars(entity, b.state_t, Z[:, i])
+            base = self._path("plots/state", robot)
+            for i, name in enumerate(self._names(robot, "state", Z.shape[1])):
+                color = SERIES_COLORS[i % len(SERIES_COLORS)]
+                self._scalars(f"{base}/{_esc(name)}", b.state_t, Z[:, i], name=name, color=color)
             speed = self._speed(robot, Z)
             if speed is not None:
                 entity = self._path("plots/speed", robot)
-                if first:
-                    self._style(entity, "speed", SERIES_COLORS[0])
-                self._scalars(entity, b.state_t, speed)
+                self._scalars(entity, b.state_t, speed, name="speed", color=SERIES_COLORS[0])
             idx = self._pos_index(robot)
             if Z.shape[1] > max(idx):
+                b.trail.append(Z[:, idx])
+                entity = self._path("map/robot", robot)
                 radius = self._world.robot_radius if self._world is not None else 0.0
+                self._once(
+                    entity,
+                    rr.Points2D.from_fields(
+                        colors=[ROBOT_COLOR],
+                        radii=[radius] if radius > 0 else _ui(5.0),
+                        labels=[robot] if self._multi else None,
+                    ),
+                )
                 self._rec.send_columns(
-                    self._path("map/robot", robot),
+                    entity,
                     indexes=[_times(b.state_t)],
                     columns=rr.Points2D.columns(positions=Z[:, idx]),
                 )
-                if first:
-                    self._rec.log(
-                        self._path("map/robot", robot),
-                        rr.Points2D.from_fields(
-                            colors=[ROBOT_COLOR],
-                            radii=[radius] if radius > 0 else _ui(5.0),
-                            labels=[robot] if self._multi else None,
-                        ),
-                        static=True,
-                    )
         if b.input_t:
-            U, LO, HI = np.vstack(b.input_u), np.vstack(b.input_lo), np.vstack(b.input_hi)
-            names = self._names(robot, "input", U.shape[1])
+            U = np.vstack(b.input_u)
+            LO, HI = np.vstack(b.input_lo), np.vstack(b.input_hi)
             base = self._path("plots/input", robot)
-            for i, name in enumerate(names):
+            for i, name in enumerate(self._names(robot, "input", U.shape[1])):
                 color = SERIES_COLORS[i % len(SERIES_COLORS)]
                 entity = f"{base}/{_esc(name)}"
-                if first:
-                    self._style(entity, name, color)
-                self._scalars(entity, b.input_t, U[:, i])
-                for suffix, B in (("_lo", LO), ("_hi", HI)):
-                    if B.shape[1] <= i or not np.isfinite(B[:, i]).any():
-                        continue
-                    col = np.where(np.isfinite(B[:, i]), B[:, i], np.nan)
-                    if first:
-                        self._style(f"{entity}{suffix}", f"{name}{suffix}", color, width=1.0)
-                    self._scalars(f"{entity}{suffix}", b.input_t, col)
+                self._scalars(entity, b.input_t, U[:, i], name=name, color=color)
+                for which, (suffix, B) in enumerate((("_lo", LO), ("_hi", HI))):
+                    col = self._bounds(robot, B, i, which)
+                    if col is not None:
+                        bound_color = (*color[:3], 150)
+                        self._scalars(
+                            entity + suffix,
+                            b.input_t,
+                            col,
+                            name=name + suffix,
+                            color=bound_color,
+                            width=1.0,
+                        )
         if b.step_t:
-            k_entity = self._path("plots/membership/k", robot)
-            tk_entity = self._path("plots/membership/target_k", robot)
-            st_entity = self._path("plots/solver/solve_time_ms", robot)
-            if first:
-                self._style(k_entity, "k", SERIES_COLORS[0], width=2.0)
-                self._style(tk_entity, "target k", BOUND_COLOR, width=1.0)
-                self._style(st_entity, "solve time [ms]", SERIES_COLORS[3])
-            self._scalars(k_entity, b.step_t, np.asarray(b.step_k, dtype=np.float64))
-            self._scalars(tk_entity, b.step_t, np.asarray(b.step_target_k, dtype=np.float64))
-            self._scalars(st_entity, b.step_t, np.asarray(b.step_solve_ms))
+            self._scalars(
+                self._path("plots/membership/k", robot),
+                b.step_t,
+                np.asarray(b.step_k, dtype=np.float64),
+                name="k",
+                color=SERIES_COLORS[0],
+                width=2.0,
+            )
+            self._scalars(
+                self._path("plots/membership/target_k", robot),
+                b.step_t,
+                np.asarray(b.step_target_k, dtype=np.float64),
+                name="target k",
+                color=BOUND_COLOR,
+                width=1.0,
+            )
+            self._scalars(
+                self._path("plots/solver/solve_time_ms", robot),
+                b.step_t,
+                np.asarray(b.step_solve_ms),
+                name="solve time [ms]",
+                color=SERIES_COLORS[3],
+            )
         if b.set_t:
             entity = self._path("map/active_set", robot)
-            if first:
-                self._rec.log(
-                    entity, rr.LineStrips2D.from_fields(colors=[ACTIVE_SET_COLOR], radii=_ui(2.0)), static=True
-                )
-            self._strips(entity, b.set_t, b.set_strips)
+            self._strips(entity, b.set_t, b.set_strips, color=ACTIVE_SET_COLOR, width=2.0)
         if b.pred_t:
             entity = self._path("map/prediction", robot)
-            if first:
-                self._rec.log(
-                    entity, rr.LineStrips2D.from_fields(colors=[PREDICTION_COLOR], radii=_ui(1.5)), static=True
-                )
-            self._strips(entity, b.pred_t, b.pred_strips)
+            self._strips(entity, b.pred_t, b.pred_strips, color=PREDICTION_COLOR, width=1.5)
         b.clear()
 
     def _flush(self) -> None:
+        self._buffered = 0
         for robot, b in self._robots.items():
             self._flush_robot(robot, b)
         self._flush_shared()
 
     def _flush_shared(self) -> None:
         if self._scen_t:
-            self._style("plots/scenario", "scenario", SERIES_COLORS[4], width=2.0)
-            self._scalars("plots/scenario", self._scen_t, np.asarray(self._scen_v, dtype=np.float64))
+            scen = np.asarray(self._scen_v, dtype=np.float64)
+            self._scalars(
+                "plots/scenario",
+                self._scen_t,
+                scen,
+                name="scenario",
+                color=SERIES_COLORS[4],
+                width=2.0,
+            )
         if self._active_obs_t:
             rows, labels = zip(*(self._obstacle_strips(s) for s in self._active_obs_s), strict=True)
-            self._rec.log(
+            self._strips(
                 "map/active_obstacles",
-                rr.LineStrips2D.from_fields(colors=[OBSTACLE_COLOR], radii=_ui(2.0)),
-                static=True,
+                self._active_obs_t,
+                rows,
+                color=OBSTACLE_COLOR,
+                width=2.0,
+                labels=labels,
             )
-            self._strips("map/active_obstacles", self._active_obs_t, rows, labels)
         if self._event_t:
             self._rec.send_columns(
                 "events",
@@ -682,7 +772,9 @@ class RerunRecorder(RecorderBase):
                     x_range=[lo[0] - pad, hi[0] + pad], y_range=[lo[1] - pad, hi[1] + pad]
                 )
         has_speed = any(
-            all(c in m.state_names for c in combo) for m in self._models.values() for combo in _SPEED_NAMES
+            all(c in m.state_names for c in combo)
+            for m in self._models.values()
+            for combo in _SPEED_NAMES
         )
         right: list[rrb.View | rrb.Container] = [
             rrb.TimeSeriesView(name="Inputs and bounds", origin="/plots/input"),

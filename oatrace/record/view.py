@@ -8,19 +8,36 @@ so what the viewer shows is exactly what ``oatrace check`` certified.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
 from pathlib import Path
+from urllib.parse import quote
 
+from oatrace.record.reader import iter_messages
 from oatrace.record.rerun_sink import RerunRecorder
-from oatrace.trace import Message, RunMeta, replay
+from oatrace.trace import Event, Message, RunMeta, replay
 
 
-def _read(mcap_path: str) -> tuple[RunMeta, Iterator[Message]]:
-    """(meta, typed messages) of an MCAP recording, through `oatrace.record.reader`."""
-    from oatrace.record import reader
+def _read(mcap_path: str) -> tuple[RunMeta, list[Message]]:
+    """(meta, typed messages) of an MCAP recording, through `oatrace.record.reader`.
 
-    rec = reader.read_recording(mcap_path)
-    return rec.meta, iter(rec.messages)
+    Problems the reader worked around (truncation, corrupt chunks, ...) are appended
+    as warning Events at t = 0, so the view says what it could not show.
+    """
+    contents = iter_messages(mcap_path)
+    info = contents.meta
+    seed = info.get("seed", "0")
+    meta = RunMeta(
+        experiment=info.get("experiment", Path(mcap_path).stem),
+        seed=int(seed) if seed.lstrip("-").isdigit() else 0,
+        config_toml=contents.config_toml or "",
+        config_hash=info.get("config_hash", ""),
+        description=info.get("description", ""),
+    )
+    messages = list(contents.messages)
+    messages += [
+        Event(t_ns=0, level="warning", kind=f"read_{p.kind}", text=p.text)
+        for p in contents.problems
+    ]
+    return meta, messages
 
 
 def view(
@@ -45,9 +62,16 @@ def view(
         out = str(src.with_suffix(".rrd"))
     meta, messages = _read(str(src))
     sink = RerunRecorder(out, spawn=spawn, serve_web=web)
-    replay(messages, meta, sink)
-    if web:
-        print(f"serving the rerun web viewer for {src.name} (gRPC {sink.web_uri}); Ctrl-C to stop")
+    if not web:
+        replay(messages, meta, sink)
+        return out
+    with sink:  # the gRPC server lives as long as the recording: block before close
+        sink.open(meta)
+        for msg in messages:
+            sink.write(msg)
+        sink.flush()
+        url = f"http://127.0.0.1:9090/?url={quote(sink.web_uri or '', safe=':/')}"
+        print(f"serving {src.name} in the rerun web viewer at {url} ; Ctrl-C to stop")
         try:
             while True:
                 time.sleep(1.0)

@@ -48,7 +48,7 @@ def write_report(path: str, out_dir: str) -> str:
     rec = load(path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (robot, model), = list(rec.models.items())[:1]
+    ((robot, model),) = list(rec.models.items())[:1]
     st, inp, steps = rec.states(robot), rec.inputs(robot), rec.steps(robot)
     px, py = (model.state_names[i] for i in model.position_index)
     pidx = tuple(model.position_index)
@@ -58,15 +58,27 @@ def write_report(path: str, out_dir: str) -> str:
     fig, ax = plt.subplots(figsize=(6.4, 7.2))
     if world is not None:
         lo, hi = world.lower, world.upper
-        ax.plot([lo[0], hi[0], hi[0], lo[0], lo[0]], [lo[1], lo[1], hi[1], hi[1], lo[1]], "k-", lw=1)
+        ax.plot(
+            [lo[0], hi[0], hi[0], lo[0], lo[0]], [lo[1], lo[1], hi[1], hi[1], lo[1]], "k-", lw=1
+        )
         styles = ["-", "--", ":", "-."]
         for o in world.obstacles:
             v = _polygon(o.H, o.g)
             v = np.vstack([v, v[:1]])
-            ls = styles[list(world.scenarios).index(o.scenario) % 4] if o.scenario in world.scenarios else "-"
+            ls = (
+                styles[list(world.scenarios).index(o.scenario) % 4]
+                if o.scenario in world.scenarios
+                else "-"
+            )
             ax.fill(v[:, 0], v[:, 1], color="tab:red", alpha=0.25)
             ax.plot(v[:, 0], v[:, 1], color="tab:red", ls=ls, lw=1.5)
-            ax.text(*v[:-1].mean(axis=0), f"{o.name}\n(O{o.scenario})", ha="center", va="center", fontsize=8)
+            ax.text(
+                *v[:-1].mean(axis=0),
+                f"{o.name}\n(O{o.scenario})",
+                ha="center",
+                va="center",
+                fontsize=8,
+            )
         ax.plot(*world.start[:2], "ko", ms=6, label="start")
         ax.plot(*world.goal[:2], "k*", ms=12, label="goal")
     used = set(zip(steps["family"], steps["k"], strict=True)) if len(steps) else set()
@@ -75,8 +87,14 @@ def write_report(path: str, out_dir: str) -> str:
         for s in sets:
             b = _ellipse(s.center, s.P, pidx)
             if (fam, s.index) in used:
-                ax.plot(b[:, 0], b[:, 1], color="tab:blue", lw=0.6, alpha=0.7,
-                        label="sets used" if first else None)
+                ax.plot(
+                    b[:, 0],
+                    b[:, 1],
+                    color="tab:blue",
+                    lw=0.6,
+                    alpha=0.7,
+                    label="sets used" if first else None,
+                )
                 first = False
             else:
                 ax.plot(b[:, 0], b[:, 1], color="tab:gray", lw=0.3, alpha=0.3)
@@ -146,7 +164,9 @@ def write_report(path: str, out_dir: str) -> str:
         "|---|---|---|---|---|",
     ]
     for c in res.certificates:
-        lines.append(f"| {c.name} | {c.verdict.value} | {c.margin:.3g} | {c.where or ''} | {c.reason} |")
+        lines.append(
+            f"| {c.name} | {c.verdict.value} | {c.margin:.3g} | {c.where or ''} | {c.reason} |"
+        )
     if res.problems:
         lines += ["", "Problems:", *[f"- {p}" for p in res.problems]]
     lines += [

@@ -22,8 +22,9 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-console = Console(stderr=False)
-err = Console(stderr=True)
+# Logs and CI captures are read as text: give them room instead of rich's 80-column default.
+console = Console(width=None if sys.stdout.isatty() else 160)
+err = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
 
 
 def _fail(msg: str, code: int = 2) -> typer.Exit:
@@ -52,10 +53,14 @@ def list_cmd(
 
 @app.command()
 def run(
-    name: Annotated[str, typer.Argument(help="Experiment name (experiments/NAME.toml) or a TOML path.")],
+    name: Annotated[
+        str, typer.Argument(help="Experiment name (experiments/NAME.toml) or a TOML path.")
+    ],
     out: Annotated[Path | None, typer.Option(help="Output MCAP path [runs/NAME.mcap].")] = None,
     seed: Annotated[int | None, typer.Option(help="Random seed (default: the config's).")] = None,
-    no_rrd: Annotated[bool, typer.Option("--no-rrd", help="Do not write the rerun .rrd view.")] = False,
+    no_rrd: Annotated[
+        bool, typer.Option("--no-rrd", help="Do not write the rerun .rrd view.")
+    ] = False,
     check: Annotated[bool, typer.Option(help="Check the recording after the run.")] = True,
 ) -> None:
     """Run an experiment, record it to MCAP (+ .rrd), and print the certificate verdicts.
@@ -88,25 +93,18 @@ def run(
 def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool):  # noqa: ANN001, ANN202
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from oatrace.core import DesignError
-    from oatrace.record import McapRecorder
-    from oatrace.sim import run_experiment
+    from oatrace.sim import prepare, run_prepared
     from oatrace.trace import FanoutRecorder
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    sinks = [McapRecorder(str(out))]
-    rrd_path = out.with_suffix(".rrd")
-    if rrd:
-        try:
-            from oatrace.record import RerunRecorder
-        except ImportError:
-            err.print("rerun-sdk is not installed (extra 'viewer'): writing no .rrd")
-        else:
-            sinks.append(RerunRecorder(str(rrd_path)))
     tasks: dict[str, int] = {}
     with Progress(
-        TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(), console=err, transient=True, disable=not err.is_terminal,
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=err,
+        transient=True,
+        disable=not err.is_terminal,
     ) as bar:
 
         def progress(done: int, total: int, text: str) -> None:
@@ -115,20 +113,36 @@ def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool):  # noqa: ANN001, AN
                 tasks[key] = bar.add_task(
                     "closed loop" if key == "run" else "offline sets", total=total
                 )
-            bar.update(tasks[key], completed=done, total=max(total, done),
-                       description="closed loop" if key == "run" else f"offline sets: {text}")
+            bar.update(
+                tasks[key],
+                completed=done,
+                total=max(total, done),
+                description="closed loop" if key == "run" else f"offline sets: {text}",
+            )
 
+        prep = prepare(cfg, progress=progress)  # DesignError here: nothing written yet
+        with FanoutRecorder(_sinks(out, rrd)) as rec:
+            return run_prepared(prep, rec, seed=seed, progress=progress)
+
+
+def _sinks(out: Path, rrd: bool) -> list:
+    from oatrace.record import McapRecorder
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sinks = [McapRecorder(str(out))]
+    if rrd:
         try:
-            with FanoutRecorder(sinks) as rec:
-                return run_experiment(cfg, rec, seed=seed, progress=progress)
-        except DesignError:
-            for p in (out, rrd_path):
-                p.unlink(missing_ok=True)
-            raise
+            from oatrace.record import RerunRecorder
+        except ImportError:
+            err.print("rerun-sdk is not installed (extra 'viewer'): writing no .rrd")
+        else:
+            sinks.append(RerunRecorder(str(out.with_suffix(".rrd"))))
+    return sinks
 
 
-def _check(paths: list[Path], json_out: Path | None, junit_out: Path | None,
-           expect: Path | None) -> None:
+def _check(
+    paths: list[Path], json_out: Path | None, junit_out: Path | None, expect: Path | None
+) -> None:
     from oatrace.analysis.check import (
         check_paths,
         compare_expect,
@@ -150,8 +164,9 @@ def _check(paths: list[Path], json_out: Path | None, junit_out: Path | None,
         except (OSError, ValueError, OatraceError) as e:
             raise _fail(f"cannot read expected verdicts {expect}: {e}") from None
     results = check_paths([str(p) for p in paths])
-    render_table(results, console)
-    if json_out is not None and str(json_out) == "-":
+    to_stdout = json_out is not None and str(json_out) == "-"
+    render_table(results, err if to_stdout else console)
+    if to_stdout:
         sys.stdout.write(to_json(results) + "\n")
     elif json_out is not None:
         json_out.write_text(to_json(results))
@@ -192,9 +207,13 @@ def check(
 @app.command()
 def view(
     path: Annotated[Path, typer.Argument(help="An MCAP recording.")],
-    rrd_out: Annotated[Path | None, typer.Option(help="Where to write the .rrd [beside the MCAP].")] = None,
+    rrd_out: Annotated[
+        Path | None, typer.Option(help="Where to write the .rrd [beside the MCAP].")
+    ] = None,
     spawn: Annotated[bool, typer.Option(help="Open the native rerun viewer.")] = False,
-    web: Annotated[bool, typer.Option(help="Serve the web viewer (blocks; Ctrl-C to stop).")] = False,
+    web: Annotated[
+        bool, typer.Option(help="Serve the web viewer (blocks; Ctrl-C to stop).")
+    ] = False,
 ) -> None:
     """Replay an MCAP recording through the rerun sink: write (or open, or serve) the view.
 
@@ -209,8 +228,9 @@ def view(
     except ImportError:
         raise _fail("rerun-sdk is not installed: pip install 'oatrace[viewer]'") from None
     try:
-        out = _view(str(path), rrd_out=None if rrd_out is None else str(rrd_out),
-                    spawn=spawn, web=web)
+        out = _view(
+            str(path), rrd_out=None if rrd_out is None else str(rrd_out), spawn=spawn, web=web
+        )
     except OatraceError as e:
         raise _fail(str(e)) from None
     if out:

@@ -24,7 +24,11 @@ def to_ns(t_s: float) -> int:
 
 def to_s(t_ns: int | npt.NDArray[np.int64]) -> float | FloatArray:
     """Integer nanoseconds -> seconds."""
-    return np.asarray(t_ns, dtype=np.float64) / NS_PER_S if not isinstance(t_ns, int) else t_ns / NS_PER_S
+    return (
+        np.asarray(t_ns, dtype=np.float64) / NS_PER_S
+        if not isinstance(t_ns, int)
+        else t_ns / NS_PER_S
+    )
 
 
 class SolveStatus(Enum):

@@ -47,9 +47,13 @@ from oatrace.trace import (
     topic,
 )
 
-__all__ = ["McapRecorder", "foxglove_descriptor_set", "run_metadata"]
+__all__ = ["CHANNEL_METADATA", "McapRecorder", "foxglove_descriptor_set", "run_metadata"]
 
 _ENCODING = "protobuf"
+CHANNEL_METADATA = "oatrace.channel"
+"""Metadata records of this name (id, topic, schema, encoding) repeat each channel record
+outside the chunks: a lost chunk then does not orphan the later messages of the channels
+it defined (the reader maps them from these records)."""
 _ELLIPSE_POINTS = 64
 _VERSIONED_PACKAGES = ("numpy", "scipy", "protobuf", "mcap", "zstandard", "pandas")
 
@@ -150,6 +154,9 @@ class McapRecorder(RecorderBase):
 
     # -- lifecycle -------------------------------------------------------------------
 
+    def __enter__(self) -> McapRecorder:
+        return self
+
     def open(self, meta: RunMeta) -> None:
         if self._writer is not None or self._closed:
             raise RuntimeError("McapRecorder.open() called twice")
@@ -218,9 +225,14 @@ class McapRecorder(RecorderBase):
             sid = self._schemas[schema] = self._writer.register_schema(
                 name=schema, encoding=_ENCODING, data=schema_data
             )
-        return self._writer.register_channel(
+        cid = self._writer.register_channel(
             topic=topic_name, message_encoding=_ENCODING, schema_id=sid
         )
+        self._writer.add_metadata(
+            CHANNEL_METADATA,
+            {"id": str(cid), "topic": topic_name, "schema": schema, "encoding": _ENCODING},
+        )
+        return cid
 
     def _write_raw(self, topic_name: str, cls: type, log_time: int, data: bytes) -> None:
         """Write already-serialized bytes of the protobuf class ``cls`` on ``topic_name``."""

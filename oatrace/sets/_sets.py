@@ -31,7 +31,7 @@ class Ellipsoid:
         return self.level(z) <= 1.0 + tol
 
     def boundary_2d(self, idx: tuple[int, int] = (0, 1), n: int = 64) -> FloatArray:
-        """(n, 2) points of the boundary of the projection on coordinates idx: c + chol(P) [cos, sin]."""
+        """(n, 2) boundary points of the projection on coordinates idx: c + chol(P) [cos, sin]."""
         i = list(idx)
         L = np.linalg.cholesky(self.P[np.ix_(i, i)])
         t = np.linspace(0.0, 2.0 * np.pi, n)

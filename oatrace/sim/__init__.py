@@ -7,17 +7,29 @@ from oatrace.sim.experiment import (
     load_experiment,
     parse_experiment,
 )
-from oatrace.sim.loop import ROBOT, RunSummary, ball_disturbance, run_experiment, run_meta
+from oatrace.sim.loop import (
+    ROBOT,
+    Prepared,
+    RunSummary,
+    ball_disturbance,
+    prepare,
+    run_experiment,
+    run_meta,
+    run_prepared,
+)
 
 __all__ = [
     "ROBOT",
     "ExperimentConfig",
+    "Prepared",
     "RunSummary",
     "ball_disturbance",
     "describe",
     "list_experiments",
     "load_experiment",
     "parse_experiment",
+    "prepare",
     "run_experiment",
     "run_meta",
+    "run_prepared",
 ]

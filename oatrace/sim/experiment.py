@@ -219,8 +219,13 @@ def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
     if np.any(np.abs(goal[2:]) > 0):
         raise ConfigError("world.goal must be at rest (zero velocity)")
     world = WorldConfig(
-        env_lo=lo, env_hi=hi, start=start, goal=goal, robot_radius=radius,
-        obstacles=obstacles, scenarios=scenarios,
+        env_lo=lo,
+        env_hi=hi,
+        start=start,
+        goal=goal,
+        robot_radius=radius,
+        obstacles=obstacles,
+        scenarios=scenarios,
     )
     ctrl = raw.get("controller", {})
     if not isinstance(ctrl, dict):
@@ -234,9 +239,15 @@ def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
                 f"controller.R_u must be positive definite; eigenvalues {np.linalg.eigvalsh(R)}"
             )
     return ExperimentConfig(
-        name=str(exp["name"]), description=str(exp.get("description", "")), seed=seed,
-        controller=controller, model=model, world=world, sim=sim,
-        controller_params=dict(ctrl), source=text,
+        name=str(exp["name"]),
+        description=str(exp.get("description", "")),
+        seed=seed,
+        controller=controller,
+        model=model,
+        world=world,
+        sim=sim,
+        controller_params=dict(ctrl),
+        source=text,
     )
 
 

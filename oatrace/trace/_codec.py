@@ -19,14 +19,17 @@ SCHEMA_MAJOR = 1
 def _mat(a: FloatArray | None) -> pb.Matrix | None:
     if a is None:
         return None
-    a = np.atleast_2d(np.asarray(a, dtype=np.float64))
-    return pb.Matrix(rows=a.shape[0], cols=a.shape[1], data=a.ravel().tolist())
+    a = np.asarray(a, dtype=np.float64)
+    ndim = 1 if a.ndim <= 1 else 2
+    a = np.atleast_2d(a)
+    return pb.Matrix(rows=a.shape[0], cols=a.shape[1], data=a.ravel().tolist(), ndim=ndim)
 
 
 def _unmat(x: pb.Matrix) -> FloatArray | None:
     if x.rows == 0 and x.cols == 0:
         return None
-    return np.asarray(x.data, dtype=np.float64).reshape(x.rows, x.cols)
+    a = np.asarray(x.data, dtype=np.float64)
+    return a if x.ndim == 1 else a.reshape(x.rows, x.cols)
 
 
 def _named(d: dict[str, FloatArray]) -> list[pb.NamedArray]:

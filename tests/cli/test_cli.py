@@ -1,4 +1,4 @@
-"""The command line as a user meets it: exit codes, one-line errors, nothing written on bad input."""
+"""The command line as a user meets it: exit codes, one-line errors, nothing written."""
 
 from __future__ import annotations
 
@@ -33,8 +33,12 @@ def test_list_shows_descriptions(monkeypatch):
     ("text", "needle"),
     [
         ("[experiment\nname='x'", "malformed TOML"),
-        ((ROOT / "tests/data/small.toml").read_text().replace("start = [6.5, 1.5", "start = [4.0, 4.0"),
-         "inside obstacle"),
+        (
+            (ROOT / "tests/data/small.toml")
+            .read_text()
+            .replace("start = [6.5, 1.5", "start = [4.0, 4.0"),
+            "inside obstacle",
+        ),
     ],
 )
 def test_run_bad_config_exit_2_nothing_written(tmp_path, monkeypatch, text, needle):
@@ -91,6 +95,8 @@ def test_run_small_end_to_end(tmp_path, monkeypatch, small_cfg):
     pytest.importorskip("cvxpy")
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "small.mcap"
-    r = runner.invoke(app, ["run", str(ROOT / "tests/data/small.toml"), "--out", str(out), "--no-rrd"])
+    r = runner.invoke(
+        app, ["run", str(ROOT / "tests/data/small.toml"), "--out", str(out), "--no-rrd"]
+    )
     assert r.exit_code == 0, r.output
     assert out.exists() and "holds" in r.output

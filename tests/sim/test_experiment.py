@@ -28,11 +28,16 @@ def test_good_config_values():
     ("edit", "needle"),
     [
         (lambda s: s.replace("[model]", "[model"), "malformed TOML"),
-        (lambda s: s.replace("beta = 0.01", "beta = 0.01\nR_u = [[1.0, 2.0], [2.0, 1.0]]"),
-         "positive definite"),
+        (
+            lambda s: s.replace("beta = 0.01", "beta = 0.01\nR_u = [[1.0, 2.0], [2.0, 1.0]]"),
+            "positive definite",
+        ),
         (lambda s: s.replace("start = [6.5, 1.5", "start = [4.0, 4.0"), "inside obstacle"),
         (lambda s: s.replace("dt = 0.5", "dt = -0.5"), "model.dt"),
-        (lambda s: s.replace("box = [3.0, 5.0, 3.0, 5.0]", "box = [5.0, 3.0, 3.0, 5.0]"), "lo < hi"),
+        (
+            lambda s: s.replace("box = [3.0, 5.0, 3.0, 5.0]", "box = [5.0, 3.0, 3.0, 5.0]"),
+            "lo < hi",
+        ),
         (lambda s: s.replace("duration_s = 200.0", "duration_s = 200.0\nspeed = 3"), "unknown key"),
         (lambda s: s.replace('controller = "settheoretic-lti"', 'controller = "nope"'), "unknown"),
         (lambda s: s.replace("start = [6.5, 1.5", "start = [60.5, 1.5"), "outside the environment"),

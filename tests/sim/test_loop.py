@@ -22,8 +22,18 @@ def _data(rec: MemoryRecorder) -> list:
     out = []
     for m in rec.messages:
         if isinstance(m, ControllerStep):
-            out.append((m.t_ns, m.mode, m.family, m.k, m.target_k, m.stats.status,
-                        m.stats.iterations, {k: v.tolist() for k, v in m.decision.items()}))
+            out.append(
+                (
+                    m.t_ns,
+                    m.mode,
+                    m.family,
+                    m.k,
+                    m.target_k,
+                    m.stats.status,
+                    m.stats.iterations,
+                    {k: v.tolist() for k, v in m.decision.items()},
+                )
+            )
         elif hasattr(m, "z"):
             out.append((m.t_ns, m.z.tolist()))
         elif hasattr(m, "u"):
@@ -48,7 +58,15 @@ def test_run_reaches_terminal_set_and_records_everything(small_run):
     assert meta.experiment == "small" and meta.config_toml
     assert summary.reached_terminal_at is not None and summary.fallbacks == 0
     kinds = {type(m).__name__ for m in msgs}
-    assert {"ModelInfo", "World", "EllipsoidSet", "State", "Input", "ControllerStep", "Event"} <= kinds
+    assert {
+        "ModelInfo",
+        "World",
+        "EllipsoidSet",
+        "State",
+        "Input",
+        "ControllerStep",
+        "Event",
+    } <= kinds
     model = next(m for m in msgs if isinstance(m, ModelInfo))
     assert model.state_names == ("x", "y", "vx", "vy")
     steps = [m for m in msgs if isinstance(m, ControllerStep)]
@@ -69,13 +87,13 @@ def test_forced_solver_failure_is_logged_and_fallback_applied(small_cfg):
     ev = [e for e in rec.of_type(Event) if e.kind == "solver_failure"]
     assert len(ev) == 2 and summary.fallbacks == 2
 
-    from oatrace.analysis.check import check_recording
     from oatrace.analysis.certificates import Verdict
+    from oatrace.analysis.check import check_recording
     from oatrace.record.reader import recording_from_messages
 
     res = check_recording(recording_from_messages(rec.messages, {}, None))
     verdicts = {c.name: c.verdict for c in res.certificates}
-    assert verdicts["feasibility.solver_status"] is Verdict.VIOLATED
+    assert verdicts["solver_status"] is Verdict.VIOLATED
     # the fallback law kept every constraint: only the solver failure is flagged
-    assert verdicts["constraints.input_bounds"] is Verdict.HOLDS
-    assert verdicts["constraints.obstacle_clearance"] is Verdict.HOLDS
+    assert verdicts["input_bounds"] is Verdict.HOLDS
+    assert verdicts["obstacle_clearance"] is Verdict.HOLDS

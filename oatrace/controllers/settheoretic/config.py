@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -51,31 +52,53 @@ class SetTheoreticConfig:
     nested: bool = True
     """Impose T_{k-1} subset of T_k (W_xx >= Q_prev) in the one-step recursion."""
 
+    position_weight: float = 0.0
+    """Extra weight w >= 0 of the position volume: the one-step sets maximise
+    log det W_xx + w log det W_pp (pp = position block); 0 is the SPEC's W-form objective."""
+
     solver: str = "fast"
     """Online solver: "fast" (exact closed-form QP, qp_fast) or "cvxpy" (LMI (56)-(57))."""
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SetTheoreticConfig:
+        """Build from a TOML ``[controller]`` table; unknown keys are one clear error."""
+        known = {f.name for f in fields(cls)}
+        extra = sorted(set(d) - known)
+        if extra:
+            raise ConfigError(f"[controller]: unknown key(s) {extra}; known: {sorted(known)}")
+        try:
+            return cls(**d)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"[controller]: {e}") from None
 
     def __post_init__(self) -> None:
         R = np.asarray(self.R_u, dtype=float)
         object.__setattr__(self, "R_u", R)
         if not 0.0 < self.lam < 1.0:
-            raise ConfigError(f"settheoretic.lam must lie in (0, 1), got {self.lam}")
+            raise ConfigError(f"controller.lam must lie in (0, 1), got {self.lam}")
         if not 0.0 < self.terminal_lam < 1.0:
-            raise ConfigError(f"settheoretic.terminal_lam must lie in (0, 1), got {self.terminal_lam}")
+            raise ConfigError(
+                f"controller.terminal_lam must lie in (0, 1), got {self.terminal_lam}"
+            )
         if int(self.max_sets) != self.max_sets or self.max_sets < 2:
-            raise ConfigError(f"settheoretic.max_sets must be an integer >= 2, got {self.max_sets}")
+            raise ConfigError(f"controller.max_sets must be an integer >= 2, got {self.max_sets}")
         if not self.saturation_tol > 0.0:
-            raise ConfigError(f"settheoretic.saturation_tol must be > 0, got {self.saturation_tol}")
+            raise ConfigError(f"controller.saturation_tol must be > 0, got {self.saturation_tol}")
         if not 0.0 < self.shrink < 1.0:
-            raise ConfigError(f"settheoretic.shrink must lie in (0, 1), got {self.shrink}")
+            raise ConfigError(f"controller.shrink must lie in (0, 1), got {self.shrink}")
         if not self.alpha > 0.0:
-            raise ConfigError(f"settheoretic.alpha must be > 0, got {self.alpha}")
+            raise ConfigError(f"controller.alpha must be > 0, got {self.alpha}")
         if not self.beta >= 0.0:
-            raise ConfigError(f"settheoretic.beta must be >= 0, got {self.beta}")
+            raise ConfigError(f"controller.beta must be >= 0, got {self.beta}")
         if R.ndim != 2 or R.shape[0] != R.shape[1]:
-            raise ConfigError(f"settheoretic.R_u must be a square matrix, got shape {R.shape}")
+            raise ConfigError(f"controller.R_u must be a square matrix, got shape {R.shape}")
         if not np.allclose(R, R.T, atol=1e-12) or np.linalg.eigvalsh(0.5 * (R + R.T))[0] <= 0:
-            raise ConfigError("settheoretic.R_u must be symmetric positive definite")
+            raise ConfigError("controller.R_u must be symmetric positive definite")
         if not self.design_tol > 0.0:
-            raise ConfigError(f"settheoretic.design_tol must be > 0, got {self.design_tol}")
+            raise ConfigError(f"controller.design_tol must be > 0, got {self.design_tol}")
+        if not self.position_weight >= 0.0:
+            raise ConfigError(
+                f"controller.position_weight must be >= 0, got {self.position_weight}"
+            )
         if self.solver not in _SOLVERS:
-            raise ConfigError(f"settheoretic.solver must be one of {_SOLVERS}, got {self.solver!r}")
+            raise ConfigError(f"controller.solver must be one of {_SOLVERS}, got {self.solver!r}")

@@ -28,6 +28,8 @@ import numpy as np
 
 from oatrace.core import DesignError, FloatArray, SolverStats, SolveStatus
 
+_DESIGN_OPTS = {"tol_feas": 1e-9, "tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9}
+
 
 def _cp():
     import cvxpy as cp
@@ -93,7 +95,7 @@ def solve_rpi(
     prob = cp.Problem(cp.Maximize(cp.log_det(Q)), cons)
     t0 = time.perf_counter()
     try:
-        prob.solve(solver="CLARABEL")
+        prob.solve(solver="CLARABEL", **_DESIGN_OPTS)
     except Exception as exc:  # noqa: BLE001 - solver failures become DesignError
         raise DesignError(f"RPI design failed in the solver: {exc}") from exc
     dt = time.perf_counter() - t0
@@ -120,6 +122,8 @@ class OneStepProblem:
         n_halfspaces: int,
         nested: bool,
         margin: float = 0.0,
+        position_index: tuple[int, ...] | None = None,
+        position_weight: float = 0.0,
     ) -> None:
         cp = _cp()
         n, m = B.shape
@@ -130,11 +134,13 @@ class OneStepProblem:
         Qp = cp.Parameter((n, n), symmetric=True, name="Q_prev")
         self.S = [cp.Parameter((n, n), symmetric=True, name=f"S{i}") for i in range(n_halfspaces)]
         self.rhs = [cp.Parameter(nonneg=True, name=f"r2_{i}") for i in range(n_halfspaces)]
+        self.lam = cp.Parameter(nonneg=True, name="lam", value=lam)
+        self.one_minus_lam = cp.Parameter(nonneg=True, name="one_minus_lam", value=1 - lam)
         MW = M @ W
         lmi = cp.bmat(
             [
-                [lam * W, np.zeros((n + m, q)), MW.T],
-                [np.zeros((q, n + m)), (1 - lam) * np.eye(q), G.T],
+                [self.lam * W, np.zeros((n + m, q)), MW.T],
+                [np.zeros((q, n + m)), self.one_minus_lam * np.eye(q), G.T],
                 [MW, G, Qp],
             ]
         )
@@ -147,24 +153,34 @@ class OneStepProblem:
         if nested:
             cons.append(_sym(Wxx - Qp) >> 0)
         self.W, self.Q_prev = W, Qp
-        self.problem = cp.Problem(cp.Maximize(cp.log_det(Wxx)), cons)
+        objective = cp.log_det(Wxx)
+        if position_weight > 0 and position_index is not None:
+            pi = list(position_index)
+            objective = objective + position_weight * cp.log_det(W[pi, :][:, pi])
+        self.problem = cp.Problem(cp.Maximize(objective), cons)
         assert self.problem.is_dcp(dpp=True)
 
-    def solve(self, Q_prev: FloatArray, h_rows: FloatArray, r: FloatArray) -> tuple[FloatArray, float]:
+    def solve(
+        self, Q_prev: FloatArray, h_rows: FloatArray, r: FloatArray, lam: float
+    ) -> tuple[FloatArray, float]:
         """Returns (W (n+m, n+m), solve time [s]); raises DesignError when infeasible."""
+        self.lam.value = lam
+        self.one_minus_lam.value = 1.0 - lam
         self.Q_prev.value = 0.5 * (Q_prev + Q_prev.T)
         for S, r2, h, ri in zip(self.S, self.rhs, h_rows, r, strict=True):
             S.value = np.outer(h, h)
             r2.value = float(ri) ** 2 * (1 - 1e-9)
         t0 = time.perf_counter()
         try:
-            self.problem.solve(solver="CLARABEL")
+            self.problem.solve(solver="CLARABEL", **_DESIGN_OPTS)
         except Exception as exc:  # noqa: BLE001
             raise DesignError(f"one-step set design failed in the solver: {exc}") from exc
         dt = time.perf_counter() - t0
         st = _status(self.problem.status)
         if st not in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE) or self.W.value is None:
-            raise DesignError(f"one-step set design infeasible (solver status {self.problem.status})")
+            raise DesignError(
+                f"one-step set design infeasible (solver status {self.problem.status})"
+            )
         W = self.W.value
         return 0.5 * (W + W.T), dt
 
@@ -206,7 +222,7 @@ class LmiOnline:
         R_u: FloatArray,
         u_lower: FloatArray,
         u_upper: FloatArray,
-        tol: float = 1e-10,
+        tol: float = 1e-8,
     ) -> None:
         cp = _cp()
         self.n, self.m = n, m
@@ -229,7 +245,9 @@ class LmiOnline:
             tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=1e-8, max_iter=200
         )
 
-    def solve(self, data: OnlineData, z: FloatArray) -> tuple[FloatArray, float, float, SolverStats]:
+    def solve(
+        self, data: OnlineData, z: FloatArray
+    ) -> tuple[FloatArray, float, float, SolverStats]:
         """Returns (u, gamma_z, gamma_u, stats)."""
         n = self.n
         x = z - data.center
@@ -250,7 +268,12 @@ class LmiOnline:
         stats = SolverStats("cvxpy-clarabel", st, iters, dt, obj)
         if self.u.value is None:
             return np.full(self.m, np.nan), np.nan, np.nan, stats
-        return np.array(self.u.value, dtype=float), float(self.gz.value), float(self.gu.value), stats
+        return (
+            np.array(self.u.value, dtype=float),
+            float(self.gz.value),
+            float(self.gu.value),
+            stats,
+        )
 
 
 def solve_online_clarabel(

@@ -98,7 +98,9 @@ def level_and_selector(s: FastSet, z) -> tuple[float, float, float]:
     return lvl, us1, us2
 
 
-def solve(s: FastSet, z, level_tol: float = 1e-9) -> tuple[tuple[float, float], float, SolveStatus, int]:
+def solve(
+    s: FastSet, z, level_tol: float = 1e-9
+) -> tuple[tuple[float, float], float, SolveStatus, int]:
     """Exact optimum of the online program: returns ((u1, u2), objective, status, iterations).
 
     z: state (sequence of n floats). status INFEASIBLE when the level of z exceeds 1 + level_tol.
@@ -183,12 +185,12 @@ def solve(s: FastSet, z, level_tol: float = 1e-9) -> tuple[tuple[float, float], 
         if fixed == 0:
             ei = bval - us1
             hii, hij, hjj = h11, h12, h22
-            rii, rij, rjj = r11, r12, r22
+            rij, rjj = r12, r22
             usj, loj, hij_box = us2, lo2, hi2
         else:
             ei = bval - us2
             hii, hij, hjj = h22, h12, h11
-            rii, rij, rjj = r22, r12, r11
+            rij, rjj = r12, r11
             usj, loj, hij_box = us1, lo1, hi1
         # ellipse slice in e_j: hjj e_j^2 + 2 hij ei e_j + hii ei^2 - rho2 <= 0
         disc = (hij * ei) ** 2 - hjj * (hii * ei * ei - rho2)

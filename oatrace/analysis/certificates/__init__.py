@@ -1,0 +1,60 @@
+"""Certificates: pure functions ``(Recording) -> Certificate`` recomputed from the raw data.
+
+Nothing here imports the controllers, the simulation, the set library or any solver:
+each certificate re-derives its verdict from the recorded states, inputs, obstacles,
+set parameters and solver outputs, and never trusts a logged verdict or flag.
+
+``ALL_CERTIFICATES`` is a plain tuple (no registry filled by importing), in the order
+the CLI shows them. Groups (SPEC §5): constraints (`input_bounds`, `state_bounds`,
+`obstacle_clearance`), set membership (`membership_claims`, `membership_successor`),
+UUB (`uub`), feasibility (`online_feasibility`, `solver_status`, `offline_sets`).
+"""
+
+from oatrace.analysis.certificates._verdict import (
+    DEFAULT_TOL,
+    MAX_TOL,
+    Certificate,
+    Verdict,
+)
+from oatrace.analysis.certificates.constraints import (
+    input_bounds,
+    obstacle_clearance,
+    state_bounds,
+)
+from oatrace.analysis.certificates.feasibility import (
+    offline_sets,
+    online_feasibility,
+    solver_status,
+)
+from oatrace.analysis.certificates.membership import membership_claims, membership_successor
+from oatrace.analysis.certificates.uub import uub
+
+ALL_CERTIFICATES = (
+    input_bounds,
+    state_bounds,
+    obstacle_clearance,
+    membership_claims,
+    membership_successor,
+    uub,
+    online_feasibility,
+    solver_status,
+    offline_sets,
+)
+"""Every certificate, in display order; each is ``(rec: Recording) -> Certificate``."""
+
+__all__ = [
+    "ALL_CERTIFICATES",
+    "DEFAULT_TOL",
+    "MAX_TOL",
+    "Certificate",
+    "Verdict",
+    "input_bounds",
+    "membership_claims",
+    "membership_successor",
+    "obstacle_clearance",
+    "offline_sets",
+    "online_feasibility",
+    "solver_status",
+    "state_bounds",
+    "uub",
+]

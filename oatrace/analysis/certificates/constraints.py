@@ -1,0 +1,273 @@
+"""Constraint satisfaction at every sample and between samples (SPEC §5, first bullet).
+
+- `input_bounds`: lower <= u <= upper for the bounds recorded with each input AND the
+  model's box u_lower <= u <= u_upper.
+- `state_bounds`: state_H z <= state_g (e.g. the speed box) and the environment box
+  lower <= p <= upper on the planar position p (the robot's centre).
+- `obstacle_clearance`: signed distance from the position to every obstacle of the
+  scenario in force, minus the robot radius, at the samples AND along the straight
+  segment between consecutive samples.
+
+Slacks are in the constraint's units (m/s^2, m/s, m); a check holds when the slack is
+>= -tol. Non-finite recorded values count as violations.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from oatrace.analysis.certificates._common import (
+    check_tol,
+    fmt_num,
+    fmt_t,
+    in_force_mask,
+    input_matrices,
+    make,
+    obstacles,
+    period_index,
+    robots,
+    scenario_schedule,
+    state_matrix,
+    vec,
+)
+from oatrace.analysis.certificates._verdict import Certificate, inconclusive
+
+__all__ = ["input_bounds", "obstacle_clearance", "state_bounds"]
+
+
+def _rowwise_worst(S: np.ndarray, labels: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-row minimum slack (NaN -> -inf) and the label of the constraint attaining it."""
+    S = np.where(np.isnan(S), -np.inf, S)
+    j = np.argmin(S, axis=1)
+    return S[np.arange(S.shape[0]), j], np.asarray(labels, dtype=object)[j]
+
+
+def _worst_row(ev: pd.DataFrame, col: str = "slack") -> pd.Series:
+    return ev.iloc[int(np.argmin(ev[col].to_numpy()))]
+
+
+def _row_label(h: np.ndarray, b: float, names: tuple[str, ...]) -> str:
+    terms = []
+    for coef, nm in zip(h, names, strict=False):
+        if coef == 0:
+            continue
+        if coef == 1:
+            terms.append(f"+{nm}")
+        elif coef == -1:
+            terms.append(f"-{nm}")
+        else:
+            terms.append(f"{coef:+.3g}*{nm}")
+    lhs = "".join(terms).lstrip("+") or "0"
+    return f"{lhs} <= {b:.6g}"
+
+
+def input_bounds(rec: Any) -> Certificate:
+    """Every recorded input within the bounds recorded with it and within the model's box."""
+    name = "input_bounds"
+    tol = check_tol(rec)
+    frames: list[pd.DataFrame] = []
+    notes: list[str] = []
+    for robot in robots(rec):
+        d = input_matrices(rec, robot)
+        if d is None:
+            continue
+        t_ns, t, U, lo, hi, names = d
+        model = (rec.models or {}).get(robot)
+        cols: list[np.ndarray] = []
+        labels: list[str] = []
+        if lo is not None and hi is not None:
+            cols += [U - lo, hi - U]
+            labels += [f"{n} >= recorded lower" for n in names]
+            labels += [f"{n} <= recorded upper" for n in names]
+        else:
+            notes.append(f"{robot}: no bounds recorded with the inputs")
+        if model is not None and vec(model.u_lower).size == U.shape[1]:
+            ul, uu = vec(model.u_lower), vec(model.u_upper)
+            cols += [U - ul[None, :], uu[None, :] - U]
+            labels += [f"{n} >= {v:.6g} (model)" for n, v in zip(names, ul, strict=True)]
+            labels += [f"{n} <= {v:.6g} (model)" for n, v in zip(names, uu, strict=True)]
+        else:
+            notes.append(f"{robot}: no model input box")
+        if not cols:
+            continue
+        slack, which = _rowwise_worst(np.hstack(cols), labels)
+        frames.append(pd.DataFrame({"t": t, "t_ns": t_ns, "robot": robot, "slack": slack,
+                                    "constraint": which}))
+    if not frames:
+        return inconclusive(name, "no inputs with bounds to check" + _notes(notes))
+    ev = pd.concat(frames, ignore_index=True)
+    w = _worst_row(ev)
+    where = f"{fmt_t(w['t'])} robot {w['robot']} {w['constraint']}"
+    n_bad = int(np.sum(ev["slack"].to_numpy() < -tol))
+    return make(
+        name, float(w['slack']), tol, where,
+        f"{len(ev)} inputs within their bounds (worst slack {fmt_num(w['slack'])})" + _notes(notes),
+        f"{n_bad} of {len(ev)} inputs out of bounds; worst {w['constraint']} by "
+        f"{fmt_num(-w['slack'])} at {fmt_t(w['t'])}",
+        ev,
+    )
+
+
+def state_bounds(rec: Any) -> Certificate:
+    """state_H z <= state_g and the environment box on the position, at every sample."""
+    name = "state_bounds"
+    tol = check_tol(rec)
+    world = getattr(rec, "world", None)
+    frames: list[pd.DataFrame] = []
+    notes: list[str] = []
+    for robot in robots(rec):
+        d = state_matrix(rec, robot)
+        if d is None:
+            continue
+        t_ns, t, Z, names = d
+        model = (rec.models or {}).get(robot)
+        cols: list[np.ndarray] = []
+        labels: list[str] = []
+        if model is not None and model.state_H is not None and np.size(model.state_H):
+            H = np.atleast_2d(np.asarray(model.state_H, dtype=np.float64))
+            g = vec(model.state_g)
+            cols.append(g[None, :] - Z @ H.T)
+            labels += [_row_label(H[i], g[i], names) for i in range(H.shape[0])]
+        else:
+            notes.append(f"{robot}: no state constraints recorded")
+        pos = _position_index(model, names)
+        if world is not None and pos is not None:
+            lo, hi = vec(world.lower), vec(world.upper)
+            Pm = Z[:, list(pos)]
+            if lo.size == len(pos):
+                cols += [Pm - lo[None, :], hi[None, :] - Pm]
+                labels += [f"{names[i]} >= {v:.6g} (env)" for i, v in zip(pos, lo, strict=True)]
+                labels += [f"{names[i]} <= {v:.6g} (env)" for i, v in zip(pos, hi, strict=True)]
+        else:
+            notes.append(f"{robot}: no environment box")
+        if not cols:
+            continue
+        slack, which = _rowwise_worst(np.hstack(cols), labels)
+        frames.append(pd.DataFrame({"t": t, "t_ns": t_ns, "robot": robot, "slack": slack,
+                                    "constraint": which}))
+    if not frames:
+        return inconclusive(name, "no states with constraints to check" + _notes(notes))
+    ev = pd.concat(frames, ignore_index=True)
+    w = _worst_row(ev)
+    where = f"{fmt_t(w['t'])} robot {w['robot']} {w['constraint']}"
+    n_bad = int(np.sum(ev["slack"].to_numpy() < -tol))
+    return make(
+        name, float(w['slack']), tol, where,
+        f"{len(ev)} states within the state and environment bounds "
+        f"(worst slack {fmt_num(w['slack'])})" + _notes(notes),
+        f"{n_bad} of {len(ev)} states out of bounds; worst {w['constraint']} by "
+        f"{fmt_num(-w['slack'])} at {fmt_t(w['t'])}",
+        ev,
+    )
+
+
+def obstacle_clearance(rec: Any) -> Certificate:
+    """Signed distance to every obstacle of the scenario in force minus the robot radius.
+
+    At sample i the scenarios in force at t_{i-1} and t_i apply (so the sample at which
+    the scenario changes is checked against both); along the straight segment
+    p_i -> p_{i+1} every scenario in force during [t_i, t_{i+1}] applies. The segment
+    distance is exact (segment-convex-polygon) and negative when the segment enters the
+    obstacle: that catches a path that cuts a corner between two clear samples. (The
+    straight segment is the path between samples that this certificate certifies.)
+    """
+    name = "obstacle_clearance"
+    tol = check_tol(rec)
+    world = getattr(rec, "world", None)
+    if world is None:
+        return inconclusive(name, "no world (obstacles) recorded")
+    polys = obstacles(world)
+    if not polys:
+        return inconclusive(name, "the world has no obstacles")
+    r = float(world.robot_radius)
+    starts, scen = scenario_schedule(rec)
+    frames: list[pd.DataFrame] = []
+    for robot in robots(rec):
+        d = state_matrix(rec, robot)
+        if d is None:
+            continue
+        t_ns, t, Z, names = d
+        pos = _position_index((rec.models or {}).get(robot), names)
+        if pos is None or len(pos) != 2:
+            continue
+        P = Z[:, list(pos)]
+        N = len(P)
+        idx = period_index(starts, t_ns)
+        lo_s = np.concatenate([idx[:1], idx[:-1]])
+        s_clr = np.full(N, np.inf)
+        s_obs = np.full(N, "", dtype=object)
+        g_clr = np.full(N, np.nan)
+        g_obs = np.full(N, "", dtype=object)
+        g_clr[: N - 1] = np.inf
+        for poly in polys:
+            m = in_force_mask(scen, lo_s, idx, poly.scenario)
+            if m.any():
+                dist = poly.signed_distance(P[m]) - r
+                dist = np.where(np.isnan(dist), -np.inf, dist)
+                sub = s_clr[m]
+                better = dist < sub
+                sub[better] = dist[better]
+                s_clr[m] = sub
+                o = s_obs[m]
+                o[better] = poly.name
+                s_obs[m] = o
+            if N > 1:
+                mg = in_force_mask(scen, idx[:-1], idx[1:], poly.scenario)
+                if mg.any():
+                    rows = np.flatnonzero(mg)
+                    dist = poly.segment_signed_distance(P[rows], P[rows + 1]) - r
+                    dist = np.where(np.isnan(dist), -np.inf, dist)
+                    better = dist < g_clr[rows]
+                    g_clr[rows[better]] = dist[better]
+                    g_obs[rows[better]] = poly.name
+        frames.append(pd.DataFrame({
+            "t": t, "t_ns": t_ns, "robot": robot,
+            "clearance": s_clr, "obstacle": s_obs,
+            "segment_clearance": g_clr, "segment_obstacle": g_obs,
+        }))
+    if not frames:
+        return inconclusive(name, "no planar positions recorded")
+    ev = pd.concat(frames, ignore_index=True)
+    cs = ev["clearance"].to_numpy()
+    cg = np.nan_to_num(ev["segment_clearance"].to_numpy(), nan=np.inf)
+    i_s, i_g = int(np.argmin(cs)), int(np.argmin(cg))
+    worst_s, worst_g = float(cs[i_s]), float(cg[i_g])
+    if worst_g < worst_s:
+        row = ev.iloc[i_g]
+        nxt = ev.iloc[i_g + 1]['t'] if i_g + 1 < len(ev) else row['t']
+        where = (f"{fmt_t(row['t'])}..{nxt:.6g} s robot {row['robot']} obstacle "
+                 f"{row['segment_obstacle']!s} (segment)")
+        margin = worst_g
+    else:
+        row = ev.iloc[i_s]
+        where = f"{fmt_t(row['t'])} robot {row['robot']} obstacle {row['obstacle']!s}"
+        margin = worst_s
+    if not np.isfinite(margin) and margin > 0:
+        return inconclusive(name, "no obstacle belongs to a scenario in force during the run")
+    n_s = int(np.sum(cs < -tol))
+    n_g = int(np.sum(cg < -tol))
+    seg_only = n_g > 0 and n_s == 0
+    return make(
+        name, margin, tol, where,
+        f"{len(ev)} samples and segments clear of the obstacles in force by >= "
+        f"{fmt_num(margin)} m (radius {r:g} m included)",
+        f"{n_s} samples and {n_g} segments closer than the robot radius {r:g} m; worst "
+        f"{fmt_num(margin)} m" + (" (between samples only)" if seg_only else ""),
+        ev,
+        {"min_sample_clearance_m": worst_s, "min_segment_clearance_m": worst_g},
+    )
+
+
+def _position_index(model: Any, names: tuple[str, ...]) -> tuple[int, ...] | None:
+    if model is not None and len(model.position_index):
+        return tuple(int(i) for i in model.position_index)
+    if "x" in names and "y" in names:
+        return (names.index("x"), names.index("y"))
+    return None
+
+
+def _notes(notes: list[str]) -> str:
+    return f" [{'; '.join(notes)}]" if notes else ""

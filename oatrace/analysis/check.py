@@ -1,0 +1,290 @@
+"""``oatrace check``: every certificate of every recording, as a table, JSON or JUnit XML.
+
+Exit codes (`exit_code`): 2 when a recording could not be read completely (unreadable,
+truncated, corrupt — its verdicts cover only what was read); otherwise, with an expect
+file, 0 when every verdict matches it and 1 on any mismatch; without one, 1 when any
+certificate is VIOLATED and 0 else. INCONCLUSIVE never passes silently: it shows in
+the table, counts as a skip in JUnit, and must be expected explicitly with --expect.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from oatrace.analysis.certificates import ALL_CERTIFICATES, DEFAULT_TOL, Certificate, Verdict
+from oatrace.core import ConfigError, OatraceError, RecordingError
+
+__all__ = [
+    "CheckResult",
+    "check_paths",
+    "check_recording",
+    "compare_expect",
+    "exit_code",
+    "load_expect",
+    "render_table",
+    "to_json",
+    "to_junit",
+]
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """The certificates of one recording and what went wrong reading it.
+
+    problems: one line each ("truncated at t=... s", "chunk #3 ... is corrupt", "cannot
+    read ...", "certificate X could not be computed: ..."); empty for an intact file.
+    """
+
+    path: str
+    certificates: tuple[Certificate, ...]
+    problems: tuple[str, ...] = ()
+
+    @property
+    def name(self) -> str:
+        return Path(self.path).name
+
+    @property
+    def violated(self) -> bool:
+        return any(c.verdict is Verdict.VIOLATED for c in self.certificates)
+
+
+def check_recording(
+    rec: Any,
+    *,
+    path: str | None = None,
+    certificates: Sequence[Callable[[Any], Certificate]] = ALL_CERTIFICATES,
+) -> CheckResult:
+    """Run every certificate on a `Recording` (read problems become CheckResult.problems).
+
+    A certificate that raises is reported INCONCLUSIVE and adds a problem line (so the
+    exit code is 2): a checker failure is never a pass.
+    """
+    problems = [str(p) for p in getattr(rec, "problems", ())]
+    trunc = getattr(rec, "truncated_at_s", None)
+    if trunc is not None and not any("truncated" in p for p in problems):
+        problems.insert(0, f"truncated at t={trunc:g} s")
+    out: list[Certificate] = []
+    for fn in certificates:
+        name = getattr(fn, "__name__", str(fn))
+        try:
+            out.append(fn(rec))
+        except Exception as e:  # noqa: BLE001 - one line, never a traceback
+            msg = f"{type(e).__name__}: {e}".splitlines()[0]
+            out.append(Certificate(name, Verdict.INCONCLUSIVE, math.nan, None,
+                                   f"could not be computed ({msg})"))
+            problems.append(f"certificate {name} could not be computed: {msg}")
+    p = path if path is not None else (getattr(rec, "path", None) or "<memory>")
+    return CheckResult(str(p), tuple(out), tuple(problems))
+
+
+def _expand(paths: Sequence[str | os.PathLike[str]]) -> list[str]:
+    out: list[str] = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            out.extend(str(x) for x in sorted(p.glob("*.mcap")))
+        else:
+            out.append(str(p))
+    return out
+
+
+def check_paths(
+    paths: Sequence[str | os.PathLike[str]],
+    *,
+    on_progress: Callable[[int, int, str], None] | None = None,
+) -> list[CheckResult]:
+    """Load and check each file (a directory expands to its ``*.mcap``, sorted).
+
+    A file that cannot be read at all gives a CheckResult without certificates and with
+    the reader's one-line error as its problem. on_progress(done, total, path) is called
+    after each file (for a progress bar).
+    """
+    from oatrace.record.reader import load
+
+    files = _expand(paths)
+    results: list[CheckResult] = []
+    for i, f in enumerate(files):
+        try:
+            rec = load(f)
+        except (RecordingError, OSError) as e:
+            results.append(CheckResult(f, (), (str(e) or type(e).__name__,)))
+        except OatraceError as e:  # pragma: no cover - any other one-line error
+            results.append(CheckResult(f, (), (str(e),)))
+        else:
+            results.append(check_recording(rec, path=f))
+        if on_progress is not None:
+            on_progress(i + 1, len(files), f)
+    if not files:
+        for p in paths:
+            results.append(CheckResult(str(p), (), (f"{p}: no .mcap recording found",)))
+    return results
+
+
+# --------------------------------------------------------------------------- outputs
+
+
+def to_json(results: Sequence[CheckResult]) -> str:
+    """JSON document: {"default_tolerance", "recordings": [{path, problems, certificates}]}."""
+    doc = {
+        "default_tolerance": DEFAULT_TOL,
+        "recordings": [
+            {
+                "path": r.path,
+                "name": r.name,
+                "problems": list(r.problems),
+                "certificates": [c.to_dict() for c in r.certificates],
+            }
+            for r in results
+        ],
+    }
+    return json.dumps(doc, indent=2, allow_nan=False)
+
+
+def to_junit(results: Sequence[CheckResult]) -> str:
+    """JUnit XML: one testsuite per recording, one testcase per certificate.
+
+    VIOLATED -> <failure>, INCONCLUSIVE -> <skipped>; read problems -> a testcase
+    ``read`` with an <error> (an unreadable file has only that testcase).
+    """
+    root = ET.Element("testsuites", name="oatrace check")
+    tot = {"tests": 0, "failures": 0, "errors": 0, "skipped": 0}
+    for r in results:
+        suite = ET.SubElement(root, "testsuite", name=r.name)
+        cnt = {"tests": 0, "failures": 0, "errors": 0, "skipped": 0}
+        if r.problems:
+            tc = ET.SubElement(suite, "testcase", name="read", classname=f"oatrace.{r.name}")
+            err = ET.SubElement(tc, "error", message=r.problems[0])
+            err.text = "\n".join(r.problems)
+            cnt["tests"] += 1
+            cnt["errors"] += 1
+        for c in r.certificates:
+            tc = ET.SubElement(suite, "testcase", name=c.name, classname=f"oatrace.{r.name}")
+            cnt["tests"] += 1
+            detail = f"margin {_fmt_margin(c.margin)}; where: {c.where or '-'}"
+            if c.verdict is Verdict.VIOLATED:
+                f = ET.SubElement(tc, "failure", message=c.reason, type="violated")
+                f.text = detail
+                cnt["failures"] += 1
+            elif c.verdict is Verdict.INCONCLUSIVE:
+                ET.SubElement(tc, "skipped", message=c.reason)
+                cnt["skipped"] += 1
+            else:
+                out = ET.SubElement(tc, "system-out")
+                out.text = f"{c.reason}; {detail}"
+        for k, v in cnt.items():
+            suite.set(k, str(v))
+            tot[k] += v
+        suite.set("file", r.path)
+    for k, v in tot.items():
+        root.set(k, str(v))
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode")
+
+
+def _fmt_margin(m: float) -> str:
+    if m is None or (isinstance(m, float) and math.isnan(m)):
+        return "-"
+    return f"{m:.3g}"
+
+
+_STYLE = {Verdict.HOLDS: "green", Verdict.VIOLATED: "bold red", Verdict.INCONCLUSIVE: "yellow"}
+
+
+def render_table(results: Sequence[CheckResult], console: Any) -> None:
+    """Print one rich table of every certificate, then each recording's problems under it."""
+    from rich.table import Table
+    from rich.text import Text
+
+    table = Table(title=f"oatrace check (default tolerance {DEFAULT_TOL:g})", show_lines=False)
+    for col in ("recording", "certificate", "verdict", "margin", "where", "reason"):
+        table.add_column(col, overflow="fold", justify="right" if col == "margin" else "left")
+    for r in results:
+        if not r.certificates:
+            table.add_row(r.name, "-", Text("unreadable", style="bold red"), "-", "-",
+                          r.problems[0] if r.problems else "")
+            continue
+        for i, c in enumerate(r.certificates):
+            table.add_row(
+                r.name if i == 0 else "", c.name, Text(c.verdict.value, style=_STYLE[c.verdict]),
+                _fmt_margin(c.margin), c.where or "-", c.reason,
+            )
+    console.print(table)
+    for r in results:
+        for p in r.problems:
+            console.print(Text(f"{r.name}: {p}", style="bold yellow"))
+
+
+# --------------------------------------------------------------------------- expect
+
+
+def load_expect(path: str | os.PathLike[str]) -> dict[str, dict[str, Verdict]]:
+    """Expected verdicts: JSON {recording file name: {certificate: "holds"|"violated"|...}}.
+
+    A top-level "recordings" key holding that mapping is accepted too. Raises ConfigError
+    (one line) on a malformed file.
+    """
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: expect file not found") from None
+    except (OSError, json.JSONDecodeError) as e:
+        raise ConfigError(f"{p}: not a JSON expect file ({e})") from None
+    if isinstance(doc, dict) and isinstance(doc.get("recordings"), dict):
+        doc = doc["recordings"]
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{p}: expected an object {{recording: {{certificate: verdict}}}}")
+    out: dict[str, dict[str, Verdict]] = {}
+    for rec_name, certs in doc.items():
+        if not isinstance(certs, dict):
+            raise ConfigError(f"{p}: entry {rec_name!r} must map certificate names to verdicts")
+        row: dict[str, Verdict] = {}
+        for cert, v in certs.items():
+            try:
+                row[str(cert)] = Verdict(str(v).lower())
+            except ValueError:
+                raise ConfigError(
+                    f"{p}: {rec_name}/{cert}: unknown verdict {v!r} (holds, violated, "
+                    "inconclusive)"
+                ) from None
+        out[str(rec_name)] = row
+    return out
+
+
+def compare_expect(
+    results: Sequence[CheckResult], expected: dict[str, dict[str, Verdict]]
+) -> list[str]:
+    """Mismatch lines; a checked recording or certificate missing from the file is one too."""
+    lines: list[str] = []
+    for r in results:
+        exp = expected.get(r.name)
+        if exp is None:
+            lines.append(f"{r.name}: not in the expect file")
+            continue
+        got = {c.name: c for c in r.certificates}
+        for name, c in got.items():
+            if name not in exp:
+                lines.append(f"{r.name}: {name}: not in the expect file (got {c.verdict.value})")
+            elif exp[name] is not c.verdict:
+                lines.append(f"{r.name}: {name}: expected {exp[name].value}, got "
+                             f"{c.verdict.value} ({c.reason})")
+        for name, v in exp.items():
+            if name not in got:
+                lines.append(f"{r.name}: {name}: expected {v.value}, but it was not computed")
+    return lines
+
+
+def exit_code(results: Sequence[CheckResult], mismatches: list[str] | None = None) -> int:
+    """2 on any read problem; else with an expect file 0/1 by mismatches; else 1 on VIOLATED."""
+    if any(r.problems for r in results):
+        return 2
+    if mismatches is not None:
+        return 1 if mismatches else 0
+    return 1 if any(r.violated for r in results) else 0

@@ -17,9 +17,16 @@ from oatrace.record.reader import (
     recording_from_messages,
 )
 
-# Slot for the rerun sink: exposed lazily through a function (e.g. ``rerun_recorder(...)``
-# importing ``oatrace.record.rerun_sink.RerunRecorder`` inside), never imported here, so
-# that importing oatrace.record does not import rerun.
+
+def __getattr__(name: str) -> object:
+    """``RerunRecorder`` is imported on first use only: importing oatrace.record (and so
+    ``oatrace check``) never imports rerun. Raises ImportError without rerun-sdk."""
+    if name == "RerunRecorder":
+        from oatrace.record.rerun_sink import RerunRecorder
+
+        return RerunRecorder
+    raise AttributeError(f"module 'oatrace.record' has no attribute {name!r}")
+
 
 __all__ = [
     "McapContents",
@@ -27,6 +34,7 @@ __all__ = [
     "ProblemKind",
     "ReadProblem",
     "Recording",
+    "RerunRecorder",
     "iter_messages",
     "load",
     "recording_from_messages",

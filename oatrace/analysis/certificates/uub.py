@@ -89,7 +89,11 @@ def uub(rec: Any) -> Certificate:
         j = e + int(np.argmax(after))
         margin = float(1.0 - after.max())
         bound = float(dist[e:].max())
+        # The bound the data attain once settled: over the second half of the time inside.
+        tail = dist[e:][t[e:] >= t[e] + 0.5 * (t[-1] - t[e])]
+        tail_bound = float(tail.max())
         values = {"entry_time_s": float(t[e]), "ultimate_bound_m": bound,
+                  "tail_bound_m": tail_bound,
                   "max_level_after_entry": float(after.max()),
                   "time_inside_s": float(t[-1] - t[e])}
         ev.attrs.update(values)
@@ -100,7 +104,8 @@ def uub(rec: Any) -> Certificate:
         if margin >= -tol:
             c = Certificate(name, Verdict.HOLDS, margin, where,
                             f"entered {T0} at {fmt_t(t[e])} and stayed inside for "
-                            f"{t[-1] - t[e]:.6g} s; ultimate bound ||p - goal|| <= {bound:.4g} m",
+                            f"{t[-1] - t[e]:.6g} s; ultimate bound ||p - goal|| <= {bound:.4g} m "
+                            f"(<= {tail_bound:.3g} m over the last half)",
                             ev, values)
         else:
             n_out = int(np.sum(~inside[e:]))

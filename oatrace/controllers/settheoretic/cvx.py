@@ -22,6 +22,7 @@ Online (seed 000 (55)-(57)), the same program in two references:
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,7 +96,9 @@ def solve_rpi(
     prob = cp.Problem(cp.Maximize(cp.log_det(Q)), cons)
     t0 = time.perf_counter()
     try:
-        prob.solve(solver="CLARABEL", **_DESIGN_OPTS)
+        with warnings.catch_warnings():  # status is kept; certificates are re-verified
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver="CLARABEL", **_DESIGN_OPTS)
     except Exception as exc:  # noqa: BLE001 - solver failures become DesignError
         raise DesignError(f"RPI design failed in the solver: {exc}") from exc
     dt = time.perf_counter() - t0
@@ -172,7 +175,9 @@ class OneStepProblem:
             r2.value = float(ri) ** 2 * (1 - 1e-9)
         t0 = time.perf_counter()
         try:
-            self.problem.solve(solver="CLARABEL", **_DESIGN_OPTS)
+            with warnings.catch_warnings():  # status is kept; certificates are re-verified
+                warnings.simplefilter("ignore", UserWarning)
+                self.problem.solve(solver="CLARABEL", **_DESIGN_OPTS)
         except Exception as exc:  # noqa: BLE001
             raise DesignError(f"one-step set design failed in the solver: {exc}") from exc
         dt = time.perf_counter() - t0

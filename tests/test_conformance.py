@@ -9,7 +9,7 @@ from oatrace.trace import MemoryRecorder
 
 
 def test_models(small_cfg):
-    from oatrace.sim.loop import build_model
+    from oatrace.sim._lti import build_model
 
     check_model(build_model(small_cfg))
 

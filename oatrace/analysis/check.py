@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from oatrace.analysis.certificates import ALL_CERTIFICATES, DEFAULT_TOL, Certificate, Verdict
+from oatrace.analysis.certificates import DEFAULT_TOL, Certificate, Verdict, suite_for
 from oatrace.core import ConfigError, OatraceError, RecordingError
 
 __all__ = [
@@ -59,10 +59,11 @@ def check_recording(
     rec: Any,
     *,
     path: str | None = None,
-    certificates: Sequence[Callable[[Any], Certificate]] = ALL_CERTIFICATES,
+    certificates: Sequence[Callable[[Any], Certificate]] | None = None,
 ) -> CheckResult:
     """Run every certificate on a `Recording` (read problems become CheckResult.problems).
 
+    ``certificates`` defaults to the suite of the recorded controller (`suite_for`).
     A certificate that raises is reported INCONCLUSIVE and adds a problem line (so the
     exit code is 2): a checker failure is never a pass.
     """
@@ -71,7 +72,7 @@ def check_recording(
     if trunc is not None and not any("truncated" in p for p in problems):
         problems.insert(0, f"truncated at t={trunc:g} s")
     out: list[Certificate] = []
-    for fn in certificates:
+    for fn in suite_for(rec) if certificates is None else certificates:
         name = getattr(fn, "__name__", str(fn))
         try:
             out.append(fn(rec))

@@ -7,8 +7,9 @@ naming the file and the field, before anything runs or is written.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -17,8 +18,15 @@ import numpy as np
 from oatrace.core import ConfigError, FloatArray
 from oatrace.sets import Polytope
 
-CONTROLLERS = ("settheoretic-lti",)
-"""Controllers an experiment can name (see `oatrace.sim.loop.build_controller`)."""
+CONTROLLERS: dict[str, str] = {
+    "settheoretic-lti": "oatrace.sim._lti",
+}
+"""Controller name -> the sim plugin module that parses its tables, designs and runs it.
+
+A plugin module exposes ``parse(raw: dict, origin: str) -> spec``, ``prepare(cfg,
+progress) -> Prepared`` and ``run(prepared, recorder, *, seed, progress, fail_at_steps)
+-> RunSummary``. Imported lazily by name: nothing is registered by importing.
+"""
 
 
 @dataclass(frozen=True)
@@ -87,18 +95,28 @@ class SimConfig:
 
 
 @dataclass(frozen=True)
+class LtiSpec:
+    """What the set-theoretic LTI plugin reads from ``[model]``, ``[world]``, ``[controller]``."""
+
+    model: ModelConfig
+    world: WorldConfig
+    controller_params: dict[str, Any]
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
-    """One experiment: what to run, on what, for how long; loaded from TOML."""
+    """One experiment: what to run, on what, for how long; loaded from TOML.
+
+    ``spec`` is what the controller's sim plugin parsed from the ``[model]``,
+    ``[world]`` and ``[controller]`` tables (e.g. `LtiSpec`).
+    """
 
     name: str
     description: str
     seed: int
     controller: str
-    model: ModelConfig
-    world: WorldConfig
     sim: SimConfig
-    controller_params: dict[str, Any] = field(default_factory=dict)
-    """The ``[controller]`` table, passed to the controller's own config class."""
+    spec: Any
     source: str = ""
     """The TOML text this config was loaded from (recorded as an attachment)."""
 
@@ -106,8 +124,21 @@ class ExperimentConfig:
     def config_hash(self) -> str:
         return hashlib.sha256(self.source.encode()).hexdigest()[:16]
 
+    # Shortcuts to the plugin's spec (every plugin so far has a model and a world).
+    @property
+    def model(self) -> Any:
+        return self.spec.model
 
-def _vec(where: str, x: Any, n: int | None = None) -> FloatArray:
+    @property
+    def world(self) -> Any:
+        return self.spec.world
+
+    @property
+    def controller_params(self) -> dict[str, Any]:
+        return self.spec.controller_params
+
+
+def vec(where: str, x: Any, n: int | None = None) -> FloatArray:
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError):
@@ -117,7 +148,7 @@ def _vec(where: str, x: Any, n: int | None = None) -> FloatArray:
     return a
 
 
-def _pos(where: str, x: Any, *, allow_zero: bool = False) -> float:
+def positive(where: str, x: Any, *, allow_zero: bool = False) -> float:
     if not isinstance(x, int | float) or isinstance(x, bool) or not np.isfinite(x):
         raise ConfigError(f"{where} must be a number, got {x!r}")
     if x < 0 or (x == 0 and not allow_zero):
@@ -125,7 +156,7 @@ def _pos(where: str, x: Any, *, allow_zero: bool = False) -> float:
     return float(x)
 
 
-def _table(cls: type, where: str, d: dict[str, Any]) -> Any:
+def table(cls: type, where: str, d: dict[str, Any]) -> Any:
     known = {f.name for f in fields(cls)}
     extra = set(d) - known
     if extra:
@@ -133,20 +164,20 @@ def _table(cls: type, where: str, d: dict[str, Any]) -> Any:
     return cls(**d)
 
 
-def _obstacle(where: str, d: dict[str, Any]) -> ObstacleConfig:
+def obstacle(where: str, d: dict[str, Any]) -> ObstacleConfig:
     if not isinstance(d, dict) or "name" not in d:
         raise ConfigError(f"{where} needs a name")
     name = str(d["name"])
     scenario = int(d.get("scenario", 0))
     if "box" in d:
-        b = _vec(f"{where}.box", d["box"], 4)
+        b = vec(f"{where}.box", d["box"], 4)
         if b[0] >= b[1] or b[2] >= b[3]:
             raise ConfigError(f"{where}.box must be [x_lo, x_hi, y_lo, y_hi] with lo < hi")
         p = Polytope.box(b[[0, 2]], b[[1, 3]])
         return ObstacleConfig(name=name, scenario=scenario, H=p.H, g=p.g)
     if "H" in d and "g" in d:
         H = np.asarray(d["H"], dtype=float)
-        g = _vec(f"{where}.g", d["g"])
+        g = vec(f"{where}.g", d["g"])
         if H.ndim != 2 or H.shape != (g.size, 2):
             raise ConfigError(f"{where}.H must be (q, 2) with q = len(g)")
         return ObstacleConfig(name=name, scenario=scenario, H=H, g=g)
@@ -174,34 +205,53 @@ def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
         raise ConfigError("missing [experiment] table with a name")
     controller = exp.get("controller", "settheoretic-lti")
     if controller not in CONTROLLERS:
-        raise ConfigError(f"experiment.controller {controller!r} unknown; known: {CONTROLLERS}")
+        raise ConfigError(
+            f"experiment.controller {controller!r} unknown; known: {tuple(CONTROLLERS)}"
+        )
     seed = exp.get("seed", 0)
     if not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"experiment.seed must be a non-negative integer, got {seed!r}")
+    sim = table(SimConfig, "[sim]", raw.get("sim", {}))
+    positive("sim.duration_s", sim.duration_s)
+    positive("sim.hold_s", sim.hold_s, allow_zero=True)
+    if sim.disturbance not in ("uniform_ball", "none"):
+        raise ConfigError(f"sim.disturbance must be uniform_ball or none, got {sim.disturbance!r}")
+    spec = plugin(controller).parse(raw, origin)
+    return ExperimentConfig(
+        name=str(exp["name"]),
+        description=str(exp.get("description", "")),
+        seed=seed,
+        controller=controller,
+        sim=sim,
+        spec=spec,
+        source=text,
+    )
 
-    model = _table(ModelConfig, "[model]", raw.get("model", {}))
+
+def plugin(controller: str) -> Any:
+    """The sim plugin module of a controller name (imported on first use)."""
+    return importlib.import_module(CONTROLLERS[controller])
+
+
+def parse_lti(raw: dict[str, Any]) -> LtiSpec:
+    """``[model]`` (double integrator), ``[world]`` (box, polygons), ``[controller]``."""
+    model = table(ModelConfig, "[model]", raw.get("model", {}))
     if model.kind != "double_integrator":
         raise ConfigError(f"model.kind {model.kind!r} unknown; known: ('double_integrator',)")
     for f in ("dt", "a_max", "v_max"):
-        _pos(f"model.{f}", getattr(model, f))
-    _pos("model.w_bound", model.w_bound, allow_zero=True)
-
-    sim = _table(SimConfig, "[sim]", raw.get("sim", {}))
-    _pos("sim.duration_s", sim.duration_s)
-    _pos("sim.hold_s", sim.hold_s, allow_zero=True)
-    if sim.disturbance not in ("uniform_ball", "none"):
-        raise ConfigError(f"sim.disturbance must be uniform_ball or none, got {sim.disturbance!r}")
+        positive(f"model.{f}", getattr(model, f))
+    positive("model.w_bound", model.w_bound, allow_zero=True)
 
     w = raw.get("world")
     if not isinstance(w, dict):
         raise ConfigError("missing [world] table")
-    lo, hi = _vec("world.env_lo", w.get("env_lo"), 2), _vec("world.env_hi", w.get("env_hi"), 2)
+    lo, hi = vec("world.env_lo", w.get("env_lo"), 2), vec("world.env_hi", w.get("env_hi"), 2)
     if np.any(lo >= hi):
         raise ConfigError("world.env_lo must be below world.env_hi")
-    start, goal = _vec("world.start", w.get("start"), 4), _vec("world.goal", w.get("goal"), 4)
-    radius = _pos("world.robot_radius", w.get("robot_radius", 0.0), allow_zero=True)
+    start, goal = vec("world.start", w.get("start"), 4), vec("world.goal", w.get("goal"), 4)
+    radius = positive("world.robot_radius", w.get("robot_radius", 0.0), allow_zero=True)
     obstacles = tuple(
-        _obstacle(f"world.obstacles[{i}]", o) for i, o in enumerate(w.get("obstacles", []))
+        obstacle(f"world.obstacles[{i}]", o) for i, o in enumerate(w.get("obstacles", []))
     )
     scenarios = tuple(sorted({o.scenario for o in obstacles})) or (0,)
     if "scenarios" in w:
@@ -238,17 +288,7 @@ def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
             raise ConfigError(
                 f"controller.R_u must be positive definite; eigenvalues {np.linalg.eigvalsh(R)}"
             )
-    return ExperimentConfig(
-        name=str(exp["name"]),
-        description=str(exp.get("description", "")),
-        seed=seed,
-        controller=controller,
-        model=model,
-        world=world,
-        sim=sim,
-        controller_params=dict(ctrl),
-        source=text,
-    )
+    return LtiSpec(model=model, world=world, controller_params=dict(ctrl))
 
 
 def load_experiment(name_or_path: str, *, search: Path | None = None) -> ExperimentConfig:

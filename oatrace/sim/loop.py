@@ -1,7 +1,7 @@
-"""The closed loop: build model and controller from a config, simulate, emit typed messages.
+"""The closed loop, generic part: dispatch to the controller's sim plugin, shared helpers.
 
-Controllers know nothing of recordings; this loop turns their typed results into
-trace messages for a Recorder. Time is simulated (integer ns); randomness comes
+Controllers know nothing of recordings; the plugin (e.g. `oatrace.sim._lti`) turns their
+typed results into trace messages for a Recorder. Time is simulated (integer ns); randomness comes
 from one seeded numpy Generator, so the same config and seed give the same data.
 """
 
@@ -9,26 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from oatrace.core import FloatArray, Mode, to_ns
-from oatrace.models import LinearModel, double_integrator
-from oatrace.sim.experiment import ExperimentConfig
-from oatrace.trace import (
-    CertificateData,
-    ControllerStep,
-    EllipsoidSet,
-    Event,
-    Input,
-    ModelInfo,
-    Obstacle,
-    Recorder,
-    RunMeta,
-    ScenarioChange,
-    State,
-    World,
-)
+from oatrace.core import FloatArray
+from oatrace.sim.experiment import ExperimentConfig, plugin
+from oatrace.trace import Recorder, RunMeta
 
 ROBOT = "robot0"
 
@@ -48,11 +35,6 @@ class RunSummary:
     design_time_s: float
 
 
-def build_model(cfg: ExperimentConfig) -> LinearModel:
-    m = cfg.model
-    return double_integrator(dt=m.dt, a_max=m.a_max, v_max=m.v_max, w_bound=m.w_bound)
-
-
 def ball_disturbance(rng: np.random.Generator, n: int, radius: float) -> FloatArray:
     """w uniform in {||w||_2 <= radius} of R^n."""
     if radius == 0.0:
@@ -69,58 +51,28 @@ def run_meta(cfg: ExperimentConfig, seed: int) -> RunMeta:
         config_toml=cfg.source,
         config_hash=cfg.config_hash,
         description=cfg.description,
-    )
-
-
-def _world(cfg: ExperimentConfig) -> World:
-    w = cfg.world
-    return World(
-        lower=w.env_lo,
-        upper=w.env_hi,
-        obstacles=tuple(
-            Obstacle(scenario=o.scenario, name=o.name, H=o.H, g=o.g) for o in w.obstacles
-        ),
-        scenarios=w.scenarios,
-        robot_radius=w.robot_radius,
-        start=w.start,
-        goal=w.goal,
+        extra={"controller": cfg.controller},
     )
 
 
 @dataclass(frozen=True)
 class Prepared:
-    """An experiment with its offline design done: reusable for many seeds (sweeps)."""
+    """An experiment with its offline design done: reusable for many seeds (sweeps).
+
+    model: the robot model; ccfg: the controller's config; design: its offline
+    artefact (e.g. the ellipsoid families); scenario: the scenario in force at t = 0.
+    """
 
     cfg: ExperimentConfig
-    model: LinearModel
-    ccfg: object
-    design: object
+    model: Any
+    ccfg: Any
+    design: Any
     scenario: int
 
 
 def prepare(cfg: ExperimentConfig, *, progress: Progress | None = None) -> Prepared:
     """Build the model and run the controller's offline design (no output is written)."""
-    from oatrace.controllers.settheoretic import SetTheoreticConfig, design
-
-    model = build_model(cfg)
-    ccfg = SetTheoreticConfig.from_dict(cfg.controller_params)
-    w = cfg.world
-    scenario = w.scenarios[0]
-    obst = [o for o in w.obstacles if o.scenario == scenario]
-    dz = design(
-        model,
-        goal=w.goal,
-        start=w.start,
-        obstacles=[o.polytope for o in obst],
-        obstacle_names=[o.name for o in obst],
-        env_lo=w.env_lo,
-        env_hi=w.env_hi,
-        robot_radius=w.robot_radius,
-        cfg=ccfg,
-        scenario=scenario,
-        progress=progress,
-    )
-    return Prepared(cfg=cfg, model=model, ccfg=ccfg, design=dz, scenario=scenario)
+    return plugin(cfg.controller).prepare(cfg, progress=progress)
 
 
 def run_experiment(
@@ -154,137 +106,6 @@ def run_prepared(
     The recorder is opened here and closed by the caller (use it as a context manager).
     ``fail_at_steps`` forces solver failures at those steps (fault tests).
     """
-    from oatrace.controllers.settheoretic import SetTheoreticController
-
-    cfg, model, ccfg, dz, scenario = prep.cfg, prep.model, prep.ccfg, prep.design, prep.scenario
-    seed = cfg.seed if seed is None else seed
-    w = cfg.world
-    recorder.open(run_meta(cfg, seed))
-    recorder.write(
-        ModelInfo(
-            robot=ROBOT,
-            name=model.name,
-            state_names=model.state_names,
-            input_names=model.input_names,
-            dt=model.dt,
-            u_lower=model.u_lower,
-            u_upper=model.u_upper,
-            state_H=model.state_H,
-            state_g=model.state_g,
-            position_index=model.position_index,
-            A=model.A,
-            B=model.B,
-            G_w=model.G_w,
-            w_bound=model.w_bound,
-            extra={
-                "controller.R_u": np.asarray(ccfg.R_u, float),
-                "controller.alpha": np.array([ccfg.alpha]),
-                "controller.beta": np.array([ccfg.beta]),
-            },
-        )
-    )
-    recorder.write(_world(cfg))
-    for s in dz.sets:
-        recorder.write(
-            EllipsoidSet(
-                family=s.family,
-                index=s.index,
-                scenario=s.scenario,
-                center=s.center,
-                P=s.P,
-                u_eq=s.u_eq,
-                local_gain=s.local_gain,
-                K=s.K,
-                W=s.W,
-                certificates=tuple(
-                    CertificateData(kind=c.kind, data=dict(c.data), tolerance=c.tolerance)
-                    for c in s.certificates
-                ),
-                halfspaces=s.halfspaces,
-                halfspace_labels=tuple(s.halfspace_labels),
-            )
-        )
-    recorder.write(ScenarioChange(t_ns=0, scenario=scenario, previous=-1))
-    recorder.write(
-        Event(
-            t_ns=0,
-            level="info",
-            kind="design",
-            text=f"{len(dz.sets)} sets in {dz.n_segments} segments, IR = {list(dz.ir)}",
-        )
-    )
-
-    ctrl = SetTheoreticController(dz, model, ccfg, fail_at_steps=fail_at_steps)
-    ctrl.reset(w.start, seed=seed)
-    rng = np.random.default_rng(seed)
-    z = np.array(w.start, dtype=float)
-    n_steps = int(round(cfg.sim.duration_s / model.dt))
-    hold = int(round(cfg.sim.hold_s / model.dt))
-    reached: int | None = None
-    fallbacks = 0
-    i = 0
-    for i in range(n_steps):
-        t = i * model.dt
-        t_ns = to_ns(t)
-        recorder.write(State(t_ns=t_ns, robot=ROBOT, z=z.copy()))
-        res = ctrl.step(t, z, scenario)
-        mem = res.membership
-        recorder.write(
-            ControllerStep(
-                t_ns=t_ns,
-                robot=ROBOT,
-                mode=res.mode,
-                family=mem.family if mem else "",
-                k=mem.k if mem else -1,
-                target_family=mem.target_family if mem else "",
-                target_k=mem.target_k if mem else -1,
-                stats=res.stats,
-                decision=res.decision,
-                fallback=res.fallback,
-                scenario=scenario,
-            )
-        )
-        recorder.write(
-            Input(t_ns=t_ns, robot=ROBOT, u=res.u, lower=model.u_lower, upper=model.u_upper)
-        )
-        if res.fallback:
-            fallbacks += 1
-            recorder.write(
-                Event(
-                    t_ns=t_ns,
-                    level="error",
-                    kind="solver_failure",
-                    text=f"{res.stats.solver} returned {res.stats.status.value}; "
-                    f"fallback law applied",
-                )
-            )
-        if reached is None and mem is not None and mem.k == 0 and res.mode is Mode.LOCAL_GAIN:
-            reached = i
-            recorder.write(
-                Event(
-                    t_ns=t_ns, level="info", kind="terminal_set", text=f"entered T_0 at t={t:g} s"
-                )
-            )
-        if progress is not None:
-            progress(i + 1, n_steps, "run")
-        wk = (
-            ball_disturbance(rng, model.G_w.shape[1], model.w_bound)
-            if cfg.sim.disturbance == "uniform_ball"
-            else np.zeros(model.G_w.shape[1])
-        )
-        z = model.step(z, res.u, wk)
-        if reached is not None and hold > 0 and i - reached >= hold:
-            break
-    t_end = (i + 1) * model.dt
-    recorder.write(State(t_ns=to_ns(t_end), robot=ROBOT, z=z.copy()))
-    recorder.write(
-        Event(t_ns=to_ns(t_end), level="info", kind="end", text=f"end of run after {i + 1} steps")
-    )
-    return RunSummary(
-        steps=i + 1,
-        final_t=t_end,
-        reached_terminal_at=None if reached is None else reached * model.dt,
-        fallbacks=fallbacks,
-        n_sets=len(dz.sets),
-        design_time_s=float(dz.timings.get("total_s", 0.0)),
+    return plugin(prep.cfg.controller).run(
+        prep, recorder, seed=seed, progress=progress, fail_at_steps=fail_at_steps
     )

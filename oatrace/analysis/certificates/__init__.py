@@ -40,10 +40,24 @@ ALL_CERTIFICATES = (
     solver_status,
     offline_sets,
 )
-"""Every certificate, in display order; each is ``(rec: Recording) -> Certificate``."""
+"""Every set-theoretic certificate, in display order; each is ``(rec) -> Certificate``."""
+
+SUITES: dict[str, tuple] = {
+    "settheoretic-lti": ALL_CERTIFICATES,
+}
+"""Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
+A controller family adds its tuple here; recordings without the key get ALL_CERTIFICATES."""
+
+
+def suite_for(rec: object) -> tuple:
+    """The certificates for a recording, chosen by its recorded controller name."""
+    meta = getattr(rec, "meta", None) or {}
+    return SUITES.get(meta.get("controller", ""), ALL_CERTIFICATES)
+
 
 __all__ = [
     "ALL_CERTIFICATES",
+    "SUITES",
     "DEFAULT_TOL",
     "MAX_TOL",
     "Certificate",
@@ -56,5 +70,6 @@ __all__ = [
     "online_feasibility",
     "solver_status",
     "state_bounds",
+    "suite_for",
     "uub",
 ]

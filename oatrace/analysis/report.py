@@ -13,6 +13,10 @@ import numpy as np
 
 from oatrace.analysis.check import check_recording
 
+FIGURES: dict = {}
+"""Controller name (metadata ``controller``) -> ``figures(rec, out_dir, path) -> [png names]``;
+recordings of other controllers get `settheoretic_figures`. Filled below, explicitly."""
+
 
 def _polygon(H: np.ndarray, g: np.ndarray) -> np.ndarray:
     """Vertices (counter-clockwise) of the bounded planar polygon {p : H p <= g}."""
@@ -37,17 +41,25 @@ def _ellipse(center: np.ndarray, P: np.ndarray, idx: tuple[int, int]) -> np.ndar
 
 
 def write_report(path: str, out_dir: str) -> str:
-    """Write fig_path.png, fig_inputs.png, fig_membership.png, fig_speed.png and report.md."""
+    """Write the figures of the recorded controller (PNG) and report.md with the verdicts."""
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     from oatrace.record.reader import load
 
     rec = load(path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    figures = FIGURES.get(rec.meta.get("controller", ""), settheoretic_figures)
+    names = figures(rec, out, path)
+    return _summary(rec, out, path, names)
+
+
+def settheoretic_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN001
+    """Seed 000 Figs. 3-6: path with obstacles and ellipsoids, speed, inputs, k(t)."""
+    import matplotlib.pyplot as plt
+
     ((robot, model),) = list(rec.models.items())[:1]
     st, inp, steps = rec.states(robot), rec.inputs(robot), rec.steps(robot)
     px, py = (model.state_names[i] for i in model.position_index)
@@ -149,7 +161,12 @@ def write_report(path: str, out_dir: str) -> str:
     fig.tight_layout()
     fig.savefig(out / "fig_speed.png", dpi=130)
     plt.close(fig)
+    return ["fig_path.png", "fig_inputs.png", "fig_membership.png", "fig_speed.png"]
 
+
+def _summary(rec, out: Path, path: str, figures: list[str]) -> str:  # noqa: ANN001
+    (robot, _model), = list(rec.models.items())[:1]
+    st, steps = rec.states(robot), rec.steps(robot)
     res = check_recording(rec)
     lines = [
         f"# Report: {Path(path).name}",
@@ -169,14 +186,10 @@ def write_report(path: str, out_dir: str) -> str:
         )
     if res.problems:
         lines += ["", "Problems:", *[f"- {p}" for p in res.problems]]
-    lines += [
-        "",
-        "![path](fig_path.png)",
-        "![inputs](fig_inputs.png)",
-        "![membership](fig_membership.png)",
-        "![speed](fig_speed.png)",
-        "",
-    ]
+    lines += ["", *[f"![{Path(f).stem}]({f})" for f in figures], ""]
     md = out / "report.md"
     md.write_text("\n".join(lines))
     return str(md)
+
+
+FIGURES["settheoretic-lti"] = settheoretic_figures

@@ -112,7 +112,7 @@ def input_bounds(rec: Any) -> Certificate:
 
 
 def state_bounds(rec: Any) -> Certificate:
-    """state_H z <= state_g and the environment box on the position, at every sample."""
+    """state_H z <= state_g and the environment box shrunk by the robot radius, per sample."""
     name = "state_bounds"
     tol = check_tol(rec)
     world = getattr(rec, "world", None)
@@ -135,12 +135,16 @@ def state_bounds(rec: Any) -> Certificate:
             notes.append(f"{robot}: no state constraints recorded")
         pos = _position_index(model, names)
         if world is not None and pos is not None:
-            lo, hi = vec(world.lower), vec(world.upper)
+            # The walls are obstacles too: the robot centre keeps robot_radius from them.
+            r = float(getattr(world, "robot_radius", 0.0) or 0.0)
+            lo, hi = vec(world.lower) + r, vec(world.upper) - r
             Pm = Z[:, list(pos)]
             if lo.size == len(pos):
                 cols += [Pm - lo[None, :], hi[None, :] - Pm]
-                labels += [f"{names[i]} >= {v:.6g} (env)" for i, v in zip(pos, lo, strict=True)]
-                labels += [f"{names[i]} <= {v:.6g} (env)" for i, v in zip(pos, hi, strict=True)]
+                labels += [f"{names[i]} >= {v:.6g} (env - radius)"
+                           for i, v in zip(pos, lo, strict=True)]
+                labels += [f"{names[i]} <= {v:.6g} (env - radius)"
+                           for i, v in zip(pos, hi, strict=True)]
         else:
             notes.append(f"{robot}: no environment box")
         if not cols:

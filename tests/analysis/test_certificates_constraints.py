@@ -62,7 +62,13 @@ def test_speed_and_environment_violations(base):
     z = st.z.copy()
     z[1] = S.ENV_HI[1] + 0.3
     c = state_bounds(S.rec(S.replace_at(base, State, 5, z=z)))
-    assert c.verdict is Verdict.VIOLATED and "(env)" in c.where
+    assert c.verdict is Verdict.VIOLATED and "(env - radius)" in c.where
+    # inside the box but closer to the wall than the robot radius
+    z = st.z.copy()
+    z[1] = S.ENV_HI[1] - 0.5 * S.R_ROBOT
+    c = state_bounds(S.rec(S.replace_at(base, State, 5, z=z)))
+    assert c.verdict is Verdict.VIOLATED
+    assert c.margin == pytest.approx(-0.5 * S.R_ROBOT, abs=1e-9)
 
 
 def test_state_moved_into_obstacle_is_caught(base):

@@ -192,4 +192,117 @@ def _summary(rec, out: Path, path: str, figures: list[str]) -> str:  # noqa: ANN
     return str(md)
 
 
+_KIND_STYLE = {0: ("tab:blue", "-"), 1: ("tab:orange", ":"), 2: ("tab:green", "--")}
+_KIND_NAME = {0: "scenario sequence", 1: "obstacle family", 2: "switching family"}
+
+
+def _family_kinds(model) -> dict[str, int]:  # noqa: ANN001
+    out = {}
+    for k, v in (model.extra or {}).items():
+        if k.startswith("controller.family."):
+            out[k[len("controller.family."):]] = int(np.ravel(v)[0])
+    return out
+
+
+def _scenario_periods(rec, t_end: float) -> list[tuple[float, float, int]]:  # noqa: ANN001
+    sc = rec.scenarios()
+    first = int(rec.world.scenarios[0]) if rec.world is not None else 0
+    ts = [0.0] + [float(t) for t in sc["t"]] if len(sc) else [0.0]
+    ss = [first] + [int(x) for x in sc["scenario"]] if len(sc) else [first]
+    out = []
+    for i, (t, s_) in enumerate(zip(ts, ss, strict=True)):
+        out.append((t, ts[i + 1] if i + 1 < len(ts) else t_end, s_))
+    return [p for p in out if p[1] > p[0]]
+
+
+def switching_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN001
+    """Seed 000 Figs. 3, 5, 6 for the switching scheme: path with the obstacles of every
+    scenario and the ellipsoids used (coloured by family kind), inputs, k(t) per family with
+    the scenario in force shaded, speed."""
+    import matplotlib.pyplot as plt
+
+    names = settheoretic_figures(rec, out, path)  # inputs and speed as for one scenario
+    ((robot, model),) = list(rec.models.items())[:1]
+    st, steps = rec.states(robot), rec.steps(robot)
+    pidx = tuple(model.position_index)
+    px, py = (model.state_names[i] for i in pidx)
+    world = rec.world
+    kinds = _family_kinds(model)
+    t_end = float(st["t"].max()) if len(st) else 0.0
+
+    fig, ax = plt.subplots(figsize=(6.6, 7.6))
+    lo, hi = world.lower, world.upper
+    ax.plot([lo[0], hi[0], hi[0], lo[0], lo[0]], [lo[1], lo[1], hi[1], hi[1], lo[1]], "k-", lw=1)
+    colors = ["tab:red", "tab:purple", "tab:brown", "tab:olive"]
+    for o in world.obstacles:
+        v = _polygon(o.H, o.g)
+        v = np.vstack([v, v[:1]])
+        c = colors[list(world.scenarios).index(o.scenario) % 4]
+        ax.fill(v[:, 0], v[:, 1], color=c, alpha=0.18)
+        ax.plot(v[:, 0], v[:, 1], color=c, lw=1.2,
+                ls="-" if o.scenario == world.scenarios[0] else "--")
+        ax.text(*v[:-1].mean(axis=0), o.name, ha="center", va="center", fontsize=7, color=c)
+    used = {}
+    for f, k in zip(steps["family"], steps["k"], strict=True):
+        used.setdefault(f, set()).add(int(k))
+    seen = set()
+    for fam, sets in rec.sets.items():
+        kc = kinds.get(fam, 0)
+        col, ls = _KIND_STYLE.get(kc, ("tab:gray", "-"))
+        for s in sets:
+            if s.index in used.get(fam, ()):
+                b = _ellipse(s.center, s.P, pidx)
+                lab = _KIND_NAME[kc] + " (used)" if kc not in seen else None
+                seen.add(kc)
+                ax.plot(b[:, 0], b[:, 1], color=col, ls=ls, lw=0.6, alpha=0.8, label=lab)
+    p = st[[px, py]].to_numpy()
+    sc_at = np.zeros(len(st), dtype=int)
+    for a, b, s_ in _scenario_periods(rec, t_end + 1):
+        sc_at[(st["t"] >= a) & (st["t"] < b)] = s_
+    for s_ in sorted(set(sc_at)):
+        m = sc_at == s_
+        ax.plot(np.where(m, p[:, 0], np.nan), np.where(m, p[:, 1], np.nan), ".-", ms=2, lw=1,
+                color=colors[list(world.scenarios).index(s_) % 4] if s_ in world.scenarios
+                else "k", label=f"path under O{s_}")
+    sc = rec.scenarios()
+    for t in (sc["t"] if len(sc) else []):
+        if t > 0:
+            j = int(np.argmin(np.abs(st["t"].to_numpy() - t)))
+            ax.annotate(f"t={t:g} s", p[j], fontsize=7, xytext=(6, -10),
+                        textcoords="offset points")
+    ax.plot(*world.start[:2], "ko", ms=6, label="start")
+    ax.plot(*world.goal[:2], "k*", ms=12, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{px} [m]")
+    ax.set_ylabel(f"{py} [m]")
+    ax.set_title("path under time-varying obstacles (solid: O1 boxes, dashed: O2)")
+    ax.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "fig_path.png", dpi=130)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7.5, 3.4))
+    for a, b, s_ in _scenario_periods(rec, t_end):
+        if s_ != world.scenarios[0]:
+            ax.axvspan(a, b, color="0.85", zorder=0)
+            ax.text(a, 0.98, f" O{s_}", transform=ax.get_xaxis_transform(), fontsize=8,
+                    va="top")
+    markers = {0: "s", 1: "^", 2: "o"}
+    for fam in sorted(set(steps["family"])):
+        s_ = steps[steps["family"] == fam]
+        kc = kinds.get(fam, 0)
+        ax.plot(s_["t"], s_["k"], markers.get(kc, "."), ms=3, ls="none",
+                label=f"{fam} ({_KIND_NAME.get(kc, '?')})" if fam else "(none)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("k(t)")
+    ax.set_title("set-membership signal: k(t) in the family in use (shaded: O2 in force)")
+    ax.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    fig.savefig(out / "fig_membership.png", dpi=130)
+    plt.close(fig)
+    return names
+
+
 FIGURES["settheoretic-lti"] = settheoretic_figures
+FIGURES["settheoretic-switching"] = switching_figures
+FIGURES["vpc"] = __import__("oatrace.analysis.report_vpc", fromlist=["vpc_figures"]).vpc_figures

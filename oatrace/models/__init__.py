@@ -1,5 +1,37 @@
 """Robot models: dynamics, state/input names, constraints."""
 
 from oatrace.models._linear import LinearModel, Model, double_integrator
+from oatrace.models._pan_camera import (
+    NUMPY_OPS,
+    PanCameraRobot,
+    arc_distance,
+    arc_step,
+    camera_pose,
+    equivalent_control,
+    integrate,
+    pan_camera_robot,
+    points_from_features,
+    predict_features,
+    project_local,
+    project_points,
+    sinc,
+)
 
-__all__ = ["LinearModel", "Model", "double_integrator"]
+__all__ = [
+    "NUMPY_OPS",
+    "LinearModel",
+    "Model",
+    "PanCameraRobot",
+    "arc_distance",
+    "arc_step",
+    "camera_pose",
+    "double_integrator",
+    "equivalent_control",
+    "integrate",
+    "pan_camera_robot",
+    "points_from_features",
+    "predict_features",
+    "project_local",
+    "project_points",
+    "sinc",
+]

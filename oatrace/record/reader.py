@@ -132,6 +132,10 @@ class Recording:
       primal_residual, dual_residual, then the decision values: a scalar ``gamma_z``
       as ``gamma_z``, a vector ``u`` as ``u[0]``, ``u[1]``, ..., a matrix ``M`` as
       ``M[i,j]`` (NaN where a step did not record it);
+    - ``/robot/<id>/features`` (visual servoing): t_ns, t, ``X1, Y1, ..., X<Nv>, Y<Nv>``
+      (current features), ``X1_des, Y1_des, ...`` (desired), ``depth1 ..`` (known depths),
+      ``x_c, y_c, theta_c`` (camera pose); the predicted feature matrices stay in the
+      typed messages (`iter_messages`);
     - ``/world/scenario``: t_ns, t, scenario, previous;
     - ``/events``: t_ns, t, level, kind, text.
     """
@@ -195,6 +199,10 @@ class Recording:
     def steps(self, robot: str | None = None) -> pd.DataFrame:
         """``/controller/<robot>/step`` (robot None = the only robot)."""
         return self._topic(f"/controller/{self._robot(robot)}/step")
+
+    def features(self, robot: str | None = None) -> pd.DataFrame:
+        """``/robot/<robot>/features`` (visual servo image features; robot None = the only one)."""
+        return self._topic(f"/robot/{self._robot(robot)}/features")
 
     def events(self) -> pd.DataFrame:
         """``/events`` (an empty frame with the columns when there is none)."""
@@ -285,7 +293,9 @@ _PB_CLASSES: dict[str, type] = {
     for name, d in pb.DESCRIPTOR.message_types_by_name.items()
     if "schema_version" in d.fields_by_name
 }
-_ROBOT_TOPIC = re.compile(r"^/(robot|controller)/(.+)/(state|input|step|prediction|model)$")
+_ROBOT_TOPIC = re.compile(
+    r"^/(robot|controller)/(.+)/(state|input|step|prediction|model|features)$"
+)
 
 Handler = Callable[[bytes, int], None]
 
@@ -469,6 +479,43 @@ class _StepSeries:
         return pd.DataFrame(out)
 
 
+class _FeatureSeries:
+    """Image features: current, desired, depth, camera pose (fixed widths per recording)."""
+
+    def __init__(self, topic_name: str, robot: str) -> None:
+        self.topic, self.robot = topic_name, robot
+        self.t: list[int] = []
+        self.flat: tuple[list[float], ...] = ([], [], [], [])  # current, desired, depth, camera
+        self.lens: tuple[list[int], ...] = ([], [], [], [])
+        self.parse = pb.Features.FromString
+
+    def add(self, data: bytes, _t: int) -> None:
+        x = self.parse(data)
+        if x.schema_version != SCHEMA_MAJOR:
+            _check_version("oatrace.Features", x.schema_version, self.topic)
+        self.t.append(x.t_ns)
+        for f, n, vals in zip(self.flat, self.lens, (x.current, x.desired, x.depth, x.camera),
+                              strict=True):
+            n.append(len(vals))
+            f.extend(vals)
+
+    def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:  # noqa: ARG002
+        cols: dict[str, np.ndarray] = _time_cols(self.t)
+        nf = max(self.lens[0], default=0)
+        nv = (nf + 1) // 2
+        names = (
+            [f"{a}{j + 1}" for j in range(nv) for a in ("X", "Y")][:nf],
+            [f"{a}{j + 1}_des" for j in range(nv) for a in ("X", "Y")][:nf],
+            [f"depth{j + 1}" for j in range(max(self.lens[2], default=0))],
+            ["x_c", "y_c", "theta_c"][: max(self.lens[3], default=0)],
+        )
+        for f, n, nm in zip(self.flat, self.lens, names, strict=True):
+            M = _matrix(f, n, len(nm))
+            for j, c in enumerate(nm):
+                cols[c] = M[:, j]
+        return pd.DataFrame(cols)
+
+
 class _RowSeries:
     """Small topics (scenario switches, events): one list per column."""
 
@@ -509,6 +556,7 @@ _SERIES = {
     "oatrace.State": _StateSeries,
     "oatrace.Input": _InputSeries,
     "oatrace.ControllerStep": _StepSeries,
+    "oatrace.Features": _FeatureSeries,
 }
 
 
@@ -520,7 +568,9 @@ class _Builder:
         self.world: World | None = None
         self.sets: dict[str, list[EllipsoidSet]] = {}
         self.predictions: dict[str, list[Prediction]] = {}
-        self.series: dict[str, _StateSeries | _InputSeries | _StepSeries | _RowSeries] = {}
+        self.series: dict[
+            str, _StateSeries | _InputSeries | _StepSeries | _FeatureSeries | _RowSeries
+        ] = {}
 
     def handler(self, topic_name: str, schema: str) -> Handler | None:
         """The function that takes (payload, log_time) of a channel, None to skip it."""
@@ -584,7 +634,7 @@ class _Builder:
         )
 
 
-def _n(s: _StateSeries | _InputSeries | _StepSeries | _RowSeries) -> int:
+def _n(s: _StateSeries | _InputSeries | _StepSeries | _FeatureSeries | _RowSeries) -> int:
     if isinstance(s, _RowSeries):
         return len(s.cols["t_ns"])
     return len(s.t)

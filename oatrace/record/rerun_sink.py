@@ -15,6 +15,11 @@ Layout of the recording (timeline ``sim_time``, a duration from ``t_ns``):
 - ``plots/state/<name>``, ``plots/speed``, ``plots/input/<name>`` (+ ``_lo``, ``_hi``)
 - ``plots/membership/k``, ``plots/membership/target_k`` (the paper's Fig. 6)
 - ``plots/solver/solve_time_ms``, ``plots/scenario``, ``events``
+- visual servoing (seed 001): ``map/discs/<name>`` (obstacle circle and safety circle),
+  ``map/landmark``, ``image/current``, ``image/initial``, ``image/desired``,
+  ``image/predicted`` (the features along the logged plan), ``plots/vpc/<name>`` (feature
+  error, terminal and clearance margins, N_m). The image plane shows (Y, -X): Y to the
+  right, X (up in the camera) up.
 
 With several robots the per-robot entities get a ``/<robot>`` suffix
 (``map/robot/<robot>``, ``plots/input/<robot>/<name>``, ...).
@@ -41,6 +46,7 @@ from oatrace.trace import (
     ControllerStep,
     EllipsoidSet,
     Event,
+    Features,
     Input,
     Message,
     ModelInfo,
@@ -70,6 +76,12 @@ PREDICTION_COLOR = (30, 160, 60, 255)
 START_COLOR = (30, 160, 60, 255)
 GOAL_COLOR = (150, 30, 180, 255)
 BOUND_COLOR = (150, 150, 150, 255)
+DISC_COLOR = (40, 150, 40, 255)
+SAFETY_COLOR = (40, 150, 40, 120)
+LANDMARK_COLOR = (220, 30, 30, 255)
+FEATURE_COLORS = {"current": (30, 90, 220, 255), "initial": (40, 170, 40, 255),
+                  "desired": (220, 30, 30, 255)}
+VPC_DECISIONS = ("feature_error", "terminal_margin", "clearance_margin", "N_m")
 SERIES_COLORS = (
     (31, 119, 180),
     (255, 127, 14),
@@ -187,6 +199,12 @@ def ellipse_2d(
     return c[ii] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
 
 
+def _image_points(S: FloatArray) -> FloatArray:
+    """(N_v, 2) display points (Y_j, -X_j) of features S = (X_1, Y_1, ...)."""
+    S = np.asarray(S, dtype=np.float64).reshape(-1, 2)
+    return np.column_stack([S[:, 1], -S[:, 0]])
+
+
 def _closed(v: FloatArray) -> FloatArray:
     return np.vstack([v, v[:1]])
 
@@ -217,6 +235,12 @@ class _RobotBuffer:
     pred_strips: list[list[FloatArray]] = field(default_factory=list)
     trail: list[FloatArray] = field(default_factory=list)  # (rows, 2) blocks, one per flush
     last_set: tuple[str, int] | None = None
+    feat_t: list[int] = field(default_factory=list)
+    feat_now: list[FloatArray] = field(default_factory=list)
+    feat_pred: list[list[FloatArray]] = field(default_factory=list)
+    dec_t: list[int] = field(default_factory=list)
+    dec: dict[str, list[float]] = field(default_factory=dict)
+    feat_seen: bool = False
 
     def clear(self) -> None:
         """Drop the flushed rows; keep the trail and the last active set."""
@@ -235,8 +259,13 @@ class _RobotBuffer:
             self.set_strips,
             self.pred_t,
             self.pred_strips,
+            self.feat_t,
+            self.feat_now,
+            self.feat_pred,
+            self.dec_t,
         ):
             lst.clear()
+        self.dec = {}
 
 
 class RerunRecorder(RecorderBase):
@@ -287,6 +316,7 @@ class RerunRecorder(RecorderBase):
             ScenarioChange: self._on_scenario,
             Event: self._on_event,
             Prediction: self._on_prediction,
+            Features: self._on_features,
         }
         self.web_uri: str | None = None
         self._rec = rr.RecordingStream(application_id)
@@ -366,6 +396,27 @@ class RerunRecorder(RecorderBase):
         b.pred_t.append(t)
         b.pred_strips.append([X[:, idx]] if X.shape[0] > 1 and X.shape[1] > max(idx) else [])
 
+    def _on_features(self, t: int, msg: Features) -> None:
+        b = self._buf(msg.robot)
+        if not b.feat_seen:  # initial and desired features: static, once
+            b.feat_seen = True
+            for kind, S in (("initial", msg.current), ("desired", msg.desired)):
+                self._rec.log(
+                    self._path(f"image/{kind}", msg.robot),
+                    rr.Points2D(_image_points(S), colors=[FEATURE_COLORS[kind]], radii=_ui(5.0),
+                                labels=[f"{kind} {j + 1}" for j in range(len(S) // 2)]),
+                    static=True,
+                )
+        b.feat_t.append(t)
+        b.feat_now.append(_image_points(msg.current))
+        P = np.asarray(msg.predicted, dtype=np.float64)
+        strips: list[FloatArray] = []
+        if P.ndim == 2 and P.shape[0] >= 1 and P.shape[1] == len(msg.current):
+            full = np.vstack([np.asarray(msg.current, np.float64)[None, :], P])
+            strips = [_image_points(full[:, 2 * j : 2 * j + 2].ravel())
+                      for j in range(P.shape[1] // 2)]
+        b.feat_pred.append(strips)
+
     def flush(self) -> None:
         """Send everything buffered so far (time series, trail) to the sinks; keep recording."""
         if not self._committed:
@@ -427,6 +478,13 @@ class RerunRecorder(RecorderBase):
             b.set_strips.append([] if strip is None else [strip])
         if self._scenario is None:
             self._start_scenario(int(msg.scenario))
+        if any(n in msg.decision for n in VPC_DECISIONS):
+            b.dec_t.append(t)
+            for n in VPC_DECISIONS:
+                v = msg.decision.get(n)
+                b.dec.setdefault(n, []).append(
+                    float(np.asarray(v).ravel()[0]) if v is not None and np.size(v) else np.nan
+                )
 
     def _start_scenario(self, s: int) -> None:
         t0 = 0 if self._t_first is None else self._t_first
@@ -514,6 +572,24 @@ class RerunRecorder(RecorderBase):
         rec = self._rec
         if isinstance(msg, ModelInfo):
             self._models[msg.robot] = msg
+            lm = msg.extra.get("landmark")
+            if lm is not None and np.size(lm) >= 3:
+                L = np.asarray(lm, dtype=np.float64).reshape(-1, 3)
+                rec.log(
+                    "map/landmark",
+                    rr.Points2D(L[:, :2], colors=[LANDMARK_COLOR], radii=_ui(4.0)),
+                    static=True,
+                )
+            goal = msg.extra.get("goal.camera")
+            if goal is not None and np.size(goal) == 3:
+                g = np.asarray(goal, dtype=np.float64).ravel()
+                rec.log(
+                    "map/goal_camera",
+                    rr.Arrows2D(origins=[g[:2]], vectors=[0.5 * np.array([np.cos(g[2]),
+                                                                          np.sin(g[2])])],
+                                colors=[GOAL_COLOR], labels=["goal camera"]),
+                    static=True,
+                )
         elif isinstance(msg, World):
             self._world = msg
             lo = np.asarray(msg.lower, dtype=np.float64).reshape(-1)
@@ -541,6 +617,23 @@ class RerunRecorder(RecorderBase):
                     ),
                     static=True,
                 )
+            for d in msg.discs:
+                c = np.asarray(d.center, dtype=np.float64).reshape(-1)[:2]
+                tt = np.linspace(0.0, 2.0 * np.pi, ELLIPSE_POINTS)
+                circle = np.column_stack([np.cos(tt), np.sin(tt)])
+                rec.log(
+                    f"map/discs/{_esc(d.name)}/obstacle",
+                    rr.LineStrips2D([c + d.radius * circle], colors=[DISC_COLOR], radii=_ui(2.0),
+                                    labels=[d.name]),
+                    static=True,
+                )
+                if d.safety_radius > 0:
+                    rec.log(
+                        f"map/discs/{_esc(d.name)}/safety",
+                        rr.LineStrips2D([c + d.safety_radius * circle], colors=[SAFETY_COLOR],
+                                        radii=_ui(1.0)),
+                        static=True,
+                    )
             for name, p, color in (
                 ("start", msg.start, START_COLOR),
                 ("goal", msg.goal, GOAL_COLOR),
@@ -719,6 +812,22 @@ class RerunRecorder(RecorderBase):
         if b.pred_t:
             entity = self._path("map/prediction", robot)
             self._strips(entity, b.pred_t, b.pred_strips, color=PREDICTION_COLOR, width=1.5)
+        if b.feat_t:
+            entity = self._path("image/current", robot)
+            self._once(entity, rr.Points2D.from_fields(colors=[FEATURE_COLORS["current"]],
+                                                       radii=_ui(4.0)))
+            flat = np.vstack(b.feat_now)
+            self._rec.send_columns(
+                entity, indexes=[_times(b.feat_t)],
+                columns=rr.Points2D.columns(positions=flat).partition(
+                    [len(x) for x in b.feat_now]),
+            )
+            self._strips(self._path("image/predicted", robot), b.feat_t, b.feat_pred,
+                         color=PREDICTION_COLOR, width=1.0)
+        if b.dec_t:
+            for i, (n, vals) in enumerate(b.dec.items()):
+                self._scalars(self._path(f"plots/vpc/{n}", robot), b.dec_t, np.asarray(vals),
+                              name=n, color=SERIES_COLORS[i % len(SERIES_COLORS)])
         b.clear()
 
     def _flush(self) -> None:
@@ -783,6 +892,10 @@ class RerunRecorder(RecorderBase):
         ]
         if has_speed:
             right.append(rrb.TimeSeriesView(name="Speed", origin="/plots/speed"))
+        if any("landmark" in m.extra for m in self._models.values()):
+            right.insert(0, rrb.Spatial2DView(name="Image plane (Y, -X)", origin="/image"))
+            right.insert(2, rrb.TimeSeriesView(name="VPC: error, margins, N_m",
+                                               origin="/plots/vpc"))
         right.append(
             rrb.Tabs(
                 rrb.TimeSeriesView(name="State", origin="/plots/state"),

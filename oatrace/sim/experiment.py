@@ -20,6 +20,8 @@ from oatrace.sets import Polytope
 
 CONTROLLERS: dict[str, str] = {
     "settheoretic-lti": "oatrace.sim._lti",
+    "vpc": "oatrace.sim._vpc",
+    "settheoretic-switching": "oatrace.sim._switching",
 }
 """Controller name -> the sim plugin module that parses its tables, designs and runs it.
 

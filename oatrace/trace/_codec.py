@@ -157,7 +157,29 @@ def encode(msg: m.Message) -> pb.Message:  # type: ignore[name-defined]
             robot_radius=msg.robot_radius,
             start=msg.start.tolist(),
             goal=msg.goal.tolist(),
+            discs=[
+                pb.Disc(
+                    scenario=d.scenario,
+                    name=d.name,
+                    center=np.asarray(d.center, float).tolist(),
+                    radius=d.radius,
+                    safety_radius=d.safety_radius,
+                )
+                for d in msg.discs
+            ],
         )
+    if isinstance(msg, m.Features):
+        out = pb.Features(
+            schema_version=v,
+            t_ns=msg.t_ns,
+            robot=msg.robot,
+            current=msg.current.tolist(),
+            desired=msg.desired.tolist(),
+            depth=msg.depth.tolist(),
+            camera=msg.camera.tolist(),
+        )
+        _opt(out, "predicted", _mat(msg.predicted))
+        return out
     if isinstance(msg, m.ModelInfo):
         out = pb.ModelInfo(
             schema_version=v,
@@ -255,6 +277,27 @@ def decode(schema: str, data: bytes) -> m.Message:
             robot_radius=x.robot_radius,
             start=_vec(x.start),
             goal=_vec(x.goal),
+            discs=tuple(
+                m.Disc(
+                    scenario=d.scenario,
+                    name=d.name,
+                    center=_vec(d.center),
+                    radius=d.radius,
+                    safety_radius=d.safety_radius,
+                )
+                for d in x.discs
+            ),
+        )
+    if cls is pb.Features:
+        pred = _unmat(x.predicted)
+        return m.Features(
+            t_ns=x.t_ns,
+            robot=x.robot,
+            current=_vec(x.current),
+            desired=_vec(x.desired),
+            depth=_vec(x.depth),
+            camera=_vec(x.camera),
+            predicted=np.zeros((0, len(x.current))) if pred is None else pred,
         )
     if cls is pb.ModelInfo:
         return m.ModelInfo(
@@ -287,6 +330,7 @@ _PB_BY_TYPE: dict[type, type] = {
     m.EllipsoidSet: pb.EllipsoidSet,
     m.Event: pb.Event,
     m.Prediction: pb.Prediction,
+    m.Features: pb.Features,
 }
 _PB_BY_SCHEMA: dict[str, type] = {c.DESCRIPTOR.full_name: c for c in _PB_BY_TYPE.values()}
 
@@ -315,6 +359,8 @@ def topic(msg: m.Message) -> str:
         return f"/controller/{msg.robot}/step"
     if isinstance(msg, m.Prediction):
         return f"/controller/{msg.robot}/prediction"
+    if isinstance(msg, m.Features):
+        return f"/robot/{msg.robot}/features"
     if isinstance(msg, m.EllipsoidSet):
         return f"/sets/{msg.family}"
     if isinstance(msg, m.World):

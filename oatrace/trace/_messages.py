@@ -54,8 +54,23 @@ class Obstacle:
 
 
 @dataclass(frozen=True, slots=True)
+class Disc:
+    """Disc obstacle {p : ||p - center|| <= radius}; safety_radius: clearance required from
+    its centre (the safety circle, e.g. delta_c of seed 001 (10)). center: (2,)."""
+
+    scenario: int
+    name: str
+    center: FloatArray
+    radius: float
+    safety_radius: float
+
+
+@dataclass(frozen=True, slots=True)
 class World:
-    """Environment box lower <= p <= upper, every scenario's obstacles, start and goal."""
+    """Environment box lower <= p <= upper, every scenario's obstacles, start and goal.
+
+    discs: disc obstacles (seed 001); empty for polygonal scenes.
+    """
 
     lower: FloatArray
     upper: FloatArray
@@ -64,6 +79,7 @@ class World:
     robot_radius: float
     start: FloatArray
     goal: FloatArray
+    discs: tuple[Disc, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,6 +183,24 @@ class Prediction:
     inputs: FloatArray
 
 
+@dataclass(frozen=True, slots=True)
+class Features:
+    """Image features of a visual servo at t_ns: S = (X_1, Y_1, ..., X_Nv, Y_Nv).
+
+    current: S(k) (2 N_v,); desired: S* (2 N_v,); depth: z_j (N_v,); camera: the camera
+    pose chi_c = (x_c, y_c, theta_c) in the world (3,); predicted: (N_p, 2 N_v) features
+    predicted along the logged plan (or an empty (0, 2 N_v) array).
+    """
+
+    t_ns: int
+    robot: str
+    current: FloatArray
+    desired: FloatArray
+    depth: FloatArray
+    camera: FloatArray
+    predicted: FloatArray
+
+
 Message = (
     ModelInfo
     | World
@@ -177,6 +211,7 @@ Message = (
     | EllipsoidSet
     | Event
     | Prediction
+    | Features
 )
 
 STATIC_MESSAGES = (ModelInfo, World, EllipsoidSet)
@@ -198,8 +233,10 @@ __all__ = [
     "STATIC_MESSAGES",
     "CertificateData",
     "ControllerStep",
+    "Disc",
     "EllipsoidSet",
     "Event",
+    "Features",
     "Input",
     "Message",
     "ModelInfo",

@@ -51,5 +51,5 @@ def test_bad_configs_give_one_clear_line(edit, needle):
 
 
 def test_unknown_experiment(tmp_path):
-    with pytest.raises(ConfigError, match="unknown experiment 'nope'.*known: lti-single"):
+    with pytest.raises(ConfigError, match="unknown experiment 'nope'.*known: .*lti-single"):
         load_experiment("nope", search=ROOT / "experiments")

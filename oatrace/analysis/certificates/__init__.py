@@ -27,7 +27,15 @@ from oatrace.analysis.certificates.feasibility import (
     solver_status,
 )
 from oatrace.analysis.certificates.membership import membership_claims, membership_successor
+from oatrace.analysis.certificates.switching import (
+    displacement,
+    family_sets,
+    family_transitions,
+    scenario_changes,
+    uub_switching,
+)
 from oatrace.analysis.certificates.uub import uub
+from oatrace.analysis.certificates.vpc import VPC_CERTIFICATES
 
 ALL_CERTIFICATES = (
     input_bounds,
@@ -42,8 +50,21 @@ ALL_CERTIFICATES = (
 )
 """Every set-theoretic certificate, in display order; each is ``(rec) -> Certificate``."""
 
+SWITCHING_CERTIFICATES = (
+    *(c for c in ALL_CERTIFICATES if c is not uub),
+    scenario_changes,
+    family_transitions,
+    displacement,
+    uub_switching,
+    family_sets,
+)
+"""The set-theoretic certificates plus those of the switching scheme (seed 000 §4.3);
+`uub_switching` (Proposition 4: UUB after the last scenario change) replaces `uub`."""
+
 SUITES: dict[str, tuple] = {
     "settheoretic-lti": ALL_CERTIFICATES,
+    "vpc": VPC_CERTIFICATES,
+    "settheoretic-switching": SWITCHING_CERTIFICATES,
 }
 """Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
 A controller family adds its tuple here; recordings without the key get ALL_CERTIFICATES."""
@@ -58,18 +79,24 @@ def suite_for(rec: object) -> tuple:
 __all__ = [
     "ALL_CERTIFICATES",
     "SUITES",
+    "SWITCHING_CERTIFICATES",
     "DEFAULT_TOL",
     "MAX_TOL",
     "Certificate",
     "Verdict",
+    "displacement",
+    "family_sets",
+    "family_transitions",
     "input_bounds",
     "membership_claims",
     "membership_successor",
     "obstacle_clearance",
     "offline_sets",
+    "scenario_changes",
     "online_feasibility",
     "solver_status",
     "state_bounds",
     "suite_for",
     "uub",
+    "uub_switching",
 ]

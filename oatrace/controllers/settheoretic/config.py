@@ -30,6 +30,9 @@ class SetTheoreticConfig:
     """Growth saturates (N_m) when log det P_k - log det P_{k-1} (= relative growth of det P_k,
     dimensionless) falls below this value."""
 
+    min_segment_sets: int = 1
+    """Saturation is declared only after this many one-step sets in the segment (>= 1)."""
+
     shrink: float = 0.8
     """rho in (0, 1): the next equilibrium is chosen inside rho * T_{N_m} (scaled about its
     center), dimensionless."""
@@ -84,6 +87,10 @@ class SetTheoreticConfig:
             raise ConfigError(f"controller.max_sets must be an integer >= 2, got {self.max_sets}")
         if not self.saturation_tol > 0.0:
             raise ConfigError(f"controller.saturation_tol must be > 0, got {self.saturation_tol}")
+        if int(self.min_segment_sets) != self.min_segment_sets or self.min_segment_sets < 1:
+            raise ConfigError(
+                f"controller.min_segment_sets must be an integer >= 1, got {self.min_segment_sets}"
+            )
         if not 0.0 < self.shrink < 1.0:
             raise ConfigError(f"controller.shrink must lie in (0, 1), got {self.shrink}")
         if not self.alpha > 0.0:

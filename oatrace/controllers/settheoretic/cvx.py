@@ -65,12 +65,15 @@ def solve_rpi(
     r: FloatArray,
     Q_outer: FloatArray | None = None,
     margin: float = 0.0,
+    disp: tuple[FloatArray, float] | None = None,
 ) -> tuple[FloatArray, FloatArray, float]:
     """RPI pair in shifted coordinates: returns (Q (n,n), K (m,n), solve time [s]).
 
     h_rows: (p, n) rows h, r: (p,) right-hand sides r = b - h^T c > 0 of h^T x <= r.
     Q_outer: if given, also impose Q <= Q_outer (containment in a scaled outer set).
     margin: the LMIs are imposed as ``>= margin * I`` so the re-check has slack.
+    disp: (E, eps) with E = [E_x E_u] (2, n+m): impose the displacement bound (37)
+    ||E [x; K x]|| <= eps on E(0, Q) as ``[[eps^2 I, E_x Q + E_u Y], [., Q]] >= 0``.
     """
     cp = _cp()
     n, m = B.shape
@@ -93,14 +96,27 @@ def solve_rpi(
         cons.append(h @ Q @ h <= ri**2 * (1 - 1e-9))
     if Q_outer is not None:
         cons.append(_sym(Q_outer - Q) >> 0)
+    if disp is not None:
+        E, eps = disp
+        EQ = E[:, :n] @ Q + E[:, n:] @ Y
+        p2 = E.shape[0]
+        blk = cp.bmat([[eps**2 * np.eye(p2), EQ], [EQ.T, Q]])
+        cons.append(_sym(blk) >> margin * np.eye(p2 + n))
     prob = cp.Problem(cp.Maximize(cp.log_det(Q)), cons)
     t0 = time.perf_counter()
-    try:
-        with warnings.catch_warnings():  # status is kept; certificates are re-verified
-            warnings.simplefilter("ignore", UserWarning)
-            prob.solve(solver="CLARABEL", **_DESIGN_OPTS)
-    except Exception as exc:  # noqa: BLE001 - solver failures become DesignError
-        raise DesignError(f"RPI design failed in the solver: {exc}") from exc
+    err: Exception | None = None
+    for opts in (_DESIGN_OPTS, {}):  # a numerical failure: retry at Clarabel's defaults
+        try:
+            with warnings.catch_warnings():  # status is kept; certificates are re-verified
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver="CLARABEL", **opts)
+            err = None
+            if _status(prob.status) is SolveStatus.OPTIMAL:
+                break
+        except Exception as exc:  # noqa: BLE001 - solver failures become DesignError
+            err = exc
+    if err is not None:
+        raise DesignError(f"RPI design failed in the solver: {err}") from err
     dt = time.perf_counter() - t0
     if _status(prob.status) not in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE) or Q.value is None:
         raise DesignError(f"RPI design infeasible (solver status {prob.status})")
@@ -127,7 +143,9 @@ class OneStepProblem:
         margin: float = 0.0,
         position_index: tuple[int, ...] | None = None,
         position_weight: float = 0.0,
+        disp: tuple[FloatArray, float] | None = None,
     ) -> None:
+        """disp: (E, eps), E (2, n+m): also impose E W E^T <= eps^2 I (seed 000 (37))."""
         cp = _cp()
         n, m = B.shape
         q = G.shape[1]
@@ -155,6 +173,10 @@ class OneStepProblem:
             cons.append(cp.sum(cp.multiply(S, Wxx)) <= r2)
         if nested:
             cons.append(_sym(Wxx - Qp) >> 0)
+        if disp is not None:
+            E, eps = disp
+            p2 = E.shape[0]
+            cons.append(_sym(eps**2 * np.eye(p2) - E @ W @ E.T) >> margin * np.eye(p2))
         self.W, self.Q_prev = W, Qp
         objective = cp.log_det(Wxx)
         if position_weight > 0 and position_index is not None:

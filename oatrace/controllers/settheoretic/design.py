@@ -91,6 +91,8 @@ class Design:
     n_segments: int
     n_unnested: int = 0
     timings: dict[str, float] = field(default_factory=dict)
+    unnested: tuple[int, ...] = ()
+    """Indices k of the one-step sets designed WITHOUT T_{k-1} in T_k (nesting infeasible)."""
 
 
 # --------------------------------------------------------------------------- LMIs (numpy)
@@ -287,6 +289,10 @@ def design(
     family: str = "scenario0",
     scenario: int = 0,
     guide_margin: float = 1.0,
+    path: FloatArray | None = None,
+    eps: float | None = None,
+    terminal_outer: DesignedSet | None = None,
+    loop: bool = False,
 ) -> Design:
     """Offline OCSP design (seed 000 §4.2) of one scenario's family T_0, T_1, ... (see module).
 
@@ -295,6 +301,15 @@ def design(
     guide_margin: extra clearance [m] of the guide path's vertices beyond the robot radius.
     Raises DesignError if a solve fails, a certificate does not re-check, max_sets is reached
     without covering start, or a segment makes no progress.
+
+    Options used by the switching families (`families`; defaults give the single-scenario
+    design): path -- the guide polyline (N, 2) start -> goal instead of the visibility-graph
+    one; eps -- impose the displacement bound (37) ||B (z+ - z)|| <= eps, z+ = A z + B u, on
+    every set (``E W E^T <= eps^2 I``, E = B_p [A - I, B]); terminal_outer -- T_0 is designed
+    inside this set (an element of another family) and carries a containment certificate;
+    loop -- the path is a closed loop from the goal around an obstacle back to it: new
+    equilibria advance contiguously along it and the family is complete when a saturated set
+    reaches the loop's end (the obstacle families of section 4.3.1).
     """
     from oatrace.controllers.settheoretic import cvx
 
@@ -320,9 +335,19 @@ def design(
     t_verify = 0.0
 
     tg = time.perf_counter()
-    path = guide_path(start[pi], goal[pi], obstacles, env_lo, env_hi, robot_radius, guide_margin)
+    if path is None:
+        path = guide_path(
+            start[pi], goal[pi], obstacles, env_lo, env_hi, robot_radius, guide_margin
+        )
+    path = np.asarray(path, float)
     path_from_goal = path[::-1]
+    path_len = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
     t_guide = time.perf_counter() - tg
+    disp = None
+    if eps is not None:
+        Bp = np.zeros((len(pi), n))
+        Bp[np.arange(len(pi)), pi] = 1.0
+        disp = (Bp @ np.hstack([A - np.eye(n), B]), float(eps))
 
     def u_max_at(u_eq: FloatArray) -> FloatArray:
         um = np.minimum(model.u_upper - u_eq, u_eq - model.u_lower)
@@ -339,20 +364,26 @@ def design(
         u_eq = model.equilibrium_input(c)
         hs, labels = _halfspaces(model, c, obstacles, names, env_lo, env_hi, robot_radius)
         um = u_max_at(u_eq)
-        Q, K, dt = cvx.solve_rpi(
-            A,
-            B,
-            G,
-            cfg.terminal_lam,
-            um,
-            hs[:, :-1],
-            hs[:, -1] - hs[:, :-1] @ c,
-            Q_outer,
-            margin=margin,
-        )
+        err: DesignError | None = None
+        for lam_t in dict.fromkeys((cfg.terminal_lam, 0.9, 0.8, 0.97)):
+            # cfg.terminal_lam first; other multipliers when the solve fails numerically
+            try:
+                Q, K, dt = cvx.solve_rpi(
+                    A, B, G, lam_t, um, hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c, Q_outer,
+                    margin=margin, disp=disp,
+                )  # fmt: skip
+            except DesignError as e:
+                err = e
+                continue
+            if lambda_min(rpi_lmi(Q, K, lam_t, A, B, G)) >= -tol:
+                err = None
+                break
+            err = DesignError(f"RPI certificate of set {index} fails re-check")
+        if err is not None:
+            raise err
         t_solve += dt
         tv = time.perf_counter()
-        lmin = lambda_min(rpi_lmi(Q, K, cfg.terminal_lam, A, B, G))
+        lmin = lambda_min(rpi_lmi(Q, K, lam_t, A, B, G))
         if lmin < -tol:
             raise DesignError(
                 f"RPI certificate of set {index} fails re-check (lambda_min {lmin:.3g})"
@@ -361,29 +392,34 @@ def design(
         if np.any(np.sqrt(np.diag(KQK)) > um * (1 + tol)):
             raise DesignError(f"RPI set {index} violates the input bounds")
         _check_rows(Q, c, hs, tol, f"RPI set {index}")
-        t_verify += time.perf_counter() - tv
-        data = {"Q": Q, "K": K, "lam": np.array([cfg.terminal_lam]), "A": A, "B": B, "G": G}
         W = np.block([[Q, Q @ K.T], [K @ Q, KQK]])
+        _check_disp(W, disp, tol, f"RPI set {index}")
+        t_verify += time.perf_counter() - tv
+        data = {"Q": Q, "K": K, "lam": np.array([lam_t]), "A": A, "B": B, "G": G}
         return DesignedSet(
             family, index, scenario, c.copy(), Q, u_eq, True, K, W,
             (SetCertificate("rpi", data, tol),), hs, labels,
         )  # fmt: skip
 
-    sets: list[DesignedSet] = [rpi_set(0, goal, None)]
+    if terminal_outer is None:
+        sets: list[DesignedSet] = [rpi_set(0, goal, None)]
+    else:
+        sets = [_inside(rpi_set, 0, goal, terminal_outer, tol)]
     ir = [0]
     report("terminal RPI set T_0")
     n_hs = sets[0].halfspaces.shape[0]
     one_step = cvx.OneStepProblem(
         A, B, G, cfg.lam, u_max_at(sets[0].u_eq), n_hs, cfg.nested, margin=margin,
-        position_index=model.position_index, position_weight=cfg.position_weight,
+        position_index=model.position_index, position_weight=cfg.position_weight, disp=disp,
     )  # fmt: skip
     free_step = None
     n_unnested = 0
+    unnested: list[int] = []
     lam_grid = [cfg.lam] + [v for v in (0.95, 0.9, 0.8, 0.7, 0.5) if v < cfg.lam]
     last_err: DesignError = DesignError("no one-step solve attempted")
     arc_prev = 0.0
     n_segments = 1
-    covered = bool(_level(sets[0], start) <= 1.0)
+    covered = (not loop) and bool(_level(sets[0], start) <= 1.0)
     while not covered:
         base = sets[-1]
         c, u_eq, hs, labels = base.center, base.u_eq, base.halfspaces, base.halfspace_labels
@@ -391,12 +427,14 @@ def design(
             one_step = cvx.OneStepProblem(
                 A, B, G, cfg.lam, u_max_at(u_eq), n_hs, cfg.nested, margin=margin,
                 position_index=model.position_index, position_weight=cfg.position_weight,
+                disp=disp,
             )  # fmt: skip
         h_rows, r = hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c
         if free_step is None and cfg.nested:
             free_step = cvx.OneStepProblem(
                 A, B, G, cfg.lam, u_max_at(u_eq), n_hs, False, margin=margin,
                 position_index=model.position_index, position_weight=cfg.position_weight,
+                disp=disp,
             )  # fmt: skip
         logdet_prev = np.linalg.slogdet(base.P)[1]
         grown = 0
@@ -418,7 +456,16 @@ def design(
                     except DesignError as exc:
                         last_err = exc
                         continue
-                    n_unnested += prob is free_step and cfg.nested
+                    bad = _recheck_one_step(W, lam_k, M, G, Q_prev, u_max_at(u_eq), c, hs,
+                                            disp, tol, n, len(sets))
+                    if bad is not None:  # an inaccurate solve: try the next multiplier
+                        last_err, W = bad, None
+                        continue
+                    if cfg.nested and (prob is free_step or lambda_min(
+                            W[:n, :n] - Q_prev) < -tol * max(1.0, float(np.max(np.abs(Q_prev))))):
+                        # nesting dropped, or not met to the tolerance: declared, not claimed
+                        n_unnested += 1
+                        unnested.append(len(sets))
                     break
                 if W is not None:
                     break
@@ -434,6 +481,7 @@ def design(
                 raise DesignError(f"one-step set {k} violates the input bounds")
             P = 0.5 * (W[:n, :n] + W[:n, :n].T)
             _check_rows(P, c, hs, tol, f"one-step set {k}")
+            _check_disp(W, disp, tol, f"one-step set {k}")
             t_verify += time.perf_counter() - tv
             data = {
                 "W": W, "lam": np.array([lam_k]), "M": M, "G": G, "Q_prev": Q_prev,
@@ -460,10 +508,10 @@ def design(
             growth = logdet - logdet_prev
             logdet_prev = logdet
             report(f"segment {n_segments}: T_{k} (growth {growth:.2e})")
-            if _level(sets[-1], start) <= 1.0:
+            if not loop and _level(sets[-1], start) <= 1.0:
                 covered = True
                 break
-            if growth < cfg.saturation_tol:
+            if growth < cfg.saturation_tol and grown >= cfg.min_segment_sets:
                 break
         if covered:
             break
@@ -471,20 +519,45 @@ def design(
         sat = sets[-1]
         Pinv_pos = np.linalg.inv(sat.P)[np.ix_(pi, pi)]
         # position-only slice at zero velocity offset: level of (p, v=c_v) uses Pinv restricted
-        p_new, arc = _furthest_on_path(path_from_goal, sat.center[pi], Pinv_pos, cfg.shrink)
-        if arc <= arc_prev + 1e-6 or grown == 0:
-            raise DesignError(
-                f"segment {n_segments} made no progress along the guide path (arc {arc:.3f} m)"
-            )
-        c_new = np.zeros(n)
-        c_new[pi] = p_new
-        lvl = float((c_new - sat.center) @ np.linalg.solve(sat.P, c_new - sat.center))
-        s = (1.0 - np.sqrt(lvl)) * (1.0 - 1e-4)
-        k = len(sets)
-        new = rpi_set(k, c_new, s**2 * sat.P)
-        tau, lmin = best_containment_tau(new.center, new.P, sat.center, sat.P)
-        if lmin < -tol:
-            raise DesignError(f"containment of set {k} in set {k - 1} fails ({lmin:.3g})")
+        new = None
+        closed = False
+        err: DesignError | None = None
+        for rho in (cfg.shrink, 0.8 * cfg.shrink, 0.6 * cfg.shrink):
+            # a failed RPI solve at the new equilibrium: retry deeper inside T_{N_m}
+            if loop:
+                p_new, arc = _advance_on_path(
+                    path_from_goal, arc_prev, sat.center[pi], Pinv_pos, rho
+                )
+                if arc >= path_len - 1e-6:
+                    closed = True  # the saturated set reaches the loop's end: ring closed
+                    break
+            else:
+                p_new, arc = _furthest_on_path(path_from_goal, sat.center[pi], Pinv_pos, rho)
+            if arc <= arc_prev + 1e-6 or grown == 0:
+                raise DesignError(
+                    f"segment {n_segments} made no progress along the guide path "
+                    f"(arc {arc:.3f} m)"
+                )
+            c_new = np.zeros(n)
+            c_new[pi] = p_new
+            lvl = float((c_new - sat.center) @ np.linalg.solve(sat.P, c_new - sat.center))
+            s = (1.0 - np.sqrt(lvl)) * (1.0 - 1e-4)
+            k = len(sets)
+            try:
+                new = rpi_set(k, c_new, s**2 * sat.P)
+            except DesignError as e:
+                err = e
+                continue
+            tau, lmin = best_containment_tau(new.center, new.P, sat.center, sat.P)
+            if lmin < -tol:
+                err = DesignError(f"containment of set {k} in set {k - 1} fails ({lmin:.3g})")
+                new = None
+                continue
+            break
+        if closed:
+            break
+        if new is None:
+            raise err if err is not None else DesignError("no new equilibrium")
         cont = SetCertificate(
             "containment",
             {"c_inner": new.center.copy(), "Q_inner": new.P.copy(), "c_outer": sat.center.copy(),
@@ -509,7 +582,89 @@ def design(
         n_segments=n_segments,
         n_unnested=n_unnested,
         timings={"total_s": total, "solve_s": t_solve, "verify_s": t_verify, "guide_s": t_guide},
+        unnested=tuple(unnested),
     )
+
+
+def _recheck_one_step(W, lam_k, M, G, Q_prev, um, c, hs, disp, tol, n, k) -> DesignError | None:  # noqa: ANN001
+    """The re-checks of a one-step set (LMI, inputs, half-spaces, (37)); None if all hold."""
+    lm = lambda_min(one_step_lmi(W, lam_k, M, G, Q_prev))
+    if lm < -tol:
+        return DesignError(f"one-step certificate of set {k} fails re-check ({lm:.3g})")
+    if np.any(np.diag(W)[n:] > um**2 * (1 + tol)):
+        return DesignError(f"one-step set {k} violates the input bounds")
+    h, b = hs[:, :-1], hs[:, -1]
+    ext = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", h, W[:n, :n], h), 0.0))
+    if np.max(ext - (b - h @ c)) > tol:  # as strict as the checker (absolute, metres)
+        return DesignError(f"one-step set {k}: a state half-space is violated")
+    try:
+        _check_disp(W, disp, tol, f"one-step set {k}")
+    except DesignError as e:
+        return e
+    return None
+
+
+def _check_disp(W: FloatArray, disp, tol: float, what: str) -> None:  # noqa: ANN001
+    """Re-check of the displacement bound (37): eps^2 I - E W E^T >= -tol."""
+    if disp is None:
+        return
+    E, eps = disp
+    lmin = lambda_min(eps**2 * np.eye(E.shape[0]) - E @ W @ E.T)
+    if lmin < -tol:
+        raise DesignError(f"{what} violates the displacement bound eps={eps:g} ({lmin:.3g})")
+
+
+def _inside(rpi_set, index: int, c: FloatArray, outer: DesignedSet, tol: float) -> DesignedSet:  # noqa: ANN001
+    """An RPI set centred at c inside ``outer`` (scaled copy bound), with its containment
+    certificate (as for a new OCSP equilibrium, but the outer set may be in another family)."""
+    lvl = _level(outer, c)
+    if lvl >= 1.0:
+        raise DesignError(f"equilibrium {c.tolist()} is not inside T^{outer.family}_{outer.index}")
+    s = (1.0 - np.sqrt(lvl)) * (1.0 - 1e-4)
+    new = rpi_set(index, c, s**2 * outer.P)
+    tau, lmin = best_containment_tau(new.center, new.P, outer.center, outer.P)
+    if lmin < -tol:
+        raise DesignError(f"containment of T_{index} in T^{outer.family}_{outer.index} fails")
+    cont = SetCertificate(
+        "containment",
+        {"c_inner": new.center.copy(), "Q_inner": new.P.copy(), "c_outer": outer.center.copy(),
+         "Q_outer": outer.P.copy(), "tau": np.array([tau])},
+        tol,
+    )  # fmt: skip
+    return DesignedSet(
+        new.family, new.index, new.scenario, new.center, new.P, new.u_eq, True, new.K,
+        new.W, (*new.certificates, cont), new.halfspaces, new.halfspace_labels,
+    )  # fmt: skip
+
+
+def _advance_on_path(
+    path_from_goal: FloatArray, arc_from: float, center, Pinv_pos, rho, step: float = 0.02
+) -> tuple[FloatArray, float]:
+    """Furthest point of the polyline reached CONTIGUOUSLY from arc length ``arc_from`` while
+    (p - center)^T Pinv_pos (p - center) <= rho^2 (sampled every ``step`` metres)."""
+    seg = np.diff(path_from_goal, axis=0)
+    L = np.linalg.norm(seg, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(L)])
+    total = float(cum[-1])
+
+    def at(s: float) -> FloatArray:
+        i = min(int(np.searchsorted(cum, s, side="right") - 1), len(L) - 1)
+        t = 0.0 if L[i] == 0 else (s - cum[i]) / L[i]
+        return path_from_goal[i] + min(max(t, 0.0), 1.0) * seg[i]
+
+    def inside(p: FloatArray) -> bool:
+        e = p - center
+        return float(e @ Pinv_pos @ e) <= rho**2
+
+    s = arc_from
+    if not inside(at(s)):
+        raise DesignError("the guide loop does not meet the saturated set: no new equilibrium")
+    while s < total:
+        s_next = min(s + step, total)
+        if not inside(at(s_next)):
+            break
+        s = s_next
+    return at(s), s
 
 
 def _level(s: DesignedSet, z: FloatArray) -> float:

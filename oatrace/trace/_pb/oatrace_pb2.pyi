@@ -92,8 +92,22 @@ class Obstacle(_message.Message):
     g: _containers.RepeatedScalarFieldContainer[float]
     def __init__(self, scenario: _Optional[int] = ..., name: _Optional[str] = ..., H: _Optional[_Union[Matrix, _Mapping]] = ..., g: _Optional[_Iterable[float]] = ...) -> None: ...
 
+class Disc(_message.Message):
+    __slots__ = ("scenario", "name", "center", "radius", "safety_radius")
+    SCENARIO_FIELD_NUMBER: _ClassVar[int]
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    CENTER_FIELD_NUMBER: _ClassVar[int]
+    RADIUS_FIELD_NUMBER: _ClassVar[int]
+    SAFETY_RADIUS_FIELD_NUMBER: _ClassVar[int]
+    scenario: int
+    name: str
+    center: _containers.RepeatedScalarFieldContainer[float]
+    radius: float
+    safety_radius: float
+    def __init__(self, scenario: _Optional[int] = ..., name: _Optional[str] = ..., center: _Optional[_Iterable[float]] = ..., radius: _Optional[float] = ..., safety_radius: _Optional[float] = ...) -> None: ...
+
 class World(_message.Message):
-    __slots__ = ("schema_version", "lower", "upper", "obstacles", "scenarios", "robot_radius", "start", "goal")
+    __slots__ = ("schema_version", "lower", "upper", "obstacles", "scenarios", "robot_radius", "start", "goal", "discs")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     LOWER_FIELD_NUMBER: _ClassVar[int]
     UPPER_FIELD_NUMBER: _ClassVar[int]
@@ -102,6 +116,7 @@ class World(_message.Message):
     ROBOT_RADIUS_FIELD_NUMBER: _ClassVar[int]
     START_FIELD_NUMBER: _ClassVar[int]
     GOAL_FIELD_NUMBER: _ClassVar[int]
+    DISCS_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     lower: _containers.RepeatedScalarFieldContainer[float]
     upper: _containers.RepeatedScalarFieldContainer[float]
@@ -110,7 +125,8 @@ class World(_message.Message):
     robot_radius: float
     start: _containers.RepeatedScalarFieldContainer[float]
     goal: _containers.RepeatedScalarFieldContainer[float]
-    def __init__(self, schema_version: _Optional[int] = ..., lower: _Optional[_Iterable[float]] = ..., upper: _Optional[_Iterable[float]] = ..., obstacles: _Optional[_Iterable[_Union[Obstacle, _Mapping]]] = ..., scenarios: _Optional[_Iterable[int]] = ..., robot_radius: _Optional[float] = ..., start: _Optional[_Iterable[float]] = ..., goal: _Optional[_Iterable[float]] = ...) -> None: ...
+    discs: _containers.RepeatedCompositeFieldContainer[Disc]
+    def __init__(self, schema_version: _Optional[int] = ..., lower: _Optional[_Iterable[float]] = ..., upper: _Optional[_Iterable[float]] = ..., obstacles: _Optional[_Iterable[_Union[Obstacle, _Mapping]]] = ..., scenarios: _Optional[_Iterable[int]] = ..., robot_radius: _Optional[float] = ..., start: _Optional[_Iterable[float]] = ..., goal: _Optional[_Iterable[float]] = ..., discs: _Optional[_Iterable[_Union[Disc, _Mapping]]] = ...) -> None: ...
 
 class ScenarioChange(_message.Message):
     __slots__ = ("schema_version", "t_ns", "scenario", "previous")
@@ -249,3 +265,23 @@ class Prediction(_message.Message):
     states: Matrix
     inputs: Matrix
     def __init__(self, schema_version: _Optional[int] = ..., t_ns: _Optional[int] = ..., robot: _Optional[str] = ..., states: _Optional[_Union[Matrix, _Mapping]] = ..., inputs: _Optional[_Union[Matrix, _Mapping]] = ...) -> None: ...
+
+class Features(_message.Message):
+    __slots__ = ("schema_version", "t_ns", "robot", "current", "desired", "depth", "camera", "predicted")
+    SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
+    T_NS_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_FIELD_NUMBER: _ClassVar[int]
+    CURRENT_FIELD_NUMBER: _ClassVar[int]
+    DESIRED_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_FIELD_NUMBER: _ClassVar[int]
+    CAMERA_FIELD_NUMBER: _ClassVar[int]
+    PREDICTED_FIELD_NUMBER: _ClassVar[int]
+    schema_version: int
+    t_ns: int
+    robot: str
+    current: _containers.RepeatedScalarFieldContainer[float]
+    desired: _containers.RepeatedScalarFieldContainer[float]
+    depth: _containers.RepeatedScalarFieldContainer[float]
+    camera: _containers.RepeatedScalarFieldContainer[float]
+    predicted: Matrix
+    def __init__(self, schema_version: _Optional[int] = ..., t_ns: _Optional[int] = ..., robot: _Optional[str] = ..., current: _Optional[_Iterable[float]] = ..., desired: _Optional[_Iterable[float]] = ..., depth: _Optional[_Iterable[float]] = ..., camera: _Optional[_Iterable[float]] = ..., predicted: _Optional[_Union[Matrix, _Mapping]] = ...) -> None: ...

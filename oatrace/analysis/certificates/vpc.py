@@ -1,0 +1,558 @@
+"""Certificates of the visual predictive controller (seed 001), recomputed from the recording.
+
+The kinematics, the pinhole projection and the distance to an arc are re-derived here in
+numpy from the recorded numbers (ModelInfo.extra: Delta_rp, f, camera height, landmark,
+S*, obstacle points, horizons, delta_tc, delta_c, bounds per move; the logged states,
+applied inputs and logged plans). Nothing here imports the model, the controller or a solver.
+
+- `vpc_input_bounds`: applied inputs within the tight (actuator) bounds;
+- `vpc_model_consistency`: every logged successor is the exact motion of the logged state
+  under the applied input (what the other certificates stand on);
+- `vpc_clearance`: distance from every obstacle point to the executed robot-centre path —
+  arcs and segments between samples — is at least delta_c (10);
+- `vpc_terminal_constraint`: recursive feasibility: at every solve the logged plan,
+  re-predicted from the logged state, ends within delta_tc of S* (8); its first move is the
+  applied input;
+- `vpc_online_feasibility`: every logged plan within the bounds of its moves (tight on the
+  first N_c - N_r, relaxed on the rest, (9)) and clear of the obstacles along its arcs (10);
+- `vpc_solver_status`: every solve succeeded, no fallback;
+- `vpc_convergence`: final feature error <= the recorded bound, and the logged features are
+  the projection of the logged states;
+- `vpc_stuck`: the stuck-in-a-local-minimum detector: classifies the run as converged,
+  stuck (the error stalled over the last window while still large) or still progressing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from oatrace.analysis.certificates._common import (
+    check_tol,
+    fmt_num,
+    fmt_t,
+    input_matrices,
+    make,
+    robots,
+    state_matrix,
+)
+from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
+
+CONSISTENCY_TOL = 1e-6
+"""Largest residual [m, rad] between a logged successor and the exact motion recomputed here
+(round-off of the recorded float64 numbers is ~1e-15; a plan replayed with another model is
+off by far more)."""
+
+_EPS_W = 1e-12
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+@dataclass(frozen=True)
+class _Vpc:
+    robot: str
+    dt: float
+    delta_rp: float
+    focal: float
+    height: float
+    landmark: np.ndarray
+    desired: np.ndarray
+    obstacles: np.ndarray
+    N_p: int
+    N_c: int
+    N_r: int
+    terminal: bool
+    obstacle: bool
+    delta_tc: float
+    delta_c: float
+    relax: float
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+    converge_tol: float
+    stuck_window_s: float
+    stuck_progress: float
+
+
+def _params(rec: Any) -> _Vpc | None:
+    for robot in robots(rec):
+        m = (getattr(rec, "models", {}) or {}).get(robot)
+        if m is None or "landmark" not in m.extra:
+            continue
+        x = m.extra
+
+        def f(key: str, default: float = math.nan, x: dict = x) -> float:
+            v = x.get(key)
+            return float(np.asarray(v, float).ravel()[0]) if v is not None else default
+
+        return _Vpc(
+            robot=robot,
+            dt=float(m.dt),
+            delta_rp=f("camera.delta_rp"),
+            focal=f("camera.focal"),
+            height=f("camera.height"),
+            landmark=np.asarray(x["landmark"], float).reshape(-1, 3),
+            desired=np.asarray(x["goal.features"], float).ravel(),
+            obstacles=np.asarray(x.get("obstacle.points", np.zeros((0, 2))), float).reshape(-1, 2),
+            N_p=int(f("controller.N_p")),
+            N_c=int(f("controller.N_c")),
+            N_r=int(f("controller.N_r")),
+            terminal=bool(f("controller.terminal", 0.0)),
+            obstacle=bool(f("controller.obstacle", 1.0)),
+            delta_tc=f("controller.delta_tc"),
+            delta_c=f("controller.delta_c"),
+            relax=f("controller.relax", 10.0),
+            u_lower=np.asarray(m.u_lower, float),
+            u_upper=np.asarray(m.u_upper, float),
+            converge_tol=min(f("check.converge_tol", 0.005), 0.05),
+            stuck_window_s=f("check.stuck_window_s", 10.0),
+            stuck_progress=f("check.stuck_progress", 0.01),
+        )
+    return None
+
+
+def _not_vpc(name: str) -> Certificate:
+    return inconclusive(name, "not a visual-servo recording (no landmark in the model)")
+
+
+# --------------------------------------------------------------------------- kinematics
+
+
+def _move(z: np.ndarray, u: np.ndarray, T: float) -> np.ndarray:
+    """Exact successor of (x, y, theta_r, theta_p) under (v, omega_r, omega_p) held over T.
+
+    Arc about the instantaneous centre of rotation when omega_r != 0, else a segment.
+    """
+    x, y, th, tp = z
+    v, w, wp = u
+    if abs(w) < _EPS_W:
+        return np.array([x + v * T * math.cos(th), y + v * T * math.sin(th), th, tp + wp * T])
+    r = v / w
+    th1 = th + w * T
+    return np.array([x + r * (math.sin(th1) - math.sin(th)),
+                     y - r * (math.cos(th1) - math.cos(th)), th1, tp + wp * T])
+
+
+def _project(z: np.ndarray, p: _Vpc) -> tuple[np.ndarray, np.ndarray]:
+    """(S, depths): pinhole image of the landmark from the camera of state z."""
+    tc = z[2] + z[3]
+    ox, oy = z[0] + p.delta_rp * math.cos(z[2]), z[1] + p.delta_rp * math.sin(z[2])
+    d = p.landmark[:, :2] - np.array([ox, oy])
+    fwd = d[:, 0] * math.cos(tc) + d[:, 1] * math.sin(tc)
+    right = d[:, 0] * math.sin(tc) - d[:, 1] * math.cos(tc)
+    up = p.landmark[:, 2] - p.height
+    S = np.empty(2 * len(fwd))
+    S[0::2] = p.focal * up / fwd
+    S[1::2] = p.focal * right / fwd
+    return S, fwd
+
+
+def _path_distance(c: np.ndarray, z: np.ndarray, u: np.ndarray, T: float) -> float:
+    """Shortest distance from point c to the robot-centre path from z under u over [0, T]."""
+    a = np.array(z[:2], float)
+    b = _move(z, u, T)[:2]
+    v, w = float(u[0]), float(u[1])
+    ends = min(math.hypot(*(c - a)), math.hypot(*(c - b)))
+    if abs(v) * T < 1e-15:
+        return ends
+    if abs(w) < _EPS_W or abs(v / w) > 1e9:
+        ab = b - a
+        s = float(np.clip(np.dot(c - a, ab) / max(float(np.dot(ab, ab)), 1e-300), 0.0, 1.0))
+        return math.hypot(*(c - (a + s * ab)))
+    r = v / w
+    th = z[2]
+    icr = a + r * np.array([-math.sin(th), math.cos(th)])
+    # angle of the robot about the ICR at time t: alpha0 + w t
+    alpha0 = math.atan2(a[1] - icr[1], a[0] - icr[0])
+    gamma = math.atan2(c[1] - icr[1], c[0] - icr[0])
+    span = abs(w * T)
+    delta = (gamma - alpha0) * math.copysign(1.0, w)
+    delta = delta - 2.0 * math.pi * math.floor(delta / (2.0 * math.pi))
+    if delta <= span or span >= 2.0 * math.pi:
+        return abs(math.hypot(*(c - icr)) - abs(r))
+    return ends
+
+
+# --------------------------------------------------------------------------- data
+
+
+def _plans(rec: Any, p: _Vpc) -> tuple[pd.DataFrame, np.ndarray] | None:
+    """(steps frame, plans (n_steps, N_c, 3)) from the decision columns ``U[i,j]``."""
+    try:
+        steps = rec.steps(p.robot)
+    except (KeyError, LookupError):
+        return None
+    cols = [f"U[{i},{j}]" for i in range(p.N_c) for j in range(3)]
+    if len(steps) == 0 or not all(c in steps.columns for c in cols):
+        return None
+    steps = steps.sort_values("t_ns", kind="stable").reset_index(drop=True)
+    U = steps[cols].to_numpy(float).reshape(len(steps), p.N_c, 3)
+    return steps, U
+
+
+def _horizon(U: np.ndarray, N_p: int) -> np.ndarray:
+    if len(U) >= N_p:
+        return U[:N_p]
+    return np.vstack([U, np.repeat(U[-1:], N_p - len(U), axis=0)])
+
+
+def _state_at(states: tuple, t_ns: int) -> np.ndarray | None:
+    t, Z = states
+    i = int(np.searchsorted(t, t_ns))
+    return Z[i] if i < len(t) and t[i] == t_ns else None
+
+
+def _states(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray] | None:
+    sm = state_matrix(rec, p.robot)
+    if sm is None:
+        return None
+    return sm[0], sm[2]
+
+
+# --------------------------------------------------------------------------- certificates
+
+
+def vpc_input_bounds(rec: Any) -> Certificate:
+    """Every applied input within the tight bounds: the recorded bounds in force and the
+    model's actuator box (the tighter of the two)."""
+    name = "vpc_input_bounds"
+    p = _params(rec)
+    if p is None:
+        return _not_vpc(name)
+    im = input_matrices(rec, p.robot)
+    if im is None:
+        return inconclusive(name, "no inputs recorded")
+    t_ns, t, U, lo, hi, names = im
+    L = np.broadcast_to(p.u_lower, U.shape) if lo is None else np.maximum(lo, p.u_lower)
+    H = np.broadcast_to(p.u_upper, U.shape) if hi is None else np.minimum(hi, p.u_upper)
+    slack = np.minimum(U - L, H - U)
+    i, j = np.unravel_index(int(np.argmin(slack)), slack.shape)
+    margin = float(slack[i, j])
+    return make(name, margin, check_tol(rec), f"{fmt_t(t[i])}, {names[j]}",
+                f"{len(U)} inputs within the tight bounds (worst slack {fmt_num(margin)})",
+                f"{names[j]} = {U[i, j]:.6g} outside the tight bounds [{L[i, j]:.6g}, "
+                f"{H[i, j]:.6g}] at {fmt_t(t[i])}",
+                evidence=pd.DataFrame({"t": t, "slack": slack.min(axis=1)}))
+
+
+def vpc_model_consistency(rec: Any) -> Certificate:
+    """Each logged successor equals the exact motion of the logged state under the applied
+    input (residual <= 1e-6): the executed path between samples is then the recomputed arc."""
+    name = "vpc_model_consistency"
+    p = _params(rec)
+    if p is None:
+        return _not_vpc(name)
+    st, im = _states(rec, p), input_matrices(rec, p.robot)
+    if st is None or im is None or len(st[0]) < 2:
+        return inconclusive(name, "fewer than two states or no inputs")
+    t_ns, Z = st
+    ti, _, U, *_ = im
+    res = []
+    for k in range(len(t_ns) - 1):
+        j = int(np.searchsorted(ti, t_ns[k]))
+        if j >= len(ti) or ti[j] != t_ns[k]:
+            res.append(math.inf)
+            continue
+        res.append(float(np.max(np.abs(_move(Z[k], U[j], p.dt) - Z[k + 1]))))
+    res_a = np.asarray(res)
+    k = int(np.argmax(res_a))
+    margin = CONSISTENCY_TOL - float(res_a[k])
+    return make(name, margin, 0.0, fmt_t(t_ns[k] / 1e9),
+                f"{len(res_a)} successors match the exact arc motion (worst residual "
+                f"{fmt_num(res_a[k])})",
+                f"the state logged after {fmt_t(t_ns[k] / 1e9)} is {fmt_num(res_a[k])} away from "
+                "the motion of the logged state under the applied input",
+                evidence=pd.DataFrame({"t": t_ns[:-1] / 1e9, "residual": res_a}))
+
+
+def vpc_clearance(rec: Any) -> Certificate:
+    """distance(C_m, executed arc or segment) >= delta_c for every obstacle point and every
+    sample interval, recomputed from the logged states and applied inputs (10)."""
+    name = "vpc_clearance"
+    p = _params(rec)
+    if p is None:
+        return _not_vpc(name)
+    if len(p.obstacles) == 0:
+        return inconclusive(name, "no obstacle points recorded")
+    st, im = _states(rec, p), input_matrices(rec, p.robot)
+    if st is None or im is None:
+        return inconclusive(name, "no states or inputs")
+    t_ns, Z = st
+    ti, _, U, *_ = im
+    rows = []
+    for k in range(len(t_ns) - 1):
+        j = int(np.searchsorted(ti, t_ns[k]))
+        if j >= len(ti) or ti[j] != t_ns[k]:
+            continue
+        d = min(_path_distance(c, Z[k], U[j], p.dt) for c in p.obstacles)
+        rows.append((t_ns[k] / 1e9, d - p.delta_c))
+    if not rows:
+        return inconclusive(name, "no sample interval with an input")
+    ev = pd.DataFrame(rows, columns=["t", "slack"])
+    k = int(ev["slack"].idxmin())
+    margin = float(ev["slack"][k])
+    return make(name, margin, check_tol(rec), fmt_t(ev["t"][k]),
+                f"the executed path (arcs between {len(ev)} samples) keeps >= delta_c = "
+                f"{p.delta_c:g} m from every obstacle point (worst slack {fmt_num(margin)} m)",
+                f"the executed path comes within {p.delta_c + margin:.4g} m < delta_c = "
+                f"{p.delta_c:g} m of an obstacle point after {fmt_t(ev['t'][k])}",
+                evidence=ev)
+
+
+def _replan(rec: Any, p: _Vpc, name: str):  # noqa: ANN202
+    plans, st = _plans(rec, p), _states(rec, p)
+    if plans is None or st is None:
+        return None, inconclusive(name, "no logged plans (decision U) or no states")
+    return (plans, st), None
+
+
+def vpc_terminal_constraint(rec: Any) -> Certificate:
+    """Recursive feasibility: at every solve ||S^(k+N_p) - S*|| <= delta_tc, re-predicted from
+    the logged state and the logged plan (never read from the solver); the plan's first move
+    is the applied input."""
+    name = "vpc_terminal_constraint"
+    p = _params(rec)
+    if p is None:
+        return _not_vpc(name)
+    if not p.terminal:
+        return inconclusive(name, "this configuration has no terminal constraint (8)")
+    data, bad = _replan(rec, p, name)
+    if bad is not None:
+        return bad
+    (steps, plans), states = data
+    im = input_matrices(rec, p.robot)
+    rows = []
+    for k, t_ns in enumerate(steps["t_ns"].to_numpy(np.int64)):
+        z = _state_at(states, int(t_ns))
+        if z is None:
+            continue
+        Q = _horizon(plans[k], p.N_p)
+        for q in Q:
+            z = _move(z, q, p.dt)
+        e = float(np.linalg.norm(_project(z, p)[0] - p.desired))
+        first = math.nan
+        if im is not None:
+            j = int(np.searchsorted(im[0], t_ns))
+            if j < len(im[0]) and im[0][j] == t_ns:
+                first = float(np.max(np.abs(im[2][j] - plans[k][0])))
+        rows.append((t_ns / 1e9, p.delta_tc - e, e, first))
+    ev = pd.DataFrame(rows, columns=["t", "slack", "terminal_error", "first_move_diff"])
+    if not len(ev):
+        return inconclusive(name, "no plan at a logged state")
+    mismatch = ev["first_move_diff"] > 1e-9
+    if mismatch.any():
+        k = int(np.argmax(mismatch.to_numpy()))
+        return Certificate(name, Verdict.VIOLATED, -float(ev["first_move_diff"][k]),
+                           fmt_t(ev["t"][k]),
+                           f"the applied input differs from the logged plan's first move by "
+                           f"{ev['first_move_diff'][k]:.3g} at {fmt_t(ev['t'][k])}", ev)
+    k = int(ev["slack"].idxmin())
+    margin = float(ev["slack"][k])
+    return make(name, margin, check_tol(rec), fmt_t(ev["t"][k]),
+                f"all {len(ev)} logged plans end within delta_tc = {p.delta_tc:g} of S* "
+                f"(worst slack {fmt_num(margin)})",
+                f"the plan logged at {fmt_t(ev['t'][k])} ends {ev['terminal_error'][k]:.4g} "
+                f"from S* > delta_tc = {p.delta_tc:g}: recursive feasibility is lost",
+                evidence=ev, values={"violations": float((ev["slack"] < 0).sum())})
+
+
+def vpc_online_feasibility(rec: Any) -> Certificate:
+    """Every logged plan within the bounds of its moves ((9): tight on the first N_c - N_r,
+    relax x on the last N_r; recomputed from the model box) and, when the obstacle constraint
+    is on, at least delta_c from every obstacle point along its predicted arcs (10)."""
+    name = "vpc_online_feasibility"
+    p = _params(rec)
+    if p is None:
+        return _not_vpc(name)
+    data, bad = _replan(rec, p, name)
+    if bad is not None:
+        return bad
+    (steps, plans), states = data
+    lo = np.tile(p.u_lower, (p.N_c, 1))
+    hi = np.tile(p.u_upper, (p.N_c, 1))
+    lo[p.N_c - p.N_r :] *= p.relax
+    hi[p.N_c - p.N_r :] *= p.relax
+    rows = []
+    for k, t_ns in enumerate(steps["t_ns"].to_numpy(np.int64)):
+        U = plans[k]
+        b_slack = float(np.min(np.minimum(U - lo, hi - U)))
+        c_slack = math.inf
+        z = _state_at(states, int(t_ns))
+        if p.obstacle and len(p.obstacles) and z is not None:
+            for q in _horizon(U, p.N_p):
+                c_slack = min(c_slack, min(_path_distance(c, z, q, p.dt) for c in p.obstacles)
+                              - p.delta_c)
+                z = _move(z, q, p.dt)
+        rows.append((t_ns / 1e9, b_slack, c_slack))
+    ev = pd.DataFrame(rows, columns=["t", "bound_slack", "clearance_slack"])
+    ev["slack"] = ev[["bound_slack", "clearance_slack"]].min(axis=1)
+    k = int(ev["slack"].idxmin())
+    margin = float(ev["slack"][k])
+    which = "a move bound (9)" if ev["bound_slack"][k] <= ev["clearance_slack"][k] else \
+        "the arc clearance (10)"
+    return make(name, margin, check_tol(rec), fmt_t(ev["t"][k]),
+                f"all {len(ev)} logged plans respect their per-move bounds and the arc "
+                f"clearance (worst slack {fmt_num(margin)})",
+                f"the plan logged at {fmt_t(ev['t'][k])} violates {which} by "
+                f"{fmt_num(-margin)} ({int((ev['slack'] < -check_tol(rec)).sum())} plans)",
+                evidence=ev,
+                values={"violations": float((ev["slack"] < -check_tol(rec)).sum())})
+
+
+def vpc_solver_status(rec: Any) -> Certificate:
+    """Every solve returned optimal (or inaccurate) and no fallback was applied."""
+    name = "vpc_solver_status"
+    p = _params(rec)
+    if p is None:
+        return _not_vpc(name)
+    try:
+        steps = rec.steps(p.robot)
+    except (KeyError, LookupError):
+        return inconclusive(name, "no controller steps")
+    ok = steps["status"].isin(["optimal", "inaccurate"]).to_numpy() & ~steps["fallback"].to_numpy()
+    n_bad = int((~ok).sum())
+    if n_bad == 0:
+        return Certificate(name, Verdict.HOLDS, 0.0, None,
+                           f"{len(steps)} solves succeeded, no fallback",
+                           values={"failures": 0.0})
+    k = int(np.argmax(~ok))
+    return Certificate(name, Verdict.VIOLATED, -float(n_bad), fmt_t(steps["t"].iloc[k]),
+                       f"{n_bad} of {len(steps)} solves failed or fell back (first at "
+                       f"{fmt_t(steps['t'].iloc[k])}: {steps['status'].iloc[k]})",
+                       values={"failures": float(n_bad)})
+
+
+def _errors(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    st = _states(rec, p)
+    if st is None:
+        return None
+    t_ns, Z = st
+    E = np.array([np.linalg.norm(_project(z, p)[0] - p.desired) for z in Z])
+    return t_ns / 1e9, Z, E
+
+
+def vpc_convergence(rec: Any) -> Certificate:
+    """Final feature error ||S - S*|| (recomputed from the last logged state) <= the recorded
+    bound; the logged features must be the projection of the logged states."""
+    name = "vpc_convergence"
+    p = _params(rec)
+    if p is None:
+        return _not_vpc(name)
+    er = _errors(rec, p)
+    if er is None:
+        return inconclusive(name, "no states")
+    t, Z, E = er
+    try:
+        feat = rec.features(p.robot)
+    except (KeyError, LookupError, AttributeError):
+        feat = None
+    if feat is not None and len(feat):
+        cols = [f"{a}{j + 1}" for j in range(len(p.landmark)) for a in ("X", "Y")]
+        st_t = np.round(t * 1e9).astype(np.int64)
+        worst = 0.0
+        for _, row in feat.iterrows():
+            i = int(np.searchsorted(st_t, int(row["t_ns"])))
+            if i < len(st_t) and st_t[i] == int(row["t_ns"]):
+                S = _project(Z[i], p)[0]
+                worst = max(worst, float(np.max(np.abs(row[cols].to_numpy(float) - S))))
+        if worst > 1e-9:
+            return Certificate(name, Verdict.VIOLATED, -worst, None,
+                               f"the logged features differ from the projection of the logged "
+                               f"states by {worst:.3g}")
+    margin = p.converge_tol - float(E[-1])
+    first = np.flatnonzero(E <= p.converge_tol)
+    vals = {"final_error": float(E[-1]), "min_error": float(E.min()),
+            "converged_at_s": float(t[first[0]]) if len(first) else math.nan}
+    return make(name, margin, 0.0, fmt_t(t[-1]),
+                f"final feature error {E[-1]:.3g} <= {p.converge_tol:g} (first reached at "
+                f"{fmt_t(vals['converged_at_s'])})",
+                f"final feature error {E[-1]:.3g} > {p.converge_tol:g} (the features did not "
+                "converge to S*)", evidence=pd.DataFrame({"t": t, "error": E}), values=vals)
+
+
+STUCK_CLASSES = {"converged": 0.0, "stuck": 1.0, "progressing": 2.0}
+"""Classification codes of `vpc_stuck` (values["class"])."""
+
+
+def vpc_stuck(rec: Any) -> Certificate:
+    """Stuck-in-a-local-minimum detector, on the feature error recomputed from the states.
+
+    Over a window W (recorded ``check.stuck_window_s``) the run is *stalled* at sample j
+    when e(j - W) - e(j) < rho e(j - W) (rho = ``check.stuck_progress``). Classes: converged
+    (final e <= the convergence bound) -> HOLDS; stuck (stalled over the last window with e
+    above the bound) -> VIOLATED, with the time the stall began (the stall then lasts until
+    the end) and the robot's clearance to the obstacle there; progressing (neither: the run
+    ended while the error still fell) -> INCONCLUSIVE.
+    """
+    name = "vpc_stuck"
+    p = _params(rec)
+    if p is None:
+        return _not_vpc(name)
+    er = _errors(rec, p)
+    if er is None:
+        return inconclusive(name, "no states")
+    t, Z, E = er
+    n_w = max(1, int(round(p.stuck_window_s / p.dt)))
+    if E[-1] <= p.converge_tol:
+        return Certificate(name, Verdict.HOLDS, p.converge_tol - float(E[-1]), fmt_t(t[-1]),
+                           f"converged (final error {E[-1]:.3g} <= {p.converge_tol:g})",
+                           values={"class": STUCK_CLASSES["converged"]})
+    if len(E) <= n_w:
+        return inconclusive(name, f"run shorter than the detector window ({p.stuck_window_s:g} s)",
+                            **{"class": STUCK_CLASSES["progressing"]})
+    drop = (E[:-n_w] - E[n_w:]) / np.maximum(E[:-n_w], 1e-300)  # at samples n_w..end
+    stalled = drop < p.stuck_progress
+    if not stalled[-1]:
+        return Certificate(name, Verdict.INCONCLUSIVE, math.nan, fmt_t(t[-1]),
+                           f"not converged (final error {E[-1]:.3g}) but still progressing "
+                           f"({100 * drop[-1]:.1f} % over the last {p.stuck_window_s:g} s)",
+                           values={"class": STUCK_CLASSES["progressing"]})
+    # the stall began where the final run of stalled windows starts
+    k = len(stalled) - 1
+    while k > 0 and stalled[k - 1]:
+        k -= 1
+    j0 = k  # the window ending at sample k + n_w starts at sample k
+    clear = math.nan
+    if len(p.obstacles):
+        clear = float(min(math.hypot(*(Z[j0, :2] - c)) for c in p.obstacles) - p.delta_c)
+    vals = {"class": STUCK_CLASSES["stuck"], "stall_start_s": float(t[j0]),
+            "error_at_stall": float(E[j0]), "clearance_at_stall_m": clear,
+            "final_error": float(E[-1])}
+    where = f"{fmt_t(t[j0])}, x={Z[j0, 0]:.3g} y={Z[j0, 1]:.3g}"
+    return Certificate(name, Verdict.VIOLATED, p.converge_tol - float(E[-1]), where,
+                       f"stuck in a local minimum from {fmt_t(t[j0])}: the feature error stays "
+                       f"at {E[j0]:.3g} (> {p.converge_tol:g}) with < "
+                       f"{100 * p.stuck_progress:g} % progress per {p.stuck_window_s:g} s, "
+                       f"{clear:.3g} m outside the safety circle",
+                       evidence=pd.DataFrame({"t": t, "error": E}), values=vals)
+
+
+VPC_CERTIFICATES = (
+    vpc_input_bounds,
+    vpc_model_consistency,
+    vpc_clearance,
+    vpc_terminal_constraint,
+    vpc_online_feasibility,
+    vpc_solver_status,
+    vpc_convergence,
+    vpc_stuck,
+)
+"""The VPC suite, in display order."""
+
+__all__ = [
+    "CONSISTENCY_TOL",
+    "STUCK_CLASSES",
+    "VPC_CERTIFICATES",
+    "vpc_clearance",
+    "vpc_convergence",
+    "vpc_input_bounds",
+    "vpc_model_consistency",
+    "vpc_online_feasibility",
+    "vpc_solver_status",
+    "vpc_stuck",
+    "vpc_terminal_constraint",
+]

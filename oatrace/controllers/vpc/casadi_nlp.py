@@ -1,0 +1,182 @@
+"""The VPC's nonlinear program in CasADi: the only module of oatrace.controllers.vpc that
+imports casadi.
+
+Decision: U = [Q(k), ..., Q(k + N_c - 1)] (single shooting on the exact prediction (2)).
+Parameters: measured features S(k), known depths z_j, platform angle theta_p, obstacle
+points in the current robot frame, desired features S*. The prediction runs in the robot
+frame at time k (O_r at the origin, heading 0): the landmark's points are rebuilt from the
+measured features and depths (6b), then seen from each predicted pose.
+
+    min_U  sum_{p=1..N_p} ||S^(k+p) - S*||^2                                        (5)
+    s.t.   tight bounds on Q(k .. k+N_c-N_r-1), relax x on the last N_r moves          (9)
+           ||S^(k+N_p) - S*||^2 / delta_tc^2 <= (1 - backoff_tc)^2   (if terminal)    (8)
+           ||p_n(s_i) - C_m||^2 >= (delta_c + backoff_c + v_n T / (2 M))^2            (10)
+             at s_i = i/M, i = 0..M of every predicted piece n (any point of the arc or
+             segment lies within v_n T / (2 M) of a sample, so (10) holds exactly).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from oatrace.controllers.vpc.config import VpcConfig
+from oatrace.controllers.vpc.plan import slot_bounds
+from oatrace.core import FloatArray, SolverStats, SolveStatus
+from oatrace.models import PanCameraRobot, arc_step, points_from_features, project_local
+
+CASADI_OPS = SimpleNamespace(sin=ca.sin, cos=ca.cos, fabs=ca.fabs, where=ca.if_else,
+                             sqrt=ca.sqrt)
+
+_IPOPT_STATUS = {
+    "Solve_Succeeded": SolveStatus.OPTIMAL,
+    "Solved_To_Acceptable_Level": SolveStatus.INACCURATE,
+    "Infeasible_Problem_Detected": SolveStatus.INFEASIBLE,
+}
+
+
+@dataclass(frozen=True)
+class NlpResult:
+    U: FloatArray  # (N_c, 3)
+    stats: SolverStats
+    lam_x: FloatArray
+    lam_g: FloatArray
+
+
+class CasadiVpc:
+    """Builds the NLP once per (model, config, number of obstacle points); `solve` per step."""
+
+    def __init__(self, model: PanCameraRobot, cfg: VpcConfig, n_obstacles: int) -> None:
+        self.model, self.cfg, self.n_obs = model, cfg, n_obstacles
+        nv = model.n_points
+        N_c, N_p, M, T = cfg.N_c, cfg.N_p, cfg.arc_samples, model.dt
+        U = ca.SX.sym("U", 3 * N_c)
+        S = ca.SX.sym("S", 2 * nv)
+        depth = ca.SX.sym("depth", nv)
+        theta_p = ca.SX.sym("theta_p")
+        obs = ca.SX.sym("obs", 2 * n_obstacles)
+        S_star = ca.SX.sym("S_star", 2 * nv)
+        p = ca.vertcat(S, depth, theta_p, obs, S_star)
+        ops = CASADI_OPS
+        pts = points_from_features(S, depth, theta_p, model.delta_rp, model.focal, ops)
+        z = [0.0, 0.0, 0.0, theta_p]
+        J = 0
+        g, lbg, ubg = [], [], []
+        e = None
+        r_c = cfg.delta_c + cfg.backoff_c
+        for n in range(N_p):
+            j = min(n, N_c - 1)
+            u = [U[3 * j], U[3 * j + 1], U[3 * j + 2]]
+            if cfg.obstacle and n_obstacles:
+                for i in range(M + 1):
+                    zi = arc_step(z, u, T * i / M, ops) if i else z
+                    r = r_c + u[0] * T / (2 * M)
+                    for m in range(n_obstacles):
+                        d2 = (zi[0] - obs[2 * m]) ** 2 + (zi[1] - obs[2 * m + 1]) ** 2
+                        g.append(d2 - r**2)
+                        lbg.append(0.0)
+                        ubg.append(np.inf)
+            z = arc_step(z, u, T, ops)
+            Sn, _ = project_local(z, pts, model.delta_rp, model.focal, ops)
+            e = ca.vertcat(*Sn) - S_star
+            J = J + ca.sumsqr(e)
+        if cfg.terminal:
+            g.append(ca.sumsqr(e) / cfg.delta_tc**2)
+            lbg.append(-np.inf)
+            ubg.append((1.0 - cfg.backoff_tc) ** 2)
+        self.n_g = len(g)
+        nlp = {"x": U, "p": p, "f": J, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
+        self.warm = None
+        if cfg.solver == "ipopt":
+            opts = {
+                "ipopt.print_level": 0,
+                "print_time": False,
+                "ipopt.sb": "yes",
+                "ipopt.max_iter": cfg.max_iter,
+                "ipopt.tol": cfg.tol,
+                "ipopt.acceptable_tol": 1e-6,
+                "ipopt.constr_viol_tol": 1e-9,
+                "error_on_fail": False,
+            }
+            self.cold = ca.nlpsol("vpc", "ipopt", nlp, opts)
+            if cfg.dual_warm_start:
+                # primal-dual warm start from the previous solve (used once multipliers exist)
+                self.warm = ca.nlpsol("vpc_warm", "ipopt", nlp, {
+                    **opts,
+                    "ipopt.warm_start_init_point": "yes",
+                    "ipopt.warm_start_bound_push": 1e-6,
+                    "ipopt.warm_start_mult_bound_push": 1e-6,
+                    "ipopt.mu_init": 1e-4,
+                })
+        else:
+            # CasADi's sqpmethod; qrqp with a limited-memory (BFGS) Hessian was the only
+            # variant that solved the first step here: with the exact Hessian qrqp aborts,
+            # qpOASES reports infeasible QPs (and prints its banner to stdout).
+            self.cold = ca.nlpsol("vpc", "sqpmethod", nlp, {
+                "qpsol": "qrqp",
+                "qpsol_options": {"print_iter": False, "print_header": False,
+                                  "print_info": False, "error_on_fail": False},
+                "hessian_approximation": "limited-memory",
+                "print_header": False,
+                "print_iteration": False,
+                "print_status": False,
+                "print_time": False,
+                "max_iter": cfg.max_iter,
+                "tol_pr": 1e-9,
+                "tol_du": 1e-8,
+                "error_on_fail": False,
+            })
+        lo, hi = slot_bounds(model, cfg)
+        self.lbx, self.ubx = lo.ravel(), hi.ravel()
+        self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
+
+    def solve(self, S: FloatArray, depth: FloatArray, theta_p: float, obs_local: FloatArray,
+              desired: FloatArray, U0: FloatArray, lam_x0: FloatArray | None = None,
+              lam_g0: FloatArray | None = None) -> NlpResult:
+        """Solve from the initial guess U0 (N_c, 3); multipliers warm-started when given."""
+        p = np.concatenate([S, depth, [theta_p], np.asarray(obs_local, float).ravel(), desired])
+        x0 = np.clip(np.asarray(U0, float).ravel(), self.lbx, self.ubx)
+        args = {"x0": x0, "p": p, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg,
+                "ubg": self.ubg}
+        solver = self.cold
+        if lam_x0 is not None and lam_g0 is not None and self.warm is not None:
+            args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
+            solver = self.warm
+        t0 = time.perf_counter()
+        try:
+            sol = solver(**args)
+            st = solver.stats()
+        except RuntimeError as e:  # a solver that throws (seen with sqpmethod): a failed step
+            dt = time.perf_counter() - t0
+            stats = SolverStats(solver=f"casadi-{self.cfg.solver}", status=SolveStatus.ERROR,
+                                solve_time_s=dt)
+            nx, ng = self.lbx.size, self.lbg.size
+            _ = e
+            return NlpResult(U=x0.reshape(self.cfg.N_c, 3), stats=stats, lam_x=np.zeros(nx),
+                             lam_g=np.zeros(ng))
+        dt = time.perf_counter() - t0
+        ret = str(st.get("return_status", ""))
+        if self.cfg.solver == "ipopt":
+            status = _IPOPT_STATUS.get(ret, SolveStatus.ERROR)
+        else:
+            status = SolveStatus.OPTIMAL if st.get("success", False) else SolveStatus.ERROR
+        g = np.asarray(sol["g"], float).ravel()
+        viol = float(max(np.max(self.lbg - g, initial=0.0), np.max(g - self.ubg, initial=0.0)))
+        stats = SolverStats(
+            solver=f"casadi-{self.cfg.solver}",
+            status=status,
+            iterations=int(st.get("iter_count", 0)),
+            solve_time_s=dt,
+            objective=float(sol["f"]),
+            primal_residual=viol,
+        )
+        return NlpResult(
+            U=np.asarray(sol["x"], float).reshape(self.cfg.N_c, 3),
+            stats=stats,
+            lam_x=np.asarray(sol["lam_x"], float).ravel(),
+            lam_g=np.asarray(sol["lam_g"], float).ravel(),
+        )

@@ -1,0 +1,118 @@
+"""The online VPC step: measure, solve the NLP, validate, improve, apply the first move."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from oatrace.controllers.vpc.config import VpcConfig
+from oatrace.controllers.vpc.plan import Margins, evaluate, improve, slot_bounds
+from oatrace.core import FloatArray, Mode, SolverStats, SolveStatus, StepResult
+from oatrace.models import PanCameraRobot
+
+
+class VpcController:
+    """Visual predictive control of seed 001 (the `Controller` protocol).
+
+    obstacles: (N_o, 2) obstacle points C_m in the world [m]; desired: S* (2 N_v,).
+    At each step the controller measures the features S(k) and depths from the camera
+    (a perfect pinhole here), the platform angle theta_p and the obstacle points relative to
+    the robot, solves the NLP (`casadi_nlp`) warm-started from the shifted previous plan
+    (zero at the first step), re-checks the returned plan with the exact numpy model, and,
+    if configured, improves it (section IV). The logged plan (decision ``U``) is the one whose
+    first move is applied. A failed or infeasible solve falls back to the shifted previous
+    plan (a stop at the first step), flagged ``fallback``; the applied move is always clipped
+    to the tight bounds.
+
+    decision values: U (N_c, 3) logged plan; U_solver (N_c, 3) the solver's plan; lower /
+    upper (N_c, 3) bounds per move; terminal_margin = delta_tc - ||S^(k+N_p) - S*||;
+    clearance_margin = min arc distance - delta_c over the predicted path; N_m (merged moves
+    of the first move, 1 = none); merges; cost (J of U); cost_solver; feature_error
+    ||S(k) - S*||. ``improve_time_s`` (attribute): wall time of the last improvement.
+    """
+
+    def __init__(self, model: PanCameraRobot, cfg: VpcConfig, obstacles: FloatArray,
+                 desired: FloatArray, *, fail_at_steps: frozenset[int] = frozenset()) -> None:
+        from oatrace.controllers.vpc.casadi_nlp import CasadiVpc
+
+        self.model, self.cfg = model, cfg
+        self.obstacles = np.atleast_2d(np.asarray(obstacles, float)).reshape(-1, 2)
+        self.desired = np.asarray(desired, float)
+        self.nlp = CasadiVpc(model, cfg, len(self.obstacles))
+        self.lower, self.upper = slot_bounds(model, cfg)
+        self.fail_at_steps = fail_at_steps
+        self.reset(np.zeros(4))
+
+    def reset(self, z0: FloatArray, *, seed: int | None = None) -> None:  # noqa: ARG002
+        self._prev: FloatArray | None = None
+        self._lam: tuple[FloatArray, FloatArray] | None = None
+        self._k = 0
+
+    def _shifted(self) -> FloatArray:
+        if self._prev is None:
+            return np.zeros((self.cfg.N_c, 3))
+        return np.vstack([self._prev[1:], np.zeros((1, 3))])
+
+    def step(self, t: float, z: FloatArray, scenario: int) -> StepResult:  # noqa: ARG002
+        cfg, model = self.cfg, self.model
+        z = np.asarray(z, float)
+        S, depth = model.features(z)
+        c, s = np.cos(z[2]), np.sin(z[2])
+        rel = self.obstacles - z[:2]
+        obs_local = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
+        guess = self._shifted()
+        res = self.nlp.solve(S, depth, float(z[3]), obs_local, self.desired, guess,
+                             *(self._lam if self._lam is not None else (None, None)))
+        stats = res.stats
+        U_sol = res.U.copy()
+        # bounds hold to round-off in the solver; make them exact
+        U_sol = np.clip(U_sol, self.lower, self.upper)
+        forced = self._k in self.fail_at_steps
+        if forced:
+            stats = SolverStats(solver=stats.solver, status=SolveStatus.ERROR,
+                                iterations=stats.iterations, solve_time_s=stats.solve_time_s,
+                                objective=float("nan"))
+        m_sol = evaluate(model, cfg, z, U_sol, self.obstacles, self.desired)
+        usable = (not forced and stats.status in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE)
+                  and m_sol.feasible(cfg))
+        fallback = False
+        U, n_m, merges = U_sol, 1, 0
+        self.improve_time_s = 0.0
+        if usable:
+            self._lam = (res.lam_x, res.lam_g)
+            if cfg.improve:
+                t0 = time.perf_counter()
+                U, n_m, merges = improve(model, cfg, z, U_sol, self.obstacles, self.desired)
+                self.improve_time_s = time.perf_counter() - t0
+        else:
+            # keep following the previous plan (its camera path and terminal pose are
+            # unchanged; its moves sit one slot earlier, so a relaxed move may now occupy a
+            # tight slot: the checker sees that), or stop when there is none
+            fallback = True
+            self._lam = None
+            U = guess
+        m: Margins = m_sol if U is U_sol else evaluate(model, cfg, z, U, self.obstacles,
+                                                       self.desired)
+        self._prev = U
+        self._k += 1
+        u = np.clip(U[0], model.u_lower, model.u_upper)
+        decision = {
+            "U": U,
+            "U_solver": U_sol,
+            "lower": self.lower,
+            "upper": self.upper,
+            "terminal_margin": np.array([m.terminal]),
+            "clearance_margin": np.array([m.clearance if np.isfinite(m.clearance) else 1e9]),
+            "N_m": np.array([float(n_m)]),
+            "merges": np.array([float(merges)]),
+            "cost": np.array([m.cost]),
+            "cost_solver": np.array([m_sol.cost]),
+            "feature_error": np.array([float(np.linalg.norm(S - self.desired))]),
+        }
+        return StepResult(u=u, mode=Mode.FALLBACK if fallback else Mode.NMPC, stats=stats,
+                          decision=decision, fallback=fallback)
+
+    def predicted_features(self, z: FloatArray, U: FloatArray) -> FloatArray:
+        """(N_p, 2 N_v) features along plan U from z (for the recording)."""
+        return evaluate(self.model, self.cfg, z, U, self.obstacles, self.desired).features

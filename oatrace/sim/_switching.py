@@ -1,0 +1,411 @@
+"""Sim plugin ``settheoretic-switching``: the set-theoretic MPC under switching obstacle
+scenarios (seed 000 §4.3 and the on-line Steps 1-15 of §5.3), planar double integrator.
+
+TOML tables beyond the LTI ones (`parse_lti`):
+
+* ``[families]``: ``ring_offset`` [m] (loop of the obstacle families), ``workers`` (process
+  pool size of the offline design; 1 = serial), ``guides = {"<i>" = [[x, y], ...]}`` (optional
+  guide polyline start -> goal of scenario i's sequence), and ``[families.scenario]``,
+  ``[families.obstacle]``, ``[families.switch]``: `SetTheoreticConfig` overrides per kind.
+* ``[switching]``: ``graph = [[i, i'], ...]`` the admissible switches (Definitions 6-7),
+  ``schedule = [{t = 56.0, scenario = 2}, ...]`` the requested changes, and
+  ``assumption2 = "defer" | "refuse"``.
+
+Assumption 2 (a change only happens when the robot is at least d from the new obstacles,
+d recorded as ``controller.assumption2_d``) is enforced by the schedule: a requested change
+whose condition fails is DEFERRED to the first later sample where it holds, with a warning
+event ``scenario_deferred`` (default), or REFUSED: the run stops with a one-line error.
+A schedule step that is not an edge of the graph is a config error.
+
+Recorded for the checker (ModelInfo.extra): ``controller.eps`` (37), ``controller.eps_d``,
+``controller.eps_D`` (39)-(40), ``controller.assumption2_d``, ``controller.graph`` (|E|, 2),
+``controller.family.<name>`` = [kind code (0 scenario, 1 obstacle, 2 switch), scenario, j],
+``controller.ring.<name>`` = [d_ij, D_ij], ``controller.unnested.<name>`` = the indices k
+whose one-step set was designed without T_{k-1} in T_k (nesting infeasible there).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from oatrace.core import ConfigError, Mode, OatraceError, to_ns
+from oatrace.sim._lti import _world, build_model
+from oatrace.sim.experiment import ExperimentConfig, ModelConfig, WorldConfig, parse_lti
+from oatrace.sim.loop import ROBOT, Prepared, Progress, RunSummary, ball_disturbance, run_meta
+from oatrace.trace import (
+    CertificateData,
+    ControllerStep,
+    EllipsoidSet,
+    Event,
+    Input,
+    ModelInfo,
+    Recorder,
+    ScenarioChange,
+    State,
+)
+
+_KINDS = ("scenario", "obstacle", "switch")
+
+
+class Assumption2Error(OatraceError):
+    """A scheduled scenario change breaks Assumption 2 and the schedule refuses it."""
+
+
+@dataclass(frozen=True)
+class SwitchingSpec:
+    """What the switching plugin reads: the LTI tables plus ``[families]``, ``[switching]``."""
+
+    model: ModelConfig
+    world: WorldConfig
+    controller_params: dict[str, Any]
+    family_params: dict[str, dict[str, Any]]
+    """Per family kind ("scenario", "obstacle", "switch"): overrides of [controller]."""
+    ring_offset: float
+    """Distance [m] of the obstacle families' guide loop from their obstacle (> radius)."""
+    workers: int
+    """Process-pool size of the offline design (1: serial)."""
+    guides: dict[int, Any]
+    """Optional guide polyline (N, 2) start -> goal of a scenario's sequence."""
+    graph: tuple[tuple[int, int], ...]
+    """Admissible switches i -> i' (Definitions 6-7)."""
+    schedule: tuple[tuple[float, int], ...]
+    """Requested scenario changes (t [s], new scenario), increasing in t."""
+    assumption2: str
+    """"defer" or "refuse" a change that breaks Assumption 2."""
+
+
+def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
+    lti = parse_lti(raw)
+    scen = set(lti.world.scenarios)
+    fam = raw.get("families", {})
+    if not isinstance(fam, dict):
+        raise ConfigError("[families] must be a table")
+    unknown = set(fam) - {"ring_offset", "workers", "guides", *_KINDS}
+    if unknown:
+        raise ConfigError(f"[families]: unknown key(s) {sorted(unknown)}")
+    params = {k: dict(fam.get(k, {})) for k in _KINDS}
+    from oatrace.controllers.settheoretic import SetTheoreticConfig
+
+    for k in _KINDS:  # validate now: one clear line before anything runs
+        SetTheoreticConfig.from_dict({**lti.controller_params, **params[k]})
+    ring = fam.get("ring_offset", 1.0)
+    if not isinstance(ring, int | float) or ring <= lti.world.robot_radius:
+        raise ConfigError(
+            f"families.ring_offset must exceed world.robot_radius "
+            f"{lti.world.robot_radius:g}, got {ring!r}"
+        )
+    guides: dict[int, np.ndarray] = {}
+    for key, pts in dict(fam.get("guides", {})).items():
+        try:
+            i = int(key)
+        except ValueError:
+            raise ConfigError(f"families.guides keys must be scenario ids, got {key!r}") from None
+        if i not in scen:
+            raise ConfigError(f"families.guides.{key}: not a scenario of world.scenarios")
+        g = np.asarray(pts, dtype=float)
+        if g.ndim != 2 or g.shape[1] != 2 or len(g) < 2:
+            raise ConfigError(f"families.guides.{key} must be a list of [x, y] points")
+        if np.linalg.norm(g[0] - lti.world.start[:2]) > 1e-9 or np.linalg.norm(
+                g[-1] - lti.world.goal[:2]) > 1e-9:
+            raise ConfigError(f"families.guides.{key} must run from world.start to world.goal")
+        guides[i] = g
+    workers = fam.get("workers", 1)
+    if not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"families.workers must be an integer >= 1, got {workers!r}")
+    sw = raw.get("switching")
+    if not isinstance(sw, dict):
+        raise ConfigError("missing [switching] table (graph, schedule)")
+    unknown = set(sw) - {"graph", "schedule", "assumption2"}
+    if unknown:
+        raise ConfigError(f"[switching]: unknown key(s) {sorted(unknown)}")
+    graph = []
+    for e in sw.get("graph", []):
+        if not isinstance(e, list) or len(e) != 2 or not all(isinstance(v, int) for v in e):
+            raise ConfigError(f"switching.graph entries must be [i, j] scenario ids, got {e!r}")
+        if not set(e) <= scen or e[0] == e[1]:
+            raise ConfigError(f"switching.graph edge {e} must join two different scenarios "
+                              f"of world.scenarios {sorted(scen)}")
+        graph.append((int(e[0]), int(e[1])))
+    if not graph:
+        raise ConfigError("switching.graph must list at least one admissible switch")
+    sched = []
+    prev_t, cur = -1.0, lti.world.scenarios[0]
+    for i, s in enumerate(sw.get("schedule", [])):
+        if not isinstance(s, dict) or set(s) != {"t", "scenario"}:
+            raise ConfigError(f"switching.schedule[{i}] must be {{t = .., scenario = ..}}")
+        t, new = s["t"], s["scenario"]
+        if not isinstance(t, int | float) or t <= prev_t or t < 0:
+            raise ConfigError(f"switching.schedule[{i}].t must increase and be >= 0, got {t!r}")
+        if (cur, new) not in graph:
+            raise ConfigError(f"switching.schedule[{i}]: {cur} -> {new} at t={t:g} s is not an "
+                              f"admissible switch of switching.graph {graph}")
+        sched.append((float(t), int(new)))
+        prev_t, cur = float(t), int(new)
+    a2 = sw.get("assumption2", "defer")
+    if a2 not in ("defer", "refuse"):
+        raise ConfigError(f"switching.assumption2 must be 'defer' or 'refuse', got {a2!r}")
+    return SwitchingSpec(
+        model=lti.model, world=lti.world, controller_params=lti.controller_params,
+        family_params=params, ring_offset=float(ring), workers=workers, guides=guides,
+        graph=tuple(graph),
+        schedule=tuple(sched), assumption2=a2,
+    )  # fmt: skip
+
+
+def _configs(cfg: ExperimentConfig) -> tuple[Any, dict[Any, Any]]:
+    from oatrace.controllers.settheoretic import SetTheoreticConfig
+    from oatrace.controllers.settheoretic.families import FamilyKind
+
+    base = SetTheoreticConfig.from_dict(cfg.controller_params)
+    per = {
+        FamilyKind(k): SetTheoreticConfig.from_dict({**cfg.controller_params, **v})
+        for k, v in cfg.spec.family_params.items()
+    }
+    return base, per
+
+
+def _scenarios(cfg: ExperimentConfig) -> list[Any]:
+    from oatrace.controllers.settheoretic.families import ScenarioObstacles
+
+    w = cfg.world
+    return [
+        ScenarioObstacles(
+            i,
+            tuple(o.name for o in w.obstacles if o.scenario == i),
+            tuple(o.polytope for o in w.obstacles if o.scenario == i),
+        )
+        for i in w.scenarios
+    ]
+
+
+def prepare(
+    cfg: ExperimentConfig, *, progress: Progress | None = None, workers: int | None = None
+) -> Prepared:
+    """Build the model and every family (FCP, a progress bar); nothing is written."""
+    from oatrace.controllers.settheoretic.families import build_families
+
+    model = build_model(cfg)
+    base, per = _configs(cfg)
+    w = cfg.world
+    fams = build_families(
+        model, goal=w.goal, start=w.start, scenarios=_scenarios(cfg), graph=cfg.spec.graph,
+        env_lo=w.env_lo, env_hi=w.env_hi, robot_radius=w.robot_radius, cfg=per,
+        ring_offset=cfg.spec.ring_offset, workers=workers or cfg.spec.workers, progress=progress,
+        guides=cfg.spec.guides,
+    )  # fmt: skip
+    return Prepared(cfg=cfg, model=model, ccfg=base, design=fams, scenario=w.scenarios[0])
+
+
+def families_from_sets(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]],
+                       extra: dict[str, Any]) -> Prepared:
+    """A `Prepared` rebuilt from recorded sets and ModelInfo.extra (reuse a committed design
+    without recomputing it, e.g. for sweeps over switching times)."""
+    from oatrace.controllers.settheoretic import Design, DesignedSet, SetCertificate
+    from oatrace.controllers.settheoretic.families import Families, FamilyKind
+
+    model = build_model(cfg)
+    base, _ = _configs(cfg)
+    kinds = {0: FamilyKind.SCENARIO, 1: FamilyKind.OBSTACLE, 2: FamilyKind.SWITCH}
+    designs, kind, scen, obst, eq = {}, {}, {}, {}, {}
+    names = sorted(k[len("controller.family."):] for k in extra if k.startswith(
+        "controller.family."))
+    order = {FamilyKind.SCENARIO: 0, FamilyKind.OBSTACLE: 1, FamilyKind.SWITCH: 2}
+    names.sort(key=lambda f: (order[kinds[int(np.ravel(extra[f"controller.family.{f}"])[0])]], f))
+    for f in names:
+        code, i, j = (int(v) for v in np.ravel(extra[f"controller.family.{f}"]))
+        ss = sorted(sets[f], key=lambda s: s.index)
+        ds = tuple(
+            DesignedSet(
+                f, s.index, s.scenario, np.asarray(s.center), np.asarray(s.P),
+                np.asarray(s.u_eq), s.local_gain, None if s.K is None else np.asarray(s.K),
+                np.asarray(s.W),
+                tuple(SetCertificate(c.kind, dict(c.data), c.tolerance) for c in s.certificates),
+                np.asarray(s.halfspaces), tuple(s.halfspace_labels),
+            )  # fmt: skip
+            for s in ss
+        )
+        ir = tuple(s.index for s in ss if s.local_gain)
+        un = tuple(int(v) for v in np.ravel(extra.get(f"controller.unnested.{f}", [])))
+        designs[f] = Design(sets=ds, family=f, ir=ir, guide_path=np.zeros((0, 2)),
+                            n_segments=len(ir), n_unnested=len(un), unnested=un)
+        kind[f], scen[f], obst[f], eq[f] = kinds[code], i, j, ds[0].center
+    g = np.asarray(extra["controller.graph"]).reshape(-1, 2)
+    fams = Families(
+        designs=designs, kind=kind, scenario=scen, obstacle=obst, equilibria=eq,
+        graph=tuple((int(a), int(b)) for a, b in g),
+        eps=float(np.ravel(extra["controller.eps"])[0]),
+        d=float(np.ravel(extra["controller.eps_d"])[0]),
+        D=float(np.ravel(extra["controller.eps_D"])[0]),
+    )  # fmt: skip
+    return Prepared(cfg=cfg, model=model, ccfg=base, design=fams, scenario=cfg.world.scenarios[0])
+
+
+def _a2_slack(p: np.ndarray, obstacles: list[Any], d: float) -> float:
+    """min over obstacles of max_i (h_i p - g_i)/||h_i|| - d: >= 0 iff p is outside every
+    obstacle inflated by d (Assumption 2, {H p <= g + d} with unit rows)."""
+    worst = np.inf
+    for o in obstacles:
+        nrm = np.linalg.norm(o.H, axis=1)
+        worst = min(worst, float(np.max((o.H @ p - o.g) / nrm)) - d)
+    return worst
+
+
+def run(
+    prep: Prepared,
+    recorder: Recorder,
+    *,
+    seed: int | None = None,
+    progress: Progress | None = None,
+    fail_at_steps: frozenset[int] = frozenset(),
+) -> RunSummary:
+    """Run the closed loop (Steps 1-15) with the scenario schedule, writing every message."""
+    from oatrace.controllers.settheoretic.switching import SwitchingController
+
+    cfg, model, ccfg, fams = prep.cfg, prep.model, prep.ccfg, prep.design
+    seed = cfg.seed if seed is None else seed
+    w = cfg.world
+    spec = cfg.spec
+    extra: dict[str, np.ndarray] = {
+        "controller.R_u": np.asarray(ccfg.R_u, float),
+        "controller.alpha": np.array([ccfg.alpha]),
+        "controller.beta": np.array([ccfg.beta]),
+        "controller.eps": np.array([fams.eps]),
+        "controller.eps_d": np.array([fams.d]),
+        "controller.eps_D": np.array([fams.D]),
+        "controller.assumption2_d": np.array([fams.d]),
+        "controller.graph": np.asarray(fams.graph, float).reshape(-1, 2),
+    }
+    for f in fams.designs:
+        extra[f"controller.family.{f}"] = np.array(
+            [fams.kind[f].code, fams.scenario[f], fams.obstacle[f]], float
+        )
+        extra[f"controller.unnested.{f}"] = np.asarray(fams.designs[f].unnested, float)
+        if f in fams.ring_d:
+            extra[f"controller.ring.{f}"] = np.array([fams.ring_d[f], fams.ring_D[f]])
+    recorder.open(run_meta(cfg, seed))
+    recorder.write(
+        ModelInfo(
+            robot=ROBOT, name=model.name, state_names=model.state_names,
+            input_names=model.input_names, dt=model.dt, u_lower=model.u_lower,
+            u_upper=model.u_upper, state_H=model.state_H, state_g=model.state_g,
+            position_index=model.position_index, A=model.A, B=model.B, G_w=model.G_w,
+            w_bound=model.w_bound, extra=extra,
+        )  # fmt: skip
+    )
+    recorder.write(_world(cfg))
+    for dz in fams.designs.values():
+        for s in dz.sets:
+            recorder.write(
+                EllipsoidSet(
+                    family=s.family, index=s.index, scenario=s.scenario, center=s.center,
+                    P=s.P, u_eq=s.u_eq, local_gain=s.local_gain, K=s.K, W=s.W,
+                    certificates=tuple(
+                        CertificateData(kind=c.kind, data=dict(c.data), tolerance=c.tolerance)
+                        for c in s.certificates
+                    ),
+                    halfspaces=s.halfspaces, halfspace_labels=tuple(s.halfspace_labels),
+                )  # fmt: skip
+            )
+    scenario = prep.scenario
+    recorder.write(ScenarioChange(t_ns=0, scenario=scenario, previous=-1))
+    sizes = ", ".join(f"{f} {len(d.sets)}" for f, d in fams.designs.items())
+    recorder.write(Event(
+        t_ns=0, level="info", kind="design",
+        text=f"{fams.n_sets} sets: {sizes}; eps = {fams.eps:.4g} m (d = {fams.d:.4g}, "
+             f"D = {fams.D:.4g}); (37) {'binding' if fams.eps_binding else 'inactive'}",
+    ))  # fmt: skip
+
+    ctrl = SwitchingController(fams, model, ccfg, fail_at_steps=fail_at_steps)
+    ctrl.reset(w.start, seed=seed)
+    rng = np.random.default_rng(seed)
+    z = np.array(w.start, dtype=float)
+    n_steps = int(round(cfg.sim.duration_s / model.dt))
+    hold = int(round(cfg.sim.hold_s / model.dt))
+    pending = list(spec.schedule)
+    deferred_logged: set[int] = set()
+    seq_names = {f for f in fams.designs if fams.kind[f].code == 0}
+    reached: int | None = None
+    fallbacks = 0
+    i = 0
+    for i in range(n_steps):
+        t = i * model.dt
+        t_ns = to_ns(t)
+        while pending and pending[0][0] <= t + 1e-9:
+            t_req, new = pending[0]
+            obs = [o for o in w.obstacles if o.scenario == new]
+            slack = _a2_slack(z[list(model.position_index)], obs, fams.d)
+            if slack >= 0:
+                recorder.write(ScenarioChange(t_ns=t_ns, scenario=new, previous=scenario))
+                recorder.write(Event(
+                    t_ns=t_ns, level="info", kind="scenario_change",
+                    text=f"O{scenario} -> O{new} (requested at t={t_req:g} s; robot "
+                         f"{slack + fams.d:.3g} m from the new obstacles >= d = {fams.d:.3g})",
+                ))  # fmt: skip
+                scenario = new
+                pending.pop(0)
+                continue
+            if spec.assumption2 == "refuse":
+                raise Assumption2Error(
+                    f"scheduled change O{scenario} -> O{new} at t={t:g} s breaks Assumption 2: "
+                    f"the robot is {slack + fams.d:.3g} m from the new obstacles (< d = "
+                    f"{fams.d:.3g} m)"
+                )
+            if len(pending) not in deferred_logged:
+                deferred_logged.add(len(pending))
+                recorder.write(Event(
+                    t_ns=t_ns, level="warning", kind="scenario_deferred",
+                    text=f"O{scenario} -> O{new} requested at t={t_req:g} s deferred: robot "
+                         f"{slack + fams.d:.3g} m from the new obstacles (< d = {fams.d:.3g})",
+                ))  # fmt: skip
+            break
+        recorder.write(State(t_ns=t_ns, robot=ROBOT, z=z.copy()))
+        res = ctrl.step(t, z, scenario)
+        mem = res.membership
+        recorder.write(
+            ControllerStep(
+                t_ns=t_ns, robot=ROBOT, mode=res.mode, family=mem.family if mem else "",
+                k=mem.k if mem else -1, target_family=mem.target_family if mem else "",
+                target_k=mem.target_k if mem else -1, stats=res.stats, decision=res.decision,
+                fallback=res.fallback, scenario=int(ctrl.curr),
+            )  # fmt: skip
+        )
+        recorder.write(
+            Input(t_ns=t_ns, robot=ROBOT, u=res.u, lower=model.u_lower, upper=model.u_upper)
+        )
+        if res.fallback:
+            fallbacks += 1
+            recorder.write(Event(
+                t_ns=t_ns, level="error", kind="solver_failure",
+                text=f"{res.stats.solver} returned {res.stats.status.value}; fallback law applied",
+            ))  # fmt: skip
+        if (reached is None and mem is not None and mem.k == 0 and mem.family in seq_names
+                and res.mode is Mode.LOCAL_GAIN and not pending):
+            reached = i
+            recorder.write(Event(t_ns=t_ns, level="info", kind="terminal_set",
+                                 text=f"entered T^{mem.family}_0 at t={t:g} s"))
+        if progress is not None:
+            progress(i + 1, n_steps, "run")
+        wk = (
+            ball_disturbance(rng, model.G_w.shape[1], model.w_bound)
+            if cfg.sim.disturbance == "uniform_ball"
+            else np.zeros(model.G_w.shape[1])
+        )
+        z = model.step(z, res.u, wk)
+        if reached is not None and hold > 0 and i - reached >= hold:
+            break
+    t_end = (i + 1) * model.dt
+    recorder.write(State(t_ns=to_ns(t_end), robot=ROBOT, z=z.copy()))
+    recorder.write(
+        Event(t_ns=to_ns(t_end), level="info", kind="end", text=f"end of run after {i + 1} steps")
+    )
+    return RunSummary(
+        steps=i + 1,
+        final_t=t_end,
+        reached_terminal_at=None if reached is None else reached * model.dt,
+        fallbacks=fallbacks,
+        n_sets=fams.n_sets,
+        design_time_s=float(fams.timings.get("total_s", 0.0)),
+    )

@@ -1,0 +1,302 @@
+"""Sim plugin of the visual predictive controller (seed 001): parse, prepare, run.
+
+Tables: ``[model]`` (pan-camera robot), ``[world]`` (landmark, start, goal camera pose, disc
+obstacles, display box), ``[controller]`` (`VpcConfig`), ``[check]`` (convergence bound and
+stuck detector of the checker, recorded in the model's ``extra``), ``[sim]`` (duration,
+hold after convergence; no disturbance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from oatrace.core import ConfigError, FloatArray, to_ns
+from oatrace.models import PanCameraRobot, pan_camera_robot
+from oatrace.sim.experiment import ExperimentConfig, positive, table, vec
+from oatrace.sim.loop import ROBOT, Prepared, Progress, RunSummary, run_meta
+from oatrace.trace import (
+    ControllerStep,
+    Disc,
+    Event,
+    Features,
+    Input,
+    ModelInfo,
+    Prediction,
+    Recorder,
+    State,
+    World,
+)
+
+
+@dataclass(frozen=True)
+class VpcModelConfig:
+    """Differential robot + pan platform + pinhole camera (seed 001, section II)."""
+
+    kind: str = "pan_camera_robot"
+    """Model name; only ``pan_camera_robot``."""
+    dt: float = 0.5
+    """Sample time T_s [s] (inputs held over it)."""
+    delta_rp: float = 0.1
+    """Delta_rp: distance robot centre -> pan axis (the optical centre) [m]."""
+    focal: float = 1.0
+    """Focal length f (1: normalised image coordinates)."""
+    camera_height: float = 0.5
+    """Height of the optical centre above the floor [m]."""
+    v_max: float = 0.4
+    """Tight bound 0 <= v <= v_max [m/s]."""
+    omega_r_max: float = 0.1
+    """Tight bound |omega_r| <= omega_r_max [rad/s]."""
+    omega_p_max: float = 0.1
+    """Tight bound |omega_p| <= omega_p_max [rad/s]."""
+
+
+@dataclass(frozen=True)
+class DiscConfig:
+    """A disc obstacle: centre C_m [m] (the obstacle point of (10)) and radius [m]."""
+
+    name: str
+    center: FloatArray
+    radius: float
+
+
+@dataclass(frozen=True)
+class VpcWorldConfig:
+    """Landmark, start, goal camera pose, obstacles, display box."""
+
+    landmark: FloatArray
+    """(N_v, 3) landmark points [m] (x, y, height)."""
+    start: FloatArray
+    """z(0) = (x, y, theta_r, theta_p)."""
+    goal_camera: FloatArray
+    """Desired camera pose chi_c* = (x_c, y_c, theta_c); S* is the landmark seen from it."""
+    obstacles: tuple[DiscConfig, ...]
+    """Disc obstacles (their centres are the points C_m of (10))."""
+    env_lo: FloatArray
+    """Lower corner of the displayed area [m]."""
+    env_hi: FloatArray
+    """Upper corner of the displayed area [m]."""
+
+
+@dataclass(frozen=True)
+class VpcCheckConfig:
+    """What the checker calls converged and stuck (recorded with the run)."""
+
+    converge_tol: float = 0.005
+    """Final feature error ||S - S*|| at most this counts as converged [image units]."""
+    stuck_window_s: float = 10.0
+    """Window W [s] of the stuck detector."""
+    stuck_progress: float = 0.01
+    """Stalled: the error fell by less than this fraction over the last window W."""
+
+
+@dataclass(frozen=True)
+class VpcSpec:
+    model: VpcModelConfig
+    world: VpcWorldConfig
+    controller_params: dict[str, Any]
+    check: VpcCheckConfig
+
+
+def parse(raw: dict[str, Any], origin: str) -> VpcSpec:  # noqa: ARG001
+    from oatrace.controllers.vpc.config import VpcConfig
+
+    model = table(VpcModelConfig, "[model]", raw.get("model", {}))
+    if model.kind != "pan_camera_robot":
+        raise ConfigError(f"model.kind {model.kind!r} unknown; known: ('pan_camera_robot',)")
+    for f in ("dt", "focal", "v_max", "omega_r_max", "omega_p_max"):
+        positive(f"model.{f}", getattr(model, f))
+    positive("model.delta_rp", model.delta_rp, allow_zero=True)
+    sim = raw.get("sim", {})
+    if sim.get("disturbance", "uniform_ball") != "none":
+        raise ConfigError("sim.disturbance must be \"none\" for the VPC (no disturbance model)")
+    w = raw.get("world")
+    if not isinstance(w, dict):
+        raise ConfigError("missing [world] table")
+    lm = np.asarray(w.get("landmark", []), dtype=float)
+    if lm.ndim != 2 or lm.shape[1] != 3 or lm.shape[0] < 3 or not np.all(np.isfinite(lm)):
+        raise ConfigError("world.landmark must be a list of at least 3 points [x, y, z]")
+    start = vec("world.start", w.get("start"), 4)
+    goal = vec("world.goal_camera", w.get("goal_camera"), 3)
+    lo, hi = vec("world.env_lo", w.get("env_lo"), 2), vec("world.env_hi", w.get("env_hi"), 2)
+    if np.any(lo >= hi):
+        raise ConfigError("world.env_lo must be below world.env_hi")
+    obstacles = []
+    for i, o in enumerate(w.get("obstacles", [])):
+        if not isinstance(o, dict) or "name" not in o:
+            raise ConfigError(f"world.obstacles[{i}] needs a name")
+        obstacles.append(DiscConfig(
+            name=str(o["name"]),
+            center=vec(f"world.obstacles[{i}].center", o.get("center"), 2),
+            radius=positive(f"world.obstacles[{i}].radius", o.get("radius", 0.0)),
+        ))
+    ctrl = raw.get("controller", {})
+    if not isinstance(ctrl, dict):
+        raise ConfigError("[controller] must be a table")
+    ccfg = VpcConfig.from_dict(ctrl)
+    check = table(VpcCheckConfig, "[check]", raw.get("check", {}))
+    for f in ("converge_tol", "stuck_window_s", "stuck_progress"):
+        positive(f"check.{f}", getattr(check, f))
+    for o in obstacles:
+        if ccfg.delta_c < o.radius:
+            raise ConfigError(f"controller.delta_c {ccfg.delta_c} is smaller than obstacle "
+                              f"{o.name!r}'s radius {o.radius}")
+        if np.hypot(*(start[:2] - o.center)) < ccfg.delta_c:
+            raise ConfigError(f"world.start {start[:2].tolist()} is inside the safety circle "
+                              f"(delta_c = {ccfg.delta_c}) of obstacle {o.name!r}")
+    world = VpcWorldConfig(landmark=lm, start=start, goal_camera=goal,
+                           obstacles=tuple(obstacles), env_lo=lo, env_hi=hi)
+    m = build_model_from(model, world)
+    for name, cam in (("start", m.camera(start)), ("goal_camera", goal)):
+        _, depth = m.features_at_camera(cam), _depths(m, cam)
+        if np.any(depth <= 0.05):
+            raise ConfigError(f"world.{name}: the landmark is not in front of the camera "
+                              f"(depths {np.round(depth, 3).tolist()})")
+    return VpcSpec(model=model, world=world, controller_params=dict(ctrl), check=check)
+
+
+def _depths(m: PanCameraRobot, cam: FloatArray) -> FloatArray:
+    c, s = np.cos(cam[2]), np.sin(cam[2])
+    return (m.landmark[:, 0] - cam[0]) * c + (m.landmark[:, 1] - cam[1]) * s
+
+
+def build_model_from(mc: VpcModelConfig, world: VpcWorldConfig) -> PanCameraRobot:
+    return pan_camera_robot(
+        dt=mc.dt, delta_rp=mc.delta_rp, focal=mc.focal, camera_height=mc.camera_height,
+        landmark=world.landmark, v_max=mc.v_max, omega_r_max=mc.omega_r_max,
+        omega_p_max=mc.omega_p_max,
+    )
+
+
+def prepare(cfg: ExperimentConfig, *, progress: Progress | None = None) -> Prepared:  # noqa: ARG001
+    """No offline design: the model and the controller config."""
+    from oatrace.controllers.vpc import VpcConfig
+
+    model = build_model_from(cfg.model, cfg.world)
+    return Prepared(cfg=cfg, model=model, ccfg=VpcConfig.from_dict(cfg.controller_params),
+                    design=None, scenario=0)
+
+
+def model_info(model: PanCameraRobot, ccfg: Any, check: VpcCheckConfig,  # noqa: ANN401
+               desired: FloatArray, goal: FloatArray, obstacles: FloatArray) -> ModelInfo:
+    """The model as recorded; every parameter the checker re-derives from is in ``extra``."""
+    from oatrace.controllers.vpc import slot_bounds
+
+    lo, hi = slot_bounds(model, ccfg)
+    f = float
+    extra = {
+        "camera.delta_rp": np.array([f(model.delta_rp)]),
+        "camera.focal": np.array([f(model.focal)]),
+        "camera.height": np.array([f(model.camera_height)]),
+        "landmark": np.asarray(model.landmark, float),
+        "goal.camera": np.asarray(goal, float),
+        "goal.features": np.asarray(desired, float),
+        "obstacle.points": np.asarray(obstacles, float).reshape(-1, 2),
+        "controller.N_p": np.array([f(ccfg.N_p)]),
+        "controller.N_c": np.array([f(ccfg.N_c)]),
+        "controller.N_r": np.array([f(ccfg.N_r)]),
+        "controller.terminal": np.array([f(ccfg.terminal)]),
+        "controller.obstacle": np.array([f(ccfg.obstacle)]),
+        "controller.improve": np.array([f(ccfg.improve)]),
+        "controller.delta_tc": np.array([f(ccfg.delta_tc)]),
+        "controller.delta_c": np.array([f(ccfg.delta_c)]),
+        "controller.relax": np.array([f(ccfg.relax)]),
+        "controller.lower": lo,
+        "controller.upper": hi,
+        "check.converge_tol": np.array([f(check.converge_tol)]),
+        "check.stuck_window_s": np.array([f(check.stuck_window_s)]),
+        "check.stuck_progress": np.array([f(check.stuck_progress)]),
+    }
+    return ModelInfo(
+        robot=ROBOT, name=model.name, state_names=model.state_names,
+        input_names=model.input_names, dt=model.dt, u_lower=np.asarray(model.u_lower, float),
+        u_upper=np.asarray(model.u_upper, float), state_H=np.zeros((0, 4)),
+        state_g=np.zeros(0), position_index=model.position_index, extra=extra,
+    )
+
+
+def run(
+    prep: Prepared,
+    recorder: Recorder,
+    *,
+    seed: int | None = None,
+    progress: Progress | None = None,
+    fail_at_steps: frozenset[int] = frozenset(),
+) -> RunSummary:
+    """The closed loop: measure, solve, apply the first move over T_s, record everything."""
+    from oatrace.controllers.vpc import VpcController, rollout
+    from oatrace.controllers.vpc.plan import horizon_inputs
+
+    cfg, model, ccfg = prep.cfg, prep.model, prep.ccfg
+    seed = cfg.seed if seed is None else seed
+    w, chk = cfg.world, cfg.spec.check
+    goal = np.asarray(w.goal_camera, float)
+    desired = model.features_at_camera(goal)
+    obstacles = np.array([o.center for o in w.obstacles], float).reshape(-1, 2)
+    recorder.open(run_meta(cfg, seed))
+    recorder.write(model_info(model, ccfg, chk, desired, goal, obstacles))
+    recorder.write(World(
+        lower=w.env_lo, upper=w.env_hi, obstacles=(), scenarios=(0,), robot_radius=0.0,
+        start=w.start, goal=goal,
+        discs=tuple(Disc(scenario=0, name=o.name, center=o.center, radius=o.radius,
+                         safety_radius=ccfg.delta_c) for o in w.obstacles),
+    ))
+    ctrl = VpcController(model, ccfg, obstacles, desired, fail_at_steps=fail_at_steps)
+    ctrl.reset(w.start, seed=seed)
+    z = np.array(w.start, dtype=float)
+    n_steps = int(round(cfg.sim.duration_s / model.dt))
+    hold = int(round(cfg.sim.hold_s / model.dt))
+    reached: int | None = None
+    fallbacks = 0
+    i = 0
+    for i in range(n_steps):
+        t_ns = to_ns(i * model.dt)
+        recorder.write(State(t_ns=t_ns, robot=ROBOT, z=z.copy()))
+        res = ctrl.step(i * model.dt, z, 0)
+        U = res.decision["U"]
+        recorder.write(ControllerStep(
+            t_ns=t_ns, robot=ROBOT, mode=res.mode, family="", k=-1, target_family="",
+            target_k=-1, stats=res.stats, decision=res.decision, fallback=res.fallback,
+            scenario=0,
+        ))
+        recorder.write(Input(t_ns=t_ns, robot=ROBOT, u=res.u, lower=model.u_lower,
+                             upper=model.u_upper))
+        recorder.write(Prediction(t_ns=t_ns, robot=ROBOT, states=rollout(model, z, U, ccfg.N_p),
+                                  inputs=horizon_inputs(U, ccfg.N_p)))
+        S, depth = model.features(z)
+        recorder.write(Features(t_ns=t_ns, robot=ROBOT, current=S, desired=desired, depth=depth,
+                                camera=model.camera(z),
+                                predicted=ctrl.predicted_features(z, U)))
+        if res.fallback:
+            fallbacks += 1
+            recorder.write(Event(
+                t_ns=t_ns, level="error", kind="solver_failure",
+                text=f"{res.stats.solver} returned {res.stats.status.value}; following the "
+                     "previous plan" if i else f"{res.stats.solver} returned "
+                     f"{res.stats.status.value} at the first step; stop",
+            ))
+        err = float(np.linalg.norm(S - desired))
+        if reached is None and err <= chk.converge_tol:
+            reached = i
+            recorder.write(Event(t_ns=t_ns, level="info", kind="converged",
+                                 text=f"feature error {err:.3g} <= {chk.converge_tol:g} at "
+                                      f"t={i * model.dt:g} s"))
+        if progress is not None:
+            progress(i + 1, n_steps, "run")
+        z = model.step(z, res.u)
+        if reached is not None and i - reached >= hold:
+            break
+    t_end = (i + 1) * model.dt
+    recorder.write(State(t_ns=to_ns(t_end), robot=ROBOT, z=z.copy()))
+    S, depth = model.features(z)
+    recorder.write(Features(t_ns=to_ns(t_end), robot=ROBOT, current=S, desired=desired,
+                            depth=depth, camera=model.camera(z),
+                            predicted=np.zeros((0, S.size))))
+    recorder.write(Event(t_ns=to_ns(t_end), level="info", kind="end",
+                         text=f"end of run after {i + 1} steps; final feature error "
+                              f"{float(np.linalg.norm(S - desired)):.4g}"))
+    return RunSummary(steps=i + 1, final_t=t_end,
+                      reached_terminal_at=None if reached is None else reached * model.dt,
+                      fallbacks=fallbacks, n_sets=0, design_time_s=0.0)

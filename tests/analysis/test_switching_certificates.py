@@ -1,0 +1,162 @@
+"""The switching certificates on the committed recording and on a closed-loop run of its
+design; each must catch a recording that violates it (seed 000 §4.3, Steps 1-15, Prop. 4)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from oatrace.analysis.certificates import (
+    SWITCHING_CERTIFICATES,
+    Verdict,
+    displacement,
+    family_sets,
+    family_transitions,
+    obstacle_clearance,
+    scenario_changes,
+    suite_for,
+    uub_switching,
+)
+from oatrace.record.reader import load, recording_from_messages
+from oatrace.trace import ControllerStep, EllipsoidSet, ModelInfo, ScenarioChange, State
+
+ROOT = Path(__file__).resolve().parents[2]
+REC = ROOT / "recordings" / "franze2015-lti.mcap"
+META = {"controller": "settheoretic-switching"}
+
+
+@pytest.fixture(scope="module")
+def committed():
+    return load(str(REC))
+
+
+@pytest.fixture(scope="module")
+def run_msgs(committed):
+    from oatrace.sim import load_experiment
+    from oatrace.sim._switching import families_from_sets, run
+    from oatrace.trace import MemoryRecorder
+
+    cfg = load_experiment(str(ROOT / "experiments" / "franze2015-lti.toml"))
+    prep = families_from_sets(cfg, committed.sets, committed.models["robot0"].extra)
+    mem = MemoryRecorder()
+    with mem:
+        run(prep, mem)
+    return cfg.source, list(mem.messages)
+
+
+def _rec(src, msgs):
+    return recording_from_messages(msgs, META, src)
+
+
+def _replace(msgs, pred, **changes):
+    out = list(msgs)
+    j = next(i for i, m in enumerate(out) if pred(m))
+    out[j] = dataclasses.replace(out[j], **changes)
+    return out
+
+
+def test_committed_recording_certifies_and_tells_the_story(committed):
+    assert suite_for(committed) == SWITCHING_CERTIFICATES
+    for cert in SWITCHING_CERTIFICATES:
+        c = cert(committed)
+        assert c.verdict is Verdict.HOLDS, (c.name, c.where, c.reason)
+    steps = committed.steps()
+    sc = committed.scenarios()
+    t_sw = float(sc["t"].iloc[1])
+    at = steps[steps["t"] == t_sw].iloc[0]
+    # at the switch the old sequence is kept (curr = prec = 1) ...
+    assert at["family"] == "scenario1" and int(at["scenario"]) == 1
+    # ... then a switching family, then the new scenario's sequence, all under O2
+    fams = steps[(steps["t"] > t_sw) & (steps["t"] < float(sc["t"].iloc[2]))]["family"].tolist()
+    runs = [f for i, f in enumerate(fams) if i == 0 or fams[i - 1] != f]
+    assert "switch2_1" in runs and runs.index("switch2_1") < runs.index("scenario2")
+
+
+def test_run_of_the_committed_design_certifies(run_msgs):
+    rec = _rec(*run_msgs)
+    for cert in (scenario_changes, family_transitions, displacement, uub_switching):
+        assert cert(rec).verdict is Verdict.HOLDS, cert.__name__
+
+
+def test_scenario_change_too_close_or_not_an_edge(run_msgs):
+    src, msgs = run_msgs
+    ch = [m for m in msgs if isinstance(m, ScenarioChange)][1]
+    # the robot 0.1 m from Ob2_1 (right face x = 12) when the change to O2 fires
+    bad = _replace(msgs, lambda m: isinstance(m, State) and m.t_ns == ch.t_ns,
+                   z=np.array([12.1, 19.0, 0.0, 0.0]))
+    c = scenario_changes(_rec(src, bad))
+    assert c.verdict is Verdict.VIOLATED and "Assumption 2" in c.reason
+    # a graph without the switch 2 -> 1
+    mi = next(m for m in msgs if isinstance(m, ModelInfo))
+    extra = dict(mi.extra, **{"controller.graph": np.array([[1.0, 2.0]])})
+    bad = _replace(msgs, lambda m: m is mi, extra=extra)
+    assert scenario_changes(_rec(src, bad)).verdict is Verdict.VIOLATED
+
+
+def test_family_transition_not_the_rule(run_msgs):
+    src, msgs = run_msgs
+    steps = [m for m in msgs if isinstance(m, ControllerStep)]
+    # claim the obstacle family where Steps 4-6 give the scenario sequence: relabel a
+    # scenario1 step as curr = 2 (the logged scenario must be the replayed curr)
+    s = next(m for m in steps if m.family == "scenario1" and m.t_ns > 10**10)
+    bad = _replace(msgs, lambda m: m is s, scenario=2)
+    c = family_transitions(_rec(src, bad))
+    assert c.verdict is Verdict.VIOLATED and "Steps 1-10" in c.reason
+    # stay in the obstacle family although the state is in a switching family (Step 7)
+    sw = next(m for m in steps if m.family.startswith("switch"))
+    bad = _replace(msgs, lambda m: m is sw, family="obstacle2_1")
+    assert family_transitions(_rec(src, bad)).verdict is Verdict.VIOLATED
+
+
+def test_displacement_bound(run_msgs):
+    src, msgs = run_msgs
+    mi = next(m for m in msgs if isinstance(m, ModelInfo))
+    bad = _replace(msgs, lambda m: m is mi,
+                   extra=dict(mi.extra, **{"controller.eps": np.array([0.1])}))
+    c = displacement(_rec(src, bad))
+    assert c.verdict is Verdict.VIOLATED and c.margin < 0
+
+
+def test_uub_union_and_terminal(run_msgs):
+    src, msgs = run_msgs
+    st = [m for m in msgs if isinstance(m, State)][40]
+    bad = _replace(msgs, lambda m: m is st, z=np.array([24.0, 1.0, 0.0, 0.0]))
+    c = uub_switching(_rec(src, bad))
+    assert c.verdict is Verdict.VIOLATED and "outside every family" in c.reason
+    last = [m for m in msgs if isinstance(m, State)][-1]
+    bad = _replace(msgs, lambda m: m is last, z=np.array([24.0, 28.0, 0.0, 0.0]))
+    assert uub_switching(_rec(src, bad)).verdict is Verdict.VIOLATED
+
+
+def test_clearance_against_the_new_scenario_at_the_change(run_msgs):
+    """The sample at which O1 -> O2 fires is checked against both scenarios."""
+    src, msgs = run_msgs
+    ch = [m for m in msgs if isinstance(m, ScenarioChange)][1]
+    rec = _rec(src, msgs)
+    ob = next(o for o in rec.world.obstacles if o.name == "Ob2_1")
+    inside = np.array([10.0, 19.0])
+    assert np.all(ob.H @ inside <= ob.g)
+    bad = _replace(msgs, lambda m: isinstance(m, State) and m.t_ns == ch.t_ns,
+                   z=np.array([*inside, 0.0, 0.0]))
+    c = obstacle_clearance(_rec(src, bad))
+    assert c.verdict is Verdict.VIOLATED and "Ob2_1" in c.where
+
+
+def test_family_sets_nesting_and_eps(run_msgs):
+    src, msgs = run_msgs
+    # shrink a one-step set that is declared nested: T_{k-1} no longer inside T_k
+    mi = next(m for m in msgs if isinstance(m, ModelInfo))
+    declared = set(np.ravel(mi.extra["controller.unnested.scenario2"]).astype(int).tolist())
+    s = next(m for m in msgs if isinstance(m, EllipsoidSet) and m.family == "scenario2"
+             and not m.local_gain and m.index > 1 and m.index not in declared
+             and (m.index + 1) not in declared)
+    bad = _replace(msgs, lambda m: m is s, P=0.5 * s.P, W=0.5 * s.W)
+    assert family_sets(_rec(src, bad)).verdict is Verdict.VIOLATED
+    # a recorded eps larger than (38)-(41) give
+    bad = _replace(msgs, lambda m: m is mi,
+                   extra=dict(mi.extra, **{"controller.eps": np.array([5.0])}))
+    c = family_sets(_rec(src, bad))
+    assert c.verdict is Verdict.VIOLATED and "(38)-(41)" in c.where

@@ -14,6 +14,8 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads: small BLAS on 2 cores
+
 app = typer.Typer(
     name="oatrace",
     help="Run obstacle-avoidance controllers, record every run (MCAP + rerun), and "
@@ -67,7 +69,6 @@ def run(
 
     Example: oatrace run lti-single --seed 3 --out runs/lti-3.mcap
     """
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from oatrace.core import OatraceError
     from oatrace.sim import load_experiment
 
@@ -260,6 +261,69 @@ def report(
     except OatraceError as e:
         raise _fail(str(e)) from None
     console.print(f"wrote {md}", highlight=False)
+
+
+@app.command()
+def diff(
+    a: Annotated[Path, typer.Argument(help="First recording (.mcap).")],
+    b: Annotated[Path, typer.Argument(help="Second recording (.mcap).")],
+) -> None:
+    """Compare the recorded data of two runs exactly (wall-clock solve times excluded).
+
+    Exit 0 identical, 1 different, 2 unreadable.
+
+    Example: oatrace diff recordings/lti-single.mcap runs/lti-single.mcap
+    """
+    _diff(a, b)
+
+
+def _diff(a: Path, b: Path) -> None:
+    from oatrace.analysis.diff import diff_recordings
+    from oatrace.core import OatraceError
+    from oatrace.record.reader import load
+
+    try:
+        ra, rb = load(str(a)), load(str(b))
+    except OatraceError as e:
+        raise _fail(str(e)) from None
+    if ra.problems or rb.problems:
+        raise _fail(f"damaged recording: {(ra.problems or rb.problems)[0]}")
+    diffs = diff_recordings(ra, rb)
+    for d in diffs:
+        console.print(f"[red]differs[/] {d}", highlight=False)
+    if diffs:
+        raise typer.Exit(1)
+    console.print(f"identical data: {a} and {b} (wall-clock solve times excluded)",
+                  highlight=False)
+
+
+@app.command()
+def reproduce(
+    path: Annotated[Path, typer.Argument(help="A recording (.mcap) to re-create.")],
+    out: Annotated[Path | None, typer.Option(help="Where to write the new run.")] = None,
+) -> None:
+    """Re-run an experiment from its recording (attached config, recorded seed) and diff.
+
+    Exit 0 when the new run's data are identical, 1 when they differ.
+
+    Example: oatrace reproduce recordings/lti-single.mcap --out runs/repro.mcap
+    """
+    from oatrace.core import OatraceError
+    from oatrace.record.reader import load
+    from oatrace.sim import parse_experiment
+
+    if not path.exists():
+        raise _fail(f"no such file: {path}")
+    try:
+        rec = load(str(path))
+        if not rec.config_toml or "seed" not in rec.meta:
+            raise _fail(f"{path} carries no config.toml attachment or seed to reproduce from")
+        cfg = parse_experiment(rec.config_toml, origin=f"{path.name}:config.toml")
+        out = out or Path("runs") / f"{path.stem}-reproduced.mcap"
+        _run_to(cfg, out, seed=int(rec.meta["seed"]), rrd=False)
+    except OatraceError as e:
+        raise _fail(str(e)) from None
+    _diff(path, out)
 
 
 def main() -> None:

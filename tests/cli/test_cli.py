@@ -17,7 +17,7 @@ runner = CliRunner()
 
 
 def test_help_of_every_command_has_an_example():
-    for cmd in ("run", "check", "view", "report", "list"):
+    for cmd in ("run", "check", "view", "report", "list", "diff", "reproduce"):
         r = runner.invoke(app, [cmd, "--help"])
         assert r.exit_code == 0, r.output
         assert "Example: oatrace" in r.output
@@ -100,3 +100,26 @@ def test_run_small_end_to_end(tmp_path, monkeypatch, small_cfg):
     )
     assert r.exit_code == 0, r.output
     assert out.exists() and "holds" in r.output
+
+
+def test_reproduce_the_reference_recording_gives_identical_data(tmp_path):
+    pytest.importorskip("cvxpy")
+    out = tmp_path / "repro.mcap"
+    r = runner.invoke(
+        app, ["reproduce", str(ROOT / "recordings/lti-single.mcap"), "--out", str(out)]
+    )
+    assert r.exit_code == 0, r.output
+    assert "identical data" in r.output
+
+
+def test_diff_finds_the_tampered_states():
+    r = runner.invoke(
+        app,
+        [
+            "diff",
+            str(ROOT / "recordings/lti-single.mcap"),
+            str(ROOT / "recordings/lti-single-tampered.mcap"),
+        ],
+    )
+    assert r.exit_code == 1
+    assert "/robot/robot0/state: 3 rows differ in 'y', first at t=40" in r.output

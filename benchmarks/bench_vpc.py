@@ -1,7 +1,12 @@
 """Per-step solve time of the VPC (seed 001): each configuration of Table I, IPOPT vs CasADi's
 SQP (sqpmethod + qrqp, L-BFGS), with and without the trajectory improvement.
 
-Run: python benchmarks/bench_vpc.py [--steps 40] [--sqp-max-iter 100]   (the closed loop of
+Measured here (40 IPOPT steps, 40 SQP steps with --sqp-steps 40): Omega1 IPOPT 26.7 ms/step,
+SQP 321 ms (12x, every SQP solve hit its iteration limit); Omega2 IPOPT 88.4 ms, SQP 12.8 s
+(144x, every solve failed); Omega3 (improvement) IPOPT 91.7 ms solve + 14.3 ms improvement.
+
+Run: python benchmarks/bench_vpc.py [--steps 40] [--sqp-max-iter 100] [--sqp-steps 8]
+(the closed loop of
 the vpc2020 scene; every arm runs the same number of steps from the same start, in this
 process, one core; the SQP arm follows its own, possibly failed, solutions' fallbacks).
 Reports per-step solve time (median, mean, p90), iterations, failed solves, the improvement
@@ -65,6 +70,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--sqp-max-iter", type=int, default=100,
                     help="iteration limit of the SQP arm (it rarely converges)")
+    ap.add_argument("--sqp-steps", type=int, default=8,
+                    help="closed-loop steps of the SQP arms (~13 s per step with (8))")
     args = ap.parse_args()
     steps = args.steps
     arms = [
@@ -73,12 +80,14 @@ def main() -> None:
         ("vpc2020-omega2", True, "Omega2 + improvement (= Omega3)"),
     ]
     res: dict[tuple[str, str], dict] = {}
-    print(f"{steps} closed-loop steps per arm; times per step")
+    print(f"{steps} closed-loop steps per IPOPT arm, {min(steps, args.sqp_steps)} per SQP arm; "
+          "times per step")
     print(f"{'configuration':34s} {'solver':6s} {'median':>8s} {'mean':>8s} {'p90':>8s} "
           f"{'iters':>6s} {'fails':>5s} {'impr.':>7s} {'step':>8s} {'final e':>8s}")
     for name, improve, label in arms:
         for solver in ("ipopt", "sqp"):
-            r = arm(name, solver, improve, steps, args.sqp_max_iter)
+            n = steps if solver == "ipopt" else min(steps, args.sqp_steps)
+            r = arm(name, solver, improve, n, args.sqp_max_iter)
             res[(label, solver)] = r
             print(f"{label:34s} {solver:6s} {r['median_ms']:7.1f}ms {r['mean_ms']:7.1f}ms "
                   f"{r['p90_ms']:7.1f}ms {r['iters']:6.1f} {r['fails']:5d} "
@@ -88,7 +97,7 @@ def main() -> None:
     for _, _, label in arms:
         a, b = res[(label, "sqp")], res[(label, "ipopt")]
         print(f"  {label:34s} SQP / IPOPT = {a['mean_ms'] / b['mean_ms']:.2f}  "
-              f"(SQP failed {a['fails']} of {steps} steps, IPOPT {b['fails']})")
+              f"(SQP failed {a['fails']} steps, IPOPT {b['fails']})")
     for solver in ("ipopt", "sqp"):
         w, wo = res[(arms[2][2], solver)], res[(arms[1][2], solver)]
         print(f"  {solver}: with / without improvement: solve {w['mean_ms'] / wo['mean_ms']:.2f}, "

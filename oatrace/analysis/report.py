@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from oatrace.analysis.check import check_recording
+from oatrace.analysis.report_vpc import vpc_figures
 
 FIGURES: dict = {}
 """Controller name (metadata ``controller``) -> ``figures(rec, out_dir, path) -> [png names]``;
@@ -305,4 +306,4 @@ def switching_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN001
 
 FIGURES["settheoretic-lti"] = settheoretic_figures
 FIGURES["settheoretic-switching"] = switching_figures
-FIGURES["vpc"] = __import__("oatrace.analysis.report_vpc", fromlist=["vpc_figures"]).vpc_figures
+FIGURES["vpc"] = vpc_figures

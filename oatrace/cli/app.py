@@ -81,12 +81,13 @@ def run(
         summary = _run_to(cfg, out, seed=seed, rrd=not no_rrd)
     except OatraceError as e:
         raise _fail(str(e)) from None
-    console.print(
-        f"[bold]{cfg.name}[/]: {summary.steps} steps, {summary.final_t:g} s simulated, "
-        f"{summary.n_sets} sets designed in {summary.design_time_s:.1f} s, "
-        f"T_0 reached at {summary.reached_terminal_at} s, {summary.fallbacks} fallbacks -> {out}",
-        highlight=False,
-    )
+    parts = [f"{summary.steps} steps", f"{summary.final_t:g} s simulated"]
+    if summary.n_sets:
+        parts.append(f"{summary.n_sets} sets designed in {summary.design_time_s:.1f} s")
+    if summary.reached_terminal_at is not None:
+        parts.append(f"target reached at t={summary.reached_terminal_at:g} s")
+    parts.append(f"{summary.fallbacks} fallbacks")
+    console.print(f"[bold]{cfg.name}[/]: {', '.join(parts)} -> {out}", highlight=False)
     if check:
         _check([out], None, None, None)
 

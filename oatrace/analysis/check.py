@@ -283,9 +283,11 @@ def compare_expect(
 
 
 def exit_code(results: Sequence[CheckResult], mismatches: list[str] | None = None) -> int:
-    """2 on any read problem; else with an expect file 0/1 by mismatches; else 1 on VIOLATED."""
+    """2 on any read problem; else with an expect file 0/1 by mismatches; else 0 only if
+    every certificate HOLDS (INCONCLUSIVE is not a proof: a recording whose checks do not
+    apply, e.g. one labelled with the wrong controller, must not pass)."""
     if any(r.problems for r in results):
         return 2
     if mismatches is not None:
         return 1 if mismatches else 0
-    return 1 if any(r.violated for r in results) else 0
+    return 0 if all(c.verdict is Verdict.HOLDS for r in results for c in r.certificates) else 1

@@ -13,6 +13,7 @@ import numpy as np
 
 from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_vpc import vpc_figures
+from oatrace.core import RecordingError
 
 FIGURES: dict = {}
 """Controller name (metadata ``controller``) -> ``figures(rec, out_dir, path) -> [png names]``;
@@ -53,7 +54,11 @@ def write_report(path: str, out_dir: str) -> str:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures = FIGURES.get(rec.meta.get("controller", ""), settheoretic_figures)
-    names = figures(rec, out, path)
+    try:
+        names = figures(rec, out, path)
+    except (KeyError, ValueError, IndexError) as e:
+        why = str(rec.problems[0]) if rec.problems else f"{type(e).__name__}: {e}"
+        raise RecordingError(f"{path}: cannot draw the figures ({why})") from None
     return _summary(rec, out, path, names)
 
 

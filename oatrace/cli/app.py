@@ -58,7 +58,9 @@ def run(
     name: Annotated[
         str, typer.Argument(help="Experiment name (experiments/NAME.toml) or a TOML path.")
     ],
-    out: Annotated[Path | None, typer.Option(help="Output MCAP path [runs/NAME.mcap].")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="Output MCAP path (default: runs/NAME.mcap).")
+    ] = None,
     seed: Annotated[int | None, typer.Option(help="Random seed (default: the config's).")] = None,
     no_rrd: Annotated[
         bool, typer.Option("--no-rrd", help="Do not write the rerun .rrd view.")
@@ -198,8 +200,9 @@ def check(
 ) -> None:
     """Recompute every certificate of recordings from the recorded numbers alone.
 
-    Needs no solver and no viewer. Exit 0 all hold, 1 a certificate is violated,
-    2 a recording is unreadable, truncated or corrupt.
+    Needs no solver and no viewer. Exit 0 every certificate holds, 1 one is violated or
+    not proven (inconclusive), 2 a recording is unreadable, truncated or corrupt. With
+    --expect, exit 0 iff the verdicts match the expected ones.
 
     Example: oatrace check recordings/ --expect recordings/expected.json --junit check.xml
     """
@@ -210,7 +213,7 @@ def check(
 def view(
     path: Annotated[Path, typer.Argument(help="An MCAP recording.")],
     rrd_out: Annotated[
-        Path | None, typer.Option(help="Where to write the .rrd [beside the MCAP].")
+        Path | None, typer.Option(help="Where to write the .rrd (default: beside the MCAP).")
     ] = None,
     spawn: Annotated[bool, typer.Option(help="Open the native rerun viewer.")] = False,
     web: Annotated[
@@ -242,7 +245,9 @@ def view(
 @app.command()
 def report(
     path: Annotated[Path, typer.Argument(help="An MCAP recording.")],
-    out: Annotated[Path | None, typer.Option(help="Output folder [reports/<stem>/].")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="Output folder (default: reports/STEM/).")
+    ] = None,
 ) -> None:
     """Write the figures (PNG) and a Markdown summary with the certificate table.
 
@@ -262,6 +267,13 @@ def report(
     except OatraceError as e:
         raise _fail(str(e)) from None
     console.print(f"wrote {md}", highlight=False)
+    problems = [
+        ln
+        for ln in Path(md).read_text().splitlines()
+        if ln.startswith("- ") and ("truncated" in ln or "corrupt" in ln or "chunk" in ln)
+    ]
+    if problems:
+        raise _fail(f"damaged recording, figures show the part that is whole: {problems[0][2:]}")
 
 
 @app.command()
@@ -294,8 +306,7 @@ def _diff(a: Path, b: Path) -> None:
         console.print(f"[red]differs[/] {d}", highlight=False)
     if diffs:
         raise typer.Exit(1)
-    console.print(f"identical data: {a} and {b} (wall-clock solve times excluded)",
-                  highlight=False)
+    console.print(f"identical data: {a} and {b} (wall-clock solve times excluded)", highlight=False)
 
 
 @app.command()

@@ -170,7 +170,9 @@ def obstacle(where: str, d: dict[str, Any]) -> ObstacleConfig:
     if not isinstance(d, dict) or "name" not in d:
         raise ConfigError(f"{where} needs a name")
     name = str(d["name"])
-    scenario = int(d.get("scenario", 0))
+    scenario = d.get("scenario", 0)
+    if not isinstance(scenario, int) or isinstance(scenario, bool):
+        raise ConfigError(f"{where}.scenario must be an integer, got {scenario!r}")
     if "box" in d:
         b = vec(f"{where}.box", d["box"], 4)
         if b[0] >= b[1] or b[2] >= b[3]:
@@ -182,6 +184,14 @@ def obstacle(where: str, d: dict[str, Any]) -> ObstacleConfig:
         g = vec(f"{where}.g", d["g"])
         if H.ndim != 2 or H.shape != (g.size, 2):
             raise ConfigError(f"{where}.H must be (q, 2) with q = len(g)")
+        if not np.all(np.isfinite(H)) or np.any(np.linalg.norm(H, axis=1) == 0):
+            raise ConfigError(f"{where}.H must be finite with non-zero rows")
+        try:
+            n_vertices = len(Polytope(H=H, g=g).vertices_2d())
+        except (ValueError, IndexError, np.linalg.LinAlgError):
+            n_vertices = 0
+        if n_vertices < 3:
+            raise ConfigError(f"{where}: H p <= g must be a bounded polygon with an interior")
         return ObstacleConfig(name=name, scenario=scenario, H=H, g=g)
     raise ConfigError(f"{where} needs box = [x_lo, x_hi, y_lo, y_hi] or H and g")
 
@@ -211,7 +221,7 @@ def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
             f"experiment.controller {controller!r} unknown; known: {tuple(CONTROLLERS)}"
         )
     seed = exp.get("seed", 0)
-    if not isinstance(seed, int) or seed < 0:
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ConfigError(f"experiment.seed must be a non-negative integer, got {seed!r}")
     sim = table(SimConfig, "[sim]", raw.get("sim", {}))
     positive("sim.duration_s", sim.duration_s)
@@ -258,6 +268,17 @@ def parse_lti(raw: dict[str, Any]) -> LtiSpec:
     scenarios = tuple(sorted({o.scenario for o in obstacles})) or (0,)
     if "scenarios" in w:
         scenarios = tuple(int(s) for s in w["scenarios"])
+    unknown = sorted({o.scenario for o in obstacles} - set(scenarios))
+    if unknown:
+        raise ConfigError(f"world.scenarios {list(scenarios)} does not list obstacle scenario(s) "
+                          f"{unknown}")
+    if obstacles and not any(o.scenario == scenarios[0] for o in obstacles):
+        raise ConfigError(f"scenario {scenarios[0]} (in force at t = 0) has no obstacles")
+    names = [o.name for o in obstacles]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"obstacle names must be unique, got {names}")
+    if np.any(np.abs(start[2:]) > model.v_max):
+        raise ConfigError(f"world.start velocity {start[2:].tolist()} exceeds v_max {model.v_max}")
     for name, z in (("start", start), ("goal", goal)):
         p = z[:2]
         if np.any(p < lo + radius) or np.any(p > hi - radius):

@@ -68,6 +68,16 @@ def test_violation_gives_exit_1(good, bad):
     assert exit_code([good, bad]) == 1
 
 
+def test_inconclusive_is_no_pass_without_expect(good):
+    import dataclasses
+
+    c0 = dataclasses.replace(good.certificates[0], verdict=Verdict.INCONCLUSIVE)
+    unproven = CheckResult("u.mcap", (c0, *good.certificates[1:]), ())
+    assert not unproven.violated
+    assert exit_code([unproven]) == 1
+    assert exit_code([unproven], []) == 0  # an expect file that matches decides
+
+
 def test_problems_give_exit_2_always(good):
     truncated = CheckResult("x.mcap", good.certificates, ("truncated at t=3 s",))
     assert exit_code([good, truncated]) == 2

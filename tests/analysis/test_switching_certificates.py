@@ -62,6 +62,12 @@ def test_committed_recording_certifies_and_tells_the_story(committed):
     assert suite_for(committed) == SWITCHING_CERTIFICATES
     for cert in SWITCHING_CERTIFICATES:
         c = cert(committed)
+        if cert is family_sets:
+            # the design dropped nesting for 340 of its 2178 sets where it was infeasible:
+            # the issue requires every set nested, so this is not a pass
+            assert c.verdict is Verdict.INCONCLUSIVE, (c.name, c.where, c.reason)
+            assert c.values["unnested"] == 340 and "dropped by the design" in c.reason
+            continue
         assert c.verdict is Verdict.HOLDS, (c.name, c.where, c.reason)
     steps = committed.steps()
     sc = committed.scenarios()
@@ -160,3 +166,56 @@ def test_family_sets_nesting_and_eps(run_msgs):
                    extra=dict(mi.extra, **{"controller.eps": np.array([5.0])}))
     c = family_sets(_rec(src, bad))
     assert c.verdict is Verdict.VIOLATED and "(38)-(41)" in c.where
+
+
+def _declare_all_unnested(msgs):
+    """Copy of msgs whose ModelInfo declares every one-step set of every family unnested."""
+    idx: dict[str, list[float]] = {}
+    for m in msgs:
+        if isinstance(m, EllipsoidSet) and not m.local_gain and m.index > 0:
+            idx.setdefault(m.family, []).append(float(m.index))
+    mi = next(m for m in msgs if isinstance(m, ModelInfo))
+    extra = dict(mi.extra, **{f"controller.unnested.{f}": np.array(v) for f, v in idx.items()})
+    return _replace(msgs, lambda m: m is mi, extra=extra)
+
+
+def test_declared_unnested_sets_are_not_exempt(run_msgs):
+    """A recording cannot switch the nesting check off by declaring its sets unnested."""
+    src, msgs = run_msgs
+    honest = family_sets(_rec(src, msgs))
+    assert honest.verdict is Verdict.INCONCLUSIVE and honest.values["unnested"] > 0
+    # declaring everything unnested changes nothing about the sets: still not HOLDS
+    c = family_sets(_rec(src, _declare_all_unnested(msgs)))
+    assert c.verdict is not Verdict.HOLDS
+    assert c.values["unnested"] == honest.values["unnested"]
+    # shrink a set whose nesting is claimed, then declare it (and all others) unnested: it
+    # used to be skipped (HOLDS); now it is counted and the verdict is not HOLDS
+    mi = next(m for m in msgs if isinstance(m, ModelInfo))
+    declared = set(np.ravel(mi.extra["controller.unnested.scenario2"]).astype(int).tolist())
+    s = next(m for m in msgs if isinstance(m, EllipsoidSet) and m.family == "scenario2"
+             and not m.local_gain and m.index > 1 and m.index not in declared
+             and (m.index + 1) not in declared)
+    shrunk = _replace(msgs, lambda m: m is s, P=0.5 * s.P, W=0.5 * s.W)
+    assert family_sets(_rec(src, shrunk)).verdict is Verdict.VIOLATED  # claimed nested
+    c = family_sets(_rec(src, _declare_all_unnested(shrunk)))
+    assert c.verdict is Verdict.INCONCLUSIVE
+    assert c.values["unnested"] == honest.values["unnested"] + 1
+    assert "not nested" in c.reason and "dropped by the design" in c.reason
+
+
+def test_new_equilibrium_set_needs_its_containment_certificate(run_msgs):
+    src, msgs = run_msgs
+    s = next(m for m in msgs if isinstance(m, EllipsoidSet) and m.family == "scenario1"
+             and m.local_gain and m.index > 0)
+    assert any(cd.kind == "containment" for cd in s.certificates)
+    kept = tuple(cd for cd in s.certificates if cd.kind != "containment")
+    c = family_sets(_rec(src, _replace(msgs, lambda m: m is s, certificates=kept)))
+    assert c.verdict is Verdict.VIOLATED
+    assert c.where == f"scenario1 {s.index}: new-equilibrium set has a containment " \
+        "certificate with outer T_{k-1}"
+    # a containment certificate about another outer ellipsoid does not certify T_k in T_{k-1}
+    other = tuple(
+        dataclasses.replace(cd, data=dict(cd.data, Q_outer=2.0 * np.asarray(cd.data["Q_outer"])))
+        if cd.kind == "containment" else cd for cd in s.certificates)
+    c = family_sets(_rec(src, _replace(msgs, lambda m: m is s, certificates=other)))
+    assert c.verdict is Verdict.VIOLATED and "containment" in c.where

@@ -218,3 +218,74 @@ def test_check_of_a_vpc_recording_imports_no_solver_or_viewer(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert "IMPORTED []" in r.stdout, r.stdout + r.stderr
     assert (tmp_path / "v.json").read_text().count("vpc_stuck") == 1
+
+
+# --------------------------------------------------------------------------- recorded knobs
+# A recording must not be able to switch a check off through its own configuration keys.
+
+
+def _with_extra(msgs, drop=(), **set_):
+    """Copy of msgs whose ModelInfo.extra has the keys in drop removed and set_ set
+    (``__`` in a keyword stands for ``.``)."""
+    out = []
+    for m in msgs:
+        if isinstance(m, ModelInfo):
+            extra = {k: v for k, v in m.extra.items() if k not in drop}
+            extra.update({k.replace("__", "."): np.array([float(v)]) for k, v in set_.items()})
+            m = dataclasses.replace(m, extra=extra)
+        out.append(m)
+    return out
+
+
+def test_missing_terminal_key_is_inconclusive_and_says_so():
+    r2 = load(REC[2])
+    assert vpc_terminal_constraint(r2).verdict is Verdict.HOLDS
+    bad = _with_extra(_messages(REC[2]), drop=("controller.terminal",))
+    c = vpc_terminal_constraint(recording_from_messages(bad, r2.meta, None))
+    assert c.verdict is Verdict.INCONCLUSIVE
+    assert "controller.terminal" in c.reason and "no (finite)" in c.reason
+    # Omega_1 records terminal = 0: its legitimate "no terminal constraint" stays
+    c1 = vpc_terminal_constraint(load(REC[1]))
+    assert c1.verdict is Verdict.INCONCLUSIVE and "no terminal constraint" in c1.reason
+
+
+def test_recorded_relax_cannot_widen_the_paper_bounds(short_run):
+    meta, msgs = short_run
+    step = [m for m in msgs if isinstance(m, ControllerStep)][0]
+    U = step.decision["U"].copy()
+    U[-1, 0] = 6.0  # a relaxed slot: v <= 10 x 0.4 = 4
+    tampered = _replace(msgs, ControllerStep, 0, decision=dict(step.decision, U=U))
+    assert vpc_online_feasibility(_rec(meta, tampered)).verdict is Verdict.VIOLATED
+    # relax = 1e6 used to let this plan (and any other) pass
+    c = vpc_online_feasibility(_rec(meta, _with_extra(tampered, controller__relax=1e6)))
+    assert c.verdict is Verdict.VIOLATED and "controller.relax" in c.reason
+    assert c.values["violations"] >= 1  # still checked against the 10x bounds
+    # any factor above the paper's 10x is VIOLATED, even for an honest run
+    c = vpc_online_feasibility(_rec(meta, _with_extra(msgs, controller__relax=11.0)))
+    assert c.verdict is Verdict.VIOLATED and "exceeds the paper's 10x" in c.reason
+    # below 1 (or not finite) the paper's 10x is used, and the reason says so
+    for r in (0.5, -1.0, float("nan")):
+        c = vpc_online_feasibility(_rec(meta, _with_extra(msgs, controller__relax=r)))
+        assert c.verdict is Verdict.HOLDS and "10x used" in c.reason, (r, c.reason)
+        c = vpc_online_feasibility(_rec(meta, _with_extra(tampered, controller__relax=r)))
+        assert c.verdict is Verdict.VIOLATED, r
+
+
+def test_recorded_stuck_knobs_cannot_switch_the_detector_off():
+    from oatrace.analysis.certificates.vpc import STUCK_PROGRESS_MIN, STUCK_WINDOW_MAX_S
+
+    assert STUCK_PROGRESS_MIN > 0 and STUCK_WINDOW_MAX_S > 0
+    r1 = load(REC[1])
+    msgs = _messages(REC[1])
+    assert vpc_stuck(r1).verdict is Verdict.VIOLATED
+    # rho <= 0 made "stalled" impossible: the stuck Omega_1 run read as still progressing
+    for rho in (-1.0, 0.0, 1e-12, float("nan")):
+        c = vpc_stuck(recording_from_messages(
+            _with_extra(msgs, check__stuck_progress=rho), r1.meta, None))
+        assert c.verdict is Verdict.VIOLATED, (rho, c.reason)
+        assert c.values["class"] == STUCK_CLASSES["stuck"]
+        assert "check.stuck_progress" in c.reason and "clamped" in c.reason
+    # a window longer than the run made every run "shorter than the detector window"
+    c = vpc_stuck(recording_from_messages(
+        _with_extra(msgs, check__stuck_window_s=1e6), r1.meta, None))
+    assert c.verdict is Verdict.VIOLATED and "check.stuck_window_s" in c.reason

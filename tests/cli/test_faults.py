@@ -74,3 +74,11 @@ def test_view_replays_the_reference(tmp_path):
     r = runner.invoke(app, ["view", str(src), "--rrd-out", str(out)])
     assert r.exit_code == 0, r.output
     assert out.stat().st_size > 10_000
+
+
+def test_report_on_a_cut_file_is_one_line_exit_2(tmp_path):
+    data = REF.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    r = runner.invoke(app, ["report", str(cut), "--out", str(tmp_path / "rep")])
+    assert r.exit_code == 2 and "truncated at t=" in r.output and "Traceback" not in r.output

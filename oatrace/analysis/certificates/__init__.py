@@ -21,6 +21,7 @@ from oatrace.analysis.certificates.constraints import (
     obstacle_clearance,
     state_bounds,
 )
+from oatrace.analysis.certificates.dynamics import disturbance_bound
 from oatrace.analysis.certificates.feasibility import (
     offline_sets,
     online_feasibility,
@@ -40,6 +41,7 @@ from oatrace.analysis.certificates.vpc import VPC_CERTIFICATES
 ALL_CERTIFICATES = (
     input_bounds,
     state_bounds,
+    disturbance_bound,
     obstacle_clearance,
     membership_claims,
     membership_successor,
@@ -85,6 +87,7 @@ __all__ = [
     "Certificate",
     "Verdict",
     "displacement",
+    "disturbance_bound",
     "family_sets",
     "family_transitions",
     "input_bounds",

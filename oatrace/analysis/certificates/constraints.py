@@ -236,7 +236,7 @@ def obstacle_clearance(rec: Any) -> Certificate:
         return inconclusive(name, "no planar positions recorded")
     ev = pd.concat(frames, ignore_index=True)
     cs = ev["clearance"].to_numpy()
-    cg = np.nan_to_num(ev["segment_clearance"].to_numpy(), nan=np.inf)
+    cg = np.nan_to_num(ev["segment_clearance"].to_numpy(), nan=np.inf, posinf=np.inf)
     i_s, i_g = int(np.argmin(cs)), int(np.argmin(cg))
     worst_s, worst_g = float(cs[i_s]), float(cg[i_g])
     if worst_g < worst_s:

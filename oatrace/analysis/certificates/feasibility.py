@@ -234,6 +234,7 @@ def solver_status(rec: Any) -> Certificate:
             "status": steps["status"].astype(str).to_numpy(dtype=object),
             "fallback": steps["fallback"].to_numpy(dtype=bool),
             "solver": steps["solver"].astype(str).to_numpy(dtype=object),
+            "family": steps["family"].astype(str).to_numpy(dtype=object),
         }))
     if not frames:
         return inconclusive(name, "no controller steps recorded")
@@ -254,6 +255,10 @@ def solver_status(rec: Any) -> Certificate:
     reason = np.full(len(ev), "", dtype=object)
     known = np.isin(status, ["optimal", "not_solved", "inaccurate", "infeasible", "error"])
     reason[~known] = "unknown status"
+    # A step must not opt out of the set checks by its own labels.
+    reason[~np.isin(mode, ["online_qp", "local_gain", "fallback"])] = "unknown mode"
+    reason[(ev["family"].to_numpy(dtype=object) == "") & (mode != "fallback")] = (
+        "no membership claim")
     reason[np.isin(status, list(_FAILED_STATUS))] = "failed status"
     reason[needs_recheck & ~recheck_ok] = "status not optimal and the re-check fails"
     reason[mode == "fallback"] = "fallback mode"
@@ -398,6 +403,9 @@ def _check_set(rec: Any, s: Any, rows: _Rows, by_key: dict, all_sets: list, poly
     lowest = min(int(x.index) for x in rec.sets.get(s.family, (s,)))
     if not s.local_gain and int(s.index) > lowest and "one_step" not in kinds:
         rows.add(s, "one-step set has a one_step certificate", -math.inf, tol0)
+    if s.local_gain and int(s.index) > lowest and "containment" not in kinds:
+        # a new local pair (OCSP step 6) keeps the index falling only if it lies in T_{N_m}
+        rows.add(s, "new local pair has a containment certificate", -math.inf, tol0)
     for cd in s.certificates:
         tol = cert_tol(rec, cd.tolerance)
         d = cd.data

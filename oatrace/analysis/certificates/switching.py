@@ -22,11 +22,16 @@ ModelInfo.extra: ``controller.eps``, ``controller.assumption2_d``, ``controller.
   but a later change may rightly lead the robot out of one scenario's T_0 into another
   family); margin = the smaller of the two slacks.
 - `family_sets`: each family's structure: kind recorded, T_0 a local-gain set, consecutive
-  sets nested (T_{k-1} in T_k for one-step sets: concentric, lambda_min(P_k - P_{k-1}),
-  except the indices recorded in ``controller.unnested.<name>`` where nesting was infeasible;
-  T_k in T_{k-1} for a new equilibrium: its containment is verified by `offline_sets`), and
-  eps re-derived by (38)-(41) from the recorded rings (position projections, sampled) is
-  >= the recorded eps, d <= recorded d.
+  sets nested (T_{k-1} in T_k for one-step sets: concentric, lambda_min(P_k - P_{k-1});
+  T_k in T_{k-1} for a new equilibrium: a ``containment`` certificate with inner T_k and
+  outer T_{k-1} must be recorded -- missing is VIOLATED -- and its LMI is verified by
+  `offline_sets`), and eps re-derived by (38)-(41) from the recorded rings (position
+  projections, sampled) is >= the recorded eps, d <= recorded d. The indices recorded in
+  ``controller.unnested.<name>`` (nesting dropped by the design where infeasible) are NOT
+  exempt: they are checked like every other set; a claimed-nested set that fails is
+  VIOLATED, a declared-unnested one that fails makes the verdict INCONCLUSIVE (the issue
+  requires every set nested; the min-k guarantee does not need it), and HOLDS needs every
+  one-step set nested.
 """
 
 from __future__ import annotations
@@ -529,6 +534,38 @@ def _ring_d_D(ss: list[Any], poly: Any, pos: list[int], grid: int = 48) -> tuple
     return dmin, dmax
 
 
+def _containment_slack(a: Any, b: Any, tol: float) -> float:
+    """0 when T_k (= b, a new-equilibrium set) records a containment certificate whose
+    inner ellipsoid is T_k and outer T_{k-1} (= a), else -inf (the claim is uncertified).
+
+    Only presence and the identity of the two ellipsoids are checked here; the LMI itself
+    is re-verified by `offline_sets`."""
+    for cd in getattr(b, "certificates", ()) or ():
+        if cd.kind != "containment":
+            continue
+        d = cd.data
+        try:
+            if "outer_index" in d and int(vec(d["outer_index"])[0]) != int(a.index):
+                continue
+            ci, Qi = vec(d["c_inner"]), mat(d["Q_inner"])
+            co, Qo = vec(d["c_outer"]), mat(d["Q_outer"])
+        except (KeyError, ValueError, IndexError, TypeError):
+            continue
+        ok = True
+        for c_, Q_, s in ((ci, Qi, b), (co, Qo, a)):
+            cs, Ps = vec(s.center), mat(s.P)
+            if c_.shape != cs.shape or Q_.shape != Ps.shape:
+                ok = False
+                break
+            if (np.max(np.abs(c_ - cs)) > tol * max(1.0, float(np.max(np.abs(cs))))
+                    or np.max(np.abs(Q_ - Ps)) > tol * max(1.0, float(np.max(np.abs(Ps))))):
+                ok = False
+                break
+        if ok:
+            return 0.0
+    return -math.inf
+
+
 def family_sets(rec: Any) -> Certificate:
     """Each family: kind recorded, T_0 local gain, consecutive sets nested; eps by (38)-(41)."""
     name = "family_sets"
@@ -540,6 +577,8 @@ def family_sets(rec: Any) -> Certificate:
     rows = []
     extra = _extra(rec)
     n_declared = 0
+    n_checked_declared = 0
+    unnested: list[tuple[str, int, float]] = []  # declared-unnested sets that are not nested
     for f in sorted(sets):
         ss = sorted(sets[f], key=lambda s: int(s.index))
         declared = {int(v) for v in vec(extra.get(f"controller.unnested.{f}", []))}
@@ -559,15 +598,25 @@ def family_sets(rec: Any) -> Certificate:
         for a, b in zip(ss[:-1], ss[1:], strict=True):
             Pa, Pb = mat(a.P), mat(b.P)
             if b.local_gain:
-                continue  # T_k inside T_{k-1}: the containment certificate (offline_sets)
+                # T_k inside T_{k-1} (new equilibrium): a containment certificate whose outer
+                # ellipsoid is T_{k-1} must be recorded (its LMI is checked by offline_sets)
+                rows.append((f, int(b.index), "new-equilibrium set has a containment "
+                             "certificate with outer T_{k-1}", _containment_slack(a, b, tol)))
+                continue
             same = float(np.max(np.abs(vec(a.center) - vec(b.center))))
             if same > tol * max(1.0, float(np.max(np.abs(vec(a.center))))):
                 rows.append((f, int(b.index), "one-step set concentric with T_{k-1}", -same))
                 continue
-            if int(b.index) in declared:
-                continue  # designed without nesting (recorded): its successor is certified
             sc = max(1.0, float(np.max(np.abs(Pb))))
-            rows.append((f, int(b.index), f"T_{{k-1}} in T_k ({kind})", lam_min(Pb - Pa) / sc))
+            slack = lam_min(Pb - Pa) / sc
+            if int(b.index) in declared:
+                # nesting dropped by the design (recorded): still checked and reported,
+                # never exempt; a failure is INCONCLUSIVE (not claimed), not a pass
+                n_checked_declared += 1
+                if not slack >= -tol:
+                    unnested.append((f, int(b.index), slack))
+                continue
+            rows.append((f, int(b.index), f"T_{{k-1}} in T_k ({kind})", slack))
     # eps by (38)-(41) from the rings
     eps_rec, d_rec = _num(extra, "controller.eps"), _num(extra, "controller.assumption2_d")
     world = getattr(rec, "world", None)
@@ -603,13 +652,29 @@ def family_sets(rec: Any) -> Certificate:
     margin = float(sl[i])
     where = f"{w['family']} {'' if w['index'] < 0 else w['index']}: {w['check']}"
     n_f = len(sets)
-    if margin >= -tol:
-        extra_txt = (f"; eps by (38)-(41) = {values['eps_recomputed_m']:.4g} m (recorded "
-                     f"{values['eps_recorded_m']:.4g})" if values else "")
-        values["declared_unnested"] = float(n_declared)
-        return Certificate(name, Verdict.HOLDS, margin, where,
-                           f"{n_f} families: kinds recorded, T_0 local gain, one-step sets nested"
-                           f" ({n_declared} declared unnested)" + extra_txt, ev, values)
-    n_bad = int(np.sum(sl < -tol))
-    return Certificate(name, Verdict.VIOLATED, margin, where,
-                       f"{n_bad} failed family checks (first: {w['check']})", ev, values)
+    values["declared_unnested"] = float(n_declared)
+    values["unnested"] = float(len(unnested))
+    if margin < -tol:
+        n_bad = int(np.sum(sl < -tol))
+        return Certificate(name, Verdict.VIOLATED, margin, where,
+                           f"{n_bad} failed family checks (first: {w['check']})", ev, values)
+    extra_txt = (f"; eps by (38)-(41) = {values['eps_recomputed_m']:.4g} m (recorded "
+                 f"{values['eps_recorded_m']:.4g})" if values.get("eps_recomputed_m")
+                 is not None else "")
+    if unnested:
+        # every family's sets must be nested; the design dropped nesting where it was
+        # infeasible (the min-k guarantee does not need it), so this cannot HOLD
+        fu, iu, su = min(unnested, key=lambda r: r[2])
+        n_sets = sum(len(v) for v in sets.values())
+        uv = pd.DataFrame([(f_, i_, "T_{k-1} in T_k (declared unnested)", s_)
+                           for f_, i_, s_ in unnested], columns=ev.columns)
+        return Certificate(name, Verdict.INCONCLUSIVE, float(su), f"{fu} {iu}: T_{{k-1}} in T_k",
+                           f"{len(unnested)} of {n_sets} sets not nested (T_k does not contain "
+                           f"T_{{k-1}}): nesting was dropped by the design "
+                           f"where infeasible ({n_declared} declared unnested; the min-k "
+                           f"guarantee does not need it); all other family checks hold"
+                           + extra_txt, pd.concat([ev, uv], ignore_index=True), values)
+    return Certificate(name, Verdict.HOLDS, margin, where,
+                       f"{n_f} families: kinds recorded, T_0 local gain, every one-step set "
+                       f"nested ({n_checked_declared} declared unnested, all found nested)"
+                       + extra_txt, ev, values)

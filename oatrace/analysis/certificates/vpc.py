@@ -12,9 +12,11 @@ applied inputs and logged plans). Nothing here imports the model, the controller
   arcs and segments between samples — is at least delta_c (10);
 - `vpc_terminal_constraint`: recursive feasibility: at every solve the logged plan,
   re-predicted from the logged state, ends within delta_tc of S* (8); its first move is the
-  applied input;
+  applied input (INCONCLUSIVE when ``controller.terminal`` is 0 -- no terminal constraint --
+  and, saying so, when the key is missing);
 - `vpc_online_feasibility`: every logged plan within the bounds of its moves (tight on the
-  first N_c - N_r, relaxed on the rest, (9)) and clear of the obstacles along its arcs (10);
+  first N_c - N_r, relaxed on the rest, (9), the recorded factor in [1, 10]: above 10 is
+  VIOLATED, see `RELAX_MAX`) and clear of the obstacles along its arcs (10);
 - `vpc_solver_status`: every solve succeeded, no fallback;
 - `vpc_convergence`: final feature error <= the recorded bound, and the logged features are
   the projection of the logged states;
@@ -49,6 +51,28 @@ off by far more)."""
 
 _EPS_W = 1e-12
 
+RELAX_MIN = 1.0
+RELAX_MAX = 10.0
+"""Range of the recorded relaxation factor ``controller.relax`` of the last N_r moves (9).
+
+The paper relaxes the bounds of those moves 10x; a factor above `RELAX_MAX` means the
+controller's plans were allowed past the paper's bounds, so `vpc_online_feasibility` is
+VIOLATED (the plans are still checked against the 10x bounds and the count is reported).
+A factor below `RELAX_MIN` (or not finite) would tighten or flip the bounds: the paper's
+10x is used instead and the reason says so. A missing key means the paper's 10x."""
+
+STUCK_PROGRESS_MIN = 1e-3
+"""Smallest stuck-detector progress threshold rho (``check.stuck_progress``) accepted from a
+recording: 0.1 % of the error per window (the default is 1 %). A smaller, zero or negative
+rho (or a non-finite one) would switch the detector off; it is clamped up and the reason
+says so."""
+
+STUCK_WINDOW_MAX_S = 30.0
+"""Longest stuck-detector window (``check.stuck_window_s``) accepted from a recording (3x the
+default 10 s): a longer window would make every run "shorter than the window" and switch
+the detector off; it is clamped down (non-finite or <= 0: the default) and the reason
+says so."""
+
 
 # --------------------------------------------------------------------------- parameters
 
@@ -66,7 +90,7 @@ class _Vpc:
     N_p: int
     N_c: int
     N_r: int
-    terminal: bool
+    terminal: bool | None  # None: ``controller.terminal`` missing (or not finite)
     obstacle: bool
     delta_tc: float
     delta_c: float
@@ -76,6 +100,8 @@ class _Vpc:
     converge_tol: float
     stuck_window_s: float
     stuck_progress: float
+    relax_recorded: float = 10.0
+    notes: tuple[str, ...] = ()  # clamps applied to recorded knobs, for the reasons
 
 
 def _params(rec: Any) -> _Vpc | None:
@@ -89,6 +115,29 @@ def _params(rec: Any) -> _Vpc | None:
             v = x.get(key)
             return float(np.asarray(v, float).ravel()[0]) if v is not None else default
 
+        notes: list[str] = []
+        term_raw = f("controller.terminal")
+        terminal = bool(term_raw) if math.isfinite(term_raw) else None
+        relax_rec = f("controller.relax", RELAX_MAX)
+        relax = relax_rec
+        if not (math.isfinite(relax_rec) and RELAX_MIN <= relax_rec <= RELAX_MAX):
+            relax = RELAX_MAX
+            if not relax_rec > RELAX_MAX:  # above: vpc_online_feasibility is VIOLATED
+                notes.append(f"recorded controller.relax = {relax_rec:g} outside "
+                             f"[{RELAX_MIN:g}, {RELAX_MAX:g}]: the paper's {RELAX_MAX:g}x used")
+        rho = f("check.stuck_progress", 0.01)
+        if not (math.isfinite(rho) and rho >= STUCK_PROGRESS_MIN):
+            notes.append(f"recorded check.stuck_progress = {rho:g} clamped to the minimum "
+                         f"{STUCK_PROGRESS_MIN:g}")
+            rho = STUCK_PROGRESS_MIN
+        win = f("check.stuck_window_s", 10.0)
+        if not (math.isfinite(win) and win > 0):
+            notes.append(f"recorded check.stuck_window_s = {win:g} invalid: 10 s used")
+            win = 10.0
+        elif win > STUCK_WINDOW_MAX_S:
+            notes.append(f"recorded check.stuck_window_s = {win:g} clamped to the maximum "
+                         f"{STUCK_WINDOW_MAX_S:g} s")
+            win = STUCK_WINDOW_MAX_S
         return _Vpc(
             robot=robot,
             dt=float(m.dt),
@@ -101,16 +150,18 @@ def _params(rec: Any) -> _Vpc | None:
             N_p=int(f("controller.N_p")),
             N_c=int(f("controller.N_c")),
             N_r=int(f("controller.N_r")),
-            terminal=bool(f("controller.terminal", 0.0)),
+            terminal=terminal,
             obstacle=bool(f("controller.obstacle", 1.0)),
             delta_tc=f("controller.delta_tc"),
             delta_c=f("controller.delta_c"),
-            relax=f("controller.relax", 10.0),
+            relax=relax,
             u_lower=np.asarray(m.u_lower, float),
             u_upper=np.asarray(m.u_upper, float),
             converge_tol=min(f("check.converge_tol", 0.005), 0.05),
-            stuck_window_s=f("check.stuck_window_s", 10.0),
-            stuck_progress=f("check.stuck_progress", 0.01),
+            stuck_window_s=win,
+            stuck_progress=rho,
+            relax_recorded=relax_rec,
+            notes=tuple(notes),
         )
     return None
 
@@ -318,8 +369,13 @@ def vpc_terminal_constraint(rec: Any) -> Certificate:
     p = _params(rec)
     if p is None:
         return _not_vpc(name)
+    if p.terminal is None:
+        return inconclusive(name, "the recording has no (finite) controller.terminal key: "
+                            "whether the terminal constraint (8) was imposed is unknown, so "
+                            "recursive feasibility cannot be checked")
     if not p.terminal:
-        return inconclusive(name, "this configuration has no terminal constraint (8)")
+        return inconclusive(name, "this configuration has no terminal constraint (8) "
+                            "(controller.terminal = 0)")
     data, bad = _replan(rec, p, name)
     if bad is not None:
         return bad
@@ -394,13 +450,22 @@ def vpc_online_feasibility(rec: Any) -> Certificate:
     margin = float(ev["slack"][k])
     which = "a move bound (9)" if ev["bound_slack"][k] <= ev["clearance_slack"][k] else \
         "the arc clearance (10)"
+    n_viol = int((ev["slack"] < -check_tol(rec)).sum())
+    note = "".join(f"; {x}" for x in p.notes if "controller.relax" in x)
+    if p.relax_recorded > RELAX_MAX:
+        return Certificate(name, Verdict.VIOLATED, RELAX_MAX - p.relax_recorded, None,
+                           f"the recorded controller.relax = {p.relax_recorded:g} exceeds the "
+                           f"paper's {RELAX_MAX:g}x (9): the controller's plans were allowed "
+                           f"past the paper's bounds ({n_viol} of {len(ev)} plans outside the "
+                           f"{RELAX_MAX:g}x bounds or the arc clearance)", ev,
+                           {"violations": float(n_viol), "relax_recorded": p.relax_recorded})
     return make(name, margin, check_tol(rec), fmt_t(ev["t"][k]),
                 f"all {len(ev)} logged plans respect their per-move bounds and the arc "
-                f"clearance (worst slack {fmt_num(margin)})",
+                f"clearance (worst slack {fmt_num(margin)})" + note,
                 f"the plan logged at {fmt_t(ev['t'][k])} violates {which} by "
-                f"{fmt_num(-margin)} ({int((ev['slack'] < -check_tol(rec)).sum())} plans)",
+                f"{fmt_num(-margin)} ({n_viol} plans)" + note,
                 evidence=ev,
-                values={"violations": float((ev["slack"] < -check_tol(rec)).sum())})
+                values={"violations": float(n_viol)})
 
 
 def vpc_solver_status(rec: Any) -> Certificate:
@@ -481,8 +546,9 @@ STUCK_CLASSES = {"converged": 0.0, "stuck": 1.0, "progressing": 2.0}
 def vpc_stuck(rec: Any) -> Certificate:
     """Stuck-in-a-local-minimum detector, on the feature error recomputed from the states.
 
-    Over a window W (recorded ``check.stuck_window_s``) the run is *stalled* at sample j
-    when e(j - W) - e(j) < rho e(j - W) (rho = ``check.stuck_progress``). Classes: converged
+    Over a window W (recorded ``check.stuck_window_s``, at most `STUCK_WINDOW_MAX_S`) the run
+    is *stalled* at sample j when e(j - W) - e(j) < rho e(j - W) (rho =
+    ``check.stuck_progress``, at least `STUCK_PROGRESS_MIN`). Classes: converged
     (final e <= the convergence bound) -> HOLDS; stuck (stalled over the last window with e
     above the bound) -> VIOLATED, with the time the stall began (the stall then lasts until
     the end) and the robot's clearance to the obstacle there; progressing (neither: the run
@@ -496,20 +562,22 @@ def vpc_stuck(rec: Any) -> Certificate:
     if er is None:
         return inconclusive(name, "no states")
     t, Z, E = er
+    sn = "".join(f"; {x}" for x in p.notes if "check.stuck" in x)
     n_w = max(1, int(round(p.stuck_window_s / p.dt)))
     if E[-1] <= p.converge_tol:
         return Certificate(name, Verdict.HOLDS, p.converge_tol - float(E[-1]), fmt_t(t[-1]),
-                           f"converged (final error {E[-1]:.3g} <= {p.converge_tol:g})",
+                           f"converged (final error {E[-1]:.3g} <= {p.converge_tol:g})" + sn,
                            values={"class": STUCK_CLASSES["converged"]})
     if len(E) <= n_w:
-        return inconclusive(name, f"run shorter than the detector window ({p.stuck_window_s:g} s)",
+        return inconclusive(name, f"run shorter than the detector window ({p.stuck_window_s:g} s)"
+                            + sn,
                             **{"class": STUCK_CLASSES["progressing"]})
     drop = (E[:-n_w] - E[n_w:]) / np.maximum(E[:-n_w], 1e-300)  # at samples n_w..end
     stalled = drop < p.stuck_progress
     if not stalled[-1]:
         return Certificate(name, Verdict.INCONCLUSIVE, math.nan, fmt_t(t[-1]),
                            f"not converged (final error {E[-1]:.3g}) but still progressing "
-                           f"({100 * drop[-1]:.1f} % over the last {p.stuck_window_s:g} s)",
+                           f"({100 * drop[-1]:.1f} % over the last {p.stuck_window_s:g} s)" + sn,
                            values={"class": STUCK_CLASSES["progressing"]})
     # the stall began where the final run of stalled windows starts
     k = len(stalled) - 1
@@ -527,7 +595,7 @@ def vpc_stuck(rec: Any) -> Certificate:
                        f"stuck in a local minimum from {fmt_t(t[j0])}: the feature error stays "
                        f"at {E[j0]:.3g} (> {p.converge_tol:g}) with < "
                        f"{100 * p.stuck_progress:g} % progress per {p.stuck_window_s:g} s, "
-                       f"{clear:.3g} m outside the safety circle",
+                       f"{clear:.3g} m outside the safety circle" + sn,
                        evidence=pd.DataFrame({"t": t, "error": E}), values=vals)
 
 
@@ -545,6 +613,10 @@ VPC_CERTIFICATES = (
 
 __all__ = [
     "CONSISTENCY_TOL",
+    "RELAX_MAX",
+    "RELAX_MIN",
+    "STUCK_PROGRESS_MIN",
+    "STUCK_WINDOW_MAX_S",
     "STUCK_CLASSES",
     "VPC_CERTIFICATES",
     "vpc_clearance",

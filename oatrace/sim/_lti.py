@@ -12,14 +12,20 @@ import numpy as np
 from oatrace.core import Mode, to_ns
 from oatrace.models import LinearModel, double_integrator
 from oatrace.sim.experiment import ExperimentConfig, LtiSpec, parse_lti
-from oatrace.sim.loop import ROBOT, Prepared, Progress, RunSummary, ball_disturbance, run_meta
+from oatrace.sim.loop import (
+    ROBOT,
+    Prepared,
+    Progress,
+    RunSummary,
+    disturbance,
+    end_messages,
+    linear_model_info,
+    run_meta,
+    set_message,
+    step_messages,
+)
 from oatrace.trace import (
-    CertificateData,
-    ControllerStep,
-    EllipsoidSet,
     Event,
-    Input,
-    ModelInfo,
     Obstacle,
     Recorder,
     ScenarioChange,
@@ -97,22 +103,9 @@ def run(
     w = cfg.world
     recorder.open(run_meta(cfg, seed))
     recorder.write(
-        ModelInfo(
-            robot=ROBOT,
-            name=model.name,
-            state_names=model.state_names,
-            input_names=model.input_names,
-            dt=model.dt,
-            u_lower=model.u_lower,
-            u_upper=model.u_upper,
-            state_H=model.state_H,
-            state_g=model.state_g,
-            position_index=model.position_index,
-            A=model.A,
-            B=model.B,
-            G_w=model.G_w,
-            w_bound=model.w_bound,
-            extra={
+        linear_model_info(
+            model,
+            {
                 "controller.R_u": np.asarray(ccfg.R_u, float),
                 "controller.alpha": np.array([ccfg.alpha]),
                 "controller.beta": np.array([ccfg.beta]),
@@ -121,25 +114,7 @@ def run(
     )
     recorder.write(_world(cfg))
     for s in dz.sets:
-        recorder.write(
-            EllipsoidSet(
-                family=s.family,
-                index=s.index,
-                scenario=s.scenario,
-                center=s.center,
-                P=s.P,
-                u_eq=s.u_eq,
-                local_gain=s.local_gain,
-                K=s.K,
-                W=s.W,
-                certificates=tuple(
-                    CertificateData(kind=c.kind, data=dict(c.data), tolerance=c.tolerance)
-                    for c in s.certificates
-                ),
-                halfspaces=s.halfspaces,
-                halfspace_labels=tuple(s.halfspace_labels),
-            )
-        )
+        recorder.write(set_message(s))
     recorder.write(ScenarioChange(t_ns=0, scenario=scenario, previous=-1))
     recorder.write(
         Event(
@@ -165,35 +140,9 @@ def run(
         recorder.write(State(t_ns=t_ns, robot=ROBOT, z=z.copy()))
         res = ctrl.step(t, z, scenario)
         mem = res.membership
-        recorder.write(
-            ControllerStep(
-                t_ns=t_ns,
-                robot=ROBOT,
-                mode=res.mode,
-                family=mem.family if mem else "",
-                k=mem.k if mem else -1,
-                target_family=mem.target_family if mem else "",
-                target_k=mem.target_k if mem else -1,
-                stats=res.stats,
-                decision=res.decision,
-                fallback=res.fallback,
-                scenario=scenario,
-            )
-        )
-        recorder.write(
-            Input(t_ns=t_ns, robot=ROBOT, u=res.u, lower=model.u_lower, upper=model.u_upper)
-        )
-        if res.fallback:
-            fallbacks += 1
-            recorder.write(
-                Event(
-                    t_ns=t_ns,
-                    level="error",
-                    kind="solver_failure",
-                    text=f"{res.stats.solver} returned {res.stats.status.value}; "
-                    f"fallback law applied",
-                )
-            )
+        for msg in step_messages(t_ns, res, model, scenario):
+            recorder.write(msg)
+        fallbacks += res.fallback
         if reached is None and mem is not None and mem.k == 0 and res.mode is Mode.LOCAL_GAIN:
             reached = i
             recorder.write(
@@ -203,19 +152,13 @@ def run(
             )
         if progress is not None:
             progress(i + 1, n_steps, "run")
-        wk = (
-            ball_disturbance(rng, model.G_w.shape[1], model.w_bound)
-            if cfg.sim.disturbance == "uniform_ball"
-            else np.zeros(model.G_w.shape[1])
-        )
+        wk = disturbance(rng, model, cfg.sim.disturbance)
         z = model.step(z, res.u, wk)
         if reached is not None and hold > 0 and i - reached >= hold:
             break
     t_end = (i + 1) * model.dt
-    recorder.write(State(t_ns=to_ns(t_end), robot=ROBOT, z=z.copy()))
-    recorder.write(
-        Event(t_ns=to_ns(t_end), level="info", kind="end", text=f"end of run after {i + 1} steps")
-    )
+    for msg in end_messages(t_end, z, i + 1):
+        recorder.write(msg)
     return RunSummary(
         steps=i + 1,
         final_t=t_end,

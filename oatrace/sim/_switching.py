@@ -34,14 +34,21 @@ import numpy as np
 from oatrace.core import ConfigError, Mode, OatraceError, to_ns
 from oatrace.sim._lti import _world, build_model
 from oatrace.sim.experiment import ExperimentConfig, ModelConfig, WorldConfig, parse_lti
-from oatrace.sim.loop import ROBOT, Prepared, Progress, RunSummary, ball_disturbance, run_meta
+from oatrace.sim.loop import (
+    ROBOT,
+    Prepared,
+    Progress,
+    RunSummary,
+    disturbance,
+    end_messages,
+    linear_model_info,
+    run_meta,
+    set_message,
+    step_messages,
+)
 from oatrace.trace import (
-    CertificateData,
-    ControllerStep,
     EllipsoidSet,
     Event,
-    Input,
-    ModelInfo,
     Recorder,
     ScenarioChange,
     State,
@@ -286,29 +293,11 @@ def run(
         if f in fams.ring_d:
             extra[f"controller.ring.{f}"] = np.array([fams.ring_d[f], fams.ring_D[f]])
     recorder.open(run_meta(cfg, seed))
-    recorder.write(
-        ModelInfo(
-            robot=ROBOT, name=model.name, state_names=model.state_names,
-            input_names=model.input_names, dt=model.dt, u_lower=model.u_lower,
-            u_upper=model.u_upper, state_H=model.state_H, state_g=model.state_g,
-            position_index=model.position_index, A=model.A, B=model.B, G_w=model.G_w,
-            w_bound=model.w_bound, extra=extra,
-        )  # fmt: skip
-    )
+    recorder.write(linear_model_info(model, extra))
     recorder.write(_world(cfg))
     for dz in fams.designs.values():
         for s in dz.sets:
-            recorder.write(
-                EllipsoidSet(
-                    family=s.family, index=s.index, scenario=s.scenario, center=s.center,
-                    P=s.P, u_eq=s.u_eq, local_gain=s.local_gain, K=s.K, W=s.W,
-                    certificates=tuple(
-                        CertificateData(kind=c.kind, data=dict(c.data), tolerance=c.tolerance)
-                        for c in s.certificates
-                    ),
-                    halfspaces=s.halfspaces, halfspace_labels=tuple(s.halfspace_labels),
-                )  # fmt: skip
-            )
+            recorder.write(set_message(s))
     scenario = prep.scenario
     recorder.write(ScenarioChange(t_ns=0, scenario=scenario, previous=-1))
     sizes = ", ".join(f"{f} {len(d.sets)}" for f, d in fams.designs.items())
@@ -364,23 +353,9 @@ def run(
         recorder.write(State(t_ns=t_ns, robot=ROBOT, z=z.copy()))
         res = ctrl.step(t, z, scenario)
         mem = res.membership
-        recorder.write(
-            ControllerStep(
-                t_ns=t_ns, robot=ROBOT, mode=res.mode, family=mem.family if mem else "",
-                k=mem.k if mem else -1, target_family=mem.target_family if mem else "",
-                target_k=mem.target_k if mem else -1, stats=res.stats, decision=res.decision,
-                fallback=res.fallback, scenario=int(ctrl.curr),
-            )  # fmt: skip
-        )
-        recorder.write(
-            Input(t_ns=t_ns, robot=ROBOT, u=res.u, lower=model.u_lower, upper=model.u_upper)
-        )
-        if res.fallback:
-            fallbacks += 1
-            recorder.write(Event(
-                t_ns=t_ns, level="error", kind="solver_failure",
-                text=f"{res.stats.solver} returned {res.stats.status.value}; fallback law applied",
-            ))  # fmt: skip
+        for msg in step_messages(t_ns, res, model, int(ctrl.curr)):
+            recorder.write(msg)
+        fallbacks += res.fallback
         if (reached is None and mem is not None and mem.k == 0 and mem.family in seq_names
                 and res.mode is Mode.LOCAL_GAIN and not pending):
             reached = i
@@ -388,19 +363,13 @@ def run(
                                  text=f"entered T^{mem.family}_0 at t={t:g} s"))
         if progress is not None:
             progress(i + 1, n_steps, "run")
-        wk = (
-            ball_disturbance(rng, model.G_w.shape[1], model.w_bound)
-            if cfg.sim.disturbance == "uniform_ball"
-            else np.zeros(model.G_w.shape[1])
-        )
+        wk = disturbance(rng, model, cfg.sim.disturbance)
         z = model.step(z, res.u, wk)
         if reached is not None and hold > 0 and i - reached >= hold:
             break
     t_end = (i + 1) * model.dt
-    recorder.write(State(t_ns=to_ns(t_end), robot=ROBOT, z=z.copy()))
-    recorder.write(
-        Event(t_ns=to_ns(t_end), level="info", kind="end", text=f"end of run after {i + 1} steps")
-    )
+    for msg in end_messages(t_end, z, i + 1):
+        recorder.write(msg)
     return RunSummary(
         steps=i + 1,
         final_t=t_end,

@@ -13,9 +13,20 @@ from typing import Any
 
 import numpy as np
 
-from oatrace.core import FloatArray
+from oatrace.core import FloatArray, StepResult, to_ns
 from oatrace.sim.experiment import ExperimentConfig, plugin
-from oatrace.trace import Recorder, RunMeta
+from oatrace.trace import (
+    CertificateData,
+    ControllerStep,
+    EllipsoidSet,
+    Event,
+    Input,
+    Message,
+    ModelInfo,
+    Recorder,
+    RunMeta,
+    State,
+)
 
 ROBOT = "robot0"
 
@@ -109,3 +120,64 @@ def run_prepared(
     return plugin(prep.cfg.controller).run(
         prep, recorder, seed=seed, progress=progress, fail_at_steps=fail_at_steps
     )
+
+
+# Message builders shared by the plugins (the loops differ; the messages do not).
+
+
+def linear_model_info(model: Any, extra: dict[str, FloatArray]) -> ModelInfo:
+    """ModelInfo of a `LinearModel` with controller data in ``extra`` (``controller.*``)."""
+    return ModelInfo(
+        robot=ROBOT, name=model.name, state_names=model.state_names,
+        input_names=model.input_names, dt=model.dt, u_lower=model.u_lower,
+        u_upper=model.u_upper, state_H=model.state_H, state_g=model.state_g,
+        position_index=model.position_index, A=model.A, B=model.B, G_w=model.G_w,
+        w_bound=model.w_bound, extra=extra,
+    )  # fmt: skip
+
+
+def set_message(s: Any) -> EllipsoidSet:
+    """A designed set (controllers' `DesignedSet`) as its trace message."""
+    return EllipsoidSet(
+        family=s.family, index=s.index, scenario=s.scenario, center=s.center, P=s.P,
+        u_eq=s.u_eq, local_gain=s.local_gain, K=s.K, W=s.W,
+        certificates=tuple(
+            CertificateData(kind=c.kind, data=dict(c.data), tolerance=c.tolerance)
+            for c in s.certificates
+        ),
+        halfspaces=s.halfspaces, halfspace_labels=tuple(s.halfspace_labels),
+    )  # fmt: skip
+
+
+def step_messages(t_ns: int, res: StepResult, model: Any, scenario: int) -> list[Message]:
+    """ControllerStep + Input of one step, and a solver_failure Event after a fallback."""
+    mem = res.membership
+    out: list[Message] = [
+        ControllerStep(
+            t_ns=t_ns, robot=ROBOT, mode=res.mode, family=mem.family if mem else "",
+            k=mem.k if mem else -1, target_family=mem.target_family if mem else "",
+            target_k=mem.target_k if mem else -1, stats=res.stats, decision=res.decision,
+            fallback=res.fallback, scenario=scenario,
+        ),
+        Input(t_ns=t_ns, robot=ROBOT, u=res.u, lower=model.u_lower, upper=model.u_upper),
+    ]  # fmt: skip
+    if res.fallback:
+        out.append(Event(
+            t_ns=t_ns, level="error", kind="solver_failure",
+            text=f"{res.stats.solver} returned {res.stats.status.value}; fallback law applied",
+        ))  # fmt: skip
+    return out
+
+
+def disturbance(rng: np.random.Generator, model: Any, kind: str) -> FloatArray:
+    """The next disturbance sample w of the configured kind (``uniform_ball`` or ``none``)."""
+    q = model.G_w.shape[1]
+    return ball_disturbance(rng, q, model.w_bound) if kind == "uniform_ball" else np.zeros(q)
+
+
+def end_messages(t_end: float, z: FloatArray, steps: int) -> list[Message]:
+    """The successor state of the last step and the end-of-run event."""
+    return [
+        State(t_ns=to_ns(t_end), robot=ROBOT, z=z.copy()),
+        Event(t_ns=to_ns(t_end), level="info", kind="end", text=f"end of run after {steps} steps"),
+    ]

@@ -14,32 +14,11 @@ import numpy as np
 from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
+from oatrace.record._geometry import ellipse_2d, polygon_2d
 
 FIGURES: dict = {}
 """Controller name (metadata ``controller``) -> ``figures(rec, out_dir, path) -> [png names]``;
 recordings of other controllers get `settheoretic_figures`. Filled below, explicitly."""
-
-
-def _polygon(H: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """Vertices (counter-clockwise) of the bounded planar polygon {p : H p <= g}."""
-    pts = []
-    for i in range(len(g)):
-        for j in range(i + 1, len(g)):
-            M = H[[i, j]]
-            if abs(np.linalg.det(M)) > 1e-12:
-                p = np.linalg.solve(M, g[[i, j]])
-                if np.all(H @ p <= g + 1e-9):
-                    pts.append(p)
-    P = np.unique(np.round(np.array(pts), 12), axis=0)
-    c = P.mean(axis=0)
-    return P[np.argsort(np.arctan2(P[:, 1] - c[1], P[:, 0] - c[0]))]
-
-
-def _ellipse(center: np.ndarray, P: np.ndarray, idx: tuple[int, int]) -> np.ndarray:
-    i = list(idx)
-    L = np.linalg.cholesky(P[np.ix_(i, i)])
-    t = np.linspace(0, 2 * np.pi, 96)
-    return center[i] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
 
 
 def write_report(path: str, out_dir: str) -> str:
@@ -81,7 +60,9 @@ def settheoretic_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN00
         )
         styles = ["-", "--", ":", "-."]
         for o in world.obstacles:
-            v = _polygon(o.H, o.g)
+            v = polygon_2d(o.H, o.g, world.lower, world.upper)
+            if v is None:
+                continue
             v = np.vstack([v, v[:1]])
             ls = (
                 styles[list(world.scenarios).index(o.scenario) % 4]
@@ -103,7 +84,7 @@ def settheoretic_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN00
     first = True
     for fam, sets in rec.sets.items():
         for s in sets:
-            b = _ellipse(s.center, s.P, pidx)
+            b = ellipse_2d(s.center, s.P, pidx, n=96)
             if (fam, s.index) in used:
                 ax.plot(
                     b[:, 0],
@@ -241,7 +222,9 @@ def switching_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN001
     ax.plot([lo[0], hi[0], hi[0], lo[0], lo[0]], [lo[1], lo[1], hi[1], hi[1], lo[1]], "k-", lw=1)
     colors = ["tab:red", "tab:purple", "tab:brown", "tab:olive"]
     for o in world.obstacles:
-        v = _polygon(o.H, o.g)
+        v = polygon_2d(o.H, o.g, world.lower, world.upper)
+        if v is None:
+            continue
         v = np.vstack([v, v[:1]])
         c = colors[list(world.scenarios).index(o.scenario) % 4]
         ax.fill(v[:, 0], v[:, 1], color=c, alpha=0.18)
@@ -257,7 +240,7 @@ def switching_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN001
         col, ls = _KIND_STYLE.get(kc, ("tab:gray", "-"))
         for s in sets:
             if s.index in used.get(fam, ()):
-                b = _ellipse(s.center, s.P, pidx)
+                b = ellipse_2d(s.center, s.P, pidx, n=96)
                 lab = _KIND_NAME[kc] + " (used)" if kc not in seen else None
                 seen.add(kc)
                 ax.plot(b[:, 0], b[:, 1], color=col, ls=ls, lw=0.6, alpha=0.8, label=lab)

@@ -31,6 +31,7 @@ from mcap.writer import CompressionType, Writer
 
 import oatrace
 from oatrace.core import FloatArray
+from oatrace.record._geometry import ellipse_2d, polygon_2d
 from oatrace.trace import (
     SCHEMA_MAJOR,
     EllipsoidSet,
@@ -54,7 +55,6 @@ CHANNEL_METADATA = "oatrace.channel"
 """Metadata records of this name (id, topic, schema, encoding) repeat each channel record
 outside the chunks: a lost chunk then does not orphan the later messages of the channels
 it defined (the reader maps them from these records)."""
-_ELLIPSE_POINTS = 64
 _VERSIONED_PACKAGES = ("numpy", "scipy", "protobuf", "mcap", "zstandard", "pandas")
 
 
@@ -249,45 +249,6 @@ class McapRecorder(RecorderBase):
 # -- Foxglove well-known topics -----------------------------------------------------------
 
 
-def _polygon(H: FloatArray, g: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatArray:
-    """Vertices (counter-clockwise, shape (v, 2)) of {p : H p <= g} clipped to the box."""
-    H = np.asarray(H, dtype=np.float64).reshape(-1, 2)
-    g = np.asarray(g, dtype=np.float64).ravel()
-    eye = np.eye(2)
-    H = np.vstack([H, eye, -eye])
-    g = np.concatenate([g, upper[:2], -lower[:2]])
-    pts = []
-    q = len(g)
-    for i in range(q):
-        for j in range(i + 1, q):
-            M = H[[i, j]]
-            if abs(np.linalg.det(M)) < 1e-12:
-                continue
-            p = np.linalg.solve(M, g[[i, j]])
-            if np.all(H @ p <= g + 1e-9 * (1.0 + np.abs(g))):
-                pts.append(p)
-    if not pts:
-        return np.zeros((0, 2))
-    P = np.unique(np.round(np.array(pts), 12), axis=0)
-    c = P.mean(axis=0)
-    return P[np.argsort(np.arctan2(P[:, 1] - c[1], P[:, 0] - c[0]))]
-
-
-def _ellipse(center: FloatArray, P: FloatArray, idx: tuple[int, int]) -> FloatArray | None:
-    """Boundary c + chol(P_pp) [cos t, sin t] of the set projected on the plane idx; (64, 2)."""
-    n = len(center)
-    if P is None or n <= max(idx):
-        return None
-    Ppp = np.asarray(P, dtype=np.float64)[np.ix_(idx, idx)]
-    try:
-        L = np.linalg.cholesky(Ppp)
-    except np.linalg.LinAlgError:
-        w, V = np.linalg.eigh(0.5 * (Ppp + Ppp.T))
-        L = V * np.sqrt(np.clip(w, 0.0, None))
-    t = np.linspace(0.0, 2.0 * np.pi, _ELLIPSE_POINTS, endpoint=False)
-    return center[list(idx)] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
-
-
 class _FoxgloveScene:
     """Translates typed messages into Foxglove well-known messages on the visual topics."""
 
@@ -420,8 +381,8 @@ class _FoxgloveScene:
                              {"kind": "environment"})
             )
             for o in msg.obstacles:
-                pts = _polygon(o.H, o.g, lo, hi)
-                lines = [self._loop(pts, (0.85, 0.2, 0.2, 1.0), 2.0)] if len(pts) else []
+                pts = polygon_2d(o.H, o.g, lo, hi)
+                lines = [] if pts is None else [self._loop(pts, (0.85, 0.2, 0.2, 1.0), 2.0)]
                 entities.append(
                     self._entity(
                         f"obstacle/scenario{o.scenario}/{o.name}",
@@ -433,7 +394,9 @@ class _FoxgloveScene:
         self.rec._write_raw("/scene/world", self.SceneUpdate, 0, update.SerializeToString())
 
     def _set(self, msg: EllipsoidSet) -> None:
-        pts = _ellipse(np.asarray(msg.center, dtype=np.float64), msg.P, self.plane)
+        pts = None if msg.P is None else ellipse_2d(
+            np.asarray(msg.center, dtype=np.float64), msg.P, self.plane, closed=False
+        )
         lines = [] if pts is None else [self._loop(pts, (0.2, 0.45, 0.9, 0.8), 1.0)]
         entity = self._entity(
             f"set/{msg.family}/{msg.index}",

@@ -30,13 +30,6 @@ class Ellipsoid:
     def contains(self, z: FloatArray, tol: float = 0.0) -> bool | FloatArray:
         return self.level(z) <= 1.0 + tol
 
-    def boundary_2d(self, idx: tuple[int, int] = (0, 1), n: int = 64) -> FloatArray:
-        """(n, 2) boundary points of the projection on coordinates idx: c + chol(P) [cos, sin]."""
-        i = list(idx)
-        L = np.linalg.cholesky(self.P[np.ix_(i, i)])
-        t = np.linspace(0.0, 2.0 * np.pi, n)
-        return self.center[i] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
-
 
 @dataclass(frozen=True)
 class Polytope:

@@ -64,6 +64,31 @@ def _row_label(h: np.ndarray, b: float, names: tuple[str, ...]) -> str:
     return f"{lhs} <= {b:.6g}"
 
 
+def _slack_frame(t, t_ns, robot: str, cols: list[np.ndarray], labels: list[str]) -> pd.DataFrame:  # noqa: ANN001
+    """Per-sample worst slack over the stacked constraint columns, with its label."""
+    slack, which = _rowwise_worst(np.hstack(cols), labels)
+    return pd.DataFrame({"t": t, "t_ns": t_ns, "robot": robot, "slack": slack,
+                         "constraint": which})
+
+
+def _bounds_verdict(name: str, frames: list[pd.DataFrame], notes: list[str], tol: float,
+                    what: str, holds: str) -> Certificate:
+    """The verdict of a per-sample bound certificate from its slack frames."""
+    if not frames:
+        return inconclusive(name, f"no {what} with bounds to check" + _notes(notes))
+    ev = pd.concat(frames, ignore_index=True)
+    w = _worst_row(ev)
+    where = f"{fmt_t(w['t'])} robot {w['robot']} {w['constraint']}"
+    n_bad = int(np.sum(ev["slack"].to_numpy() < -tol))
+    return make(
+        name, float(w['slack']), tol, where,
+        f"{len(ev)} {what} {holds} (worst slack {fmt_num(w['slack'])})" + _notes(notes),
+        f"{n_bad} of {len(ev)} {what} out of bounds; worst {w['constraint']} by "
+        f"{fmt_num(-w['slack'])} at {fmt_t(w['t'])}",
+        ev,
+    )
+
+
 def input_bounds(rec: Any) -> Certificate:
     """Every recorded input within the bounds recorded with it and within the model's box."""
     name = "input_bounds"
@@ -91,24 +116,9 @@ def input_bounds(rec: Any) -> Certificate:
             labels += [f"{n} <= {v:.6g} (model)" for n, v in zip(names, uu, strict=True)]
         else:
             notes.append(f"{robot}: no model input box")
-        if not cols:
-            continue
-        slack, which = _rowwise_worst(np.hstack(cols), labels)
-        frames.append(pd.DataFrame({"t": t, "t_ns": t_ns, "robot": robot, "slack": slack,
-                                    "constraint": which}))
-    if not frames:
-        return inconclusive(name, "no inputs with bounds to check" + _notes(notes))
-    ev = pd.concat(frames, ignore_index=True)
-    w = _worst_row(ev)
-    where = f"{fmt_t(w['t'])} robot {w['robot']} {w['constraint']}"
-    n_bad = int(np.sum(ev["slack"].to_numpy() < -tol))
-    return make(
-        name, float(w['slack']), tol, where,
-        f"{len(ev)} inputs within their bounds (worst slack {fmt_num(w['slack'])})" + _notes(notes),
-        f"{n_bad} of {len(ev)} inputs out of bounds; worst {w['constraint']} by "
-        f"{fmt_num(-w['slack'])} at {fmt_t(w['t'])}",
-        ev,
-    )
+        if cols:
+            frames.append(_slack_frame(t, t_ns, robot, cols, labels))
+    return _bounds_verdict(name, frames, notes, tol, "inputs", "within their bounds")
 
 
 def state_bounds(rec: Any) -> Certificate:
@@ -147,24 +157,10 @@ def state_bounds(rec: Any) -> Certificate:
                            for i, v in zip(pos, hi, strict=True)]
         else:
             notes.append(f"{robot}: no environment box")
-        if not cols:
-            continue
-        slack, which = _rowwise_worst(np.hstack(cols), labels)
-        frames.append(pd.DataFrame({"t": t, "t_ns": t_ns, "robot": robot, "slack": slack,
-                                    "constraint": which}))
-    if not frames:
-        return inconclusive(name, "no states with constraints to check" + _notes(notes))
-    ev = pd.concat(frames, ignore_index=True)
-    w = _worst_row(ev)
-    where = f"{fmt_t(w['t'])} robot {w['robot']} {w['constraint']}"
-    n_bad = int(np.sum(ev["slack"].to_numpy() < -tol))
-    return make(
-        name, float(w['slack']), tol, where,
-        f"{len(ev)} states within the state and environment bounds "
-        f"(worst slack {fmt_num(w['slack'])})" + _notes(notes),
-        f"{n_bad} of {len(ev)} states out of bounds; worst {w['constraint']} by "
-        f"{fmt_num(-w['slack'])} at {fmt_t(w['t'])}",
-        ev,
+        if cols:
+            frames.append(_slack_frame(t, t_ns, robot, cols, labels))
+    return _bounds_verdict(
+        name, frames, notes, tol, "states", "within the state and environment bounds"
     )
 
 

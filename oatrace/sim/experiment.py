@@ -1,14 +1,20 @@
 """Experiment configurations: TOML -> frozen, validated dataclasses.
 
 Every field is checked on load; a bad config raises `ConfigError` with one line
-naming the file and the field, before anything runs or is written.
+naming the file and the field, before anything runs or is written. Every table and every
+key is checked too: an unknown one (a typo) is refused with the closest known name, e.g.
+``experiments/x.toml: [world]: unknown key 'robot_radus' (did you mean 'robot_radius'?)``
+(`check_keys`, `check_tables`, used by every plugin's ``parse``).
 """
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import importlib
+import os
 import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -25,9 +31,10 @@ CONTROLLERS: dict[str, str] = {
 }
 """Controller name -> the sim plugin module that parses its tables, designs and runs it.
 
-A plugin module exposes ``parse(raw: dict, origin: str) -> spec``, ``prepare(cfg,
-progress) -> Prepared`` and ``run(prepared, recorder, *, seed, progress, fail_at_steps)
--> RunSummary``. Imported lazily by name: nothing is registered by importing.
+A plugin module exposes ``parse(raw: dict, origin: str) -> spec`` (which calls
+`check_tables` with its top-level tables and `check_keys` on every table it reads),
+``prepare(cfg, progress) -> Prepared`` and ``run(prepared, recorder, *, seed, progress,
+fail_at_steps) -> RunSummary``. Imported lazily by name: nothing is registered by importing.
 """
 
 
@@ -158,16 +165,70 @@ def positive(where: str, x: Any, *, allow_zero: bool = False) -> float:
     return float(x)
 
 
-def table(cls: type, where: str, d: dict[str, Any]) -> Any:
-    known = {f.name for f in fields(cls)}
-    extra = set(d) - known
+EXPERIMENT_KEYS = ("name", "description", "controller", "seed")
+"""Keys of ``[experiment]``."""
+LTI_TABLES = ("model", "world", "controller")
+"""Top-level tables read by `parse_lti` (besides ``[experiment]`` and ``[sim]``)."""
+LTI_WORLD_KEYS = ("env_lo", "env_hi", "start", "goal", "robot_radius", "scenarios", "obstacles")
+"""Keys of ``[world]`` of the set-theoretic plugins."""
+OBSTACLE_KEYS = ("name", "scenario", "box", "H", "g")
+"""Keys of one ``[[world.obstacles]]`` polygon."""
+
+
+def _did_you_mean(bad: str, known: list[str], fmt: str = "{!r}", list_fmt: str = "{}") -> str:
+    """`` (did you mean 'x'?)`` for the closest known name(s) (up to 3 within 0.1 of the best
+    `difflib` ratio: a swap of two letters may land nearer another key), else
+    ``; known: a, b`` (`fmt`, `list_fmt`: how one name is written in each)."""
+    close = difflib.get_close_matches(bad, known, n=3, cutoff=0.6)
+    if close:
+        best = difflib.SequenceMatcher(None, bad, close[0]).ratio()
+        near = [c for c in close if difflib.SequenceMatcher(None, bad, c).ratio() >= best - 0.1]
+        names = [fmt.format(c) for c in near]
+        alts = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+        return f" (did you mean {alts}?)"
+    return "; known: " + (", ".join(list_fmt.format(k) for k in sorted(known)) or "none")
+
+
+def check_keys(where: str, d: Any, known: Iterable[str]) -> dict[str, Any]:
+    """Refuse a table `d` (named `where`, e.g. ``"[world]"``) that is not a table or has a
+    key not in `known`: one `ConfigError` line naming the table, the key and the closest
+    known key (`difflib.get_close_matches`), or listing the known keys. Returns `d`."""
+    if not isinstance(d, dict):
+        raise ConfigError(f"{where} must be a table, got {d!r}")
+    names = list(dict.fromkeys(str(k) for k in known))
+    extra = [str(k) for k in d if k not in names]
     if extra:
-        raise ConfigError(f"{where}: unknown key(s) {sorted(extra)}; known: {sorted(known)}")
-    return cls(**d)
+        more = ""
+        if len(extra) > 1:
+            more = f" (and {len(extra) - 1} more: {', '.join(map(repr, extra[1:]))})"
+        raise ConfigError(
+            f"{where}: unknown key {extra[0]!r}{_did_you_mean(extra[0], names)}{more}"
+        )
+    return d
+
+
+def check_tables(raw: dict[str, Any], known: Iterable[str]) -> None:
+    """Refuse an unknown top-level table (``[experiment]`` and ``[sim]`` are always known):
+    ``unknown table [simm] (did you mean [sim]?)``; a key outside any table likewise."""
+    names = list(dict.fromkeys(("experiment", "sim", *known)))
+    for k, v in raw.items():
+        if k not in names:
+            what = f"table [{k}]" if isinstance(v, dict | list) else f"top-level key {k!r}"
+            raise ConfigError(f"unknown {what}{_did_you_mean(k, names, '[{}]', '[{}]')}")
+
+
+def table(cls: type, where: str, d: Any) -> Any:
+    """The dataclass `cls` from a TOML table; unknown keys are refused (`check_keys`)."""
+    check_keys(where, d, [f.name for f in fields(cls)])
+    try:
+        return cls(**d)
+    except TypeError as e:
+        raise ConfigError(f"{where}: {e}") from None
 
 
 def obstacle(where: str, d: dict[str, Any]) -> ObstacleConfig:
-    if not isinstance(d, dict) or "name" not in d:
+    check_keys(f"[{where}]", d, OBSTACLE_KEYS)
+    if "name" not in d:
         raise ConfigError(f"{where} needs a name")
     name = str(d["name"])
     scenario = d.get("scenario", 0)
@@ -214,7 +275,10 @@ def parse_experiment(text: str, *, origin: str = "<string>") -> ExperimentConfig
 def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
     exp = raw.get("experiment")
     if not isinstance(exp, dict) or "name" not in exp:
-        raise ConfigError("missing [experiment] table with a name")
+        near = difflib.get_close_matches("experiment", [str(k) for k in raw], n=1)
+        hint = f" (found [{near[0]}]: did you mean [experiment]?)" if near else ""
+        raise ConfigError(f"missing [experiment] table with a name{hint}")
+    check_keys("[experiment]", exp, EXPERIMENT_KEYS)
     controller = exp.get("controller", "settheoretic-lti")
     if controller not in CONTROLLERS:
         raise ConfigError(
@@ -245,8 +309,13 @@ def plugin(controller: str) -> Any:
     return importlib.import_module(CONTROLLERS[controller])
 
 
-def parse_lti(raw: dict[str, Any]) -> LtiSpec:
-    """``[model]`` (double integrator), ``[world]`` (box, polygons), ``[controller]``."""
+def parse_lti(raw: dict[str, Any], tables: Iterable[str] = ()) -> LtiSpec:
+    """``[model]`` (double integrator), ``[world]`` (box, polygons), ``[controller]``
+    (`SetTheoreticConfig`); any other top-level table than these, ``[experiment]``,
+    ``[sim]`` and `tables` (those the caller reads) is refused."""
+    from oatrace.controllers.settheoretic.config import SetTheoreticConfig
+
+    check_tables(raw, (*LTI_TABLES, *tables))
     model = table(ModelConfig, "[model]", raw.get("model", {}))
     if model.kind != "double_integrator":
         raise ConfigError(f"model.kind {model.kind!r} unknown; known: ('double_integrator',)")
@@ -257,9 +326,12 @@ def parse_lti(raw: dict[str, Any]) -> LtiSpec:
     w = raw.get("world")
     if not isinstance(w, dict):
         raise ConfigError("missing [world] table")
+    check_keys("[world]", w, LTI_WORLD_KEYS)
     lo, hi = vec("world.env_lo", w.get("env_lo"), 2), vec("world.env_hi", w.get("env_hi"), 2)
     if np.any(lo >= hi):
         raise ConfigError("world.env_lo must be below world.env_hi")
+    if not isinstance(w.get("obstacles", []), list):
+        raise ConfigError("world.obstacles must be an array of tables [[world.obstacles]]")
     start, goal = vec("world.start", w.get("start"), 4), vec("world.goal", w.get("goal"), 4)
     radius = positive("world.robot_radius", w.get("robot_radius", 0.0), allow_zero=True)
     obstacles = tuple(
@@ -300,9 +372,8 @@ def parse_lti(raw: dict[str, Any]) -> LtiSpec:
         obstacles=obstacles,
         scenarios=scenarios,
     )
-    ctrl = raw.get("controller", {})
-    if not isinstance(ctrl, dict):
-        raise ConfigError("[controller] must be a table")
+    ctrl = check_keys("[controller]", raw.get("controller", {}),
+                      [f.name for f in fields(SetTheoreticConfig)])
     if "R_u" in ctrl:
         R = np.asarray(ctrl["R_u"], dtype=float)
         if R.shape != (2, 2) or not np.allclose(R, R.T):
@@ -311,22 +382,45 @@ def parse_lti(raw: dict[str, Any]) -> LtiSpec:
             raise ConfigError(
                 f"controller.R_u must be positive definite; eigenvalues {np.linalg.eigvalsh(R)}"
             )
+    SetTheoreticConfig.from_dict(ctrl)  # every value checked now, one line before any design
     return LtiSpec(model=model, world=world, controller_params=dict(ctrl))
 
 
+def experiments_dir(search: Path | None = None) -> Path:
+    """The folder of named experiments: `search` if given, else the environment variable
+    ``OATRACE_EXPERIMENTS`` if set (non-empty), else ``./experiments``."""
+    if search is not None:
+        return Path(search)
+    env = os.environ.get("OATRACE_EXPERIMENTS", "")
+    return Path(env) if env else Path("experiments")
+
+
 def load_experiment(name_or_path: str, *, search: Path | None = None) -> ExperimentConfig:
-    """Load ``experiments/<name>.toml`` (or a path to a TOML file) and validate it."""
+    """Load ``<folder>/<name>.toml`` (or a path to a TOML file) and validate it.
+
+    The folder is `search` if given, else ``$OATRACE_EXPERIMENTS`` if that environment
+    variable is set, else ``./experiments`` (`experiments_dir`). An unknown name is one
+    `ConfigError` line naming the folder searched and the experiments it holds.
+    """
     p = Path(name_or_path)
-    if p.suffix != ".toml":
-        p = (search or Path("experiments")) / f"{name_or_path}.toml"
-    if not p.is_file():
-        known = ", ".join(list_experiments(search)) or "none"
-        raise ConfigError(f"unknown experiment {name_or_path!r} (no {p}); known: {known}")
+    if p.suffix == ".toml":
+        if not p.is_file():
+            raise ConfigError(f"unknown experiment {name_or_path!r}: no file {p.absolute()}")
+    else:
+        d = experiments_dir(search)
+        p = d / f"{name_or_path}.toml"
+        if not p.is_file():
+            missing = "" if d.is_dir() else " (no such folder)"
+            known = ", ".join(list_experiments(d)) or "none"
+            raise ConfigError(f"unknown experiment {name_or_path!r}: no {p.name} in "
+                              f"{d.absolute()}{missing}; known: {known}")
     return parse_experiment(p.read_text(encoding="utf-8"), origin=str(p))
 
 
 def list_experiments(search: Path | None = None) -> list[str]:
-    d = search or Path("experiments")
+    """Names of the experiments in `experiments_dir(search)` (``$OATRACE_EXPERIMENTS`` or
+    ``./experiments`` when `search` is None); empty if the folder does not exist."""
+    d = experiments_dir(search)
     return sorted(f.stem for f in d.glob("*.toml")) if d.is_dir() else []
 
 

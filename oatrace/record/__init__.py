@@ -4,8 +4,10 @@
 - `load` / `iter_messages`: MCAP file -> `Recording` (DataFrames) / typed messages,
   robust to truncated and corrupted files (`ReadProblem`).
 - `recording_from_messages`: in-memory messages -> the same `Recording`.
+- `provenance`: the metadata lines saying what produced a recording's data.
 """
 
+from oatrace.record._provenance import is_provenance_key, provenance
 from oatrace.record.mcap_sink import McapRecorder
 from oatrace.record.reader import (
     McapContents,
@@ -35,7 +37,9 @@ __all__ = [
     "ReadProblem",
     "Recording",
     "RerunRecorder",
+    "is_provenance_key",
     "iter_messages",
     "load",
+    "provenance",
     "recording_from_messages",
 ]

@@ -20,9 +20,6 @@ from __future__ import annotations
 import datetime as _dt
 import math
 import os
-import platform
-import subprocess
-from importlib.metadata import PackageNotFoundError, version
 from typing import IO, Any
 
 import numpy as np
@@ -32,6 +29,7 @@ from mcap.writer import CompressionType, Writer
 import oatrace
 from oatrace.core import FloatArray
 from oatrace.record._geometry import ellipse_2d, polygon_2d
+from oatrace.record._provenance import provenance
 from oatrace.trace import (
     SCHEMA_MAJOR,
     EllipsoidSet,
@@ -55,7 +53,6 @@ CHANNEL_METADATA = "oatrace.channel"
 """Metadata records of this name (id, topic, schema, encoding) repeat each channel record
 outside the chunks: a lost chunk then does not orphan the later messages of the channels
 it defined (the reader maps them from these records)."""
-_VERSIONED_PACKAGES = ("numpy", "scipy", "protobuf", "mcap", "zstandard", "pandas")
 
 
 def foxglove_descriptor_set(message_cls: type) -> bytes:
@@ -78,46 +75,22 @@ def foxglove_descriptor_set(message_cls: type) -> bytes:
     return fds.SerializeToString()
 
 
-def _git_commit() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-            cwd=os.getcwd(),
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    commit = out.stdout.strip()
-    return commit if out.returncode == 0 and commit else None
-
-
 def run_metadata(meta: RunMeta) -> dict[str, str]:
     """The string map stored as MCAP metadata ``oatrace``.
 
     Reproducibility keys (experiment, config_hash, seed, schema_major) plus provenance
-    (versions, git commit, wall-clock start time). ``meta.extra`` is added last but
-    never overrides a key set here.
+    (`oatrace.record._provenance`: versions of everything that produced data, BLAS and
+    its core type, CPU, OS, git commit and dirty flag; the wall-clock start time).
+    ``meta.extra`` is added last but never overrides a key set here.
     """
     out: dict[str, str] = {
-        "oatrace_version": oatrace.__version__,
         "schema_major": str(SCHEMA_MAJOR),
         "experiment": meta.experiment,
         "config_hash": meta.config_hash,
         "seed": str(meta.seed),
         "description": meta.description,
-        "python": platform.python_version(),
     }
-    for pkg in _VERSIONED_PACKAGES:
-        try:
-            out[f"{pkg}_version"] = version(pkg)
-        except PackageNotFoundError:
-            pass
-    commit = _git_commit()
-    if commit is not None:
-        out["git_commit"] = commit
+    out.update(provenance())
     # Provenance only: the wall clock never reaches a message timestamp.
     out["start_time"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     for k, v in meta.extra.items():

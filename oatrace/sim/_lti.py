@@ -17,6 +17,7 @@ from oatrace.sim.loop import (
     Prepared,
     Progress,
     RunSummary,
+    designed_sets,
     disturbance,
     end_messages,
     linear_model_info,
@@ -25,7 +26,9 @@ from oatrace.sim.loop import (
     step_messages,
 )
 from oatrace.trace import (
+    EllipsoidSet,
     Event,
+    ModelInfo,
     Obstacle,
     Recorder,
     ScenarioChange,
@@ -83,6 +86,20 @@ def prepare(cfg: ExperimentConfig, *, progress: Progress | None = None) -> Prepa
     return Prepared(cfg=cfg, model=model, ccfg=ccfg, design=dz, scenario=scenario)
 
 
+def from_recorded(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]],
+                  models: dict[str, ModelInfo]) -> Prepared:  # noqa: ARG001
+    """The recorded chain as a `Prepared` (``oatrace reproduce``); nothing is redesigned."""
+    from oatrace.controllers.settheoretic import Design, SetTheoreticConfig
+
+    scenario = cfg.world.scenarios[0]
+    (family,) = sets  # one scenario, one family
+    ds = designed_sets(sets[family])
+    ir = tuple(s.index for s in ds if s.local_gain)
+    dz = Design(sets=ds, family=family, ir=ir, guide_path=np.zeros((0, 2)), n_segments=len(ir))
+    ccfg = SetTheoreticConfig.from_dict(cfg.controller_params)
+    return Prepared(cfg=cfg, model=build_model(cfg), ccfg=ccfg, design=dz, scenario=scenario)
+
+
 def run(
     prep: Prepared,
     recorder: Recorder,
@@ -101,7 +118,7 @@ def run(
     cfg, model, ccfg, dz, scenario = prep.cfg, prep.model, prep.ccfg, prep.design, prep.scenario
     seed = cfg.seed if seed is None else seed
     w = cfg.world
-    recorder.open(run_meta(cfg, seed))
+    recorder.open(run_meta(cfg, seed, dt=model.dt))
     recorder.write(
         linear_model_info(
             model,

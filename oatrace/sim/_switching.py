@@ -26,19 +26,26 @@ whose one-step set was designed without T_{k-1} in T_k (nesting infeasible there
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from oatrace.core import ConfigError, Mode, OatraceError, to_ns
 from oatrace.sim._lti import _world, build_model
-from oatrace.sim.experiment import ExperimentConfig, ModelConfig, WorldConfig, parse_lti
+from oatrace.sim.experiment import (
+    ExperimentConfig,
+    ModelConfig,
+    WorldConfig,
+    check_keys,
+    parse_lti,
+)
 from oatrace.sim.loop import (
     ROBOT,
     Prepared,
     Progress,
     RunSummary,
+    designed_sets,
     disturbance,
     end_messages,
     linear_model_info,
@@ -49,12 +56,17 @@ from oatrace.sim.loop import (
 from oatrace.trace import (
     EllipsoidSet,
     Event,
+    ModelInfo,
     Recorder,
     ScenarioChange,
     State,
 )
 
 _KINDS = ("scenario", "obstacle", "switch")
+TABLES = ("families", "switching")
+"""Top-level tables read beyond the LTI ones."""
+FAMILIES_KEYS = ("ring_offset", "workers", "guides", *_KINDS)
+SWITCHING_KEYS = ("graph", "schedule", "assumption2")
 
 
 class Assumption2Error(OatraceError):
@@ -85,17 +97,13 @@ class SwitchingSpec:
 
 
 def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
-    lti = parse_lti(raw)
-    scen = set(lti.world.scenarios)
-    fam = raw.get("families", {})
-    if not isinstance(fam, dict):
-        raise ConfigError("[families] must be a table")
-    unknown = set(fam) - {"ring_offset", "workers", "guides", *_KINDS}
-    if unknown:
-        raise ConfigError(f"[families]: unknown key(s) {sorted(unknown)}")
-    params = {k: dict(fam.get(k, {})) for k in _KINDS}
-    from oatrace.controllers.settheoretic import SetTheoreticConfig
+    from oatrace.controllers.settheoretic.config import SetTheoreticConfig
 
+    lti = parse_lti(raw, TABLES)
+    scen = set(lti.world.scenarios)
+    fam = check_keys("[families]", raw.get("families", {}), FAMILIES_KEYS)
+    known = [f.name for f in fields(SetTheoreticConfig)]
+    params = {k: dict(check_keys(f"[families.{k}]", fam.get(k, {}), known)) for k in _KINDS}
     for k in _KINDS:  # validate now: one clear line before anything runs
         SetTheoreticConfig.from_dict({**lti.controller_params, **params[k]})
     ring = fam.get("ring_offset", 1.0)
@@ -105,7 +113,9 @@ def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
             f"{lti.world.robot_radius:g}, got {ring!r}"
         )
     guides: dict[int, np.ndarray] = {}
-    for key, pts in dict(fam.get("guides", {})).items():
+    guide_tab = check_keys("[families.guides]", fam.get("guides", {}),
+                           [str(s) for s in lti.world.scenarios])
+    for key, pts in guide_tab.items():
         try:
             i = int(key)
         except ValueError:
@@ -125,9 +135,7 @@ def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
     sw = raw.get("switching")
     if not isinstance(sw, dict):
         raise ConfigError("missing [switching] table (graph, schedule)")
-    unknown = set(sw) - {"graph", "schedule", "assumption2"}
-    if unknown:
-        raise ConfigError(f"[switching]: unknown key(s) {sorted(unknown)}")
+    check_keys("[switching]", sw, SWITCHING_KEYS)
     graph = []
     for e in sw.get("graph", []):
         if not isinstance(e, list) or len(e) != 2 or not all(isinstance(v, int) for v in e):
@@ -140,8 +148,12 @@ def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
         raise ConfigError("switching.graph must list at least one admissible switch")
     sched = []
     prev_t, cur = -1.0, lti.world.scenarios[0]
-    for i, s in enumerate(sw.get("schedule", [])):
-        if not isinstance(s, dict) or set(s) != {"t", "scenario"}:
+    schedule = sw.get("schedule", [])
+    if not isinstance(schedule, list):
+        raise ConfigError("switching.schedule must be a list [{t = .., scenario = ..}, ...]")
+    for i, s in enumerate(schedule):
+        check_keys(f"[switching.schedule[{i}]]", s, ("t", "scenario"))
+        if set(s) != {"t", "scenario"}:
             raise ConfigError(f"switching.schedule[{i}] must be {{t = .., scenario = ..}}")
         t, new = s["t"], s["scenario"]
         if not isinstance(t, int | float) or t <= prev_t or t < 0:
@@ -210,7 +222,7 @@ def families_from_sets(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]
                        extra: dict[str, Any]) -> Prepared:
     """A `Prepared` rebuilt from recorded sets and ModelInfo.extra (reuse a committed design
     without recomputing it, e.g. for sweeps over switching times)."""
-    from oatrace.controllers.settheoretic import Design, DesignedSet, SetCertificate
+    from oatrace.controllers.settheoretic import Design
     from oatrace.controllers.settheoretic.families import Families, FamilyKind
 
     model = build_model(cfg)
@@ -223,18 +235,8 @@ def families_from_sets(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]
     names.sort(key=lambda f: (order[kinds[int(np.ravel(extra[f"controller.family.{f}"])[0])]], f))
     for f in names:
         code, i, j = (int(v) for v in np.ravel(extra[f"controller.family.{f}"]))
-        ss = sorted(sets[f], key=lambda s: s.index)
-        ds = tuple(
-            DesignedSet(
-                f, s.index, s.scenario, np.asarray(s.center), np.asarray(s.P),
-                np.asarray(s.u_eq), s.local_gain, None if s.K is None else np.asarray(s.K),
-                np.asarray(s.W),
-                tuple(SetCertificate(c.kind, dict(c.data), c.tolerance) for c in s.certificates),
-                np.asarray(s.halfspaces), tuple(s.halfspace_labels),
-            )  # fmt: skip
-            for s in ss
-        )
-        ir = tuple(s.index for s in ss if s.local_gain)
+        ds = designed_sets(sets[f])
+        ir = tuple(s.index for s in ds if s.local_gain)
         un = tuple(int(v) for v in np.ravel(extra.get(f"controller.unnested.{f}", [])))
         designs[f] = Design(sets=ds, family=f, ir=ir, guide_path=np.zeros((0, 2)),
                             n_segments=len(ir), n_unnested=len(un), unnested=un)
@@ -248,6 +250,12 @@ def families_from_sets(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]
         D=float(np.ravel(extra["controller.eps_D"])[0]),
     )  # fmt: skip
     return Prepared(cfg=cfg, model=model, ccfg=base, design=fams, scenario=cfg.world.scenarios[0])
+
+
+def from_recorded(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]],
+                  models: dict[str, ModelInfo]) -> Prepared:
+    """The recorded families as a `Prepared` (``oatrace reproduce``)."""
+    return families_from_sets(cfg, sets, models[ROBOT].extra)
 
 
 def _a2_slack(p: np.ndarray, obstacles: list[Any], d: float) -> float:
@@ -292,7 +300,7 @@ def run(
         extra[f"controller.unnested.{f}"] = np.asarray(fams.designs[f].unnested, float)
         if f in fams.ring_d:
             extra[f"controller.ring.{f}"] = np.array([fams.ring_d[f], fams.ring_D[f]])
-    recorder.open(run_meta(cfg, seed))
+    recorder.open(run_meta(cfg, seed, dt=model.dt))
     recorder.write(linear_model_info(model, extra))
     recorder.write(_world(cfg))
     for dz in fams.designs.values():

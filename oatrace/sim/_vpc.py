@@ -8,15 +8,22 @@ hold after convergence; no disturbance).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from oatrace.core import ConfigError, FloatArray, to_ns
 from oatrace.models import PanCameraRobot, pan_camera_robot
-from oatrace.sim.experiment import ExperimentConfig, positive, table, vec
-from oatrace.sim.loop import ROBOT, Prepared, Progress, RunSummary, run_meta
+from oatrace.sim.experiment import (
+    ExperimentConfig,
+    check_keys,
+    check_tables,
+    positive,
+    table,
+    vec,
+)
+from oatrace.sim.loop import GRID_PER_STEP, ROBOT, Prepared, Progress, RunSummary, run_meta
 from oatrace.trace import (
     ControllerStep,
     Disc,
@@ -29,6 +36,11 @@ from oatrace.trace import (
     State,
     World,
 )
+
+TABLES = ("model", "world", "controller", "check")
+"""Top-level tables read by the VPC plugin (besides ``[experiment]`` and ``[sim]``)."""
+WORLD_KEYS = ("landmark", "start", "goal_camera", "obstacles", "env_lo", "env_hi")
+DISC_KEYS = ("name", "center", "radius")
 
 
 @dataclass(frozen=True)
@@ -103,6 +115,7 @@ class VpcSpec:
 def parse(raw: dict[str, Any], origin: str) -> VpcSpec:  # noqa: ARG001
     from oatrace.controllers.vpc.config import VpcConfig
 
+    check_tables(raw, TABLES)
     model = table(VpcModelConfig, "[model]", raw.get("model", {}))
     if model.kind != "pan_camera_robot":
         raise ConfigError(f"model.kind {model.kind!r} unknown; known: ('pan_camera_robot',)")
@@ -115,6 +128,7 @@ def parse(raw: dict[str, Any], origin: str) -> VpcSpec:  # noqa: ARG001
     w = raw.get("world")
     if not isinstance(w, dict):
         raise ConfigError("missing [world] table")
+    check_keys("[world]", w, WORLD_KEYS)
     lm = np.asarray(w.get("landmark", []), dtype=float)
     if lm.ndim != 2 or lm.shape[1] != 3 or lm.shape[0] < 3 or not np.all(np.isfinite(lm)):
         raise ConfigError("world.landmark must be a list of at least 3 points [x, y, z]")
@@ -124,17 +138,19 @@ def parse(raw: dict[str, Any], origin: str) -> VpcSpec:  # noqa: ARG001
     if np.any(lo >= hi):
         raise ConfigError("world.env_lo must be below world.env_hi")
     obstacles = []
+    if not isinstance(w.get("obstacles", []), list):
+        raise ConfigError("world.obstacles must be an array of tables [[world.obstacles]]")
     for i, o in enumerate(w.get("obstacles", [])):
-        if not isinstance(o, dict) or "name" not in o:
+        check_keys(f"[world.obstacles[{i}]]", o, DISC_KEYS)
+        if "name" not in o:
             raise ConfigError(f"world.obstacles[{i}] needs a name")
         obstacles.append(DiscConfig(
             name=str(o["name"]),
             center=vec(f"world.obstacles[{i}].center", o.get("center"), 2),
             radius=positive(f"world.obstacles[{i}].radius", o.get("radius", 0.0)),
         ))
-    ctrl = raw.get("controller", {})
-    if not isinstance(ctrl, dict):
-        raise ConfigError("[controller] must be a table")
+    ctrl = check_keys("[controller]", raw.get("controller", {}),
+                      [f.name for f in fields(VpcConfig)])
     ccfg = VpcConfig.from_dict(ctrl)
     check = table(VpcCheckConfig, "[check]", raw.get("check", {}))
     for f in ("converge_tol", "stuck_window_s", "stuck_progress"):
@@ -177,6 +193,12 @@ def prepare(cfg: ExperimentConfig, *, progress: Progress | None = None) -> Prepa
     model = build_model_from(cfg.model, cfg.world)
     return Prepared(cfg=cfg, model=model, ccfg=VpcConfig.from_dict(cfg.controller_params),
                     design=None, scenario=0)
+
+
+def from_recorded(cfg: ExperimentConfig, sets: dict[str, Any],  # noqa: ARG001
+                  models: dict[str, Any]) -> Prepared:  # noqa: ARG001
+    """No offline design to restore: the VPC solves its NLP online (``oatrace reproduce``)."""
+    return prepare(cfg)
 
 
 def model_info(model: PanCameraRobot, ccfg: Any, check: VpcCheckConfig,  # noqa: ANN401
@@ -235,7 +257,8 @@ def run(
     goal = np.asarray(w.goal_camera, float)
     desired = model.features_at_camera(goal)
     obstacles = np.array([o.center for o in w.obstacles], float).reshape(-1, 2)
-    recorder.open(run_meta(cfg, seed))
+    recorder.open(run_meta(cfg, seed, dt=model.dt,
+                              per_step=(*GRID_PER_STEP, "features")))
     recorder.write(model_info(model, ccfg, chk, desired, goal, obstacles))
     recorder.write(World(
         lower=w.env_lo, upper=w.env_hi, obstacles=(), scenarios=(0,), robot_radius=0.0,

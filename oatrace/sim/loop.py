@@ -55,14 +55,38 @@ def ball_disturbance(rng: np.random.Generator, n: int, radius: float) -> FloatAr
     return d * radius * rng.random() ** (1.0 / n)
 
 
-def run_meta(cfg: ExperimentConfig, seed: int) -> RunMeta:
+GRID_PER_STEP = ("state", "input", "step")
+"""Per-robot topics (``/robot/<id>/state`` ...) that every step of the grid must carry."""
+
+
+def run_meta(
+    cfg: ExperimentConfig,
+    seed: int,
+    *,
+    dt: float,
+    robots: tuple[str, ...] = (ROBOT,),
+    per_step: tuple[str, ...] = GRID_PER_STEP,
+) -> RunMeta:
+    """Run metadata with the declared sample grid (checked by ``completeness``).
+
+    The grid: step i = 0, 1, ... at t = i * dt [s] (``grid.dt_ns``), for every robot of
+    ``grid.robots`` one message on each topic kind of ``grid.per_step`` (state on
+    ``/robot/<id>/state``, input, controller ``step``); after the last step N - 1 the
+    successor state at t = N dt and the ``end`` event, whose time closes the grid.
+    """
     return RunMeta(
         experiment=cfg.name,
         seed=seed,
         config_toml=cfg.source,
         config_hash=cfg.config_hash,
         description=cfg.description,
-        extra={"controller": cfg.controller},
+        extra={
+            "controller": cfg.controller,
+            "grid.dt_ns": str(to_ns(dt)),
+            "grid.first_step": "0",
+            "grid.robots": ",".join(robots),
+            "grid.per_step": ",".join(per_step),
+        },
     )
 
 
@@ -84,6 +108,34 @@ class Prepared:
 def prepare(cfg: ExperimentConfig, *, progress: Progress | None = None) -> Prepared:
     """Build the model and run the controller's offline design (no output is written)."""
     return plugin(cfg.controller).prepare(cfg, progress=progress)
+
+
+def prepare_from_recorded(
+    cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]], models: dict[str, ModelInfo]
+) -> Prepared:
+    """The `Prepared` of a recorded run: its offline design rebuilt from the recorded sets.
+
+    No design is recomputed: ``oatrace reproduce`` re-runs the online loop against exactly
+    the design stored in the recording, which gives the same data on any machine where the
+    online arithmetic does (it is tiny: closed-form steps, or one NLP per step).
+    """
+    return plugin(cfg.controller).from_recorded(cfg, sets, models)
+
+
+def designed_sets(msgs: list[EllipsoidSet]) -> tuple[Any, ...]:
+    """Recorded `EllipsoidSet` messages (sorted by index) as the controllers' `DesignedSet`."""
+    from oatrace.controllers.settheoretic import DesignedSet, SetCertificate
+
+    return tuple(
+        DesignedSet(
+            s.family, s.index, s.scenario, np.asarray(s.center), np.asarray(s.P),
+            np.asarray(s.u_eq), s.local_gain, None if s.K is None else np.asarray(s.K),
+            np.asarray(s.W),
+            tuple(SetCertificate(c.kind, dict(c.data), c.tolerance) for c in s.certificates),
+            np.asarray(s.halfspaces), tuple(s.halfspace_labels),
+        )  # fmt: skip
+        for s in sorted(msgs, key=lambda s: s.index)
+    )
 
 
 def run_experiment(

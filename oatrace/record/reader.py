@@ -68,6 +68,7 @@ from oatrace.trace._pb import oatrace_pb2 as pb
 
 __all__ = [
     "McapContents",
+    "MissingSeriesError",
     "ProblemKind",
     "ReadProblem",
     "Recording",
@@ -117,27 +118,58 @@ _SCENARIO_COLS = ("t_ns", "t", "scenario", "previous")
 _EVENT_COLS = ("t_ns", "t", "level", "kind", "text")
 
 
+class MissingSeriesError(RecordingError, KeyError):
+    """A recording was asked for a series it does not have (no features, unknown robot...).
+
+    A `RecordingError` (one line for the user) and, for callers that probe with
+    ``except KeyError`` / ``except LookupError``, a `KeyError` too.
+    """
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
 @dataclass(frozen=True)
 class Recording:
     """One run as read back from its recording. Times: ``t_ns`` simulated ns, ``t`` s.
 
-    DataFrame columns per topic (``topics``):
+    **The rule.** Time series are *methods* that return a pandas DataFrame whose first
+    columns are ``t_ns`` and ``t``; the per-robot ones take an optional ``robot`` (None =
+    the only robot): ``states()``, ``inputs()``, ``steps()``, ``plans()``, ``features()``,
+    ``predictions()``; the global ones take none: ``events()``, ``scenarios()``. Static
+    things are *attributes*: ``meta``, ``config_toml``, ``models``, ``world``, ``sets``,
+    ``topics``, ``problems``, ``robots`` (and ``path``, ``truncated_at_s``, the stores
+    ``prediction_messages`` and ``plan_frames`` behind two of the methods). Asking for a
+    series the recording does not have (``features()`` of a set-theoretic run, an unknown
+    robot) raises `MissingSeriesError`, an `oatrace.RecordingError` (and a `KeyError`)
+    with one line: ``<path> has no features (topics: ...)``; ``events()`` and
+    ``scenarios()`` give an empty frame instead.
 
-    - ``/robot/<id>/state``: t_ns, t, one column per ModelInfo.state_names (z0, z1, ...
-      when the model is missing);
-    - ``/robot/<id>/input``: t_ns, t, one column per input name, then ``<name>_lo``,
-      ``<name>_hi`` for each (the bounds in force);
-    - ``/controller/<id>/step``: t_ns, t, mode, family, k, target_family, target_k,
-      scenario, fallback, solver, status, iterations, solve_time_s, objective,
-      primal_residual, dual_residual, then the decision values: a scalar ``gamma_z``
-      as ``gamma_z``, a vector ``u`` as ``u[0]``, ``u[1]``, ..., a matrix ``M`` as
-      ``M[i,j]`` (NaN where a step did not record it);
-    - ``/robot/<id>/features`` (visual servoing): t_ns, t, ``X1, Y1, ..., X<Nv>, Y<Nv>``
-      (current features), ``X1_des, Y1_des, ...`` (desired), ``depth1 ..`` (known depths),
-      ``x_c, y_c, theta_c`` (camera pose); the predicted feature matrices stay in the
-      typed messages (`iter_messages`);
-    - ``/world/scenario``: t_ns, t, scenario, previous;
-    - ``/events``: t_ns, t, level, kind, text.
+    Columns:
+
+    - ``states()`` (``/robot/<id>/state``): t_ns, t, one column per ModelInfo.state_names
+      (z0, z1, ... when the model is missing);
+    - ``inputs()`` (``/robot/<id>/input``): t_ns, t, one column per input name, then
+      ``<name>_lo``, ``<name>_hi`` for each (the bounds in force);
+    - ``steps()`` (``/controller/<id>/step``): one row per step, scalar columns only:
+      t_ns, t, mode, family, k, target_family, target_k, scenario, fallback, solver,
+      status, iterations, solve_time_s, objective, primal_residual, dual_residual, then the
+      one-row decision values: a scalar ``gamma_z`` as ``gamma_z``, a vector ``u`` as
+      ``u[0]``, ``u[1]``, ... (NaN where a step did not record it);
+    - ``plans()``: the decision values with more than one row (a plan ``U`` (N_c, m),
+      per-move bounds ...) in long format, one row per step and row (``move``): t_ns, t,
+      move, then for the plan ``U`` one column per input name, for ``lower`` / ``upper``
+      ``<input>_lo`` / ``<input>_hi``, for any other matrix ``M`` ``M[<input>]`` (or
+      ``M[j]`` when its width is not the number of inputs; NaN where a step did not
+      record it);
+    - ``features()`` (``/robot/<id>/features``, visual servoing): t_ns, t,
+      ``X1, Y1, ..., X<Nv>, Y<Nv>`` (current features), ``X1_des, Y1_des, ...`` (desired),
+      ``depth1 ..`` (known depths), ``x_c, y_c, theta_c`` (camera pose); the predicted
+      feature matrices stay in the typed messages (`iter_messages`);
+    - ``predictions()`` (``/controller/<id>/prediction``, NMPC, RHC): long format, t_ns, t,
+      move (0..N), the predicted state names, the predicted input names (NaN at move N);
+    - ``scenarios()`` (``/world/scenario``): t_ns, t, scenario, previous;
+    - ``events()`` (``/events``): t_ns, t, level, kind, text.
     """
 
     path: str | None
@@ -153,13 +185,16 @@ class Recording:
     sets: dict[str, tuple[EllipsoidSet, ...]]
     """Family -> its ellipsoids with certificate data, sorted by index."""
     topics: dict[str, pd.DataFrame]
-    """Time-series topic -> DataFrame (columns above); only topics that have messages."""
-    predictions: dict[str, tuple[Prediction, ...]]
-    """Robot id -> predicted trajectories in time order (NMPC, RHC)."""
+    """Time-series topic -> DataFrame (the frames behind the methods, e.g.
+    ``topics["/robot/robot0/state"]`` is ``states()``); only topics that have messages."""
+    prediction_messages: dict[str, tuple[Prediction, ...]]
+    """Robot id -> its typed predicted trajectories in time order (`predictions` as frame)."""
     problems: tuple[ReadProblem, ...] = ()
     """Everything that went wrong while reading; empty for an intact file."""
     truncated_at_s: float | None = None
     """End time [s] of the last whole chunk when the file was cut short, else None."""
+    plan_frames: dict[str, pd.DataFrame] = field(default_factory=dict, repr=False)
+    """Robot id -> its `plans` frame (only robots whose steps logged a matrix decision)."""
 
     @property
     def robots(self) -> tuple[str, ...]:
@@ -169,40 +204,42 @@ class Recording:
             m = _ROBOT_TOPIC.match(name)
             if m:
                 ids.add(m.group(2))
-        ids.update(self.predictions)
+        ids.update(self.prediction_messages)
         return tuple(sorted(ids))
 
-    def _robot(self, robot: str | None) -> str:
-        if robot is not None:
-            return robot
-        ids = self.robots
-        if len(ids) == 1:
-            return ids[0]
-        if not ids:
-            raise KeyError("the recording has no robot")
-        raise KeyError(f"the recording has several robots ({', '.join(ids)}); pass robot=")
-
-    def _topic(self, name: str) -> pd.DataFrame:
-        try:
-            return self.topics[name]
-        except KeyError:
-            raise KeyError(f"no topic {name} in the recording") from None
+    # -- time series (methods) --------------------------------------------------------
 
     def states(self, robot: str | None = None) -> pd.DataFrame:
         """``/robot/<robot>/state`` (robot None = the only robot)."""
-        return self._topic(f"/robot/{self._robot(robot)}/state")
+        return self._topic("/robot/{}/state", "states", robot)
 
     def inputs(self, robot: str | None = None) -> pd.DataFrame:
-        """``/robot/<robot>/input`` (robot None = the only robot)."""
-        return self._topic(f"/robot/{self._robot(robot)}/input")
+        """``/robot/<robot>/input``: applied inputs and the bounds in force."""
+        return self._topic("/robot/{}/input", "inputs", robot)
 
     def steps(self, robot: str | None = None) -> pd.DataFrame:
-        """``/controller/<robot>/step`` (robot None = the only robot)."""
-        return self._topic(f"/controller/{self._robot(robot)}/step")
+        """``/controller/<robot>/step``: one row per step, scalar columns (plans: `plans`)."""
+        return self._topic("/controller/{}/step", "controller steps", robot)
+
+    def plans(self, robot: str | None = None) -> pd.DataFrame:
+        """The steps' matrix decisions (plan ``U``, per-move bounds) in long format."""
+        r = self._robot(robot)
+        try:
+            return self.plan_frames[r]
+        except KeyError:
+            raise self._missing("plans", r) from None
 
     def features(self, robot: str | None = None) -> pd.DataFrame:
-        """``/robot/<robot>/features`` (visual servo image features; robot None = the only one)."""
-        return self._topic(f"/robot/{self._robot(robot)}/features")
+        """``/robot/<robot>/features`` (visual servo image features)."""
+        return self._topic("/robot/{}/features", "features", robot)
+
+    def predictions(self, robot: str | None = None) -> pd.DataFrame:
+        """``/controller/<robot>/prediction``: predicted trajectories in long format."""
+        r = self._robot(robot)
+        msgs = self.prediction_messages.get(r)
+        if not msgs:
+            raise self._missing("predictions", r)
+        return _prediction_frame(msgs, self.models.get(r))
 
     def events(self) -> pd.DataFrame:
         """``/events`` (an empty frame with the columns when there is none)."""
@@ -211,6 +248,43 @@ class Recording:
     def scenarios(self) -> pd.DataFrame:
         """``/world/scenario`` switches (an empty frame with the columns when none)."""
         return self.topics.get("/world/scenario", _empty(_SCENARIO_COLS))
+
+    # -- helpers ----------------------------------------------------------------------
+
+    def _source(self) -> str:
+        return self.path if self.path is not None else "the recording"
+
+    def _robot(self, robot: str | None) -> str:
+        ids = self.robots
+        if robot is not None:
+            if robot not in ids:
+                raise MissingSeriesError(f"{self._source()} has no robot {robot!r} (robots: "
+                                         f"{', '.join(ids) or 'none'})")
+            return robot
+        if len(ids) == 1:
+            return ids[0]
+        if not ids:
+            raise MissingSeriesError(f"{self._source()} has no robot (topics: "
+                                     f"{self._topic_list()})")
+        raise MissingSeriesError(f"{self._source()} has several robots ({', '.join(ids)}); "
+                                 "pass robot=")
+
+    def _topic_list(self) -> str:
+        names = list(self.topics)
+        names += [f"/controller/{r}/prediction" for r, v in self.prediction_messages.items() if v]
+        return ", ".join(sorted(names)) or "none"
+
+    def _missing(self, what: str, robot: str) -> MissingSeriesError:
+        whose = f" for robot {robot}" if len(self.robots) > 1 else ""
+        return MissingSeriesError(f"{self._source()} has no {what}{whose} (topics: "
+                                  f"{self._topic_list()})")
+
+    def _topic(self, pattern: str, what: str, robot: str | None) -> pd.DataFrame:
+        r = self._robot(robot)
+        try:
+            return self.topics[pattern.format(r)]
+        except KeyError:
+            raise self._missing(what, r) from None
 
 
 class McapContents(NamedTuple):
@@ -406,15 +480,31 @@ class _InputSeries:
 
 
 def _decision_columns(name: str, rows: int, cols: int) -> tuple[str, ...]:
+    """Columns of a one-row decision value in `Recording.steps`."""
     if rows * cols == 1:
         return (name,)
-    if rows == 1 or cols == 1:
-        return tuple(f"{name}[{i}]" for i in range(rows * cols))
-    return tuple(f"{name}[{i},{j}]" for i in range(rows) for j in range(cols))
+    return tuple(f"{name}[{i}]" for i in range(rows * cols))
+
+
+_PLAN_SUFFIX = {"lower": "_lo", "upper": "_hi"}
+
+
+def _plan_columns(name: str, cols: int, inputs: tuple[str, ...]) -> tuple[str, ...]:
+    """Columns of a matrix decision value (one row per move) in `Recording.plans`."""
+    if cols == len(inputs) and cols:
+        if name == "U":
+            return inputs
+        if name in _PLAN_SUFFIX:
+            return tuple(f"{u}{_PLAN_SUFFIX[name]}" for u in inputs)
+        return tuple(f"{name}[{u}]" for u in inputs)
+    if cols == 1:
+        return (name,)
+    return tuple(f"{name}[{j}]" for j in range(cols))
 
 
 _INT_COLS = frozenset(("k", "target_k", "scenario", "iterations"))
 _FLOAT_COLS = frozenset(("solve_time_s", "objective", "primal_residual", "dual_residual"))
+_PLAN_FIXED = ("t_ns", "t", "move")
 
 
 class _StepSeries:
@@ -422,8 +512,8 @@ class _StepSeries:
         self.topic, self.robot = topic_name, robot
         self.t: list[int] = []
         self.rows: list[tuple] = []  # one tuple per step, in _STEP_FIXED[2:] order
-        # (name, rows, cols) -> (column names, step rows, values concatenated)
-        self.decision: dict[tuple[str, int, int], tuple[tuple[str, ...], list[int], list]] = {}
+        # (name, rows, cols) -> (step rows, values concatenated)
+        self.decision: dict[tuple[str, int, int], tuple[list[int], list]] = {}
         self.parse = pb.ControllerStep.FromString
 
     def add(self, data: bytes, _t: int) -> None:
@@ -444,11 +534,11 @@ class _StepSeries:
                 key = (d.name, v.rows, v.cols)
                 entry = self.decision.get(key)
                 if entry is None:
-                    entry = self.decision[key] = (_decision_columns(*key), [], [])
+                    entry = self.decision[key] = ([], [])
                 vals = v.data
-                if len(vals) == len(entry[0]):
-                    entry[1].append(row)
-                    entry[2].extend(vals)
+                if len(vals) == v.rows * v.cols:
+                    entry[0].append(row)
+                    entry[1].extend(vals)
         t.append(x.t_ns)
 
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:  # noqa: ARG002
@@ -465,7 +555,10 @@ class _StepSeries:
             else:
                 out[name] = pd.array(list(vals), dtype="str") if vals else np.array([], object)
         dec: dict[str, np.ndarray] = {}
-        for names, rows, flat in self.decision.values():
+        for (dname, r, c), (rows, flat) in self.decision.items():
+            if r > 1:
+                continue  # a matrix: `plan_frame`
+            names = _decision_columns(dname, r, c)
             idx = np.asarray(rows, dtype=np.intp)
             vals = np.asarray(flat, dtype=np.float64).reshape(len(rows), len(names))
             for j, name in enumerate(names):
@@ -477,6 +570,70 @@ class _StepSeries:
             if name not in out:
                 out[name] = col
         return pd.DataFrame(out)
+
+    def plan_frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame | None:
+        """The decision values with more than one row, long format (None when there are none).
+
+        A step has as many rows (``move`` 0, 1, ...) as its tallest matrix decision.
+        """
+        multi = [(k, v) for k, v in self.decision.items() if k[1] > 1 and v[0]]
+        if not multi:
+            return None
+        moves = np.zeros(len(self.t), dtype=np.int64)
+        for (_name, r, _c), (rows, _flat) in multi:
+            idx = np.asarray(rows, dtype=np.intp)
+            moves[idx] = np.maximum(moves[idx], r)
+        total = int(moves.sum())
+        start = np.cumsum(moves) - moves
+        t_ns = np.repeat(np.asarray(self.t, dtype=np.int64), moves)
+        out: dict[str, np.ndarray] = {
+            "t_ns": t_ns, "t": t_ns / NS_PER_S,
+            "move": np.arange(total, dtype=np.int64) - np.repeat(start, moves),
+        }
+        model = models.get(self.robot)
+        inputs = tuple(model.input_names) if model is not None else ()
+        for (name, r, c), (rows, flat) in multi:
+            names = _plan_columns(name, c, inputs)
+            idx = np.asarray(rows, dtype=np.intp)
+            vals = np.asarray(flat, dtype=np.float64).reshape(len(rows) * r, c)
+            pos = (start[idx][:, None] + np.arange(r)[None, :]).ravel()
+            for j, col_name in enumerate(names):
+                if col_name in _PLAN_FIXED:
+                    continue
+                col = out.get(col_name)
+                if col is None:
+                    col = out[col_name] = np.full(total, np.nan)
+                col[pos] = vals[:, j]
+        return pd.DataFrame(out)
+
+
+def _prediction_frame(msgs: tuple[Prediction, ...], model: ModelInfo | None) -> pd.DataFrame:
+    """Predicted trajectories in long format: t_ns, t, move, states..., inputs..."""
+    Zs = [np.atleast_2d(np.asarray(m.states, dtype=np.float64)) for m in msgs]
+    Us = [np.atleast_2d(np.asarray(m.inputs, dtype=np.float64)) for m in msgs]
+    n = max((z.shape[1] for z in Zs if z.size), default=0)
+    nu = max((u.shape[1] for u in Us if u.size), default=0)
+    moves = np.array([max(len(z) if z.size else 0, len(u) if u.size else 0)
+                      for z, u in zip(Zs, Us, strict=True)], dtype=np.int64)
+    total = int(moves.sum())
+    start = np.cumsum(moves) - moves
+    t_ns = np.repeat(np.array([m.t_ns for m in msgs], dtype=np.int64), moves)
+    out: dict[str, np.ndarray] = {
+        "t_ns": t_ns, "t": t_ns / NS_PER_S,
+        "move": np.arange(total, dtype=np.int64) - np.repeat(start, moves),
+    }
+    zn = _names(tuple(model.state_names) if model is not None else (), n, "z")
+    un = _names(tuple(model.input_names) if model is not None else (), nu, "u")
+    un = [f"{u}_u" if u in zn or u in _PLAN_FIXED else u for u in un]
+    for names, blocks in ((zn, Zs), (un, Us)):
+        Z = np.full((total, len(names)), np.nan)
+        for s, b in zip(start, blocks, strict=True):
+            if b.size:
+                w = min(b.shape[1], len(names))
+                Z[s : s + len(b), :w] = b[:, :w]
+        for j, name in enumerate(names):
+            out[name] = Z[:, j]
+    return pd.DataFrame(out)
 
 
 class _FeatureSeries:
@@ -617,6 +774,12 @@ class _Builder:
         topics = {
             name: s.frame(self.models) for name, s in sorted(self.series.items()) if _n(s)
         }
+        plans = {}
+        for s in self.series.values():
+            if isinstance(s, _StepSeries) and _n(s):
+                p = s.plan_frame(self.models)
+                if p is not None:
+                    plans[s.robot] = p
         return Recording(
             path=path,
             meta=meta,
@@ -628,9 +791,10 @@ class _Builder:
                 for fam, v in sorted(self.sets.items())
             },
             topics=topics,
-            predictions={r: tuple(v) for r, v in sorted(self.predictions.items())},
+            prediction_messages={r: tuple(v) for r, v in sorted(self.predictions.items())},
             problems=tuple(problems),
             truncated_at_s=truncated_at_s,
+            plan_frames=dict(sorted(plans.items())),
         )
 
 

@@ -37,9 +37,11 @@ def test_reader_feature_columns():
     assert len(f) == len(rec.states())
     assert rec.world.discs[0].safety_radius == pytest.approx(1.4)
     steps = rec.steps()
-    assert {"U[0,0]", "U[14,2]", "upper[14,0]", "terminal_margin", "clearance_margin",
-            "N_m"} <= set(steps.columns)
-    assert len(rec.predictions["robot0"]) == len(steps)
+    assert {"terminal_margin", "clearance_margin", "N_m"} <= set(steps.columns)
+    plans = rec.plans()
+    assert {"v", "omega_p", "v_hi", "omega_p_lo"} <= set(plans.columns)
+    assert len(plans) == 15 * len(steps) and plans["move"].max() == 14
+    assert len(rec.prediction_messages["robot0"]) == len(steps)
 
 
 def test_view_writes_the_image_plane(tmp_path):

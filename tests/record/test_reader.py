@@ -60,7 +60,11 @@ def assert_same_recording(got: Recording, want: Recording) -> None:
     assert same(got.models, want.models)
     assert same(got.world, want.world)
     assert same(got.sets, want.sets)
-    assert same(got.predictions, want.predictions)
+    assert same(got.prediction_messages, want.prediction_messages)
+    assert got.plan_frames.keys() == want.plan_frames.keys()
+    for robot in want.plan_frames:
+        pd.testing.assert_frame_equal(got.plan_frames[robot], want.plan_frames[robot],
+                                      check_exact=True)
 
 
 @pytest.fixture(scope="module")
@@ -145,7 +149,7 @@ def test_events_scenarios_sets_models(run) -> None:  # noqa: ANN001
     assert same(rec.models["r0"], next(m for m in msgs if isinstance(m, ModelInfo)))
     assert same(rec.world, next(m for m in msgs if isinstance(m, World)))
     assert rec.robots == ("r0",)
-    with pytest.raises(KeyError, match="no topic"):
+    with pytest.raises(KeyError, match="has no robot 'nobody'"):
         rec.states("nobody")
 
 

@@ -2,9 +2,11 @@
 
 Exit codes (`exit_code`): 2 when a recording could not be read completely (unreadable,
 truncated, corrupt — its verdicts cover only what was read); otherwise, with an expect
-file, 0 when every verdict matches it and 1 on any mismatch; without one, 1 when any
-certificate is VIOLATED and 0 else. INCONCLUSIVE never passes silently: it shows in
-the table, counts as a skip in JUnit, and must be expected explicitly with --expect.
+file, 0 when every verdict matches it and 1 on any mismatch; without one, 0 only when
+every certificate HOLDS and 1 else (VIOLATED or INCONCLUSIVE). INCONCLUSIVE never passes
+silently: it shows in the table and the summary line, counts as a skip in JUnit, and
+must be expected explicitly with --expect. With an expect file, a JUnit failure means a
+mismatch with the expected verdict (the verdict itself is in the test case's properties).
 """
 
 from __future__ import annotations
@@ -26,9 +28,11 @@ __all__ = [
     "check_paths",
     "check_recording",
     "compare_expect",
+    "error_line",
     "exit_code",
     "load_expect",
     "render_table",
+    "summary_line",
     "to_json",
     "to_junit",
 ]
@@ -112,6 +116,9 @@ def check_paths(
     files = _expand(paths)
     results: list[CheckResult] = []
     for i, f in enumerate(files):
+        if not Path(f).exists():
+            results.append(CheckResult(f, (), (f"no such file or directory: {f}",)))
+            continue
         try:
             rec = load(f)
         except (RecordingError, OSError) as e:
@@ -148,28 +155,59 @@ def to_json(results: Sequence[CheckResult]) -> str:
     return json.dumps(doc, indent=2, allow_nan=False)
 
 
-def to_junit(results: Sequence[CheckResult]) -> str:
+def to_junit(
+    results: Sequence[CheckResult], expected: dict[str, dict[str, Verdict]] | None = None
+) -> str:
     """JUnit XML: one testsuite per recording, one testcase per certificate.
 
-    VIOLATED -> <failure>, INCONCLUSIVE -> <skipped>; read problems -> a testcase
-    ``read`` with an <error> (an unreadable file has only that testcase).
+    Without ``expected``: VIOLATED -> <failure>, INCONCLUSIVE -> <skipped>. With it (the
+    --expect file), a testcase fails iff its verdict differs from the expected one (or
+    either side is missing); the verdict, expected verdict, margin and tolerance are the
+    testcase's <properties> and its <system-out>. Read problems -> a testcase ``read``
+    with an <error> (an unreadable file has only that testcase) in both modes.
     """
     root = ET.Element("testsuites", name="oatrace check")
     tot = {"tests": 0, "failures": 0, "errors": 0, "skipped": 0}
     for r in results:
         suite = ET.SubElement(root, "testsuite", name=r.name)
         cnt = {"tests": 0, "failures": 0, "errors": 0, "skipped": 0}
+        cls = f"oatrace.{r.name}"
         if r.problems:
-            tc = ET.SubElement(suite, "testcase", name="read", classname=f"oatrace.{r.name}")
+            tc = ET.SubElement(suite, "testcase", name="read", classname=cls)
             err = ET.SubElement(tc, "error", message=r.problems[0])
             err.text = "\n".join(r.problems)
             cnt["tests"] += 1
             cnt["errors"] += 1
+        exp = None if expected is None else expected.get(r.name)
+        if expected is not None and exp is None:
+            tc = ET.SubElement(suite, "testcase", name="expect", classname=cls)
+            ET.SubElement(tc, "failure", message=f"{r.name}: not in the expect file",
+                          type="mismatch")
+            cnt["tests"] += 1
+            cnt["failures"] += 1
         for c in r.certificates:
-            tc = ET.SubElement(suite, "testcase", name=c.name, classname=f"oatrace.{r.name}")
+            tc = ET.SubElement(suite, "testcase", name=c.name, classname=cls)
             cnt["tests"] += 1
             detail = f"margin {_fmt_margin(c.margin)}; where: {c.where or '-'}"
-            if c.verdict is Verdict.VIOLATED:
+            if expected is not None:
+                want = None if exp is None else exp.get(c.name)
+                props = ET.SubElement(tc, "properties")
+                for k, v in (("verdict", c.verdict.value),
+                             ("expected", "-" if want is None else want.value),
+                             ("margin", _fmt_margin(c.margin)),
+                             ("tol", "-" if c.tol is None else f"{c.tol:g}")):
+                    ET.SubElement(props, "property", name=k, value=v)
+                out = ET.SubElement(tc, "system-out")
+                out.text = f"{_verdict_text(c)}: {c.reason}; {detail}"
+                if exp is not None and want is None:
+                    ET.SubElement(tc, "failure", type="mismatch",
+                                  message=f"not in the expect file (got {c.verdict.value})")
+                    cnt["failures"] += 1
+                elif want is not None and want is not c.verdict:
+                    ET.SubElement(tc, "failure", type="mismatch",
+                                  message=f"expected {want.value}, got {c.verdict.value}")
+                    cnt["failures"] += 1
+            elif c.verdict is Verdict.VIOLATED:
                 f = ET.SubElement(tc, "failure", message=c.reason, type="violated")
                 f.text = detail
                 cnt["failures"] += 1
@@ -178,7 +216,16 @@ def to_junit(results: Sequence[CheckResult]) -> str:
                 cnt["skipped"] += 1
             else:
                 out = ET.SubElement(tc, "system-out")
-                out.text = f"{c.reason}; {detail}"
+                out.text = f"{_verdict_text(c)}: {c.reason}; {detail}"
+        if exp is not None:
+            got = {c.name for c in r.certificates}
+            for name, v in exp.items():
+                if name not in got:
+                    tc = ET.SubElement(suite, "testcase", name=name, classname=cls)
+                    ET.SubElement(tc, "failure", type="mismatch",
+                                  message=f"expected {v.value}, but it was not computed")
+                    cnt["tests"] += 1
+                    cnt["failures"] += 1
         for k, v in cnt.items():
             suite.set(k, str(v))
             tot[k] += v
@@ -198,28 +245,93 @@ def _fmt_margin(m: float) -> str:
 _STYLE = {Verdict.HOLDS: "green", Verdict.VIOLATED: "bold red", Verdict.INCONCLUSIVE: "yellow"}
 
 
+def _verdict_text(c: Certificate) -> str:
+    """The verdict word; a HOLDS with a negative margin says it is within the tolerance."""
+    if c.verdict is Verdict.HOLDS and isinstance(c.margin, float) and -math.inf < c.margin < 0:
+        return "holds (within tolerance)" if c.tol is None else f"holds (within tol {c.tol:g})"
+    return c.verdict.value
+
+
 def render_table(results: Sequence[CheckResult], console: Any) -> None:
-    """Print one rich table of every certificate, then each recording's problems under it."""
+    """Print one table of certificates per recording, then each recording's problems.
+
+    Certificate names and margins never wrap; where and reason wrap at word boundaries
+    (folding only what is longer than the column). Below 120 columns where goes under
+    the reason in one column, so the table reads at 80 columns.
+    A recording that could not be read at all has no table, only its problem line.
+    """
+    from rich import box
     from rich.table import Table
     from rich.text import Text
 
-    table = Table(title=f"oatrace check (default tolerance {DEFAULT_TOL:g})", show_lines=False)
-    for col in ("recording", "certificate", "verdict", "margin", "where", "reason"):
-        table.add_column(col, overflow="fold", justify="right" if col == "margin" else "left")
+    names = [c.name for r in results for c in r.certificates]
+    name_w = max([len("certificate"), *map(len, names)])
+    narrow = getattr(console, "width", 200) < 120
+    console.print(
+        Text(f"oatrace check (default tolerance {DEFAULT_TOL:g}; recorded tolerances "
+             "apply where given)", style="bold"),
+        soft_wrap=False,
+    )
     for r in results:
         if not r.certificates:
-            table.add_row(r.name, "-", Text("unreadable", style="bold red"), "-", "-",
-                          r.problems[0] if r.problems else "")
             continue
-        for i, c in enumerate(r.certificates):
-            table.add_row(
-                r.name if i == 0 else "", c.name, Text(c.verdict.value, style=_STYLE[c.verdict]),
-                _fmt_margin(c.margin), c.where or "-", c.reason,
-            )
-    console.print(table)
+        table = Table(title=Text(r.name, style="bold"), title_justify="left",
+                      box=box.SIMPLE_HEAD, pad_edge=False, show_edge=False)
+        table.add_column("certificate", no_wrap=True, min_width=name_w)
+        table.add_column("verdict", min_width=len("inconclusive"),
+                         max_width=len("holds (within") if narrow else None)
+        table.add_column("margin", no_wrap=True, justify="right")
+        if narrow:  # one wide text column reads better than two slivers
+            table.add_column("reason (where)", overflow="fold")
+        else:
+            table.add_column("where", overflow="fold", ratio=2)
+            table.add_column("reason", overflow="fold", ratio=3)
+        for c in r.certificates:
+            cells = [c.name, Text(_verdict_text(c), style=_STYLE[c.verdict]),
+                     _fmt_margin(c.margin)]
+            if narrow:
+                text = Text(c.reason)
+                if c.where:
+                    text.append(f"\nat {c.where}", style="dim")
+                cells.append(text)
+            else:
+                cells += [Text(c.where or "-"), Text(c.reason)]
+            table.add_row(*cells)
+        console.print(table)
     for r in results:
         for p in r.problems:
-            console.print(Text(f"{r.name}: {p}", style="bold yellow"))
+            console.print(Text(_problem(r, p), style="bold yellow"), soft_wrap=True)
+
+
+def _problem(r: CheckResult, p: str) -> str:
+    return p if (r.path in p or r.name in p) else f"{r.name}: {p}"
+
+
+def summary_line(results: Sequence[CheckResult]) -> str:
+    """``58 certificates on 7 recordings: 52 hold, 4 violated, 2 inconclusive`` (+ problems)."""
+    certs = [c for r in results for c in r.certificates]
+    n = {v: sum(c.verdict is v for c in certs) for v in Verdict}
+    parts = [f"{n[Verdict.HOLDS]} {'holds' if n[Verdict.HOLDS] == 1 else 'hold'}",
+             f"{n[Verdict.VIOLATED]} violated", f"{n[Verdict.INCONCLUSIVE]} inconclusive"]
+    unread = sum(1 for r in results if not r.certificates)
+    damaged = sum(1 for r in results if r.problems and r.certificates)
+    if damaged:
+        parts.append(f"{damaged} {'recording' if damaged == 1 else 'recordings'} damaged")
+    if unread:
+        parts.append(f"{unread} unreadable")
+    return (f"{len(certs)} {'certificate' if len(certs) == 1 else 'certificates'} on "
+            f"{len(results)} {'recording' if len(results) == 1 else 'recordings'}: "
+            + ", ".join(parts))
+
+
+def error_line(results: Sequence[CheckResult]) -> str | None:
+    """The one line for exit code 2 (the first read problem), or None when there is none."""
+    problems = [_problem(r, p) for r in results for p in r.problems]
+    if not problems:
+        return None
+    more = len(problems) - 1
+    return problems[0] + (f" (+{more} more {'problem' if more == 1 else 'problems'} above)"
+                          if more else "")
 
 
 # --------------------------------------------------------------------------- expect

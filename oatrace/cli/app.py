@@ -1,132 +1,386 @@
-"""`oatrace` command line: run / check / view / report / list.
+"""`oatrace` command line: list / run / check / view / report / diff / reproduce.
 
-Exit codes: 0 every certificate holds (or matches --expect), 1 a certificate is
-violated (or differs from --expect), 2 bad input (config, unreadable recording).
+Exit codes, one rule for every command:
+
+- 0: everything asked for succeeded and every certificate holds (with --expect: every
+  verdict matches the expected one);
+- 1: the command ran, but a certificate is violated or inconclusive (with --expect: a
+  verdict differs from the expected one), or the runs differ (diff, reproduce); the
+  last line on stdout says which;
+- 2: bad input: a bad config, an unknown experiment, an unreadable, truncated or
+  corrupt recording, a missing extra, an unwritable path. Exactly one line on stderr,
+  ``error: ...``, printed as plain text (never as rich markup), and no traceback.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from typer.core import TyperArgument, TyperCommand, TyperGroup
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads: small BLAS on 2 cores
 
-app = typer.Typer(
+EXIT_CODES = (
+    "Exit codes: 0 everything asked for succeeded and every certificate holds (or "
+    "matches --expect); 1 the command ran but a certificate is violated or inconclusive "
+    "(or differs from --expect), or the runs differ (diff, reproduce); 2 bad input "
+    "(config, unknown experiment, unreadable / truncated / corrupt recording, missing "
+    "extra, unwritable path): one line on stderr starting with 'error: '."
+)
+
+
+class _Help:
+    """Help without type placeholders: NAME / PATH metavars, no <bool>, no {braces}.
+
+    Every parameter without a metavar gets one (an argument its NAME, a flag none, a
+    path PATH, a number N), so a command added with a plain ``@app.command()`` reads
+    the same as the others.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        _tidy(self)
+
+    def get_help_option(self, ctx: Any) -> Any:
+        opt = super().get_help_option(ctx)  # type: ignore[misc]
+        if opt is not None:
+            opt.metavar = FLAG
+        return opt
+
+    def collect_usage_pieces(self, ctx: Any) -> list[str]:
+        pieces = super().collect_usage_pieces(ctx)  # type: ignore[misc]
+        return [p.replace("{", "").replace("}", "") for p in pieces]
+
+
+def _tidy(cmd: Any) -> None:
+    for p in getattr(cmd, "params", ()):
+        if isinstance(p, TyperArgument):  # the metavar in the name column says it all
+            p.display_type_rich = lambda ctx: None  # type: ignore[method-assign]  # noqa: ARG005
+            if p.metavar is None:
+                p.metavar = (p.name or "arg").upper()
+        elif p.metavar is None:
+            if getattr(p, "is_flag", False) or getattr(p, "is_bool_flag", False):
+                p.metavar = FLAG
+            else:
+                try:
+                    kind = p.bare_type()
+                except Exception:  # noqa: BLE001 - a help nicety, never an error
+                    kind = ""
+                p.metavar = {"int": "N", "float": "X", "Path": "PATH"}.get(kind, "TEXT")
+
+
+class _Command(_Help, TyperCommand):
+    pass
+
+
+class _Group(_Help, TyperGroup):
+    pass
+
+
+class _App(typer.Typer):
+    """A Typer whose ``@app.command()`` builds `_Command`s (the tidy help above)."""
+
+    def command(self, *args: Any, cls: Any = None, **kwargs: Any) -> Any:
+        return super().command(*args, cls=cls or _Command, **kwargs)
+
+
+FLAG = ""
+"""metavar of a boolean flag: nothing (not ``<bool>``)."""
+
+
+app = _App(
     name="oatrace",
+    cls=_Group,
     help="Run obstacle-avoidance controllers, record every run (MCAP + rerun), and "
-    "re-certify recordings from the data alone.",
+    "re-certify recordings from the data alone.\n\n" + EXIT_CODES,
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
 )
-# Logs and CI captures are read as text: give them room instead of rich's 80-column default.
-console = Console(width=None if sys.stdout.isatty() else 160)
-err = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
+
+
+def _width(stream: Any) -> int | None:
+    """Terminal width; in logs and CI captures COLUMNS if set, else 160 (not rich's 80)."""
+    if stream.isatty() or os.environ.get("COLUMNS", "").isdigit():
+        return None
+    return 160
+
+
+console = Console(width=_width(sys.stdout))
+err = Console(stderr=True, width=_width(sys.stderr))
+
+# --------------------------------------------------------------------------- output
+
+
+def _say(text: str, *, to: Console | None = None) -> None:
+    """One plain-text line (no markup, no highlighting, never wrapped)."""
+    (to or console).print(text, markup=False, highlight=False, soft_wrap=True)
 
 
 def _fail(msg: str, code: int = 2) -> typer.Exit:
-    err.print(f"[bold red]error:[/] {msg}", highlight=False, soft_wrap=True)
+    """Print ``error: MSG`` as one plain-text line on stderr; return the Exit to raise.
+
+    The message is never interpreted as rich markup (file names, TOML keys and
+    ``pip install 'oatrace[viewer]'`` keep their square brackets) and never wrapped.
+    """
+    line = " ".join(str(msg).split()) or "failed"
+    sys.stdout.flush()
+    err.file.write(f"error: {line}\n")
+    err.file.flush()
     return typer.Exit(code)
+
+
+_EXTRAS = {
+    "cvxpy": ("control", "cvxpy"),
+    "clarabel": ("control", "clarabel"),
+    "casadi": ("control", "casadi"),
+    "matplotlib": ("report", "matplotlib"),
+    "rerun": ("viewer", "rerun-sdk"),
+}
+"""Top-level module -> (extra that installs it, distribution name)."""
+
+
+def _missing_extra(e: ImportError) -> tuple[str, str] | None:
+    name = (getattr(e, "name", None) or "").split(".")[0]
+    if name in _EXTRAS:
+        return _EXTRAS[name]
+    text = str(e)
+    for mod, hit in _EXTRAS.items():
+        if f"'{mod}'" in text or f"'{mod}." in text:
+            return hit
+    return None
+
+
+@contextmanager
+def _needs(cmd: str) -> Iterator[None]:
+    """Turn the ImportError of an optional dependency into one ``error:`` line, exit 2."""
+    try:
+        yield
+    except ImportError as e:
+        hit = _missing_extra(e)
+        if hit is None:
+            raise
+        extra, dist = hit
+        raise _fail(
+            f"{cmd} needs the '{extra}' extra: pip install 'oatrace[{extra}]' (missing: {dist})"
+        ) from None
+
+
+def _need_file(path: Path) -> None:
+    """Exit 2 unless ``path`` is an existing file (one wording for every command)."""
+    if not path.exists():
+        raise _fail(f"no such file or directory: {path}")
+    if path.is_dir():
+        raise _fail(f"is a directory, not a recording: {path}")
+
+
+def _need_writable(path: Path, *, folder: bool = False) -> None:
+    """Exit 2 unless ``path`` (a file, or a folder when ``folder``) can be written.
+
+    Checked before any work is done, and without creating anything: the nearest
+    existing ancestor must be a writable folder.
+    """
+    if path.exists():
+        if folder and not path.is_dir():
+            raise _fail(f"cannot write {path}: it is a file, not a folder")
+        if not folder and path.is_dir():
+            raise _fail(f"cannot write {path}: it is a folder")
+        if not os.access(path, os.W_OK):
+            raise _fail(f"cannot write {path}: permission denied")
+        return
+    anc = path.absolute().parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise _fail(f"cannot write {path}: {anc} is not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise _fail(f"cannot write {path}: permission denied in {anc}")
+
+
+# --------------------------------------------------------------------------- list / run
 
 
 @app.command("list")
 def list_cmd(
-    experiments: Annotated[Path, typer.Option(help="Folder of experiment TOML files.")] = Path(
-        "experiments"
-    ),
+    experiments: Annotated[
+        Path | None,
+        typer.Option(
+            "--experiments", metavar="DIR",
+            help="Folder of experiment TOML files (default: $OATRACE_EXPERIMENTS, else "
+            "./experiments).",
+        ),
+    ] = None,
 ) -> None:
-    """List the experiments with their one-line descriptions.
+    """List the experiments and their descriptions.
 
-    Example: oatrace list
+    Exit 0, or 2 when the folder holds no experiment.
+
+    Example: oatrace list --experiments ~/oatrace/experiments
     """
-    from oatrace.sim.experiment import describe
+    from oatrace.sim.experiment import describe, experiments_dir, list_experiments
 
-    files = sorted(experiments.glob("*.toml")) if experiments.is_dir() else []
-    if not files:
-        raise _fail(f"no experiments in {experiments}/")
-    for f in files:
-        console.print(f"[bold]{f.stem:<24}[/] {describe(f)}", highlight=False)
+    folder = experiments_dir(experiments)
+    names = list_experiments(experiments)
+    if not names:
+        why = "" if folder.is_dir() else " (no such folder)"
+        raise _fail(
+            f"no experiments in {folder.absolute()}{why}; pass --experiments DIR or set "
+            "OATRACE_EXPERIMENTS"
+        )
+    for n in names:
+        _say(f"{n:<24} {describe(folder / f'{n}.toml')}")
 
 
 @app.command()
 def run(
     name: Annotated[
-        str, typer.Argument(help="Experiment name (experiments/NAME.toml) or a TOML path.")
+        str,
+        typer.Argument(
+            metavar="NAME", help="Experiment name (DIR/NAME.toml) or a path to a TOML file."
+        ),
     ],
     out: Annotated[
-        Path | None, typer.Option(help="Output MCAP path (default: runs/NAME.mcap).")
+        Path | None,
+        typer.Option(metavar="PATH", help="Output MCAP path (default: runs/NAME.mcap)."),
     ] = None,
-    seed: Annotated[int | None, typer.Option(help="Random seed (default: the config's).")] = None,
+    seed: Annotated[
+        int | None, typer.Option(metavar="SEED", help="Random seed (default: the config's).")
+    ] = None,
+    experiments: Annotated[
+        Path | None,
+        typer.Option(
+            "--experiments", metavar="DIR",
+            help="Folder of named experiments (default: $OATRACE_EXPERIMENTS, else "
+            "./experiments).",
+        ),
+    ] = None,
     no_rrd: Annotated[
-        bool, typer.Option("--no-rrd", help="Do not write the rerun .rrd view.")
+        bool, typer.Option("--no-rrd", metavar=FLAG, help="Do not write the rerun .rrd view.")
     ] = False,
-    check: Annotated[bool, typer.Option(help="Check the recording after the run.")] = True,
+    check: Annotated[
+        bool, typer.Option(metavar=FLAG, help="Check the recording after the run.")
+    ] = True,
 ) -> None:
-    """Run an experiment, record it to MCAP (+ .rrd), and print the certificate verdicts.
+    """Run an experiment, record it and check it.
+
+    Records the run to MCAP (+ the rerun .rrd) and prints the certificate verdicts.
+    Exit 0 when every certificate holds, 1 when one is violated or inconclusive (the
+    last line names them), 2 on bad input (config, unknown experiment, missing 'control'
+    extra, unwritable --out).
 
     Example: oatrace run lti-single --seed 3 --out runs/lti-3.mcap
     """
     from oatrace.core import OatraceError
-    from oatrace.sim import load_experiment
 
-    try:
-        cfg = load_experiment(name)
-    except OatraceError as e:
-        raise _fail(str(e)) from None
-    out = out or Path("runs") / f"{cfg.name}.mcap"
-    try:
-        summary = _run_to(cfg, out, seed=seed, rrd=not no_rrd)
-    except OatraceError as e:
-        raise _fail(str(e)) from None
+    with _needs("run"):
+        from oatrace.sim import load_experiment
+
+        try:
+            cfg = load_experiment(name, search=experiments)
+        except OatraceError as e:
+            raise _fail(str(e)) from None
+        out = out or Path("runs") / f"{cfg.name}.mcap"
+        _need_writable(out)
+        try:
+            summary = _run_to(cfg, out, seed=seed, rrd=not no_rrd)
+        except OatraceError as e:
+            raise _fail(str(e)) from None
+        except OSError as e:
+            raise _fail(f"cannot write {out}: {e.strerror or e}") from None
     parts = [f"{summary.steps} steps", f"{summary.final_t:g} s simulated"]
     if summary.n_sets:
         parts.append(f"{summary.n_sets} sets designed in {summary.design_time_s:.1f} s")
     if summary.reached_terminal_at is not None:
         parts.append(f"target reached at t={summary.reached_terminal_at:g} s")
     parts.append(f"{summary.fallbacks} fallbacks")
-    console.print(f"[bold]{cfg.name}[/]: {', '.join(parts)} -> {out}", highlight=False)
-    if check:
-        _check([out], None, None, None)
+    _say(f"{cfg.name}: {', '.join(parts)} -> {out}")
+    if not check:
+        return
+    results, code = _check([out], None, None, None)
+    if code:
+        goal = "reached its goal" if summary.reached_terminal_at is not None else "finished"
+        _say(f"{cfg.name}: the run {goal}, but {_not_holding(results)}")
+        raise typer.Exit(code)
 
 
-def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool):  # noqa: ANN001, ANN202
+def _not_holding(results: list) -> str:
+    """``1 certificate violated (uub), 1 inconclusive (family_sets)``."""
+    from oatrace.analysis.certificates import Verdict
+
+    parts = []
+    for v in (Verdict.VIOLATED, Verdict.INCONCLUSIVE):
+        names = [c.name for r in results for c in r.certificates if c.verdict is v]
+        if names:
+            noun = ("certificate " if not parts else "") if len(names) == 1 else (
+                "certificates " if not parts else "")
+            parts.append(f"{len(names)} {noun}{v.value} ({', '.join(names)})")
+    return ", ".join(parts) or "not every certificate holds"
+
+
+class _Stages:
+    """The progress(done, total, text) callback of a run, as rich progress tasks.
+
+    The totals a stage reports are caps (``max_sets``, ``n_steps``): a run that reaches
+    its goal early stops below them. When a stage ends (the next one starts, or
+    `finish` is called) its total is set to what was done, so every bar ends full.
+    """
+
+    def __init__(self, bar: Any) -> None:
+        self.bar = bar
+        self.tasks: dict[str, Any] = {}
+        self.done: dict[str, int] = {}
+        self.current: str | None = None
+
+    def __call__(self, done: int, total: int, text: str) -> None:
+        key = "run" if text == "run" else "design"
+        if key != self.current:
+            self.finish()
+            self.current = key
+        label = "closed loop" if key == "run" else f"offline sets: {text}"
+        if key not in self.tasks:
+            self.tasks[key] = self.bar.add_task(label, total=max(total, done))
+        self.done[key] = done
+        self.bar.update(self.tasks[key], completed=done, total=max(total, done),
+                        description=label)
+
+    def finish(self) -> None:
+        """End the current stage: its bar's total becomes what was done."""
+        key, self.current = self.current, None
+        if key is not None and self.done.get(key):
+            self.bar.update(self.tasks[key], total=self.done[key], completed=self.done[key])
+
+
+def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool, cmd: str = "run"):  # noqa: ANN001, ANN202
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from oatrace.sim import prepare, run_prepared
-    from oatrace.trace import FanoutRecorder
+    with _needs(cmd):
+        from oatrace.sim import prepare, run_prepared
+        from oatrace.trace import FanoutRecorder
 
-    tasks: dict[str, int] = {}
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(),
-        console=err,
-        transient=True,
-        disable=not err.is_terminal,
-    ) as bar:
-
-        def progress(done: int, total: int, text: str) -> None:
-            key = "run" if text == "run" else "design"
-            if key not in tasks:
-                tasks[key] = bar.add_task(
-                    "closed loop" if key == "run" else "offline sets", total=total
-                )
-            bar.update(
-                tasks[key],
-                completed=done,
-                total=max(total, done),
-                description="closed loop" if key == "run" else f"offline sets: {text}",
-            )
-
-        prep = prepare(cfg, progress=progress)  # DesignError here: nothing written yet
-        with FanoutRecorder(_sinks(out, rrd)) as rec:
-            return run_prepared(prep, rec, seed=seed, progress=progress)
+        with Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total}"),
+            TimeElapsedColumn(),
+            console=err,
+            transient=True,
+            disable=not err.is_terminal,
+        ) as bar:
+            stages = _Stages(bar)
+            prep = prepare(cfg, progress=stages)  # DesignError here: nothing written yet
+            stages.finish()
+            with FanoutRecorder(_sinks(out, rrd)) as rec:
+                summary = run_prepared(prep, rec, seed=seed, progress=stages)
+            stages.finish()
+            return summary
 
 
 def _sinks(out: Path, rrd: bool) -> list:
@@ -138,140 +392,202 @@ def _sinks(out: Path, rrd: bool) -> list:
         try:
             from oatrace.record import RerunRecorder
         except ImportError:
-            err.print("rerun-sdk is not installed (extra 'viewer'): writing no .rrd")
+            _say("warning: rerun-sdk is not installed, writing no .rrd "
+                 "(pip install 'oatrace[viewer]')", to=err)
         else:
             sinks.append(RerunRecorder(str(out.with_suffix(".rrd"))))
     return sinks
 
 
+# --------------------------------------------------------------------------- check
+
+
 def _check(
     paths: list[Path], json_out: Path | None, junit_out: Path | None, expect: Path | None
-) -> None:
+) -> tuple[list, int]:
+    """Check ``paths``, print the tables and the closing lines; (results, exit code 0/1).
+
+    Bad input (a missing path, an unreadable expect file, an unwritable output, a
+    damaged recording) raises the one-line exit 2; when no recording could be read at
+    all, no table is printed.
+    """
     from oatrace.analysis.check import (
         check_paths,
         compare_expect,
+        error_line,
         exit_code,
         load_expect,
         render_table,
+        summary_line,
         to_json,
         to_junit,
     )
     from oatrace.core import OatraceError
 
-    missing = [p for p in paths if not p.exists()]
-    if missing:
-        raise _fail(f"no such file or directory: {missing[0]}")
+    for p in paths:
+        if not p.exists():
+            raise _fail(f"no such file or directory: {p}")
+    to_stdout = json_out is not None and str(json_out) == "-"
+    for o in (None if to_stdout else json_out, junit_out):
+        if o is not None:
+            _need_writable(o)
     expected = None
     if expect is not None:
         try:
             expected = load_expect(str(expect))
         except (OSError, ValueError, OatraceError) as e:
-            raise _fail(f"cannot read expected verdicts {expect}: {e}") from None
+            msg = str(e) if str(expect) in str(e) else f"{expect}: {e}"
+            raise _fail(f"cannot read the expected verdicts: {msg}") from None
     results = check_paths([str(p) for p in paths])
-    to_stdout = json_out is not None and str(json_out) == "-"
-    render_table(results, err if to_stdout else console)
-    if to_stdout:
-        sys.stdout.write(to_json(results) + "\n")
-    elif json_out is not None:
-        json_out.write_text(to_json(results))
-    if junit_out:
-        junit_out.write_text(to_junit(results))
+    human = err if to_stdout else console
+    if any(r.certificates for r in results):
+        render_table(results, human)
+    try:
+        if to_stdout:
+            sys.stdout.write(to_json(results) + "\n")
+        elif json_out is not None:
+            json_out.write_text(to_json(results))
+        if junit_out:
+            junit_out.write_text(to_junit(results, expected))
+    except OSError as e:
+        raise _fail(f"cannot write {e.filename or json_out or junit_out}: "
+                    f"{e.strerror or e}") from None
     mismatches = compare_expect(results, expected) if expected is not None else None
+    bad = error_line(results)
+    if bad is not None:
+        raise _fail(bad)
+    _say(summary_line(results), to=human)
     if mismatches:
         for line in mismatches:
-            err.print(f"[red]expect:[/] {line}", highlight=False)
+            _say(f"expect: {line}", to=human)
+        n = sum(len(r.certificates) for r in results)
+        _say(f"{len(mismatches)} of {n} verdicts differ from {expect}", to=human)
     elif expected is not None:
-        console.print(f"all verdicts match {expect}", highlight=False)
-    code = exit_code(results, mismatches)
-    if code:
-        raise typer.Exit(code)
+        _say(f"all verdicts match {expect}", to=human)
+    return results, exit_code(results, mismatches)
 
 
 @app.command()
 def check(
-    paths: Annotated[list[Path], typer.Argument(help="Recordings (.mcap) or folders of them.")],
+    paths: Annotated[
+        list[Path],
+        typer.Argument(metavar="PATH", help="Recordings (.mcap) or folders of them."),
+    ],
     json_out: Annotated[
-        Path | None, typer.Option("--json", help="Write verdicts as JSON (- for stdout).")
+        Path | None,
+        typer.Option("--json", metavar="PATH", help="Write verdicts as JSON (- for stdout)."),
     ] = None,
-    junit: Annotated[Path | None, typer.Option("--junit", help="Write JUnit XML for CI.")] = None,
+    junit: Annotated[
+        Path | None, typer.Option("--junit", metavar="PATH", help="Write JUnit XML for CI.")
+    ] = None,
     expect: Annotated[
-        Path | None, typer.Option(help="Expected verdicts (JSON); exit 0 iff they match.")
+        Path | None,
+        typer.Option(
+            metavar="PATH",
+            help="Expected verdicts (JSON): exit 0 iff they match; a JUnit failure is then "
+            "a mismatch.",
+        ),
     ] = None,
 ) -> None:
-    """Recompute every certificate of recordings from the recorded numbers alone.
+    """Re-certify recordings from the data alone.
 
-    Needs no solver and no viewer. Exit 0 every certificate holds, 1 one is violated or
-    not proven (inconclusive), 2 a recording is unreadable, truncated or corrupt. With
-    --expect, exit 0 iff the verdicts match the expected ones.
+    Recomputes every certificate from the recorded numbers; needs no solver and no
+    viewer. Exit 0 when every certificate holds, 1 when one is
+    violated or inconclusive (not proven), 2 when a recording is missing, unreadable,
+    truncated or corrupt (the tables show the verdicts on the part that is whole). With
+    --expect, exit 0 iff every verdict matches the expected one, 1 on a mismatch.
 
     Example: oatrace check recordings/ --expect recordings/expected.json --junit check.xml
     """
-    _check(paths, json_out, junit, expect)
+    _, code = _check(paths, json_out, junit, expect)
+    if code:
+        raise typer.Exit(code)
+
+
+# --------------------------------------------------------------------------- view / report
 
 
 @app.command()
 def view(
-    path: Annotated[Path, typer.Argument(help="An MCAP recording.")],
+    path: Annotated[Path, typer.Argument(metavar="PATH", help="An MCAP recording.")],
     rrd_out: Annotated[
-        Path | None, typer.Option(help="Where to write the .rrd (default: beside the MCAP).")
+        Path | None,
+        typer.Option(metavar="PATH", help="Where to write the .rrd (default: runs/STEM.rrd)."),
     ] = None,
-    spawn: Annotated[bool, typer.Option(help="Open the native rerun viewer.")] = False,
+    spawn: Annotated[
+        bool, typer.Option(metavar=FLAG, help="Open the native rerun viewer.")
+    ] = False,
     web: Annotated[
-        bool, typer.Option(help="Serve the web viewer (blocks; Ctrl-C to stop).")
+        bool, typer.Option(metavar=FLAG, help="Serve the web viewer (blocks; Ctrl-C to stop).")
     ] = False,
 ) -> None:
-    """Replay an MCAP recording through the rerun sink: write (or open, or serve) the view.
+    """Replay a recording in the rerun viewer.
 
-    Example: oatrace view recordings/lti-single.mcap --rrd-out /tmp/lti.rrd && rerun /tmp/lti.rrd
+    Writes the .rrd view (default runs/STEM.rrd), or opens (--spawn) or serves (--web)
+    it, through the same rerun sink as a run. Exit 0 when the view is written, 2 on a
+    missing, truncated or corrupt recording (run oatrace check on it), a missing
+    'viewer' extra or an unwritable --rrd-out.
+
+    Example: oatrace view recordings/lti-single.mcap
     """
     from oatrace.core import OatraceError
 
-    if not path.exists():
-        raise _fail(f"no such file: {path}")
-    try:
+    _need_file(path)
+    with _needs("view"):
         from oatrace.record.view import view as _view
-    except ImportError:
-        raise _fail("rerun-sdk is not installed: pip install 'oatrace[viewer]'") from None
+    if rrd_out is None and not (spawn or web):
+        rrd_out = Path("runs") / f"{path.stem}.rrd"
+    if rrd_out is not None:
+        _need_writable(rrd_out)
     try:
         out = _view(
-            str(path), rrd_out=None if rrd_out is None else str(rrd_out), spawn=spawn, web=web
+            str(path), rrd_out=None if rrd_out is None else str(rrd_out), spawn=spawn, web=web,
+            damaged=False,
         )
     except OatraceError as e:
         raise _fail(str(e)) from None
+    except OSError as e:
+        raise _fail(f"cannot write {rrd_out}: {e.strerror or e}") from None
     if out:
-        console.print(f"wrote {out} (open with: rerun {out})", highlight=False)
+        _say(f"wrote {out} (open with: rerun {out})")
 
 
 @app.command()
 def report(
-    path: Annotated[Path, typer.Argument(help="An MCAP recording.")],
+    path: Annotated[Path, typer.Argument(metavar="PATH", help="An MCAP recording.")],
     out: Annotated[
-        Path | None, typer.Option(help="Output folder (default: reports/STEM/).")
+        Path | None,
+        typer.Option(metavar="DIR", help="Output folder (default: reports/STEM/)."),
     ] = None,
 ) -> None:
-    """Write the figures (PNG) and a Markdown summary with the certificate table.
+    """Write the figures and a Markdown summary.
+
+    The figures (PNG) of the recorded controller and report.md with the certificate
+    table. Exit 0 when the report is written, 2 on a missing, truncated or corrupt recording,
+    a missing 'report' extra or an unwritable --out.
 
     Example: oatrace report recordings/lti-single.mcap --out reports/lti
     """
     from oatrace.core import OatraceError
 
-    if not path.exists():
-        raise _fail(f"no such file: {path}")
-    try:
-        from oatrace.analysis.report import write_report
-    except ImportError:
-        raise _fail("matplotlib is not installed: pip install 'oatrace[report]'") from None
+    _need_file(path)
     out = out or Path("reports") / path.stem
-    try:
-        md = write_report(str(path), str(out))
-    except OatraceError as e:
-        raise _fail(str(e)) from None
-    console.print(f"wrote {md}", highlight=False)
+    _need_writable(out, folder=True)
+    with _needs("report"):
+        from oatrace.analysis.report import write_report
+
+        try:
+            md = write_report(str(path), str(out))
+        except OatraceError as e:
+            raise _fail(str(e)) from None
+        except OSError as e:
+            raise _fail(f"cannot write {out}: {e.strerror or e}") from None
     problems = [
         ln
         for ln in Path(md).read_text().splitlines()
         if ln.startswith("- ") and ("truncated" in ln or "corrupt" in ln or "chunk" in ln)
     ]
+    _say(f"wrote {md}")
     if problems:
         raise _fail(f"damaged recording, figures show the part that is whole: {problems[0][2:]}")
 
@@ -280,17 +596,22 @@ def report(
 def diff(
     a: Annotated[Path, typer.Argument(help="First recording (.mcap).")],
     b: Annotated[Path, typer.Argument(help="Second recording (.mcap).")],
+    figure: Annotated[
+        Path | None,
+        typer.Option(help="Also draw both runs overlaid (path, inputs, k(t) or feature "
+                     "error) with the first divergence marked, into this image (.png/.pdf/.svg)."),
+    ] = None,
 ) -> None:
     """Compare the recorded data of two runs exactly (wall-clock solve times excluded).
 
     Exit 0 identical, 1 different, 2 unreadable.
 
-    Example: oatrace diff recordings/lti-single.mcap runs/lti-single.mcap
+    Example: oatrace diff recordings/lti-single.mcap runs/lti-single.mcap --figure diff.png
     """
-    _diff(a, b)
+    _diff(a, b, figure=figure)
 
 
-def _diff(a: Path, b: Path) -> None:
+def _diff(a: Path, b: Path, *, figure: Path | None = None) -> None:
     from oatrace.analysis.diff import diff_recordings
     from oatrace.core import OatraceError
     from oatrace.record.reader import load
@@ -304,6 +625,16 @@ def _diff(a: Path, b: Path) -> None:
     diffs = diff_recordings(ra, rb)
     for d in diffs:
         console.print(f"[red]differs[/] {d}", highlight=False)
+    if figure is not None:
+        from oatrace.analysis.diff_figure import write_diff_figure
+
+        try:
+            t_div = write_diff_figure(ra, rb, figure, names=(a.name, b.name))
+        except ModuleNotFoundError as e:
+            raise _fail(f"--figure needs matplotlib (pip install 'oatrace[report]'): {e}") from None
+        if t_div is not None:
+            console.print(f"first divergence (states/inputs) at t={t_div:g} s", highlight=False)
+        console.print(f"wrote {figure}", highlight=False)
     if diffs:
         raise typer.Exit(1)
     console.print(f"identical data: {a} and {b} (wall-clock solve times excluded)", highlight=False)
@@ -311,31 +642,41 @@ def _diff(a: Path, b: Path) -> None:
 
 @app.command()
 def reproduce(
-    path: Annotated[Path, typer.Argument(help="A recording (.mcap) to re-create.")],
-    out: Annotated[Path | None, typer.Option(help="Where to write the new run.")] = None,
+    path: Annotated[Path, typer.Argument(help="A recording (.mcap) to re-create.",
+                                         metavar="RUN.mcap")],
+    out: Annotated[Path | None, typer.Option(
+        help="Where to write the new run (default: runs/STEM-reproduced.mcap).",
+        metavar="PATH")] = None,
+    redesign: Annotated[bool, typer.Option(
+        "--redesign", help="Also recompute the offline design and compare it as a design."
+    )] = False,
 ) -> None:
-    """Re-run an experiment from its recording (attached config, recorded seed) and diff.
+    """Re-run a recording (attached config, recorded seed) and compare with the original.
 
-    Exit 0 when the new run's data are identical, 1 when they differ.
+    Default: the online loop against the design stored in the recording; the data must be
+    identical, or agree within atol 1e-9 + rtol 1e-9 where another machine's arithmetic
+    differs in the last bits (the first divergence is named). --redesign: the offline
+    design is recomputed and compared as a design — every new set certified, set counts
+    within 25 % and covered path within 10 %, every verdict unchanged — with the
+    provenance lines that differ. Exit 0 same, 1 different, 2 bad input.
 
-    Example: oatrace reproduce recordings/lti-single.mcap --out runs/repro.mcap
+    Example: oatrace reproduce recordings/lti-single.mcap --redesign
     """
+    from oatrace.cli._reproduce import reproduce_recording
     from oatrace.core import OatraceError
-    from oatrace.record.reader import load
-    from oatrace.sim import parse_experiment
 
     if not path.exists():
-        raise _fail(f"no such file: {path}")
+        raise _fail(f"no such file or directory: {path}")
+    out = out or Path("runs") / f"{path.stem}-reproduced.mcap"
     try:
-        rec = load(str(path))
-        if not rec.config_toml or "seed" not in rec.meta:
-            raise _fail(f"{path} carries no config.toml attachment or seed to reproduce from")
-        cfg = parse_experiment(rec.config_toml, origin=f"{path.name}:config.toml")
-        out = out or Path("runs") / f"{path.stem}-reproduced.mcap"
-        _run_to(cfg, out, seed=int(rec.meta["seed"]), rrd=False)
+        code = reproduce_recording(
+            path, out, redesign=redesign,
+            say=lambda line: console.print(line, highlight=False, markup=False),
+        )
     except OatraceError as e:
         raise _fail(str(e)) from None
-    _diff(path, out)
+    if code:
+        raise typer.Exit(code)
 
 
 def main() -> None:

@@ -11,18 +11,26 @@ import time
 from pathlib import Path
 from urllib.parse import quote
 
+from oatrace.core import RecordingError
 from oatrace.record.reader import iter_messages
 from oatrace.record.rerun_sink import RerunRecorder
 from oatrace.trace import Event, Message, RunMeta, replay
 
 
-def _read(mcap_path: str) -> tuple[RunMeta, list[Message]]:
+def _read(mcap_path: str, *, damaged: bool = True) -> tuple[RunMeta, list[Message]]:
     """(meta, typed messages) of an MCAP recording, through `oatrace.record.reader`.
 
     Problems the reader worked around (truncation, corrupt chunks, ...) are appended
-    as warning Events at t = 0, so the view says what it could not show.
+    as warning Events at t = 0, so the view says what it could not show; with
+    ``damaged=False`` they raise `RecordingError` instead (the line `oatrace check` gives).
     """
     contents = iter_messages(mcap_path)
+    if not damaged and contents.problems:
+        more = len(contents.problems) - 1
+        raise RecordingError(
+            f"{Path(mcap_path).name}: {contents.problems[0]}"
+            + (f" (+{more} more {'problem' if more == 1 else 'problems'})" if more else "")
+        )
     info = contents.meta
     seed = info.get("seed", "0")
     meta = RunMeta(
@@ -46,12 +54,16 @@ def view(
     rrd_out: str | None = None,
     spawn: bool = False,
     web: bool = False,
+    damaged: bool = True,
 ) -> str | None:
     """Replay ``mcap_path`` into rerun; return the .rrd path written, or None.
 
-    By default writes ``<mcap stem>.rrd`` beside the MCAP file (or at ``rrd_out``).
-    ``spawn`` opens the native viewer (and writes no file unless ``rrd_out`` is
-    given). ``web`` serves the web viewer and blocks until Ctrl-C (likewise).
+    By default writes ``<mcap stem>.rrd`` beside the MCAP file (or at ``rrd_out``, whose
+    folder is created; `oatrace view` passes ``runs/<stem>.rrd``). ``spawn`` opens the
+    native viewer (and writes no file unless ``rrd_out`` is given). ``web`` serves the
+    web viewer and blocks until Ctrl-C (likewise). ``damaged=False`` refuses a truncated
+    or corrupt recording with a one-line `RecordingError` before anything is written;
+    by default it is shown with warning events saying what is missing.
     """
     src = Path(mcap_path)
     if rrd_out is not None:
@@ -60,7 +72,9 @@ def view(
         out = None
     else:
         out = str(src.with_suffix(".rrd"))
-    meta, messages = _read(str(src))
+    meta, messages = _read(str(src), damaged=damaged)
+    if out is not None:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
     sink = RerunRecorder(out, spawn=spawn, serve_web=web)
     if not web:
         replay(messages, meta, sink)

@@ -215,3 +215,30 @@ def test_check_path_imports_no_solver_controller_or_viewer():
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_summary_and_error_lines(good, bad):
+    from oatrace.analysis.check import error_line, summary_line
+
+    n = len(good.certificates) + len(bad.certificates)
+    line = summary_line([good, bad])
+    assert line.startswith(f"{n} certificates on 2 recordings: ") and " 0 violated" not in line
+    assert error_line([good, bad]) is None
+    trunc = CheckResult("t.mcap", good.certificates, ("truncated at t=3 s", "chunk #2 bad"))
+    assert error_line([trunc]) == "t.mcap: truncated at t=3 s (+1 more problem above)"
+    assert summary_line([trunc]).endswith("1 recording damaged")
+
+
+def test_junit_with_expect_marks_only_mismatches(good, bad):
+    expected = {r.name: {c.name: c.verdict for c in r.certificates} for r in (good, bad)}
+    root = ET.fromstring(to_junit([good, bad], expected))
+    assert root.get("failures") == "0"  # the violation was expected
+    [case] = [tc for tc in root.iter("testcase")
+              if tc.get("classname") == "oatrace.bad.mcap" and tc.get("name") == "input_bounds"]
+    props = {p.get("name"): p.get("value") for p in case.iter("property")}
+    assert props["verdict"] == props["expected"] == "violated"
+    expected["bad.mcap"]["input_bounds"] = Verdict.HOLDS
+    del expected["good.mcap"]
+    root = ET.fromstring(to_junit([good, bad], expected))
+    assert root.get("failures") == "2"  # one mismatch, one recording not in the file
+    assert {f.get("type") for f in root.iter("failure")} == {"mismatch"}

@@ -64,16 +64,21 @@ def test_committed_reference_is_small():
         assert p.stat().st_size < 3_000_000, p
 
 
-def test_view_replays_the_reference(tmp_path):
+def test_view_replays_the_reference_into_runs(tmp_path, monkeypatch):
+    """The default .rrd goes to runs/STEM.rrd (ignored by git), never beside the MCAP."""
     import pytest
 
     pytest.importorskip("rerun")
-    src = tmp_path / "ref.mcap"
+    src = tmp_path / "recordings" / "ref.mcap"
+    src.parent.mkdir()
     shutil.copy(REF, src)
-    out = tmp_path / "ref.rrd"
-    r = runner.invoke(app, ["view", str(src), "--rrd-out", str(out)])
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, ["view", str(src)])
     assert r.exit_code == 0, r.output
-    assert out.stat().st_size > 10_000
+    out = Path("runs") / "ref.rrd"
+    assert (tmp_path / out).stat().st_size > 10_000
+    assert f"wrote {out}" in r.stdout
+    assert not (src.parent / "ref.rrd").exists()
 
 
 def test_report_on_a_cut_file_is_one_line_exit_2(tmp_path):

@@ -42,6 +42,8 @@ class Certificate:
     nothing was checked). where: time / robot / constraint of the worst case.
     reason: one line. evidence: per-sample (or per-step, per-set) slack table.
     values: named numbers the certificate reports (e.g. ``ultimate_bound_m``).
+    tol: the tolerance the margin was judged with (None when not recorded on the
+    certificate): a HOLDS with a slightly negative margin is within it.
     """
 
     name: str
@@ -51,6 +53,7 @@ class Certificate:
     reason: str
     evidence: pd.DataFrame | None = field(default=None, compare=False, repr=False)
     values: dict[str, float] = field(default_factory=dict, compare=False)
+    tol: float | None = field(default=None, compare=False)
 
     @property
     def ok(self) -> bool:
@@ -65,6 +68,7 @@ class Certificate:
             "where": self.where,
             "reason": self.reason,
             "values": {k: _finite(v) for k, v in self.values.items()},
+            "tol": None if self.tol is None else _finite(self.tol),
         }
 
 

@@ -90,8 +90,9 @@ def _compare_frame(topic: str, a: pd.DataFrame, b: pd.DataFrame, atol: float, rt
             if not mask.any():
                 continue
             i = int(np.argmax(mask))
+            xi, yi = (v.item() if isinstance(v, np.generic) else v for v in (x[i], y[i]))
             d = Difference(topic, f"{int(mask.sum())} rows differ in {c!r}, first at "
-                                  f"t={t[i]:g}: {x[i]!r} vs {y[i]!r}")
+                                  f"t={t[i]:g}: {xi!r} vs {yi!r}")
             cur = first if slot == "first" else beyond
             if cur is None or i < cur[0]:
                 if slot == "first":

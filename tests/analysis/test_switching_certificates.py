@@ -12,6 +12,7 @@ import pytest
 from oatrace.analysis.certificates import (
     SWITCHING_CERTIFICATES,
     Verdict,
+    completeness,
     displacement,
     family_sets,
     family_transitions,
@@ -59,7 +60,7 @@ def _replace(msgs, pred, **changes):
 
 
 def test_committed_recording_certifies_and_tells_the_story(committed):
-    assert suite_for(committed) == SWITCHING_CERTIFICATES
+    assert suite_for(committed) == (completeness, *SWITCHING_CERTIFICATES)
     for cert in SWITCHING_CERTIFICATES:
         c = cert(committed)
         if cert is family_sets:

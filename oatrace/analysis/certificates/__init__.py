@@ -16,6 +16,7 @@ from oatrace.analysis.certificates._verdict import (
     Certificate,
     Verdict,
 )
+from oatrace.analysis.certificates.completeness import completeness
 from oatrace.analysis.certificates.constraints import (
     input_bounds,
     obstacle_clearance,
@@ -64,12 +65,14 @@ SWITCHING_CERTIFICATES = (
 `uub_switching` (Proposition 4: UUB after the last scenario change) replaces `uub`."""
 
 SUITES: dict[str, tuple] = {
-    "settheoretic-lti": ALL_CERTIFICATES,
-    "vpc": VPC_CERTIFICATES,
-    "settheoretic-switching": SWITCHING_CERTIFICATES,
+    "settheoretic-lti": (completeness, *ALL_CERTIFICATES),
+    "vpc": (completeness, *VPC_CERTIFICATES),
+    "settheoretic-switching": (completeness, *SWITCHING_CERTIFICATES),
 }
 """Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
-A controller family adds its tuple here; recordings without the key get ALL_CERTIFICATES."""
+Every suite starts with `completeness` (the declared sample grid is all there: missing
+evidence is never proof). A controller family adds its tuple here; recordings without
+the key get ALL_CERTIFICATES."""
 
 
 def suite_for(rec: object) -> tuple:
@@ -86,6 +89,7 @@ __all__ = [
     "MAX_TOL",
     "Certificate",
     "Verdict",
+    "completeness",
     "displacement",
     "disturbance_bound",
     "family_sets",

@@ -66,6 +66,35 @@ def fmt_num(x: float) -> str:
     return f"{x:.3g}"
 
 
+def _directed(x: float, digits: int, rounding: str) -> str:
+    from decimal import ROUND_CEILING, ROUND_FLOOR, Decimal
+
+    if not math.isfinite(x) or x == 0:
+        return f"{x:.{digits}g}"
+    exp = math.floor(math.log10(abs(x))) - (digits - 1)
+    q = Decimal(repr(x)).quantize(Decimal(1).scaleb(exp),
+                                  rounding=ROUND_FLOOR if rounding == "floor" else ROUND_CEILING)
+    return f"{float(q):.{digits}g}"
+
+
+def fmt_lo(x: float, digits: int = 3) -> str:
+    """A lower bound (a worst slack, a clearance) to ``digits`` digits, never rounded up.
+
+    >>> fmt_lo(1.2654), fmt_lo(0.124975), fmt_lo(-4.441e-16)
+    ('1.26', '0.124', '-4.45e-16')
+    """
+    return _directed(float(x), digits, "floor")
+
+
+def fmt_hi(x: float, digits: int = 3) -> str:
+    """An upper bound (a worst residual, a largest distance), never rounded down.
+
+    >>> fmt_hi(4.6149), fmt_hi(0.004994)
+    ('4.62', '0.005')
+    """
+    return _directed(float(x), digits, "ceil")
+
+
 def make(
     name: str,
     margin: float,
@@ -78,7 +107,8 @@ def make(
 ) -> Certificate:
     v = verdict_of(margin, tol)
     reason = ok_reason if v is Verdict.HOLDS else bad_reason
-    return Certificate(name, v, float(margin), where, reason, evidence, dict(values or {}))
+    return Certificate(name, v, float(margin), where, reason, evidence, dict(values or {}),
+                       tol=float(tol))
 
 
 # --------------------------------------------------------------------------- arrays

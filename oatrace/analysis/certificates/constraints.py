@@ -21,6 +21,7 @@ import pandas as pd
 
 from oatrace.analysis.certificates._common import (
     check_tol,
+    fmt_lo,
     fmt_num,
     fmt_t,
     in_force_mask,
@@ -33,6 +34,7 @@ from oatrace.analysis.certificates._common import (
     state_matrix,
     vec,
 )
+from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, inconclusive
 
 __all__ = ["input_bounds", "obstacle_clearance", "state_bounds"]
@@ -82,13 +84,14 @@ def _bounds_verdict(name: str, frames: list[pd.DataFrame], notes: list[str], tol
     n_bad = int(np.sum(ev["slack"].to_numpy() < -tol))
     return make(
         name, float(w['slack']), tol, where,
-        f"{len(ev)} {what} {holds} (worst slack {fmt_num(w['slack'])})" + _notes(notes),
+        f"{len(ev)} {what} {holds} (worst slack {fmt_lo(w['slack'])})" + _notes(notes),
         f"{n_bad} of {len(ev)} {what} out of bounds; worst {w['constraint']} by "
         f"{fmt_num(-w['slack'])} at {fmt_t(w['t'])}",
         ev,
     )
 
 
+@per_sample("input")
 def input_bounds(rec: Any) -> Certificate:
     """Every recorded input within the bounds recorded with it and within the model's box."""
     name = "input_bounds"
@@ -121,6 +124,7 @@ def input_bounds(rec: Any) -> Certificate:
     return _bounds_verdict(name, frames, notes, tol, "inputs", "within their bounds")
 
 
+@per_sample("state")
 def state_bounds(rec: Any) -> Certificate:
     """state_H z <= state_g and the environment box shrunk by the robot radius, per sample."""
     name = "state_bounds"
@@ -164,6 +168,7 @@ def state_bounds(rec: Any) -> Certificate:
     )
 
 
+@per_sample("state")
 def obstacle_clearance(rec: Any) -> Certificate:
     """Signed distance to every obstacle of the scenario in force minus the robot radius.
 
@@ -253,9 +258,9 @@ def obstacle_clearance(rec: Any) -> Certificate:
     return make(
         name, margin, tol, where,
         f"{len(ev)} samples and segments clear of the obstacles in force by >= "
-        f"{fmt_num(margin)} m (radius {r:g} m included)",
+        f"{fmt_lo(margin)} m (radius {r:g} m included)",
         f"{n_s} samples and {n_g} segments closer than the robot radius {r:g} m; worst "
-        f"{fmt_num(margin)} m" + (" (between samples only)" if seg_only else ""),
+        f"{fmt_lo(margin)} m" + (" (between samples only)" if seg_only else ""),
         ev,
         {"min_sample_clearance_m": worst_s, "min_segment_clearance_m": worst_g},
     )

@@ -21,6 +21,7 @@ import pandas as pd
 
 from oatrace.analysis.certificates._common import (
     check_tol,
+    fmt_hi,
     fmt_num,
     fmt_t,
     input_matrices,
@@ -29,11 +30,13 @@ from oatrace.analysis.certificates._common import (
     robots,
     state_matrix,
 )
+from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, inconclusive
 
 __all__ = ["disturbance_bound"]
 
 
+@per_sample("state", "input")
 def disturbance_bound(rec: Any) -> Certificate:
     """Every one-step residual of the recorded states within G_w * {||w||_2 <= w_bound}."""
     name = "disturbance_bound"
@@ -105,7 +108,7 @@ def disturbance_bound(rec: Any) -> Certificate:
     w_bound = bounds[str(w["robot"])]
     return make(
         name, float(w["slack"]), tol, where,
-        f"{len(ev)} steps with disturbance within the bound (max ||w|| {fmt_num(max_w)} <= "
+        f"{len(ev)} steps with disturbance within the bound (max ||w|| {fmt_hi(max_w)} <= "
         f"w_bound {fmt_num(w_bound)})" + _notes(notes),
         f"{n_bad} of {len(ev)} steps with disturbance outside G_w*{{||w|| <= "
         f"{fmt_num(w_bound)}}}; worst ||w|| {fmt_num(w['w_norm'])}, range error "

@@ -30,6 +30,7 @@ from scipy.linalg import solve_triangular
 from oatrace.analysis.certificates._common import (
     cert_tol,
     check_tol,
+    fmt_lo,
     fmt_num,
     fmt_t,
     frame,
@@ -45,6 +46,7 @@ from oatrace.analysis.certificates._common import (
     times,
     vec,
 )
+from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
 __all__ = ["offline_sets", "online_feasibility", "solver_status"]
@@ -188,6 +190,7 @@ def _ext_level(W: Any, D: np.ndarray) -> np.ndarray:
     return out
 
 
+@per_sample("state", "input", "step")
 def online_feasibility(rec: Any) -> Certificate:
     """Each online program's logged solution meets its constraints; local-gain law recomputed."""
     name = "online_feasibility"
@@ -208,7 +211,7 @@ def online_feasibility(rec: Any) -> Certificate:
         return Certificate(
             name, Verdict.HOLDS, margin, where,
             f"{n_qp} online programs and {n_lg} local-gain steps re-checked (worst slack "
-            f"{fmt_num(margin)})" + note, ev,
+            f"{fmt_lo(margin)})" + note, ev,
         )
     n_bad = int(np.sum(sl < -tol))
     return Certificate(
@@ -218,6 +221,7 @@ def online_feasibility(rec: Any) -> Certificate:
     )
 
 
+@per_sample("step")
 def solver_status(rec: Any) -> Certificate:
     """Every step solved (or no solve needed); any fallback or failed status is a violation."""
     name = "solver_status"
@@ -641,7 +645,7 @@ def offline_sets(rec: Any) -> Certificate:
             name, Verdict.VIOLATED, float(w['slack']), where,
             f"{len(bad)} failed checks in {n_bad_sets} of {n_sets} sets; first "
             f"{set_name(first['family'], int(first['index']))}: {first['check']} "
-            f"(slack {fmt_num(first['slack'])})" + unv, ev, values,
+            f"(slack {fmt_lo(first['slack'])})" + unv, ev, values,
         )
     ineq = ev[~ev["equality"].to_numpy(dtype=bool)]
     w = ineq.iloc[int(np.argmin(ineq["slack"].to_numpy()))] if len(ineq) else None
@@ -653,7 +657,7 @@ def offline_sets(rec: Any) -> Certificate:
                            values)
     return Certificate(
         name, Verdict.HOLDS, margin, where,
-        f"{n_sets} sets and {n_cert} certificates re-verified (worst slack {fmt_num(margin)}, "
+        f"{n_sets} sets and {n_cert} certificates re-verified (worst slack {fmt_lo(margin)}, "
         f"worst LMI lambda_min {fmt_num(values['min_lmi_margin'])})",
         ev, values,
     )

@@ -19,7 +19,8 @@ import pandas as pd
 from oatrace.analysis.certificates._common import (
     Ellipsoid,
     check_tol,
-    fmt_num,
+    fmt_hi,
+    fmt_lo,
     fmt_t,
     frame,
     robots,
@@ -27,6 +28,7 @@ from oatrace.analysis.certificates._common import (
     state_matrix,
     times,
 )
+from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
 __all__ = ["membership_claims", "membership_successor"]
@@ -59,6 +61,7 @@ def _claims(rec: Any, robot: str) -> dict[str, np.ndarray] | None:
     }
 
 
+@per_sample("state", "step")
 def membership_claims(rec: Any) -> Certificate:
     """Every claim z(t) in T^family_k holds and k is the smallest containing index."""
     name = "membership_claims"
@@ -118,7 +121,12 @@ def membership_claims(rec: Any) -> Certificate:
     bad_min = int(np.sum((ev["slack"].to_numpy() < -tol) & (ev["check"] == "in a smaller set")))
     claim = set_name(w['family'], int(w['k']))
     if w['check'] == "in claimed set":
-        where = f"{fmt_t(w['t'])} robot {w['robot']} claim {claim} (level {fmt_num(w['level'])})"
+        where = f"{fmt_t(w['t'])} robot {w['robot']} claim {claim} (level {fmt_hi(w['level'])})"
+    elif margin >= -tol:  # z on the boundary of T_{k-1}: inside it only within tolerance
+        where = (f"{fmt_t(w['t'])} robot {w['robot']} claim {claim}; z is on the boundary of "
+                 f"{set_name(w['family'], int(w['smaller_k']))} (level 1 - slack "
+                 f"{fmt_lo(margin)}, within the tolerance {tol:g}: k is minimal to that "
+                 "tolerance)")
     else:
         where = (f"{fmt_t(w['t'])} robot {w['robot']} claim {claim} but z is in "
                  f"{set_name(w['family'], int(w['smaller_k']))}")
@@ -127,7 +135,7 @@ def membership_claims(rec: Any) -> Certificate:
         return Certificate(
             name, Verdict.HOLDS, margin, where,
             f"{len(ev)} claims recomputed: z in T_k with k minimal (worst slack "
-            f"{fmt_num(margin)}){note}", ev,
+            f"{fmt_lo(margin)}){note}", ev,
         )
     return Certificate(
         name, Verdict.VIOLATED, margin, where,
@@ -136,6 +144,7 @@ def membership_claims(rec: Any) -> Certificate:
     )
 
 
+@per_sample("state", "step")
 def membership_successor(rec: Any) -> Certificate:
     """The logged target is the algorithm's (k if T_k is local-gain else k-1, same family)
     and z(t + dt) lies in it.
@@ -235,13 +244,13 @@ def membership_successor(rec: Any) -> Certificate:
         return inconclusive(name, "no claim has a recorded successor state" + note)
     tgt = set_name(w['family'], int(w['rule_k']))
     where = (f"{fmt_t(w['t'])} robot {w['robot']} {set_name(w['family'], int(w['k']))} -> {tgt} "
-             f"(level at t+dt {fmt_num(w['level_next'])})")
+             f"(level at t+dt {fmt_hi(w['level_next'])})")
     n_bad = int(np.sum(~(np.nan_to_num(checked["slack"].to_numpy(), nan=-np.inf) >= -tol)))
     if margin >= -tol:
         return Certificate(
             name, Verdict.HOLDS, margin, where,
             f"{len(checked)} successors land in the promised set (worst slack "
-            f"{fmt_num(margin)}){note}", ev,
+            f"{fmt_lo(margin)}){note}", ev,
         )
     return Certificate(
         name, Verdict.VIOLATED, margin, where,

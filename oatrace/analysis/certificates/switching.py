@@ -45,7 +45,8 @@ import pandas as pd
 from oatrace.analysis.certificates._common import (
     Ellipsoid,
     check_tol,
-    fmt_num,
+    fmt_hi,
+    fmt_lo,
     fmt_t,
     frame,
     input_matrices,
@@ -60,6 +61,7 @@ from oatrace.analysis.certificates._common import (
     times,
     vec,
 )
+from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
 __all__ = [
@@ -132,6 +134,7 @@ def _position(rec: Any, robot: str) -> list[int]:
 # --------------------------------------------------------------------------- changes
 
 
+@per_sample("state")
 def scenario_changes(rec: Any) -> Certificate:
     """Each scenario change is an admissible edge of G and happens >= d from the new obstacles."""
     name = "scenario_changes"
@@ -189,7 +192,7 @@ def scenario_changes(rec: Any) -> Certificate:
     if margin >= -tol:
         return Certificate(name, Verdict.HOLDS, margin, where,
                            f"{len(ev)} changes admissible in G, each >= d = {d:.4g} m from the "
-                           f"new obstacles (worst slack {fmt_num(margin)} m)", ev)
+                           f"new obstacles (worst slack {fmt_lo(margin)} m)", ev)
     n_bad = int(np.sum(ev["slack"].to_numpy() < -tol))
     return Certificate(name, Verdict.VIOLATED, margin, where,
                        f"{n_bad} of {len(ev)} changes break Assumption 2 (robot closer than "
@@ -199,6 +202,7 @@ def scenario_changes(rec: Any) -> Certificate:
 # --------------------------------------------------------------------------- transitions
 
 
+@per_sample("state", "step")
 def family_transitions(rec: Any) -> Certificate:
     """Steps 1-10 replayed: the logged curr, family and k are the algorithm's, at every step."""
     name = "family_transitions"
@@ -320,6 +324,7 @@ def _disp_matrix(model: Any) -> np.ndarray | None:
     return Bp @ np.hstack([A - np.eye(n), B])
 
 
+@per_sample("state", "step")
 def displacement(rec: Any) -> Certificate:
     """(37): ||B (A z + B u - z)|| <= eps at each step of a scenario / switching family, and
     eps^2 I - E W E^T >= 0 for each of their sets."""
@@ -396,6 +401,7 @@ def displacement(rec: Any) -> Certificate:
 # --------------------------------------------------------------------------- UUB
 
 
+@per_sample("state", "step")
 def uub_switching(rec: Any) -> Certificate:
     """Proposition 4: z(t) in the union of all families at every sample, and UUB: after the
     LAST scenario change the state enters T_0 of the family in use at the end and stays in it
@@ -463,23 +469,28 @@ def uub_switching(rec: Any) -> Certificate:
             continue
         e = int(np.argmax(inside))
         worst = float(l0[e:].max())
-        bound = float(dist[e:].max())
+        observed = float(dist[e:].max())
+        # T_0 = E(c, P) certifies ||p - goal|| <= ||c_p - goal|| + sqrt(lambda_max(P_pp)).
+        Ppp = np.asarray(ss[0].P, float)[np.ix_(pos, pos)]
+        bound = float(np.linalg.norm(vec(ss[0].center)[pos] - goal)) + float(
+            np.sqrt(max(np.linalg.eigvalsh(0.5 * (Ppp + Ppp.T)).max(), 0.0)))
         values = {"union_margin": float(cover.min()), "entry_time_s": float(t[e]),
-                  "ultimate_bound_m": bound, "max_level_after_entry": worst,
-                  "time_inside_s": float(t[-1] - t[e])}
+                  "ultimate_bound_m": bound, "observed_max_m": observed,
+                  "max_level_after_entry": worst, "time_inside_s": float(t[-1] - t[e])}
         margin = min(float(cover.min()), 1.0 - worst)
-        where = f"robot {robot} entered {T0} at {fmt_t(t[e])}; ||p - goal|| <= {bound:.4g} m"
+        where = f"robot {robot} entered {T0} at {fmt_t(t[e])}"
         if 1.0 - worst >= -tol:
             results.append(Certificate(
                 name, Verdict.HOLDS, margin, where,
                 f"every state in the union of the families (worst slack "
-                f"{fmt_num(float(cover.min()))}); entered {T0} at {fmt_t(t[e])} (after the last "
-                f"change) and stayed inside {t[-1] - t[e]:.6g} s; ultimate bound "
-                f"||p - goal|| <= {bound:.4g} m", ev, values))
+                f"{fmt_lo(float(cover.min()))}); entered {T0} at {fmt_t(t[e])} (after the last "
+                f"change) and stayed inside {t[-1] - t[e]:.6g} s; bound certified by {T0}: "
+                f"||p - goal|| <= {fmt_hi(bound)} m; largest distance observed after entry "
+                f"{fmt_hi(observed, 4)} m", ev, values))
         else:
             results.append(Certificate(
                 name, Verdict.VIOLATED, margin, where,
-                f"entered {T0} at {fmt_t(t[e])} but left it (worst level {fmt_num(worst)})",
+                f"entered {T0} at {fmt_t(t[e])} but left it (worst level {fmt_hi(worst)})",
                 ev, values))
     if not results:
         return inconclusive(name, "no steps with claims and recorded states")

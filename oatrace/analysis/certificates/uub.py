@@ -20,6 +20,7 @@ import pandas as pd
 from oatrace.analysis.certificates._common import (
     Ellipsoid,
     check_tol,
+    fmt_hi,
     fmt_num,
     fmt_t,
     frame,
@@ -29,11 +30,13 @@ from oatrace.analysis.certificates._common import (
     state_matrix,
     vec,
 )
+from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
 __all__ = ["uub"]
 
 
+@per_sample("state", "step")
 def uub(rec: Any) -> Certificate:
     """Entry into the terminal set T_0, staying inside afterwards, and the ultimate bound."""
     name = "uub"
@@ -88,31 +91,37 @@ def uub(rec: Any) -> Certificate:
         after = level[e:]
         j = e + int(np.argmax(after))
         margin = float(1.0 - after.max())
-        bound = float(dist[e:].max())
+        observed = float(dist[e:].max())
+        # The bound T_0 certifies: every position of its projection E(c_p, P_pp) is within
+        # ||c_p - goal|| + sqrt(lambda_max(P_pp)) of the goal (exact when c_p = goal).
+        Ppp = np.asarray(t0.P, float)[np.ix_(pos, pos)]
+        certified = float(np.linalg.norm(vec(t0.center)[pos] - goal)) + float(
+            np.sqrt(max(np.linalg.eigvalsh(0.5 * (Ppp + Ppp.T)).max(), 0.0)))
         # The bound the data attain once settled: over the second half of the time inside.
         tail = dist[e:][t[e:] >= t[e] + 0.5 * (t[-1] - t[e])]
         tail_bound = float(tail.max())
-        values = {"entry_time_s": float(t[e]), "ultimate_bound_m": bound,
-                  "tail_bound_m": tail_bound,
+        values = {"entry_time_s": float(t[e]), "ultimate_bound_m": certified,
+                  "observed_max_m": observed, "tail_bound_m": tail_bound,
                   "max_level_after_entry": float(after.max()),
                   "time_inside_s": float(t[-1] - t[e])}
         ev.attrs.update(values)
         ev["after_entry"] = np.arange(len(ev)) >= e
-        ev["ultimate_bound_m"] = bound
-        where = (f"robot {robot} entered {T0} at {fmt_t(t[e])}; worst level {fmt_num(after.max())}"
-                 f" at {fmt_t(t[j])}; ||p - goal|| <= {bound:.4g} m")
+        ev["ultimate_bound_m"] = certified
+        bounds = (f"bound certified by {T0}: ||p - goal|| <= {fmt_hi(certified)} m; largest "
+                  f"distance observed after entry {fmt_hi(observed, 4)} m")
+        where = (f"robot {robot} entered {T0} at {fmt_t(t[e])}; worst level {fmt_hi(after.max())}"
+                 f" at {fmt_t(t[j])}")
         if margin >= -tol:
             c = Certificate(name, Verdict.HOLDS, margin, where,
                             f"entered {T0} at {fmt_t(t[e])} and stayed inside for "
-                            f"{t[-1] - t[e]:.6g} s; ultimate bound ||p - goal|| <= {bound:.4g} m "
-                            f"(<= {tail_bound:.3g} m over the last half)",
-                            ev, values)
+                            f"{t[-1] - t[e]:.6g} s; {bounds} ({fmt_hi(tail_bound)} m over "
+                            "the last half)", ev, values)
         else:
             n_out = int(np.sum(~inside[e:]))
             c = Certificate(name, Verdict.VIOLATED, margin, where,
                             f"entered {T0} at {fmt_t(t[e])} but left it at {n_out} later samples "
-                            f"(worst level {fmt_num(after.max())}); ||p - goal|| <= {bound:.4g} m",
-                            ev, values)
+                            f"(worst level {fmt_hi(after.max())}); the bound {T0} certifies does "
+                            "not apply", ev, values)
         results.append((c, ev))
     if not results:
         return inconclusive(name, "no step carries a set-membership claim with recorded states")

@@ -35,6 +35,7 @@ import pandas as pd
 
 from oatrace.analysis.certificates._common import (
     check_tol,
+    fmt_lo,
     fmt_num,
     fmt_t,
     input_matrices,
@@ -42,6 +43,7 @@ from oatrace.analysis.certificates._common import (
     robots,
     state_matrix,
 )
+from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
 CONSISTENCY_TOL = 1e-6
@@ -232,16 +234,23 @@ def _path_distance(c: np.ndarray, z: np.ndarray, u: np.ndarray, T: float) -> flo
 
 
 def _plans(rec: Any, p: _Vpc) -> tuple[pd.DataFrame, np.ndarray] | None:
-    """(steps frame, plans (n_steps, N_c, 3)) from the decision columns ``U[i,j]``."""
+    """(frame with one ``t_ns`` per logged plan, plans (n_plans, N_c, 3)) from ``rec.plans``
+    (the logged decision ``U``: one row per move, one column per input)."""
     try:
-        steps = rec.steps(p.robot)
-    except (KeyError, LookupError):
+        df = rec.plans(p.robot)
+    except (KeyError, LookupError, AttributeError):
         return None
-    cols = [f"U[{i},{j}]" for i in range(p.N_c) for j in range(3)]
-    if len(steps) == 0 or not all(c in steps.columns for c in cols):
+    model = (getattr(rec, "models", {}) or {}).get(p.robot)
+    cols = list(model.input_names) if model is not None else []
+    if len(cols) != 3 or not all(c in df.columns for c in cols):
+        cols = [f"U[{j}]" for j in range(3)]
+    if len(df) == 0 or not all(c in df.columns for c in cols) or df["move"].max() < p.N_c - 1:
         return None
-    steps = steps.sort_values("t_ns", kind="stable").reset_index(drop=True)
-    U = steps[cols].to_numpy(float).reshape(len(steps), p.N_c, 3)
+    df = df[df["move"] < p.N_c].sort_values(["t_ns", "move"], kind="stable")
+    steps = pd.DataFrame({"t_ns": df["t_ns"].unique()})
+    U = np.full((len(steps), p.N_c, 3), np.nan)
+    i = np.searchsorted(steps["t_ns"].to_numpy(), df["t_ns"].to_numpy())
+    U[i, df["move"].to_numpy()] = df[cols].to_numpy(float)
     return steps, U
 
 
@@ -267,6 +276,7 @@ def _states(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray] | None:
 # --------------------------------------------------------------------------- certificates
 
 
+@per_sample("input")
 def vpc_input_bounds(rec: Any) -> Certificate:
     """Every applied input within the tight bounds: the recorded bounds in force and the
     model's actuator box (the tighter of the two)."""
@@ -284,12 +294,13 @@ def vpc_input_bounds(rec: Any) -> Certificate:
     i, j = np.unravel_index(int(np.argmin(slack)), slack.shape)
     margin = float(slack[i, j])
     return make(name, margin, check_tol(rec), f"{fmt_t(t[i])}, {names[j]}",
-                f"{len(U)} inputs within the tight bounds (worst slack {fmt_num(margin)})",
+                f"{len(U)} inputs within the tight bounds (worst slack {fmt_lo(margin)})",
                 f"{names[j]} = {U[i, j]:.6g} outside the tight bounds [{L[i, j]:.6g}, "
                 f"{H[i, j]:.6g}] at {fmt_t(t[i])}",
                 evidence=pd.DataFrame({"t": t, "slack": slack.min(axis=1)}))
 
 
+@per_sample("state", "input")
 def vpc_model_consistency(rec: Any) -> Certificate:
     """Each logged successor equals the exact motion of the logged state under the applied
     input (residual <= 1e-6): the executed path between samples is then the recomputed arc."""
@@ -313,13 +324,15 @@ def vpc_model_consistency(rec: Any) -> Certificate:
     k = int(np.argmax(res_a))
     margin = CONSISTENCY_TOL - float(res_a[k])
     return make(name, margin, 0.0, fmt_t(t_ns[k] / 1e9),
-                f"{len(res_a)} successors match the exact arc motion (worst residual "
+                f"{len(res_a)} successors match the exact arc motion (worst slack "
+                f"{fmt_lo(margin)} = tolerance {CONSISTENCY_TOL:g} - worst residual "
                 f"{fmt_num(res_a[k])})",
                 f"the state logged after {fmt_t(t_ns[k] / 1e9)} is {fmt_num(res_a[k])} away from "
                 "the motion of the logged state under the applied input",
                 evidence=pd.DataFrame({"t": t_ns[:-1] / 1e9, "residual": res_a}))
 
 
+@per_sample("state", "input")
 def vpc_clearance(rec: Any) -> Certificate:
     """distance(C_m, executed arc or segment) >= delta_c for every obstacle point and every
     sample interval, recomputed from the logged states and applied inputs (10)."""
@@ -348,7 +361,7 @@ def vpc_clearance(rec: Any) -> Certificate:
     margin = float(ev["slack"][k])
     return make(name, margin, check_tol(rec), fmt_t(ev["t"][k]),
                 f"the executed path (arcs between {len(ev)} samples) keeps >= delta_c = "
-                f"{p.delta_c:g} m from every obstacle point (worst slack {fmt_num(margin)} m)",
+                f"{p.delta_c:g} m from every obstacle point (worst slack {fmt_lo(margin)} m)",
                 f"the executed path comes within {p.delta_c + margin:.4g} m < delta_c = "
                 f"{p.delta_c:g} m of an obstacle point after {fmt_t(ev['t'][k])}",
                 evidence=ev)
@@ -361,6 +374,7 @@ def _replan(rec: Any, p: _Vpc, name: str):  # noqa: ANN202
     return (plans, st), None
 
 
+@per_sample("state", "step")
 def vpc_terminal_constraint(rec: Any) -> Certificate:
     """Recursive feasibility: at every solve ||S^(k+N_p) - S*|| <= delta_tc, re-predicted from
     the logged state and the logged plan (never read from the solver); the plan's first move
@@ -410,12 +424,13 @@ def vpc_terminal_constraint(rec: Any) -> Certificate:
     margin = float(ev["slack"][k])
     return make(name, margin, check_tol(rec), fmt_t(ev["t"][k]),
                 f"all {len(ev)} logged plans end within delta_tc = {p.delta_tc:g} of S* "
-                f"(worst slack {fmt_num(margin)})",
+                f"(worst slack {fmt_lo(margin)})",
                 f"the plan logged at {fmt_t(ev['t'][k])} ends {ev['terminal_error'][k]:.4g} "
                 f"from S* > delta_tc = {p.delta_tc:g}: recursive feasibility is lost",
                 evidence=ev, values={"violations": float((ev["slack"] < 0).sum())})
 
 
+@per_sample("state", "step")
 def vpc_online_feasibility(rec: Any) -> Certificate:
     """Every logged plan within the bounds of its moves ((9): tight on the first N_c - N_r,
     relax x on the last N_r; recomputed from the model box) and, when the obstacle constraint
@@ -461,13 +476,14 @@ def vpc_online_feasibility(rec: Any) -> Certificate:
                            {"violations": float(n_viol), "relax_recorded": p.relax_recorded})
     return make(name, margin, check_tol(rec), fmt_t(ev["t"][k]),
                 f"all {len(ev)} logged plans respect their per-move bounds and the arc "
-                f"clearance (worst slack {fmt_num(margin)})" + note,
+                f"clearance (worst slack {fmt_lo(margin)})" + note,
                 f"the plan logged at {fmt_t(ev['t'][k])} violates {which} by "
                 f"{fmt_num(-margin)} ({n_viol} plans)" + note,
                 evidence=ev,
                 values={"violations": float(n_viol)})
 
 
+@per_sample("step")
 def vpc_solver_status(rec: Any) -> Certificate:
     """Every solve returned optimal (or inaccurate) and no fallback was applied."""
     name = "vpc_solver_status"
@@ -500,6 +516,7 @@ def _errors(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray, np.ndarray] | No
     return t_ns / 1e9, Z, E
 
 
+@per_sample("features")
 def vpc_convergence(rec: Any) -> Certificate:
     """Final feature error ||S - S*|| (recomputed from the last logged state) <= the recorded
     bound; the logged features must be the projection of the logged states."""
@@ -543,6 +560,7 @@ STUCK_CLASSES = {"converged": 0.0, "stuck": 1.0, "progressing": 2.0}
 """Classification codes of `vpc_stuck` (values["class"])."""
 
 
+@per_sample("state", "features")
 def vpc_stuck(rec: Any) -> Certificate:
     """Stuck-in-a-local-minimum detector, on the feature error recomputed from the states.
 

@@ -30,6 +30,12 @@ import numpy as np
 from oatrace.core import DesignError, FloatArray, SolverStats, SolveStatus
 
 _DESIGN_OPTS = {"tol_feas": 1e-9, "tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9}
+BACKOFF = 1e-6
+"""Relative back-off of every input and state row of the design: a row h^T x <= r is solved
+as h^T Q h <= r^2 (1 - BACKOFF), an input bound as u_max^2 (1 - BACKOFF). With the LMIs
+imposed >= margin * I, every constraint keeps a slack far above the checker's tolerance, so a
+last-bit difference of another CPU or BLAS cannot turn a designed set infeasible or make a
+valid certificate fail its re-check. Recorded with each certificate (``backoff``)."""
 
 
 def _cp():
@@ -90,10 +96,11 @@ def solve_rpi(
     )
     cons = [_sym(lmi) >> margin * np.eye(2 * n + q)]
     for i in range(m):
-        blk = cp.bmat([[np.array([[u_max[i] ** 2]]), Y[i : i + 1, :]], [Y[i : i + 1, :].T, Q]])
+        u2 = np.array([[u_max[i] ** 2 * (1 - BACKOFF)]])
+        blk = cp.bmat([[u2, Y[i : i + 1, :]], [Y[i : i + 1, :].T, Q]])
         cons.append(_sym(blk) >> margin * np.eye(n + 1))
     for h, ri in zip(h_rows, r, strict=True):
-        cons.append(h @ Q @ h <= ri**2 * (1 - 1e-9))
+        cons.append(h @ Q @ h <= ri**2 * (1 - BACKOFF))
     if Q_outer is not None:
         cons.append(_sym(Q_outer - Q) >> 0)
     if disp is not None:
@@ -168,7 +175,7 @@ class OneStepProblem:
         Wxx = W[:n, :n]
         cons = [_sym(lmi) >> margin * np.eye(2 * n + m + q)]
         for i in range(m):
-            cons.append(W[n + i, n + i] <= u_max[i] ** 2)
+            cons.append(W[n + i, n + i] <= u_max[i] ** 2 * (1 - BACKOFF))
         for S, r2 in zip(self.S, self.rhs, strict=True):
             cons.append(cp.sum(cp.multiply(S, Wxx)) <= r2)
         if nested:
@@ -194,7 +201,7 @@ class OneStepProblem:
         self.Q_prev.value = 0.5 * (Q_prev + Q_prev.T)
         for S, r2, h, ri in zip(self.S, self.rhs, h_rows, r, strict=True):
             S.value = np.outer(h, h)
-            r2.value = float(ri) ** 2 * (1 - 1e-9)
+            r2.value = float(ri) ** 2 * (1 - BACKOFF)
         t0 = time.perf_counter()
         try:
             with warnings.catch_warnings():  # status is kept; certificates are re-verified

@@ -331,6 +331,8 @@ def design(
     tol = cfg.design_tol
     M = np.hstack([A, B])
     margin = 100.0 * tol  # LMIs are imposed >= margin * I so the re-check has slack
+    # Recorded with every certificate: the LMI margin and the row back-off it was solved with.
+    margins = {"lmi_margin": np.array([margin]), "backoff": np.array([cvx.BACKOFF])}
     t_solve = 0.0
     t_verify = 0.0
 
@@ -395,7 +397,8 @@ def design(
         W = np.block([[Q, Q @ K.T], [K @ Q, KQK]])
         _check_disp(W, disp, tol, f"RPI set {index}")
         t_verify += time.perf_counter() - tv
-        data = {"Q": Q, "K": K, "lam": np.array([lam_t]), "A": A, "B": B, "G": G}
+        data = {"Q": Q, "K": K, "lam": np.array([lam_t]), "A": A, "B": B, "G": G,
+                **margins}
         return DesignedSet(
             family, index, scenario, c.copy(), Q, u_eq, True, K, W,
             (SetCertificate("rpi", data, tol),), hs, labels,
@@ -485,7 +488,7 @@ def design(
             t_verify += time.perf_counter() - tv
             data = {
                 "W": W, "lam": np.array([lam_k]), "M": M, "G": G, "Q_prev": Q_prev,
-                "center_prev": sets[-1].center.copy(), "u_eq": u_eq.copy(),
+                "center_prev": sets[-1].center.copy(), "u_eq": u_eq.copy(), **margins,
             }  # fmt: skip
             sets.append(
                 DesignedSet(

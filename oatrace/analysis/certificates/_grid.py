@@ -1,0 +1,155 @@
+"""The declared sample grid of a recording, and the samples missing from it.
+
+A run declares its grid in the metadata (``grid.dt_ns``, ``grid.first_step``,
+``grid.robots``, ``grid.per_step``; written by the simulation loop): step i = first,
+first + 1, ... at t_i = i * dt, each with one message per robot on every per-step topic
+(``state`` -> ``/robot/<id>/state``, ``input`` -> ``/robot/<id>/input``, ``step`` ->
+``/controller/<id>/step``, ``features`` -> ``/robot/<id>/features``), then the successor
+state at t_N and one ``end`` event at t_N that closes the grid (N steps).
+
+`per_sample` marks a certificate that checks samples of some of these topics: every grid
+sample missing from them is a sample it could not check, and any such sample turns a
+"holds" into "inconclusive" (missing evidence is never proof).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from oatrace.analysis.certificates._verdict import Certificate, Verdict
+
+TOPIC = {
+    "state": "/robot/{r}/state",
+    "input": "/robot/{r}/input",
+    "step": "/controller/{r}/step",
+    "features": "/robot/{r}/features",
+}
+FINAL = {"state": "required", "features": "optional"}
+"""Kinds that carry a sample at t_N (the successor of the last step)."""
+
+
+@dataclass(frozen=True)
+class Grid:
+    dt_ns: int
+    first: int
+    robots: tuple[str, ...]
+    kinds: tuple[str, ...]
+
+
+def declared(meta: dict[str, str]) -> Grid | str:
+    """The declared grid, or the reason there is no usable declaration."""
+    if "grid.dt_ns" not in meta:
+        return "the recording declares no sample grid (grid.* metadata missing)"
+    try:
+        dt_ns = int(meta["grid.dt_ns"])
+        first = int(meta.get("grid.first_step", "0"))
+    except ValueError:
+        return f"unreadable grid declaration dt_ns={meta.get('grid.dt_ns')!r}"
+    robots = tuple(r for r in meta.get("grid.robots", "").split(",") if r)
+    kinds = tuple(k for k in meta.get("grid.per_step", "").split(",") if k)
+    if dt_ns <= 0 or first < 0 or not robots or not kinds:
+        return "the grid declaration is empty or not positive"
+    unknown = [k for k in kinds if k not in TOPIC]
+    if unknown:
+        return f"the grid declares unknown per-step topic kinds {unknown}"
+    return Grid(dt_ns, first, robots, kinds)
+
+
+def events(rec: Any) -> pd.DataFrame | None:
+    ev = getattr(rec, "events", None)
+    try:
+        df = ev() if callable(ev) else ev
+    except (KeyError, LookupError, ValueError):
+        return None
+    return df if isinstance(df, pd.DataFrame) else None
+
+
+def end_times(rec: Any) -> np.ndarray:
+    ev = events(rec)
+    if ev is None or len(ev) == 0 or "kind" not in ev.columns:
+        return np.zeros(0, dtype=np.int64)
+    return ev.loc[ev["kind"] == "end", "t_ns"].to_numpy(dtype=np.int64)
+
+
+def topic_times(rec: Any, topic: str) -> np.ndarray:
+    """Times [ns] of a topic's samples in file order (as the reader decoded them)."""
+    df = (getattr(rec, "topics", {}) or {}).get(topic)
+    if df is None or len(df) == 0 or "t_ns" not in df.columns:
+        return np.zeros(0, dtype=np.int64)
+    return df["t_ns"].to_numpy(dtype=np.int64)
+
+
+def problems(rec: Any, grid: Grid, t_end: int, kinds: tuple[str, ...] | None = None
+             ) -> tuple[int, list[tuple[str, str, str, int]]]:
+    """(N steps, rows (robot, topic, problem, t_ns)) for the grid closed at ``t_end``.
+
+    problem is one of: off the grid, outside the run, out of order, duplicated, missing.
+    """
+    dt_ns = grid.dt_ns
+    tol_ns = max(1000, dt_ns // 10**6)
+    N = int(round(t_end / dt_ns))
+    rows: list[tuple[str, str, str, int]] = []
+    for r in grid.robots:
+        for kind in grid.kinds if kinds is None else [k for k in kinds if k in grid.kinds]:
+            topic = TOPIC[kind].format(r=r)
+            t = topic_times(rec, topic)
+            final = FINAL.get(kind)
+            last = N if final else N - 1
+            idx = np.rint(t / dt_ns).astype(np.int64)
+            on = np.abs(t - idx * dt_ns) <= tol_ns
+            rows += [(r, topic, "off the grid", int(x)) for x in t[~on]]
+            inside = on & (idx >= grid.first) & (idx <= last)
+            rows += [(r, topic, "outside the run", int(x)) for x in t[on & ~inside]]
+            if len(t) > 1:
+                rows += [(r, topic, "out of order", int(t[j]))
+                         for j in np.flatnonzero(np.diff(t) < 0) + 1]
+            got, counts = np.unique(idx[inside], return_counts=True)
+            rows += [(r, topic, "duplicated", int(g * dt_ns)) for g in got[counts > 1]]
+            expect = np.arange(grid.first, N + 1 if final == "required" else N, dtype=np.int64)
+            rows += [(r, topic, "missing", int(m * dt_ns))
+                     for m in np.setdiff1d(expect, got, assume_unique=True)]
+    return N, rows
+
+
+def missing_samples(rec: Any, kinds: tuple[str, ...]) -> int | None:
+    """How many samples of those kinds the declared grid promises and the file lacks.
+
+    None when the recording declares no grid or has no end event (nothing to count against).
+    """
+    grid = declared(getattr(rec, "meta", None) or {})
+    ends = end_times(rec)
+    if isinstance(grid, str) or len(ends) == 0:
+        return None
+    _, rows = problems(rec, grid, int(ends.max()), kinds)
+    return sum(1 for row in rows if row[2] == "missing")
+
+
+def per_sample(*kinds: str) -> Callable[[Callable[[Any], Certificate]],
+                                        Callable[[Any], Certificate]]:
+    """Decorator: a certificate over samples of ``kinds``; missing samples make it unproven."""
+
+    def wrap(fn: Callable[[Any], Certificate]) -> Callable[[Any], Certificate]:
+        @functools.wraps(fn)
+        def checked(rec: Any) -> Certificate:
+            cert = fn(rec)
+            n = missing_samples(rec, kinds)
+            if n is None:
+                return cert
+            values = {**cert.values, "unchecked_samples": float(n)}
+            if n and cert.verdict is Verdict.HOLDS:
+                return replace(
+                    cert, verdict=Verdict.INCONCLUSIVE, values=values,
+                    reason=f"{n} samples of the declared grid ({', '.join(kinds)}) are "
+                           f"missing and could not be checked; on the rest: {cert.reason}",
+                )
+            return replace(cert, values=values)
+
+        return checked
+
+    return wrap

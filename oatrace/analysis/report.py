@@ -3,183 +3,180 @@
 Figures depend only on the recorded data (never on the controller): path with the
 obstacles and the ellipsoids used (seed 000 Fig. 3), inputs against their bounds
 (Fig. 5), the set-membership index over time (Fig. 6), speed (Fig. 4).
+
+Each figure is built by a function returning a `matplotlib.figure.Figure`; `build_figures`
+returns them by file name and `write_report` saves them. The shared style (units, legends
+outside the data, labels that do not collide, fitted maps) is `oatrace.analysis._figstyle`.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from matplotlib.collections import LineCollection
+from matplotlib.colors import to_rgba
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
 
+from oatrace.analysis import _figstyle as fs
 from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.record._geometry import ellipse_2d, polygon_2d
 
-FIGURES: dict = {}
-"""Controller name (metadata ``controller``) -> ``figures(rec, out_dir, path) -> [png names]``;
+FIGURES: dict[str, Callable[..., dict[str, Figure]]] = {}
+"""Controller name (metadata ``controller``) -> ``figures(rec, name) -> {png name: Figure}``;
 recordings of other controllers get `settheoretic_figures`. Filled below, explicitly."""
+
+SCENARIO_COLORS = ("tab:red", "tab:purple", "tab:brown", "tab:olive")
+
+
+def build_figures(rec, path: str = "") -> dict[str, Figure]:  # noqa: ANN001
+    """The figures of the recorded controller, by PNG file name (nothing is saved)."""
+    figures = FIGURES.get(rec.meta.get("controller", ""), settheoretic_figures)
+    return figures(rec, rec.meta.get("experiment", Path(path).stem or "recording"))
 
 
 def write_report(path: str, out_dir: str) -> str:
     """Write the figures of the recorded controller (PNG) and report.md with the verdicts."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-
     from oatrace.record.reader import load
 
     rec = load(path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    figures = FIGURES.get(rec.meta.get("controller", ""), settheoretic_figures)
     try:
-        names = figures(rec, out, path)
+        figs = build_figures(rec, path)
     except (KeyError, ValueError, IndexError) as e:
         why = str(rec.problems[0]) if rec.problems else f"{type(e).__name__}: {e}"
         raise RecordingError(f"{path}: cannot draw the figures ({why})") from None
-    return _summary(rec, out, path, names)
+    for fname, fig in figs.items():
+        fs.save(fig, out / fname)
+    return _summary(rec, out, path, list(figs))
 
 
-def settheoretic_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN001
-    """Seed 000 Figs. 3-6: path with obstacles and ellipsoids, speed, inputs, k(t)."""
-    import matplotlib.pyplot as plt
+# --------------------------------------------------------------------------- helpers
 
+
+def _robot(rec):  # noqa: ANN001, ANN202
     ((robot, model),) = list(rec.models.items())[:1]
-    st, inp, steps = rec.states(robot), rec.inputs(robot), rec.steps(robot)
-    px, py = (model.state_names[i] for i in model.position_index)
-    pidx = tuple(model.position_index)
-    world = rec.world
+    return robot, model
 
-    # Fig. 3: path, obstacles, ellipsoids used.
-    fig, ax = plt.subplots(figsize=(6.4, 7.2))
-    if world is not None:
-        lo, hi = world.lower, world.upper
-        ax.plot(
-            [lo[0], hi[0], hi[0], lo[0], lo[0]], [lo[1], lo[1], hi[1], hi[1], lo[1]], "k-", lw=1
-        )
-        styles = ["-", "--", ":", "-."]
-        for o in world.obstacles:
-            v = polygon_2d(o.H, o.g, world.lower, world.upper)
-            if v is None:
-                continue
-            v = np.vstack([v, v[:1]])
-            ls = (
-                styles[list(world.scenarios).index(o.scenario) % 4]
-                if o.scenario in world.scenarios
-                else "-"
-            )
-            ax.fill(v[:, 0], v[:, 1], color="tab:red", alpha=0.25)
-            ax.plot(v[:, 0], v[:, 1], color="tab:red", ls=ls, lw=1.5)
-            ax.text(
-                *v[:-1].mean(axis=0),
-                f"{o.name}\n(O{o.scenario})",
-                ha="center",
-                va="center",
-                fontsize=8,
-            )
-        ax.plot(*world.start[:2], "ko", ms=6, label="start")
-        ax.plot(*world.goal[:2], "k*", ms=12, label="goal")
+
+def _obstacle_groups(world) -> list[tuple[np.ndarray, list[str], list[int]]]:  # noqa: ANN001
+    """Obstacles with the same geometry (a box shared by several scenarios) drawn once:
+    (vertices (v, 2), names, scenarios)."""
+    groups: dict[tuple, tuple[np.ndarray, list[str], list[int]]] = {}
+    for o in world.obstacles:
+        v = polygon_2d(o.H, o.g, world.lower, world.upper)
+        if v is None:
+            continue
+        key = tuple(np.round(v, 9).ravel())
+        _, names, scs = groups.setdefault(key, (v, [], []))
+        names.append(o.name)
+        if o.scenario not in scs:
+            scs.append(o.scenario)
+    return list(groups.values())
+
+
+def _draw_world(ax, world) -> None:  # noqa: ANN001
+    """Environment box, obstacles (one legend entry per scenario, or shared), their names."""
+    ax.plot(*fs.box_outline(world.lower, world.upper), "k-", lw=1, label="environment")
+    scenarios = list(world.scenarios)
+    seen: set[str] = set()
+    for v, names, scs in _obstacle_groups(world):
+        idx = [scenarios.index(s) if s in scenarios else 0 for s in scs]
+        c = SCENARIO_COLORS[idx[0] % len(SCENARIO_COLORS)]
+        if len(scenarios) <= 1:
+            lab = "obstacle"
+        elif len(scs) > 1:
+            lab = "obstacle in " + " and ".join(f"O{s}" for s in scs)
+        else:
+            lab = f"obstacle in O{scs[0]}"
+        shared = len(scs) > 1
+        ax.add_patch(Polygon(v, closed=True, fc=to_rgba(c, 0.2), ec=c, lw=1.3,
+                             ls="-" if idx[0] == 0 else "--", hatch="///" if shared else None,
+                             label=lab if lab not in seen else "_nolegend_", zorder=1.5))
+        seen.add(lab)
+        ax.text(*v.mean(axis=0), " = ".join(names), ha="center", va="center", fontsize=8,
+                color="k" if shared else c, zorder=5,
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+    ax.plot(*world.start[:2], "ko", ms=6, label="start", zorder=6)
+    ax.plot(*world.goal[:2], "k*", ms=12, label="goal", zorder=6)
+
+
+def _ellipses(sets, pidx) -> list[np.ndarray]:  # noqa: ANN001
+    out = [ellipse_2d(s.center, s.P, pidx, n=72) for s in sets]
+    return [b for b in out if b is not None]
+
+
+def _map_axes(rec, title: str, extra: list[np.ndarray]):  # noqa: ANN001, ANN202
+    """Figure and axes of a map sized to the environment, the path and ``extra`` points."""
+    robot, model = _robot(rec)
+    st = rec.states(robot)
+    px, py = (model.state_names[i] for i in model.position_index)
+    pts = [st[[px, py]].to_numpy(), *extra]
+    if rec.world is not None:
+        pts.append(np.array([rec.world.lower[:2], rec.world.upper[:2]], dtype=float))
+    lo, hi = fs.extent(pts)
+    fig, ax = fs.new_figure(figsize=fs.map_figsize(lo, hi, width=5.4))
+    fs.fit_map(ax, lo, hi, margin=0.03)
+    ax.set_xlabel(fs.quantity(px))
+    ax.set_ylabel(fs.quantity(py))
+    ax.set_title(title, fontsize=10)
+    return fig, ax, st[[px, py]].to_numpy()
+
+
+def _component_bounds(model) -> dict[str, tuple[float, float]]:  # noqa: ANN001
+    """State bounds that act on one state alone: name -> (lower, upper)."""
+    H = np.atleast_2d(np.asarray(model.state_H, dtype=float))
+    g = np.ravel(np.asarray(model.state_g, dtype=float))
+    out: dict[str, list[float]] = {}
+    if H.size == 0:
+        return {}
+    for h, gi in zip(H, g, strict=True):
+        nz = np.flatnonzero(np.abs(h) > 1e-12)
+        if nz.size != 1:
+            continue
+        name, a = model.state_names[nz[0]], h[nz[0]]
+        lo, hi = out.setdefault(name, [-math.inf, math.inf])
+        out[name] = [lo, min(hi, gi / a)] if a > 0 else [max(lo, gi / a), hi]
+    return {k: (v[0], v[1]) for k, v in out.items()}
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def path_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """Seed 000 Fig. 3: environment, obstacle, every ellipsoid (used in blue), the path."""
+    robot, model = _robot(rec)
+    steps = rec.steps(robot)
+    pidx = tuple(model.position_index)
     used = set(zip(steps["family"], steps["k"], strict=True)) if len(steps) else set()
-    first = True
+    used_b, other_b = [], []
     for fam, sets in rec.sets.items():
         for s in sets:
-            b = ellipse_2d(s.center, s.P, pidx, n=96)
-            if (fam, s.index) in used:
-                ax.plot(
-                    b[:, 0],
-                    b[:, 1],
-                    color="tab:blue",
-                    lw=0.6,
-                    alpha=0.7,
-                    label="sets used" if first else None,
-                )
-                first = False
-            else:
-                ax.plot(b[:, 0], b[:, 1], color="tab:gray", lw=0.3, alpha=0.3)
-    ax.plot(st[px], st[py], "k.-", ms=2, lw=1, label="trajectory")
-    ax.set_aspect("equal")
-    ax.set_xlabel(f"{px} [m]")
-    ax.set_ylabel(f"{py} [m]")
-    ax.set_title(f"{rec.meta.get('experiment', Path(path).stem)}: path, obstacles, ellipsoids")
-    ax.legend(loc="lower left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig_path.png", dpi=130)
-    plt.close(fig)
-
-    # Fig. 5: inputs against bounds.
-    names = model.input_names
-    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names)), sharex=True)
-    for a, nm in zip(np.atleast_1d(axes), names, strict=True):
-        a.step(inp["t"], inp[nm], where="post", lw=1, label=nm)
-        a.plot(inp["t"], inp[f"{nm}_lo"], "r--", lw=0.8)
-        a.plot(inp["t"], inp[f"{nm}_hi"], "r--", lw=0.8, label="bounds")
-        a.set_ylabel(nm)
-        a.legend(loc="upper right", fontsize=8)
-    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
-    fig.suptitle("inputs against their bounds")
-    fig.tight_layout()
-    fig.savefig(out / "fig_inputs.png", dpi=130)
-    plt.close(fig)
-
-    # Fig. 6: the set-membership signal.
-    fig, ax = plt.subplots(figsize=(7, 3))
-    for fam in sorted(set(steps["family"])) if len(steps) else []:
-        s = steps[steps["family"] == fam]
-        ax.plot(s["t"], s["k"], ".", ms=3, label=fam or "(none)")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("k(t)")
-    ax.set_title("set-membership index k(t) = min{k : z(t) in T_k}")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig_membership.png", dpi=130)
-    plt.close(fig)
-
-    # Fig. 4: speed.
-    fig, ax = plt.subplots(figsize=(7, 2.6))
-    vel = [n for n in model.state_names if n.startswith("v")]
-    if vel:
-        ax.plot(st["t"], np.sqrt(sum(st[n] ** 2 for n in vel)), lw=1, label="||v||")
-        for n in vel:
-            ax.plot(st["t"], st[n], lw=0.7, label=n)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("[m/s]")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig_speed.png", dpi=130)
-    plt.close(fig)
-    return ["fig_path.png", "fig_inputs.png", "fig_membership.png", "fig_speed.png"]
+            b = ellipse_2d(s.center, s.P, pidx, n=72)
+            if b is not None:
+                (used_b if (fam, s.index) in used else other_b).append(b)
+    fig, ax, p = _map_axes(rec, f"{name}: path, obstacle, ellipsoids T_k (used: blue)", used_b)
+    if rec.world is not None:
+        _draw_world(ax, rec.world)
+    if other_b:
+        ax.add_collection(LineCollection(other_b, colors="0.55", lw=0.4, alpha=0.45,
+                                         label=f"sets not used ({len(other_b)})"))
+    if used_b:
+        ax.add_collection(LineCollection(used_b, colors="tab:blue", lw=0.6, alpha=0.75,
+                                         label=f"sets used ({len(used_b)})"))
+    ax.plot(p[:, 0], p[:, 1], "k.-", ms=2, lw=1, label="trajectory", zorder=4)
+    fs.legend_outside(ax)
+    return fig
 
 
-def _summary(rec, out: Path, path: str, figures: list[str]) -> str:  # noqa: ANN001
-    (robot, _model), = list(rec.models.items())[:1]
-    st, steps = rec.states(robot), rec.steps(robot)
-    res = check_recording(rec)
-    lines = [
-        f"# Report: {Path(path).name}",
-        "",
-        f"- experiment: `{rec.meta.get('experiment', '?')}`, seed {rec.meta.get('seed', '?')}, "
-        f"config hash `{rec.meta.get('config_hash', '?')}`",
-        f"- {len(st)} state samples, {len(steps)} controller steps, "
-        f"{sum(len(v) for v in rec.sets.values())} sets in {len(rec.sets)} families",
-        f"- modes: {steps['mode'].value_counts().to_dict() if len(steps) else {}}",
-        "",
-        "| certificate | verdict | margin | where | reason |",
-        "|---|---|---|---|---|",
-    ]
-    for c in res.certificates:
-        lines.append(
-            f"| {c.name} | {c.verdict.value} | {c.margin:.3g} | {c.where or ''} | {c.reason} |"
-        )
-    if res.problems:
-        lines += ["", "Problems:", *[f"- {p}" for p in res.problems]]
-    lines += ["", *[f"![{Path(f).stem}]({f})" for f in figures], ""]
-    md = out / "report.md"
-    md.write_text("\n".join(lines))
-    return str(md)
-
-
-_KIND_STYLE = {0: ("tab:blue", "-"), 1: ("tab:orange", ":"), 2: ("tab:green", "--")}
+_KIND_STYLE = {0: ("tab:blue", "-", 0.5, 0.6), 1: ("darkorange", "-", 1.3, 1.0),
+               2: ("tab:green", "--", 0.8, 0.9)}
 _KIND_NAME = {0: "scenario sequence", 1: "obstacle family", 2: "switching family"}
 
 
@@ -202,94 +199,226 @@ def _scenario_periods(rec, t_end: float) -> list[tuple[float, float, int]]:  # n
     return [p for p in out if p[1] > p[0]]
 
 
-def switching_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN001
-    """Seed 000 Figs. 3, 5, 6 for the switching scheme: path with the obstacles of every
-    scenario and the ellipsoids used (coloured by family kind), inputs, k(t) per family with
-    the scenario in force shaded, speed."""
-    import matplotlib.pyplot as plt
-
-    names = settheoretic_figures(rec, out, path)  # inputs and speed as for one scenario
-    ((robot, model),) = list(rec.models.items())[:1]
+def switching_path_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """Seed 000 Fig. 3 with switching scenarios: every scenario's obstacles (a box shared
+    by scenarios once), the ellipsoids used per family kind, the path coloured by the
+    scenario in force and the time of each change. Only the sets used are drawn."""
+    robot, model = _robot(rec)
     st, steps = rec.states(robot), rec.steps(robot)
     pidx = tuple(model.position_index)
-    px, py = (model.state_names[i] for i in pidx)
     world = rec.world
     kinds = _family_kinds(model)
     t_end = float(st["t"].max()) if len(st) else 0.0
-
-    fig, ax = plt.subplots(figsize=(6.6, 7.6))
-    lo, hi = world.lower, world.upper
-    ax.plot([lo[0], hi[0], hi[0], lo[0], lo[0]], [lo[1], lo[1], hi[1], hi[1], lo[1]], "k-", lw=1)
-    colors = ["tab:red", "tab:purple", "tab:brown", "tab:olive"]
-    for o in world.obstacles:
-        v = polygon_2d(o.H, o.g, world.lower, world.upper)
-        if v is None:
-            continue
-        v = np.vstack([v, v[:1]])
-        c = colors[list(world.scenarios).index(o.scenario) % 4]
-        ax.fill(v[:, 0], v[:, 1], color=c, alpha=0.18)
-        ax.plot(v[:, 0], v[:, 1], color=c, lw=1.2,
-                ls="-" if o.scenario == world.scenarios[0] else "--")
-        ax.text(*v[:-1].mean(axis=0), o.name, ha="center", va="center", fontsize=7, color=c)
-    used = {}
+    used: dict[str, set[int]] = {}
     for f, k in zip(steps["family"], steps["k"], strict=True):
         used.setdefault(f, set()).add(int(k))
-    seen = set()
+    by_kind: dict[int, list[np.ndarray]] = {}
     for fam, sets in rec.sets.items():
-        kc = kinds.get(fam, 0)
-        col, ls = _KIND_STYLE.get(kc, ("tab:gray", "-"))
-        for s in sets:
-            if s.index in used.get(fam, ()):
-                b = ellipse_2d(s.center, s.P, pidx, n=96)
-                lab = _KIND_NAME[kc] + " (used)" if kc not in seen else None
-                seen.add(kc)
-                ax.plot(b[:, 0], b[:, 1], color=col, ls=ls, lw=0.6, alpha=0.8, label=lab)
-    p = st[[px, py]].to_numpy()
+        chosen = [s for s in sets if s.index in used.get(fam, ())]
+        by_kind.setdefault(kinds.get(fam, 0), []).extend(_ellipses(chosen, pidx))
+    fig, ax, p = _map_axes(rec, f"{name}: path under time-varying obstacles",
+                           [b for v in by_kind.values() for b in v])
+    _draw_world(ax, world)
+    for kc in sorted(by_kind, key=lambda k: (k == 1, k)):  # obstacle family drawn on top
+        col, ls, lw, alpha = _KIND_STYLE.get(kc, ("tab:gray", "-", 0.5, 0.6))
+        ax.add_collection(LineCollection(
+            by_kind[kc], colors=col, linestyles=ls, lw=lw, alpha=alpha, zorder=2 + (kc == 1),
+            label=f"{_KIND_NAME.get(kc, 'family')} sets used ({len(by_kind[kc])})"))
     sc_at = np.zeros(len(st), dtype=int)
     for a, b, s_ in _scenario_periods(rec, t_end + 1):
         sc_at[(st["t"] >= a) & (st["t"] < b)] = s_
+    scen = list(world.scenarios)
     for s_ in sorted(set(sc_at)):
         m = sc_at == s_
-        ax.plot(np.where(m, p[:, 0], np.nan), np.where(m, p[:, 1], np.nan), ".-", ms=2, lw=1,
-                color=colors[list(world.scenarios).index(s_) % 4] if s_ in world.scenarios
-                else "k", label=f"path under O{s_}")
+        # each piece keeps the sample after it, so the path is drawn without gaps
+        m = m | np.r_[False, m[:-1]]
+        c = SCENARIO_COLORS[scen.index(s_) % 4] if s_ in scen else "k"
+        ax.plot(np.where(m, p[:, 0], np.nan), np.where(m, p[:, 1], np.nan), ".-", ms=2,
+                lw=1.2, color=c, label=f"path under O{s_}", zorder=4)
     sc = rec.scenarios()
-    for t in (sc["t"] if len(sc) else []):
-        if t > 0:
+    notes = []
+    for t, s_, prev in zip(sc["t"], sc["scenario"], sc["previous"], strict=True) if len(sc) \
+            else ():
+        if t > 0 and len(st):
             j = int(np.argmin(np.abs(st["t"].to_numpy() - t)))
-            ax.annotate(f"t={t:g} s", p[j], fontsize=7, xytext=(6, -10),
-                        textcoords="offset points")
-    ax.plot(*world.start[:2], "ko", ms=6, label="start")
-    ax.plot(*world.goal[:2], "k*", ms=12, label="goal")
-    ax.set_aspect("equal")
-    ax.set_xlabel(f"{px} [m]")
-    ax.set_ylabel(f"{py} [m]")
-    ax.set_title("path under time-varying obstacles (solid: O1 boxes, dashed: O2)")
-    ax.legend(loc="upper right", fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "fig_path.png", dpi=130)
-    plt.close(fig)
+            notes.append((f"t={t:g} s: O{prev}→O{s_}", p[j]))
+    fs.legend_outside(ax)
+    fs.place_labels(fig, ax, notes, avoid=p, step=10.0)
+    return fig
 
-    fig, ax = plt.subplots(figsize=(7.5, 3.4))
+
+def inputs_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """Seed 000 Fig. 5: each input against its recorded bounds."""
+    robot, model = _robot(rec)
+    inp = rec.inputs(robot)
+    names = model.input_names
+    fig, axes = fs.new_figure(len(names), 1, figsize=(7.6, 1.9 * len(names) + 0.6), sharex=True)
+    for a, nm in zip(np.atleast_1d(axes), names, strict=True):
+        a.step(inp["t"], inp[nm], where="post", lw=1, label=fs.symbol(nm), zorder=3)
+        a.step(inp["t"], inp[f"{nm}_lo"], "r--", where="post", lw=0.8, label="bounds")
+        a.step(inp["t"], inp[f"{nm}_hi"], "r--", where="post", lw=0.8, label="_nolegend_")
+        a.set_ylabel(fs.quantity(nm))
+        fs.legend_outside(a)
+    np.atleast_1d(axes)[-1].set_xlabel(fs.TIME)
+    fig.suptitle(f"{name}: inputs against their bounds", fontsize=10)
+    return fig
+
+
+def membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """Seed 000 Fig. 6: the set-membership index k(t) per family."""
+    robot, _ = _robot(rec)
+    steps = rec.steps(robot)
+    fig, ax = fs.new_figure(figsize=(7.6, 3))
+    for fam in sorted(set(steps["family"])) if len(steps) else []:
+        s = steps[steps["family"] == fam]
+        ax.plot(s["t"], s["k"], ".", ms=3, label=f"family {fam}" if fam else "(none)")
+    ax.set_xlabel(fs.TIME)
+    ax.set_ylabel("set index k(t) [-]")
+    ax.set_title(f"{name}: set-membership index k(t) = min {{k : z(t) ∈ T_k}}", fontsize=10)
+    fs.legend_outside(ax)
+    return fig
+
+
+def switching_membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """k(t) in the family in use, the periods of the later scenarios shaded."""
+    robot, model = _robot(rec)
+    st, steps = rec.states(robot), rec.steps(robot)
+    world = rec.world
+    kinds = _family_kinds(model)
+    t_end = float(st["t"].max()) if len(st) else 0.0
+    fig, ax = fs.new_figure(figsize=(8.4, 3.4))
+    shades = ["0.85", "0.72", "0.6"]
+    seen: set[int] = set()
     for a, b, s_ in _scenario_periods(rec, t_end):
         if s_ != world.scenarios[0]:
-            ax.axvspan(a, b, color="0.85", zorder=0)
-            ax.text(a, 0.98, f" O{s_}", transform=ax.get_xaxis_transform(), fontsize=8,
-                    va="top")
-    markers = {0: "s", 1: "^", 2: "o"}
-    for fam in sorted(set(steps["family"])):
+            ax.axvspan(a, b, color=shades[len(seen) % 3], zorder=0,
+                       label=f"O{s_} in force" if s_ not in seen else "_nolegend_")
+            seen.add(s_)
+    # colour = family kind (as on the map), marker = the family within its kind
+    markers, n_kind = ("s", "D", "v", "P", "X"), {}
+    for fam in sorted(set(steps["family"]), key=lambda f: (kinds.get(f, 0), f)):
         s_ = steps[steps["family"] == fam]
         kc = kinds.get(fam, 0)
-        ax.plot(s_["t"], s_["k"], markers.get(kc, "."), ms=3, ls="none",
+        j = n_kind[kc] = n_kind.get(kc, -1) + 1
+        ax.plot(s_["t"], s_["k"], markers[j % len(markers)], ms=3, ls="none",
+                color=_KIND_STYLE.get(kc, ("tab:gray",))[0],
                 label=f"{fam} ({_KIND_NAME.get(kc, '?')})" if fam else "(none)")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("k(t)")
-    ax.set_title("set-membership signal: k(t) in the family in use (shaded: O2 in force)")
-    ax.legend(fontsize=7, ncol=3)
-    fig.tight_layout()
-    fig.savefig(out / "fig_membership.png", dpi=130)
-    plt.close(fig)
-    return names
+    ax.set_xlabel(fs.TIME)
+    ax.set_ylabel("set index k(t) [-]")
+    ax.set_title(f"{name}: set-membership signal k(t) in the family in use", fontsize=10)
+    fs.legend_outside(ax)
+    return fig
+
+
+def speed_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """Seed 000 Fig. 4: speed and velocity components against the state bounds."""
+    robot, model = _robot(rec)
+    st = rec.states(robot)
+    fig, ax = fs.new_figure(figsize=(7.6, 2.9))
+    vel = [n for n in model.state_names if n.startswith("v")]
+    if vel:
+        ax.plot(st["t"], np.sqrt(sum(st[n] ** 2 for n in vel)), "k", lw=1.2,
+                label="speed " + r"$\|v\|$")
+        for n in vel:
+            ax.plot(st["t"], st[n], lw=0.7, label=fs.symbol(n))
+    bounds = {n: b for n, b in _component_bounds(model).items() if n in vel}
+    groups: dict[tuple[float, float], list[str]] = {}
+    for n, b in bounds.items():
+        groups.setdefault(b, []).append(n)
+    for (lo, hi), ns in groups.items():
+        syms = ", ".join(fs.symbol(n) for n in ns)
+        lab = (f"bound on {syms}: ±{hi:g} m/s" if math.isclose(lo, -hi)
+               else f"bounds on {syms}: [{lo:g}, {hi:g}] m/s")
+        for j, y in enumerate(v for v in (lo, hi) if math.isfinite(v)):
+            ax.axhline(y, color="r", ls="--", lw=0.8, label=lab if j == 0 else "_nolegend_")
+    lims = [y for b in bounds.values() for y in b if math.isfinite(y)]
+    if lims and vel:  # the bounds inside the frame, not on its edge
+        data = st[vel].to_numpy(dtype=float)
+        lo, hi = min(min(lims), np.nanmin(data)), max(max(lims), np.nanmax(data))
+        ax.set_ylim(lo - 0.08 * (hi - lo), hi + 0.08 * (hi - lo))
+    ax.set_xlabel(fs.TIME)
+    ax.set_ylabel("speed, velocity [m/s]")
+    ax.set_title(f"{name}: speed and velocity against the state bounds", fontsize=10)
+    fs.legend_outside(ax)
+    return fig
+
+
+def settheoretic_figures(rec, name: str) -> dict[str, Figure]:  # noqa: ANN001
+    """Seed 000 Figs. 3-6: path with obstacles and ellipsoids, inputs, k(t), speed."""
+    return {
+        "fig_path.png": path_figure(rec, name),
+        "fig_inputs.png": inputs_figure(rec, name),
+        "fig_membership.png": membership_figure(rec, name),
+        "fig_speed.png": speed_figure(rec, name),
+    }
+
+
+def switching_figures(rec, name: str) -> dict[str, Figure]:  # noqa: ANN001
+    """Seed 000 Figs. 3-6 for the switching scheme: path with the obstacles of every
+    scenario and the ellipsoids used (coloured by family kind), inputs, k(t) per family with
+    the later scenarios shaded, speed."""
+    return {
+        "fig_path.png": switching_path_figure(rec, name),
+        "fig_inputs.png": inputs_figure(rec, name),
+        "fig_membership.png": switching_membership_figure(rec, name),
+        "fig_speed.png": speed_figure(rec, name),
+    }
+
+
+# --------------------------------------------------------------------------- report.md
+
+
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """``1 family``, ``2 families``, ``0 sets``."""
+    if n == 1:
+        return f"{n} {word}"
+    if many is None:
+        many = word[:-1] + "ies" if word.endswith("y") and word[-2:-1] not in "aeiou" \
+            else word + "s"
+    return f"{n:,} {many}"
+
+
+def _margin(m: float) -> str:
+    return f"{m:.3g}" if m is not None and math.isfinite(m) else "—"
+
+
+def _cell(s: object) -> str:
+    return str(s or "").replace("|", "\\|").replace("\n", " ")
+
+
+def _summary(rec, out: Path, path: str, figures: list[str]) -> str:  # noqa: ANN001
+    robot, _model = _robot(rec)
+    st, steps = rec.states(robot), rec.steps(robot)
+    res = check_recording(rec)
+    n_sets = sum(len(v) for v in rec.sets.values())
+    counts = [plural(len(st), "state sample"), plural(len(steps), "controller step")]
+    if n_sets:
+        counts.append(f"{plural(n_sets, 'set')} in {plural(len(rec.sets), 'family')}")
+    lines = [
+        f"# Report: {Path(path).name}",
+        "",
+        f"- experiment: `{rec.meta.get('experiment', '?')}`, seed {rec.meta.get('seed', '?')}, "
+        f"config hash `{rec.meta.get('config_hash', '?')}`",
+        "- " + ", ".join(counts),
+    ]
+    if len(steps):
+        modes = steps["mode"].value_counts()
+        lines.append("- modes: " + ", ".join(f"{_cell(m) or '(none)'} {int(n)}"
+                                             for m, n in modes.items()))
+    lines += [
+        "",
+        "| certificate | verdict | margin | where | reason |",
+        "|---|---|---|---|---|",
+    ]
+    for c in res.certificates:
+        lines.append(f"| {c.name} | {c.verdict.value} | {_margin(c.margin)} | {_cell(c.where)} "
+                     f"| {_cell(c.reason)} |")
+    if res.problems:
+        lines += ["", "Problems:", *[f"- {p}" for p in res.problems]]
+    lines += ["", *[f"![{Path(f).stem}]({f})" for f in figures], ""]
+    md = out / "report.md"
+    md.write_text("\n".join(lines))
+    return str(md)
 
 
 FIGURES["settheoretic-lti"] = settheoretic_figures

@@ -1,12 +1,16 @@
 """Figures of a visual-predictive-control recording (seed 001, Fig. 5), from the data only.
 
-- ``fig_vpc_map.png``: the robot path (plain), the predicted path at a few iterations
-  (dashed), the obstacle (plain circle) and its safety circle (dotted), the landmark (red
-  points), the goal camera pose (red triangle) — Fig. 5a/c/e;
+- ``fig_vpc_map.png``: the robot path, the predicted path at a few iterations (dashed,
+  one legend entry each), the obstacle (plain circle) and its safety circle (dotted), the
+  landmark (red points), the goal camera pose (red triangle) — Fig. 5a/c/e;
 - ``fig_vpc_features.png``: feature trajectories in the image plane, initial (green),
   final (red) and desired (blue) features — Fig. 5b/d/f;
-- ``fig_vpc_signals.png``: feature error, terminal and clearance margins, N_m, solve time;
+- ``fig_vpc_signals.png``: feature error, terminal margin (only when the recording says a
+  terminal constraint was imposed), clearance margin, N_m, solve time;
 - ``fig_vpc_inputs.png``: inputs against the tight bounds.
+
+Each is built by a function returning a `matplotlib.figure.Figure`; `vpc_figures` returns
+them by file name (`oatrace.analysis.report.write_report` saves them).
 """
 
 from __future__ import annotations
@@ -14,6 +18,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
+
+from oatrace.analysis import _figstyle as fs
+
+_PRED_COLORS = ("tab:blue", "tab:purple", "tab:brown", "tab:cyan", "tab:pink", "tab:olive")
 
 
 def _sampled(states: np.ndarray, inputs: np.ndarray, T: float, n: int = 12) -> np.ndarray:
@@ -27,92 +36,153 @@ def _sampled(states: np.ndarray, inputs: np.ndarray, T: float, n: int = 12) -> n
     return np.vstack(pts)
 
 
-def vpc_figures(rec, out: Path, path: str) -> list[str]:  # noqa: ANN001
-    import matplotlib.pyplot as plt
-
+def _robot(rec):  # noqa: ANN001, ANN202
     ((robot, model),) = list(rec.models.items())[:1]
-    st, inp, steps = rec.states(robot), rec.inputs(robot), rec.steps(robot)
+    return robot, model
+
+
+def _flag(model, key: str) -> bool | None:  # noqa: ANN001
+    """A 0/1 controller flag of the recording (None when not recorded)."""
+    v = (model.extra or {}).get(key)
+    return None if v is None or np.size(v) == 0 else bool(np.ravel(v)[0])
+
+
+def map_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """Fig. 5a/c/e: path, predicted paths, obstacle and safety circle, landmark, goal."""
+    robot, model = _robot(rec)
+    st = rec.states(robot)
     x = model.extra
-    name = rec.meta.get("experiment", Path(path).stem)
-    t_circ = np.linspace(0, 2 * np.pi, 200)
-
-    fig, ax = plt.subplots(figsize=(8, 4.8))
     world = rec.world
-    for d in world.discs if world is not None else ():
-        c = np.asarray(d.center)
-        ax.plot(c[0] + d.radius * np.cos(t_circ), c[1] + d.radius * np.sin(t_circ), "g-", lw=1.5)
-        ax.plot(c[0] + d.safety_radius * np.cos(t_circ), c[1] + d.safety_radius * np.sin(t_circ),
-                "g:", lw=1.2)
+    t_circ = np.linspace(0, 2 * np.pi, 200)
+    discs = list(world.discs) if world is not None else []
     lm = np.asarray(x["landmark"]).reshape(-1, 3)
-    ax.plot(lm[:, 0], lm[:, 1], "r.", ms=8, label="landmark")
     g = np.asarray(x["goal.camera"]).ravel()
+    msgs = getattr(rec, "prediction_messages", None)
+    if msgs is None:  # a reader from before `Recording.predictions()` became a frame
+        msgs = rec.predictions
+    preds = msgs.get(robot, ())
+    pick = sorted({0, min(20, len(preds) - 1), min(29, len(preds) - 1), len(preds) - 1}) \
+        if preds else []
+    paths = {i: _sampled(np.asarray(preds[i].states), np.asarray(preds[i].inputs), model.dt)
+             for i in pick}
+    circles = [np.c_[d.center[0] + r * np.cos(t_circ), d.center[1] + r * np.sin(t_circ)]
+               for d in discs for r in (d.radius, d.safety_radius)]
+    lo, hi = fs.extent([st[["x", "y"]].to_numpy(), lm[:, :2], g[None, :2], *circles,
+                        *paths.values()])
+    fig, ax = fs.new_figure(figsize=fs.map_figsize(lo, hi, width=6.0, legend=2.6))
+    fs.fit_map(ax, lo, hi, margin=0.05)
+    for j, d in enumerate(discs):
+        c = np.asarray(d.center)
+        ax.plot(c[0] + d.radius * np.cos(t_circ), c[1] + d.radius * np.sin(t_circ), "g-",
+                lw=1.5, label=f"obstacle (r = {d.radius:g} m)" if j == 0 else "_nolegend_")
+        ax.plot(c[0] + d.safety_radius * np.cos(t_circ),
+                c[1] + d.safety_radius * np.sin(t_circ), "g:", lw=1.2,
+                label=(rf"safety circle ($\delta_c$ = {d.safety_radius:g} m)" if j == 0
+                       else "_nolegend_"))
+    ax.plot(lm[:, 0], lm[:, 1], "r.", ms=8, label="landmark points")
     ax.plot(g[0], g[1], marker=(3, 0, np.degrees(g[2]) - 90), color="r", ms=12, ls="",
-            label="goal camera")
+            label="goal camera pose")
     ax.plot(st["x"], st["y"], color="tab:orange", lw=1.8, label="robot path")
-    preds = rec.predictions.get(robot, ())
-    if preds:
-        pick = sorted({0, min(20, len(preds) - 1), min(29, len(preds) - 1), len(preds) - 1})
-        for i in pick:
-            P = _sampled(np.asarray(preds[i].states), np.asarray(preds[i].inputs), model.dt)
-            ax.plot(P[:, 0], P[:, 1], "--", color="tab:orange", lw=0.9, alpha=0.8)
-            ax.text(P[-1, 0], P[-1, 1], f"it {i}", fontsize=7)
+    for j, (i, P) in enumerate(paths.items()):
+        c = _PRED_COLORS[j % len(_PRED_COLORS)]
+        length = float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1)))
+        ax.plot(P[:, 0], P[:, 1], "--", color=c, lw=1.0, alpha=0.9,
+                label=f"predicted path, it {i} (t = {preds[i].t_ns / 1e9:g} s, "
+                      + (f"{length:.2g} m long)" if length >= 1e-3 else "< 1 mm long)"))
+        ax.plot(P[0, 0], P[0, 1], "o", color=c, ms=3.5, label="_nolegend_")
+    ax.plot(st["x"].iloc[0], st["y"].iloc[0], "s", color="k", ms=5, label="robot (start)")
     ax.plot(st["x"].iloc[-1], st["y"].iloc[-1], "o", color="navy", ms=7, label="robot (end)")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(f"{name}: path, predicted paths (dashed), obstacle and safety circle")
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(out / "fig_vpc_map.png", dpi=130)
-    plt.close(fig)
+    ax.set_xlabel(fs.quantity("x"))
+    ax.set_ylabel(fs.quantity("y"))
+    ax.set_title(f"{name}: path, predicted paths, obstacle and safety circle", fontsize=10)
+    fs.legend_outside(ax)
+    return fig
 
+
+def features_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """Fig. 5b/d/f: the image-plane feature trajectories (normalised coordinates)."""
+    robot, model = _robot(rec)
     feat = rec.features(robot)
-    nv = len(lm)
-    fig, ax = plt.subplots(figsize=(5.2, 5))
+    nv = len(np.asarray(model.extra["landmark"]).reshape(-1, 3))
+    fig, ax = fs.new_figure(figsize=(6.4, 4.8))
     for j in range(nv):
         X, Y = feat[f"X{j + 1}"].to_numpy(), feat[f"Y{j + 1}"].to_numpy()
-        ax.plot(Y, X, "-", color="tab:gray", lw=0.8)
-        ax.plot(Y[0], X[0], "o", color="tab:green", label="initial" if j == 0 else None)
-        ax.plot(Y[-1], X[-1], "o", color="tab:red", label="final" if j == 0 else None)
+        ax.plot(Y, X, "-", color="tab:gray", lw=0.8,
+                label="feature trajectory" if j == 0 else "_nolegend_")
+        ax.plot(Y[0], X[0], "o", color="tab:green", label="initial" if j == 0 else "_nolegend_")
+        ax.plot(Y[-1], X[-1], "o", color="tab:red", label="final" if j == 0 else "_nolegend_")
         ax.plot(feat[f"Y{j + 1}_des"].iloc[0], feat[f"X{j + 1}_des"].iloc[0], "o", mfc="none",
-                color="tab:blue", ms=9, label="desired" if j == 0 else None)
-    ax.set_xlabel("Y (image, right)")
-    ax.set_ylabel("X (image, up)")
-    ax.set_title("visual features")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig_vpc_features.png", dpi=130)
-    plt.close(fig)
+                color="tab:blue", ms=9, label="desired S*" if j == 0 else "_nolegend_")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("Y (image, right) [-]")
+    ax.set_ylabel("X (image, up) [-]")
+    ax.set_title(f"{name}: visual features (normalised image coordinates)", fontsize=10)
+    fs.legend_outside(ax)
+    return fig
 
-    rows = [(c, lbl) for c, lbl in (("feature_error", "||S - S*||"),
-                                    ("terminal_margin", "delta_tc - ||S^(k+N_p) - S*||"),
-                                    ("clearance_margin", "clearance - delta_c [m]"),
-                                    ("N_m", "N_m"), ("solve_time_s", "solve time [s]"))
-            if c in steps.columns]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(7, 1.9 * len(rows)), sharex=True)
-    for a, (c, lbl) in zip(np.atleast_1d(axes), rows, strict=True):
-        a.plot(steps["t"], steps[c], lw=1)
-        a.set_ylabel(lbl, fontsize=7)
+
+def signals_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """Feature error, terminal and clearance margins against 0, N_m, solve time."""
+    robot, model = _robot(rec)
+    steps = rec.steps(robot)
+    terminal = _flag(model, "controller.terminal")
+    rows = [
+        ("feature_error", "feature error", r"$\|S - S^*\|$ [-]"),
+        ("terminal_margin", "terminal-constraint margin (8)",
+         r"$\delta_{tc} - \|S_{k+N_p} - S^*\|$ [-]"),
+        ("clearance_margin", "obstacle clearance margin", r"clearance $- \delta_c$ [m]"),
+        ("N_m", "merged moves", r"$N_m$ [-]"),
+        ("solve_time_s", "solver time", "solve time [s]"),
+    ]
+    rows = [r for r in rows if r[0] in steps.columns
+            and not (r[0] == "terminal_margin" and terminal is False)]
+    fig, axes = fs.new_figure(len(rows), 1, figsize=(7.6, 1.75 * len(rows) + 0.7), sharex=True)
+    for a, (c, title, lbl) in zip(np.atleast_1d(axes), rows, strict=True):
+        y = steps[c].to_numpy(dtype=float)
+        if c == "N_m":
+            a.step(steps["t"], y, where="post", lw=1)
+            fs.integer_axis(a, y)
+        else:
+            a.plot(steps["t"], y, lw=1, label=title if c.endswith("margin") else "_nolegend_")
         if c.endswith("margin"):
-            a.axhline(0, color="r", lw=0.6)
-    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
-    fig.suptitle(f"{name}: error, margins, merged moves, solver time")
-    fig.tight_layout()
-    fig.savefig(out / "fig_vpc_signals.png", dpi=130)
-    plt.close(fig)
-
-    fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
-    for a, nm in zip(axes, model.input_names, strict=True):
-        a.step(inp["t"], inp[nm], where="post", lw=1)
-        a.plot(inp["t"], inp[f"{nm}_lo"], "r--", lw=0.7)
-        a.plot(inp["t"], inp[f"{nm}_hi"], "r--", lw=0.7)
-        a.set_ylabel(nm)
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle("applied inputs against the tight bounds")
-    fig.tight_layout()
-    fig.savefig(out / "fig_vpc_inputs.png", dpi=130)
-    plt.close(fig)
-    return ["fig_vpc_map.png", "fig_vpc_features.png", "fig_vpc_signals.png", "fig_vpc_inputs.png"]
+            a.axhline(0, color="r", lw=0.7, label="limit (margin ≥ 0)")
+            a.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3), useMathText=True)
+            fs.legend_outside(a)
+        a.set_title(title, fontsize=8, loc="left")
+        a.set_ylabel(lbl, fontsize=8)
+    np.atleast_1d(axes)[-1].set_xlabel(fs.TIME)
+    sub = "" if terminal is not False else \
+        "\n(no terminal constraint in this configuration: its margin is not drawn)"
+    fig.suptitle(f"{name}: error, margins, merged moves, solver time{sub}", fontsize=10)
+    return fig
 
 
-__all__ = ["vpc_figures"]
+def inputs_figure(rec, name: str) -> Figure:  # noqa: ANN001
+    """Applied inputs against the per-step tight bounds."""
+    robot, model = _robot(rec)
+    inp = rec.inputs(robot)
+    names = model.input_names
+    fig, axes = fs.new_figure(len(names), 1, figsize=(7.6, 1.9 * len(names) + 0.6), sharex=True)
+    for a, nm in zip(np.atleast_1d(axes), names, strict=True):
+        a.step(inp["t"], inp[nm], where="post", lw=1, label=fs.symbol(nm), zorder=3)
+        a.step(inp["t"], inp[f"{nm}_lo"], "r--", where="post", lw=0.7, label="tight bounds")
+        a.step(inp["t"], inp[f"{nm}_hi"], "r--", where="post", lw=0.7, label="_nolegend_")
+        a.set_ylabel(fs.quantity(nm))
+        fs.legend_outside(a)
+    np.atleast_1d(axes)[-1].set_xlabel(fs.TIME)
+    fig.suptitle(f"{name}: applied inputs against the tight bounds", fontsize=10)
+    return fig
+
+
+def vpc_figures(rec, name: str | None = None) -> dict[str, Figure]:  # noqa: ANN001
+    """The four VPC figures by PNG file name."""
+    name = name or rec.meta.get("experiment", Path(str(rec.path or "")).stem)
+    return {
+        "fig_vpc_map.png": map_figure(rec, name),
+        "fig_vpc_features.png": features_figure(rec, name),
+        "fig_vpc_signals.png": signals_figure(rec, name),
+        "fig_vpc_inputs.png": inputs_figure(rec, name),
+    }
+
+
+__all__ = ["features_figure", "inputs_figure", "map_figure", "signals_figure", "vpc_figures"]

@@ -27,6 +27,7 @@ def main() -> None:
         experiment=m["experiment"] + "-tampered", seed=int(m["seed"]),
         config_toml=src.config_toml or "", config_hash=m["config_hash"],
         description="lti-single with states at t=40..41 s moved 4 m in +y (must fail)",
+        extra={k: v for k, v in m.items() if k == "controller" or k.startswith("grid.")},
     )
     with McapRecorder(str(HERE / "lti-single-tampered.mcap")) as rec:
         rec.open(meta)

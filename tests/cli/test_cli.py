@@ -102,14 +102,44 @@ def test_run_small_end_to_end(tmp_path, monkeypatch, small_cfg):
     assert out.exists() and "holds" in r.output
 
 
-def test_reproduce_the_reference_recording_gives_identical_data(tmp_path):
+@pytest.mark.parametrize("name", ["lti-single", "franze2015-lti", "vpc2020-omega1"])
+def test_reproduce_re_runs_the_recorded_design(tmp_path, name):
+    """Default reproduce: the online loop on the design stored in the file — the same data
+    on any machine (identical, or within the stated tolerance), never a redesign."""
     pytest.importorskip("cvxpy")
     out = tmp_path / "repro.mcap"
-    r = runner.invoke(
-        app, ["reproduce", str(ROOT / "recordings/lti-single.mcap"), "--out", str(out)]
-    )
+    r = runner.invoke(app, ["reproduce", str(ROOT / f"recordings/{name}.mcap"), "--out", str(out)])
     assert r.exit_code == 0, r.output
-    assert "identical data" in r.output
+    assert "online loop on the recorded design" in r.output
+    assert "identical data" in r.output or "same data within atol" in r.output
+
+
+def test_reproduce_names_the_first_divergence(tmp_path):
+    """A recording whose states were moved cannot be reproduced: exit 1, divergence named."""
+    pytest.importorskip("cvxpy")
+    r = runner.invoke(app, ["reproduce", str(ROOT / "recordings/lti-single-tampered.mcap"),
+                            "--out", str(tmp_path / "r.mcap")])
+    assert r.exit_code == 1, r.output
+    assert "first divergence: /robot/robot0/state" in r.output and "t=40" in r.output
+
+
+def test_reproduce_refuses_a_damaged_file_before_re_running(tmp_path):
+    cut = tmp_path / "cut.mcap"
+    data = (ROOT / "recordings/lti-single.mcap").read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    r = runner.invoke(app, ["reproduce", str(cut), "--out", str(tmp_path / "r.mcap")])
+    assert r.exit_code == 2
+    assert not (tmp_path / "r.mcap").exists()
+
+
+def test_reproduce_redesign_compares_as_a_design(tmp_path):
+    pytest.importorskip("cvxpy")
+    r = runner.invoke(app, ["reproduce", str(ROOT / "recordings/lti-single.mcap"), "--redesign",
+                            "--out", str(tmp_path / "r.mcap")])
+    assert r.exit_code == 0, r.output
+    assert "offline design recomputed" in r.output
+    assert "verdicts: " in r.output and "all unchanged" in r.output
+    assert "same design within tolerance" in r.output
 
 
 def test_diff_finds_the_tampered_states():

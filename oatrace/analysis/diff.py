@@ -6,6 +6,7 @@ identical recorded data otherwise (SPEC §3).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,7 +78,63 @@ def diff_recordings(a: object, b: object) -> list[Difference]:
         d = _frame_diff(topic, ta[topic], tb[topic])
         if d is not None:
             out.append(d)
+    pa, pb = getattr(a, "plan_frames", {}), getattr(b, "plan_frames", {})
+    for robot in sorted(set(pa) | set(pb)):  # the steps' matrix decisions (plans())
+        where = f"/controller/{robot}/step (plans)"
+        if robot not in pa or robot not in pb:
+            out.append(Difference(where, "present in only one recording"))
+            continue
+        d = _frame_diff(where, pa[robot], pb[robot])
+        if d is not None:
+            out.append(d)
     out += _sets_diff(a.sets, b.sets)  # type: ignore[attr-defined]
     if (a.config_toml or "") != (b.config_toml or ""):  # type: ignore[attr-defined]
         out.append(Difference("config.toml", "the experiment configs differ"))
     return out
+
+
+_SAMPLE_TOPIC = re.compile(r"^/robot/[^/]+/(state|input)$")
+
+
+def _first_row_diff(a: pd.DataFrame, b: pd.DataFrame) -> int | None:
+    """Index of the first row whose values differ (NaN equals NaN); None when equal."""
+    n = min(len(a), len(b))
+    if list(a.columns) != list(b.columns):
+        return 0 if max(len(a), len(b)) else None
+    bad = np.zeros(n, dtype=bool)
+    for c in a.columns:
+        x, y = a[c].to_numpy()[:n], b[c].to_numpy()[:n]
+        if x.dtype.kind in "fc" and y.dtype.kind in "fc":
+            bad |= ~((x == y) | (np.isnan(x) & np.isnan(y)))
+        else:
+            bad |= x != y
+    if np.any(bad):
+        return int(np.argmax(bad))
+    return n if len(a) != len(b) else None
+
+
+def first_divergence(a: object, b: object) -> float | None:
+    """Time [s] of the first state or input sample (any robot) that differs; None if none.
+
+    Rows are compared in order; a row present in only one recording (one run is longer)
+    counts as a difference at its time. Differences elsewhere (steps, sets, config) do not
+    count: this is where the two trajectories part.
+    """
+    ta, tb = a.topics, b.topics  # type: ignore[attr-defined]
+    times: list[float] = []
+    for topic in sorted(set(ta) | set(tb)):
+        if not _SAMPLE_TOPIC.match(topic):
+            continue
+        fa, fb = ta.get(topic), tb.get(topic)
+        if fa is None or fb is None:
+            f = fa if fa is not None else fb
+            if f is not None and len(f):
+                times.append(float(f["t"].iloc[0]))
+            continue
+        i = _first_row_diff(fa, fb)
+        if i is None:
+            continue
+        ts = [float(f["t"].iloc[i]) for f in (fa, fb) if i < len(f) and "t" in f.columns]
+        if ts:
+            times.append(min(ts))
+    return min(times) if times else None

@@ -11,10 +11,10 @@ import dataclasses
 from pathlib import Path
 
 import pytest
-from tests.analysis._scene import of_type, rec, run
 
 from oatrace.analysis.certificates import SUITES, Verdict, completeness
 from oatrace.trace import ControllerStep, Event, Input, State
+from tests.analysis._scene import of_type, rec, run
 
 ROOT = Path(__file__).resolve().parents[2]
 GRID = {"grid.dt_ns": "500000000", "grid.first_step": "0", "grid.robots": "r0",

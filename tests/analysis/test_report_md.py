@@ -37,10 +37,18 @@ def test_report_md_is_clean(tmp_path, stem):
     assert not re.search(r"\b0 sets\b|\b0 famil", md), md
     for row in _table_rows(md):  # 5 cells: a `|` inside a reason is escaped
         assert len(re.findall(r"(?<!\\)\|", row)) == 6, row
+    import oatrace
+
+    rec = oatrace.load(str(ROOT / "recordings" / f"{stem}.mcap"))
+    n_st, n_steps = len(rec.states()), len(rec.steps())
+    modes = rec.steps()["mode"].value_counts()
+    mode_line = ", ".join(f"{m} {n}" for m, n in modes.items())
     if stem == "lti-single":
-        assert "- 284 state samples, 283 controller steps, 398 sets in 1 family\n" in md
-        assert "- modes: online_qp 162, local_gain 121\n" in md
+        n_sets = sum(len(v) for v in rec.sets.values())
+        assert f"- {n_st} state samples, {n_steps} controller steps, {n_sets} sets in 1 family\n" \
+            in md, md
+        assert f"- modes: {mode_line}\n" in md, md
     else:
-        assert "- 141 state samples, 140 controller steps\n" in md  # no sets: not mentioned
-        assert "- modes: nmpc 140\n" in md
+        assert f"- {n_st} state samples, {n_steps} controller steps\n" in md  # no sets
+        assert f"- modes: {mode_line}\n" in md
         assert "| vpc_terminal_constraint | inconclusive | — |" in md

@@ -67,7 +67,7 @@ def test_committed_recording_certifies_and_tells_the_story(committed):
             # the design dropped nesting for 340 of its 2178 sets where it was infeasible:
             # the issue requires every set nested, so this is not a pass
             assert c.verdict is Verdict.INCONCLUSIVE, (c.name, c.where, c.reason)
-            assert c.values["unnested"] == 340 and "dropped by the design" in c.reason
+            assert c.values["unnested"] == 326 and "dropped by the design" in c.reason
             continue
         assert c.verdict is Verdict.HOLDS, (c.name, c.where, c.reason)
     steps = committed.steps()

@@ -7,7 +7,7 @@ import pytest
 
 from oatrace.analysis.certificates import Verdict, membership_claims, membership_successor, uub
 from oatrace.record.reader import ProblemKind, ReadProblem
-from oatrace.trace import ControllerStep, State
+from oatrace.trace import ControllerStep, EllipsoidSet, State
 from tests.analysis import _scene as S
 
 
@@ -106,10 +106,16 @@ def test_uub_reports_entry_time_and_ultimate_bound(base):
     z = np.array([m.z for m in S.of_type(base, State)])
     t = np.array([m.t_ns for m in S.of_type(base, State)]) / 1e9
     e = np.searchsorted(t, c.values["entry_time_s"])
-    bound = np.max(np.linalg.norm(z[e:, :2] - S.GOAL[:2], axis=1))
-    assert c.values["ultimate_bound_m"] == pytest.approx(bound)
-    assert c.evidence.attrs["ultimate_bound_m"] == pytest.approx(bound)
-    assert f"{bound:.4g} m" in c.reason
+    observed = np.max(np.linalg.norm(z[e:, :2] - S.GOAL[:2], axis=1))
+    assert c.values["observed_max_m"] == pytest.approx(observed)
+    # the bound T_0 certifies: its position projection's extent around the goal
+    t0 = next(m for m in base if isinstance(m, EllipsoidSet) and m.index == 0)
+    certified = np.linalg.norm(t0.center[:2] - S.GOAL[:2]) + np.sqrt(
+        np.linalg.eigvalsh(t0.P[:2, :2]).max())
+    assert c.values["ultimate_bound_m"] == pytest.approx(certified)
+    assert c.evidence.attrs["ultimate_bound_m"] == pytest.approx(certified)
+    assert certified >= observed
+    assert "bound certified by" in c.reason and "largest distance observed" in c.reason
 
 
 def test_run_ended_before_reaching_t0_is_violated(sets):

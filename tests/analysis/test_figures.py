@@ -121,8 +121,10 @@ def test_map_labels_do_not_collide_and_the_map_is_fitted(report):
 
 def test_a_shared_obstacle_is_labelled_once(report):
     stem, _, figs, _ = report
-    if stem != "franze2015-lti":
-        pytest.skip("only franze2015-lti has a box shared by two scenarios")
+    if stem != "franze2015-lti":  # no box shared by two scenarios: no merged label
+        map_fig = figs.get("fig_path.png") or figs["fig_vpc_map.png"]
+        assert not any(" = " in t.get_text() for t in map_fig.axes[0].texts)
+        return
     texts = [t.get_text() for t in figs["fig_path.png"].axes[0].texts]
     assert "Ob1_2 = Ob2_2" in texts
     assert not {"Ob1_2", "Ob2_2"} & set(texts)
@@ -145,8 +147,9 @@ def test_bounds_are_drawn(report):
 
 def test_vpc_signals_integer_axis_and_terminal_panel(report):
     stem, rec, figs, _ = report
-    if not stem.startswith("vpc"):
-        pytest.skip("VPC only")
+    if not stem.startswith("vpc"):  # the VPC signal panels belong to VPC reports only
+        assert "fig_vpc_signals.png" not in figs
+        return
     axes = figs["fig_vpc_signals.png"].axes
     (nm,) = [a for a in axes if a.get_ylabel().startswith("$N_m$")]
     top = float(rec.steps()["N_m"].max())

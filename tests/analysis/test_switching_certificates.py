@@ -76,10 +76,12 @@ def test_committed_recording_certifies_and_tells_the_story(committed):
     at = steps[steps["t"] == t_sw].iloc[0]
     # at the switch the old sequence is kept (curr = prec = 1) ...
     assert at["family"] == "scenario1" and int(at["scenario"]) == 1
-    # ... then a switching family, then the new scenario's sequence, all under O2
+    # ... then a switching or obstacle family, then the new scenario's sequence, under O2
     fams = steps[(steps["t"] > t_sw) & (steps["t"] < float(sc["t"].iloc[2]))]["family"].tolist()
     runs = [f for i, f in enumerate(fams) if i == 0 or fams[i - 1] != f]
-    assert "switch2_1" in runs and runs.index("switch2_1") < runs.index("scenario2")
+    # (this design goes T^1 -> obstacle family of Ob2_1 -> T^2; see the README)
+    via = next(f for f in runs if f.startswith(("switch2_", "obstacle2_")))
+    assert runs.index(via) < runs.index("scenario2"), runs
 
 
 def test_run_of_the_committed_design_certifies(run_msgs):
@@ -113,7 +115,7 @@ def test_family_transition_not_the_rule(run_msgs):
     c = family_transitions(_rec(src, bad))
     assert c.verdict is Verdict.VIOLATED and "Steps 1-10" in c.reason
     # stay in the obstacle family although the state is in a switching family (Step 7)
-    sw = next(m for m in steps if m.family.startswith("switch"))
+    sw = next(m for m in steps if m.family.startswith("switch") or m.family == "scenario2")
     bad = _replace(msgs, lambda m: m is sw, family="obstacle2_1")
     assert family_transitions(_rec(src, bad)).verdict is Verdict.VIOLATED
 

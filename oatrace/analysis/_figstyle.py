@@ -176,3 +176,28 @@ __all__ = [
     "legend_outside", "map_figsize", "new_figure", "place_labels", "quantity", "save",
     "symbol",
 ]
+
+
+def first_robot(rec: Any) -> tuple[str, Any]:
+    """(robot id, ModelInfo) of the recording's first robot."""
+    ((robot, model),) = list(rec.models.items())[:1]
+    return robot, model
+
+
+def inputs_figure(rec: Any, title: str, *, bound_label: str = "bounds",
+                  lw: float = 0.8) -> Figure:
+    """One panel per input: the applied input (steps) against its recorded bounds."""
+    robot, model = first_robot(rec)
+    inp = rec.inputs(robot)
+    names = model.input_names
+    fig, axes = new_figure(len(names), 1, figsize=(7.6, 1.9 * len(names) + 0.6), sharex=True)
+    for a, nm in zip(np.atleast_1d(axes), names, strict=True):
+        a.step(inp["t"], inp[nm], where="post", lw=1, label=symbol(nm), zorder=3)
+        a.step(inp["t"], inp[f"{nm}_lo"], "r--", where="post", lw=lw, label=bound_label)
+        a.step(inp["t"], inp[f"{nm}_hi"], "r--", where="post", lw=lw, label="_nolegend_")
+        a.set_ylabel(quantity(nm))
+        legend_outside(a)
+    np.atleast_1d(axes)[-1].set_xlabel(TIME)
+    fig.suptitle(title, fontsize=10)
+    return fig
+

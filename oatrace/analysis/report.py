@@ -60,11 +60,6 @@ def write_report(path: str, out_dir: str) -> str:
 # --------------------------------------------------------------------------- helpers
 
 
-def _robot(rec):  # noqa: ANN001, ANN202
-    ((robot, model),) = list(rec.models.items())[:1]
-    return robot, model
-
-
 def _obstacle_groups(world) -> list[tuple[np.ndarray, list[str], list[int]]]:  # noqa: ANN001
     """Obstacles with the same geometry (a box shared by several scenarios) drawn once:
     (vertices (v, 2), names, scenarios)."""
@@ -114,7 +109,7 @@ def _ellipses(sets, pidx) -> list[np.ndarray]:  # noqa: ANN001
 
 def _map_axes(rec, title: str, extra: list[np.ndarray]):  # noqa: ANN001, ANN202
     """Figure and axes of a map sized to the environment, the path and ``extra`` points."""
-    robot, model = _robot(rec)
+    robot, model = fs.first_robot(rec)
     st = rec.states(robot)
     px, py = (model.state_names[i] for i in model.position_index)
     pts = [st[[px, py]].to_numpy(), *extra]
@@ -151,7 +146,7 @@ def _component_bounds(model) -> dict[str, tuple[float, float]]:  # noqa: ANN001
 
 def path_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """Seed 000 Fig. 3: environment, obstacle, every ellipsoid (used in blue), the path."""
-    robot, model = _robot(rec)
+    robot, model = fs.first_robot(rec)
     steps = rec.steps(robot)
     pidx = tuple(model.position_index)
     used = set(zip(steps["family"], steps["k"], strict=True)) if len(steps) else set()
@@ -203,7 +198,7 @@ def switching_path_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """Seed 000 Fig. 3 with switching scenarios: every scenario's obstacles (a box shared
     by scenarios once), the ellipsoids used per family kind, the path coloured by the
     scenario in force and the time of each change. Only the sets used are drawn."""
-    robot, model = _robot(rec)
+    robot, model = fs.first_robot(rec)
     st, steps = rec.states(robot), rec.steps(robot)
     pidx = tuple(model.position_index)
     world = rec.world
@@ -249,24 +244,12 @@ def switching_path_figure(rec, name: str) -> Figure:  # noqa: ANN001
 
 def inputs_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """Seed 000 Fig. 5: each input against its recorded bounds."""
-    robot, model = _robot(rec)
-    inp = rec.inputs(robot)
-    names = model.input_names
-    fig, axes = fs.new_figure(len(names), 1, figsize=(7.6, 1.9 * len(names) + 0.6), sharex=True)
-    for a, nm in zip(np.atleast_1d(axes), names, strict=True):
-        a.step(inp["t"], inp[nm], where="post", lw=1, label=fs.symbol(nm), zorder=3)
-        a.step(inp["t"], inp[f"{nm}_lo"], "r--", where="post", lw=0.8, label="bounds")
-        a.step(inp["t"], inp[f"{nm}_hi"], "r--", where="post", lw=0.8, label="_nolegend_")
-        a.set_ylabel(fs.quantity(nm))
-        fs.legend_outside(a)
-    np.atleast_1d(axes)[-1].set_xlabel(fs.TIME)
-    fig.suptitle(f"{name}: inputs against their bounds", fontsize=10)
-    return fig
+    return fs.inputs_figure(rec, f"{name}: inputs against their bounds")
 
 
 def membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """Seed 000 Fig. 6: the set-membership index k(t) per family."""
-    robot, _ = _robot(rec)
+    robot, _ = fs.first_robot(rec)
     steps = rec.steps(robot)
     fig, ax = fs.new_figure(figsize=(7.6, 3))
     for fam in sorted(set(steps["family"])) if len(steps) else []:
@@ -281,7 +264,7 @@ def membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
 
 def switching_membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """k(t) in the family in use, the periods of the later scenarios shaded."""
-    robot, model = _robot(rec)
+    robot, model = fs.first_robot(rec)
     st, steps = rec.states(robot), rec.steps(robot)
     world = rec.world
     kinds = _family_kinds(model)
@@ -312,7 +295,7 @@ def switching_membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
 
 def speed_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """Seed 000 Fig. 4: speed and velocity components against the state bounds."""
-    robot, model = _robot(rec)
+    robot, model = fs.first_robot(rec)
     st = rec.states(robot)
     fig, ax = fs.new_figure(figsize=(7.6, 2.9))
     vel = [n for n in model.state_names if n.startswith("v")]
@@ -387,7 +370,7 @@ def _cell(s: object) -> str:
 
 
 def _summary(rec, out: Path, path: str, figures: list[str]) -> str:  # noqa: ANN001
-    robot, _model = _robot(rec)
+    robot, _model = fs.first_robot(rec)
     st, steps = rec.states(robot), rec.steps(robot)
     res = check_recording(rec)
     n_sets = sum(len(v) for v in rec.sets.values())

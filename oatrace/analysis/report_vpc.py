@@ -36,11 +36,6 @@ def _sampled(states: np.ndarray, inputs: np.ndarray, T: float, n: int = 12) -> n
     return np.vstack(pts)
 
 
-def _robot(rec):  # noqa: ANN001, ANN202
-    ((robot, model),) = list(rec.models.items())[:1]
-    return robot, model
-
-
 def _flag(model, key: str) -> bool | None:  # noqa: ANN001
     """A 0/1 controller flag of the recording (None when not recorded)."""
     v = (model.extra or {}).get(key)
@@ -49,7 +44,7 @@ def _flag(model, key: str) -> bool | None:  # noqa: ANN001
 
 def map_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """Fig. 5a/c/e: path, predicted paths, obstacle and safety circle, landmark, goal."""
-    robot, model = _robot(rec)
+    robot, model = fs.first_robot(rec)
     st = rec.states(robot)
     x = model.extra
     world = rec.world
@@ -101,7 +96,7 @@ def map_figure(rec, name: str) -> Figure:  # noqa: ANN001
 
 def features_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """Fig. 5b/d/f: the image-plane feature trajectories (normalised coordinates)."""
-    robot, model = _robot(rec)
+    robot, model = fs.first_robot(rec)
     feat = rec.features(robot)
     nv = len(np.asarray(model.extra["landmark"]).reshape(-1, 3))
     fig, ax = fs.new_figure(figsize=(6.4, 4.8))
@@ -123,7 +118,7 @@ def features_figure(rec, name: str) -> Figure:  # noqa: ANN001
 
 def signals_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """Feature error, terminal and clearance margins against 0, N_m, solve time."""
-    robot, model = _robot(rec)
+    robot, model = fs.first_robot(rec)
     steps = rec.steps(robot)
     terminal = _flag(model, "controller.terminal")
     rows = [
@@ -159,19 +154,8 @@ def signals_figure(rec, name: str) -> Figure:  # noqa: ANN001
 
 def inputs_figure(rec, name: str) -> Figure:  # noqa: ANN001
     """Applied inputs against the per-step tight bounds."""
-    robot, model = _robot(rec)
-    inp = rec.inputs(robot)
-    names = model.input_names
-    fig, axes = fs.new_figure(len(names), 1, figsize=(7.6, 1.9 * len(names) + 0.6), sharex=True)
-    for a, nm in zip(np.atleast_1d(axes), names, strict=True):
-        a.step(inp["t"], inp[nm], where="post", lw=1, label=fs.symbol(nm), zorder=3)
-        a.step(inp["t"], inp[f"{nm}_lo"], "r--", where="post", lw=0.7, label="tight bounds")
-        a.step(inp["t"], inp[f"{nm}_hi"], "r--", where="post", lw=0.7, label="_nolegend_")
-        a.set_ylabel(fs.quantity(nm))
-        fs.legend_outside(a)
-    np.atleast_1d(axes)[-1].set_xlabel(fs.TIME)
-    fig.suptitle(f"{name}: applied inputs against the tight bounds", fontsize=10)
-    return fig
+    return fs.inputs_figure(rec, f"{name}: applied inputs against the tight bounds",
+                            bound_label="tight bounds", lw=0.7)
 
 
 def vpc_figures(rec, name: str | None = None) -> dict[str, Figure]:  # noqa: ANN001

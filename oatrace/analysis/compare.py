@@ -22,7 +22,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from oatrace.analysis.diff import WALL_CLOCK_COLUMNS, Difference
+from oatrace.analysis.diff import (
+    Difference,
+    column_difference,
+    data_frames,
+    differs,
+    without_wall_clock,
+)
 from oatrace.record import is_provenance_key
 
 DATA_ATOL = 1e-9
@@ -53,97 +59,64 @@ class DataComparison:
         return "within tolerance" if self.within_tolerance else "differs"
 
 
-def _frames(rec: Any) -> dict[str, pd.DataFrame]:
-    out = dict(rec.topics)
-    for robot, df in (getattr(rec, "plan_frames", {}) or {}).items():
-        out[f"/controller/{robot}/step (plans)"] = df
-    return out
-
-
 def _compare_frame(topic: str, a: pd.DataFrame, b: pd.DataFrame, atol: float, rtol: float
                    ) -> tuple[Difference | None, Difference | None, float]:
-    """(first exact difference, first beyond tolerance, max |a - b|) of one topic."""
-    a = a.drop(columns=[c for c in WALL_CLOCK_COLUMNS if c in a.columns])
-    b = b.drop(columns=[c for c in WALL_CLOCK_COLUMNS if c in b.columns])
+    """(earliest exact difference, earliest beyond tolerance, max |a - b|) of one topic."""
+    a, b = without_wall_clock(a), without_wall_clock(b)
     if list(a.columns) != list(b.columns) or len(a) != len(b):
         d = Difference(topic, f"{len(a)} rows x {len(a.columns)} columns vs {len(b)} x "
-                              f"{len(b.columns)}")
+                              f"{len(b.columns)}", -math.inf)
         return d, d, math.inf
-    first: tuple[int, Difference] | None = None
-    beyond: tuple[int, Difference] | None = None
+    first: Difference | None = None
+    beyond: Difference | None = None
     worst = 0.0
-    t = a["t"].to_numpy() if "t" in a.columns else np.arange(len(a), dtype=float)
     for c in a.columns:
         x, y = a[c].to_numpy(), b[c].to_numpy()
+        exact = differs(x, y)
+        if not exact.any():
+            continue
         if x.dtype.kind in "fc" and y.dtype.kind in "fc":
-            both_nan = np.isnan(x) & np.isnan(y)
-            err = np.where(both_nan, 0.0, np.abs(x - y))
-            err = np.where(np.isnan(err), np.inf, err)
-            exact = err > 0
-            far = err > atol + rtol * np.abs(np.nan_to_num(y))
-            worst = max(worst, float(err.max(initial=0.0)))
+            err = np.abs(x - y)[exact]
+            worst = max(worst, float(np.nanmax(err)) if np.isfinite(err).any() else math.inf)
         else:
-            exact = far = np.asarray(x != y, dtype=bool)
-            if exact.any():
-                worst = math.inf
-        for mask, slot in ((exact, "first"), (far, "beyond")):
-            if not mask.any():
-                continue
-            i = int(np.argmax(mask))
-            xi, yi = (v.item() if isinstance(v, np.generic) else v for v in (x[i], y[i]))
-            d = Difference(topic, f"{int(mask.sum())} rows differ in {c!r}, first at "
-                                  f"t={t[i]:g}: {xi!r} vs {yi!r}")
-            cur = first if slot == "first" else beyond
-            if cur is None or i < cur[0]:
-                if slot == "first":
-                    first = (i, d)
-                else:
-                    beyond = (i, d)
-    return (None if first is None else first[1], None if beyond is None else beyond[1],
-            worst)
+            worst = math.inf
+        d = column_difference(topic, a, c, exact, y)
+        first = d if first is None or d.t < first.t else first  # type: ignore[operator]
+        far = differs(x, y, atol=atol, rtol=rtol)
+        if far.any():
+            d = column_difference(topic, a, c, far, y)
+            beyond = d if beyond is None or d.t < beyond.t else beyond  # type: ignore[operator]
+    return first, beyond, worst
 
 
 def compare_data(a: Any, b: Any, *, atol: float = DATA_ATOL, rtol: float = DATA_RTOL
                  ) -> DataComparison:
     """Every topic (and the plans) of two recordings, exactly and within tolerance."""
-    fa, fb = _frames(a), _frames(b)
-    firsts: list[tuple[float, Difference]] = []
-    beyonds: list[tuple[float, Difference]] = []
-    diffs: list[Difference] = []
+    fa, fb = data_frames(a), data_frames(b)
+    firsts: list[Difference] = []
+    beyonds: list[Difference] = []
     worst = 0.0
     for topic in sorted(set(fa) | set(fb)):
         if topic not in fa or topic not in fb:
-            d = Difference(topic, "present in only one recording")
-            firsts.append((-math.inf, d))
-            beyonds.append((-math.inf, d))
-            diffs.append(d)
+            d = Difference(topic, "present in only one recording", -math.inf)
+            firsts.append(d)
+            beyonds.append(d)
             worst = math.inf
             continue
         first, beyond, w = _compare_frame(topic, fa[topic], fb[topic], atol, rtol)
         worst = max(worst, w)
-        for d, bucket in ((first, firsts), (beyond, beyonds)):
-            if d is not None:
-                bucket.append((_time_of(d), d))
-        if first is not None:
-            diffs.append(first)
+        firsts += [first] if first is not None else []
+        beyonds += [beyond] if beyond is not None else []
     if (a.config_toml or "") != (b.config_toml or ""):
-        d = Difference("config.toml", "the experiment configs differ")
-        firsts.append((-math.inf, d))
-        beyonds.append((-math.inf, d))
-        diffs.append(d)
-    first = min(firsts, key=lambda x: x[0])[1] if firsts else None
-    beyond = min(beyonds, key=lambda x: x[0])[1] if beyonds else None
-    return DataComparison(not firsts, not beyonds, worst, first, beyond, tuple(diffs))
+        d = Difference("config.toml", "the experiment configs differ", -math.inf)
+        firsts.append(d)
+        beyonds.append(d)
 
+    def earliest(ds: list[Difference]) -> Difference | None:
+        return min(ds, key=lambda d: d.t if d.t is not None else -math.inf) if ds else None
 
-def _time_of(d: Difference) -> float:
-    txt = d.text
-    if "first at t=" in txt:
-        try:
-            return float(txt.split("first at t=", 1)[1].split(":", 1)[0])
-        except ValueError:
-            return math.inf
-    return -math.inf
+    return DataComparison(not firsts, not beyonds, worst, earliest(firsts), earliest(beyonds),
+                          tuple(firsts))
 
 
 # --------------------------------------------------------------------------- designs

@@ -17,10 +17,12 @@ WALL_CLOCK_COLUMNS = ("solve_time_s",)
 
 @dataclass(frozen=True)
 class Difference:
-    """One difference: where (topic or sets), and a one-line description."""
+    """One difference: where (topic or sets), a one-line description, and the time [s] of
+    its first differing row (None when it is not a time series, e.g. a set or the config)."""
 
     where: str
     text: str
+    t: float | None = None
 
     def __str__(self) -> str:
         return f"{self.where}: {self.text}"
@@ -30,26 +32,43 @@ def _item(v: object) -> object:
     return v.item() if isinstance(v, np.generic) else v
 
 
+def differs(x: np.ndarray, y: np.ndarray, *, atol: float = 0.0, rtol: float = 0.0
+            ) -> np.ndarray:
+    """Per-element mask of two columns that differ: floats beyond atol + rtol |y| (NaN equals
+    NaN; 0 tolerances mean exact), anything else by ``!=``."""
+    if x.dtype.kind in "fc" and y.dtype.kind in "fc":
+        with np.errstate(invalid="ignore"):  # inf - inf: equal infinities are caught by ==
+            same = (x == y) | (np.abs(x - y) <= atol + rtol * np.abs(y))
+        same |= np.isnan(x) & np.isnan(y)
+        return ~same
+    return np.asarray(x != y, dtype=bool)
+
+
+def without_wall_clock(df: pd.DataFrame) -> pd.DataFrame:
+    return df.drop(columns=[c for c in WALL_CLOCK_COLUMNS if c in df.columns])
+
+
+def column_difference(topic: str, a: pd.DataFrame, c: str, bad: np.ndarray,
+                      y: np.ndarray) -> Difference:
+    """The Difference of column ``c`` of ``a`` where ``bad`` marks rows differing from ``y``."""
+    i = int(np.argmax(bad))
+    t = float(a["t"].iloc[i]) if "t" in a.columns else float(i)
+    x = a[c].to_numpy()
+    return Difference(topic, f"{int(bad.sum())} rows differ in {c!r}, first at t={t:g}: "
+                             f"{_item(x[i])!r} vs {_item(y[i])!r}", t)
+
+
 def _frame_diff(topic: str, a: pd.DataFrame, b: pd.DataFrame) -> Difference | None:
-    a = a.drop(columns=[c for c in WALL_CLOCK_COLUMNS if c in a.columns])
-    b = b.drop(columns=[c for c in WALL_CLOCK_COLUMNS if c in b.columns])
+    a, b = without_wall_clock(a), without_wall_clock(b)
     if list(a.columns) != list(b.columns):
         return Difference(topic, f"columns differ: {sorted(set(a.columns) ^ set(b.columns))}")
     if len(a) != len(b):
         return Difference(topic, f"{len(a)} rows vs {len(b)} rows")
     for c in a.columns:
-        x, y = a[c].to_numpy(), b[c].to_numpy()
-        if x.dtype.kind in "fc" and y.dtype.kind in "fc":
-            bad = ~((x == y) | (np.isnan(x) & np.isnan(y)))
-        else:
-            bad = x != y
+        y = b[c].to_numpy()
+        bad = differs(a[c].to_numpy(), y)
         if np.any(bad):
-            i = int(np.argmax(bad))
-            t = a["t"].iloc[i] if "t" in a.columns else i
-            return Difference(
-                topic, f"{int(bad.sum())} rows differ in {c!r}, first at t={t:g}: "
-                f"{_item(x[i])!r} vs {_item(y[i])!r}"
-            )
+            return column_difference(topic, a, c, bad, y)
     return None
 
 
@@ -67,24 +86,24 @@ def _sets_diff(a: dict, b: dict) -> list[Difference]:
     return out
 
 
+def data_frames(rec: object) -> dict[str, pd.DataFrame]:
+    """Every time-series frame of a recording: its topics and the steps' matrix decisions
+    (``plans()``, keyed ``/controller/<id>/step (plans)``)."""
+    out = dict(rec.topics)  # type: ignore[attr-defined]
+    for robot, df in (getattr(rec, "plan_frames", {}) or {}).items():
+        out[f"/controller/{robot}/step (plans)"] = df
+    return out
+
+
 def diff_recordings(a: object, b: object) -> list[Difference]:
     """Every topic's data and every set compared exactly; [] when the runs are identical."""
     out: list[Difference] = []
-    ta, tb = a.topics, b.topics  # type: ignore[attr-defined]
-    for topic in sorted(set(ta) | set(tb)):
-        if topic not in ta or topic not in tb:
+    fa, fb = data_frames(a), data_frames(b)
+    for topic in sorted(set(fa) | set(fb)):
+        if topic not in fa or topic not in fb:
             out.append(Difference(topic, "present in only one recording"))
             continue
-        d = _frame_diff(topic, ta[topic], tb[topic])
-        if d is not None:
-            out.append(d)
-    pa, pb = getattr(a, "plan_frames", {}), getattr(b, "plan_frames", {})
-    for robot in sorted(set(pa) | set(pb)):  # the steps' matrix decisions (plans())
-        where = f"/controller/{robot}/step (plans)"
-        if robot not in pa or robot not in pb:
-            out.append(Difference(where, "present in only one recording"))
-            continue
-        d = _frame_diff(where, pa[robot], pb[robot])
+        d = _frame_diff(topic, fa[topic], fb[topic])
         if d is not None:
             out.append(d)
     out += _sets_diff(a.sets, b.sets)  # type: ignore[attr-defined]
@@ -103,11 +122,7 @@ def _first_row_diff(a: pd.DataFrame, b: pd.DataFrame) -> int | None:
         return 0 if max(len(a), len(b)) else None
     bad = np.zeros(n, dtype=bool)
     for c in a.columns:
-        x, y = a[c].to_numpy()[:n], b[c].to_numpy()[:n]
-        if x.dtype.kind in "fc" and y.dtype.kind in "fc":
-            bad |= ~((x == y) | (np.isnan(x) & np.isnan(y)))
-        else:
-            bad |= x != y
+        bad |= differs(a[c].to_numpy()[:n], b[c].to_numpy()[:n])
     if np.any(bad):
         return int(np.argmax(bad))
     return n if len(a) != len(b) else None

@@ -69,7 +69,7 @@ def _data_report(rec: object, new: object, say: Say) -> int:
             f"difference: {cmp.first_difference}")
         return 0
     say(f"differs beyond {tol}; first divergence: {cmp.first_beyond_tolerance}")
-    for d in cmp.differences[1:6]:
+    for d in [d for d in cmp.differences if d != cmp.first_beyond_tolerance][:5]:
         say(f"  also: {d}")
     return 1
 

@@ -119,3 +119,16 @@ def test_a_gap_in_a_committed_recording_proves_nothing(name):
     assert state_readers, "no certificate noticed the gap"
     for n in state_readers:
         assert certs[n].verdict is not Verdict.HOLDS, (n, certs[n].reason)
+
+
+def test_the_shared_missing_count_follows_a_changed_topic(msgs):
+    """The per-sample certificates share one count per recording; replacing a topic's frame
+    afterwards must not reuse the stale count."""
+    from oatrace.analysis.certificates import state_bounds
+
+    r = rec(msgs, meta=GRID)
+    assert state_bounds(r).verdict is Verdict.HOLDS
+    df = r.topics["/robot/r0/state"]
+    r.topics["/robot/r0/state"] = df.drop(index=df.index[5:8]).reset_index(drop=True)
+    c = state_bounds(r)
+    assert c.verdict is Verdict.INCONCLUSIVE and c.values["unchecked_samples"] == 3

@@ -280,6 +280,15 @@ class Ellipsoid:
         return out
 
 
+def terminal_bound(t0: Any, pos: list[int], goal: FloatArray) -> float:
+    """Distance bound [m] a terminal set certifies: every position of the projection
+    E(c_p, P_pp) of T_0 = E(c, P) lies within ||c_p - goal|| + sqrt(lambda_max(P_pp)) of
+    the goal (exact when c_p = goal)."""
+    Ppp = mat(t0.P)[np.ix_(pos, pos)]
+    lam = float(np.linalg.eigvalsh(0.5 * (Ppp + Ppp.T)).max())
+    return float(np.linalg.norm(vec(t0.center)[pos] - goal)) + math.sqrt(max(lam, 0.0))
+
+
 # --------------------------------------------------------------------------- polygons
 
 

@@ -15,12 +15,12 @@ sample missing from them is a sample it could not check, and any such sample tur
 from __future__ import annotations
 
 import functools
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from oatrace.analysis.certificates._verdict import Certificate, Verdict
 
@@ -61,18 +61,13 @@ def declared(meta: dict[str, str]) -> Grid | str:
     return Grid(dt_ns, first, robots, kinds)
 
 
-def events(rec: Any) -> pd.DataFrame | None:
-    ev = getattr(rec, "events", None)
-    try:
-        df = ev() if callable(ev) else ev
-    except (KeyError, LookupError, ValueError):
-        return None
-    return df if isinstance(df, pd.DataFrame) else None
-
-
 def end_times(rec: Any) -> np.ndarray:
-    ev = events(rec)
-    if ev is None or len(ev) == 0 or "kind" not in ev.columns:
+    """Times [ns] of the recording's ``end`` events."""
+    try:
+        ev = rec.events()
+    except (AttributeError, LookupError, ValueError):
+        return np.zeros(0, dtype=np.int64)
+    if len(ev) == 0 or "kind" not in ev.columns:
         return np.zeros(0, dtype=np.int64)
     return ev.loc[ev["kind"] == "end", "t_ns"].to_numpy(dtype=np.int64)
 
@@ -85,6 +80,11 @@ def topic_times(rec: Any, topic: str) -> np.ndarray:
     return df["t_ns"].to_numpy(dtype=np.int64)
 
 
+def grid_tolerance_ns(dt_ns: int) -> int:
+    """How far [ns] a sample time may sit from its grid point: 1 µs, or dt / 10^6."""
+    return max(1000, dt_ns // 10**6)
+
+
 def problems(rec: Any, grid: Grid, t_end: int, kinds: tuple[str, ...] | None = None
              ) -> tuple[int, list[tuple[str, str, str, int]]]:
     """(N steps, rows (robot, topic, problem, t_ns)) for the grid closed at ``t_end``.
@@ -92,7 +92,7 @@ def problems(rec: Any, grid: Grid, t_end: int, kinds: tuple[str, ...] | None = N
     problem is one of: off the grid, outside the run, out of order, duplicated, missing.
     """
     dt_ns = grid.dt_ns
-    tol_ns = max(1000, dt_ns // 10**6)
+    tol_ns = grid_tolerance_ns(dt_ns)
     N = int(round(t_end / dt_ns))
     rows: list[tuple[str, str, str, int]] = []
     for r in grid.robots:
@@ -117,17 +117,39 @@ def problems(rec: Any, grid: Grid, t_end: int, kinds: tuple[str, ...] | None = N
     return N, rows
 
 
+_MISSING: dict[int, tuple[weakref.ref, tuple[int, ...], dict[str, int] | None]] = {}
+"""Per recording (by id, checked by a weak reference and the ids of its topic frames): the
+missing samples per kind, so the per-sample certificates of one check share one count."""
+
+
+def _missing_by_kind(rec: Any) -> dict[str, int] | None:
+    frames = tuple(id(df) for df in (getattr(rec, "topics", {}) or {}).values())
+    hit = _MISSING.get(id(rec))
+    if hit is not None and hit[0]() is rec and hit[1] == frames:
+        return hit[2]
+    grid = declared(getattr(rec, "meta", None) or {})
+    ends = end_times(rec)
+    out: dict[str, int] | None = None
+    if not isinstance(grid, str) and len(ends):
+        out = {k: sum(row[2] == "missing" for row in problems(rec, grid, int(ends.max()),
+                                                               (k,))[1])
+               for k in grid.kinds}
+    for key in [k for k, v in _MISSING.items() if v[0]() is None]:
+        del _MISSING[key]
+    try:
+        _MISSING[id(rec)] = (weakref.ref(rec), frames, out)
+    except TypeError:  # an object without weak references: no cache
+        pass
+    return out
+
+
 def missing_samples(rec: Any, kinds: tuple[str, ...]) -> int | None:
     """How many samples of those kinds the declared grid promises and the file lacks.
 
     None when the recording declares no grid or has no end event (nothing to count against).
     """
-    grid = declared(getattr(rec, "meta", None) or {})
-    ends = end_times(rec)
-    if isinstance(grid, str) or len(ends) == 0:
-        return None
-    _, rows = problems(rec, grid, int(ends.max()), kinds)
-    return sum(1 for row in rows if row[2] == "missing")
+    by_kind = _missing_by_kind(rec)
+    return None if by_kind is None else sum(by_kind.get(k, 0) for k in kinds)
 
 
 def per_sample(*kinds: str) -> Callable[[Callable[[Any], Certificate]],

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from oatrace.analysis.certificates._common import fmt_t, is_truncated
-from oatrace.analysis.certificates._grid import declared, end_times, problems
+from oatrace.analysis.certificates._grid import declared, end_times, grid_tolerance_ns, problems
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
 NAME = "completeness"
@@ -38,7 +38,7 @@ def completeness(rec: Any) -> Certificate:
     N, rows = problems(rec, grid, t_end)
     if len(ends) > 1:
         rows += [("*", "/events", "duplicate end event", int(t)) for t in np.sort(ends)[1:]]
-    if abs(t_end - N * grid.dt_ns) > max(1000, grid.dt_ns // 10**6) or N <= grid.first:
+    if abs(t_end - N * grid.dt_ns) > grid_tolerance_ns(grid.dt_ns) or N <= grid.first:
         rows.append(("*", "/events", "end event off the grid", t_end))
     n_steps = N - grid.first
     shape = f"{n_steps} steps x {len(grid.robots)} robot(s) x {len(grid.kinds)} topics"

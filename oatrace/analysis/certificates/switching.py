@@ -58,6 +58,7 @@ from oatrace.analysis.certificates._common import (
     scenario_schedule,
     set_name,
     state_matrix,
+    terminal_bound,
     times,
     vec,
 )
@@ -470,10 +471,7 @@ def uub_switching(rec: Any) -> Certificate:
         e = int(np.argmax(inside))
         worst = float(l0[e:].max())
         observed = float(dist[e:].max())
-        # T_0 = E(c, P) certifies ||p - goal|| <= ||c_p - goal|| + sqrt(lambda_max(P_pp)).
-        Ppp = np.asarray(ss[0].P, float)[np.ix_(pos, pos)]
-        bound = float(np.linalg.norm(vec(ss[0].center)[pos] - goal)) + float(
-            np.sqrt(max(np.linalg.eigvalsh(0.5 * (Ppp + Ppp.T)).max(), 0.0)))
+        bound = terminal_bound(ss[0], pos, goal)
         values = {"union_margin": float(cover.min()), "entry_time_s": float(t[e]),
                   "ultimate_bound_m": bound, "observed_max_m": observed,
                   "max_level_after_entry": worst, "time_inside_s": float(t[-1] - t[e])}

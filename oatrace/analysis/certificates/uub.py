@@ -28,6 +28,7 @@ from oatrace.analysis.certificates._common import (
     robots,
     set_name,
     state_matrix,
+    terminal_bound,
     vec,
 )
 from oatrace.analysis.certificates._grid import per_sample
@@ -92,11 +93,7 @@ def uub(rec: Any) -> Certificate:
         j = e + int(np.argmax(after))
         margin = float(1.0 - after.max())
         observed = float(dist[e:].max())
-        # The bound T_0 certifies: every position of its projection E(c_p, P_pp) is within
-        # ||c_p - goal|| + sqrt(lambda_max(P_pp)) of the goal (exact when c_p = goal).
-        Ppp = np.asarray(t0.P, float)[np.ix_(pos, pos)]
-        certified = float(np.linalg.norm(vec(t0.center)[pos] - goal)) + float(
-            np.sqrt(max(np.linalg.eigvalsh(0.5 * (Ppp + Ppp.T)).max(), 0.0)))
+        certified = terminal_bound(t0, pos, goal)
         # The bound the data attain once settled: over the second half of the time inside.
         tail = dist[e:][t[e:] >= t[e] + 0.5 * (t[-1] - t[e])]
         tail_bound = float(tail.max())

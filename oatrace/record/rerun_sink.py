@@ -1,25 +1,26 @@
 """The rerun sink: typed messages -> a rerun recording (.rrd file, live viewer, web viewer).
 
-The only module of oatrace that imports ``rerun``. It consumes the same typed
-messages as the MCAP sink, live during a run or replayed from an MCAP file, so the
-viewer shows exactly the data that was certified.
+The only module of oatrace, with its views (`oatrace.record.rerun_views`), that imports
+``rerun``. It consumes the same typed messages as the MCAP sink, live during a run or
+replayed from an MCAP file, so the viewer shows exactly the data that was certified.
 
-Layout of the recording (timeline ``sim_time``, a duration from ``t_ns``):
+This module is the generic part; what belongs to one controller family (its entities,
+archetypes and panels) is in that family's view, chosen by the recording's family
+(``RunMeta.extra["controller"]``) from `rerun_views.FAMILY_VIEWS`. A family without a
+view gets the generic view only, and an ``events`` entry saying so.
+
+Generic layout (timeline ``sim_time``, a duration from ``t_ns``):
 
 - ``map/environment``                      box ``lower <= p <= upper`` (static)
 - ``map/obstacles/scenario<i>/<name>``     every polytope ``{p : H p <= g}`` (static, faint)
 - ``map/active_obstacles``                 the obstacles of the scenario in force (over time)
-- ``map/sets/<family>/<index>``            ellipsoid boundaries ``c + chol(P_pp) [cos t, sin t]``
-- ``map/active_set``                       the set ``T^family_k`` claimed at each step
+- ``map/discs/<name>/obstacle``, ``.../safety``  disc obstacles and safety circles (static)
+- ``map/active_set``                       the set ``(family, k)`` each step claims, when
+  the family's view drew its outline
 - ``map/robot``, ``map/trail``, ``map/prediction``, ``map/start``, ``map/goal``
 - ``plots/state/<name>``, ``plots/speed``, ``plots/input/<name>`` (+ ``_lo``, ``_hi``)
-- ``plots/membership/k``, ``plots/membership/target_k`` (the paper's Fig. 6)
+- ``plots/membership/k``, ``plots/membership/target_k``
 - ``plots/solver/solve_time_ms``, ``plots/scenario``, ``events``
-- visual servoing (seed 001): ``map/discs/<name>`` (obstacle circle and safety circle),
-  ``map/landmark``, ``image/current``, ``image/initial``, ``image/desired``,
-  ``image/predicted`` (the features along the logged plan), ``plots/vpc/<name>`` (feature
-  error, terminal and clearance margins, N_m). The image plane shows (Y, -X): Y to the
-  right, X (up in the camera) up.
 
 With several robots the per-robot entities get a ``/<robot>`` suffix
 (``map/robot/<robot>``, ``plots/input/<robot>/<name>``, ...).
@@ -34,7 +35,6 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +43,27 @@ import rerun.blueprint as rrb
 
 from oatrace.core import FloatArray, OatraceError
 from oatrace.record._geometry import ELLIPSE_POINTS, ellipse_2d, polygon_2d
+from oatrace.record.rerun_views import Canvas, FamilyView, view_class
+from oatrace.record.rerun_views._base import (
+    ACTIVE_SET_COLOR,
+    BOUND_COLOR,
+    DISC_COLOR,
+    ENVIRONMENT_COLOR,
+    GOAL_COLOR,
+    INACTIVE_OBSTACLE_COLOR,
+    OBSTACLE_COLOR,
+    PREDICTION_COLOR,
+    ROBOT_COLOR,
+    SAFETY_COLOR,
+    SERIES_COLORS,
+    START_COLOR,
+    TIMELINE,
+    TRAIL_COLOR,
+    closed,
+    esc,
+    times,
+    ui,
+)
 from oatrace.trace import (
     ControllerStep,
     EllipsoidSet,
@@ -59,40 +80,6 @@ from oatrace.trace import (
     World,
 )
 
-TIMELINE = "sim_time"
-"""Name of the rerun timeline: simulated time, a duration since t = 0."""
-
-"""Number of points sampled on each ellipse boundary."""
-
-# Colours (RGBA). Obstacles red-ish, sets blue-ish translucent, trail black.
-ENVIRONMENT_COLOR = (90, 90, 90, 255)
-OBSTACLE_COLOR = (210, 40, 40, 255)
-INACTIVE_OBSTACLE_COLOR = (210, 40, 40, 70)
-SET_COLOR = (40, 100, 230, 90)
-ACTIVE_SET_COLOR = (20, 70, 220, 255)
-TRAIL_COLOR = (0, 0, 0, 255)
-ROBOT_COLOR = (255, 140, 0, 255)
-PREDICTION_COLOR = (30, 160, 60, 255)
-START_COLOR = (30, 160, 60, 255)
-GOAL_COLOR = (150, 30, 180, 255)
-BOUND_COLOR = (150, 150, 150, 255)
-DISC_COLOR = (40, 150, 40, 255)
-SAFETY_COLOR = (40, 150, 40, 120)
-LANDMARK_COLOR = (220, 30, 30, 255)
-FEATURE_COLORS = {"current": (30, 90, 220, 255), "initial": (40, 170, 40, 255),
-                  "desired": (220, 30, 30, 255)}
-VPC_DECISIONS = ("feature_error", "terminal_margin", "clearance_margin", "N_m")
-SERIES_COLORS = (
-    (31, 119, 180),
-    (255, 127, 14),
-    (44, 160, 44),
-    (214, 39, 40),
-    (148, 103, 189),
-    (140, 86, 75),
-    (227, 119, 194),
-    (127, 127, 127),
-)
-
 _LEVELS = {"info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR", "debug": "DEBUG"}
 _SPEED_NAMES = (("vx", "vy"), ("v_x", "v_y"), ("xdot", "ydot"), ("dx", "dy"), ("v",), ("speed",))
 
@@ -102,31 +89,6 @@ def _has_display() -> bool:
     if not sys.platform.startswith("linux"):
         return True
     return any(os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"))
-
-
-def _esc(part: str) -> str:
-    return rr.escape_entity_path_part(str(part))
-
-
-def _ui(points: float) -> rr.components.Radius:
-    """A radius in UI points (independent of the map's scale)."""
-    return rr.components.Radius.ui_points(points)
-
-
-def _image_points(S: FloatArray) -> FloatArray:
-    """(N_v, 2) display points (Y_j, -X_j) of features S = (X_1, Y_1, ...)."""
-    S = np.asarray(S, dtype=np.float64).reshape(-1, 2)
-    return np.column_stack([S[:, 1], -S[:, 0]])
-
-
-def _closed(v: FloatArray) -> FloatArray:
-    return np.vstack([v, v[:1]])
-
-
-def _times(t_ns: Sequence[int]) -> rr.TimeColumn:
-    return rr.TimeColumn(
-        TIMELINE, duration=np.asarray(t_ns, dtype=np.int64).astype("timedelta64[ns]")
-    )
 
 
 @dataclass
@@ -149,12 +111,6 @@ class _RobotBuffer:
     pred_strips: list[list[FloatArray]] = field(default_factory=list)
     trail: list[FloatArray] = field(default_factory=list)  # (rows, 2) blocks, one per flush
     last_set: tuple[str, int] | None = None
-    feat_t: list[int] = field(default_factory=list)
-    feat_now: list[FloatArray] = field(default_factory=list)
-    feat_pred: list[list[FloatArray]] = field(default_factory=list)
-    dec_t: list[int] = field(default_factory=list)
-    dec: dict[str, list[float]] = field(default_factory=dict)
-    feat_seen: bool = False
 
     def clear(self) -> None:
         """Drop the flushed rows; keep the trail and the last active set."""
@@ -173,13 +129,8 @@ class _RobotBuffer:
             self.set_strips,
             self.pred_t,
             self.pred_strips,
-            self.feat_t,
-            self.feat_now,
-            self.feat_pred,
-            self.dec_t,
         ):
             lst.clear()
-        self.dec = {}
 
 
 class RerunRecorder(RecorderBase):
@@ -194,8 +145,9 @@ class RerunRecorder(RecorderBase):
     flush_every: buffered time-series messages that trigger a ``send_columns`` flush.
 
     Static messages (ModelInfo, World, EllipsoidSet) are logged static; sinks are
-    attached and the blueprint built when the first time-series message arrives
-    (or at close), once the model names are known. ``close()`` flushes and
+    attached, the family's view chosen (``meta.extra["controller"]`` given to ``open``)
+    and the blueprint built when the first time-series message arrives (or at close),
+    once the model names are known. ``close()`` flushes and
     finishes the file; it is idempotent, and ``with RerunRecorder(...)`` closes on
     exceptions too.
     """
@@ -234,15 +186,12 @@ class RerunRecorder(RecorderBase):
         }
         self.web_uri: str | None = None
         self._rec = rr.RecordingStream(application_id)
+        self._canvas = Canvas(self._rec)
+        self._view = FamilyView(self._canvas)
         self._meta: RunMeta | None = None
-        self._models: dict[str, ModelInfo] = {}
-        self._world: World | None = None
         self._obstacle_polys: list[tuple[int, str, FloatArray]] = []  # (scenario, name, loop)
-        self._set_strips: dict[tuple[str, int], FloatArray] = {}
         self._pending_static: list[Message] = []
         self._robots: dict[str, _RobotBuffer] = {}
-        self._styled: set[str] = set()  # entities whose static styling is logged
-        self._multi = False
         self._committed = False
         self._closed = False
         self._t_first: int | None = None
@@ -306,30 +255,12 @@ class RerunRecorder(RecorderBase):
     def _on_prediction(self, t: int, msg: Prediction) -> None:
         b = self._buf(msg.robot)
         X = np.atleast_2d(np.asarray(msg.states, dtype=np.float64))
-        idx = self._pos_index(msg.robot)
+        idx = self._canvas.pos_index(msg.robot)
         b.pred_t.append(t)
         b.pred_strips.append([X[:, idx]] if X.shape[0] > 1 and X.shape[1] > max(idx) else [])
 
     def _on_features(self, t: int, msg: Features) -> None:
-        b = self._buf(msg.robot)
-        if not b.feat_seen:  # initial and desired features: static, once
-            b.feat_seen = True
-            for kind, S in (("initial", msg.current), ("desired", msg.desired)):
-                self._rec.log(
-                    self._path(f"image/{kind}", msg.robot),
-                    rr.Points2D(_image_points(S), colors=[FEATURE_COLORS[kind]], radii=_ui(5.0),
-                                labels=[f"{kind} {j + 1}" for j in range(len(S) // 2)]),
-                    static=True,
-                )
-        b.feat_t.append(t)
-        b.feat_now.append(_image_points(msg.current))
-        P = np.asarray(msg.predicted, dtype=np.float64)
-        strips: list[FloatArray] = []
-        if P.ndim == 2 and P.shape[0] >= 1 and P.shape[1] == len(msg.current):
-            full = np.vstack([np.asarray(msg.current, np.float64)[None, :], P])
-            strips = [_image_points(full[:, 2 * j : 2 * j + 2].ravel())
-                      for j in range(P.shape[1] // 2)]
-        b.feat_pred.append(strips)
+        self._view.features(t, msg)
 
     def flush(self) -> None:
         """Send everything buffered so far (time series, trail) to the sinks; keep recording."""
@@ -340,10 +271,9 @@ class RerunRecorder(RecorderBase):
         for robot, b in self._robots.items():
             trail = np.vstack(b.trail) if b.trail else np.zeros((0, 2))
             if trail.shape[0] >= 2:
-                self._rec.log(
-                    self._path("map/trail", robot),
-                    rr.LineStrips2D([trail], colors=[TRAIL_COLOR], radii=_ui(1.0)),
-                    static=True,
+                self._canvas.static(
+                    self._canvas.path("map/trail", robot),
+                    rr.LineStrips2D([trail], colors=[TRAIL_COLOR], radii=ui(1.0)),
                 )
         self._rec.flush()
 
@@ -365,19 +295,6 @@ class RerunRecorder(RecorderBase):
             b = self._robots[robot] = _RobotBuffer()
         return b
 
-    def _path(self, base: str, robot: str) -> str:
-        return f"{base}/{_esc(robot)}" if self._multi else base
-
-    def _pos_index(self, robot: str) -> list[int]:
-        m = self._models.get(robot)
-        if m is not None and len(m.position_index) >= 2:
-            return [int(m.position_index[0]), int(m.position_index[1])]
-        return [0, 1]
-
-    def _set_index(self) -> list[int]:
-        """Position block of the sets: the first model's position_index, default (0, 1)."""
-        return self._pos_index(next(iter(self._models))) if self._models else [0, 1]
-
     def _on_step(self, t: int, msg: ControllerStep) -> None:
         b = self._buf(msg.robot)
         b.step_t.append(t)
@@ -387,18 +304,12 @@ class RerunRecorder(RecorderBase):
         key = (msg.family, int(msg.k))
         if key != b.last_set:
             b.last_set = key
-            strip = self._set_strips.get(key)
+            strip = self._canvas.outlines.get(key)
             b.set_t.append(t)
             b.set_strips.append([] if strip is None else [strip])
         if self._scenario is None:
             self._start_scenario(int(msg.scenario))
-        if any(n in msg.decision for n in VPC_DECISIONS):
-            b.dec_t.append(t)
-            for n in VPC_DECISIONS:
-                v = msg.decision.get(n)
-                b.dec.setdefault(n, []).append(
-                    float(np.asarray(v).ravel()[0]) if v is not None and np.size(v) else np.nan
-                )
+        self._view.step(t, msg)
 
     def _start_scenario(self, s: int) -> None:
         t0 = 0 if self._t_first is None else self._t_first
@@ -420,8 +331,9 @@ class RerunRecorder(RecorderBase):
         self._active_obs_s.append(int(msg.scenario))
 
     def _finish_scenarios(self) -> None:
-        if self._scenario is None and self._world is not None and self._world.scenarios:
-            self._start_scenario(int(self._world.scenarios[0]))
+        world = self._canvas.world
+        if self._scenario is None and world is not None and world.scenarios:
+            self._start_scenario(int(world.scenarios[0]))
         if (
             self._scenario is not None
             and self._t_last is not None
@@ -438,10 +350,11 @@ class RerunRecorder(RecorderBase):
         if self._committed:
             return
         self._committed = True
-        self._multi = len(self._models_in(self._pending_static)) > 1
+        self._canvas.multi = len(self._models_in(self._pending_static)) > 1
         for m in self._pending_static:
             if isinstance(m, ModelInfo):
-                self._models[m.robot] = m
+                self._canvas.models[m.robot] = m
+        self._choose_view()
         sinks: list = []
         if self.path is not None:
             sinks.append(rr.FileSink(self.path))
@@ -478,6 +391,19 @@ class RerunRecorder(RecorderBase):
         for m in pending:
             self._log_static(m)
 
+    def _choose_view(self) -> None:
+        """The view of the recording's family; the generic one (and an event) if none."""
+        family = "" if self._meta is None else str(self._meta.extra.get("controller", ""))
+        cls = view_class(family)
+        if cls is not None:
+            self._view = cls(self._canvas)
+            return
+        self._event_t.append(0)
+        self._event_text.append(
+            f"[view] no rerun view for controller family {family!r}: generic view only"
+        )
+        self._event_level.append("WARN")
+
     @staticmethod
     def _models_in(msgs: list[Message]) -> set[str]:
         return {m.robot for m in msgs if isinstance(m, ModelInfo)}
@@ -485,34 +411,16 @@ class RerunRecorder(RecorderBase):
     def _log_static(self, msg: Message) -> None:
         rec = self._rec
         if isinstance(msg, ModelInfo):
-            self._models[msg.robot] = msg
-            lm = msg.extra.get("landmark")
-            if lm is not None and np.size(lm) >= 3:
-                L = np.asarray(lm, dtype=np.float64).reshape(-1, 3)
-                rec.log(
-                    "map/landmark",
-                    rr.Points2D(L[:, :2], colors=[LANDMARK_COLOR], radii=_ui(4.0)),
-                    static=True,
-                )
-            goal = msg.extra.get("goal.camera")
-            if goal is not None and np.size(goal) == 3:
-                g = np.asarray(goal, dtype=np.float64).ravel()
-                rec.log(
-                    "map/goal_camera",
-                    rr.Arrows2D(origins=[g[:2]], vectors=[0.5 * np.array([np.cos(g[2]),
-                                                                          np.sin(g[2])])],
-                                colors=[GOAL_COLOR], labels=["goal camera"]),
-                    static=True,
-                )
+            self._canvas.models[msg.robot] = msg
         elif isinstance(msg, World):
-            self._world = msg
+            self._canvas.world = msg
             lo = np.asarray(msg.lower, dtype=np.float64).reshape(-1)
             hi = np.asarray(msg.upper, dtype=np.float64).reshape(-1)
             if lo.size >= 2 and hi.size >= 2:
                 box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
                 rec.log(
                     "map/environment",
-                    rr.LineStrips2D([_closed(box)], colors=[ENVIRONMENT_COLOR], radii=_ui(1.5)),
+                    rr.LineStrips2D([closed(box)], colors=[ENVIRONMENT_COLOR], radii=ui(1.5)),
                     static=True,
                 )
             self._obstacle_polys = []
@@ -520,13 +428,13 @@ class RerunRecorder(RecorderBase):
                 v = polygon_2d(ob.H, ob.g, msg.lower, msg.upper)
                 if v is None:
                     continue
-                self._obstacle_polys.append((int(ob.scenario), ob.name, _closed(v)))
+                self._obstacle_polys.append((int(ob.scenario), ob.name, closed(v)))
                 rec.log(
-                    f"map/obstacles/scenario{int(ob.scenario)}/{_esc(ob.name)}",
+                    f"map/obstacles/scenario{int(ob.scenario)}/{esc(ob.name)}",
                     rr.LineStrips2D(
-                        [_closed(v)],
+                        [closed(v)],
                         colors=[INACTIVE_OBSTACLE_COLOR],
-                        radii=_ui(1.0),
+                        radii=ui(1.0),
                         labels=[ob.name],
                     ),
                     static=True,
@@ -536,16 +444,16 @@ class RerunRecorder(RecorderBase):
                 tt = np.linspace(0.0, 2.0 * np.pi, ELLIPSE_POINTS)
                 circle = np.column_stack([np.cos(tt), np.sin(tt)])
                 rec.log(
-                    f"map/discs/{_esc(d.name)}/obstacle",
-                    rr.LineStrips2D([c + d.radius * circle], colors=[DISC_COLOR], radii=_ui(2.0),
+                    f"map/discs/{esc(d.name)}/obstacle",
+                    rr.LineStrips2D([c + d.radius * circle], colors=[DISC_COLOR], radii=ui(2.0),
                                     labels=[d.name]),
                     static=True,
                 )
                 if d.safety_radius > 0:
                     rec.log(
-                        f"map/discs/{_esc(d.name)}/safety",
+                        f"map/discs/{esc(d.name)}/safety",
                         rr.LineStrips2D([c + d.safety_radius * circle], colors=[SAFETY_COLOR],
-                                        radii=_ui(1.0)),
+                                        radii=ui(1.0)),
                         static=True,
                     )
             for name, p, color in (
@@ -556,20 +464,10 @@ class RerunRecorder(RecorderBase):
                 if p.size >= 2:
                     rec.log(
                         f"map/{name}",
-                        rr.Points2D([p[:2]], colors=[color], radii=_ui(5.0), labels=[name]),
+                        rr.Points2D([p[:2]], colors=[color], radii=ui(5.0), labels=[name]),
                         static=True,
                     )
-        elif isinstance(msg, EllipsoidSet):
-            key = (msg.family, int(msg.index))
-            strip = ellipse_2d(msg.center, msg.P, self._set_index())
-            if strip is None:
-                return
-            self._set_strips[key] = strip
-            rec.log(
-                f"map/sets/{_esc(msg.family)}/{int(msg.index)}",
-                rr.LineStrips2D([strip], colors=[SET_COLOR], radii=_ui(0.75)),
-                static=True,
-            )
+        self._view.static(msg)
 
     def _obstacle_strips(self, scenario: int) -> tuple[list[FloatArray], list[str]]:
         rows = [(v, name) for s, name, v in self._obstacle_polys if s == scenario]
@@ -577,52 +475,8 @@ class RerunRecorder(RecorderBase):
 
     # -- flushing time series -----------------------------------------------------------
 
-    def _once(self, entity: str, archetype: rr.AsComponents) -> None:
-        """Log the static styling of ``entity`` the first time it receives data."""
-        if entity not in self._styled:
-            self._styled.add(entity)
-            self._rec.log(entity, archetype, static=True)
-
-    def _scalars(
-        self,
-        entity: str,
-        t: Sequence[int],
-        values: FloatArray,
-        *,
-        name: str,
-        color: Sequence[int],
-        width: float = 1.5,
-    ) -> None:
-        self._once(entity, rr.SeriesLines(colors=[color], names=[name], widths=[width]))
-        self._rec.send_columns(
-            entity,
-            indexes=[_times(t)],
-            columns=rr.Scalars.columns(scalars=np.asarray(values, np.float64)),
-        )
-
-    def _strips(
-        self,
-        entity: str,
-        t: Sequence[int],
-        rows: Sequence[Sequence[FloatArray]],
-        *,
-        color: Sequence[int],
-        width: float,
-        labels: Sequence[Sequence[str]] | None = None,
-    ) -> None:
-        """One row per time: a batch of strips (possibly empty: nothing drawn then)."""
-        self._once(entity, rr.LineStrips2D.from_fields(colors=[color], radii=_ui(width)))
-        flat = [s for row in rows for s in row]
-        lengths = [len(row) for row in rows]
-        if labels is not None:
-            flat_labels = [x for row in labels for x in row]
-            cols = rr.LineStrips2D.columns(strips=flat, labels=flat_labels)
-        else:
-            cols = rr.LineStrips2D.columns(strips=flat)
-        self._rec.send_columns(entity, indexes=[_times(t)], columns=cols.partition(lengths))
-
     def _names(self, robot: str, kind: str, n: int) -> list[str]:
-        m = self._models.get(robot)
+        m = self._canvas.models.get(robot)
         names = list(m.state_names if kind == "state" else m.input_names) if m is not None else []
         prefix = "z" if kind == "state" else "u"
         return [names[i] if i < len(names) else f"{prefix}{i}" for i in range(n)]
@@ -640,7 +494,7 @@ class RerunRecorder(RecorderBase):
         if B.ndim == 2 and B.shape[1] > i:
             col = B[:, i]
         else:
-            m = self._models.get(robot)
+            m = self._canvas.models.get(robot)
             box = None if m is None else (m.u_lower, m.u_upper)[which]
             if box is None or np.size(box) <= i:
                 return None
@@ -648,47 +502,48 @@ class RerunRecorder(RecorderBase):
         return np.where(np.isfinite(col), col, np.nan) if np.isfinite(col).any() else None
 
     def _flush_robot(self, robot: str, b: _RobotBuffer) -> None:
+        c = self._canvas
         if b.state_t:
             Z = np.vstack(b.state_z)
-            base = self._path("plots/state", robot)
+            base = c.path("plots/state", robot)
             for i, name in enumerate(self._names(robot, "state", Z.shape[1])):
                 color = SERIES_COLORS[i % len(SERIES_COLORS)]
-                self._scalars(f"{base}/{_esc(name)}", b.state_t, Z[:, i], name=name, color=color)
+                c.scalars(f"{base}/{esc(name)}", b.state_t, Z[:, i], name=name, color=color)
             speed = self._speed(robot, Z)
             if speed is not None:
-                entity = self._path("plots/speed", robot)
-                self._scalars(entity, b.state_t, speed, name="speed", color=SERIES_COLORS[0])
-            idx = self._pos_index(robot)
+                entity = c.path("plots/speed", robot)
+                c.scalars(entity, b.state_t, speed, name="speed", color=SERIES_COLORS[0])
+            idx = c.pos_index(robot)
             if Z.shape[1] > max(idx):
                 b.trail.append(Z[:, idx])
-                entity = self._path("map/robot", robot)
-                radius = self._world.robot_radius if self._world is not None else 0.0
-                self._once(
+                entity = c.path("map/robot", robot)
+                radius = c.world.robot_radius if c.world is not None else 0.0
+                c.once(
                     entity,
                     rr.Points2D.from_fields(
                         colors=[ROBOT_COLOR],
-                        radii=[radius] if radius > 0 else _ui(5.0),
-                        labels=[robot] if self._multi else None,
+                        radii=[radius] if radius > 0 else ui(5.0),
+                        labels=[robot] if c.multi else None,
                     ),
                 )
                 self._rec.send_columns(
                     entity,
-                    indexes=[_times(b.state_t)],
+                    indexes=[times(b.state_t)],
                     columns=rr.Points2D.columns(positions=Z[:, idx]),
                 )
         if b.input_t:
             U = np.vstack(b.input_u)
             LO, HI = np.vstack(b.input_lo), np.vstack(b.input_hi)
-            base = self._path("plots/input", robot)
+            base = c.path("plots/input", robot)
             for i, name in enumerate(self._names(robot, "input", U.shape[1])):
                 color = SERIES_COLORS[i % len(SERIES_COLORS)]
-                entity = f"{base}/{_esc(name)}"
-                self._scalars(entity, b.input_t, U[:, i], name=name, color=color)
+                entity = f"{base}/{esc(name)}"
+                c.scalars(entity, b.input_t, U[:, i], name=name, color=color)
                 for which, (suffix, B) in enumerate((("_lo", LO), ("_hi", HI))):
                     col = self._bounds(robot, B, i, which)
                     if col is not None:
                         bound_color = (*color[:3], 150)
-                        self._scalars(
+                        c.scalars(
                             entity + suffix,
                             b.input_t,
                             col,
@@ -697,63 +552,48 @@ class RerunRecorder(RecorderBase):
                             width=1.0,
                         )
         if b.step_t:
-            self._scalars(
-                self._path("plots/membership/k", robot),
+            c.scalars(
+                c.path("plots/membership/k", robot),
                 b.step_t,
                 np.asarray(b.step_k, dtype=np.float64),
                 name="k",
                 color=SERIES_COLORS[0],
                 width=2.0,
             )
-            self._scalars(
-                self._path("plots/membership/target_k", robot),
+            c.scalars(
+                c.path("plots/membership/target_k", robot),
                 b.step_t,
                 np.asarray(b.step_target_k, dtype=np.float64),
                 name="target k",
                 color=BOUND_COLOR,
                 width=1.0,
             )
-            self._scalars(
-                self._path("plots/solver/solve_time_ms", robot),
+            c.scalars(
+                c.path("plots/solver/solve_time_ms", robot),
                 b.step_t,
                 np.asarray(b.step_solve_ms),
                 name="solve time [ms]",
                 color=SERIES_COLORS[3],
             )
         if b.set_t:
-            entity = self._path("map/active_set", robot)
-            self._strips(entity, b.set_t, b.set_strips, color=ACTIVE_SET_COLOR, width=2.0)
+            entity = c.path("map/active_set", robot)
+            c.strips(entity, b.set_t, b.set_strips, color=ACTIVE_SET_COLOR, width=2.0)
         if b.pred_t:
-            entity = self._path("map/prediction", robot)
-            self._strips(entity, b.pred_t, b.pred_strips, color=PREDICTION_COLOR, width=1.5)
-        if b.feat_t:
-            entity = self._path("image/current", robot)
-            self._once(entity, rr.Points2D.from_fields(colors=[FEATURE_COLORS["current"]],
-                                                       radii=_ui(4.0)))
-            flat = np.vstack(b.feat_now)
-            self._rec.send_columns(
-                entity, indexes=[_times(b.feat_t)],
-                columns=rr.Points2D.columns(positions=flat).partition(
-                    [len(x) for x in b.feat_now]),
-            )
-            self._strips(self._path("image/predicted", robot), b.feat_t, b.feat_pred,
-                         color=PREDICTION_COLOR, width=1.0)
-        if b.dec_t:
-            for i, (n, vals) in enumerate(b.dec.items()):
-                self._scalars(self._path(f"plots/vpc/{n}", robot), b.dec_t, np.asarray(vals),
-                              name=n, color=SERIES_COLORS[i % len(SERIES_COLORS)])
+            entity = c.path("map/prediction", robot)
+            c.strips(entity, b.pred_t, b.pred_strips, color=PREDICTION_COLOR, width=1.5)
         b.clear()
 
     def _flush(self) -> None:
         self._buffered = 0
         for robot, b in self._robots.items():
             self._flush_robot(robot, b)
+        self._view.flush()
         self._flush_shared()
 
     def _flush_shared(self) -> None:
         if self._scen_t:
             scen = np.asarray(self._scen_v, dtype=np.float64)
-            self._scalars(
+            self._canvas.scalars(
                 "plots/scenario",
                 self._scen_t,
                 scen,
@@ -763,7 +603,7 @@ class RerunRecorder(RecorderBase):
             )
         if self._active_obs_t:
             rows, labels = zip(*(self._obstacle_strips(s) for s in self._active_obs_s), strict=True)
-            self._strips(
+            self._canvas.strips(
                 "map/active_obstacles",
                 self._active_obs_t,
                 rows,
@@ -774,7 +614,7 @@ class RerunRecorder(RecorderBase):
         if self._event_t:
             self._rec.send_columns(
                 "events",
-                indexes=[_times(self._event_t)],
+                indexes=[times(self._event_t)],
                 columns=rr.TextLog.columns(text=self._event_text, level=self._event_level),
             )
         self._scen_t, self._scen_v, self._active_obs_t, self._active_obs_s = [], [], [], []
@@ -783,9 +623,14 @@ class RerunRecorder(RecorderBase):
     # -- blueprint ------------------------------------------------------------------------
 
     def blueprint(self) -> rrb.Blueprint:
-        """The layout saved into the file: the map on the left, time series on the right."""
+        """The layout saved into the file: the map on the left, time series on the right.
+
+        The family's view adds its panels (`Panels`) around the generic ones.
+        """
         bounds = None
-        world = self._world or next((m for m in self._pending_static if isinstance(m, World)), None)
+        world = self._canvas.world or next(
+            (m for m in self._pending_static if isinstance(m, World)), None
+        )
         if world is not None:
             lo = np.asarray(world.lower, dtype=np.float64).reshape(-1)
             hi = np.asarray(world.upper, dtype=np.float64).reshape(-1)
@@ -796,20 +641,18 @@ class RerunRecorder(RecorderBase):
                 )
         has_speed = any(
             all(c in m.state_names for c in combo)
-            for m in self._models.values()
+            for m in self._canvas.models.values()
             for combo in _SPEED_NAMES
         )
+        family = self._view.panels()
         right: list[rrb.View | rrb.Container] = [
+            *family.top,
             rrb.TimeSeriesView(name="Inputs and bounds", origin="/plots/input"),
-            rrb.TimeSeriesView(name="Set membership index k (Fig. 6)", origin="/plots/membership"),
+            *family.middle,
             rrb.TimeSeriesView(name="Solver time [ms]", origin="/plots/solver"),
         ]
         if has_speed:
             right.append(rrb.TimeSeriesView(name="Speed", origin="/plots/speed"))
-        if any("landmark" in m.extra for m in self._models.values()):
-            right.insert(0, rrb.Spatial2DView(name="Image plane (Y, -X)", origin="/image"))
-            right.insert(2, rrb.TimeSeriesView(name="VPC: error, margins, N_m",
-                                               origin="/plots/vpc"))
         right.append(
             rrb.Tabs(
                 rrb.TimeSeriesView(name="State", origin="/plots/state"),

@@ -39,6 +39,8 @@ def _read(mcap_path: str, *, damaged: bool = True) -> tuple[RunMeta, list[Messag
         config_toml=contents.config_toml or "",
         config_hash=info.get("config_hash", ""),
         description=info.get("description", ""),
+        # the family chooses the rerun view (oatrace.record.rerun_views)
+        extra={"controller": info["controller"]} if "controller" in info else {},
     )
     messages = list(contents.messages)
     messages += [

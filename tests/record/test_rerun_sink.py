@@ -42,7 +42,8 @@ def _box(lo, hi) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _meta() -> RunMeta:
-    return RunMeta(experiment="synthetic", seed=7, config_toml="dt = 0.1\n", config_hash="abc")
+    return RunMeta(experiment="synthetic", seed=7, config_toml="dt = 0.1\n", config_hash="abc",
+                   extra={"controller": "settheoretic-lti"})
 
 
 def synthetic_run() -> list[Message]:

@@ -147,9 +147,8 @@ class RerunRecorder(RecorderBase):
     Static messages (ModelInfo, World, EllipsoidSet) are logged static; sinks are
     attached, the family's view chosen (``meta.extra["controller"]`` given to ``open``)
     and the blueprint built when the first time-series message arrives (or at close),
-    once the model names are known. ``close()`` flushes and
-    finishes the file; it is idempotent, and ``with RerunRecorder(...)`` closes on
-    exceptions too.
+    once the model names are known. ``close()`` flushes and finishes the file; it is
+    idempotent, and ``with RerunRecorder(...)`` closes on exceptions too.
     """
 
     def __init__(
@@ -644,11 +643,11 @@ class RerunRecorder(RecorderBase):
             for m in self._canvas.models.values()
             for combo in _SPEED_NAMES
         )
-        family = self._view.panels()
+        own = self._view.panels()
         right: list[rrb.View | rrb.Container] = [
-            *family.top,
+            *own.top,
             rrb.TimeSeriesView(name="Inputs and bounds", origin="/plots/input"),
-            *family.middle,
+            *own.middle,
             rrb.TimeSeriesView(name="Solver time [ms]", origin="/plots/solver"),
         ]
         if has_speed:

@@ -16,6 +16,7 @@ import warnings  # noqa: E402
 import numpy as np  # noqa: E402
 
 from oatrace.controllers.settheoretic import (  # noqa: E402
+    Scene,
     SetTheoreticConfig,
     cvx,  # noqa: E402
     design,
@@ -31,11 +32,12 @@ def main() -> None:
     cfg = SetTheoreticConfig(
         lam=0.99, terminal_lam=0.95, saturation_tol=1e-2, position_weight=10.0, max_sets=600
     )
-    D = design(
-        model, goal=np.array([5.0, 22, 0, 0]), start=np.array([20.0, 5, 0, 0]),
-        obstacles=[Polytope.box([9, 11], [16, 17])], env_lo=[0, 0], env_hi=[25, 30],
-        robot_radius=0.3, cfg=cfg,
+    scene = Scene(
+        goal=np.array([5.0, 22, 0, 0]), start=np.array([20.0, 5, 0, 0]),
+        obstacles=[Polytope.box([9, 11], [16, 17])], env_lo=np.array([0.0, 0]),
+        env_hi=np.array([25.0, 30]), robot_radius=0.3,
     )  # fmt: skip
+    D = design(model, scene, cfg)
     print(f"design: {len(D.sets)} sets, {D.n_segments} segments, {D.timings['total_s']:.1f} s")
     rng = np.random.default_rng(0)
     cases = []

@@ -25,7 +25,7 @@ from oatrace.analysis import _figstyle as fs
 from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
-from oatrace.record._geometry import ellipse_2d, polygon_2d
+from oatrace.sets.geometry import ellipse_2d, polygon_2d
 
 FIGURES: dict[str, Callable[..., dict[str, Figure]]] = {}
 """Controller name (metadata ``controller``) -> ``figures(rec, name) -> {png name: Figure}``;

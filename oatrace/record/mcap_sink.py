@@ -28,8 +28,8 @@ from mcap.writer import CompressionType, Writer
 
 import oatrace
 from oatrace.core import FloatArray
-from oatrace.record._geometry import ellipse_2d, polygon_2d
 from oatrace.record._provenance import provenance
+from oatrace.sets.geometry import ellipse_2d, polygon_2d
 from oatrace.trace import (
     SCHEMA_MAJOR,
     EllipsoidSet,

@@ -42,7 +42,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from oatrace.core import FloatArray, OatraceError
-from oatrace.record._geometry import ELLIPSE_POINTS, ellipse_2d, polygon_2d
+from oatrace.sets.geometry import ELLIPSE_POINTS, ellipse_2d, polygon_2d
 from oatrace.trace import (
     ControllerStep,
     EllipsoidSet,

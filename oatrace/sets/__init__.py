@@ -1,5 +1,14 @@
-"""Ellipsoids, polytopes, containment."""
+"""Set geometry and set conditions shared by the controllers (numpy; solver-free).
 
-from oatrace.sets._sets import Ellipsoid, Polytope
+- :mod:`oatrace.sets.geometry`: `Ellipsoid`, `Polytope`, planar drawing (`polygon_2d`,
+  `ellipse_2d`).
+- :mod:`oatrace.sets.guide`: guide paths and where an ellipsoid meets them.
+- :mod:`oatrace.sets.conditions`: RPI / one-step / containment / displacement LMIs as numeric
+  matrices, for re-checks.
+- :mod:`oatrace.sets.lmi`: the same conditions as cvxpy constraints (the solver adapter; the
+  only module here importing cvxpy, not imported by this package).
+"""
 
-__all__ = ["Ellipsoid", "Polytope"]
+from oatrace.sets.geometry import ELLIPSE_POINTS, Ellipsoid, Polytope, ellipse_2d, polygon_2d
+
+__all__ = ["ELLIPSE_POINTS", "Ellipsoid", "Polytope", "ellipse_2d", "polygon_2d"]

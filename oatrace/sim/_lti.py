@@ -63,7 +63,8 @@ def _world(cfg: ExperimentConfig) -> World:
 
 def prepare(cfg: ExperimentConfig, *, progress: Progress | None = None) -> Prepared:
     """Build the model and run the controller's offline design (no output is written)."""
-    from oatrace.controllers.settheoretic import SetTheoreticConfig, design
+    from oatrace.controllers.settheoretic import SetTheoreticConfig
+    from oatrace.controllers.settheoretic import design_kw as design
 
     model = build_model(cfg)
     ccfg = SetTheoreticConfig.from_dict(cfg.controller_params)

@@ -7,16 +7,11 @@ import warnings
 import numpy as np
 import pytest
 
-from oatrace.controllers.settheoretic import (
-    SetTheoreticConfig,
-    SetTheoreticController,
-    containment_lmi,
-    one_step_lmi,
-    rpi_lmi,
-)
+from oatrace.controllers.settheoretic import Scene, SetTheoreticConfig, SetTheoreticController
 from oatrace.core import Mode
 from oatrace.models import double_integrator
 from oatrace.sets import Polytope
+from oatrace.sets.conditions import containment_lmi, one_step_lmi, rpi_lmi
 
 CFG = SetTheoreticConfig(
     lam=0.99, terminal_lam=0.95, saturation_tol=1e-2, position_weight=10.0, shrink=0.8
@@ -31,13 +26,13 @@ def scene():
     model = double_integrator(dt=0.5, a_max=0.5, v_max=0.4, w_bound=0.005)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # cvxpy "may be inaccurate" on retries
-        D = design(
-            model,
+        scene = Scene(
             goal=np.array([2.0, 6.0, 0, 0]),
             start=np.array([6.0, 2.0, 0, 0]),
             obstacles=[Polytope.box([3.2, 3.2], [4.8, 4.8])],
-            env_lo=[0, 0], env_hi=[8, 8], robot_radius=0.3, cfg=CFG,
+            env_lo=np.zeros(2), env_hi=np.array([8.0, 8.0]), robot_radius=0.3,
         )  # fmt: skip
+        D = design(model, scene, CFG)
     return model, D
 
 

@@ -1,6 +1,8 @@
-"""cvxpy / Clarabel adapters of the set-theoretic controller: the ONLY module importing them.
+"""cvxpy / Clarabel problems of the set-theoretic controller: with :mod:`oatrace.sets.lmi`
+(which builds the set conditions as cvxpy constraints), the only modules importing them.
 
-Offline (seed 000 §4, LTI form, shifted coordinates x = z - c, v = u - u_eq):
+Offline (seed 000 §4, LTI form, shifted coordinates x = z - c, v = u - u_eq), the problems
+assembled from the `oatrace.sets.lmi` builders:
 
 * :func:`solve_rpi` -- robust positively invariant pair (K, E(0, Q)) by the S-procedure LMI
   ``[[lam Q, 0, (AQ+BY)^T], [0, (1-lam) I, G^T], [AQ+BY, G, Q]] >= 0``, Y = K Q, input rows
@@ -55,11 +57,6 @@ def _status(status: str) -> SolveStatus:
     return SolveStatus.ERROR
 
 
-def _sym(X):
-    cp = _cp()
-    return 0.5 * (X + X.T) if isinstance(X, cp.Expression) else 0.5 * (X + X.T)
-
-
 # --------------------------------------------------------------------------- offline
 def solve_rpi(
     A: FloatArray,
@@ -82,33 +79,20 @@ def solve_rpi(
     ||E [x; K x]|| <= eps on E(0, Q) as ``[[eps^2 I, E_x Q + E_u Y], [., Q]] >= 0``.
     """
     cp = _cp()
+    from oatrace.sets import lmi
+
     n, m = B.shape
-    q = G.shape[1]
     Q = cp.Variable((n, n), symmetric=True)
     Y = cp.Variable((m, n))
-    AQBY = A @ Q + B @ Y
-    lmi = cp.bmat(
-        [
-            [lam * Q, np.zeros((n, q)), AQBY.T],
-            [np.zeros((q, n)), (1 - lam) * np.eye(q), G.T],
-            [AQBY, G, Q],
-        ]
-    )
-    cons = [_sym(lmi) >> margin * np.eye(2 * n + q)]
-    for i in range(m):
-        u2 = np.array([[u_max[i] ** 2 * (1 - BACKOFF)]])
-        blk = cp.bmat([[u2, Y[i : i + 1, :]], [Y[i : i + 1, :].T, Q]])
-        cons.append(_sym(blk) >> margin * np.eye(n + 1))
-    for h, ri in zip(h_rows, r, strict=True):
-        cons.append(h @ Q @ h <= ri**2 * (1 - BACKOFF))
+    cons = [
+        lmi.rpi(Q, Y, A, B, G, lam, 1 - lam, margin),
+        *lmi.gain_input_bounds(Q, Y, u_max**2 * (1 - BACKOFF), margin),
+        *lmi.in_halfspaces(Q, h_rows, r**2 * (1 - BACKOFF)),
+    ]
     if Q_outer is not None:
-        cons.append(_sym(Q_outer - Q) >> 0)
+        cons.append(lmi.shape_inside(Q, Q_outer))
     if disp is not None:
-        E, eps = disp
-        EQ = E[:, :n] @ Q + E[:, n:] @ Y
-        p2 = E.shape[0]
-        blk = cp.bmat([[eps**2 * np.eye(p2), EQ], [EQ.T, Q]])
-        cons.append(_sym(blk) >> margin * np.eye(p2 + n))
+        cons.append(lmi.gain_displacement(Q, Y, *disp, margin))
     prob = cp.Problem(cp.Maximize(cp.log_det(Q)), cons)
     t0 = time.perf_counter()
     err: Exception | None = None
@@ -154,8 +138,9 @@ class OneStepProblem:
     ) -> None:
         """disp: (E, eps), E (2, n+m): also impose E W E^T <= eps^2 I (seed 000 (37))."""
         cp = _cp()
+        from oatrace.sets import lmi
+
         n, m = B.shape
-        q = G.shape[1]
         self.n, self.m = n, m
         M = np.hstack([A, B])
         W = cp.Variable((n + m, n + m), symmetric=True)
@@ -164,26 +149,16 @@ class OneStepProblem:
         self.rhs = [cp.Parameter(nonneg=True, name=f"r2_{i}") for i in range(n_halfspaces)]
         self.lam = cp.Parameter(nonneg=True, name="lam", value=lam)
         self.one_minus_lam = cp.Parameter(nonneg=True, name="one_minus_lam", value=1 - lam)
-        MW = M @ W
-        lmi = cp.bmat(
-            [
-                [self.lam * W, np.zeros((n + m, q)), MW.T],
-                [np.zeros((q, n + m)), self.one_minus_lam * np.eye(q), G.T],
-                [MW, G, Qp],
-            ]
-        )
         Wxx = W[:n, :n]
-        cons = [_sym(lmi) >> margin * np.eye(2 * n + m + q)]
-        for i in range(m):
-            cons.append(W[n + i, n + i] <= u_max[i] ** 2 * (1 - BACKOFF))
-        for S, r2 in zip(self.S, self.rhs, strict=True):
-            cons.append(cp.sum(cp.multiply(S, Wxx)) <= r2)
+        cons = [
+            lmi.one_step(W, M, G, Qp, self.lam, self.one_minus_lam, margin),
+            *lmi.extended_input_bounds(W, n, u_max**2 * (1 - BACKOFF)),
+            *lmi.in_halfspaces_dpp(Wxx, self.S, self.rhs),
+        ]
         if nested:
-            cons.append(_sym(Wxx - Qp) >> 0)
+            cons.append(lmi.nested(Qp, Wxx))
         if disp is not None:
-            E, eps = disp
-            p2 = E.shape[0]
-            cons.append(_sym(eps**2 * np.eye(p2) - E @ W @ E.T) >> margin * np.eye(p2))
+            cons.append(lmi.extended_displacement(W, *disp, margin))
         self.W, self.Q_prev = W, Qp
         objective = cp.log_det(Wxx)
         if position_weight > 0 and position_index is not None:

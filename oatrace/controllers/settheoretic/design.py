@@ -14,23 +14,37 @@ Reconstruction (documented): the paper picks c' = argmin ||c' - z(0)|| (5b); wit
 between goal and start that drives c' into the obstacle face, so c' is the point of a guide
 path (shortest obstacle-free polyline start -> goal over a visibility graph of the inflated
 obstacle vertices) furthest along from the goal that lies in shrink * T_{N_m} (velocity 0).
+
+This module is the recursion; the set conditions (numeric re-checks in `oatrace.sets.conditions`,
+cvxpy constraints in `oatrace.sets.lmi`, assembled into problems in ``cvx``) and the guide path
+(`oatrace.sets.guide`) are shared with other controllers.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import minimize_scalar
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from oatrace.controllers.settheoretic.config import SetTheoreticConfig
 from oatrace.core import ConfigError, DesignError, FloatArray
 from oatrace.models import LinearModel
-from oatrace.sets import Polytope
+from oatrace.sets import Ellipsoid, Polytope
+from oatrace.sets.conditions import (
+    best_containment_tau,
+    displacement_lmi,
+    lambda_min,
+    one_step_lmi,
+    rpi_lmi,
+)
+from oatrace.sets.guide import advance_on_path, furthest_on_path, guide_path, path_length
+
+if TYPE_CHECKING:
+    from oatrace.controllers.settheoretic.cvx import OneStepProblem
 
 Progress = Callable[[int, int, str], None]
 
@@ -95,284 +109,229 @@ class Design:
     """Indices k of the one-step sets designed WITHOUT T_{k-1} in T_k (nesting infeasible)."""
 
 
-# --------------------------------------------------------------------------- LMIs (numpy)
-def rpi_lmi(Q, K, lam, A, B, G) -> FloatArray:
-    """[[lam Q, 0, (A Q + B K Q)^T], [0, (1-lam) I, G^T], [A Q + B K Q, G, Q]]."""
-    n, q = G.shape
-    AQ = (A + B @ K) @ Q
-    Z = np.zeros((n, q))
-    return np.block([[lam * Q, Z, AQ.T], [Z.T, (1 - lam) * np.eye(q), G.T], [AQ, G, Q]])
+@dataclass(frozen=True)
+class Scene:
+    """Where one family is designed: start, goal, obstacles and environment of one scenario.
 
-
-def one_step_lmi(W, lam, M, G, Q_prev) -> FloatArray:
-    """[[lam W, 0, W M^T], [0, (1-lam) I, G^T], [M W, G, Q_prev]]."""
-    nm = W.shape[0]
-    q = G.shape[1]
-    MW = M @ W
-    Z = np.zeros((nm, q))
-    return np.block([[lam * W, Z, MW.T], [Z.T, (1 - lam) * np.eye(q), G.T], [MW, G, Q_prev]])
-
-
-def containment_lmi(c_inner, Q_inner, c_outer, Q_outer, tau) -> FloatArray:
-    """[[Q_o, d, L_i], [d^T, 1 - tau, 0], [L_i^T, 0, tau I]], d = c_i - c_o, L_i = chol(Q_i)."""
-    n = c_inner.size
-    L = np.linalg.cholesky(0.5 * (Q_inner + Q_inner.T))
-    d = (c_inner - c_outer).reshape(n, 1)
-    return np.block(
-        [
-            [Q_outer, d, L],
-            [d.T, np.array([[1.0 - tau]]), np.zeros((1, n))],
-            [L.T, np.zeros((n, 1)), tau * np.eye(n)],
-        ]
-    )
-
-
-def lambda_min(X: FloatArray) -> float:
-    return float(np.linalg.eigvalsh(0.5 * (X + X.T))[0])
-
-
-def best_containment_tau(c_inner, Q_inner, c_outer, Q_outer) -> tuple[float, float]:
-    """tau in [0, 1] maximising lambda_min of the containment LMI; returns (tau, lambda_min)."""
-    res = minimize_scalar(
-        lambda t: -lambda_min(containment_lmi(c_inner, Q_inner, c_outer, Q_outer, t)),
-        bounds=(0.0, 1.0),
-        method="bounded",
-        options={"xatol": 1e-12},
-    )
-    tau = float(res.x)
-    return tau, lambda_min(containment_lmi(c_inner, Q_inner, c_outer, Q_outer, tau))
-
-
-# --------------------------------------------------------------------------- geometry
-def _inflate(poly: Polytope, d: float) -> Polytope:
-    return Polytope(H=poly.H, g=poly.g + d * np.linalg.norm(poly.H, axis=1))
-
-
-def _segment_blocked(p0: FloatArray, p1: FloatArray, poly: Polytope, eps: float = 1e-9) -> bool:
-    """True if the open segment p0-p1 crosses the interior of poly (Cyrus-Beck clipping)."""
-    a = poly.H @ p0 - poly.g  # < 0 inside
-    b = poly.H @ (p1 - p0)
-    t0, t1 = 0.0, 1.0
-    for ai, bi in zip(a, b, strict=True):
-        # need ai + t bi < -eps
-        if abs(bi) < 1e-15:
-            if ai >= -eps:
-                return False
-            continue
-        t = (-eps - ai) / bi
-        if bi > 0:
-            t1 = min(t1, t)
-        else:
-            t0 = max(t0, t)
-        if t0 >= t1 - 1e-12:
-            return False
-    return t1 - t0 > 1e-12
-
-
-def guide_path(
-    start: FloatArray,
-    goal: FloatArray,
-    obstacles: Sequence[Polytope],
-    env_lo: FloatArray,
-    env_hi: FloatArray,
-    clearance: float,
-    margin: float,
-) -> FloatArray:
-    """Shortest polyline start -> goal avoiding the obstacles inflated by ``clearance``.
-
-    Visibility graph over the vertices of the obstacles inflated by clearance + margin that lie
-    inside the environment shrunk by clearance; Dijkstra (scipy). Returns (N, 2), start first.
+    goal, start: (n,) states (the goal must be an equilibrium); obstacles: polytopes in the
+    plane of the model's position_index, named by obstacle_names ("0", "1", ... if None);
+    env_lo, env_hi: (2,) environment box [m]; robot_radius [m]; scenario: the index recorded
+    with every set.
     """
-    start, goal = np.asarray(start, float), np.asarray(goal, float)
-    nodes = [start, goal]
-    lo = np.asarray(env_lo, float) + clearance
-    hi = np.asarray(env_hi, float) - clearance
-    for ob in obstacles:
-        for v in _inflate(ob, clearance + margin).vertices_2d():
-            if np.all(v >= lo) and np.all(v <= hi):
-                nodes.append(v)
-    blockers = [_inflate(ob, clearance) for ob in obstacles]
-    N = len(nodes)
-    Wm = np.zeros((N, N))
-    for i in range(N):
-        for j in range(i + 1, N):
-            if not any(_segment_blocked(nodes[i], nodes[j], b) for b in blockers):
-                Wm[i, j] = Wm[j, i] = max(np.linalg.norm(nodes[i] - nodes[j]), 1e-12)
-    dist, pred = dijkstra(csr_matrix(Wm), indices=0, return_predecessors=True)
-    if not np.isfinite(dist[1]):
-        raise DesignError("no obstacle-free guide path from start to goal")
-    path = [1]
-    while path[-1] != 0:
-        path.append(int(pred[path[-1]]))
-    return np.array([nodes[i] for i in reversed(path)])
+
+    goal: FloatArray
+    start: FloatArray
+    obstacles: Sequence[Polytope]
+    env_lo: FloatArray
+    env_hi: FloatArray
+    robot_radius: float
+    obstacle_names: Sequence[str] | None = None
+    scenario: int = 0
 
 
-def _furthest_on_path(
-    path_from_goal: FloatArray, center, Pinv_pos, rho
-) -> tuple[FloatArray, float]:
-    """Point of the polyline (goal first) furthest along (arc length) with
-    (p - center)^T Pinv_pos (p - center) <= rho^2; returns (point, arc length) or raises."""
-    best = None
-    s_acc = 0.0
-    for a, b in zip(path_from_goal[:-1], path_from_goal[1:], strict=True):
-        d = b - a
-        L = float(np.linalg.norm(d))
-        e = a - center
-        # level(t) = (e + t d)^T P (e + t d) = qa t^2 + 2 qb t + qc
-        qa = d @ Pinv_pos @ d
-        qb = e @ Pinv_pos @ d
-        qc = e @ Pinv_pos @ e - rho**2
-        disc = qb * qb - qa * qc
-        if qa > 0 and disc >= 0:
-            t_hi = (-qb + np.sqrt(disc)) / qa
-            t_lo = (-qb - np.sqrt(disc)) / qa
-            if t_hi >= 0 and t_lo <= 1:
-                t = min(t_hi, 1.0)
-                best = (a + t * d, s_acc + t * L)
-        s_acc += L
-    if best is None:
-        raise DesignError("the guide path does not meet the saturated set: no new equilibrium")
-    return best
+@dataclass(frozen=True)
+class DesignOptions:
+    """How a family is designed; the defaults give the single-scenario design.
 
+    The non-default values are used by the switching families (`families`).
+    """
 
-# --------------------------------------------------------------------------- design
-def _halfspaces(
-    model: LinearModel, c: FloatArray, obstacles, names, env_lo, env_hi, r: float
-) -> tuple[FloatArray, tuple[str, ...]]:
-    n = model.n
-    pi = list(model.position_index)
-    rows, labels = [], []
-    for h, b in zip(model.state_H, model.state_g, strict=True):
-        rows.append(np.append(h, b))
-        labels.append("speed")
-    for j in range(len(pi)):
-        e = np.zeros(n)
-        e[pi[j]] = 1.0
-        rows.append(np.append(e, env_hi[j] - r))
-        rows.append(np.append(-e, -(env_lo[j] + r)))
-        labels += ["env", "env"]
-    p = c[pi]
-    for ob, name in zip(obstacles, names, strict=True):
-        nrm = np.linalg.norm(ob.H, axis=1)
-        marg = (ob.H @ p - ob.g - r * nrm) / nrm
-        i = int(np.argmax(marg))
-        if marg[i] <= 0:
-            raise DesignError(f"equilibrium {p.tolist()} is within robot_radius of obstacle {name}")
-        h = np.zeros(n)
-        h[pi] = -ob.H[i]
-        rows.append(np.append(h, -(ob.g[i] + r * nrm[i])))
-        labels.append(f"obstacle:{name}")
-    return np.array(rows), tuple(labels)
-
-
-def _check_rows(P: FloatArray, c: FloatArray, hs: FloatArray, tol: float, what: str) -> None:
-    h, b = hs[:, :-1], hs[:, -1]
-    rhs = b - h @ c
-    ext = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", h, P, h), 0.0))
-    bad = ext - rhs
-    if np.any(rhs < 0) or np.max(bad) > tol * max(1.0, float(np.max(np.abs(rhs)))):
-        raise DesignError(f"{what}: a state half-space is violated by {float(np.max(bad)):.3g}")
+    family: str = "scenario0"
+    """Name recorded with every set."""
+    guide_margin: float = 1.0
+    """Extra clearance [m] of the guide path's vertices beyond the robot radius."""
+    path: FloatArray | None = None
+    """The guide polyline (N, 2) start -> goal instead of the visibility-graph one."""
+    eps: float | None = None
+    """Impose the displacement bound (37) ||B (z+ - z)|| <= eps [m], z+ = A z + B u, on every
+    set (``E W E^T <= eps^2 I``, E = B_p [A - I, B])."""
+    terminal_outer: DesignedSet | None = None
+    """T_0 is designed inside this set (an element of another family) and carries a
+    containment certificate."""
+    loop: bool = False
+    """The path is a closed loop from the goal around an obstacle back to it: new equilibria
+    advance contiguously along it and the family is complete when a saturated set reaches the
+    loop's end (the obstacle families of section 4.3.1)."""
 
 
 def design(
     model: LinearModel,
-    *,
-    goal: FloatArray,
-    start: FloatArray,
-    obstacles: list[Polytope],
-    env_lo: FloatArray,
-    env_hi: FloatArray,
-    robot_radius: float,
+    scene: Scene,
     cfg: SetTheoreticConfig,
+    options: DesignOptions | None = None,
+    *,
     progress: Progress | None = None,
-    obstacle_names: Sequence[str] | None = None,
-    family: str = "scenario0",
-    scenario: int = 0,
-    guide_margin: float = 1.0,
-    path: FloatArray | None = None,
-    eps: float | None = None,
-    terminal_outer: DesignedSet | None = None,
-    loop: bool = False,
 ) -> Design:
-    """Offline OCSP design (seed 000 §4.2) of one scenario's family T_0, T_1, ... (see module).
+    """Offline OCSP design (seed 000 §4.2) of one family T_0, T_1, ... (see the module).
 
-    goal, start: (n,) states (the goal must be an equilibrium); obstacles: polytopes in the
-    plane of model.position_index; env_lo, env_hi: (2,) environment box [m]; robot_radius [m];
-    guide_margin: extra clearance [m] of the guide path's vertices beyond the robot radius.
+    T_0 is an RPI set at the goal; one-step sets grow from it until log det P saturates; then
+    a new equilibrium on the guide path inside shrink * T_{N_m} gets an RPI set contained in
+    T_{N_m} and the recursion restarts, until a set covers the start (or the loop closes).
     Raises DesignError if a solve fails, a certificate does not re-check, max_sets is reached
     without covering start, or a segment makes no progress.
-
-    Options used by the switching families (`families`; defaults give the single-scenario
-    design): path -- the guide polyline (N, 2) start -> goal instead of the visibility-graph
-    one; eps -- impose the displacement bound (37) ||B (z+ - z)|| <= eps, z+ = A z + B u, on
-    every set (``E W E^T <= eps^2 I``, E = B_p [A - I, B]); terminal_outer -- T_0 is designed
-    inside this set (an element of another family) and carries a containment certificate;
-    loop -- the path is a closed loop from the goal around an obstacle back to it: new
-    equilibria advance contiguously along it and the family is complete when a saturated set
-    reaches the loop's end (the obstacle families of section 4.3.1).
     """
-    from oatrace.controllers.settheoretic import cvx
-
     t_start = time.perf_counter()
-    n = model.n
-    A, B = model.A, model.B
-    G = model.w_bound * model.G_w
-    goal = np.asarray(goal, float)
-    start = np.asarray(start, float)
-    env_lo, env_hi = np.asarray(env_lo, float), np.asarray(env_hi, float)
-    if goal.shape != (n,) or start.shape != (n,):
-        raise ConfigError(f"goal and start must be states of shape ({n},)")
-    names = (
-        list(obstacle_names)
-        if obstacle_names is not None
-        else [str(i) for i in range(len(obstacles))]
+    options = options if options is not None else DesignOptions()
+    d = _Designer(model, scene, cfg, options, progress)
+    sets = [d.terminal_set()]
+    ir = [0]
+    d.report(sets, "terminal RPI set T_0")
+    arc = 0.0
+    covered = (not options.loop) and d.covers_start(sets[0])
+    while not covered:
+        covered, grown = d.grow_segment(sets, len(ir))
+        if covered:
+            break
+        new = d.next_equilibrium(sets, arc, grown, len(ir))
+        if new is None:  # the ring closed
+            break
+        s, arc = new
+        sets.append(s)
+        ir.append(s.index)
+        d.report(sets, f"new equilibrium {np.round(s.center[d.pi], 3).tolist()} (T_{s.index})")
+    timings = {"total_s": time.perf_counter() - t_start, "solve_s": d.t_solve,
+               "verify_s": d.t_verify, "guide_s": d.t_guide}  # fmt: skip
+    return Design(
+        sets=tuple(sets),
+        family=options.family,
+        ir=tuple(ir),
+        guide_path=d.path,
+        n_segments=len(ir),
+        n_unnested=len(d.unnested),
+        timings=timings,
+        unnested=tuple(d.unnested),
     )
-    pi = list(model.position_index)
-    tol = cfg.design_tol
-    M = np.hstack([A, B])
-    margin = 100.0 * tol  # LMIs are imposed >= margin * I so the re-check has slack
-    # Recorded with every certificate: the LMI margin and the row back-off it was solved with.
-    margins = {"lmi_margin": np.array([margin]), "backoff": np.array([cvx.BACKOFF])}
-    t_solve = 0.0
-    t_verify = 0.0
 
-    tg = time.perf_counter()
-    if path is None:
-        path = guide_path(
-            start[pi], goal[pi], obstacles, env_lo, env_hi, robot_radius, guide_margin
+
+class _Designer:
+    """The steps of :func:`design` and the state they share (matrices, solver problems, timers)."""
+
+    def __init__(
+        self,
+        model: LinearModel,
+        scene: Scene,
+        cfg: SetTheoreticConfig,
+        options: DesignOptions,
+        progress: Progress | None,
+    ) -> None:
+        n = model.n
+        self.model, self.cfg, self.opts, self.progress = model, cfg, options, progress
+        self.goal = np.asarray(scene.goal, float)
+        self.start = np.asarray(scene.start, float)
+        if self.goal.shape != (n,) or self.start.shape != (n,):
+            raise ConfigError(f"goal and start must be states of shape ({n},)")
+        self.obstacles = list(scene.obstacles)
+        self.names = (
+            list(scene.obstacle_names)
+            if scene.obstacle_names is not None
+            else [str(i) for i in range(len(self.obstacles))]
         )
-    path = np.asarray(path, float)
-    path_from_goal = path[::-1]
-    path_len = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-    t_guide = time.perf_counter() - tg
-    disp = None
-    if eps is not None:
-        Bp = np.zeros((len(pi), n))
-        Bp[np.arange(len(pi)), pi] = 1.0
-        disp = (Bp @ np.hstack([A - np.eye(n), B]), float(eps))
+        self.env_lo = np.asarray(scene.env_lo, float)
+        self.env_hi = np.asarray(scene.env_hi, float)
+        self.radius, self.scenario = scene.robot_radius, scene.scenario
+        self.n, self.pi = n, list(model.position_index)
+        self.A, self.B = model.A, model.B
+        self.G = model.w_bound * model.G_w
+        self.M = np.hstack([self.A, self.B])
+        self.tol = cfg.design_tol
+        self.margin = 100.0 * self.tol  # LMIs are imposed >= margin * I so re-checks have slack
+        from oatrace.controllers.settheoretic import cvx
 
-    def u_max_at(u_eq: FloatArray) -> FloatArray:
-        um = np.minimum(model.u_upper - u_eq, u_eq - model.u_lower)
+        self.cvx = cvx
+        # Recorded with every certificate: the LMI margin and the row back-off it was solved with.
+        self.margins = {"lmi_margin": np.array([self.margin]), "backoff": np.array([cvx.BACKOFF])}
+        self.t_solve = self.t_verify = 0.0
+        tg = time.perf_counter()
+        path = options.path
+        if path is None:
+            path = guide_path(
+                self.start[self.pi], self.goal[self.pi], self.obstacles, self.env_lo,
+                self.env_hi, self.radius, options.guide_margin,
+            )  # fmt: skip
+        self.path = np.asarray(path, float)
+        self.path_from_goal = self.path[::-1]
+        self.path_len = path_length(self.path)
+        self.t_guide = time.perf_counter() - tg
+        self.disp: tuple[FloatArray, float] | None = None
+        if options.eps is not None:
+            Bp = np.zeros((len(self.pi), n))
+            Bp[np.arange(len(self.pi)), self.pi] = 1.0
+            self.disp = (Bp @ np.hstack([self.A - np.eye(n), self.B]), float(options.eps))
+        self._problems: dict[tuple[bytes, bool], OneStepProblem] = {}
+        self.n_hs = 0
+        self.unnested: list[int] = []
+        self.lam_grid = [cfg.lam] + [v for v in (0.95, 0.9, 0.8, 0.7, 0.5) if v < cfg.lam]
+
+    # ------------------------------------------------------------------ small helpers
+    def report(self, sets: Sequence[DesignedSet], text: str) -> None:
+        if self.progress is not None:
+            self.progress(len(sets), self.cfg.max_sets, text)
+
+    def covers_start(self, s: DesignedSet) -> bool:
+        return Ellipsoid(s.center, s.P).level(self.start) <= 1.0
+
+    def u_max_at(self, u_eq: FloatArray) -> FloatArray:
+        """(m,) input room around u_eq inside the input bounds; raises if there is none."""
+        um: FloatArray = np.minimum(self.model.u_upper - u_eq, u_eq - self.model.u_lower)
         if np.any(um <= 0):
             raise DesignError("the equilibrium input lies on the input bounds")
         return um
 
-    def report(text: str) -> None:
-        if progress is not None:
-            progress(len(sets), cfg.max_sets, text)
+    def one_step_problem(self, u_max: FloatArray, nested: bool) -> OneStepProblem:
+        """The parameterised one-step problem for these input bounds (built once, reused)."""
+        key = (u_max.tobytes(), nested)
+        if key not in self._problems:
+            cfg = self.cfg
+            self._problems[key] = self.cvx.OneStepProblem(
+                self.A, self.B, self.G, cfg.lam, u_max, self.n_hs, nested, margin=self.margin,
+                position_index=self.model.position_index, position_weight=cfg.position_weight,
+                disp=self.disp,
+            )  # fmt: skip
+        return self._problems[key]
 
-    def rpi_set(index: int, c: FloatArray, Q_outer: FloatArray | None) -> DesignedSet:
-        nonlocal t_solve, t_verify
-        u_eq = model.equilibrium_input(c)
-        hs, labels = _halfspaces(model, c, obstacles, names, env_lo, env_hi, robot_radius)
-        um = u_max_at(u_eq)
+    def halfspaces(self, c: FloatArray) -> tuple[FloatArray, tuple[str, ...]]:
+        """(q, n+1) rows [h, b] (h^T z <= b) imposed on a set centred at c, and their labels:
+        the speed box, the environment shrunk by the robot radius, and per obstacle the face
+        separating it (inflated by the radius) from c."""
+        n, pi, r = self.n, self.pi, self.radius
+        rows, labels = [], []
+        for h, b in zip(self.model.state_H, self.model.state_g, strict=True):
+            rows.append(np.append(h, b))
+            labels.append("speed")
+        for j in range(len(pi)):
+            e = np.zeros(n)
+            e[pi[j]] = 1.0
+            rows.append(np.append(e, self.env_hi[j] - r))
+            rows.append(np.append(-e, -(self.env_lo[j] + r)))
+            labels += ["env", "env"]
+        p = c[pi]
+        for ob, name in zip(self.obstacles, self.names, strict=True):
+            marg = ob.face_margins(p, r)
+            i = int(np.argmax(marg))
+            if marg[i] <= 0:
+                raise DesignError(
+                    f"equilibrium {p.tolist()} is within robot_radius of obstacle {name}"
+                )
+            h = np.zeros(n)
+            h[pi] = -ob.H[i]
+            rows.append(np.append(h, -(ob.g[i] + r * np.linalg.norm(ob.H, axis=1)[i])))
+            labels.append(f"obstacle:{name}")
+        return np.array(rows), tuple(labels)
+
+    # ------------------------------------------------------------------ RPI sets
+    def rpi_set(self, index: int, c: FloatArray, Q_outer: FloatArray | None) -> DesignedSet:
+        """RPI pair (K, T = E(c, Q)) at the equilibrium c, inside E(c, Q_outer) if given."""
+        A, B, G, tol, cfg = self.A, self.B, self.G, self.tol, self.cfg
+        u_eq = self.model.equilibrium_input(c)
+        hs, labels = self.halfspaces(c)
+        um = self.u_max_at(u_eq)
         err: DesignError | None = None
         for lam_t in dict.fromkeys((cfg.terminal_lam, 0.9, 0.8, 0.97)):
             # cfg.terminal_lam first; other multipliers when the solve fails numerically
             try:
-                Q, K, dt = cvx.solve_rpi(
+                Q, K, dt = self.cvx.solve_rpi(
                     A, B, G, lam_t, um, hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c, Q_outer,
-                    margin=margin, disp=disp,
+                    margin=self.margin, disp=self.disp,
                 )  # fmt: skip
             except DesignError as e:
                 err = e
@@ -383,7 +342,7 @@ def design(
             err = DesignError(f"RPI certificate of set {index} fails re-check")
         if err is not None:
             raise err
-        t_solve += dt
+        self.t_solve += dt
         tv = time.perf_counter()
         lmin = lambda_min(rpi_lmi(Q, K, lam_t, A, B, G))
         if lmin < -tol:
@@ -395,50 +354,57 @@ def design(
             raise DesignError(f"RPI set {index} violates the input bounds")
         _check_rows(Q, c, hs, tol, f"RPI set {index}")
         W = np.block([[Q, Q @ K.T], [K @ Q, KQK]])
-        _check_disp(W, disp, tol, f"RPI set {index}")
-        t_verify += time.perf_counter() - tv
+        _check_disp(W, self.disp, tol, f"RPI set {index}")
+        self.t_verify += time.perf_counter() - tv
         data = {"Q": Q, "K": K, "lam": np.array([lam_t]), "A": A, "B": B, "G": G,
-                **margins}
+                **self.margins}  # fmt: skip
         return DesignedSet(
-            family, index, scenario, c.copy(), Q, u_eq, True, K, W,
+            self.opts.family, index, self.scenario, c.copy(), Q, u_eq, True, K, W,
             (SetCertificate("rpi", data, tol),), hs, labels,
         )  # fmt: skip
 
-    if terminal_outer is None:
-        sets: list[DesignedSet] = [rpi_set(0, goal, None)]
-    else:
-        sets = [_inside(rpi_set, 0, goal, terminal_outer, tol)]
-    ir = [0]
-    report("terminal RPI set T_0")
-    n_hs = sets[0].halfspaces.shape[0]
-    one_step = cvx.OneStepProblem(
-        A, B, G, cfg.lam, u_max_at(sets[0].u_eq), n_hs, cfg.nested, margin=margin,
-        position_index=model.position_index, position_weight=cfg.position_weight, disp=disp,
-    )  # fmt: skip
-    free_step = None
-    n_unnested = 0
-    unnested: list[int] = []
-    lam_grid = [cfg.lam] + [v for v in (0.95, 0.9, 0.8, 0.7, 0.5) if v < cfg.lam]
-    last_err: DesignError = DesignError("no one-step solve attempted")
-    arc_prev = 0.0
-    n_segments = 1
-    covered = (not loop) and bool(_level(sets[0], start) <= 1.0)
-    while not covered:
+    def rpi_inside(self, index: int, c: FloatArray, outer: DesignedSet, what: str) -> DesignedSet:
+        """An RPI set centred at c inside the scaled copy of ``outer`` that fits around c, with
+        its containment certificate; raises DesignError naming ``what`` if that fails."""
+        lvl = Ellipsoid(outer.center, outer.P).level(c)
+        s = (1.0 - np.sqrt(lvl)) * (1.0 - 1e-4)
+        new = self.rpi_set(index, c, s**2 * outer.P)
+        tau, lmin = best_containment_tau(new.center, new.P, outer.center, outer.P)
+        if lmin < -self.tol:
+            raise DesignError(f"containment of {what} fails ({lmin:.3g})")
+        cont = SetCertificate(
+            "containment",
+            {"c_inner": new.center.copy(), "Q_inner": new.P.copy(), "c_outer": outer.center.copy(),
+             "Q_outer": outer.P.copy(), "tau": np.array([tau])},
+            self.tol,
+        )  # fmt: skip
+        return dataclasses.replace(new, certificates=(*new.certificates, cont))
+
+    def terminal_set(self) -> DesignedSet:
+        """T_0 at the goal (inside ``options.terminal_outer`` if given)."""
+        outer = self.opts.terminal_outer
+        if outer is None:
+            t0 = self.rpi_set(0, self.goal, None)
+        else:
+            if Ellipsoid(outer.center, outer.P).level(self.goal) >= 1.0:
+                raise DesignError(f"equilibrium {self.goal.tolist()} is not inside "
+                                  f"T^{outer.family}_{outer.index}")  # fmt: skip
+            t0 = self.rpi_inside(0, self.goal, outer, f"T_0 in T^{outer.family}_{outer.index}")
+        self.n_hs = t0.halfspaces.shape[0]
+        return t0
+
+    # ------------------------------------------------------------------ one-step sets
+    def grow_segment(self, sets: list[DesignedSet], segment: int) -> tuple[bool, int]:
+        """Append one-step sets T_k around the last set's equilibrium until growth saturates
+        (N_m) or a set covers the start. Returns (covered, number of sets appended)."""
+        cfg, n, tol = self.cfg, self.n, self.tol
         base = sets[-1]
-        c, u_eq, hs, labels = base.center, base.u_eq, base.halfspaces, base.halfspace_labels
-        if np.any(u_max_at(u_eq) != u_max_at(sets[0].u_eq)):
-            one_step = cvx.OneStepProblem(
-                A, B, G, cfg.lam, u_max_at(u_eq), n_hs, cfg.nested, margin=margin,
-                position_index=model.position_index, position_weight=cfg.position_weight,
-                disp=disp,
-            )  # fmt: skip
+        c, u_eq, hs = base.center, base.u_eq, base.halfspaces
+        um = self.u_max_at(u_eq)
+        problems = [self.one_step_problem(um, cfg.nested)]
+        if cfg.nested:  # nesting can be infeasible; the guarantee does not need it
+            problems.append(self.one_step_problem(um, False))
         h_rows, r = hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c
-        if free_step is None and cfg.nested:
-            free_step = cvx.OneStepProblem(
-                A, B, G, cfg.lam, u_max_at(u_eq), n_hs, False, margin=margin,
-                position_index=model.position_index, position_weight=cfg.position_weight,
-                disp=disp,
-            )  # fmt: skip
         logdet_prev = np.linalg.slogdet(base.P)[1]
         grown = 0
         while True:
@@ -446,159 +412,139 @@ def design(
                 raise DesignError(
                     f"max_sets={cfg.max_sets} reached without covering the start state"
                 )
-            Q_prev = sets[-1].P
-            W = None
-            for lam_k in lam_grid:  # cfg.lam first; smaller multipliers when infeasible
-                for prob in (one_step, free_step):
-                    # nesting (e.g. on a local-gain predecessor) can be infeasible; it is not
-                    # needed for the guarantee (the successor is certified into T_{k-1})
-                    if prob is None:
-                        continue
-                    try:
-                        W, dt = prob.solve(Q_prev, h_rows, r, lam_k)
-                    except DesignError as exc:
-                        last_err = exc
-                        continue
-                    bad = _recheck_one_step(W, lam_k, M, G, Q_prev, u_max_at(u_eq), c, hs,
-                                            disp, tol, n, len(sets))
-                    if bad is not None:  # an inaccurate solve: try the next multiplier
-                        last_err, W = bad, None
-                        continue
-                    if cfg.nested and (prob is free_step or lambda_min(
-                            W[:n, :n] - Q_prev) < -tol * max(1.0, float(np.max(np.abs(Q_prev))))):
-                        # nesting dropped, or not met to the tolerance: declared, not claimed
-                        n_unnested += 1
-                        unnested.append(len(sets))
-                    break
-                if W is not None:
-                    break
-            if W is None:
-                raise last_err
-            t_solve += dt
-            tv = time.perf_counter()
             k = len(sets)
-            lmin = lambda_min(one_step_lmi(W, lam_k, M, G, Q_prev))
+            Q_prev = sets[-1].P
+            W, lam_k, dt, nested = self.solve_one_step(problems, Q_prev, h_rows, r, um, c, hs, k)
+            if not nested:
+                self.unnested.append(k)
+            self.t_solve += dt
+            tv = time.perf_counter()
+            lmin = lambda_min(one_step_lmi(W, lam_k, self.M, self.G, Q_prev))
             if lmin < -tol:
                 raise DesignError(f"one-step certificate of set {k} fails re-check ({lmin:.3g})")
-            if np.any(np.diag(W)[n:] > u_max_at(u_eq) ** 2 * (1 + tol)):
+            if np.any(np.diag(W)[n:] > um**2 * (1 + tol)):
                 raise DesignError(f"one-step set {k} violates the input bounds")
             P = 0.5 * (W[:n, :n] + W[:n, :n].T)
             _check_rows(P, c, hs, tol, f"one-step set {k}")
-            _check_disp(W, disp, tol, f"one-step set {k}")
-            t_verify += time.perf_counter() - tv
+            _check_disp(W, self.disp, tol, f"one-step set {k}")
+            self.t_verify += time.perf_counter() - tv
             data = {
-                "W": W, "lam": np.array([lam_k]), "M": M, "G": G, "Q_prev": Q_prev,
-                "center_prev": sets[-1].center.copy(), "u_eq": u_eq.copy(), **margins,
+                "W": W, "lam": np.array([lam_k]), "M": self.M, "G": self.G, "Q_prev": Q_prev,
+                "center_prev": sets[-1].center.copy(), "u_eq": u_eq.copy(), **self.margins,
             }  # fmt: skip
-            sets.append(
-                DesignedSet(
-                    family,
-                    k,
-                    scenario,
-                    c.copy(),
-                    P,
-                    u_eq.copy(),
-                    False,
-                    None,
-                    W,
-                    (SetCertificate("one_step", data, tol),),
-                    hs,
-                    labels,
-                )  # fmt: skip
-            )
+            sets.append(DesignedSet(
+                self.opts.family, k, self.scenario, c.copy(), P, u_eq.copy(), False, None, W,
+                (SetCertificate("one_step", data, tol),), hs, base.halfspace_labels,
+            ))  # fmt: skip
             grown += 1
             logdet = np.linalg.slogdet(P)[1]
             growth = logdet - logdet_prev
             logdet_prev = logdet
-            report(f"segment {n_segments}: T_{k} (growth {growth:.2e})")
-            if not loop and _level(sets[-1], start) <= 1.0:
-                covered = True
-                break
+            self.report(sets, f"segment {segment}: T_{k} (growth {growth:.2e})")
+            if not self.opts.loop and self.covers_start(sets[-1]):
+                return True, grown
             if growth < cfg.saturation_tol and grown >= cfg.min_segment_sets:
-                break
-        if covered:
-            break
-        # saturation at N_m: new equilibrium on the guide path inside shrink * T_{N_m}
+                return False, grown
+
+    def solve_one_step(
+        self,
+        problems: Sequence[OneStepProblem],
+        Q_prev: FloatArray,
+        h_rows: FloatArray,
+        r: FloatArray,
+        um: FloatArray,
+        c: FloatArray,
+        hs: FloatArray,
+        k: int,
+    ) -> tuple[FloatArray, float, float, bool]:
+        """W of T_k that re-checks: cfg.lam first, smaller multipliers when a solve fails; per
+        multiplier the nested problem, then the free one. Returns (W, lam, solve time [s],
+        nested: T_{k-1} in T_k holds to the tolerance)."""
+        last_err = DesignError("no one-step solve attempted")
+        for lam_k in self.lam_grid:
+            for prob in problems:
+                try:
+                    W, dt = prob.solve(Q_prev, h_rows, r, lam_k)
+                except DesignError as exc:
+                    last_err = exc
+                    continue
+                bad = _recheck_one_step(W, lam_k, self.M, self.G, Q_prev, um, c, hs,
+                                        self.disp, self.tol, self.n, k)  # fmt: skip
+                if bad is not None:  # an inaccurate solve: try the next multiplier
+                    last_err = bad
+                    continue
+                scale = max(1.0, float(np.max(np.abs(Q_prev))))
+                nested = not self.cfg.nested or (
+                    prob is problems[0]
+                    and lambda_min(W[: self.n, : self.n] - Q_prev) >= -self.tol * scale
+                )  # nesting dropped, or not met to the tolerance: declared, not claimed
+                return W, lam_k, dt, nested
+        raise last_err
+
+    # ------------------------------------------------------------------ new equilibria
+    def next_equilibrium(
+        self, sets: list[DesignedSet], arc_prev: float, grown: int, segment: int
+    ) -> tuple[DesignedSet, float] | None:
+        """At saturation (N_m = last set): the new equilibrium on the guide path inside
+        shrink * T_{N_m} (velocity 0) with its RPI set contained in T_{N_m}, retried deeper
+        inside when its design fails. Returns (set, arc length [m] of its equilibrium along
+        the path from the goal), or None when the saturated set reaches the loop's end."""
         sat = sets[-1]
+        pi, n, shrink = self.pi, self.n, self.cfg.shrink
         Pinv_pos = np.linalg.inv(sat.P)[np.ix_(pi, pi)]
-        # position-only slice at zero velocity offset: level of (p, v=c_v) uses Pinv restricted
-        new = None
-        closed = False
         err: DesignError | None = None
-        for rho in (cfg.shrink, 0.8 * cfg.shrink, 0.6 * cfg.shrink):
-            # a failed RPI solve at the new equilibrium: retry deeper inside T_{N_m}
-            if loop:
-                p_new, arc = _advance_on_path(
-                    path_from_goal, arc_prev, sat.center[pi], Pinv_pos, rho
-                )
-                if arc >= path_len - 1e-6:
-                    closed = True  # the saturated set reaches the loop's end: ring closed
-                    break
+        k = len(sets)
+        for rho in (shrink, 0.8 * shrink, 0.6 * shrink):
+            if self.opts.loop:
+                p_new, arc = advance_on_path(self.path_from_goal, arc_prev, sat.center[pi],
+                                             Pinv_pos, rho)  # fmt: skip
+                if arc >= self.path_len - 1e-6:
+                    return None
             else:
-                p_new, arc = _furthest_on_path(path_from_goal, sat.center[pi], Pinv_pos, rho)
+                p_new, arc = furthest_on_path(self.path_from_goal, sat.center[pi], Pinv_pos, rho)
             if arc <= arc_prev + 1e-6 or grown == 0:
                 raise DesignError(
-                    f"segment {n_segments} made no progress along the guide path "
-                    f"(arc {arc:.3f} m)"
+                    f"segment {segment} made no progress along the guide path (arc {arc:.3f} m)"
                 )
             c_new = np.zeros(n)
             c_new[pi] = p_new
-            lvl = float((c_new - sat.center) @ np.linalg.solve(sat.P, c_new - sat.center))
-            s = (1.0 - np.sqrt(lvl)) * (1.0 - 1e-4)
-            k = len(sets)
             try:
-                new = rpi_set(k, c_new, s**2 * sat.P)
-            except DesignError as e:
+                return self.rpi_inside(k, c_new, sat, f"set {k} in set {k - 1}"), arc
+            except DesignError as e:  # retry deeper inside T_{N_m}
                 err = e
-                continue
-            tau, lmin = best_containment_tau(new.center, new.P, sat.center, sat.P)
-            if lmin < -tol:
-                err = DesignError(f"containment of set {k} in set {k - 1} fails ({lmin:.3g})")
-                new = None
-                continue
-            break
-        if closed:
-            break
-        if new is None:
-            raise err if err is not None else DesignError("no new equilibrium")
-        cont = SetCertificate(
-            "containment",
-            {"c_inner": new.center.copy(), "Q_inner": new.P.copy(), "c_outer": sat.center.copy(),
-             "Q_outer": sat.P.copy(), "tau": np.array([tau])},
-            tol,
-        )  # fmt: skip
-        new = DesignedSet(
-            new.family, new.index, new.scenario, new.center, new.P, new.u_eq, True, new.K,
-            new.W, (*new.certificates, cont), new.halfspaces, new.halfspace_labels,
-        )  # fmt: skip
-        sets.append(new)
-        ir.append(k)
-        arc_prev = arc
-        n_segments += 1
-        report(f"new equilibrium {np.round(p_new, 3).tolist()} (T_{k})")
-    total = time.perf_counter() - t_start
-    return Design(
-        sets=tuple(sets),
-        family=family,
-        ir=tuple(ir),
-        guide_path=path,
-        n_segments=n_segments,
-        n_unnested=n_unnested,
-        timings={"total_s": total, "solve_s": t_solve, "verify_s": t_verify, "guide_s": t_guide},
-        unnested=tuple(unnested),
-    )
+        raise err if err is not None else DesignError("no new equilibrium")
 
 
-def _recheck_one_step(W, lam_k, M, G, Q_prev, um, c, hs, disp, tol, n, k) -> DesignError | None:  # noqa: ANN001
+def _check_rows(P: FloatArray, c: FloatArray, hs: FloatArray, tol: float, what: str) -> None:
+    """Raise unless E(c, P) lies in every half-space row of hs to tol (relative to the rows)."""
+    rhs = hs[:, -1] - hs[:, :-1] @ c
+    bad = -Ellipsoid(c, P).halfspace_slack(hs)
+    if np.any(rhs < 0) or np.max(bad) > tol * max(1.0, float(np.max(np.abs(rhs)))):
+        raise DesignError(f"{what}: a state half-space is violated by {float(np.max(bad)):.3g}")
+
+
+def _recheck_one_step(
+    W: FloatArray,
+    lam_k: float,
+    M: FloatArray,
+    G: FloatArray,
+    Q_prev: FloatArray,
+    um: FloatArray,
+    c: FloatArray,
+    hs: FloatArray,
+    disp: tuple[FloatArray, float] | None,
+    tol: float,
+    n: int,
+    k: int,
+) -> DesignError | None:
     """The re-checks of a one-step set (LMI, inputs, half-spaces, (37)); None if all hold."""
     lm = lambda_min(one_step_lmi(W, lam_k, M, G, Q_prev))
     if lm < -tol:
         return DesignError(f"one-step certificate of set {k} fails re-check ({lm:.3g})")
     if np.any(np.diag(W)[n:] > um**2 * (1 + tol)):
         return DesignError(f"one-step set {k} violates the input bounds")
-    h, b = hs[:, :-1], hs[:, -1]
-    ext = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", h, W[:n, :n], h), 0.0))
-    if np.max(ext - (b - h @ c)) > tol:  # as strict as the checker (absolute, metres)
+    # as strict as the checker (absolute, metres)
+    if -np.min(Ellipsoid(c, W[:n, :n]).halfspace_slack(hs)) > tol:
         return DesignError(f"one-step set {k}: a state half-space is violated")
     try:
         _check_disp(W, disp, tol, f"one-step set {k}")
@@ -607,69 +553,34 @@ def _recheck_one_step(W, lam_k, M, G, Q_prev, um, c, hs, disp, tol, n, k) -> Des
     return None
 
 
-def _check_disp(W: FloatArray, disp, tol: float, what: str) -> None:  # noqa: ANN001
+def _check_disp(
+    W: FloatArray, disp: tuple[FloatArray, float] | None, tol: float, what: str
+) -> None:
     """Re-check of the displacement bound (37): eps^2 I - E W E^T >= -tol."""
     if disp is None:
         return
     E, eps = disp
-    lmin = lambda_min(eps**2 * np.eye(E.shape[0]) - E @ W @ E.T)
+    lmin = lambda_min(displacement_lmi(W, E, eps))
     if lmin < -tol:
         raise DesignError(f"{what} violates the displacement bound eps={eps:g} ({lmin:.3g})")
 
 
-def _inside(rpi_set, index: int, c: FloatArray, outer: DesignedSet, tol: float) -> DesignedSet:  # noqa: ANN001
-    """An RPI set centred at c inside ``outer`` (scaled copy bound), with its containment
-    certificate (as for a new OCSP equilibrium, but the outer set may be in another family)."""
-    lvl = _level(outer, c)
-    if lvl >= 1.0:
-        raise DesignError(f"equilibrium {c.tolist()} is not inside T^{outer.family}_{outer.index}")
-    s = (1.0 - np.sqrt(lvl)) * (1.0 - 1e-4)
-    new = rpi_set(index, c, s**2 * outer.P)
-    tau, lmin = best_containment_tau(new.center, new.P, outer.center, outer.P)
-    if lmin < -tol:
-        raise DesignError(f"containment of T_{index} in T^{outer.family}_{outer.index} fails")
-    cont = SetCertificate(
-        "containment",
-        {"c_inner": new.center.copy(), "Q_inner": new.P.copy(), "c_outer": outer.center.copy(),
-         "Q_outer": outer.P.copy(), "tau": np.array([tau])},
-        tol,
-    )  # fmt: skip
-    return DesignedSet(
-        new.family, new.index, new.scenario, new.center, new.P, new.u_eq, True, new.K,
-        new.W, (*new.certificates, cont), new.halfspaces, new.halfspace_labels,
-    )  # fmt: skip
-
-
-def _advance_on_path(
-    path_from_goal: FloatArray, arc_from: float, center, Pinv_pos, rho, step: float = 0.02
-) -> tuple[FloatArray, float]:
-    """Furthest point of the polyline reached CONTIGUOUSLY from arc length ``arc_from`` while
-    (p - center)^T Pinv_pos (p - center) <= rho^2 (sampled every ``step`` metres)."""
-    seg = np.diff(path_from_goal, axis=0)
-    L = np.linalg.norm(seg, axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(L)])
-    total = float(cum[-1])
-
-    def at(s: float) -> FloatArray:
-        i = min(int(np.searchsorted(cum, s, side="right") - 1), len(L) - 1)
-        t = 0.0 if L[i] == 0 else (s - cum[i]) / L[i]
-        return path_from_goal[i] + min(max(t, 0.0), 1.0) * seg[i]
-
-    def inside(p: FloatArray) -> bool:
-        e = p - center
-        return float(e @ Pinv_pos @ e) <= rho**2
-
-    s = arc_from
-    if not inside(at(s)):
-        raise DesignError("the guide loop does not meet the saturated set: no new equilibrium")
-    while s < total:
-        s_next = min(s + step, total)
-        if not inside(at(s_next)):
-            break
-        s = s_next
-    return at(s), s
-
-
-def _level(s: DesignedSet, z: FloatArray) -> float:
-    d = z - s.center
-    return float(d @ np.linalg.solve(s.P, d))
+def design_kw(
+    model: LinearModel,
+    *,
+    cfg: SetTheoreticConfig,
+    progress: Progress | None = None,
+    goal: FloatArray,
+    start: FloatArray,
+    obstacles: Sequence[Polytope],
+    env_lo: FloatArray,
+    env_hi: FloatArray,
+    robot_radius: float,
+    obstacle_names: Sequence[str] | None = None,
+    scenario: int = 0,
+    **options: object,
+) -> Design:
+    """Transitional keyword form of :func:`design` for callers not yet passing a `Scene` and
+    `DesignOptions` (``options``: the `DesignOptions` fields). Remove once they do."""
+    scene = Scene(goal, start, obstacles, env_lo, env_hi, robot_radius, obstacle_names, scenario)
+    return design(model, scene, cfg, DesignOptions(**options), progress=progress)  # type: ignore[arg-type]

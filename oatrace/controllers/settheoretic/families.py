@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from oatrace.controllers.settheoretic.config import SetTheoreticConfig
-from oatrace.controllers.settheoretic.design import Design, DesignedSet, design
+from oatrace.controllers.settheoretic.design import Design, DesignedSet
+from oatrace.controllers.settheoretic.design import design_kw as design
 from oatrace.core import DesignError, FloatArray
 from oatrace.models import LinearModel
 from oatrace.sets import Polytope

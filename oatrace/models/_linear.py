@@ -64,7 +64,7 @@ class LinearModel:
         u_eq, *_ = np.linalg.lstsq(self.B, z_eq - self.A @ z_eq, rcond=None)
         if np.linalg.norm(self.A @ z_eq + self.B @ u_eq - z_eq) > 1e-9:
             raise ConfigError(f"{z_eq.tolist()} is not an equilibrium of {self.name}")
-        return u_eq
+        return np.asarray(u_eq, dtype=np.float64)
 
 
 def double_integrator(

@@ -34,7 +34,8 @@ class Ellipsoid:
         """(N,) levels (z_i - c)^T P^{-1} (z_i - c) of the rows of Z: (N, n)."""
         d = np.atleast_2d(np.asarray(Z, dtype=np.float64)) - self.center
         sol = np.linalg.solve(self.P, d.T).T
-        return np.einsum("ij,ij->i", d, sol)
+        out: FloatArray = np.einsum("ij,ij->i", d, sol)
+        return out
 
     def contains(self, z: FloatArray, tol: float = 0.0) -> bool:
         """True if level(z) <= 1 + tol."""
@@ -47,7 +48,8 @@ class Ellipsoid:
         """
         h, b = halfspaces[:, :-1], halfspaces[:, -1]
         ext = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", h, self.P, h), 0.0))
-        return (b - h @ self.center) - ext
+        slack: FloatArray = (b - h @ self.center) - ext
+        return slack
 
 
 @dataclass(frozen=True)
@@ -81,7 +83,8 @@ class Polytope:
         entry is > 0 (the face that entry belongs to separates p from it).
         """
         nrm = np.linalg.norm(self.H, axis=1)
-        return (self.H @ p - self.g - r * nrm) / nrm
+        out: FloatArray = (self.H @ p - self.g - r * nrm) / nrm
+        return out
 
     def vertices_2d(self) -> FloatArray:
         """(v, 2) vertices of a bounded planar polytope, counter-clockwise."""
@@ -95,10 +98,10 @@ class Polytope:
                 p = np.linalg.solve(M, self.g[[i, j]])
                 if np.all(self.H @ p <= self.g + 1e-9):
                     pts.append(p)
-        P = np.unique(np.round(np.array(pts), 12), axis=0)
+        P = np.unique(np.round(np.array(pts, dtype=np.float64), 12), axis=0)
         c = P.mean(axis=0)
         ang = np.arctan2(P[:, 1] - c[1], P[:, 0] - c[0])
-        return P[np.argsort(ang)]
+        return np.asarray(P[np.argsort(ang)], dtype=np.float64)
 
     def blocks_segment(self, p0: FloatArray, p1: FloatArray, eps: float = 1e-9) -> bool:
         """True if the open segment p0-p1 crosses the interior of the polytope (Cyrus-Beck).
@@ -212,7 +215,8 @@ def ellipse_2d(
             return None
         L = V * np.sqrt(np.clip(w, 0.0, None))
     t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=closed)
-    return c[ii] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
+    boundary: FloatArray = c[ii] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
+    return boundary
 
 
 

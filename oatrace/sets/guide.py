@@ -47,7 +47,7 @@ def guide_path(
     for i in range(N):
         for j in range(i + 1, N):
             if not any(b.blocks_segment(nodes[i], nodes[j]) for b in blockers):
-                Wm[i, j] = Wm[j, i] = max(np.linalg.norm(nodes[i] - nodes[j]), 1e-12)
+                Wm[i, j] = Wm[j, i] = max(float(np.linalg.norm(nodes[i] - nodes[j])), 1e-12)
     dist, pred = dijkstra(csr_matrix(Wm), indices=0, return_predecessors=True)
     if not np.isfinite(dist[1]):
         raise DesignError("no obstacle-free guide path from start to goal")

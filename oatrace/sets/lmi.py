@@ -28,7 +28,8 @@ Scalar: TypeAlias = cp.Expression | float
 
 def psd(X: cp.Expression, margin: float = 0.0) -> cp.Constraint:
     """(X + X^T) / 2 >= margin I for a square expression X (k, k)."""
-    return 0.5 * (X + X.T) >> margin * np.eye(X.shape[0])
+    constraint: cp.Constraint = 0.5 * (X + X.T) >> margin * np.eye(X.shape[0])
+    return constraint
 
 
 def rpi(

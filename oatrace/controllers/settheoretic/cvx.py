@@ -26,6 +26,7 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -104,7 +105,7 @@ def solve_rpi(
             err = None
             if _status(prob.status) is SolveStatus.OPTIMAL:
                 break
-        except Exception as exc:  # noqa: BLE001 - solver failures become DesignError
+        except Exception as exc:  # solver failures become DesignError
             err = exc
     if err is not None:
         raise DesignError(f"RPI design failed in the solver: {err}") from err
@@ -182,7 +183,7 @@ class OneStepProblem:
             with warnings.catch_warnings():  # status is kept; certificates are re-verified
                 warnings.simplefilter("ignore", UserWarning)
                 self.problem.solve(solver="CLARABEL", **_DESIGN_OPTS)
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             raise DesignError(f"one-step set design failed in the solver: {exc}") from exc
         dt = time.perf_counter() - t0
         st = _status(self.problem.status)
@@ -209,10 +210,11 @@ class OnlineData:
 
 
 def online_data(center: FloatArray, u_eq: FloatArray, W: FloatArray) -> OnlineData:
+    """The per-set data of the online program from T_k = (center (n,), u_eq (m,), W)."""
     Winv = np.linalg.inv(W)
     Winv = 0.5 * (Winv + Winv.T)
     L = np.linalg.cholesky(Winv)  # Winv = L L^T -> F = L^T
-    return OnlineData(center=center, u_eq=u_eq, Winv=Winv, F=L.T.copy())
+    return OnlineData(center=center, u_eq=u_eq, Winv=Winv, F=cast(FloatArray, L.T.copy()))
 
 
 class LmiOnline:
@@ -266,7 +268,7 @@ class LmiOnline:
         t0 = time.perf_counter()
         try:
             self.problem.solve(solver="CLARABEL", **self.opts)
-        except Exception:  # noqa: BLE001 - a failed solve is reported, never raised
+        except Exception:  # a failed solve is reported, never raised
             dt = time.perf_counter() - t0
             nan = np.full(self.m, np.nan)
             return nan, np.nan, np.nan, SolverStats("cvxpy-clarabel", SolveStatus.ERROR, 0, dt)
@@ -332,7 +334,7 @@ def solve_online_clarabel(
             sp.csc_matrix(np.triu(Pq)), qv, sp.csc_matrix(A), b, cones, s
         )
         sol = solver.solve()
-    except Exception:  # noqa: BLE001
+    except Exception:
         dt = time.perf_counter() - t0
         return np.full(m, np.nan), np.nan, SolverStats("clarabel", SolveStatus.ERROR, 0, dt)
     dt = time.perf_counter() - t0

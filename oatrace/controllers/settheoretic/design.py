@@ -491,7 +491,7 @@ class _Designer:
         the path from the goal), or None when the saturated set reaches the loop's end."""
         sat = sets[-1]
         pi, n, shrink = self.pi, self.n, self.cfg.shrink
-        Pinv_pos = np.linalg.inv(sat.P)[np.ix_(pi, pi)]
+        Pinv_pos = np.asarray(np.linalg.inv(sat.P)[np.ix_(pi, pi)], dtype=np.float64)
         err: DesignError | None = None
         k = len(sets)
         for rho in (shrink, 0.8 * shrink, 0.6 * shrink):

@@ -111,22 +111,32 @@ class Design:
 
 @dataclass(frozen=True)
 class Scene:
-    """Where one family is designed: start, goal, obstacles and environment of one scenario.
-
-    goal, start: (n,) states (the goal must be an equilibrium); obstacles: polytopes in the
-    plane of the model's position_index, named by obstacle_names ("0", "1", ... if None);
-    env_lo, env_hi: (2,) environment box [m]; robot_radius [m]; scenario: the index recorded
-    with every set.
-    """
+    """Where one family is designed: start, goal, obstacles and environment of one scenario."""
 
     goal: FloatArray
+    """(n,) state of T_0's center; must be an equilibrium of the model."""
     start: FloatArray
+    """(n,) state the family must cover (not used for a loop family)."""
     obstacles: Sequence[Polytope]
+    """Obstacles in the plane of the model's position_index [m]."""
     env_lo: FloatArray
+    """(2,) lower corner of the environment box [m]."""
     env_hi: FloatArray
+    """(2,) upper corner of the environment box [m]."""
     robot_radius: float
+    """Robot radius [m]: sets keep this distance from the obstacles and the box walls."""
     obstacle_names: Sequence[str] | None = None
+    """Names of the obstacles in the half-space labels; "0", "1", ... if None."""
     scenario: int = 0
+    """Scenario index recorded with every set."""
+
+    def __post_init__(self) -> None:
+        if self.obstacle_names is not None and len(self.obstacle_names) != len(self.obstacles):
+            raise ConfigError(
+                f"{len(self.obstacle_names)} obstacle names for {len(self.obstacles)} obstacles"
+            )
+        if not self.robot_radius >= 0:
+            raise ConfigError(f"robot_radius must be >= 0 (got {self.robot_radius})")
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,6 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from oatrace.core import FloatArray, OatraceError
-from oatrace.record._geometry import ELLIPSE_POINTS, ellipse_2d, polygon_2d
 from oatrace.record.rerun_views import Canvas, FamilyView, view_class
 from oatrace.record.rerun_views._base import (
     ACTIVE_SET_COLOR,
@@ -64,6 +63,7 @@ from oatrace.record.rerun_views._base import (
     times,
     ui,
 )
+from oatrace.sets.geometry import ELLIPSE_POINTS, ellipse_2d, polygon_2d
 from oatrace.trace import (
     ControllerStep,
     EllipsoidSet,

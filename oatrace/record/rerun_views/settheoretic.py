@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import rerun as rr
 
-from oatrace.record._geometry import ellipse_2d
 from oatrace.record.rerun_views._base import FamilyView, Panels, esc, membership_panel, ui
+from oatrace.sets.geometry import ellipse_2d
 from oatrace.trace import EllipsoidSet, Message
 
 SET_COLOR = (40, 100, 230, 90)

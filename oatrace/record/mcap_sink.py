@@ -29,6 +29,7 @@ from mcap.writer import CompressionType, Writer
 import oatrace
 from oatrace.core import FloatArray
 from oatrace.record._geometry import ellipse_2d, polygon_2d
+from oatrace.record._layout import CHANNEL_METADATA, CONFIG_ATTACHMENT, ENCODING, RUN_METADATA
 from oatrace.record._provenance import provenance
 from oatrace.trace import (
     SCHEMA_MAJOR,
@@ -48,11 +49,6 @@ from oatrace.trace import (
 
 __all__ = ["CHANNEL_METADATA", "McapRecorder", "foxglove_descriptor_set", "run_metadata"]
 
-_ENCODING = "protobuf"
-CHANNEL_METADATA = "oatrace.channel"
-"""Metadata records of this name (id, topic, schema, encoding) repeat each channel record
-outside the chunks: a lost chunk then does not orphan the later messages of the channels
-it defined (the reader maps them from these records)."""
 
 
 def foxglove_descriptor_set(message_cls: type) -> bytes:
@@ -142,11 +138,11 @@ class McapRecorder(RecorderBase):
                 enable_crcs=True,
             )
             w.start(profile="", library=f"oatrace/{oatrace.__version__}")
-            w.add_metadata("oatrace", run_metadata(meta))
+            w.add_metadata(RUN_METADATA, run_metadata(meta))
             w.add_attachment(
                 create_time=0,
                 log_time=0,
-                name="config.toml",
+                name=CONFIG_ATTACHMENT,
                 media_type="application/toml",
                 data=meta.config_toml.encode("utf-8"),
             )
@@ -196,14 +192,14 @@ class McapRecorder(RecorderBase):
         sid = self._schemas.get(schema)
         if sid is None:
             sid = self._schemas[schema] = self._writer.register_schema(
-                name=schema, encoding=_ENCODING, data=schema_data
+                name=schema, encoding=ENCODING, data=schema_data
             )
         cid = self._writer.register_channel(
-            topic=topic_name, message_encoding=_ENCODING, schema_id=sid
+            topic=topic_name, message_encoding=ENCODING, schema_id=sid
         )
         self._writer.add_metadata(
             CHANNEL_METADATA,
-            {"id": str(cid), "topic": topic_name, "schema": schema, "encoding": _ENCODING},
+            {"id": str(cid), "topic": topic_name, "schema": schema, "encoding": ENCODING},
         )
         return cid
 

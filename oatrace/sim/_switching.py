@@ -283,25 +283,29 @@ def run(
     seed = cfg.seed if seed is None else seed
     w = cfg.world
     spec = cfg.spec
-    extra: dict[str, np.ndarray] = {
-        "controller.R_u": np.asarray(ccfg.R_u, float),
-        "controller.alpha": np.array([ccfg.alpha]),
-        "controller.beta": np.array([ccfg.beta]),
-        "controller.eps": np.array([fams.eps]),
-        "controller.eps_d": np.array([fams.d]),
-        "controller.eps_D": np.array([fams.D]),
-        "controller.assumption2_d": np.array([fams.d]),
-        "controller.graph": np.asarray(fams.graph, float).reshape(-1, 2),
-    }
-    for f in fams.designs:
-        extra[f"controller.family.{f}"] = np.array(
-            [fams.kind[f].code, fams.scenario[f], fams.obstacle[f]], float
-        )
-        extra[f"controller.unnested.{f}"] = np.asarray(fams.designs[f].unnested, float)
-        if f in fams.ring_d:
-            extra[f"controller.ring.{f}"] = np.array([fams.ring_d[f], fams.ring_D[f]])
+    from oatrace.trace import (
+        OnlineCost,
+        ScenarioEdge,
+        SetFamily,
+        SetTheoreticParams,
+        SwitchingParams,
+    )
+
+    params = SetTheoreticParams(
+        cost=OnlineCost(R_u=np.asarray(ccfg.R_u, float), alpha=ccfg.alpha, beta=ccfg.beta),
+        switching=SwitchingParams(
+            eps=fams.eps, d=fams.d, D=fams.D, assumption2_d=fams.d,
+            graph=tuple(ScenarioEdge(int(a), int(b)) for a, b in fams.graph),
+            families=tuple(
+                SetFamily(name=f, kind=fams.kind[f].value, scenario=fams.scenario[f],
+                          obstacle=fams.obstacle[f], unnested=tuple(fams.designs[f].unnested),
+                          d=fams.ring_d.get(f), D=fams.ring_D.get(f))
+                for f in fams.designs
+            ),
+        ),
+    )  # fmt: skip
     recorder.open(run_meta(cfg, seed, dt=model.dt))
-    recorder.write(linear_model_info(model, extra))
+    recorder.write(linear_model_info(model, params, radius=w.robot_radius))
     recorder.write(_world(cfg))
     for dz in fams.designs.values():
         for s in dz.sets:

@@ -203,39 +203,31 @@ def from_recorded(cfg: ExperimentConfig, sets: dict[str, Any],  # noqa: ARG001
 
 def model_info(model: PanCameraRobot, ccfg: Any, check: VpcCheckConfig,  # noqa: ANN401
                desired: FloatArray, goal: FloatArray, obstacles: FloatArray) -> ModelInfo:
-    """The model as recorded; every parameter the checker re-derives from is in ``extra``."""
+    """The model as recorded; every parameter the checker re-derives from is in ``params``."""
     from oatrace.controllers.vpc import slot_bounds
+    from oatrace.trace import PanCamera, VpcCheckParams, VpcControllerParams, VpcParams
 
     lo, hi = slot_bounds(model, ccfg)
-    f = float
-    extra = {
-        "camera.delta_rp": np.array([f(model.delta_rp)]),
-        "camera.focal": np.array([f(model.focal)]),
-        "camera.height": np.array([f(model.camera_height)]),
-        "landmark": np.asarray(model.landmark, float),
-        "goal.camera": np.asarray(goal, float),
-        "goal.features": np.asarray(desired, float),
-        "obstacle.points": np.asarray(obstacles, float).reshape(-1, 2),
-        "controller.N_p": np.array([f(ccfg.N_p)]),
-        "controller.N_c": np.array([f(ccfg.N_c)]),
-        "controller.N_r": np.array([f(ccfg.N_r)]),
-        "controller.terminal": np.array([f(ccfg.terminal)]),
-        "controller.obstacle": np.array([f(ccfg.obstacle)]),
-        "controller.improve": np.array([f(ccfg.improve)]),
-        "controller.delta_tc": np.array([f(ccfg.delta_tc)]),
-        "controller.delta_c": np.array([f(ccfg.delta_c)]),
-        "controller.relax": np.array([f(ccfg.relax)]),
-        "controller.lower": lo,
-        "controller.upper": hi,
-        "check.converge_tol": np.array([f(check.converge_tol)]),
-        "check.stuck_window_s": np.array([f(check.stuck_window_s)]),
-        "check.stuck_progress": np.array([f(check.stuck_progress)]),
-    }
+    params = VpcParams(
+        camera=PanCamera(delta_rp=float(model.delta_rp), focal=float(model.focal),
+                         height=float(model.camera_height)),
+        landmark=np.asarray(model.landmark, float), goal_camera=np.asarray(goal, float),
+        goal_features=np.asarray(desired, float),
+        obstacle_points=np.asarray(obstacles, float).reshape(-1, 2),
+        controller=VpcControllerParams(
+            N_p=ccfg.N_p, N_c=ccfg.N_c, N_r=ccfg.N_r, terminal=ccfg.terminal,
+            obstacle=ccfg.obstacle, improve=ccfg.improve, delta_tc=float(ccfg.delta_tc),
+            delta_c=float(ccfg.delta_c), relax=float(ccfg.relax), lower=lo, upper=hi,
+        ),
+        check=VpcCheckParams(converge_tol=float(check.converge_tol),
+                             stuck_window_s=float(check.stuck_window_s),
+                             stuck_progress=float(check.stuck_progress)),
+    )  # fmt: skip
     return ModelInfo(
         robot=ROBOT, name=model.name, state_names=model.state_names,
         input_names=model.input_names, dt=model.dt, u_lower=np.asarray(model.u_lower, float),
         u_upper=np.asarray(model.u_upper, float), state_H=np.zeros((0, 4)),
-        state_g=np.zeros(0), position_index=model.position_index, extra=extra,
+        state_g=np.zeros(0), position_index=model.position_index, params=params,
     )
 
 

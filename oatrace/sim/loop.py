@@ -177,14 +177,25 @@ def run_prepared(
 # Message builders shared by the plugins (the loops differ; the messages do not).
 
 
-def linear_model_info(model: Any, extra: dict[str, FloatArray]) -> ModelInfo:
-    """ModelInfo of a `LinearModel` with controller data in ``extra`` (``controller.*``)."""
+def linear_model_info(model: Any, params: Any, radius: float | None = None) -> ModelInfo:
+    """ModelInfo of a `LinearModel` (its A, B, G_w, w_bound become ``params.dynamics``).
+
+    params: the controller's `SetTheoreticParams` (or, transition, a major-1 ``controller.*``
+    dict); radius [m]: the robot's clearance (None: the world's ``robot_radius``).
+    """
+    import dataclasses
+
+    from oatrace.trace import LinearDynamics, SetTheoreticParams, params_from_extra
+
+    if not isinstance(params, SetTheoreticParams):
+        params = params_from_extra(params) or SetTheoreticParams()
+    dynamics = LinearDynamics(A=model.A, B=model.B, G_w=model.G_w, w_bound=model.w_bound)
     return ModelInfo(
         robot=ROBOT, name=model.name, state_names=model.state_names,
         input_names=model.input_names, dt=model.dt, u_lower=model.u_lower,
         u_upper=model.u_upper, state_H=model.state_H, state_g=model.state_g,
-        position_index=model.position_index, A=model.A, B=model.B, G_w=model.G_w,
-        w_bound=model.w_bound, extra=extra,
+        position_index=model.position_index, radius=radius,
+        params=dataclasses.replace(params, dynamics=dynamics),
     )  # fmt: skip
 
 

@@ -1,14 +1,23 @@
-"""Message types, protobuf schemas and the Recorder protocol."""
+"""Message types, protobuf schemas and the Recorder protocol.
+
+Typed messages (`oatrace.trace._messages`) and the controller families' typed parameters
+(`oatrace.trace._params`) mirror ``schemas/oatrace.proto`` field by field; one generic
+codec (`encode` / `decode`) converts them, reading schema majors 1 and 2.
+"""
 
 from oatrace.trace._codec import (
     SCHEMA_MAJOR,
+    SCHEMAS,
+    SUPPORTED_MAJORS,
     decode,
     encode,
     file_descriptor_set,
     log_time_ns,
     schema_name,
+    schema_version,
     topic,
 )
+from oatrace.trace._legacy import extra_from_params, params_from_extra
 from oatrace.trace._messages import (
     STATIC_MESSAGES,
     CertificateData,
@@ -21,41 +30,80 @@ from oatrace.trace._messages import (
     Message,
     ModelInfo,
     Obstacle,
+    PolynomialSet,
+    PolytopeSet,
     Prediction,
     RunMeta,
     ScenarioChange,
+    SetMessage,
+    SosCertificate,
     State,
     World,
+)
+from oatrace.trace._params import (
+    FAMILY_KINDS,
+    LinearDynamics,
+    OnlineCost,
+    PanCamera,
+    Params,
+    ScenarioEdge,
+    SetFamily,
+    SetTheoreticParams,
+    SwitchingParams,
+    VpcCheckParams,
+    VpcControllerParams,
+    VpcParams,
 )
 from oatrace.trace._recorder import FanoutRecorder, MemoryRecorder, Recorder, RecorderBase, replay
 
 __all__ = [
+    "FAMILY_KINDS",
+    "SCHEMAS",
     "SCHEMA_MAJOR",
     "STATIC_MESSAGES",
+    "SUPPORTED_MAJORS",
     "CertificateData",
     "ControllerStep",
     "Disc",
     "EllipsoidSet",
     "Event",
-    "Features",
     "FanoutRecorder",
+    "Features",
     "Input",
+    "LinearDynamics",
     "MemoryRecorder",
     "Message",
     "ModelInfo",
     "Obstacle",
+    "OnlineCost",
+    "PanCamera",
+    "Params",
+    "PolynomialSet",
+    "PolytopeSet",
     "Prediction",
     "Recorder",
     "RecorderBase",
     "RunMeta",
     "ScenarioChange",
+    "ScenarioEdge",
+    "SetFamily",
+    "SetMessage",
+    "SetTheoreticParams",
+    "SosCertificate",
     "State",
+    "SwitchingParams",
+    "VpcCheckParams",
+    "VpcControllerParams",
+    "VpcParams",
     "World",
     "decode",
     "encode",
+    "extra_from_params",
     "file_descriptor_set",
     "log_time_ns",
+    "params_from_extra",
     "replay",
     "schema_name",
+    "schema_version",
     "topic",
 ]

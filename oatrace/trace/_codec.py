@@ -1,338 +1,419 @@
 """Conversion between the typed messages and their protobuf form, and topic naming.
 
-Encoding is the only place that knows both sides; sinks and readers call
-`encode` / `decode` and never touch field names themselves.
+ONE generic codec, driven by the protobuf descriptors and the dataclass fields: a typed
+field and a protobuf field of the same name convert by the protobuf field's type —
+``Matrix`` / ``IntMatrix`` <-> numpy array (a field annotated ``| None`` decodes an empty
+matrix to None), ``repeated NamedArray`` <-> ``dict[str, array]``, ``repeated double``
+<-> float64 array, other repeated scalars <-> tuple, a message <-> the dataclass of the
+field's annotation, a ``oneof`` <-> the member whose message has the value's class name,
+an Enum-annotated string <-> the Enum, a proto3 ``optional`` scalar <-> value or None.
+A family-params message's ``version`` is its class's ``VERSION``. The sets are the one
+exception to "same name": each typed set class is the wrapper ``Set`` plus one ``shape``
+member (`_SET_SHAPES`); fields found in neither raise when the plan is built.
+
+Decoding reads schema major 2 and major 1 (frozen in ``schemas/oatrace_v1.proto``): major
+1's ``ModelInfo`` linear matrices and ``extra`` become typed params
+(`oatrace.trace._legacy`); every other major-1 message has its typed fields by name.
+Sinks and readers call `encode` / `decode` and never touch field names themselves.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import enum
+import functools
+import types
+import typing
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
+from google.protobuf.descriptor import Descriptor, FieldDescriptor
+from google.protobuf.message import Message as PbMessage
+from google.protobuf.message_factory import GetMessageClass
 
-from oatrace.core import FloatArray, Mode, SolverStats, SolveStatus
+from oatrace.core import FloatArray, SolveStatus
 from oatrace.trace import _messages as m
+from oatrace.trace import _params as p
+from oatrace.trace._legacy import params_from_extra
 from oatrace.trace._pb import oatrace_pb2 as pb
+from oatrace.trace._pb import oatrace_v1_pb2 as pb1
 
-SCHEMA_MAJOR = 1
-"""Major version of the recording schema; readers refuse other majors."""
+SCHEMA_MAJOR = 2
+"""Major version of the recording schema this oatrace writes."""
+SUPPORTED_MAJORS = (1, 2)
+"""Majors the reader decodes; it refuses any other."""
+
+_SET_SHAPES: dict[type, str] = {
+    m.EllipsoidSet: "ellipsoid", m.PolytopeSet: "polytope", m.PolynomialSet: "polynomial",
+}
+"""Typed set class -> its member of the ``Set.shape`` oneof."""
+_FLAT = (m.ModelInfo, m.World, m.ScenarioChange, m.State, m.Input, m.ControllerStep,
+         m.Event, m.Prediction, m.Features)
+"""Typed top-level messages whose protobuf message has the class's name."""
+_UNRECORDED: dict[type, enum.Enum] = {SolveStatus: SolveStatus.ERROR}
+"""What an empty string decodes to for an Enum field (a status never recorded)."""
+
+_SKIP = object()
+_F = FieldDescriptor
 
 
-def _mat(a: FloatArray | None) -> pb.Matrix | None:
-    if a is None:
-        return None
+# --------------------------------------------------------------------------- arrays
+
+
+def _mat(a: FloatArray) -> pb.Matrix:
     a = np.asarray(a, dtype=np.float64)
     ndim = 1 if a.ndim <= 1 else 2
     a = np.atleast_2d(a)
     return pb.Matrix(rows=a.shape[0], cols=a.shape[1], data=a.ravel().tolist(), ndim=ndim)
 
 
-def _unmat(x: pb.Matrix) -> FloatArray | None:
+def _imat(a: p.IntArray) -> pb.IntMatrix:
+    a = np.asarray(a, dtype=np.int64)
+    ndim = 1 if a.ndim <= 1 else 2
+    a = np.atleast_2d(a)
+    return pb.IntMatrix(rows=a.shape[0], cols=a.shape[1], data=a.ravel().tolist(), ndim=ndim)
+
+
+def _unmat(x: Any, dtype: type, optional: bool) -> np.ndarray | None:  # noqa: ANN401
+    """Matrix / IntMatrix -> array; an empty (0 x 0) one -> None when optional."""
     if x.rows == 0 and x.cols == 0:
-        return None
-    a = np.asarray(x.data, dtype=np.float64)
+        if optional:
+            return None
+        return np.zeros(0 if x.ndim == 1 else (0, 0), dtype=dtype)
+    a = np.asarray(x.data, dtype=dtype)
     return a if x.ndim == 1 else a.reshape(x.rows, x.cols)
 
 
-def _named(d: dict[str, FloatArray]) -> list[pb.NamedArray]:
-    return [pb.NamedArray(name=k, value=_mat(v)) for k, v in d.items()]
-
-
-def _unnamed(xs) -> dict[str, FloatArray]:  # noqa: ANN001 - repeated field
+def _unnamed(xs: Any) -> dict[str, FloatArray]:  # noqa: ANN401 - a repeated NamedArray
     out: dict[str, FloatArray] = {}
     for x in xs:
-        a = _unmat(x.value)
+        a = _unmat(x.value, np.float64, optional=True)
         out[x.name] = np.zeros((0, 0)) if a is None else a
     return out
 
 
-def _vec(x) -> FloatArray:  # noqa: ANN001
-    return np.asarray(x, dtype=np.float64)
+# --------------------------------------------------------------------------- plans
 
 
-def _stats(s: SolverStats) -> pb.SolverStats:
-    return pb.SolverStats(
-        solver=s.solver,
-        status=s.status.value,
-        iterations=s.iterations,
-        solve_time_s=s.solve_time_s,
-        objective=s.objective,
-        primal_residual=s.primal_residual,
-        dual_residual=s.dual_residual,
-    )
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
 
 
-def _unstats(s: pb.SolverStats) -> SolverStats:
-    return SolverStats(
-        solver=s.solver,
-        status=SolveStatus(s.status) if s.status else SolveStatus.ERROR,
-        iterations=s.iterations,
-        solve_time_s=s.solve_time_s,
-        objective=s.objective,
-        primal_residual=s.primal_residual,
-        dual_residual=s.dual_residual,
-    )
+def _unwrap(hint: Any) -> tuple[Any, bool]:  # noqa: ANN401
+    """(the type without None, whether None is allowed)."""
+    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        optional = len(args) < len(typing.get_args(hint))
+        return (args[0] if len(args) == 1 else tuple(args)), optional
+    return hint, False
 
 
-def _opt(msg, field: str, value) -> None:  # noqa: ANN001
-    if value is not None:
-        getattr(msg, field).CopyFrom(value)
+def _element(hint: Any) -> Any:  # noqa: ANN401
+    """X of tuple[X, ...]."""
+    return typing.get_args(hint)[0]
 
 
-def encode(msg: m.Message) -> pb.Message:  # type: ignore[name-defined]
-    """Typed message -> protobuf message (with schema_version set)."""
-    v = SCHEMA_MAJOR
-    if isinstance(msg, m.State):
-        return pb.State(schema_version=v, t_ns=msg.t_ns, robot=msg.robot, z=msg.z.tolist())
-    if isinstance(msg, m.Input):
-        return pb.Input(
-            schema_version=v,
-            t_ns=msg.t_ns,
-            robot=msg.robot,
-            u=msg.u.tolist(),
-            lower=msg.lower.tolist(),
-            upper=msg.upper.tolist(),
-        )
-    if isinstance(msg, m.ControllerStep):
-        return pb.ControllerStep(
-            schema_version=v,
-            t_ns=msg.t_ns,
-            robot=msg.robot,
-            mode=msg.mode.value,
-            family=msg.family,
-            k=msg.k,
-            target_family=msg.target_family,
-            target_k=msg.target_k,
-            stats=_stats(msg.stats),
-            decision=_named(msg.decision),
-            fallback=msg.fallback,
-            scenario=msg.scenario,
-        )
-    if isinstance(msg, m.ScenarioChange):
-        return pb.ScenarioChange(
-            schema_version=v, t_ns=msg.t_ns, scenario=msg.scenario, previous=msg.previous
-        )
-    if isinstance(msg, m.Event):
-        return pb.Event(
-            schema_version=v,
-            t_ns=msg.t_ns,
-            level=msg.level,
-            kind=msg.kind,
-            text=msg.text,
-            data=_named(msg.data),
-        )
-    if isinstance(msg, m.Prediction):
-        out = pb.Prediction(schema_version=v, t_ns=msg.t_ns, robot=msg.robot)
-        _opt(out, "states", _mat(msg.states))
-        _opt(out, "inputs", _mat(msg.inputs))
-        return out
-    if isinstance(msg, m.EllipsoidSet):
-        out = pb.EllipsoidSet(
-            schema_version=v,
-            family=msg.family,
-            index=msg.index,
-            scenario=msg.scenario,
-            center=msg.center.tolist(),
-            u_eq=msg.u_eq.tolist(),
-            local_gain=msg.local_gain,
-            certificates=[
-                pb.Certificate(kind=c.kind, data=_named(c.data), tolerance=c.tolerance)
-                for c in msg.certificates
-            ],
-            halfspace_labels=list(msg.halfspace_labels),
-        )
-        _opt(out, "P", _mat(msg.P))
-        _opt(out, "K", _mat(msg.K))
-        _opt(out, "W", _mat(msg.W))
-        _opt(out, "halfspaces", _mat(msg.halfspaces))
-        return out
-    if isinstance(msg, m.World):
-        return pb.World(
-            schema_version=v,
-            lower=msg.lower.tolist(),
-            upper=msg.upper.tolist(),
-            obstacles=[
-                pb.Obstacle(scenario=o.scenario, name=o.name, H=_mat(o.H), g=o.g.tolist())
-                for o in msg.obstacles
-            ],
-            scenarios=list(msg.scenarios),
-            robot_radius=msg.robot_radius,
-            start=msg.start.tolist(),
-            goal=msg.goal.tolist(),
-            discs=[
-                pb.Disc(
-                    scenario=d.scenario,
-                    name=d.name,
-                    center=np.asarray(d.center, float).tolist(),
-                    radius=d.radius,
-                    safety_radius=d.safety_radius,
-                )
-                for d in msg.discs
-            ],
-        )
-    if isinstance(msg, m.Features):
-        out = pb.Features(
-            schema_version=v,
-            t_ns=msg.t_ns,
-            robot=msg.robot,
-            current=msg.current.tolist(),
-            desired=msg.desired.tolist(),
-            depth=msg.depth.tolist(),
-            camera=msg.camera.tolist(),
-        )
-        _opt(out, "predicted", _mat(msg.predicted))
-        return out
-    if isinstance(msg, m.ModelInfo):
-        out = pb.ModelInfo(
-            schema_version=v,
-            robot=msg.robot,
-            name=msg.name,
-            state_names=list(msg.state_names),
-            input_names=list(msg.input_names),
-            dt=msg.dt,
-            u_lower=msg.u_lower.tolist(),
-            u_upper=msg.u_upper.tolist(),
-            state_g=msg.state_g.tolist(),
-            position_index=list(msg.position_index),
-            w_bound=msg.w_bound,
-            extra=_named(msg.extra),
-        )
-        _opt(out, "state_H", _mat(msg.state_H))
-        _opt(out, "A", _mat(msg.A))
-        _opt(out, "B", _mat(msg.B))
-        _opt(out, "G_w", _mat(msg.G_w))
-        return out
-    raise TypeError(f"not an oatrace message: {type(msg).__name__}")
+def _is_oneof(desc: Descriptor, name: str) -> bool:
+    """A real oneof (proto3 ``optional`` makes synthetic ones named ``_<field>``)."""
+    return name in desc.oneofs_by_name
+
+
+Encoder = Callable[[Any], Any]
+Decoder = Callable[[Any], Any]
+
+
+def _field_encoder(fd: FieldDescriptor, hint: Any) -> Encoder:  # noqa: ANN401
+    base, _optional = _unwrap(hint)
+    if fd.type == _F.TYPE_MESSAGE:
+        name = fd.message_type.name
+        if name == "Matrix":
+            return _mat
+        if name == "IntMatrix":
+            return _imat
+        if name == "NamedArray":
+            return lambda d: [pb.NamedArray(name=k, value=_mat(v)) for k, v in d.items()]
+        cls = GetMessageClass(fd.message_type)
+        if _is_repeated(fd):
+            enc = _encoder(_element(base), cls)
+            return lambda xs: [enc(x) for x in xs]
+        return _encoder(base, cls)
+    if _is_repeated(fd):
+        if fd.cpp_type in (_F.CPPTYPE_DOUBLE, _F.CPPTYPE_FLOAT):
+            return lambda v: np.asarray(v, dtype=np.float64).tolist()
+        if fd.cpp_type == _F.CPPTYPE_STRING:
+            return list
+        return lambda v: [int(e) for e in v]
+    if isinstance(base, type) and issubclass(base, enum.Enum):
+        return lambda v: v.value
+    return _SCALAR[fd.cpp_type]
+
+
+_SCALAR: dict[int, Encoder] = {
+    _F.CPPTYPE_DOUBLE: float, _F.CPPTYPE_FLOAT: float, _F.CPPTYPE_BOOL: bool,
+    _F.CPPTYPE_STRING: str, _F.CPPTYPE_INT32: int, _F.CPPTYPE_INT64: int,
+    _F.CPPTYPE_UINT32: int, _F.CPPTYPE_UINT64: int,
+}
+
+
+def _is_repeated(fd: FieldDescriptor) -> bool:
+    return bool(fd.is_repeated)
+
+
+def _field_decoder(fd: FieldDescriptor, hint: Any) -> Decoder:  # noqa: ANN401
+    base, optional = _unwrap(hint)
+    name = fd.name
+    if fd.type == _F.TYPE_MESSAGE:
+        mname = fd.message_type.name
+        if mname in ("Matrix", "IntMatrix"):
+            dtype = np.float64 if mname == "Matrix" else np.int64
+            return lambda x: _unmat(getattr(x, name), dtype, optional)
+        if mname == "NamedArray":
+            return lambda x: _unnamed(getattr(x, name))
+        if _is_repeated(fd):
+            dec = _decoder(_element(base), fd.message_type)
+            return lambda x: tuple(dec(e) for e in getattr(x, name))
+        dec = _decoder(base, fd.message_type)
+        if optional:
+            return lambda x: dec(getattr(x, name)) if x.HasField(name) else None
+        return lambda x: dec(getattr(x, name))
+    if _is_repeated(fd):
+        if fd.cpp_type in (_F.CPPTYPE_DOUBLE, _F.CPPTYPE_FLOAT):
+            return lambda x: np.asarray(getattr(x, name), dtype=np.float64)
+        return lambda x: tuple(getattr(x, name))
+    if isinstance(base, type) and issubclass(base, enum.Enum):
+        empty = _UNRECORDED.get(base)
+
+        def dec_enum(x: Any) -> Any:  # noqa: ANN401
+            v = getattr(x, name)
+            return empty if v == "" and empty is not None else base(v)
+
+        return dec_enum
+    if fd.has_presence:
+        return lambda x: getattr(x, name) if x.HasField(name) else None
+    return lambda x: getattr(x, name)
+
+
+def _oneof_members(desc: Descriptor, name: str, hint: Any) -> dict[str, tuple[type, str]]:  # noqa: ANN401
+    """Message name -> (typed class, member field) of the oneof ``name``."""
+    base, _ = _unwrap(hint)
+    classes = base if isinstance(base, tuple) else (base,)
+    by_name = {c.__name__: c for c in classes}
+    return {fd.message_type.name: (by_name[fd.message_type.name], fd.name)
+            for fd in desc.oneofs_by_name[name].fields}
+
+
+@functools.cache
+def _encoder(cls: type, pb_cls: type) -> Callable[[Any], PbMessage]:
+    """typed ``cls`` -> protobuf ``pb_cls`` (flat: every field by name)."""
+    desc = pb_cls.DESCRIPTOR
+    hints = _hints(cls)
+    parts: list[tuple[str, Encoder]] = []
+    oneofs: list[tuple[str, dict[str, tuple[Encoder, str]]]] = []
+    for f in dataclasses.fields(cls):
+        if _is_oneof(desc, f.name):
+            members = _oneof_members(desc, f.name, hints[f.name])
+            oneofs.append((f.name, {
+                c.__name__: (_encoder(c, GetMessageClass(desc.fields_by_name[fname].message_type)),
+                             fname)
+                for c, fname in members.values()
+            }))  # fmt: skip
+            continue
+        fd = desc.fields_by_name.get(f.name)
+        if fd is None:
+            raise TypeError(f"{cls.__name__}.{f.name} has no field in {desc.full_name}")
+        parts.append((f.name, _field_encoder(fd, hints[f.name])))
+    fixed: dict[str, int] = {}
+    if "schema_version" in desc.fields_by_name:
+        fixed["schema_version"] = SCHEMA_MAJOR
+    if "version" in desc.fields_by_name:
+        fixed["version"] = cls.VERSION  # type: ignore[attr-defined]
+
+    def encode_one(obj: Any) -> PbMessage:  # noqa: ANN401
+        kw: dict[str, Any] = dict(fixed)
+        for name, enc in parts:
+            v = getattr(obj, name)
+            if v is not None:
+                kw[name] = enc(v)
+        for name, members in oneofs:
+            v = getattr(obj, name)
+            if v is not None:
+                enc, fname = members[type(v).__name__]
+                kw[fname] = enc(v)
+        return pb_cls(**kw)
+
+    return encode_one
+
+
+@functools.cache
+def _decoder(cls: type, desc: Descriptor) -> Callable[[Any], Any]:
+    """protobuf message of descriptor ``desc`` -> typed ``cls`` (fields by name; a typed field
+    the message lacks, e.g. of a newer major, keeps its default)."""
+    hints = _hints(cls)
+    parts: list[tuple[str, Decoder]] = []
+    for f in dataclasses.fields(cls):
+        if _is_oneof(desc, f.name):
+            members = {k: (_decoder(c, desc.fields_by_name[fname].message_type), fname)
+                       for k, (c, fname) in _oneof_members(desc, f.name, hints[f.name]).items()}
+            by_field = {fname: dec for dec, fname in members.values()}
+
+            def dec_oneof(x: Any, _name: str = f.name, _by: dict = by_field) -> Any:  # noqa: ANN401
+                which = x.WhichOneof(_name)
+                return None if which is None else _by[which](getattr(x, which))
+
+            parts.append((f.name, dec_oneof))
+            continue
+        fd = desc.fields_by_name.get(f.name)
+        if fd is not None:
+            parts.append((f.name, _field_decoder(fd, hints[f.name])))
+    version = getattr(cls, "VERSION", None)
+    check = version is not None and "version" in desc.fields_by_name
+
+    def decode_one(x: Any) -> Any:  # noqa: ANN401
+        if check and x.version != version:
+            raise ValueError(f"{desc.full_name} version {x.version}; this oatrace reads "
+                             f"version {version}")
+        return cls(**{name: dec(x) for name, dec in parts})
+
+    return decode_one
+
+
+# --------------------------------------------------------------------------- sets
+
+
+@functools.cache
+def _set_encoder(cls: type) -> Callable[[Any], PbMessage]:
+    """typed set -> ``Set``: the wrapper's fields by name, the rest into the shape member."""
+    member = _SET_SHAPES[cls]
+    mdesc = pb.Set.DESCRIPTOR.fields_by_name[member].message_type
+    head = {f.name for f in pb.Set.DESCRIPTOR.fields} - {"schema_version"}
+    hints = _hints(cls)
+    outer: list[tuple[str, Encoder]] = []
+    inner: list[tuple[str, Encoder]] = []
+    for f in dataclasses.fields(cls):
+        if f.name in head:
+            outer.append((f.name, _field_encoder(pb.Set.DESCRIPTOR.fields_by_name[f.name],
+                                                 hints[f.name])))
+        elif f.name in mdesc.fields_by_name:
+            inner.append((f.name, _field_encoder(mdesc.fields_by_name[f.name], hints[f.name])))
+        else:
+            raise TypeError(f"{cls.__name__}.{f.name} is in neither oatrace.Set nor "
+                            f"{mdesc.full_name}")
+    member_cls = GetMessageClass(mdesc)
+
+    def encode_set(obj: Any) -> PbMessage:  # noqa: ANN401
+        kw = {n: e(v) for n, e in outer if (v := getattr(obj, n)) is not None}
+        sub = {n: e(v) for n, e in inner if (v := getattr(obj, n)) is not None}
+        return pb.Set(schema_version=SCHEMA_MAJOR, **kw, **{member: member_cls(**sub)})
+
+    return encode_set
+
+
+@functools.cache
+def _set_decoder(member: str) -> Callable[[Any], Any]:
+    cls = next(c for c, name in _SET_SHAPES.items() if name == member)
+    mdesc = pb.Set.DESCRIPTOR.fields_by_name[member].message_type
+    hints = _hints(cls)
+    outer, inner = [], []
+    for f in dataclasses.fields(cls):
+        if f.name in pb.Set.DESCRIPTOR.fields_by_name:
+            outer.append((f.name, _field_decoder(pb.Set.DESCRIPTOR.fields_by_name[f.name],
+                                                 hints[f.name])))
+        else:
+            inner.append((f.name, _field_decoder(mdesc.fields_by_name[f.name], hints[f.name])))
+
+    def decode_set(x: Any) -> Any:  # noqa: ANN401
+        sub = getattr(x, member)
+        return cls(**{n: d(x) for n, d in outer}, **{n: d(sub) for n, d in inner})
+
+    return decode_set
+
+
+def _decode_set(x: pb.Set) -> m.SetMessage:
+    which = x.WhichOneof("shape")
+    if which is None:
+        raise ValueError(f"oatrace.Set {x.family}/{x.index} has no shape")
+    return _set_decoder(which)(x)
+
+
+# --------------------------------------------------------------------------- major 1
+
+
+def _decode_model_v1(x: pb1.ModelInfo) -> m.ModelInfo:
+    """A major-1 ModelInfo: its generic fields, and A, B, G_w, w_bound, extra as params."""
+    base = _decoder(m.ModelInfo, pb1.ModelInfo.DESCRIPTOR)(x)
+    A = _unmat(x.A, np.float64, optional=True)
+    B = _unmat(x.B, np.float64, optional=True)
+    dyn = None
+    if A is not None and B is not None:
+        dyn = p.LinearDynamics(A=A, B=B, G_w=_unmat(x.G_w, np.float64, optional=True),
+                               w_bound=x.w_bound)
+    return dataclasses.replace(base, params=params_from_extra(_unnamed(x.extra), dyn))
+
+
+# --------------------------------------------------------------------------- public
+
+
+_PB_BY_TYPE: dict[type, type] = {c: getattr(pb, c.__name__) for c in _FLAT} | {
+    c: pb.Set for c in _SET_SHAPES
+}
+
+
+def _top_level(module: types.ModuleType) -> dict[str, type]:
+    return {d.name: getattr(module, d.name) for d in module.DESCRIPTOR.message_types_by_name
+            .values() if "schema_version" in d.fields_by_name}
+
+
+_V1 = _top_level(pb1)
+_V2 = _top_level(pb)
+_DECODERS: dict[tuple[str, int], tuple[type, Callable[[Any], Any]]] = {
+    **{(f"oatrace.{n}", 1): (c, _decoder(getattr(m, n), c.DESCRIPTOR)) for n, c in _V1.items()
+       if n != "ModelInfo"},
+    ("oatrace.ModelInfo", 1): (pb1.ModelInfo, _decode_model_v1),
+    **{(f"oatrace.{n}", 2): (c, _decoder(getattr(m, n), c.DESCRIPTOR)) for n, c in _V2.items()
+       if n != "Set"},
+    ("oatrace.Set", 2): (pb.Set, _decode_set),
+}
+SCHEMAS: frozenset[str] = frozenset(s for s, _ in _DECODERS)
+"""Every oatrace schema name `decode` reads (any supported major)."""
+
+
+def encode(msg: m.Message) -> PbMessage:
+    """Typed message -> protobuf message of schema major `SCHEMA_MAJOR` (schema_version set)."""
+    cls = type(msg)
+    if cls in _SET_SHAPES:
+        return _set_encoder(cls)(msg)
+    pb_cls = _PB_BY_TYPE.get(cls)
+    if pb_cls is None:
+        raise TypeError(f"not an oatrace message: {cls.__name__}")
+    return _encoder(cls, pb_cls)(msg)
+
+
+def schema_version(schema: str, data: bytes) -> int:
+    """The schema_version (major) of one serialized oatrace message (0 when not set).
+
+    Raises ValueError on an unknown schema name.
+    """
+    for major in SUPPORTED_MAJORS:
+        entry = _DECODERS.get((schema, major))
+        if entry is not None:
+            return entry[0].FromString(data).schema_version
+    raise ValueError(f"unknown schema {schema!r}")
 
 
 def decode(schema: str, data: bytes) -> m.Message:
-    """protobuf bytes of schema ``oatrace.<Name>`` -> typed message.
+    """protobuf bytes of schema ``oatrace.<Name>`` (major 1 or 2) -> typed message.
 
     Raises ValueError on an unknown schema or an unsupported major version.
     """
-    cls = _PB_BY_SCHEMA.get(schema)
-    if cls is None:
-        raise ValueError(f"unknown schema {schema!r}")
-    x = cls.FromString(data)
-    if x.schema_version != SCHEMA_MAJOR:
-        raise ValueError(
-            f"{schema} has schema major version {x.schema_version}; this oatrace reads "
-            f"version {SCHEMA_MAJOR}"
-        )
-    if cls is pb.State:
-        return m.State(t_ns=x.t_ns, robot=x.robot, z=_vec(x.z))
-    if cls is pb.Input:
-        return m.Input(
-            t_ns=x.t_ns, robot=x.robot, u=_vec(x.u), lower=_vec(x.lower), upper=_vec(x.upper)
-        )
-    if cls is pb.ControllerStep:
-        return m.ControllerStep(
-            t_ns=x.t_ns,
-            robot=x.robot,
-            mode=Mode(x.mode),
-            family=x.family,
-            k=x.k,
-            target_family=x.target_family,
-            target_k=x.target_k,
-            stats=_unstats(x.stats),
-            decision=_unnamed(x.decision),
-            fallback=x.fallback,
-            scenario=x.scenario,
-        )
-    if cls is pb.ScenarioChange:
-        return m.ScenarioChange(t_ns=x.t_ns, scenario=x.scenario, previous=x.previous)
-    if cls is pb.Event:
-        return m.Event(
-            t_ns=x.t_ns, level=x.level, kind=x.kind, text=x.text, data=_unnamed(x.data)
-        )
-    if cls is pb.Prediction:
-        return m.Prediction(
-            t_ns=x.t_ns, robot=x.robot, states=_unmat(x.states), inputs=_unmat(x.inputs)
-        )
-    if cls is pb.EllipsoidSet:
-        return m.EllipsoidSet(
-            family=x.family,
-            index=x.index,
-            scenario=x.scenario,
-            center=_vec(x.center),
-            P=_unmat(x.P),
-            u_eq=_vec(x.u_eq),
-            local_gain=x.local_gain,
-            K=_unmat(x.K),
-            W=_unmat(x.W),
-            certificates=tuple(
-                m.CertificateData(kind=c.kind, data=_unnamed(c.data), tolerance=c.tolerance)
-                for c in x.certificates
-            ),
-            halfspaces=_unmat(x.halfspaces),
-            halfspace_labels=tuple(x.halfspace_labels),
-        )
-    if cls is pb.World:
-        return m.World(
-            lower=_vec(x.lower),
-            upper=_vec(x.upper),
-            obstacles=tuple(
-                m.Obstacle(scenario=o.scenario, name=o.name, H=_unmat(o.H), g=_vec(o.g))
-                for o in x.obstacles
-            ),
-            scenarios=tuple(x.scenarios),
-            robot_radius=x.robot_radius,
-            start=_vec(x.start),
-            goal=_vec(x.goal),
-            discs=tuple(
-                m.Disc(
-                    scenario=d.scenario,
-                    name=d.name,
-                    center=_vec(d.center),
-                    radius=d.radius,
-                    safety_radius=d.safety_radius,
-                )
-                for d in x.discs
-            ),
-        )
-    if cls is pb.Features:
-        pred = _unmat(x.predicted)
-        return m.Features(
-            t_ns=x.t_ns,
-            robot=x.robot,
-            current=_vec(x.current),
-            desired=_vec(x.desired),
-            depth=_vec(x.depth),
-            camera=_vec(x.camera),
-            predicted=np.zeros((0, len(x.current))) if pred is None else pred,
-        )
-    if cls is pb.ModelInfo:
-        return m.ModelInfo(
-            robot=x.robot,
-            name=x.name,
-            state_names=tuple(x.state_names),
-            input_names=tuple(x.input_names),
-            dt=x.dt,
-            u_lower=_vec(x.u_lower),
-            u_upper=_vec(x.u_upper),
-            state_H=_unmat(x.state_H),
-            state_g=_vec(x.state_g),
-            position_index=tuple(x.position_index),
-            A=_unmat(x.A),
-            B=_unmat(x.B),
-            G_w=_unmat(x.G_w),
-            w_bound=x.w_bound,
-            extra=_unnamed(x.extra),
-        )
-    raise AssertionError(schema)  # pragma: no cover - _PB_BY_SCHEMA is exhaustive
-
-
-_PB_BY_TYPE: dict[type, type] = {
-    m.ModelInfo: pb.ModelInfo,
-    m.World: pb.World,
-    m.ScenarioChange: pb.ScenarioChange,
-    m.State: pb.State,
-    m.Input: pb.Input,
-    m.ControllerStep: pb.ControllerStep,
-    m.EllipsoidSet: pb.EllipsoidSet,
-    m.Event: pb.Event,
-    m.Prediction: pb.Prediction,
-    m.Features: pb.Features,
-}
-_PB_BY_SCHEMA: dict[str, type] = {c.DESCRIPTOR.full_name: c for c in _PB_BY_TYPE.values()}
+    v = schema_version(schema, data)
+    entry = _DECODERS.get((schema, v))
+    if entry is None:
+        majors = " and ".join(str(x) for x in SUPPORTED_MAJORS)
+        raise ValueError(f"{schema} has schema major version {v}; this oatrace reads "
+                         f"versions {majors}")
+    cls, dec = entry
+    return dec(cls.FromString(data))
 
 
 def schema_name(msg: m.Message) -> str:
@@ -361,7 +442,7 @@ def topic(msg: m.Message) -> str:
         return f"/controller/{msg.robot}/prediction"
     if isinstance(msg, m.Features):
         return f"/robot/{msg.robot}/features"
-    if isinstance(msg, m.EllipsoidSet):
+    if isinstance(msg, m.EllipsoidSet | m.PolytopeSet | m.PolynomialSet):
         return f"/sets/{msg.family}"
     if isinstance(msg, m.World):
         return "/world/obstacles"

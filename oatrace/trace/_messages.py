@@ -1,29 +1,49 @@
 """Typed messages the simulation loop emits to a Recorder.
 
-Each dataclass mirrors one protobuf message of ``schemas/oatrace.proto``; the codec
-(`oatrace.trace._codec`) converts between them. Arrays are float64 numpy arrays;
-times are simulated nanoseconds.
+Each dataclass mirrors one protobuf message of ``schemas/oatrace.proto`` with the same
+field names (the sets: the wrapper ``Set`` plus its ``shape`` member); the generic codec
+(`oatrace.trace._codec`) converts between them. Arrays are float64 numpy arrays (int64
+for exponents); times are simulated nanoseconds. The family parameters are in
+`oatrace.trace._params`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from oatrace.core import FloatArray, Mode, SolverStats
+from oatrace.trace._legacy import extra_from_params, params_from_extra
+from oatrace.trace._params import (
+    IntArray,
+    LinearDynamics,
+    Params,
+    SetTheoreticParams,
+    VpcParams,
+)
 
 
 def _arr(x: object) -> FloatArray:
     return np.asarray(x, dtype=np.float64)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class ModelInfo:
-    """The robot model as recorded: names, sample time dt [s], constraints.
+    """One robot's model as recorded: names, sample time dt [s], constraints, its radius
+    and the parameters of its controller family.
 
-    Linear models also record z+ = A z + B u + G_w w with ||w||_2 <= w_bound.
     State constraints: state_H z <= state_g. Input box: u_lower <= u <= u_upper.
+    radius [m]: the robot's required clearance to obstacles (None: not recorded, the
+    world's ``robot_radius`` applies; the reader fills it in). params: the family's typed
+    parameters (`SetTheoreticParams` with the linear dynamics, `VpcParams`, or None).
+
+    Transition (removed once consumers read ``params``): the keyword arguments ``A``,
+    ``B``, ``G_w``, ``w_bound`` (into ``SetTheoreticParams.dynamics``) and ``extra`` (a
+    major-1 flat dict, parsed by `oatrace.trace._legacy.params_from_extra`) are accepted,
+    and read back by the properties of the same names.
     """
 
     robot: str
@@ -36,11 +56,86 @@ class ModelInfo:
     state_H: FloatArray
     state_g: FloatArray
     position_index: tuple[int, ...]
-    A: FloatArray | None = None
-    B: FloatArray | None = None
-    G_w: FloatArray | None = None
-    w_bound: float = 0.0
-    extra: dict[str, FloatArray] = field(default_factory=dict)
+    radius: float | None = None
+    params: Params | None = None
+
+    def __init__(
+        self, robot: str, name: str, state_names: tuple[str, ...],
+        input_names: tuple[str, ...], dt: float, u_lower: FloatArray, u_upper: FloatArray,
+        state_H: FloatArray, state_g: FloatArray, position_index: tuple[int, ...],
+        radius: float | None = None, params: Params | None = None, *,
+        A: FloatArray | None = None, B: FloatArray | None = None,
+        G_w: FloatArray | None = None, w_bound: float | None = None,
+        extra: Mapping[str, FloatArray] | None = None,
+    ) -> None:  # fmt: skip
+        if A is not None or B is not None or G_w is not None or w_bound is not None:
+            params = _with_dynamics(params, A, B, G_w, w_bound)
+        if extra is not None:
+            params = params_from_extra(extra, _dynamics(params))
+        put = object.__setattr__
+        for k, v in (
+            ("robot", robot), ("name", name), ("state_names", tuple(state_names)),
+            ("input_names", tuple(input_names)), ("dt", dt), ("u_lower", u_lower),
+            ("u_upper", u_upper), ("state_H", state_H), ("state_g", state_g),
+            ("position_index", tuple(position_index)),
+            ("radius", None if radius is None else float(radius)), ("params", params),
+        ):
+            put(self, k, v)
+
+    # -- transition: removed once consumers read ``params`` ------------------------------
+
+    @property
+    def extra(self) -> dict[str, FloatArray]:
+        """Transition: the major-1 flat dict of ``params`` (keys: `oatrace.trace._legacy`)."""
+        return extra_from_params(self.params)
+
+    @property
+    def A(self) -> FloatArray | None:
+        """Transition: ``params.dynamics.A`` (None without linear dynamics)."""
+        d = _dynamics(self.params)
+        return None if d is None else d.A
+
+    @property
+    def B(self) -> FloatArray | None:
+        """Transition: ``params.dynamics.B``."""
+        d = _dynamics(self.params)
+        return None if d is None else d.B
+
+    @property
+    def G_w(self) -> FloatArray | None:
+        """Transition: ``params.dynamics.G_w``."""
+        d = _dynamics(self.params)
+        return None if d is None else d.G_w
+
+    @property
+    def w_bound(self) -> float:
+        """Transition: ``params.dynamics.w_bound`` (0 without linear dynamics)."""
+        d = _dynamics(self.params)
+        return 0.0 if d is None else d.w_bound
+
+
+def _dynamics(params: Params | None) -> LinearDynamics | None:
+    return params.dynamics if isinstance(params, SetTheoreticParams) else None
+
+
+def _with_dynamics(params: Params | None, A: FloatArray | None, B: FloatArray | None,
+                   G_w: FloatArray | None, w_bound: float | None) -> Params | None:
+    """Transition: ``params`` with the linear matrices given as ModelInfo keywords merged in."""
+    if isinstance(params, VpcParams):
+        raise ValueError("a VpcParams model has no linear dynamics (A, B, G_w, w_bound)")
+    old = _dynamics(params)
+    A = A if A is not None else (None if old is None else old.A)
+    B = B if B is not None else (None if old is None else old.B)
+    G_w = G_w if G_w is not None else (None if old is None else old.G_w)
+    wb = float(w_bound) if w_bound is not None else (0.0 if old is None else old.w_bound)
+    if A is None and B is None:
+        return params  # e.g. w_bound = 0.0 of a model without linear matrices
+    if A is None or B is None:
+        raise ValueError("linear dynamics need both A and B")
+    dyn = LinearDynamics(A=A, B=B, G_w=G_w, w_bound=wb)
+    if params is None:
+        return SetTheoreticParams(dynamics=dyn)
+    return dataclasses.replace(params, dynamics=dyn)
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,7 +164,8 @@ class Disc:
 class World:
     """Environment box lower <= p <= upper, every scenario's obstacles, start and goal.
 
-    discs: disc obstacles (seed 001); empty for polygonal scenes.
+    discs: disc obstacles (seed 001); empty for polygonal scenes. robot_radius [m]: the
+    clearance every robot needs (transition: `ModelInfo.radius` is the per-robot value).
     """
 
     lower: FloatArray
@@ -163,6 +259,56 @@ class EllipsoidSet:
 
 
 @dataclass(frozen=True, slots=True)
+class PolytopeSet:
+    """T^family_index = {z : H z <= g}; H: (q, n), g: (q,), labels: one per row (or none)."""
+
+    family: str
+    index: int
+    scenario: int
+    H: FloatArray
+    g: FloatArray
+    labels: tuple[str, ...] = ()
+    certificates: tuple[CertificateData, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class SosCertificate:
+    """s(x) = m(x)^T gram m(x), an SOS polynomial (gram >= 0) over the monomial basis m.
+
+    basis: (n_basis, n_vars) int exponents of m(x); gram: (n_basis, n_basis); name: the
+    multiplier or claim it certifies (e.g. ``level``, ``sigma_1``).
+    """
+
+    name: str
+    basis: IntArray
+    gram: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class PolynomialSet:
+    """T^family_index = {x : p(x) <= level}, p(x) = sum_t coefficients[t] prod_i
+    x_i^exponents[t, i], with the SOS certificates of what the designer proved.
+
+    variables: names of x's coordinates (n_vars,); exponents: (n_terms, n_vars) int;
+    coefficients: (n_terms,).
+    """
+
+    family: str
+    index: int
+    scenario: int
+    variables: tuple[str, ...]
+    exponents: IntArray
+    coefficients: FloatArray
+    level: float
+    sos: tuple[SosCertificate, ...] = ()
+    certificates: tuple[CertificateData, ...] = ()
+
+
+SetMessage = EllipsoidSet | PolytopeSet | PolynomialSet
+"""A designed set (``/sets/<family>``): one member of the ``Set.shape`` oneof."""
+
+
+@dataclass(frozen=True, slots=True)
 class Event:
     """A discrete event: level info|warning|error, kind (solver_failure, fallback, end, ...)."""
 
@@ -209,12 +355,14 @@ Message = (
     | Input
     | ControllerStep
     | EllipsoidSet
+    | PolytopeSet
+    | PolynomialSet
     | Event
     | Prediction
     | Features
 )
 
-STATIC_MESSAGES = (ModelInfo, World, EllipsoidSet)
+STATIC_MESSAGES = (ModelInfo, World, EllipsoidSet, PolytopeSet, PolynomialSet)
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,9 +389,13 @@ __all__ = [
     "Message",
     "ModelInfo",
     "Obstacle",
+    "PolynomialSet",
+    "PolytopeSet",
     "Prediction",
     "RunMeta",
     "ScenarioChange",
+    "SetMessage",
+    "SosCertificate",
     "State",
     "World",
 ]

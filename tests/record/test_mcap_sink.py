@@ -156,7 +156,7 @@ def test_file_opens_with_make_reader_and_has_zstd_chunks(run_file) -> None:  # n
         assert {ci.compression for ci in summary.chunk_indexes} == {"zstd"}
         schemas = {s.name: s for s in summary.schemas.values()}
         for name in ("oatrace.State", "oatrace.Input", "oatrace.ControllerStep",
-                     "oatrace.ModelInfo", "oatrace.World", "oatrace.EllipsoidSet",
+                     "oatrace.ModelInfo", "oatrace.World", "oatrace.Set",
                      "oatrace.Event", "oatrace.ScenarioChange"):
             assert schemas[name].encoding == "protobuf"
         topics = {c.topic: c for c in summary.channels.values()}

@@ -15,6 +15,7 @@ from test_mcap_sink import synthetic_run, write_run
 
 from oatrace.record import Recording, iter_messages, load, recording_from_messages
 from oatrace.trace import (
+    SCHEMA_MAJOR,
     ControllerStep,
     EllipsoidSet,
     Event,
@@ -146,8 +147,11 @@ def test_events_scenarios_sets_models(run) -> None:  # noqa: ANN001
     assert [e.index for e in rec.sets["s0"]] == [0, 1, 2, 3]
     src = {e.index: roundtrip(e) for e in msgs if isinstance(e, EllipsoidSet)}
     assert all(same(e, src[e.index]) for e in rec.sets["s0"])
-    assert same(rec.models["r0"], next(m for m in msgs if isinstance(m, ModelInfo)))
-    assert same(rec.world, next(m for m in msgs if isinstance(m, World)))
+    world = next(m for m in msgs if isinstance(m, World))
+    model = next(m for m in msgs if isinstance(m, ModelInfo))
+    assert model.radius is None  # not recorded: the reader gives the world's
+    assert same(rec.models["r0"], dataclasses.replace(model, radius=world.robot_radius))
+    assert same(rec.world, world)
     assert rec.robots == ("r0",)
     with pytest.raises(KeyError, match="has no robot 'nobody'"):
         rec.states("nobody")
@@ -181,7 +185,7 @@ def test_missing_model_falls_back_to_z_names() -> None:
 def test_encode_roundtrip_sanity() -> None:
     # the recorder relies on encode() setting schema_version on every message
     _meta, msgs = synthetic_run(3)
-    assert all(encode(m).schema_version == 1 for m in msgs)
+    assert all(encode(m).schema_version == SCHEMA_MAJOR == 2 for m in msgs)
 
 
 def test_generated_protobuf_module_matches_regeneration(tmp_path) -> None:  # noqa: ANN001
@@ -190,11 +194,12 @@ def test_generated_protobuf_module_matches_regeneration(tmp_path) -> None:  # no
     schemas = REPO / "oatrace" / "trace" / "schemas"
     subprocess.run(
         [sys.executable, "-m", "grpc_tools.protoc", f"-I{schemas}", f"--python_out={tmp_path}",
-         f"--pyi_out={tmp_path}", str(schemas / "oatrace.proto")],
+         f"--pyi_out={tmp_path}", str(schemas / "oatrace.proto"),
+         str(schemas / "oatrace_v1.proto")],
         check=True, cwd=REPO, capture_output=True,
     )
     committed = REPO / "oatrace" / "trace" / "_pb"
-    for name in ("oatrace_pb2.py", "oatrace_pb2.pyi"):
+    for name in ("oatrace_pb2.py", "oatrace_pb2.pyi", "oatrace_v1_pb2.py", "oatrace_v1_pb2.pyi"):
         assert (tmp_path / name).read_bytes() == (committed / name).read_bytes(), (
             f"{name} differs from regeneration: run grpc_tools.protoc and commit the result"
         )

@@ -244,21 +244,21 @@ def _bare_file(path: str, schema: str, topic: str, payload: bytes,
 
 
 def test_unknown_schema_major_version(tmp_path) -> None:  # noqa: ANN001
-    p = str(tmp_path / "v2.mcap")
+    p = str(tmp_path / "v3.mcap")
     _bare_file(p, "oatrace.State", "/robot/r0/state",
-               pb.State(schema_version=2, t_ns=0, robot="r0", z=[1.0]).SerializeToString())
-    with pytest.raises(RecordingError, match="version 2"):
+               pb.State(schema_version=3, t_ns=0, robot="r0", z=[1.0]).SerializeToString())
+    with pytest.raises(RecordingError, match="version 3; this oatrace reads versions 1 and 2"):
         load(p)
-    with pytest.raises(RecordingError, match="version 2"):
+    with pytest.raises(RecordingError, match="version 3"):
         iter_messages(p)
     _bare_file(p, "oatrace.ModelInfo", "/robot/r0/model",
-               pb.ModelInfo(schema_version=2, robot="r0").SerializeToString())
-    with pytest.raises(RecordingError, match="version 2"):
+               pb.ModelInfo(schema_version=3, robot="r0").SerializeToString())
+    with pytest.raises(RecordingError, match="version 3"):
         load(p)
     _bare_file(p, "oatrace.State", "/robot/r0/state",
                pb.State(schema_version=1, t_ns=0, robot="r0", z=[1.0]).SerializeToString(),
                metadata={"schema_major": "3"})
-    with pytest.raises(RecordingError, match="version 3"):
+    with pytest.raises(RecordingError, match="major version 3; this oatrace reads versions"):
         load(p)
 
 

@@ -18,6 +18,18 @@ class Matrix(_message.Message):
     ndim: int
     def __init__(self, rows: _Optional[int] = ..., cols: _Optional[int] = ..., data: _Optional[_Iterable[float]] = ..., ndim: _Optional[int] = ...) -> None: ...
 
+class IntMatrix(_message.Message):
+    __slots__ = ("rows", "cols", "data", "ndim")
+    ROWS_FIELD_NUMBER: _ClassVar[int]
+    COLS_FIELD_NUMBER: _ClassVar[int]
+    DATA_FIELD_NUMBER: _ClassVar[int]
+    NDIM_FIELD_NUMBER: _ClassVar[int]
+    rows: int
+    cols: int
+    data: _containers.RepeatedScalarFieldContainer[int]
+    ndim: int
+    def __init__(self, rows: _Optional[int] = ..., cols: _Optional[int] = ..., data: _Optional[_Iterable[int]] = ..., ndim: _Optional[int] = ...) -> None: ...
+
 class NamedArray(_message.Message):
     __slots__ = ("name", "value")
     NAME_FIELD_NUMBER: _ClassVar[int]
@@ -45,7 +57,7 @@ class SolverStats(_message.Message):
     def __init__(self, solver: _Optional[str] = ..., status: _Optional[str] = ..., iterations: _Optional[int] = ..., solve_time_s: _Optional[float] = ..., objective: _Optional[float] = ..., primal_residual: _Optional[float] = ..., dual_residual: _Optional[float] = ...) -> None: ...
 
 class ModelInfo(_message.Message):
-    __slots__ = ("schema_version", "robot", "name", "state_names", "input_names", "dt", "u_lower", "u_upper", "state_H", "state_g", "position_index", "A", "B", "G_w", "w_bound", "extra")
+    __slots__ = ("schema_version", "robot", "name", "state_names", "input_names", "dt", "u_lower", "u_upper", "state_H", "state_g", "position_index", "radius", "set_theoretic", "vpc")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     ROBOT_FIELD_NUMBER: _ClassVar[int]
     NAME_FIELD_NUMBER: _ClassVar[int]
@@ -57,11 +69,9 @@ class ModelInfo(_message.Message):
     STATE_H_FIELD_NUMBER: _ClassVar[int]
     STATE_G_FIELD_NUMBER: _ClassVar[int]
     POSITION_INDEX_FIELD_NUMBER: _ClassVar[int]
-    A_FIELD_NUMBER: _ClassVar[int]
-    B_FIELD_NUMBER: _ClassVar[int]
-    G_W_FIELD_NUMBER: _ClassVar[int]
-    W_BOUND_FIELD_NUMBER: _ClassVar[int]
-    EXTRA_FIELD_NUMBER: _ClassVar[int]
+    RADIUS_FIELD_NUMBER: _ClassVar[int]
+    SET_THEORETIC_FIELD_NUMBER: _ClassVar[int]
+    VPC_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     robot: str
     name: str
@@ -73,12 +83,152 @@ class ModelInfo(_message.Message):
     state_H: Matrix
     state_g: _containers.RepeatedScalarFieldContainer[float]
     position_index: _containers.RepeatedScalarFieldContainer[int]
+    radius: float
+    set_theoretic: SetTheoreticParams
+    vpc: VpcParams
+    def __init__(self, schema_version: _Optional[int] = ..., robot: _Optional[str] = ..., name: _Optional[str] = ..., state_names: _Optional[_Iterable[str]] = ..., input_names: _Optional[_Iterable[str]] = ..., dt: _Optional[float] = ..., u_lower: _Optional[_Iterable[float]] = ..., u_upper: _Optional[_Iterable[float]] = ..., state_H: _Optional[_Union[Matrix, _Mapping]] = ..., state_g: _Optional[_Iterable[float]] = ..., position_index: _Optional[_Iterable[int]] = ..., radius: _Optional[float] = ..., set_theoretic: _Optional[_Union[SetTheoreticParams, _Mapping]] = ..., vpc: _Optional[_Union[VpcParams, _Mapping]] = ...) -> None: ...
+
+class LinearDynamics(_message.Message):
+    __slots__ = ("A", "B", "G_w", "w_bound")
+    A_FIELD_NUMBER: _ClassVar[int]
+    B_FIELD_NUMBER: _ClassVar[int]
+    G_W_FIELD_NUMBER: _ClassVar[int]
+    W_BOUND_FIELD_NUMBER: _ClassVar[int]
     A: Matrix
     B: Matrix
     G_w: Matrix
     w_bound: float
-    extra: _containers.RepeatedCompositeFieldContainer[NamedArray]
-    def __init__(self, schema_version: _Optional[int] = ..., robot: _Optional[str] = ..., name: _Optional[str] = ..., state_names: _Optional[_Iterable[str]] = ..., input_names: _Optional[_Iterable[str]] = ..., dt: _Optional[float] = ..., u_lower: _Optional[_Iterable[float]] = ..., u_upper: _Optional[_Iterable[float]] = ..., state_H: _Optional[_Union[Matrix, _Mapping]] = ..., state_g: _Optional[_Iterable[float]] = ..., position_index: _Optional[_Iterable[int]] = ..., A: _Optional[_Union[Matrix, _Mapping]] = ..., B: _Optional[_Union[Matrix, _Mapping]] = ..., G_w: _Optional[_Union[Matrix, _Mapping]] = ..., w_bound: _Optional[float] = ..., extra: _Optional[_Iterable[_Union[NamedArray, _Mapping]]] = ...) -> None: ...
+    def __init__(self, A: _Optional[_Union[Matrix, _Mapping]] = ..., B: _Optional[_Union[Matrix, _Mapping]] = ..., G_w: _Optional[_Union[Matrix, _Mapping]] = ..., w_bound: _Optional[float] = ...) -> None: ...
+
+class OnlineCost(_message.Message):
+    __slots__ = ("R_u", "alpha", "beta")
+    R_U_FIELD_NUMBER: _ClassVar[int]
+    ALPHA_FIELD_NUMBER: _ClassVar[int]
+    BETA_FIELD_NUMBER: _ClassVar[int]
+    R_u: Matrix
+    alpha: float
+    beta: float
+    def __init__(self, R_u: _Optional[_Union[Matrix, _Mapping]] = ..., alpha: _Optional[float] = ..., beta: _Optional[float] = ...) -> None: ...
+
+class SetFamily(_message.Message):
+    __slots__ = ("name", "kind", "scenario", "obstacle", "unnested", "d", "D")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    KIND_FIELD_NUMBER: _ClassVar[int]
+    SCENARIO_FIELD_NUMBER: _ClassVar[int]
+    OBSTACLE_FIELD_NUMBER: _ClassVar[int]
+    UNNESTED_FIELD_NUMBER: _ClassVar[int]
+    D_FIELD_NUMBER: _ClassVar[int]
+    D_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    kind: str
+    scenario: int
+    obstacle: int
+    unnested: _containers.RepeatedScalarFieldContainer[int]
+    d: float
+    D: float
+    def __init__(self, name: _Optional[str] = ..., kind: _Optional[str] = ..., scenario: _Optional[int] = ..., obstacle: _Optional[int] = ..., unnested: _Optional[_Iterable[int]] = ..., d: _Optional[float] = ..., D: _Optional[float] = ...) -> None: ...
+
+class ScenarioEdge(_message.Message):
+    __slots__ = ("source", "target")
+    SOURCE_FIELD_NUMBER: _ClassVar[int]
+    TARGET_FIELD_NUMBER: _ClassVar[int]
+    source: int
+    target: int
+    def __init__(self, source: _Optional[int] = ..., target: _Optional[int] = ...) -> None: ...
+
+class SwitchingParams(_message.Message):
+    __slots__ = ("eps", "d", "D", "assumption2_d", "graph", "families")
+    EPS_FIELD_NUMBER: _ClassVar[int]
+    D_FIELD_NUMBER: _ClassVar[int]
+    D_FIELD_NUMBER: _ClassVar[int]
+    ASSUMPTION2_D_FIELD_NUMBER: _ClassVar[int]
+    GRAPH_FIELD_NUMBER: _ClassVar[int]
+    FAMILIES_FIELD_NUMBER: _ClassVar[int]
+    eps: float
+    d: float
+    D: float
+    assumption2_d: float
+    graph: _containers.RepeatedCompositeFieldContainer[ScenarioEdge]
+    families: _containers.RepeatedCompositeFieldContainer[SetFamily]
+    def __init__(self, eps: _Optional[float] = ..., d: _Optional[float] = ..., D: _Optional[float] = ..., assumption2_d: _Optional[float] = ..., graph: _Optional[_Iterable[_Union[ScenarioEdge, _Mapping]]] = ..., families: _Optional[_Iterable[_Union[SetFamily, _Mapping]]] = ...) -> None: ...
+
+class SetTheoreticParams(_message.Message):
+    __slots__ = ("version", "dynamics", "cost", "switching")
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    DYNAMICS_FIELD_NUMBER: _ClassVar[int]
+    COST_FIELD_NUMBER: _ClassVar[int]
+    SWITCHING_FIELD_NUMBER: _ClassVar[int]
+    version: int
+    dynamics: LinearDynamics
+    cost: OnlineCost
+    switching: SwitchingParams
+    def __init__(self, version: _Optional[int] = ..., dynamics: _Optional[_Union[LinearDynamics, _Mapping]] = ..., cost: _Optional[_Union[OnlineCost, _Mapping]] = ..., switching: _Optional[_Union[SwitchingParams, _Mapping]] = ...) -> None: ...
+
+class PanCamera(_message.Message):
+    __slots__ = ("delta_rp", "focal", "height")
+    DELTA_RP_FIELD_NUMBER: _ClassVar[int]
+    FOCAL_FIELD_NUMBER: _ClassVar[int]
+    HEIGHT_FIELD_NUMBER: _ClassVar[int]
+    delta_rp: float
+    focal: float
+    height: float
+    def __init__(self, delta_rp: _Optional[float] = ..., focal: _Optional[float] = ..., height: _Optional[float] = ...) -> None: ...
+
+class VpcControllerParams(_message.Message):
+    __slots__ = ("N_p", "N_c", "N_r", "terminal", "obstacle", "improve", "delta_tc", "delta_c", "relax", "lower", "upper")
+    N_P_FIELD_NUMBER: _ClassVar[int]
+    N_C_FIELD_NUMBER: _ClassVar[int]
+    N_R_FIELD_NUMBER: _ClassVar[int]
+    TERMINAL_FIELD_NUMBER: _ClassVar[int]
+    OBSTACLE_FIELD_NUMBER: _ClassVar[int]
+    IMPROVE_FIELD_NUMBER: _ClassVar[int]
+    DELTA_TC_FIELD_NUMBER: _ClassVar[int]
+    DELTA_C_FIELD_NUMBER: _ClassVar[int]
+    RELAX_FIELD_NUMBER: _ClassVar[int]
+    LOWER_FIELD_NUMBER: _ClassVar[int]
+    UPPER_FIELD_NUMBER: _ClassVar[int]
+    N_p: int
+    N_c: int
+    N_r: int
+    terminal: bool
+    obstacle: bool
+    improve: bool
+    delta_tc: float
+    delta_c: float
+    relax: float
+    lower: Matrix
+    upper: Matrix
+    def __init__(self, N_p: _Optional[int] = ..., N_c: _Optional[int] = ..., N_r: _Optional[int] = ..., terminal: _Optional[bool] = ..., obstacle: _Optional[bool] = ..., improve: _Optional[bool] = ..., delta_tc: _Optional[float] = ..., delta_c: _Optional[float] = ..., relax: _Optional[float] = ..., lower: _Optional[_Union[Matrix, _Mapping]] = ..., upper: _Optional[_Union[Matrix, _Mapping]] = ...) -> None: ...
+
+class VpcCheckParams(_message.Message):
+    __slots__ = ("converge_tol", "stuck_window_s", "stuck_progress")
+    CONVERGE_TOL_FIELD_NUMBER: _ClassVar[int]
+    STUCK_WINDOW_S_FIELD_NUMBER: _ClassVar[int]
+    STUCK_PROGRESS_FIELD_NUMBER: _ClassVar[int]
+    converge_tol: float
+    stuck_window_s: float
+    stuck_progress: float
+    def __init__(self, converge_tol: _Optional[float] = ..., stuck_window_s: _Optional[float] = ..., stuck_progress: _Optional[float] = ...) -> None: ...
+
+class VpcParams(_message.Message):
+    __slots__ = ("version", "camera", "landmark", "goal_camera", "goal_features", "obstacle_points", "controller", "check")
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    CAMERA_FIELD_NUMBER: _ClassVar[int]
+    LANDMARK_FIELD_NUMBER: _ClassVar[int]
+    GOAL_CAMERA_FIELD_NUMBER: _ClassVar[int]
+    GOAL_FEATURES_FIELD_NUMBER: _ClassVar[int]
+    OBSTACLE_POINTS_FIELD_NUMBER: _ClassVar[int]
+    CONTROLLER_FIELD_NUMBER: _ClassVar[int]
+    CHECK_FIELD_NUMBER: _ClassVar[int]
+    version: int
+    camera: PanCamera
+    landmark: Matrix
+    goal_camera: _containers.RepeatedScalarFieldContainer[float]
+    goal_features: _containers.RepeatedScalarFieldContainer[float]
+    obstacle_points: Matrix
+    controller: VpcControllerParams
+    check: VpcCheckParams
+    def __init__(self, version: _Optional[int] = ..., camera: _Optional[_Union[PanCamera, _Mapping]] = ..., landmark: _Optional[_Union[Matrix, _Mapping]] = ..., goal_camera: _Optional[_Iterable[float]] = ..., goal_features: _Optional[_Iterable[float]] = ..., obstacle_points: _Optional[_Union[Matrix, _Mapping]] = ..., controller: _Optional[_Union[VpcControllerParams, _Mapping]] = ..., check: _Optional[_Union[VpcCheckParams, _Mapping]] = ...) -> None: ...
 
 class Obstacle(_message.Message):
     __slots__ = ("scenario", "name", "H", "g")
@@ -206,35 +356,79 @@ class Certificate(_message.Message):
     tolerance: float
     def __init__(self, kind: _Optional[str] = ..., data: _Optional[_Iterable[_Union[NamedArray, _Mapping]]] = ..., tolerance: _Optional[float] = ...) -> None: ...
 
-class EllipsoidSet(_message.Message):
-    __slots__ = ("schema_version", "family", "index", "scenario", "center", "P", "u_eq", "local_gain", "K", "W", "certificates", "halfspaces", "halfspace_labels")
+class Set(_message.Message):
+    __slots__ = ("schema_version", "family", "index", "scenario", "certificates", "ellipsoid", "polytope", "polynomial")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     FAMILY_FIELD_NUMBER: _ClassVar[int]
     INDEX_FIELD_NUMBER: _ClassVar[int]
     SCENARIO_FIELD_NUMBER: _ClassVar[int]
+    CERTIFICATES_FIELD_NUMBER: _ClassVar[int]
+    ELLIPSOID_FIELD_NUMBER: _ClassVar[int]
+    POLYTOPE_FIELD_NUMBER: _ClassVar[int]
+    POLYNOMIAL_FIELD_NUMBER: _ClassVar[int]
+    schema_version: int
+    family: str
+    index: int
+    scenario: int
+    certificates: _containers.RepeatedCompositeFieldContainer[Certificate]
+    ellipsoid: Ellipsoid
+    polytope: Polytope
+    polynomial: PolynomialSublevelSet
+    def __init__(self, schema_version: _Optional[int] = ..., family: _Optional[str] = ..., index: _Optional[int] = ..., scenario: _Optional[int] = ..., certificates: _Optional[_Iterable[_Union[Certificate, _Mapping]]] = ..., ellipsoid: _Optional[_Union[Ellipsoid, _Mapping]] = ..., polytope: _Optional[_Union[Polytope, _Mapping]] = ..., polynomial: _Optional[_Union[PolynomialSublevelSet, _Mapping]] = ...) -> None: ...
+
+class Ellipsoid(_message.Message):
+    __slots__ = ("center", "P", "u_eq", "local_gain", "K", "W", "halfspaces", "halfspace_labels")
     CENTER_FIELD_NUMBER: _ClassVar[int]
     P_FIELD_NUMBER: _ClassVar[int]
     U_EQ_FIELD_NUMBER: _ClassVar[int]
     LOCAL_GAIN_FIELD_NUMBER: _ClassVar[int]
     K_FIELD_NUMBER: _ClassVar[int]
     W_FIELD_NUMBER: _ClassVar[int]
-    CERTIFICATES_FIELD_NUMBER: _ClassVar[int]
     HALFSPACES_FIELD_NUMBER: _ClassVar[int]
     HALFSPACE_LABELS_FIELD_NUMBER: _ClassVar[int]
-    schema_version: int
-    family: str
-    index: int
-    scenario: int
     center: _containers.RepeatedScalarFieldContainer[float]
     P: Matrix
     u_eq: _containers.RepeatedScalarFieldContainer[float]
     local_gain: bool
     K: Matrix
     W: Matrix
-    certificates: _containers.RepeatedCompositeFieldContainer[Certificate]
     halfspaces: Matrix
     halfspace_labels: _containers.RepeatedScalarFieldContainer[str]
-    def __init__(self, schema_version: _Optional[int] = ..., family: _Optional[str] = ..., index: _Optional[int] = ..., scenario: _Optional[int] = ..., center: _Optional[_Iterable[float]] = ..., P: _Optional[_Union[Matrix, _Mapping]] = ..., u_eq: _Optional[_Iterable[float]] = ..., local_gain: _Optional[bool] = ..., K: _Optional[_Union[Matrix, _Mapping]] = ..., W: _Optional[_Union[Matrix, _Mapping]] = ..., certificates: _Optional[_Iterable[_Union[Certificate, _Mapping]]] = ..., halfspaces: _Optional[_Union[Matrix, _Mapping]] = ..., halfspace_labels: _Optional[_Iterable[str]] = ...) -> None: ...
+    def __init__(self, center: _Optional[_Iterable[float]] = ..., P: _Optional[_Union[Matrix, _Mapping]] = ..., u_eq: _Optional[_Iterable[float]] = ..., local_gain: _Optional[bool] = ..., K: _Optional[_Union[Matrix, _Mapping]] = ..., W: _Optional[_Union[Matrix, _Mapping]] = ..., halfspaces: _Optional[_Union[Matrix, _Mapping]] = ..., halfspace_labels: _Optional[_Iterable[str]] = ...) -> None: ...
+
+class Polytope(_message.Message):
+    __slots__ = ("H", "g", "labels")
+    H_FIELD_NUMBER: _ClassVar[int]
+    G_FIELD_NUMBER: _ClassVar[int]
+    LABELS_FIELD_NUMBER: _ClassVar[int]
+    H: Matrix
+    g: _containers.RepeatedScalarFieldContainer[float]
+    labels: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, H: _Optional[_Union[Matrix, _Mapping]] = ..., g: _Optional[_Iterable[float]] = ..., labels: _Optional[_Iterable[str]] = ...) -> None: ...
+
+class SosCertificate(_message.Message):
+    __slots__ = ("name", "basis", "gram")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    BASIS_FIELD_NUMBER: _ClassVar[int]
+    GRAM_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    basis: IntMatrix
+    gram: Matrix
+    def __init__(self, name: _Optional[str] = ..., basis: _Optional[_Union[IntMatrix, _Mapping]] = ..., gram: _Optional[_Union[Matrix, _Mapping]] = ...) -> None: ...
+
+class PolynomialSublevelSet(_message.Message):
+    __slots__ = ("variables", "exponents", "coefficients", "level", "sos")
+    VARIABLES_FIELD_NUMBER: _ClassVar[int]
+    EXPONENTS_FIELD_NUMBER: _ClassVar[int]
+    COEFFICIENTS_FIELD_NUMBER: _ClassVar[int]
+    LEVEL_FIELD_NUMBER: _ClassVar[int]
+    SOS_FIELD_NUMBER: _ClassVar[int]
+    variables: _containers.RepeatedScalarFieldContainer[str]
+    exponents: IntMatrix
+    coefficients: _containers.RepeatedScalarFieldContainer[float]
+    level: float
+    sos: _containers.RepeatedCompositeFieldContainer[SosCertificate]
+    def __init__(self, variables: _Optional[_Iterable[str]] = ..., exponents: _Optional[_Union[IntMatrix, _Mapping]] = ..., coefficients: _Optional[_Iterable[float]] = ..., level: _Optional[float] = ..., sos: _Optional[_Iterable[_Union[SosCertificate, _Mapping]]] = ...) -> None: ...
 
 class Event(_message.Message):
     __slots__ = ("schema_version", "t_ns", "level", "kind", "text", "data")

@@ -30,6 +30,10 @@ def _arr(x: object) -> FloatArray:
     return np.asarray(x, dtype=np.float64)
 
 
+_UNSET = object()
+"""Transition: a ModelInfo keyword (A, B, G_w, w_bound) not given."""
+
+
 @dataclass(frozen=True, slots=True, init=False)
 class ModelInfo:
     """One robot's model as recorded: names, sample time dt [s], constraints, its radius
@@ -64,11 +68,11 @@ class ModelInfo:
         input_names: tuple[str, ...], dt: float, u_lower: FloatArray, u_upper: FloatArray,
         state_H: FloatArray, state_g: FloatArray, position_index: tuple[int, ...],
         radius: float | None = None, params: Params | None = None, *,
-        A: FloatArray | None = None, B: FloatArray | None = None,
-        G_w: FloatArray | None = None, w_bound: float | None = None,
+        A: FloatArray | None | object = _UNSET, B: FloatArray | None | object = _UNSET,
+        G_w: FloatArray | None | object = _UNSET, w_bound: float | object = _UNSET,
         extra: Mapping[str, FloatArray] | None = None,
     ) -> None:  # fmt: skip
-        if A is not None or B is not None or G_w is not None or w_bound is not None:
+        if any(v is not _UNSET for v in (A, B, G_w, w_bound)):
             params = _with_dynamics(params, A, B, G_w, w_bound)
         if extra is not None:
             params = params_from_extra(extra, _dynamics(params))
@@ -118,23 +122,26 @@ def _dynamics(params: Params | None) -> LinearDynamics | None:
     return params.dynamics if isinstance(params, SetTheoreticParams) else None
 
 
-def _with_dynamics(params: Params | None, A: FloatArray | None, B: FloatArray | None,
-                   G_w: FloatArray | None, w_bound: float | None) -> Params | None:
-    """Transition: ``params`` with the linear matrices given as ModelInfo keywords merged in."""
-    if isinstance(params, VpcParams):
-        raise ValueError("a VpcParams model has no linear dynamics (A, B, G_w, w_bound)")
+def _with_dynamics(params: Params | None, A: object, B: object, G_w: object, w_bound: object
+                   ) -> Params | None:
+    """Transition: ``params`` with the ModelInfo keywords A, B, G_w, w_bound merged into its
+    linear dynamics (a keyword not given keeps the old value; A or B None: no dynamics)."""
     old = _dynamics(params)
-    A = A if A is not None else (None if old is None else old.A)
-    B = B if B is not None else (None if old is None else old.B)
-    G_w = G_w if G_w is not None else (None if old is None else old.G_w)
-    wb = float(w_bound) if w_bound is not None else (0.0 if old is None else old.w_bound)
-    if A is None and B is None:
-        return params  # e.g. w_bound = 0.0 of a model without linear matrices
-    if A is None or B is None:
-        raise ValueError("linear dynamics need both A and B")
-    dyn = LinearDynamics(A=A, B=B, G_w=G_w, w_bound=wb)
+
+    def pick(v: object, name: str, default: object) -> object:
+        return v if v is not _UNSET else (default if old is None else getattr(old, name))
+
+    a, b = pick(A, "A", None), pick(B, "B", None)
+    g, wb = pick(G_w, "G_w", None), pick(w_bound, "w_bound", 0.0)
+    dyn = None
+    if a is not None and b is not None:
+        dyn = LinearDynamics(A=a, B=b, G_w=g, w_bound=float(wb))  # type: ignore[arg-type]
+    if isinstance(params, VpcParams):
+        if dyn is not None:
+            raise ValueError("a VpcParams model has no linear dynamics (A, B, G_w, w_bound)")
+        return params
     if params is None:
-        return SetTheoreticParams(dynamics=dyn)
+        return None if dyn is None else SetTheoreticParams(dynamics=dyn)
     return dataclasses.replace(params, dynamics=dyn)
 
 

@@ -9,7 +9,7 @@ field's annotation, a ``oneof`` <-> the member whose message has the value's cla
 an Enum-annotated string <-> the Enum, a proto3 ``optional`` scalar <-> value or None.
 A family-params message's ``version`` is its class's ``VERSION``. The sets are the one
 exception to "same name": each typed set class is the wrapper ``Set`` plus one ``shape``
-member (`_SET_SHAPES`); fields found in neither raise when the plan is built.
+member (`_SET_SHAPES`). A typed field with no protobuf field raises when the plan is built.
 
 Decoding reads schema major 2 and major 1 (frozen in ``schemas/oatrace_v1.proto``): major
 1's ``ModelInfo`` linear matrices and ``extra`` become typed params
@@ -75,7 +75,7 @@ def _imat(a: p.IntArray) -> pb.IntMatrix:
     return pb.IntMatrix(rows=a.shape[0], cols=a.shape[1], data=a.ravel().tolist(), ndim=ndim)
 
 
-def _unmat(x: Any, dtype: type, optional: bool) -> np.ndarray | None:  # noqa: ANN401
+def _unmat(x: Any, dtype: type, optional: bool) -> np.ndarray | None:
     """Matrix / IntMatrix -> array; an empty (0 x 0) one -> None when optional."""
     if x.rows == 0 and x.cols == 0:
         if optional:
@@ -85,7 +85,7 @@ def _unmat(x: Any, dtype: type, optional: bool) -> np.ndarray | None:  # noqa: A
     return a if x.ndim == 1 else a.reshape(x.rows, x.cols)
 
 
-def _unnamed(xs: Any) -> dict[str, FloatArray]:  # noqa: ANN401 - a repeated NamedArray
+def _unnamed(xs: Any) -> dict[str, FloatArray]:
     out: dict[str, FloatArray] = {}
     for x in xs:
         a = _unmat(x.value, np.float64, optional=True)
@@ -100,7 +100,7 @@ def _hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
-def _unwrap(hint: Any) -> tuple[Any, bool]:  # noqa: ANN401
+def _unwrap(hint: Any) -> tuple[Any, bool]:
     """(the type without None, whether None is allowed)."""
     if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
         args = [a for a in typing.get_args(hint) if a is not type(None)]
@@ -109,7 +109,7 @@ def _unwrap(hint: Any) -> tuple[Any, bool]:  # noqa: ANN401
     return hint, False
 
 
-def _element(hint: Any) -> Any:  # noqa: ANN401
+def _element(hint: Any) -> Any:
     """X of tuple[X, ...]."""
     return typing.get_args(hint)[0]
 
@@ -123,7 +123,7 @@ Encoder = Callable[[Any], Any]
 Decoder = Callable[[Any], Any]
 
 
-def _field_encoder(fd: FieldDescriptor, hint: Any) -> Encoder:  # noqa: ANN401
+def _field_encoder(fd: FieldDescriptor, hint: Any) -> Encoder:
     base, _optional = _unwrap(hint)
     if fd.type == _F.TYPE_MESSAGE:
         name = fd.message_type.name
@@ -160,7 +160,7 @@ def _is_repeated(fd: FieldDescriptor) -> bool:
     return bool(fd.is_repeated)
 
 
-def _field_decoder(fd: FieldDescriptor, hint: Any) -> Decoder:  # noqa: ANN401
+def _field_decoder(fd: FieldDescriptor, hint: Any) -> Decoder:
     base, optional = _unwrap(hint)
     name = fd.name
     if fd.type == _F.TYPE_MESSAGE:
@@ -184,7 +184,7 @@ def _field_decoder(fd: FieldDescriptor, hint: Any) -> Decoder:  # noqa: ANN401
     if isinstance(base, type) and issubclass(base, enum.Enum):
         empty = _UNRECORDED.get(base)
 
-        def dec_enum(x: Any) -> Any:  # noqa: ANN401
+        def dec_enum(x: Any) -> Any:
             v = getattr(x, name)
             return empty if v == "" and empty is not None else base(v)
 
@@ -194,7 +194,7 @@ def _field_decoder(fd: FieldDescriptor, hint: Any) -> Decoder:  # noqa: ANN401
     return lambda x: getattr(x, name)
 
 
-def _oneof_members(desc: Descriptor, name: str, hint: Any) -> dict[str, tuple[type, str]]:  # noqa: ANN401
+def _oneof_members(desc: Descriptor, name: str, hint: Any) -> dict[str, tuple[type, str]]:
     """Message name -> (typed class, member field) of the oneof ``name``."""
     base, _ = _unwrap(hint)
     classes = base if isinstance(base, tuple) else (base,)
@@ -204,11 +204,14 @@ def _oneof_members(desc: Descriptor, name: str, hint: Any) -> dict[str, tuple[ty
 
 
 @functools.cache
-def _encoder(cls: type, pb_cls: type) -> Callable[[Any], PbMessage]:
-    """typed ``cls`` -> protobuf ``pb_cls`` (flat: every field by name)."""
+def _encoder(cls: type, pb_cls: type, member: str | None = None) -> Callable[[Any], PbMessage]:
+    """typed ``cls`` -> protobuf ``pb_cls``, every field by name; with ``member`` (a set's
+    shape), the fields ``pb_cls`` lacks go into that oneof member's message."""
     desc = pb_cls.DESCRIPTOR
+    mdesc = None if member is None else desc.fields_by_name[member].message_type
     hints = _hints(cls)
-    parts: list[tuple[str, Encoder]] = []
+    outer: list[tuple[str, Encoder]] = []
+    inner: list[tuple[str, Encoder]] = []
     oneofs: list[tuple[str, dict[str, tuple[Encoder, str]]]] = []
     for f in dataclasses.fields(cls):
         if _is_oneof(desc, f.name):
@@ -218,20 +221,23 @@ def _encoder(cls: type, pb_cls: type) -> Callable[[Any], PbMessage]:
                              fname)
                 for c, fname in members.values()
             }))  # fmt: skip
-            continue
-        fd = desc.fields_by_name.get(f.name)
-        if fd is None:
-            raise TypeError(f"{cls.__name__}.{f.name} has no field in {desc.full_name}")
-        parts.append((f.name, _field_encoder(fd, hints[f.name])))
+        elif f.name in desc.fields_by_name:
+            outer.append((f.name, _field_encoder(desc.fields_by_name[f.name], hints[f.name])))
+        elif mdesc is not None and f.name in mdesc.fields_by_name:
+            inner.append((f.name, _field_encoder(mdesc.fields_by_name[f.name], hints[f.name])))
+        else:
+            raise TypeError(f"{cls.__name__}.{f.name} has no field in {desc.full_name}"
+                            + ("" if mdesc is None else f" nor {mdesc.full_name}"))
     fixed: dict[str, int] = {}
     if "schema_version" in desc.fields_by_name:
         fixed["schema_version"] = SCHEMA_MAJOR
     if "version" in desc.fields_by_name:
         fixed["version"] = cls.VERSION  # type: ignore[attr-defined]
+    member_cls = None if mdesc is None else GetMessageClass(mdesc)
 
-    def encode_one(obj: Any) -> PbMessage:  # noqa: ANN401
+    def encode_one(obj: Any) -> PbMessage:
         kw: dict[str, Any] = dict(fixed)
-        for name, enc in parts:
+        for name, enc in outer:
             v = getattr(obj, name)
             if v is not None:
                 kw[name] = enc(v)
@@ -240,100 +246,60 @@ def _encoder(cls: type, pb_cls: type) -> Callable[[Any], PbMessage]:
             if v is not None:
                 enc, fname = members[type(v).__name__]
                 kw[fname] = enc(v)
+        if member_cls is not None:
+            kw[member] = member_cls(**{n: e(v) for n, e in inner
+                                       if (v := getattr(obj, n)) is not None})
         return pb_cls(**kw)
 
     return encode_one
 
 
 @functools.cache
-def _decoder(cls: type, desc: Descriptor) -> Callable[[Any], Any]:
-    """protobuf message of descriptor ``desc`` -> typed ``cls`` (fields by name; a typed field
-    the message lacks, e.g. of a newer major, keeps its default)."""
+def _decoder(cls: type, desc: Descriptor, member: str | None = None) -> Callable[[Any], Any]:
+    """protobuf message of descriptor ``desc`` -> typed ``cls``, fields by name (with
+    ``member``: also from that oneof member's message). A typed field the message lacks
+    (e.g. ModelInfo.radius of major 1) keeps its default."""
+    mdesc = None if member is None else desc.fields_by_name[member].message_type
     hints = _hints(cls)
-    parts: list[tuple[str, Decoder]] = []
+    outer: list[tuple[str, Decoder]] = []
+    inner: list[tuple[str, Decoder]] = []
     for f in dataclasses.fields(cls):
         if _is_oneof(desc, f.name):
             members = {k: (_decoder(c, desc.fields_by_name[fname].message_type), fname)
                        for k, (c, fname) in _oneof_members(desc, f.name, hints[f.name]).items()}
             by_field = {fname: dec for dec, fname in members.values()}
 
-            def dec_oneof(x: Any, _name: str = f.name, _by: dict = by_field) -> Any:  # noqa: ANN401
+            def dec_oneof(x: Any, _name: str = f.name, _by: dict = by_field) -> Any:
                 which = x.WhichOneof(_name)
                 return None if which is None else _by[which](getattr(x, which))
 
-            parts.append((f.name, dec_oneof))
-            continue
-        fd = desc.fields_by_name.get(f.name)
-        if fd is not None:
-            parts.append((f.name, _field_decoder(fd, hints[f.name])))
+            outer.append((f.name, dec_oneof))
+        elif f.name in desc.fields_by_name:
+            outer.append((f.name, _field_decoder(desc.fields_by_name[f.name], hints[f.name])))
+        elif mdesc is not None and f.name in mdesc.fields_by_name:
+            inner.append((f.name, _field_decoder(mdesc.fields_by_name[f.name], hints[f.name])))
     version = getattr(cls, "VERSION", None)
     check = version is not None and "version" in desc.fields_by_name
 
-    def decode_one(x: Any) -> Any:  # noqa: ANN401
+    def decode_one(x: Any) -> Any:
         if check and x.version != version:
             raise ValueError(f"{desc.full_name} version {x.version}; this oatrace reads "
                              f"version {version}")
-        return cls(**{name: dec(x) for name, dec in parts})
+        kw = {name: dec(x) for name, dec in outer}
+        if member is not None:
+            sub = getattr(x, member)
+            kw.update((name, dec(sub)) for name, dec in inner)
+        return cls(**kw)
 
     return decode_one
-
-
-# --------------------------------------------------------------------------- sets
-
-
-@functools.cache
-def _set_encoder(cls: type) -> Callable[[Any], PbMessage]:
-    """typed set -> ``Set``: the wrapper's fields by name, the rest into the shape member."""
-    member = _SET_SHAPES[cls]
-    mdesc = pb.Set.DESCRIPTOR.fields_by_name[member].message_type
-    head = {f.name for f in pb.Set.DESCRIPTOR.fields} - {"schema_version"}
-    hints = _hints(cls)
-    outer: list[tuple[str, Encoder]] = []
-    inner: list[tuple[str, Encoder]] = []
-    for f in dataclasses.fields(cls):
-        if f.name in head:
-            outer.append((f.name, _field_encoder(pb.Set.DESCRIPTOR.fields_by_name[f.name],
-                                                 hints[f.name])))
-        elif f.name in mdesc.fields_by_name:
-            inner.append((f.name, _field_encoder(mdesc.fields_by_name[f.name], hints[f.name])))
-        else:
-            raise TypeError(f"{cls.__name__}.{f.name} is in neither oatrace.Set nor "
-                            f"{mdesc.full_name}")
-    member_cls = GetMessageClass(mdesc)
-
-    def encode_set(obj: Any) -> PbMessage:  # noqa: ANN401
-        kw = {n: e(v) for n, e in outer if (v := getattr(obj, n)) is not None}
-        sub = {n: e(v) for n, e in inner if (v := getattr(obj, n)) is not None}
-        return pb.Set(schema_version=SCHEMA_MAJOR, **kw, **{member: member_cls(**sub)})
-
-    return encode_set
-
-
-@functools.cache
-def _set_decoder(member: str) -> Callable[[Any], Any]:
-    cls = next(c for c, name in _SET_SHAPES.items() if name == member)
-    mdesc = pb.Set.DESCRIPTOR.fields_by_name[member].message_type
-    hints = _hints(cls)
-    outer, inner = [], []
-    for f in dataclasses.fields(cls):
-        if f.name in pb.Set.DESCRIPTOR.fields_by_name:
-            outer.append((f.name, _field_decoder(pb.Set.DESCRIPTOR.fields_by_name[f.name],
-                                                 hints[f.name])))
-        else:
-            inner.append((f.name, _field_decoder(mdesc.fields_by_name[f.name], hints[f.name])))
-
-    def decode_set(x: Any) -> Any:  # noqa: ANN401
-        sub = getattr(x, member)
-        return cls(**{n: d(x) for n, d in outer}, **{n: d(sub) for n, d in inner})
-
-    return decode_set
 
 
 def _decode_set(x: pb.Set) -> m.SetMessage:
     which = x.WhichOneof("shape")
     if which is None:
         raise ValueError(f"oatrace.Set {x.family}/{x.index} has no shape")
-    return _set_decoder(which)(x)
+    cls = next(c for c, name in _SET_SHAPES.items() if name == which)
+    return _decoder(cls, pb.Set.DESCRIPTOR, which)(x)
 
 
 # --------------------------------------------------------------------------- major 1
@@ -381,12 +347,10 @@ SCHEMAS: frozenset[str] = frozenset(s for s, _ in _DECODERS)
 def encode(msg: m.Message) -> PbMessage:
     """Typed message -> protobuf message of schema major `SCHEMA_MAJOR` (schema_version set)."""
     cls = type(msg)
-    if cls in _SET_SHAPES:
-        return _set_encoder(cls)(msg)
     pb_cls = _PB_BY_TYPE.get(cls)
     if pb_cls is None:
         raise TypeError(f"not an oatrace message: {cls.__name__}")
-    return _encoder(cls, pb_cls)(msg)
+    return _encoder(cls, pb_cls, _SET_SHAPES.get(cls))(msg)
 
 
 def schema_version(schema: str, data: bytes) -> int:

@@ -26,10 +26,6 @@ from oatrace.trace._params import (
 )
 
 
-def _arr(x: object) -> FloatArray:
-    return np.asarray(x, dtype=np.float64)
-
-
 _UNSET = object()
 """Transition: a ModelInfo keyword (A, B, G_w, w_bound) not given."""
 

@@ -13,8 +13,6 @@ import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from oatrace.core import FloatArray, Mode, SolverStats
 from oatrace.trace._legacy import extra_from_params, params_from_extra
 from oatrace.trace._params import (
@@ -24,7 +22,6 @@ from oatrace.trace._params import (
     SetTheoreticParams,
     VpcParams,
 )
-
 
 _UNSET = object()
 """Transition: a ModelInfo keyword (A, B, G_w, w_bound) not given."""

@@ -1,29 +1,46 @@
 """Typed messages the simulation loop emits to a Recorder.
 
-Each dataclass mirrors one protobuf message of ``schemas/oatrace.proto``; the codec
-(`oatrace.trace._codec`) converts between them. Arrays are float64 numpy arrays;
-times are simulated nanoseconds.
+Each dataclass mirrors one protobuf message of ``schemas/oatrace.proto`` with the same
+field names (the sets: the wrapper ``Set`` plus its ``shape`` member); the generic codec
+(`oatrace.trace._codec`) converts between them. Arrays are float64 numpy arrays (int64
+for exponents); times are simulated nanoseconds. The family parameters are in
+`oatrace.trace._params`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from oatrace.core import FloatArray, Mode, SolverStats
+from oatrace.trace._legacy import extra_from_params, params_from_extra
+from oatrace.trace._params import (
+    IntArray,
+    LinearDynamics,
+    Params,
+    SetTheoreticParams,
+    VpcParams,
+)
+
+_UNSET = object()
+"""Transition: a ModelInfo keyword (A, B, G_w, w_bound) not given."""
 
 
-def _arr(x: object) -> FloatArray:
-    return np.asarray(x, dtype=np.float64)
-
-
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class ModelInfo:
-    """The robot model as recorded: names, sample time dt [s], constraints.
+    """One robot's model as recorded: names, sample time dt [s], constraints, its radius
+    and the parameters of its controller family.
 
-    Linear models also record z+ = A z + B u + G_w w with ||w||_2 <= w_bound.
     State constraints: state_H z <= state_g. Input box: u_lower <= u <= u_upper.
+    radius [m]: the robot's required clearance to obstacles (None: not recorded, the
+    world's ``robot_radius`` applies; the reader fills it in). params: the family's typed
+    parameters (`SetTheoreticParams` with the linear dynamics, `VpcParams`, or None).
+
+    Transition (removed once consumers read ``params``): the keyword arguments ``A``,
+    ``B``, ``G_w``, ``w_bound`` (into ``SetTheoreticParams.dynamics``) and ``extra`` (a
+    major-1 flat dict, parsed by `oatrace.trace._legacy.params_from_extra`) are accepted,
+    and read back by the properties of the same names.
     """
 
     robot: str
@@ -36,11 +53,89 @@ class ModelInfo:
     state_H: FloatArray
     state_g: FloatArray
     position_index: tuple[int, ...]
-    A: FloatArray | None = None
-    B: FloatArray | None = None
-    G_w: FloatArray | None = None
-    w_bound: float = 0.0
-    extra: dict[str, FloatArray] = field(default_factory=dict)
+    radius: float | None = None
+    params: Params | None = None
+
+    def __init__(
+        self, robot: str, name: str, state_names: tuple[str, ...],
+        input_names: tuple[str, ...], dt: float, u_lower: FloatArray, u_upper: FloatArray,
+        state_H: FloatArray, state_g: FloatArray, position_index: tuple[int, ...],
+        radius: float | None = None, params: Params | None = None, *,
+        A: FloatArray | None | object = _UNSET, B: FloatArray | None | object = _UNSET,
+        G_w: FloatArray | None | object = _UNSET, w_bound: float | object = _UNSET,
+        extra: Mapping[str, FloatArray] | None = None,
+    ) -> None:  # fmt: skip
+        if any(v is not _UNSET for v in (A, B, G_w, w_bound)):
+            params = _with_dynamics(params, A, B, G_w, w_bound)
+        if extra is not None:
+            params = params_from_extra(extra, _dynamics(params))
+        put = object.__setattr__
+        for k, v in (
+            ("robot", robot), ("name", name), ("state_names", tuple(state_names)),
+            ("input_names", tuple(input_names)), ("dt", dt), ("u_lower", u_lower),
+            ("u_upper", u_upper), ("state_H", state_H), ("state_g", state_g),
+            ("position_index", tuple(position_index)),
+            ("radius", None if radius is None else float(radius)), ("params", params),
+        ):
+            put(self, k, v)
+
+    # -- transition: removed once consumers read ``params`` ------------------------------
+
+    @property
+    def extra(self) -> dict[str, FloatArray]:
+        """Transition: the major-1 flat dict of ``params`` (keys: `oatrace.trace._legacy`)."""
+        return extra_from_params(self.params)
+
+    @property
+    def A(self) -> FloatArray | None:
+        """Transition: ``params.dynamics.A`` (None without linear dynamics)."""
+        d = _dynamics(self.params)
+        return None if d is None else d.A
+
+    @property
+    def B(self) -> FloatArray | None:
+        """Transition: ``params.dynamics.B``."""
+        d = _dynamics(self.params)
+        return None if d is None else d.B
+
+    @property
+    def G_w(self) -> FloatArray | None:
+        """Transition: ``params.dynamics.G_w``."""
+        d = _dynamics(self.params)
+        return None if d is None else d.G_w
+
+    @property
+    def w_bound(self) -> float:
+        """Transition: ``params.dynamics.w_bound`` (0 without linear dynamics)."""
+        d = _dynamics(self.params)
+        return 0.0 if d is None else d.w_bound
+
+
+def _dynamics(params: Params | None) -> LinearDynamics | None:
+    return params.dynamics if isinstance(params, SetTheoreticParams) else None
+
+
+def _with_dynamics(params: Params | None, A: object, B: object, G_w: object, w_bound: object
+                   ) -> Params | None:
+    """Transition: ``params`` with the ModelInfo keywords A, B, G_w, w_bound merged into its
+    linear dynamics (a keyword not given keeps the old value; A or B None: no dynamics)."""
+    old = _dynamics(params)
+
+    def pick(v: object, name: str, default: object) -> object:
+        return v if v is not _UNSET else (default if old is None else getattr(old, name))
+
+    a, b = pick(A, "A", None), pick(B, "B", None)
+    g, wb = pick(G_w, "G_w", None), pick(w_bound, "w_bound", 0.0)
+    dyn = None
+    if a is not None and b is not None:
+        dyn = LinearDynamics(A=a, B=b, G_w=g, w_bound=float(wb))  # type: ignore[arg-type]
+    if isinstance(params, VpcParams):
+        if dyn is not None:
+            raise ValueError("a VpcParams model has no linear dynamics (A, B, G_w, w_bound)")
+        return params
+    if params is None:
+        return None if dyn is None else SetTheoreticParams(dynamics=dyn)
+    return dataclasses.replace(params, dynamics=dyn)
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,7 +164,8 @@ class Disc:
 class World:
     """Environment box lower <= p <= upper, every scenario's obstacles, start and goal.
 
-    discs: disc obstacles (seed 001); empty for polygonal scenes.
+    discs: disc obstacles (seed 001); empty for polygonal scenes. robot_radius [m]: the
+    clearance every robot needs (transition: `ModelInfo.radius` is the per-robot value).
     """
 
     lower: FloatArray
@@ -163,6 +259,56 @@ class EllipsoidSet:
 
 
 @dataclass(frozen=True, slots=True)
+class PolytopeSet:
+    """T^family_index = {z : H z <= g}; H: (q, n), g: (q,), labels: one per row (or none)."""
+
+    family: str
+    index: int
+    scenario: int
+    H: FloatArray
+    g: FloatArray
+    labels: tuple[str, ...] = ()
+    certificates: tuple[CertificateData, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class SosCertificate:
+    """s(x) = m(x)^T gram m(x), an SOS polynomial (gram >= 0) over the monomial basis m.
+
+    basis: (n_basis, n_vars) int exponents of m(x); gram: (n_basis, n_basis); name: the
+    multiplier or claim it certifies (e.g. ``level``, ``sigma_1``).
+    """
+
+    name: str
+    basis: IntArray
+    gram: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class PolynomialSet:
+    """T^family_index = {x : p(x) <= level}, p(x) = sum_t coefficients[t] prod_i
+    x_i^exponents[t, i], with the SOS certificates of what the designer proved.
+
+    variables: names of x's coordinates (n_vars,); exponents: (n_terms, n_vars) int;
+    coefficients: (n_terms,).
+    """
+
+    family: str
+    index: int
+    scenario: int
+    variables: tuple[str, ...]
+    exponents: IntArray
+    coefficients: FloatArray
+    level: float
+    sos: tuple[SosCertificate, ...] = ()
+    certificates: tuple[CertificateData, ...] = ()
+
+
+SetMessage = EllipsoidSet | PolytopeSet | PolynomialSet
+"""A designed set (``/sets/<family>``): one member of the ``Set.shape`` oneof."""
+
+
+@dataclass(frozen=True, slots=True)
 class Event:
     """A discrete event: level info|warning|error, kind (solver_failure, fallback, end, ...)."""
 
@@ -209,12 +355,14 @@ Message = (
     | Input
     | ControllerStep
     | EllipsoidSet
+    | PolytopeSet
+    | PolynomialSet
     | Event
     | Prediction
     | Features
 )
 
-STATIC_MESSAGES = (ModelInfo, World, EllipsoidSet)
+STATIC_MESSAGES = (ModelInfo, World, EllipsoidSet, PolytopeSet, PolynomialSet)
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,9 +389,13 @@ __all__ = [
     "Message",
     "ModelInfo",
     "Obstacle",
+    "PolynomialSet",
+    "PolytopeSet",
     "Prediction",
     "RunMeta",
     "ScenarioChange",
+    "SetMessage",
+    "SosCertificate",
     "State",
     "World",
 ]

@@ -32,7 +32,7 @@ from oatrace.record.rerun_views._base import (
     times,
     ui,
 )
-from oatrace.trace import ControllerStep, Features, Message, ModelInfo
+from oatrace.trace import ControllerStep, Features, Message, ModelInfo, VpcParams
 
 LANDMARK_COLOR = (220, 30, 30, 255)
 FEATURE_COLORS = {"current": (30, 90, 220, 255), "initial": (40, 170, 40, 255),
@@ -78,20 +78,18 @@ class VpcView(FamilyView):
     def static(self, msg: Message) -> None:
         if not isinstance(msg, ModelInfo):
             return
+        p = msg.params
+        if not isinstance(p, VpcParams):
+            return
         c = self.canvas
-        lm = msg.extra.get("landmark")
-        if lm is not None and np.size(lm) >= 3:
-            L = np.asarray(lm, dtype=np.float64).reshape(-1, 3)
-            c.static("map/landmark", rr.Points2D(L[:, :2], colors=[LANDMARK_COLOR], radii=ui(4.0)))
-        goal = msg.extra.get("goal.camera")
-        if goal is not None and np.size(goal) == 3:
-            g = np.asarray(goal, dtype=np.float64).ravel()
-            c.static(
-                "map/goal_camera",
-                rr.Arrows2D(origins=[g[:2]], vectors=[0.5 * np.array([np.cos(g[2]),
-                                                                      np.sin(g[2])])],
-                            colors=[GOAL_COLOR], labels=["goal camera"]),
-            )
+        L = np.asarray(p.landmark, dtype=np.float64).reshape(-1, 3)
+        c.static("map/landmark", rr.Points2D(L[:, :2], colors=[LANDMARK_COLOR], radii=ui(4.0)))
+        g = np.asarray(p.goal_camera, dtype=np.float64).ravel()
+        c.static(
+            "map/goal_camera",
+            rr.Arrows2D(origins=[g[:2]], vectors=[0.5 * np.array([np.cos(g[2]), np.sin(g[2])])],
+                        colors=[GOAL_COLOR], labels=["goal camera"]),
+        )
 
     def step(self, t: int, msg: ControllerStep) -> None:
         if not any(n in msg.decision for n in VPC_DECISIONS):

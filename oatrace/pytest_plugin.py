@@ -12,7 +12,9 @@ Each recording (a ``.mcap`` file, or every ``*.mcap`` directly in a folder — a
 ``<recording>::<certificate>``. Without ``--oatrace-expect`` an item passes iff its
 certificate HOLDS; with it, iff the verdict equals the expected one. A recording that
 cannot be read completely (unreadable, truncated, corrupt) is a single failing item
-``<recording>::read`` carrying the reader's problem text, as ``oatrace check`` exits 2.
+``<recording>::read`` carrying the reader's problem text, and one whose controller family
+is missing or unknown a single failing item ``<recording>::family``, as ``oatrace check``
+exits 2.
 
 Given only ``--oatrace`` (no test paths), pytest collects just the recordings; with test
 paths too (``pytest tests/ --oatrace=recordings/``) it runs both. ``--oatrace`` takes one
@@ -138,7 +140,7 @@ class RecordingFile(pytest.File):
     rec: Any = None
 
     def collect(self):  # type: ignore[override]
-        from oatrace.analysis.certificates import suite_for
+        from oatrace.analysis.certificates import UnknownFamilyError, suite_for
         from oatrace.analysis.check import check_recording
         from oatrace.core import OatraceError
         from oatrace.record.reader import load
@@ -154,9 +156,15 @@ class RecordingFile(pytest.File):
         if problems:
             yield ReadProblemItem.from_parent(self, name="read", problems=problems)
             return
+        try:
+            suite = suite_for(rec)
+        except UnknownFamilyError as e:  # as `oatrace check`: exit 2, not another suite
+            yield ReadProblemItem.from_parent(self, name="family", problems=(str(e),),
+                                              headline="recording cannot be checked")
+            return
         self.rec = rec
         names = []
-        for fn in suite_for(rec):
+        for fn in suite:
             names.append(getattr(fn, "__name__", str(fn)))
             item = CertificateItem.from_parent(self, name=names[-1], fn=fn)
             item.add_marker(pytest.mark.oatrace)
@@ -191,15 +199,18 @@ class _OatraceItem(pytest.Item):
 
 
 class ReadProblemItem(_OatraceItem):
-    """A recording that could not be read completely: always fails (``oatrace check`` exits 2)."""
+    """A recording that could not be read completely, or whose controller family has no
+    suite: always fails (``oatrace check`` exits 2)."""
 
-    def __init__(self, *, problems: tuple[str, ...], **kw: Any) -> None:
+    def __init__(self, *, problems: tuple[str, ...],
+                 headline: str = "recording could not be read completely", **kw: Any) -> None:
         super().__init__(**kw)
         self.problems = tuple(problems)
+        self.headline = headline
         self.add_marker(pytest.mark.oatrace)
 
     def runtest(self) -> None:
-        lines = [f"{self.path.name}: recording could not be read completely"]
+        lines = [f"{self.path.name}: {self.headline}"]
         lines += [f"  {p}" for p in self.problems]
         raise CertificateFailure("\n".join(lines))
 

@@ -20,7 +20,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from oatrace.analysis.certificates import DEFAULT_TOL, Certificate, Verdict, suite_for
+from oatrace.analysis.certificates import (
+    DEFAULT_TOL,
+    Certificate,
+    CertificateFn,
+    UnknownFamilyError,
+    Verdict,
+    suite_for,
+)
 from oatrace.core import ConfigError, OatraceError, RecordingError
 
 __all__ = [
@@ -67,7 +74,9 @@ def check_recording(
 ) -> CheckResult:
     """Run every certificate on a `Recording` (read problems become CheckResult.problems).
 
-    ``certificates`` defaults to the suite of the recorded controller (`suite_for`).
+    ``certificates`` defaults to the suite of the recorded controller family (`suite_for`);
+    a recording whose family is missing or unknown gets no certificates and that problem
+    (exit code 2), never another family's suite.
     A certificate that raises is reported INCONCLUSIVE and adds a problem line (so the
     exit code is 2): a checker failure is never a pass.
     """
@@ -76,7 +85,13 @@ def check_recording(
     if trunc is not None and not any("truncated" in p for p in problems):
         problems.insert(0, f"truncated at t={trunc:g} s")
     out: list[Certificate] = []
-    for fn in suite_for(rec) if certificates is None else certificates:
+    if certificates is None:
+        try:
+            certificates = suite_for(rec)
+        except UnknownFamilyError as e:
+            return CheckResult(str(path or getattr(rec, "path", None) or "<memory>"), (),
+                               (*problems, str(e)))
+    for fn in certificates:
         name = getattr(fn, "__name__", str(fn))
         try:
             out.append(fn(rec))

@@ -22,21 +22,23 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
 from oatrace.analysis import _figstyle as fs
+from oatrace.analysis.certificates import family_of
 from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.record._geometry import ellipse_2d, polygon_2d
 
 FIGURES: dict[str, Callable[..., dict[str, Figure]]] = {}
-"""Controller name (metadata ``controller``) -> ``figures(rec, name) -> {png name: Figure}``;
-recordings of other controllers get `settheoretic_figures`. Filled below, explicitly."""
+"""Controller family (metadata ``controller``) -> ``figures(rec, name) -> {png name: Figure}``;
+a recording of a family not listed here is an error (`UnknownFamilyError`, exit 2). Filled
+below, explicitly."""
 
 SCENARIO_COLORS = ("tab:red", "tab:purple", "tab:brown", "tab:olive")
 
 
 def build_figures(rec, path: str = "") -> dict[str, Figure]:  # noqa: ANN001
     """The figures of the recorded controller, by PNG file name (nothing is saved)."""
-    figures = FIGURES.get(rec.meta.get("controller", ""), settheoretic_figures)
+    figures = FIGURES[family_of(rec, FIGURES)]
     return figures(rec, rec.meta.get("experiment", Path(path).stem or "recording"))
 
 
@@ -45,6 +47,7 @@ def write_report(path: str, out_dir: str) -> str:
     from oatrace.record.reader import load
 
     rec = load(path)
+    family_of(rec, FIGURES)  # an unknown family is an error before anything is written
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     try:

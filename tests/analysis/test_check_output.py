@@ -36,19 +36,20 @@ def base():
 
 @pytest.fixture(scope="module")
 def good(base):
-    return check_recording(S.rec(base), path="runs/good.mcap")
+    return check_recording(S.rec(base), path="runs/good.mcap", certificates=ALL_CERTIFICATES)
 
 
 @pytest.fixture(scope="module")
 def bad(base):
     msgs = S.replace_at(base, Input, 4, u=np.array([2.0, 0.0]))
-    return check_recording(S.rec(msgs), path="runs/bad.mcap")
+    return check_recording(S.rec(msgs), path="runs/bad.mcap", certificates=ALL_CERTIFICATES)
 
 
 def _write_mcap(path, msgs):
     from oatrace.record import McapRecorder
 
-    meta = RunMeta(experiment="synthetic", seed=0, config_toml="", config_hash="0")
+    meta = RunMeta(experiment="synthetic", seed=0, config_toml="", config_hash="0",
+                   extra={"controller": "settheoretic-lti"})
     with McapRecorder(str(path)) as r:
         r.open(meta)
         for m in msgs:
@@ -115,7 +116,8 @@ def test_junit_parses(good, bad):
 def test_junit_skips_inconclusive(base):
     from oatrace.trace import EllipsoidSet
 
-    res = check_recording(S.rec([m for m in base if not isinstance(m, EllipsoidSet)]))
+    res = check_recording(S.rec([m for m in base if not isinstance(m, EllipsoidSet)]),
+                          certificates=ALL_CERTIFICATES)
     root = ET.fromstring(to_junit([res]))
     skipped = [tc.get("name") for tc in root.iter("testcase") if tc.find("skipped") is not None]
     assert {"membership_claims", "uub", "offline_sets"} <= set(skipped)
@@ -183,7 +185,10 @@ def test_check_paths_files_directories_and_unreadable(tmp_path, base):
     by = {r.name: r for r in results}
     assert set(by) == {"a.mcap", "junk.mcap", "empty.mcap"}
     assert by["a.mcap"].problems == ()
-    assert all(c.verdict is Verdict.HOLDS for c in by["a.mcap"].certificates)
+    # the synthetic scene declares no sample grid: completeness cannot decide, all else holds
+    cs = {c.name: c.verdict for c in by["a.mcap"].certificates}
+    assert cs.pop("completeness") is Verdict.INCONCLUSIVE
+    assert list(cs) == NAMES and set(cs.values()) == {Verdict.HOLDS}
     for name in ("junk.mcap", "empty.mcap"):
         assert by[name].certificates == () and len(by[name].problems) == 1
     assert exit_code(results) == 2
@@ -199,7 +204,7 @@ def test_truncated_file_reports_problem_and_verdicts(tmp_path, base):
     cut.write_bytes(data[: len(data) * 2 // 3])
     (res,) = check_paths([str(cut)])
     assert any("truncated at t=" in x for x in res.problems)
-    assert len(res.certificates) == len(NAMES)
+    assert [c.name for c in res.certificates] == ["completeness", *NAMES]
     assert exit_code([res]) == 2
 
 

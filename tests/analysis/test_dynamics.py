@@ -8,7 +8,7 @@ import numpy as np
 
 from oatrace.analysis.certificates import Verdict
 from oatrace.analysis.certificates._common import fmt_t
-from oatrace.analysis.certificates.dynamics import disturbance_bound
+from oatrace.analysis.certificates.generic.dynamics import disturbance_bound
 from oatrace.record.reader import recording_from_messages
 from oatrace.trace import ModelInfo, State
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from oatrace.analysis.certificates import Verdict, suite_for
+from oatrace.analysis.certificates import Verdict, suite_for, vpc_solver_status
 from oatrace.analysis.certificates.vpc import (
     STUCK_CLASSES,
     vpc_clearance,
@@ -18,7 +18,6 @@ from oatrace.analysis.certificates.vpc import (
     vpc_input_bounds,
     vpc_model_consistency,
     vpc_online_feasibility,
-    vpc_solver_status,
     vpc_stuck,
     vpc_terminal_constraint,
 )

@@ -4,31 +4,59 @@ Nothing here imports the controllers, the simulation, the set library or any sol
 each certificate re-derives its verdict from the recorded states, inputs, obstacles,
 set parameters and solver outputs, and never trusts a logged verdict or flag.
 
-``ALL_CERTIFICATES`` is a plain tuple (no registry filled by importing), in the order
-the CLI shows them. Groups (SPEC §5): constraints (`input_bounds`, `state_bounds`,
-`obstacle_clearance`), set membership (`membership_claims`, `membership_successor`),
-UUB (`uub`), feasibility (`online_feasibility`, `solver_status`, `offline_sets`).
+Layout, by kind:
+
+- `generic`: certificates that apply to every family and know none of them
+  (`completeness`, `input_bounds`, `state_bounds`, `obstacle_clearance`,
+  `disturbance_bound`, and `check_solver_status` judged by a family's `StatusPolicy`);
+- `settheoretic`: seed 000 (`membership_claims`, `membership_successor`, `uub`,
+  `online_feasibility`, `offline_sets`);
+- `switching`: the switching scheme of seed 000 §4.3;
+- `vpc`: visual predictive control, seed 001;
+- `_suites`: the table of suites and solver-status policies, one entry per family.
+
+``SUITES`` is a plain dict (no registry filled by importing), each suite in the order the
+CLI shows it.
 """
 
+from oatrace.analysis.certificates._suites import (
+    ALL_CERTIFICATES,
+    SETTHEORETIC_STATUS,
+    STATUS_POLICIES,
+    SUITES,
+    SWITCHING_CERTIFICATES,
+    VPC_CERTIFICATES,
+    VPC_STATUS,
+    CertificateFn,
+    UnknownFamilyError,
+    family_of,
+    solver_status,
+    suite_for,
+    vpc_solver_status,
+)
 from oatrace.analysis.certificates._verdict import (
     DEFAULT_TOL,
     MAX_TOL,
     Certificate,
     Verdict,
 )
-from oatrace.analysis.certificates.completeness import completeness
-from oatrace.analysis.certificates.constraints import (
+from oatrace.analysis.certificates.generic import (
+    ModeRule,
+    StatusPolicy,
+    check_solver_status,
+    completeness,
+    disturbance_bound,
     input_bounds,
     obstacle_clearance,
     state_bounds,
 )
-from oatrace.analysis.certificates.dynamics import disturbance_bound
-from oatrace.analysis.certificates.feasibility import (
+from oatrace.analysis.certificates.settheoretic import (
+    membership_claims,
+    membership_successor,
     offline_sets,
     online_feasibility,
-    solver_status,
+    uub,
 )
-from oatrace.analysis.certificates.membership import membership_claims, membership_successor
 from oatrace.analysis.certificates.switching import (
     displacement,
     family_sets,
@@ -36,62 +64,28 @@ from oatrace.analysis.certificates.switching import (
     scenario_changes,
     uub_switching,
 )
-from oatrace.analysis.certificates.uub import uub
-from oatrace.analysis.certificates.vpc import VPC_CERTIFICATES
-
-ALL_CERTIFICATES = (
-    input_bounds,
-    state_bounds,
-    disturbance_bound,
-    obstacle_clearance,
-    membership_claims,
-    membership_successor,
-    uub,
-    online_feasibility,
-    solver_status,
-    offline_sets,
-)
-"""Every set-theoretic certificate, in display order; each is ``(rec) -> Certificate``."""
-
-SWITCHING_CERTIFICATES = (
-    *(c for c in ALL_CERTIFICATES if c is not uub),
-    scenario_changes,
-    family_transitions,
-    displacement,
-    uub_switching,
-    family_sets,
-)
-"""The set-theoretic certificates plus those of the switching scheme (seed 000 §4.3);
-`uub_switching` (Proposition 4: UUB after the last scenario change) replaces `uub`."""
-
-SUITES: dict[str, tuple] = {
-    "settheoretic-lti": (completeness, *ALL_CERTIFICATES),
-    "vpc": (completeness, *VPC_CERTIFICATES),
-    "settheoretic-switching": (completeness, *SWITCHING_CERTIFICATES),
-}
-"""Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
-Every suite starts with `completeness` (the declared sample grid is all there: missing
-evidence is never proof). A controller family adds its tuple here; recordings without
-the key get ALL_CERTIFICATES."""
-
-
-def suite_for(rec: object) -> tuple:
-    """The certificates for a recording, chosen by its recorded controller name."""
-    meta = getattr(rec, "meta", None) or {}
-    return SUITES.get(meta.get("controller", ""), ALL_CERTIFICATES)
-
 
 __all__ = [
     "ALL_CERTIFICATES",
-    "SUITES",
-    "SWITCHING_CERTIFICATES",
     "DEFAULT_TOL",
     "MAX_TOL",
+    "SETTHEORETIC_STATUS",
+    "STATUS_POLICIES",
+    "SUITES",
+    "SWITCHING_CERTIFICATES",
+    "VPC_CERTIFICATES",
+    "VPC_STATUS",
     "Certificate",
+    "CertificateFn",
+    "ModeRule",
+    "StatusPolicy",
+    "UnknownFamilyError",
     "Verdict",
+    "check_solver_status",
     "completeness",
     "displacement",
     "disturbance_bound",
+    "family_of",
     "family_sets",
     "family_transitions",
     "input_bounds",
@@ -99,11 +93,12 @@ __all__ = [
     "membership_successor",
     "obstacle_clearance",
     "offline_sets",
-    "scenario_changes",
     "online_feasibility",
+    "scenario_changes",
     "solver_status",
     "state_bounds",
     "suite_for",
     "uub",
     "uub_switching",
+    "vpc_solver_status",
 ]

@@ -17,7 +17,8 @@ applied inputs and logged plans). Nothing here imports the model, the controller
 - `vpc_online_feasibility`: every logged plan within the bounds of its moves (tight on the
   first N_c - N_r, relaxed on the rest, (9), the recorded factor in [1, 10]: above 10 is
   VIOLATED, see `RELAX_MAX`) and clear of the obstacles along its arcs (10);
-- `vpc_solver_status`: every solve succeeded, no fallback;
+- `plan_recheck`: the per-solve re-check by which the VPC solver-status policy
+  (``vpc_solver_status``, `_suites.VPC_STATUS`) accepts an inaccurate solve;
 - `vpc_convergence`: final feature error <= the recorded bound, and the logged features are
   the projection of the logged states;
 - `vpc_stuck`: the stuck-in-a-local-minimum detector: classifies the run as converged,
@@ -28,12 +29,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from oatrace.analysis.certificates._common import (
+    FloatArray,
     check_tol,
     fmt_lo,
     fmt_num,
@@ -45,6 +47,9 @@ from oatrace.analysis.certificates._common import (
 )
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
 
 CONSISTENCY_TOL = 1e-6
 """Largest residual [m, rad] between a logged successor and the exact motion recomputed here
@@ -273,6 +278,63 @@ def _states(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray] | None:
     return sm[0], sm[2]
 
 
+def _move_bounds(p: _Vpc) -> tuple[FloatArray, FloatArray]:
+    """(lower, upper), each (N_c, 3): the bounds of each move of a plan (9), tight on the
+    first N_c - N_r moves and relaxed by the recorded factor on the last N_r."""
+    lo = np.tile(p.u_lower, (p.N_c, 1))
+    hi = np.tile(p.u_upper, (p.N_c, 1))
+    lo[p.N_c - p.N_r :] *= p.relax
+    hi[p.N_c - p.N_r :] *= p.relax
+    return lo, hi
+
+
+def _clearance_slack(z: FloatArray, U: FloatArray, p: _Vpc) -> float:
+    """min over the plan's predicted arcs from z of the distance to the obstacle points,
+    minus delta_c [m] (10); +inf when the obstacle constraint is off or there are none."""
+    c_slack = math.inf
+    if p.obstacle and len(p.obstacles):
+        for q in _horizon(U, p.N_p):
+            c_slack = min(c_slack, min(_path_distance(c, z, q, p.dt) for c in p.obstacles)
+                          - p.delta_c)
+            z = _move(z, q, p.dt)
+    return c_slack
+
+
+def _terminal_error(z: FloatArray, U: FloatArray, p: _Vpc) -> float:
+    """||S^(k+N_p) - S*||: the feature error at the end of the plan re-predicted from z."""
+    for q in _horizon(U, p.N_p):
+        z = _move(z, q, p.dt)
+    return float(np.linalg.norm(_project(z, p)[0] - p.desired))
+
+
+def plan_recheck(rec: Recording) -> pd.DataFrame | None:
+    """Per-solve re-check of the logged plans from the recorded numbers: one row per plan at
+    a logged state with ``robot``, ``t_ns`` and ``slack`` = the worst of its move bounds (9),
+    its arc clearance (10) and, when imposed, its terminal constraint (8); None when there
+    is no plan to re-check. The VPC solver-status policy accepts an inaccurate solve by it."""
+    p = _params(rec)
+    if p is None:
+        return None
+    plans, states = _plans(rec, p), _states(rec, p)
+    if plans is None or states is None:
+        return None
+    steps, U_all = plans
+    lo, hi = _move_bounds(p)
+    rows = []
+    for k, t_ns in enumerate(steps["t_ns"].to_numpy(np.int64)):
+        z = _state_at(states, int(t_ns))
+        if z is None:
+            continue
+        U = U_all[k]
+        slack = min(float(np.min(np.minimum(U - lo, hi - U))), _clearance_slack(z, U, p))
+        if p.terminal is None:
+            slack = -math.inf  # whether (8) was imposed is unknown: not re-checked
+        elif p.terminal:
+            slack = min(slack, p.delta_tc - _terminal_error(z, U, p))
+        rows.append((p.robot, int(t_ns), slack))
+    return pd.DataFrame(rows, columns=["robot", "t_ns", "slack"]) if rows else None
+
+
 # --------------------------------------------------------------------------- certificates
 
 
@@ -400,10 +462,7 @@ def vpc_terminal_constraint(rec: Any) -> Certificate:
         z = _state_at(states, int(t_ns))
         if z is None:
             continue
-        Q = _horizon(plans[k], p.N_p)
-        for q in Q:
-            z = _move(z, q, p.dt)
-        e = float(np.linalg.norm(_project(z, p)[0] - p.desired))
+        e = _terminal_error(z, plans[k], p)
         first = math.nan
         if im is not None:
             j = int(np.searchsorted(im[0], t_ns))
@@ -443,21 +502,13 @@ def vpc_online_feasibility(rec: Any) -> Certificate:
     if bad is not None:
         return bad
     (steps, plans), states = data
-    lo = np.tile(p.u_lower, (p.N_c, 1))
-    hi = np.tile(p.u_upper, (p.N_c, 1))
-    lo[p.N_c - p.N_r :] *= p.relax
-    hi[p.N_c - p.N_r :] *= p.relax
+    lo, hi = _move_bounds(p)
     rows = []
     for k, t_ns in enumerate(steps["t_ns"].to_numpy(np.int64)):
         U = plans[k]
         b_slack = float(np.min(np.minimum(U - lo, hi - U)))
-        c_slack = math.inf
         z = _state_at(states, int(t_ns))
-        if p.obstacle and len(p.obstacles) and z is not None:
-            for q in _horizon(U, p.N_p):
-                c_slack = min(c_slack, min(_path_distance(c, z, q, p.dt) for c in p.obstacles)
-                              - p.delta_c)
-                z = _move(z, q, p.dt)
+        c_slack = _clearance_slack(z, U, p) if z is not None else math.inf
         rows.append((t_ns / 1e9, b_slack, c_slack))
     ev = pd.DataFrame(rows, columns=["t", "bound_slack", "clearance_slack"])
     ev["slack"] = ev[["bound_slack", "clearance_slack"]].min(axis=1)
@@ -481,30 +532,6 @@ def vpc_online_feasibility(rec: Any) -> Certificate:
                 f"{fmt_num(-margin)} ({n_viol} plans)" + note,
                 evidence=ev,
                 values={"violations": float(n_viol)})
-
-
-@per_sample("step")
-def vpc_solver_status(rec: Any) -> Certificate:
-    """Every solve returned optimal (or inaccurate) and no fallback was applied."""
-    name = "vpc_solver_status"
-    p = _params(rec)
-    if p is None:
-        return _not_vpc(name)
-    try:
-        steps = rec.steps(p.robot)
-    except (KeyError, LookupError):
-        return inconclusive(name, "no controller steps")
-    ok = steps["status"].isin(["optimal", "inaccurate"]).to_numpy() & ~steps["fallback"].to_numpy()
-    n_bad = int((~ok).sum())
-    if n_bad == 0:
-        return Certificate(name, Verdict.HOLDS, 0.0, None,
-                           f"{len(steps)} solves succeeded, no fallback",
-                           values={"failures": 0.0})
-    k = int(np.argmax(~ok))
-    return Certificate(name, Verdict.VIOLATED, -float(n_bad), fmt_t(steps["t"].iloc[k]),
-                       f"{n_bad} of {len(steps)} solves failed or fell back (first at "
-                       f"{fmt_t(steps['t'].iloc[k])}: {steps['status'].iloc[k]})",
-                       values={"failures": float(n_bad)})
 
 
 def _errors(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -617,18 +644,6 @@ def vpc_stuck(rec: Any) -> Certificate:
                        evidence=pd.DataFrame({"t": t, "error": E}), values=vals)
 
 
-VPC_CERTIFICATES = (
-    vpc_input_bounds,
-    vpc_model_consistency,
-    vpc_clearance,
-    vpc_terminal_constraint,
-    vpc_online_feasibility,
-    vpc_solver_status,
-    vpc_convergence,
-    vpc_stuck,
-)
-"""The VPC suite, in display order."""
-
 __all__ = [
     "CONSISTENCY_TOL",
     "RELAX_MAX",
@@ -636,13 +651,12 @@ __all__ = [
     "STUCK_PROGRESS_MIN",
     "STUCK_WINDOW_MAX_S",
     "STUCK_CLASSES",
-    "VPC_CERTIFICATES",
+    "plan_recheck",
     "vpc_clearance",
     "vpc_convergence",
     "vpc_input_bounds",
     "vpc_model_consistency",
     "vpc_online_feasibility",
-    "vpc_solver_status",
     "vpc_stuck",
     "vpc_terminal_constraint",
 ]

@@ -23,7 +23,6 @@ from typing import Any
 from oatrace.analysis.certificates import (
     DEFAULT_TOL,
     Certificate,
-    CertificateFn,
     UnknownFamilyError,
     Verdict,
     suite_for,

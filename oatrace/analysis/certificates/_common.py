@@ -7,26 +7,28 @@ polygon vertex and every distance is computed again from the recorded numbers.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 from scipy.linalg import solve_triangular
 
 from oatrace.analysis.certificates._verdict import DEFAULT_TOL, MAX_TOL, Certificate, Verdict
+from oatrace.core import FloatArray
 
 if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
     from oatrace.trace import EllipsoidSet, ModelInfo, Obstacle, World
 
-FloatArray = np.ndarray
+IntArray = npt.NDArray[np.int64]
 
 
 # --------------------------------------------------------------------------- tolerances
 
 
-def check_tol(rec: Any) -> float:
+def check_tol(rec: Recording) -> float:
     """Tolerance of the sample-wise checks: meta ``check_tol`` if recorded, else DEFAULT_TOL."""
     raw = (getattr(rec, "meta", None) or {}).get("check_tol")
     if raw is None:
@@ -40,7 +42,7 @@ def check_tol(rec: Any) -> float:
     return min(t, MAX_TOL)
 
 
-def cert_tol(rec: Any, recorded: float) -> float:
+def cert_tol(rec: Recording, recorded: float) -> float:
     """Tolerance of one offline certificate: its recorded tolerance, clamped to MAX_TOL."""
     t = float(recorded)
     if not math.isfinite(t) or t <= 0:
@@ -140,7 +142,7 @@ def lam_min(M: FloatArray) -> float:
 # --------------------------------------------------------------------------- recording
 
 
-def robots(rec: Any) -> list[str]:
+def robots(rec: Recording) -> list[str]:
     """Every robot with a model or a state topic."""
     names = set(getattr(rec, "models", {}) or {})
     for tp in getattr(rec, "topics", {}) or {}:
@@ -150,7 +152,7 @@ def robots(rec: Any) -> list[str]:
     return sorted(names)
 
 
-def frame(rec: Any, kind: str, robot: str) -> pd.DataFrame | None:
+def frame(rec: Recording, kind: str, robot: str) -> pd.DataFrame | None:
     """``rec.states(robot)`` / ``inputs`` / ``steps`` sorted by time; None when absent or empty."""
     try:
         df = getattr(rec, kind)(robot)
@@ -173,7 +175,7 @@ _TIME_COLS = {"t_ns", "t", "robot", "log_time_ns"}
 
 
 def state_matrix(
-    rec: Any, robot: str
+    rec: Recording, robot: str
 ) -> tuple[np.ndarray, FloatArray, FloatArray, tuple[str, ...]] | None:
     """(t_ns, t, Z (N, n), state names) of one robot, None when it has no states."""
     df = frame(rec, "states", robot)
@@ -189,7 +191,7 @@ def state_matrix(
 
 
 def input_matrices(
-    rec: Any, robot: str
+    rec: Recording, robot: str
 ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray | None, FloatArray | None,
            tuple[str, ...]] | None:
     """(t_ns, t, U, lower, upper, names) of one robot; bounds None when not recorded."""
@@ -213,18 +215,18 @@ def input_matrices(
     return t_ns, t, U, lo, hi, names
 
 
-def is_truncated(rec: Any) -> bool:
+def is_truncated(rec: Recording) -> bool:
     return getattr(rec, "truncated_at_s", None) is not None or bool(getattr(rec, "problems", ()))
 
 
-def all_sets(rec: Any) -> list[EllipsoidSet]:
+def all_sets(rec: Recording) -> list[EllipsoidSet]:
     out: list[EllipsoidSet] = []
     for fam in sorted(getattr(rec, "sets", {}) or {}):
         out.extend(rec.sets[fam])
     return out
 
 
-def set_index(rec: Any) -> dict[tuple[str, int], EllipsoidSet]:
+def set_index(rec: Recording) -> dict[tuple[str, int], EllipsoidSet]:
     return {(s.family, int(s.index)): s for s in all_sets(rec)}
 
 
@@ -232,7 +234,7 @@ def set_name(family: str, k: int) -> str:
     return f"T^{family}_{k}"
 
 
-def model_for_dim(rec: Any, n: int) -> ModelInfo | None:
+def model_for_dim(rec: Recording, n: int) -> ModelInfo | None:
     """The (first) recorded model whose state dimension is n."""
     for r in sorted(getattr(rec, "models", {}) or {}):
         m = rec.models[r]
@@ -275,12 +277,12 @@ class Ellipsoid:
         if self.L is None or Z.shape[1] != self.c.size:
             return np.full(Z.shape[0], np.inf)
         Y = solve_triangular(self.L, (Z - self.c).T, lower=True, check_finite=False)
-        out = np.einsum("ij,ij->j", Y, Y)
+        out = np.asarray(np.einsum("ij,ij->j", Y, Y), dtype=np.float64)
         out[~np.all(np.isfinite(Z), axis=1)] = np.inf
         return out
 
 
-def terminal_bound(t0: Any, pos: list[int], goal: FloatArray) -> float:
+def terminal_bound(t0: EllipsoidSet, pos: list[int], goal: FloatArray) -> float:
     """Distance bound [m] a terminal set certifies: every position of the projection
     E(c_p, P_pp) of T_0 = E(c, P) lies within ||c_p - goal|| + sqrt(lambda_max(P_pp)) of
     the goal (exact when c_p = goal)."""
@@ -314,7 +316,7 @@ class Polygon:
 
     def interior_depth(self, P: FloatArray) -> FloatArray:
         """min_i (g_i - h_i^T p) per point: > 0 inside (distance to the boundary), < 0 outside."""
-        return np.min(self.gn[None, :] - P @ self.Hn.T, axis=1)
+        return np.asarray(np.min(self.gn[None, :] - P @ self.Hn.T, axis=1), dtype=np.float64)
 
     def signed_distance(self, P: FloatArray) -> FloatArray:
         """Exact signed Euclidean distance of each point (N, 2) to the polygon (< 0 inside)."""
@@ -325,7 +327,7 @@ class Polygon:
         a = self.vertices
         b = np.roll(self.vertices, -1, axis=0)
         outside = _point_segment_distance(P[:, None, :], a[None], b[None]).min(axis=1)
-        return np.where(depth > 0, -depth, outside)
+        return np.asarray(np.where(depth > 0, -depth, outside), dtype=np.float64)
 
     def segment_signed_distance(self, A: FloatArray, B: FloatArray) -> FloatArray:
         """Exact min over s in [0, 1] of the signed distance of A + s (B - A), per segment.
@@ -349,7 +351,7 @@ class Polygon:
                 cands.append(s)
         S = np.stack(cands, axis=1)  # (N, c)
         vals = np.min(c0[:, None, :] + S[:, :, None] * c1[:, None, :], axis=2)
-        depth = vals.max(axis=1)
+        depth = np.asarray(vals.max(axis=1), dtype=np.float64)
         if self.vertices is None:
             return -depth  # unbounded: a lower bound of the distance when outside
         a = self.vertices
@@ -360,7 +362,7 @@ class Polygon:
         )
         d_vert = _point_segment_distance(a[None, :, :], A[:, None, :], B[:, None, :]).min(axis=1)
         outside = np.minimum(d_end, d_vert)
-        return np.where(depth > 0, -depth, outside)
+        return np.asarray(np.where(depth > 0, -depth, outside), dtype=np.float64)
 
     def min_along(self, h: FloatArray) -> float:
         """min over the polygon of h^T p (-inf if unbounded in that direction)."""
@@ -384,7 +386,7 @@ def _point_segment_distance(P: FloatArray, A: FloatArray, B: FloatArray) -> Floa
         s = np.sum((P - A) * D, axis=-1) / dd
     s = np.where(dd > 0, np.clip(s, 0.0, 1.0), 0.0)
     X = A + s[..., None] * D - P
-    return np.sqrt(np.sum(X * X, axis=-1))
+    return np.asarray(np.sqrt(np.sum(X * X, axis=-1)), dtype=np.float64)
 
 
 def _vertices(Hn: FloatArray, gn: FloatArray) -> FloatArray | None:
@@ -408,10 +410,10 @@ def _vertices(Hn: FloatArray, gn: FloatArray) -> FloatArray | None:
                 pts.append(p)
     if not pts:
         return None
-    V = np.unique(np.round(np.array(pts), 12), axis=0)
+    V = np.unique(np.round(np.array(pts, dtype=np.float64), 12), axis=0)
     ctr = V.mean(axis=0)
     order = np.argsort(np.arctan2(V[:, 1] - ctr[1], V[:, 0] - ctr[0]))
-    return V[order]
+    return np.asarray(V[order], dtype=np.float64)
 
 
 def obstacles(world: World | None) -> list[Polygon]:
@@ -423,7 +425,7 @@ def obstacles(world: World | None) -> list[Polygon]:
 # --------------------------------------------------------------------------- scenarios
 
 
-def scenario_schedule(rec: Any) -> tuple[np.ndarray, np.ndarray]:
+def scenario_schedule(rec: Recording) -> tuple[np.ndarray, np.ndarray]:
     """(start times [ns], scenario) of each period; the first period starts at -inf.
 
     Before the first recorded change the scenario is the first of World.scenarios (or 0).
@@ -456,10 +458,3 @@ def in_force_mask(
     for j in np.flatnonzero(scen == scenario):
         mask |= (lo <= j) & (j <= hi)
     return mask
-
-
-def first_nonempty(xs: Iterable[Any]) -> Any:
-    for x in xs:
-        if x:
-            return x
-    return None

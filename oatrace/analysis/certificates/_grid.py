@@ -18,11 +18,14 @@ import functools
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from oatrace.analysis.certificates._verdict import Certificate, Verdict
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
 
 TOPIC = {
     "state": "/robot/{r}/state",
@@ -61,7 +64,7 @@ def declared(meta: dict[str, str]) -> Grid | str:
     return Grid(dt_ns, first, robots, kinds)
 
 
-def end_times(rec: Any) -> np.ndarray:
+def end_times(rec: Recording) -> np.ndarray:
     """Times [ns] of the recording's ``end`` events."""
     try:
         ev = rec.events()
@@ -69,15 +72,15 @@ def end_times(rec: Any) -> np.ndarray:
         return np.zeros(0, dtype=np.int64)
     if len(ev) == 0 or "kind" not in ev.columns:
         return np.zeros(0, dtype=np.int64)
-    return ev.loc[ev["kind"] == "end", "t_ns"].to_numpy(dtype=np.int64)
+    return np.asarray(ev.loc[ev["kind"] == "end", "t_ns"].to_numpy(), dtype=np.int64)
 
 
-def topic_times(rec: Any, topic: str) -> np.ndarray:
+def topic_times(rec: Recording, topic: str) -> np.ndarray:
     """Times [ns] of a topic's samples in file order (as the reader decoded them)."""
     df = (getattr(rec, "topics", {}) or {}).get(topic)
     if df is None or len(df) == 0 or "t_ns" not in df.columns:
         return np.zeros(0, dtype=np.int64)
-    return df["t_ns"].to_numpy(dtype=np.int64)
+    return np.asarray(df["t_ns"].to_numpy(), dtype=np.int64)
 
 
 def grid_tolerance_ns(dt_ns: int) -> int:
@@ -85,7 +88,7 @@ def grid_tolerance_ns(dt_ns: int) -> int:
     return max(1000, dt_ns // 10**6)
 
 
-def problems(rec: Any, grid: Grid, t_end: int, kinds: tuple[str, ...] | None = None
+def problems(rec: Recording, grid: Grid, t_end: int, kinds: tuple[str, ...] | None = None
              ) -> tuple[int, list[tuple[str, str, str, int]]]:
     """(N steps, rows (robot, topic, problem, t_ns)) for the grid closed at ``t_end``.
 
@@ -117,12 +120,12 @@ def problems(rec: Any, grid: Grid, t_end: int, kinds: tuple[str, ...] | None = N
     return N, rows
 
 
-_MISSING: dict[int, tuple[weakref.ref, tuple[int, ...], dict[str, int] | None]] = {}
+_MISSING: dict[int, tuple[weakref.ref[Recording], tuple[int, ...], dict[str, int] | None]] = {}
 """Per recording (by id, checked by a weak reference and the ids of its topic frames): the
 missing samples per kind, so the per-sample certificates of one check share one count."""
 
 
-def _missing_by_kind(rec: Any) -> dict[str, int] | None:
+def _missing_by_kind(rec: Recording) -> dict[str, int] | None:
     frames = tuple(id(df) for df in (getattr(rec, "topics", {}) or {}).values())
     hit = _MISSING.get(id(rec))
     if hit is not None and hit[0]() is rec and hit[1] == frames:
@@ -143,7 +146,7 @@ def _missing_by_kind(rec: Any) -> dict[str, int] | None:
     return out
 
 
-def missing_samples(rec: Any, kinds: tuple[str, ...]) -> int | None:
+def missing_samples(rec: Recording, kinds: tuple[str, ...]) -> int | None:
     """How many samples of those kinds the declared grid promises and the file lacks.
 
     None when the recording declares no grid or has no end event (nothing to count against).
@@ -152,13 +155,13 @@ def missing_samples(rec: Any, kinds: tuple[str, ...]) -> int | None:
     return None if by_kind is None else sum(by_kind.get(k, 0) for k in kinds)
 
 
-def per_sample(*kinds: str) -> Callable[[Callable[[Any], Certificate]],
-                                        Callable[[Any], Certificate]]:
+def per_sample(*kinds: str) -> Callable[[Callable[[Recording], Certificate]],
+                                        Callable[[Recording], Certificate]]:
     """Decorator: a certificate over samples of ``kinds``; missing samples make it unproven."""
 
-    def wrap(fn: Callable[[Any], Certificate]) -> Callable[[Any], Certificate]:
+    def wrap(fn: Callable[[Recording], Certificate]) -> Callable[[Recording], Certificate]:
         @functools.wraps(fn)
-        def checked(rec: Any) -> Certificate:
+        def checked(rec: Recording) -> Certificate:
             cert = fn(rec)
             n = missing_samples(rec, kinds)
             if n is None:

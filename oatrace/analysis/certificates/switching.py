@@ -37,13 +37,14 @@ ModelInfo.extra: ``controller.eps``, ``controller.assumption2_d``, ``controller.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from oatrace.analysis.certificates._common import (
     Ellipsoid,
+    Polygon,
     check_tol,
     fmt_hi,
     fmt_lo,
@@ -65,6 +66,10 @@ from oatrace.analysis.certificates._common import (
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+    from oatrace.trace import EllipsoidSet, ModelInfo
+
 __all__ = [
     "displacement",
     "family_sets",
@@ -79,7 +84,7 @@ _KIND = {0: "scenario", 1: "obstacle", 2: "switch"}
 # --------------------------------------------------------------------------- recorded data
 
 
-def _extra(rec: Any) -> dict[str, Any]:
+def _extra(rec: Recording) -> dict[str, Any]:
     for r in sorted(getattr(rec, "models", {}) or {}):
         return rec.models[r].extra or {}
     return {}
@@ -92,7 +97,7 @@ def _num(extra: dict[str, Any], key: str) -> float | None:
     return float(v[0]) if v.size else None
 
 
-def _families(rec: Any) -> dict[str, tuple[str, int, int]]:
+def _families(rec: Recording) -> dict[str, tuple[str, int, int]]:
     """family -> (kind, scenario, j) from ``controller.family.<name>``."""
     out = {}
     for k, v in _extra(rec).items():
@@ -104,7 +109,7 @@ def _families(rec: Any) -> dict[str, tuple[str, int, int]]:
     return out
 
 
-def _levels(rec: Any, Z: np.ndarray) -> dict[str, np.ndarray]:
+def _levels(rec: Recording, Z: np.ndarray) -> dict[str, np.ndarray]:
     """family -> (N, K) levels (z - c)^T P^{-1} (z - c) of every state in every set of the
     family, sets in index order (own batched inverse; vectorised over states and sets)."""
     out = {}
@@ -127,7 +132,7 @@ def _levels(rec: Any, Z: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-def _position(rec: Any, robot: str) -> list[int]:
+def _position(rec: Recording, robot: str) -> list[int]:
     m = (rec.models or {}).get(robot)
     return list(m.position_index) if m is not None and len(m.position_index) else [0, 1]
 
@@ -136,7 +141,7 @@ def _position(rec: Any, robot: str) -> list[int]:
 
 
 @per_sample("state")
-def scenario_changes(rec: Any) -> Certificate:
+def scenario_changes(rec: Recording) -> Certificate:
     """Each scenario change is an admissible edge of G and happens >= d from the new obstacles."""
     name = "scenario_changes"
     tol = check_tol(rec)
@@ -204,7 +209,7 @@ def scenario_changes(rec: Any) -> Certificate:
 
 
 @per_sample("state", "step")
-def family_transitions(rec: Any) -> Certificate:
+def family_transitions(rec: Recording) -> Certificate:
     """Steps 1-10 replayed: the logged curr, family and k are the algorithm's, at every step."""
     name = "family_transitions"
     tol = check_tol(rec)
@@ -234,7 +239,7 @@ def family_transitions(rec: Any) -> Certificate:
         logged_k = steps["k"].to_numpy(dtype=np.int64)
         logged_s = (steps["scenario"].to_numpy(dtype=np.int64) if "scenario" in steps
                     else np.full(len(steps), -1))
-        by = {}
+        by: dict[tuple[str, int], list[str]] = {}
         for f, (kind, i, _j) in fams.items():
             if f in sets:
                 by.setdefault((kind, i), []).append(f)
@@ -314,7 +319,7 @@ def _runs(xs: list[str]) -> list[str]:
 # --------------------------------------------------------------------------- displacement
 
 
-def _disp_matrix(model: Any) -> np.ndarray | None:
+def _disp_matrix(model: ModelInfo | None) -> np.ndarray | None:
     if model is None or model.A is None or model.B is None:
         return None
     A, B = mat(model.A), mat(model.B)
@@ -326,7 +331,7 @@ def _disp_matrix(model: Any) -> np.ndarray | None:
 
 
 @per_sample("state", "step")
-def displacement(rec: Any) -> Certificate:
+def displacement(rec: Recording) -> Certificate:
     """(37): ||B (A z + B u - z)|| <= eps at each step of a scenario / switching family, and
     eps^2 I - E W E^T >= 0 for each of their sets."""
     name = "displacement"
@@ -403,7 +408,7 @@ def displacement(rec: Any) -> Certificate:
 
 
 @per_sample("state", "step")
-def uub_switching(rec: Any) -> Certificate:
+def uub_switching(rec: Recording) -> Certificate:
     """Proposition 4: z(t) in the union of all families at every sample, and UUB: after the
     LAST scenario change the state enters T_0 of the family in use at the end and stays in it
     (a change may send the robot from one scenario's T_0 into another family: the terminal
@@ -496,18 +501,19 @@ def uub_switching(rec: Any) -> Certificate:
     return min(results, key=lambda c: (order[c.verdict], c.margin))
 
 
-def _truncated(rec: Any) -> bool:
+def _truncated(rec: Recording) -> bool:
     return getattr(rec, "truncated_at_s", None) is not None or bool(getattr(rec, "problems", ()))
 
 
 # --------------------------------------------------------------------------- families
 
 
-def _poly_dist(poly: Any, P: np.ndarray) -> np.ndarray:
-    return np.maximum(poly.signed_distance(P), 0.0)
+def _poly_dist(poly: Polygon, P: np.ndarray) -> np.ndarray:
+    return np.asarray(np.maximum(poly.signed_distance(P), 0.0), dtype=np.float64)
 
 
-def _ring_d_D(ss: list[Any], poly: Any, pos: list[int], grid: int = 48) -> tuple[float, float]:
+def _ring_d_D(ss: list[EllipsoidSet], poly: Polygon, pos: list[int], grid: int = 48
+              ) -> tuple[float, float]:
     """(38)-(40) for one ring: LR from its local-gain indices, IN regions sampled."""
     ir = [int(s.index) for s in ss if s.local_gain and int(s.index) > 0]
     lr = [k - 1 for k in ir] + [int(ss[-1].index)]
@@ -543,7 +549,7 @@ def _ring_d_D(ss: list[Any], poly: Any, pos: list[int], grid: int = 48) -> tuple
     return dmin, dmax
 
 
-def _containment_slack(a: Any, b: Any, tol: float) -> float:
+def _containment_slack(a: EllipsoidSet, b: EllipsoidSet, tol: float) -> float:
     """0 when T_k (= b, a new-equilibrium set) records a containment certificate whose
     inner ellipsoid is T_k and outer T_{k-1} (= a), else -inf (the claim is uncertified).
 
@@ -575,7 +581,7 @@ def _containment_slack(a: Any, b: Any, tol: float) -> float:
     return -math.inf
 
 
-def family_sets(rec: Any) -> Certificate:
+def family_sets(rec: Recording) -> Certificate:
     """Each family: kind recorded, T_0 local gain, consecutive sets nested; eps by (38)-(41)."""
     name = "family_sets"
     tol = check_tol(rec)

@@ -35,7 +35,6 @@ import numpy as np
 import pandas as pd
 
 from oatrace.analysis.certificates._common import (
-    FloatArray,
     check_tol,
     fmt_lo,
     fmt_num,
@@ -47,6 +46,7 @@ from oatrace.analysis.certificates._common import (
 )
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
+from oatrace.core import FloatArray
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
@@ -111,14 +111,14 @@ class _Vpc:
     notes: tuple[str, ...] = ()  # clamps applied to recorded knobs, for the reasons
 
 
-def _params(rec: Any) -> _Vpc | None:
+def _params(rec: Recording) -> _Vpc | None:
     for robot in robots(rec):
         m = (getattr(rec, "models", {}) or {}).get(robot)
         if m is None or "landmark" not in m.extra:
             continue
         x = m.extra
 
-        def f(key: str, default: float = math.nan, x: dict = x) -> float:
+        def f(key: str, default: float = math.nan, x: dict[str, Any] = x) -> float:
             v = x.get(key)
             return float(np.asarray(v, float).ravel()[0]) if v is not None else default
 
@@ -238,7 +238,7 @@ def _path_distance(c: np.ndarray, z: np.ndarray, u: np.ndarray, T: float) -> flo
 # --------------------------------------------------------------------------- data
 
 
-def _plans(rec: Any, p: _Vpc) -> tuple[pd.DataFrame, np.ndarray] | None:
+def _plans(rec: Recording, p: _Vpc) -> tuple[pd.DataFrame, np.ndarray] | None:
     """(frame with one ``t_ns`` per logged plan, plans (n_plans, N_c, 3)) from ``rec.plans``
     (the logged decision ``U``: one row per move, one column per input)."""
     try:
@@ -265,13 +265,13 @@ def _horizon(U: np.ndarray, N_p: int) -> np.ndarray:
     return np.vstack([U, np.repeat(U[-1:], N_p - len(U), axis=0)])
 
 
-def _state_at(states: tuple, t_ns: int) -> np.ndarray | None:
+def _state_at(states: tuple[np.ndarray, np.ndarray], t_ns: int) -> np.ndarray | None:
     t, Z = states
     i = int(np.searchsorted(t, t_ns))
     return Z[i] if i < len(t) and t[i] == t_ns else None
 
 
-def _states(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray] | None:
+def _states(rec: Recording, p: _Vpc) -> tuple[np.ndarray, np.ndarray] | None:
     sm = state_matrix(rec, p.robot)
     if sm is None:
         return None
@@ -339,7 +339,7 @@ def plan_recheck(rec: Recording) -> pd.DataFrame | None:
 
 
 @per_sample("input")
-def vpc_input_bounds(rec: Any) -> Certificate:
+def vpc_input_bounds(rec: Recording) -> Certificate:
     """Every applied input within the tight bounds: the recorded bounds in force and the
     model's actuator box (the tighter of the two)."""
     name = "vpc_input_bounds"
@@ -363,7 +363,7 @@ def vpc_input_bounds(rec: Any) -> Certificate:
 
 
 @per_sample("state", "input")
-def vpc_model_consistency(rec: Any) -> Certificate:
+def vpc_model_consistency(rec: Recording) -> Certificate:
     """Each logged successor equals the exact motion of the logged state under the applied
     input (residual <= 1e-6): the executed path between samples is then the recomputed arc."""
     name = "vpc_model_consistency"
@@ -395,7 +395,7 @@ def vpc_model_consistency(rec: Any) -> Certificate:
 
 
 @per_sample("state", "input")
-def vpc_clearance(rec: Any) -> Certificate:
+def vpc_clearance(rec: Recording) -> Certificate:
     """distance(C_m, executed arc or segment) >= delta_c for every obstacle point and every
     sample interval, recomputed from the logged states and applied inputs (10)."""
     name = "vpc_clearance"
@@ -429,15 +429,20 @@ def vpc_clearance(rec: Any) -> Certificate:
                 evidence=ev)
 
 
-def _replan(rec: Any, p: _Vpc, name: str):  # noqa: ANN202
+_Replan = tuple[tuple[pd.DataFrame, np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""((one row per logged plan, plans (n_plans, N_c, 3)), (state times [ns], states (N, 4)))."""
+
+
+def _replan(rec: Recording, p: _Vpc, name: str) -> _Replan | Certificate:
+    """The logged plans and states, or the INCONCLUSIVE certificate when either is missing."""
     plans, st = _plans(rec, p), _states(rec, p)
     if plans is None or st is None:
-        return None, inconclusive(name, "no logged plans (decision U) or no states")
-    return (plans, st), None
+        return inconclusive(name, "no logged plans (decision U) or no states")
+    return plans, st
 
 
 @per_sample("state", "step")
-def vpc_terminal_constraint(rec: Any) -> Certificate:
+def vpc_terminal_constraint(rec: Recording) -> Certificate:
     """Recursive feasibility: at every solve ||S^(k+N_p) - S*|| <= delta_tc, re-predicted from
     the logged state and the logged plan (never read from the solver); the plan's first move
     is the applied input."""
@@ -452,9 +457,9 @@ def vpc_terminal_constraint(rec: Any) -> Certificate:
     if not p.terminal:
         return inconclusive(name, "this configuration has no terminal constraint (8) "
                             "(controller.terminal = 0)")
-    data, bad = _replan(rec, p, name)
-    if bad is not None:
-        return bad
+    data = _replan(rec, p, name)
+    if isinstance(data, Certificate):
+        return data
     (steps, plans), states = data
     im = input_matrices(rec, p.robot)
     rows = []
@@ -490,7 +495,7 @@ def vpc_terminal_constraint(rec: Any) -> Certificate:
 
 
 @per_sample("state", "step")
-def vpc_online_feasibility(rec: Any) -> Certificate:
+def vpc_online_feasibility(rec: Recording) -> Certificate:
     """Every logged plan within the bounds of its moves ((9): tight on the first N_c - N_r,
     relax x on the last N_r; recomputed from the model box) and, when the obstacle constraint
     is on, at least delta_c from every obstacle point along its predicted arcs (10)."""
@@ -498,9 +503,9 @@ def vpc_online_feasibility(rec: Any) -> Certificate:
     p = _params(rec)
     if p is None:
         return _not_vpc(name)
-    data, bad = _replan(rec, p, name)
-    if bad is not None:
-        return bad
+    data = _replan(rec, p, name)
+    if isinstance(data, Certificate):
+        return data
     (steps, plans), states = data
     lo, hi = _move_bounds(p)
     rows = []
@@ -534,7 +539,7 @@ def vpc_online_feasibility(rec: Any) -> Certificate:
                 values={"violations": float(n_viol)})
 
 
-def _errors(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def _errors(rec: Recording, p: _Vpc) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     st = _states(rec, p)
     if st is None:
         return None
@@ -544,7 +549,7 @@ def _errors(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray, np.ndarray] | No
 
 
 @per_sample("features")
-def vpc_convergence(rec: Any) -> Certificate:
+def vpc_convergence(rec: Recording) -> Certificate:
     """Final feature error ||S - S*|| (recomputed from the last logged state) <= the recorded
     bound; the logged features must be the projection of the logged states."""
     name = "vpc_convergence"
@@ -588,7 +593,7 @@ STUCK_CLASSES = {"converged": 0.0, "stuck": 1.0, "progressing": 2.0}
 
 
 @per_sample("state", "features")
-def vpc_stuck(rec: Any) -> Certificate:
+def vpc_stuck(rec: Recording) -> Certificate:
     """Stuck-in-a-local-minimum detector, on the feature error recomputed from the states.
 
     Over a window W (recorded ``check.stuck_window_s``, at most `STUCK_WINDOW_MAX_S`) the run

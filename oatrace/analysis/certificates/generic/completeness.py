@@ -11,7 +11,7 @@ CLI.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -20,10 +20,13 @@ from oatrace.analysis.certificates._common import fmt_t, is_truncated
 from oatrace.analysis.certificates._grid import declared, end_times, grid_tolerance_ns, problems
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+
 NAME = "completeness"
 
 
-def completeness(rec: Any) -> Certificate:
+def completeness(rec: Recording) -> Certificate:
     grid = declared(getattr(rec, "meta", None) or {})
     if isinstance(grid, str):
         return inconclusive(NAME, grid)

@@ -14,7 +14,7 @@ Slacks are in the constraint's units (m/s^2, m/s, m); a check holds when the sla
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -36,6 +36,10 @@ from oatrace.analysis.certificates._common import (
 )
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, inconclusive
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+    from oatrace.trace import ModelInfo
 
 __all__ = ["input_bounds", "obstacle_clearance", "state_bounds"]
 
@@ -66,7 +70,8 @@ def _row_label(h: np.ndarray, b: float, names: tuple[str, ...]) -> str:
     return f"{lhs} <= {b:.6g}"
 
 
-def _slack_frame(t, t_ns, robot: str, cols: list[np.ndarray], labels: list[str]) -> pd.DataFrame:  # noqa: ANN001
+def _slack_frame(t: np.ndarray, t_ns: np.ndarray, robot: str, cols: list[np.ndarray],
+                 labels: list[str]) -> pd.DataFrame:
     """Per-sample worst slack over the stacked constraint columns, with its label."""
     slack, which = _rowwise_worst(np.hstack(cols), labels)
     return pd.DataFrame({"t": t, "t_ns": t_ns, "robot": robot, "slack": slack,
@@ -92,7 +97,7 @@ def _bounds_verdict(name: str, frames: list[pd.DataFrame], notes: list[str], tol
 
 
 @per_sample("input")
-def input_bounds(rec: Any) -> Certificate:
+def input_bounds(rec: Recording) -> Certificate:
     """Every recorded input within the bounds recorded with it and within the model's box."""
     name = "input_bounds"
     tol = check_tol(rec)
@@ -125,7 +130,7 @@ def input_bounds(rec: Any) -> Certificate:
 
 
 @per_sample("state")
-def state_bounds(rec: Any) -> Certificate:
+def state_bounds(rec: Recording) -> Certificate:
     """state_H z <= state_g and the environment box shrunk by the robot radius, per sample."""
     name = "state_bounds"
     tol = check_tol(rec)
@@ -169,7 +174,7 @@ def state_bounds(rec: Any) -> Certificate:
 
 
 @per_sample("state")
-def obstacle_clearance(rec: Any) -> Certificate:
+def obstacle_clearance(rec: Recording) -> Certificate:
     """Signed distance to every obstacle of the scenario in force minus the robot radius.
 
     At sample i the scenarios in force at t_{i-1} and t_i apply (so the sample at which
@@ -266,7 +271,7 @@ def obstacle_clearance(rec: Any) -> Certificate:
     )
 
 
-def _position_index(model: Any, names: tuple[str, ...]) -> tuple[int, ...] | None:
+def _position_index(model: ModelInfo | None, names: tuple[str, ...]) -> tuple[int, ...] | None:
     if model is not None and len(model.position_index):
         return tuple(int(i) for i in model.position_index)
     if "x" in names and "y" in names:

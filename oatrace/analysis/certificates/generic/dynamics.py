@@ -14,7 +14,7 @@ holds exactly when its slack is >= -tol. Non-finite recorded values count as vio
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -33,11 +33,14 @@ from oatrace.analysis.certificates._common import (
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, inconclusive
 
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+
 __all__ = ["disturbance_bound"]
 
 
 @per_sample("state", "input")
-def disturbance_bound(rec: Any) -> Certificate:
+def disturbance_bound(rec: Recording) -> Certificate:
     """Every one-step residual of the recorded states within G_w * {||w||_2 <= w_bound}."""
     name = "disturbance_bound"
     tol = check_tol(rec)

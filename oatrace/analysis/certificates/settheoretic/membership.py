@@ -11,7 +11,7 @@ Slacks are in level units: 1 - level for "z in T" and level - 1 for "z not in T_
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -31,10 +31,13 @@ from oatrace.analysis.certificates._common import (
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+
 __all__ = ["membership_claims", "membership_successor"]
 
 
-def _claims(rec: Any, robot: str) -> dict[str, np.ndarray] | None:
+def _claims(rec: Recording, robot: str) -> dict[str, np.ndarray] | None:
     """Steps of one robot that carry a claim, joined with the state at the same time."""
     steps = frame(rec, "steps", robot)
     st = state_matrix(rec, robot)
@@ -62,7 +65,7 @@ def _claims(rec: Any, robot: str) -> dict[str, np.ndarray] | None:
 
 
 @per_sample("state", "step")
-def membership_claims(rec: Any) -> Certificate:
+def membership_claims(rec: Recording) -> Certificate:
     """Every claim z(t) in T^family_k holds and k is the smallest containing index."""
     name = "membership_claims"
     tol = check_tol(rec)
@@ -145,7 +148,7 @@ def membership_claims(rec: Any) -> Certificate:
 
 
 @per_sample("state", "step")
-def membership_successor(rec: Any) -> Certificate:
+def membership_successor(rec: Recording) -> Certificate:
     """The logged target is the algorithm's (k if T_k is local-gain else k-1, same family)
     and z(t + dt) lies in it.
 

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from oatrace.analysis.certificates._common import (
+    Polygon,
     cert_tol,
     check_tol,
     fmt_lo,
@@ -28,11 +29,18 @@ from oatrace.analysis.certificates._common import (
     vec,
 )
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
+from oatrace.core import FloatArray
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
+    from oatrace.trace import EllipsoidSet, ModelInfo, World
 
 __all__ = ["offline_sets"]
+
+_ByKey = dict[tuple[str, int], "EllipsoidSet"]
+"""(family, index) -> the recorded set."""
+_Data = dict[str, FloatArray]
+"""The recorded data of one offline certificate."""
 
 class _Rows:
     """Accumulates (set, check, slack, tol) rows; a row holds when slack >= -tol."""
@@ -41,13 +49,13 @@ class _Rows:
         self.rows: list[tuple[str, int, str, float, float, bool, bool]] = []
         self.unverified: list[str] = []
 
-    def add(self, s: Any, check: str, slack: float, tol: float, strict: bool = False,
+    def add(self, s: EllipsoidSet, check: str, slack: float, tol: float, strict: bool = False,
             equality: bool = False) -> None:
         slack = float(slack) if slack == slack else -math.inf  # NaN -> -inf
         ok = slack > 0 if strict else slack >= -tol
         self.rows.append((s.family, int(s.index), check, slack, tol, ok, equality))
 
-    def equal(self, s: Any, check: str, a: Any, b: Any, tol: float) -> None:
+    def equal(self, s: EllipsoidSet, check: str, a: Any, b: Any, tol: float) -> None:
         """Recorded a == b: slack -max|a - b| / max(1, max|b|)."""
         a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
         if a.size != b.size:
@@ -65,8 +73,8 @@ def _psd_cover(G: np.ndarray, Gw: np.ndarray, w_bound: float) -> float:
     return lam_min(G @ G.T - (w_bound**2) * (Gw @ Gw.T))
 
 
-def _check_set(rec: Any, s: Any, rows: _Rows, by_key: dict, all_sets: list, polys: list,
-               tol0: float) -> None:
+def _check_set(rec: Recording, s: EllipsoidSet, rows: _Rows, by_key: _ByKey,
+               all_sets: list[EllipsoidSet], polys: list[Polygon], tol0: float) -> None:
     c = vec(s.center)
     n = c.size
     model = model_for_dim(rec, n)
@@ -117,7 +125,7 @@ def _check_set(rec: Any, s: Any, rows: _Rows, by_key: dict, all_sets: list, poly
         _check_input_range(s, ueq, W, K, Ps, model, rows, tol0)
     # obstacle rows: true separation, and one per obstacle of the set's scenario
     if world is not None:
-        _check_obstacles(rec, s, hs, labels, n, model, world, polys, rows, tol0)
+        _check_obstacles(s, hs, labels, n, model, world, polys, rows, tol0)
     # certificates
     kinds = [cd.kind for cd in s.certificates]
     if s.local_gain and "rpi" not in kinds:
@@ -145,7 +153,8 @@ def _check_set(rec: Any, s: Any, rows: _Rows, by_key: dict, all_sets: list, poly
             rows.add(s, f"{cd.kind}: malformed data ({type(e).__name__}: {e})", -math.inf, tol)
 
 
-def _check_model_rows(s, c, Ps, model, world, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _check_model_rows(s: EllipsoidSet, c: FloatArray, Ps: FloatArray, model: ModelInfo,
+                      world: World | None, rows: _Rows, tol: float) -> None:
     if model.state_H is not None and np.size(model.state_H):
         H = mat(model.state_H)
         g = vec(model.state_g)
@@ -164,7 +173,9 @@ def _check_model_rows(s, c, Ps, model, world, rows: _Rows, tol) -> None:  # noqa
                      (c[p] - ext) - lo[j], tol)
 
 
-def _check_input_range(s, ueq, W, K, Ps, model, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _check_input_range(s: EllipsoidSet, ueq: FloatArray, W: FloatArray | None,
+                       K: FloatArray | None, Ps: FloatArray, model: ModelInfo, rows: _Rows,
+                       tol: float) -> None:
     """u_eq +- sqrt(W_uu,ii) (or of K P K^T for a local-gain set) within the model's box."""
     ul, uu = vec(model.u_lower), vec(model.u_upper)
     m = ueq.size
@@ -184,7 +195,9 @@ def _check_input_range(s, ueq, W, K, Ps, model, rows: _Rows, tol) -> None:  # no
             rows.add(s, f"input {nm} >= {ul[i]:g} ({what})", (ueq[i] - ul[i]) - ext[i], tol)
 
 
-def _check_obstacles(rec, s, hs, labels, n, model, world, polys, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _check_obstacles(s: EllipsoidSet, hs: FloatArray | None, labels: list[str], n: int,
+                     model: ModelInfo | None, world: World, polys: list[Polygon],
+                     rows: _Rows, tol: float) -> None:
     r = float(world.robot_radius)
     pos = list(model.position_index) if model is not None else [0, 1]
     scen_ok = not len(world.scenarios) or int(s.scenario) in {int(x) for x in world.scenarios}
@@ -225,7 +238,8 @@ def _check_obstacles(rec, s, hs, labels, n, model, world, polys, rows: _Rows, to
                      -math.inf, tol)
 
 
-def _cert_rpi(s, d, c, Ps, K, ueq, model, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _cert_rpi(s: EllipsoidSet, d: _Data, c: FloatArray, Ps: FloatArray, K: FloatArray | None,
+              ueq: FloatArray, model: ModelInfo | None, rows: _Rows, tol: float) -> None:
     Q, Kc, A, B, G = mat(d["Q"]), mat(d["K"]), mat(d["A"]), mat(d["B"]), mat(d["G"])
     lam = scalar(d["lam"])
     n, q = Q.shape[0], G.shape[1]
@@ -241,7 +255,9 @@ def _cert_rpi(s, d, c, Ps, K, ueq, model, rows: _Rows, tol) -> None:  # noqa: AN
     _tie_model(s, "rpi", A, B, G, c, ueq, model, rows, tol)
 
 
-def _tie_model(s, kind, A, B, G, c, ueq, model, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _tie_model(s: EllipsoidSet, kind: str, A: FloatArray, B: FloatArray, G: FloatArray,
+               c: FloatArray, ueq: FloatArray, model: ModelInfo | None, rows: _Rows,
+               tol: float) -> None:
     """The certificate's A, B, G are the recorded model's; c is an equilibrium."""
     if model is None or model.A is None or model.B is None:
         rows.unverified.append(f"{set_name(s.family, int(s.index))}: {kind} not tied to a "
@@ -263,7 +279,9 @@ def _tie_model(s, kind, A, B, G, c, ueq, model, rows: _Rows, tol) -> None:  # no
                  equality=True)
 
 
-def _cert_one_step(s, d, c, ueq, W, model, by_key, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _cert_one_step(s: EllipsoidSet, d: _Data, c: FloatArray, ueq: FloatArray,
+                   W: FloatArray | None, model: ModelInfo | None, by_key: _ByKey, rows: _Rows,
+                   tol: float) -> None:
     Wc, M, G, Qp = mat(d["W"]), mat(d["M"]), mat(d["G"]), mat(d["Q_prev"])
     lam = scalar(d["lam"])
     nm, q = Wc.shape[0], G.shape[1]
@@ -292,7 +310,9 @@ def _cert_one_step(s, d, c, ueq, W, model, by_key, rows: _Rows, tol) -> None:  #
         rows.add(s, "one_step: M is [A B]", -math.inf, tol)
 
 
-def _cert_containment(s, d, c, Ps, by_key, all_sets, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _cert_containment(s: EllipsoidSet, d: _Data, c: FloatArray, Ps: FloatArray,
+                      by_key: _ByKey, all_sets: list[EllipsoidSet], rows: _Rows,
+                      tol: float) -> None:
     ci, Qi, co, Qo = vec(d["c_inner"]), mat(d["Q_inner"]), vec(d["c_outer"]), mat(d["Q_outer"])
     tau = scalar(d["tau"])
     n = ci.size
@@ -331,7 +351,7 @@ def _cert_containment(s, d, c, Ps, by_key, all_sets, rows: _Rows, tol) -> None: 
         rows.equal(s, "containment: c_outer == its center", co, vec(outer.center), tol)
 
 
-def offline_sets(rec: Any) -> Certificate:
+def offline_sets(rec: Recording) -> Certificate:
     """Every recorded set's own claims and its offline certificates, re-verified."""
     name = "offline_sets"
     tol0 = check_tol(rec)
@@ -368,13 +388,13 @@ def offline_sets(rec: Any) -> Certificate:
     ineq = ev[~ev["equality"].to_numpy(dtype=bool)]
     w = ineq.iloc[int(np.argmin(ineq["slack"].to_numpy()))] if len(ineq) else None
     margin = float(w['slack']) if w is not None else math.inf
-    where = f"{set_name(w['family'], int(w['index']))}: {w['check']}" if w is not None else None
+    worst = f"{set_name(w['family'], int(w['index']))}: {w['check']}" if w is not None else None
     if rows.unverified:
-        return Certificate(name, Verdict.INCONCLUSIVE, margin, where,
+        return Certificate(name, Verdict.INCONCLUSIVE, margin, worst,
                            f"{n_sets} sets checked, but some claims cannot be verified" + unv, ev,
                            values)
     return Certificate(
-        name, Verdict.HOLDS, margin, where,
+        name, Verdict.HOLDS, margin, worst,
         f"{n_sets} sets and {n_cert} certificates re-verified (worst slack {fmt_lo(margin)}, "
         f"worst LMI lambda_min {fmt_num(values['min_lmi_margin'])})",
         ev, values,

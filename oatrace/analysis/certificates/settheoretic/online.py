@@ -18,7 +18,6 @@ import pandas as pd
 from scipy.linalg import solve_triangular
 
 from oatrace.analysis.certificates._common import (
-    FloatArray,
     check_tol,
     fmt_lo,
     fmt_num,
@@ -43,7 +42,7 @@ __all__ = ["online_feasibility", "online_recheck"]
 # --------------------------------------------------------------------------- online
 
 
-def _recheck(rec: Any) -> tuple[pd.DataFrame | None, list[str]]:
+def _recheck(rec: Recording) -> tuple[pd.DataFrame | None, list[str]]:
     """Per-step re-check of ONLINE_QP and LOCAL_GAIN steps: slack and failed constraint."""
     sets = getattr(rec, "sets", {}) or {}
     by_key = {(f, int(s.index)): s for f, ss in sets.items() for s in ss}
@@ -110,8 +109,8 @@ def _recheck(rec: Any) -> tuple[pd.DataFrame | None, list[str]]:
         labels: list[str] = []
         applies: list[np.ndarray] = []
 
-        def add(v: np.ndarray, label: str, where: np.ndarray, cols=cols, labels=labels,
-                applies=applies) -> None:  # noqa: ANN001
+        def add(v: np.ndarray, label: str, where: np.ndarray, cols: list[np.ndarray] = cols,
+                labels: list[str] = labels, applies: list[np.ndarray] = applies) -> None:
             cols.append(np.asarray(v, dtype=np.float64))
             labels.append(label)
             applies.append(where)
@@ -169,13 +168,13 @@ def _ext_level(W: Any, D: np.ndarray) -> np.ndarray:
     except np.linalg.LinAlgError:
         return np.full(len(D), np.inf)
     Y = solve_triangular(L, D.T, lower=True, check_finite=False)
-    out = np.einsum("ij,ij->j", Y, Y)
+    out = np.asarray(np.einsum("ij,ij->j", Y, Y), dtype=np.float64)
     out[~np.all(np.isfinite(D), axis=1)] = np.nan
     return out
 
 
 @per_sample("state", "input", "step")
-def online_feasibility(rec: Any) -> Certificate:
+def online_feasibility(rec: Recording) -> Certificate:
     """Each online program's logged solution meets its constraints; local-gain law recomputed."""
     name = "online_feasibility"
     tol = check_tol(rec)

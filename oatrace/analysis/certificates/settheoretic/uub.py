@@ -12,7 +12,7 @@ truncated (the run may have entered later).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -34,11 +34,15 @@ from oatrace.analysis.certificates._common import (
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+    from oatrace.trace import World
+
 __all__ = ["uub"]
 
 
 @per_sample("state", "step")
-def uub(rec: Any) -> Certificate:
+def uub(rec: Recording) -> Certificate:
     """Entry into the terminal set T_0, staying inside afterwards, and the ultimate bound."""
     name = "uub"
     tol = check_tol(rec)
@@ -132,7 +136,7 @@ def uub(rec: Any) -> Certificate:
                        worst.values)
 
 
-def _goal_position(world: Any, center: np.ndarray, pos: list[int]) -> np.ndarray:
+def _goal_position(world: World | None, center: np.ndarray, pos: list[int]) -> np.ndarray:
     if world is not None:
         g = vec(world.goal)
         if g.size > max(pos):

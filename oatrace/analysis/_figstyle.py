@@ -17,13 +17,17 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.text import Text
+from matplotlib.text import Annotation, Text
 from matplotlib.ticker import MaxNLocator
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+    from oatrace.trace import ModelInfo
 
 DPI = 130
 FONT_LEGEND = 7
@@ -82,7 +86,8 @@ def save(fig: Figure, path: str | Path) -> None:
     fig.savefig(path, dpi=DPI, bbox_inches="tight")
 
 
-def box_outline(lo: Sequence[float], hi: Sequence[float]) -> tuple[list[float], list[float]]:
+def box_outline(lo: Sequence[float] | np.ndarray, hi: Sequence[float] | np.ndarray
+                ) -> tuple[list[float], list[float]]:
     """x and y of the closed outline of the box lo <= p <= hi."""
     return [lo[0], hi[0], hi[0], lo[0], lo[0]], [lo[1], lo[1], hi[1], hi[1], lo[1]]
 
@@ -125,7 +130,8 @@ _OFFSETS = [(dx * r, dy * r) for r in (1.0, 2.2, 3.6)
 
 
 def place_labels(fig: Figure, ax: Any, labels: Sequence[tuple[str, Sequence[float]]],
-                 avoid: np.ndarray | None = None, step: float = 9.0, **text_kw: Any) -> list:
+                 avoid: np.ndarray | None = None, step: float = 9.0, **text_kw: Any
+                 ) -> list[Annotation]:
     """Write each (text, anchor) next to its anchor point where it overlaps neither a text
     already on the axes nor a point of ``avoid`` ((n, 2) data coordinates, e.g. the path)
     and stays inside the axes; tries 24 offsets of growing size. Returns the annotations.
@@ -133,7 +139,8 @@ def place_labels(fig: Figure, ax: Any, labels: Sequence[tuple[str, Sequence[floa
     Call it after the limits are final; it lays the figure out once to measure.
     """
     fig.draw_without_rendering()
-    renderer = fig.canvas.get_renderer()
+    # the Agg canvas of `new_figure`; matplotlib's stubs declare get_renderer on Agg only
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
     taken = [t.get_window_extent(renderer) for t in ax.texts if t.get_text()]
     pts = (ax.transData.transform(np.asarray(avoid, dtype=float).reshape(-1, 2))
            if avoid is not None and len(avoid) else np.zeros((0, 2)))
@@ -166,6 +173,7 @@ def place_labels(fig: Figure, ax: Any, labels: Sequence[tuple[str, Sequence[floa
                 ann.remove()
             if hits == 0:
                 break
+        assert best is not None  # _OFFSETS is not empty
         taken.append(best[2])
         out.append(best[1])
     return out
@@ -178,13 +186,13 @@ __all__ = [
 ]
 
 
-def first_robot(rec: Any) -> tuple[str, Any]:
+def first_robot(rec: Recording) -> tuple[str, ModelInfo]:
     """(robot id, ModelInfo) of the recording's first robot."""
     ((robot, model),) = list(rec.models.items())[:1]
     return robot, model
 
 
-def inputs_figure(rec: Any, title: str, *, bound_label: str = "bounds",
+def inputs_figure(rec: Recording, title: str, *, bound_label: str = "bounds",
                   lw: float = 0.8) -> Figure:
     """One panel per input: the applied input (steps) against its recorded bounds."""
     robot, model = first_robot(rec)

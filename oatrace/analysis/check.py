@@ -18,16 +18,20 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from oatrace.analysis.certificates import (
     DEFAULT_TOL,
     Certificate,
+    CertificateFn,
     UnknownFamilyError,
     Verdict,
     suite_for,
 )
 from oatrace.core import ConfigError, OatraceError, RecordingError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
 
 __all__ = [
     "CheckResult",
@@ -66,10 +70,10 @@ class CheckResult:
 
 
 def check_recording(
-    rec: Any,
+    rec: Recording,
     *,
     path: str | None = None,
-    certificates: Sequence[Callable[[Any], Certificate]] | None = None,
+    certificates: Sequence[CertificateFn] | None = None,
 ) -> CheckResult:
     """Run every certificate on a `Recording` (read problems become CheckResult.problems).
 
@@ -233,19 +237,19 @@ def to_junit(
                 out.text = f"{_verdict_text(c)}: {c.reason}; {detail}"
         if exp is not None:
             got = {c.name for c in r.certificates}
-            for name, v in exp.items():
+            for name, want in exp.items():
                 if name not in got:
                     tc = ET.SubElement(suite, "testcase", name=name, classname=cls)
                     ET.SubElement(tc, "failure", type="mismatch",
-                                  message=f"expected {v.value}, but it was not computed")
+                                  message=f"expected {want.value}, but it was not computed")
                     cnt["tests"] += 1
                     cnt["failures"] += 1
-        for k, v in cnt.items():
-            suite.set(k, str(v))
-            tot[k] += v
+        for k, n in cnt.items():
+            suite.set(k, str(n))
+            tot[k] += n
         suite.set("file", r.path)
-    for k, v in tot.items():
-        root.set(k, str(v))
+    for k, n in tot.items():
+        root.set(k, str(n))
     ET.indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode")
 
@@ -301,8 +305,8 @@ def render_table(results: Sequence[CheckResult], console: Any) -> None:
             table.add_column("where", overflow="fold", ratio=2)
             table.add_column("reason", overflow="fold", ratio=3)
         for c in r.certificates:
-            cells = [c.name, Text(_verdict_text(c), style=_STYLE[c.verdict]),
-                     _fmt_margin(c.margin)]
+            cells: list[str | Text] = [c.name, Text(_verdict_text(c), style=_STYLE[c.verdict]),
+                                       _fmt_margin(c.margin)]
             if narrow:
                 text = Text(c.reason)
                 if c.where:

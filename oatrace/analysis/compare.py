@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -30,6 +30,11 @@ from oatrace.analysis.diff import (
     without_wall_clock,
 )
 from oatrace.record import is_provenance_key
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.analysis.check import CheckResult
+    from oatrace.record.reader import Recording
+    from oatrace.trace import EllipsoidSet
 
 DATA_ATOL = 1e-9
 """Absolute tolerance of a reproduced run's numbers (states in m, m/s; inputs; decisions)."""
@@ -59,6 +64,11 @@ class DataComparison:
         return "within tolerance" if self.within_tolerance else "differs"
 
 
+def _t(d: Difference) -> float:
+    """Time [s] of a difference, for ordering (one that is no time series sorts first)."""
+    return -math.inf if d.t is None else d.t
+
+
 def _compare_frame(topic: str, a: pd.DataFrame, b: pd.DataFrame, atol: float, rtol: float
                    ) -> tuple[Difference | None, Difference | None, float]:
     """(earliest exact difference, earliest beyond tolerance, max |a - b|) of one topic."""
@@ -81,15 +91,15 @@ def _compare_frame(topic: str, a: pd.DataFrame, b: pd.DataFrame, atol: float, rt
         else:
             worst = math.inf
         d = column_difference(topic, a, c, exact, y)
-        first = d if first is None or d.t < first.t else first  # type: ignore[operator]
+        first = d if first is None or _t(d) < _t(first) else first
         far = differs(x, y, atol=atol, rtol=rtol)
         if far.any():
             d = column_difference(topic, a, c, far, y)
-            beyond = d if beyond is None or d.t < beyond.t else beyond  # type: ignore[operator]
+            beyond = d if beyond is None or _t(d) < _t(beyond) else beyond
     return first, beyond, worst
 
 
-def compare_data(a: Any, b: Any, *, atol: float = DATA_ATOL, rtol: float = DATA_RTOL
+def compare_data(a: Recording, b: Recording, *, atol: float = DATA_ATOL, rtol: float = DATA_RTOL
                  ) -> DataComparison:
     """Every topic (and the plans) of two recordings, exactly and within tolerance."""
     fa, fb = data_frames(a), data_frames(b)
@@ -158,7 +168,7 @@ class DesignComparison:
                 and not self.notes)
 
 
-def covered_path(sets: list[Any]) -> float:
+def covered_path(sets: list[EllipsoidSet]) -> float:
     """Length [m] of the polyline through a chain's segment equilibria (local-gain sets,
     in index order) plus the reach of its last set: how far along its path a family goes."""
     ss = sorted(sets, key=lambda s: s.index)
@@ -173,7 +183,8 @@ def covered_path(sets: list[Any]) -> float:
     return length + float(np.linalg.norm(np.asarray(last.center, float)[:2] - eq[-1])) + reach
 
 
-def compare_designs(a: Any, b: Any, checks_a: Any, checks_b: Any) -> DesignComparison:
+def compare_designs(a: Recording, b: Recording, checks_a: CheckResult, checks_b: CheckResult
+                    ) -> DesignComparison:
     """Two recordings of the same experiment, each with its own offline design."""
     rows = []
     for fam in sorted(set(a.sets) | set(b.sets)):

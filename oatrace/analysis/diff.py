@@ -8,9 +8,14 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+    from oatrace.trace import EllipsoidSet
 
 WALL_CLOCK_COLUMNS = ("solve_time_s",)
 
@@ -40,7 +45,7 @@ def differs(x: np.ndarray, y: np.ndarray, *, atol: float = 0.0, rtol: float = 0.
         with np.errstate(invalid="ignore"):  # inf - inf: equal infinities are caught by ==
             same = (x == y) | (np.abs(x - y) <= atol + rtol * np.abs(y))
         same |= np.isnan(x) & np.isnan(y)
-        return ~same
+        return np.asarray(~same, dtype=bool)
     return np.asarray(x != y, dtype=bool)
 
 
@@ -72,7 +77,8 @@ def _frame_diff(topic: str, a: pd.DataFrame, b: pd.DataFrame) -> Difference | No
     return None
 
 
-def _sets_diff(a: dict, b: dict) -> list[Difference]:
+def _sets_diff(a: dict[str, tuple[EllipsoidSet, ...]], b: dict[str, tuple[EllipsoidSet, ...]]
+               ) -> list[Difference]:
     out = []
     for fam in sorted(set(a) | set(b)):
         sa, sb = a.get(fam, ()), b.get(fam, ())
@@ -86,16 +92,16 @@ def _sets_diff(a: dict, b: dict) -> list[Difference]:
     return out
 
 
-def data_frames(rec: object) -> dict[str, pd.DataFrame]:
+def data_frames(rec: Recording) -> dict[str, pd.DataFrame]:
     """Every time-series frame of a recording: its topics and the steps' matrix decisions
     (``plans()``, keyed ``/controller/<id>/step (plans)``)."""
-    out = dict(rec.topics)  # type: ignore[attr-defined]
+    out = dict(rec.topics)
     for robot, df in (getattr(rec, "plan_frames", {}) or {}).items():
         out[f"/controller/{robot}/step (plans)"] = df
     return out
 
 
-def diff_recordings(a: object, b: object) -> list[Difference]:
+def diff_recordings(a: Recording, b: Recording) -> list[Difference]:
     """Every topic's data and every set compared exactly; [] when the runs are identical."""
     out: list[Difference] = []
     fa, fb = data_frames(a), data_frames(b)
@@ -106,8 +112,8 @@ def diff_recordings(a: object, b: object) -> list[Difference]:
         d = _frame_diff(topic, fa[topic], fb[topic])
         if d is not None:
             out.append(d)
-    out += _sets_diff(a.sets, b.sets)  # type: ignore[attr-defined]
-    if (a.config_toml or "") != (b.config_toml or ""):  # type: ignore[attr-defined]
+    out += _sets_diff(a.sets, b.sets)
+    if (a.config_toml or "") != (b.config_toml or ""):
         out.append(Difference("config.toml", "the experiment configs differ"))
     return out
 
@@ -128,14 +134,14 @@ def _first_row_diff(a: pd.DataFrame, b: pd.DataFrame) -> int | None:
     return n if len(a) != len(b) else None
 
 
-def first_divergence(a: object, b: object) -> float | None:
+def first_divergence(a: Recording, b: Recording) -> float | None:
     """Time [s] of the first state or input sample (any robot) that differs; None if none.
 
     Rows are compared in order; a row present in only one recording (one run is longer)
     counts as a difference at its time. Differences elsewhere (steps, sets, config) do not
     count: this is where the two trajectories part.
     """
-    ta, tb = a.topics, b.topics  # type: ignore[attr-defined]
+    ta, tb = a.topics, b.topics
     times: list[float] = []
     for topic in sorted(set(ta) | set(tb)):
         if not _SAMPLE_TOPIC.match(topic):

@@ -14,13 +14,18 @@ matplotlib (the ``report`` extra) is imported inside the functions; like the res
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from oatrace.analysis.diff import first_divergence
 from oatrace.core import RecordingError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+    from oatrace.record.reader import Recording
 
 __all__ = ["DIVERGENCE_GID", "diff_figure", "write_diff_figure"]
 
@@ -32,18 +37,20 @@ _UNITS = {
     "ax": "m/s²", "ay": "m/s²", "omega": "rad/s", "omega_r": "rad/s", "omega_p": "rad/s",
     "theta": "rad", "theta_r": "rad", "theta_p": "rad",
 }
-_STYLE = ({"color": "tab:blue", "ls": "-", "lw": 1.4}, {"color": "tab:orange", "ls": "--",
-                                                       "lw": 1.4})
+_STYLE: tuple[dict[str, Any], ...] = (
+    {"color": "tab:blue", "ls": "-", "lw": 1.4},
+    {"color": "tab:orange", "ls": "--", "lw": 1.4},
+)
 
 
-def _series(rec: Any, method: str, robot: str | None) -> pd.DataFrame | None:
+def _series(rec: Recording, method: str, robot: str | None) -> pd.DataFrame | None:
     try:
         return getattr(rec, method)(robot)
     except (RecordingError, LookupError):  # the recording has no such series
         return None
 
 
-def _signal(rec: Any, robot: str | None) -> tuple[str, pd.DataFrame, str] | None:
+def _signal(rec: Recording, robot: str | None) -> tuple[str, pd.DataFrame, str] | None:
     """The key signal: ("k", frame with t, value) or ("feature error", ...), else None."""
     st = _series(rec, "steps", robot)
     if st is not None and "k" in st.columns:
@@ -61,7 +68,7 @@ def _signal(rec: Any, robot: str | None) -> tuple[str, pd.DataFrame, str] | None
     return None
 
 
-def _robot_of(a: Any, b: Any) -> str | None:
+def _robot_of(a: Recording, b: Recording) -> str | None:
     ra, rb = tuple(getattr(a, "robots", ())), tuple(getattr(b, "robots", ()))
     common = [r for r in ra if r in rb]
     if "robot0" in common:
@@ -69,7 +76,7 @@ def _robot_of(a: Any, b: Any) -> str | None:
     return common[0] if common else None
 
 
-def _draw_world(ax: Any, rec: Any) -> None:
+def _draw_world(ax: Any, rec: Recording) -> None:
     from matplotlib.patches import Circle, Rectangle
 
     world = getattr(rec, "world", None)
@@ -87,12 +94,13 @@ def _draw_world(ax: Any, rec: Any) -> None:
                 elif np.allclose(row, -np.eye(2)[j]):
                     lo[j] = -gi
         if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
-            ax.add_patch(Rectangle(lo, *(hi - lo), fc="0.85", ec="0.5", lw=0.8, zorder=0,
-                                   label="obstacle" if first else None))
+            ax.add_patch(Rectangle((float(lo[0]), float(lo[1])), *(hi - lo), fc="0.85", ec="0.5",
+                                   lw=0.8, zorder=0, label="obstacle" if first else None))
             first = False
     for d in getattr(world, "discs", ()):
-        ax.add_patch(Circle(np.asarray(d.center, float), float(d.radius), fc="0.85", ec="0.5",
-                            lw=0.8, zorder=0, label="obstacle" if first else None))
+        ax.add_patch(Circle((float(d.center[0]), float(d.center[1])), float(d.radius),
+                            fc="0.85", ec="0.5", lw=0.8, zorder=0,
+                            label="obstacle" if first else None))
         first = False
 
 
@@ -102,8 +110,9 @@ def _at(df: pd.DataFrame, t: float) -> pd.Series | None:
 
 
 def diff_figure(
-    a: Any, b: Any, *, names: tuple[str, str] = ("A", "B"), robot: str | None = None,
-) -> tuple[Any, float | None]:
+    a: Recording, b: Recording, *, names: tuple[str, str] = ("A", "B"),
+    robot: str | None = None,
+) -> tuple[Figure, float | None]:
     """(matplotlib Figure, first divergence time [s] or None) for two `Recording`s."""
     from matplotlib.figure import Figure
 
@@ -192,7 +201,7 @@ def diff_figure(
 
 
 def write_diff_figure(
-    a: Any, b: Any, path: str | Path, *, names: tuple[str, str] = ("A", "B"),
+    a: Recording, b: Recording, path: str | Path, *, names: tuple[str, str] = ("A", "B"),
     robot: str | None = None,
 ) -> float | None:
     """Draw `diff_figure` into ``path`` (format from the suffix, e.g. .png, .pdf, .svg).

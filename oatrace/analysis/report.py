@@ -12,10 +12,12 @@ outside the data, labels that do not collide, fitted maps) is `oatrace.analysis.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
@@ -28,6 +30,10 @@ from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.record._geometry import ellipse_2d, polygon_2d
 
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+    from oatrace.trace import EllipsoidSet, ModelInfo, World
+
 FIGURES: dict[str, Callable[..., dict[str, Figure]]] = {}
 """Controller family (metadata ``controller``) -> ``figures(rec, name) -> {png name: Figure}``;
 a recording of a family not listed here is an error (`UnknownFamilyError`, exit 2). Filled
@@ -36,7 +42,7 @@ below, explicitly."""
 SCENARIO_COLORS = ("tab:red", "tab:purple", "tab:brown", "tab:olive")
 
 
-def build_figures(rec, path: str = "") -> dict[str, Figure]:  # noqa: ANN001
+def build_figures(rec: Recording, path: str = "") -> dict[str, Figure]:
     """The figures of the recorded controller, by PNG file name (nothing is saved)."""
     figures = FIGURES[family_of(rec, FIGURES)]
     return figures(rec, rec.meta.get("experiment", Path(path).stem or "recording"))
@@ -63,10 +69,10 @@ def write_report(path: str, out_dir: str) -> str:
 # --------------------------------------------------------------------------- helpers
 
 
-def _obstacle_groups(world) -> list[tuple[np.ndarray, list[str], list[int]]]:  # noqa: ANN001
+def _obstacle_groups(world: World) -> list[tuple[np.ndarray, list[str], list[int]]]:
     """Obstacles with the same geometry (a box shared by several scenarios) drawn once:
     (vertices (v, 2), names, scenarios)."""
-    groups: dict[tuple, tuple[np.ndarray, list[str], list[int]]] = {}
+    groups: dict[tuple[float, ...], tuple[np.ndarray, list[str], list[int]]] = {}
     for o in world.obstacles:
         v = polygon_2d(o.H, o.g, world.lower, world.upper)
         if v is None:
@@ -79,7 +85,7 @@ def _obstacle_groups(world) -> list[tuple[np.ndarray, list[str], list[int]]]:  #
     return list(groups.values())
 
 
-def _draw_world(ax, world) -> None:  # noqa: ANN001
+def _draw_world(ax: Axes, world: World) -> None:
     """Environment box, obstacles (one legend entry per scenario, or shared), their names."""
     ax.plot(*fs.box_outline(world.lower, world.upper), "k-", lw=1, label="environment")
     scenarios = list(world.scenarios)
@@ -98,19 +104,21 @@ def _draw_world(ax, world) -> None:  # noqa: ANN001
                              ls="-" if idx[0] == 0 else "--", hatch="///" if shared else None,
                              label=lab if lab not in seen else "_nolegend_", zorder=1.5))
         seen.add(lab)
-        ax.text(*v.mean(axis=0), " = ".join(names), ha="center", va="center", fontsize=8,
+        cx, cy = v.mean(axis=0)
+        ax.text(float(cx), float(cy), " = ".join(names), ha="center", va="center", fontsize=8,
                 color="k" if shared else c, zorder=5,
                 bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
     ax.plot(*world.start[:2], "ko", ms=6, label="start", zorder=6)
     ax.plot(*world.goal[:2], "k*", ms=12, label="goal", zorder=6)
 
 
-def _ellipses(sets, pidx) -> list[np.ndarray]:  # noqa: ANN001
+def _ellipses(sets: Iterable[EllipsoidSet], pidx: tuple[int, ...]) -> list[np.ndarray]:
     out = [ellipse_2d(s.center, s.P, pidx, n=72) for s in sets]
     return [b for b in out if b is not None]
 
 
-def _map_axes(rec, title: str, extra: list[np.ndarray]):  # noqa: ANN001, ANN202
+def _map_axes(rec: Recording, title: str, extra: list[np.ndarray]
+              ) -> tuple[Figure, Axes, np.ndarray]:
     """Figure and axes of a map sized to the environment, the path and ``extra`` points."""
     robot, model = fs.first_robot(rec)
     st = rec.states(robot)
@@ -127,7 +135,7 @@ def _map_axes(rec, title: str, extra: list[np.ndarray]):  # noqa: ANN001, ANN202
     return fig, ax, st[[px, py]].to_numpy()
 
 
-def _component_bounds(model) -> dict[str, tuple[float, float]]:  # noqa: ANN001
+def _component_bounds(model: ModelInfo) -> dict[str, tuple[float, float]]:
     """State bounds that act on one state alone: name -> (lower, upper)."""
     H = np.atleast_2d(np.asarray(model.state_H, dtype=float))
     g = np.ravel(np.asarray(model.state_g, dtype=float))
@@ -147,13 +155,14 @@ def _component_bounds(model) -> dict[str, tuple[float, float]]:  # noqa: ANN001
 # --------------------------------------------------------------------------- figures
 
 
-def path_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def path_figure(rec: Recording, name: str) -> Figure:
     """Seed 000 Fig. 3: environment, obstacle, every ellipsoid (used in blue), the path."""
     robot, model = fs.first_robot(rec)
     steps = rec.steps(robot)
     pidx = tuple(model.position_index)
     used = set(zip(steps["family"], steps["k"], strict=True)) if len(steps) else set()
-    used_b, other_b = [], []
+    used_b: list[np.ndarray] = []
+    other_b: list[np.ndarray] = []
     for fam, sets in rec.sets.items():
         for s in sets:
             b = ellipse_2d(s.center, s.P, pidx, n=72)
@@ -178,7 +187,7 @@ _KIND_STYLE = {0: ("tab:blue", "-", 0.5, 0.6), 1: ("darkorange", "-", 1.3, 1.0),
 _KIND_NAME = {0: "scenario sequence", 1: "obstacle family", 2: "switching family"}
 
 
-def _family_kinds(model) -> dict[str, int]:  # noqa: ANN001
+def _family_kinds(model: ModelInfo) -> dict[str, int]:
     out = {}
     for k, v in (model.extra or {}).items():
         if k.startswith("controller.family."):
@@ -186,7 +195,7 @@ def _family_kinds(model) -> dict[str, int]:  # noqa: ANN001
     return out
 
 
-def _scenario_periods(rec, t_end: float) -> list[tuple[float, float, int]]:  # noqa: ANN001
+def _scenario_periods(rec: Recording, t_end: float) -> list[tuple[float, float, int]]:
     sc = rec.scenarios()
     first = int(rec.world.scenarios[0]) if rec.world is not None else 0
     ts = [0.0] + [float(t) for t in sc["t"]] if len(sc) else [0.0]
@@ -197,7 +206,7 @@ def _scenario_periods(rec, t_end: float) -> list[tuple[float, float, int]]:  # n
     return [p for p in out if p[1] > p[0]]
 
 
-def switching_path_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def switching_path_figure(rec: Recording, name: str) -> Figure:
     """Seed 000 Fig. 3 with switching scenarios: every scenario's obstacles (a box shared
     by scenarios once), the ellipsoids used per family kind, the path coloured by the
     scenario in force and the time of each change. Only the sets used are drawn."""
@@ -205,6 +214,8 @@ def switching_path_figure(rec, name: str) -> Figure:  # noqa: ANN001
     st, steps = rec.states(robot), rec.steps(robot)
     pidx = tuple(model.position_index)
     world = rec.world
+    if world is None:
+        raise ValueError("no world recorded")
     kinds = _family_kinds(model)
     t_end = float(st["t"].max()) if len(st) else 0.0
     used: dict[str, set[int]] = {}
@@ -245,12 +256,12 @@ def switching_path_figure(rec, name: str) -> Figure:  # noqa: ANN001
     return fig
 
 
-def inputs_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def inputs_figure(rec: Recording, name: str) -> Figure:
     """Seed 000 Fig. 5: each input against its recorded bounds."""
     return fs.inputs_figure(rec, f"{name}: inputs against their bounds")
 
 
-def membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def membership_figure(rec: Recording, name: str) -> Figure:
     """Seed 000 Fig. 6: the set-membership index k(t) per family."""
     robot, _ = fs.first_robot(rec)
     steps = rec.steps(robot)
@@ -265,11 +276,13 @@ def membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
     return fig
 
 
-def switching_membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def switching_membership_figure(rec: Recording, name: str) -> Figure:
     """k(t) in the family in use, the periods of the later scenarios shaded."""
     robot, model = fs.first_robot(rec)
     st, steps = rec.states(robot), rec.steps(robot)
     world = rec.world
+    if world is None:
+        raise ValueError("no world recorded")
     kinds = _family_kinds(model)
     t_end = float(st["t"].max()) if len(st) else 0.0
     fig, ax = fs.new_figure(figsize=(8.4, 3.4))
@@ -281,7 +294,8 @@ def switching_membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
                        label=f"O{s_} in force" if s_ not in seen else "_nolegend_")
             seen.add(s_)
     # colour = family kind (as on the map), marker = the family within its kind
-    markers, n_kind = ("s", "D", "v", "P", "X"), {}
+    markers = ("s", "D", "v", "P", "X")
+    n_kind: dict[int, int] = {}
     for fam in sorted(set(steps["family"]), key=lambda f: (kinds.get(f, 0), f)):
         s_ = steps[steps["family"] == fam]
         kc = kinds.get(fam, 0)
@@ -296,7 +310,7 @@ def switching_membership_figure(rec, name: str) -> Figure:  # noqa: ANN001
     return fig
 
 
-def speed_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def speed_figure(rec: Recording, name: str) -> Figure:
     """Seed 000 Fig. 4: speed and velocity components against the state bounds."""
     robot, model = fs.first_robot(rec)
     st = rec.states(robot)
@@ -329,7 +343,7 @@ def speed_figure(rec, name: str) -> Figure:  # noqa: ANN001
     return fig
 
 
-def settheoretic_figures(rec, name: str) -> dict[str, Figure]:  # noqa: ANN001
+def settheoretic_figures(rec: Recording, name: str) -> dict[str, Figure]:
     """Seed 000 Figs. 3-6: path with obstacles and ellipsoids, inputs, k(t), speed."""
     return {
         "fig_path.png": path_figure(rec, name),
@@ -339,7 +353,7 @@ def settheoretic_figures(rec, name: str) -> dict[str, Figure]:  # noqa: ANN001
     }
 
 
-def switching_figures(rec, name: str) -> dict[str, Figure]:  # noqa: ANN001
+def switching_figures(rec: Recording, name: str) -> dict[str, Figure]:
     """Seed 000 Figs. 3-6 for the switching scheme: path with the obstacles of every
     scenario and the ellipsoids used (coloured by family kind), inputs, k(t) per family with
     the later scenarios shaded, speed."""
@@ -372,7 +386,7 @@ def _cell(s: object) -> str:
     return str(s or "").replace("|", "\\|").replace("\n", " ")
 
 
-def _summary(rec, out: Path, path: str, figures: list[str]) -> str:  # noqa: ANN001
+def _summary(rec: Recording, out: Path, path: str, figures: list[str]) -> str:
     robot, _model = fs.first_robot(rec)
     st, steps = rec.states(robot), rec.steps(robot)
     res = check_recording(rec)

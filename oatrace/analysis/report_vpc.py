@@ -16,11 +16,16 @@ them by file name (`oatrace.analysis.report.write_report` saves them).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from oatrace.analysis import _figstyle as fs
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+    from oatrace.trace import ModelInfo
 
 _PRED_COLORS = ("tab:blue", "tab:purple", "tab:brown", "tab:cyan", "tab:pink", "tab:olive")
 
@@ -36,13 +41,13 @@ def _sampled(states: np.ndarray, inputs: np.ndarray, T: float, n: int = 12) -> n
     return np.vstack(pts)
 
 
-def _flag(model, key: str) -> bool | None:  # noqa: ANN001
+def _flag(model: ModelInfo, key: str) -> bool | None:
     """A 0/1 controller flag of the recording (None when not recorded)."""
     v = (model.extra or {}).get(key)
     return None if v is None or np.size(v) == 0 else bool(np.ravel(v)[0])
 
 
-def map_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def map_figure(rec: Recording, name: str) -> Figure:
     """Fig. 5a/c/e: path, predicted paths, obstacle and safety circle, landmark, goal."""
     robot, model = fs.first_robot(rec)
     st = rec.states(robot)
@@ -52,10 +57,7 @@ def map_figure(rec, name: str) -> Figure:  # noqa: ANN001
     discs = list(world.discs) if world is not None else []
     lm = np.asarray(x["landmark"]).reshape(-1, 3)
     g = np.asarray(x["goal.camera"]).ravel()
-    msgs = getattr(rec, "prediction_messages", None)
-    if msgs is None:  # a reader from before `Recording.predictions()` became a frame
-        msgs = rec.predictions
-    preds = msgs.get(robot, ())
+    preds = rec.prediction_messages.get(robot, ())
     pick = sorted({0, min(20, len(preds) - 1), min(29, len(preds) - 1), len(preds) - 1}) \
         if preds else []
     paths = {i: _sampled(np.asarray(preds[i].states), np.asarray(preds[i].inputs), model.dt)
@@ -79,12 +81,12 @@ def map_figure(rec, name: str) -> Figure:  # noqa: ANN001
             label="goal camera pose")
     ax.plot(st["x"], st["y"], color="tab:orange", lw=1.8, label="robot path")
     for j, (i, P) in enumerate(paths.items()):
-        c = _PRED_COLORS[j % len(_PRED_COLORS)]
+        col = _PRED_COLORS[j % len(_PRED_COLORS)]
         length = float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1)))
-        ax.plot(P[:, 0], P[:, 1], "--", color=c, lw=1.0, alpha=0.9,
+        ax.plot(P[:, 0], P[:, 1], "--", color=col, lw=1.0, alpha=0.9,
                 label=f"predicted path, it {i} (t = {preds[i].t_ns / 1e9:g} s, "
                       + (f"{length:.2g} m long)" if length >= 1e-3 else "< 1 mm long)"))
-        ax.plot(P[0, 0], P[0, 1], "o", color=c, ms=3.5, label="_nolegend_")
+        ax.plot(P[0, 0], P[0, 1], "o", color=col, ms=3.5, label="_nolegend_")
     ax.plot(st["x"].iloc[0], st["y"].iloc[0], "s", color="k", ms=5, label="robot (start)")
     ax.plot(st["x"].iloc[-1], st["y"].iloc[-1], "o", color="navy", ms=7, label="robot (end)")
     ax.set_xlabel(fs.quantity("x"))
@@ -94,7 +96,7 @@ def map_figure(rec, name: str) -> Figure:  # noqa: ANN001
     return fig
 
 
-def features_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def features_figure(rec: Recording, name: str) -> Figure:
     """Fig. 5b/d/f: the image-plane feature trajectories (normalised coordinates)."""
     robot, model = fs.first_robot(rec)
     feat = rec.features(robot)
@@ -116,7 +118,7 @@ def features_figure(rec, name: str) -> Figure:  # noqa: ANN001
     return fig
 
 
-def signals_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def signals_figure(rec: Recording, name: str) -> Figure:
     """Feature error, terminal and clearance margins against 0, N_m, solve time."""
     robot, model = fs.first_robot(rec)
     steps = rec.steps(robot)
@@ -152,13 +154,13 @@ def signals_figure(rec, name: str) -> Figure:  # noqa: ANN001
     return fig
 
 
-def inputs_figure(rec, name: str) -> Figure:  # noqa: ANN001
+def inputs_figure(rec: Recording, name: str) -> Figure:
     """Applied inputs against the per-step tight bounds."""
     return fs.inputs_figure(rec, f"{name}: applied inputs against the tight bounds",
                             bound_label="tight bounds", lw=0.7)
 
 
-def vpc_figures(rec, name: str | None = None) -> dict[str, Figure]:  # noqa: ANN001
+def vpc_figures(rec: Recording, name: str | None = None) -> dict[str, Figure]:
     """The four VPC figures by PNG file name."""
     name = name or rec.meta.get("experiment", Path(str(rec.path or "")).stem)
     return {

@@ -244,3 +244,23 @@ def test_unknown_certificate_kind_is_inconclusive(sets, base):
 def test_no_sets_is_inconclusive(base):
     r = S.rec([m for m in base if not isinstance(m, EllipsoidSet)])
     assert offline_sets(r).verdict is Verdict.INCONCLUSIVE
+
+
+def test_no_status_policy_is_looser_than_optimal_or_rechecked():
+    from oatrace.analysis.certificates import STATUS_POLICIES, SUITES, ModeRule, StatusPolicy
+
+    assert set(STATUS_POLICIES) == set(SUITES)
+    for family, policy in STATUS_POLICIES.items():
+        assert policy.name in {fn.__name__ for fn in SUITES[family]}  # the suite applies it
+        for rule in policy.modes.values():
+            assert rule.accept <= {"optimal", "not_solved"}
+            assert not rule.recheck & {"infeasible", "error"}
+    with pytest.raises(ValueError, match="without a re-check"):
+        ModeRule(accept=frozenset({"optimal", "inaccurate"}))
+    with pytest.raises(ValueError, match="cannot re-check"):
+        ModeRule(accept=frozenset({"optimal"}), recheck=frozenset({"error"}))
+    with pytest.raises(ValueError, match="needs a re-check function"):
+        StatusPolicy("x", {"nmpc": ModeRule(frozenset({"optimal"}), frozenset({"inaccurate"}))})
+    with pytest.raises(ValueError, match="fallback"):
+        StatusPolicy("x", {"fallback": ModeRule(frozenset({"optimal"}))})
+

@@ -157,6 +157,33 @@ def test_failed_solve_is_flagged(short_run):
     assert c.verdict is Verdict.VIOLATED
 
 
+def test_inaccurate_solve_is_accepted_only_when_its_plan_rechecks(short_run):
+    """The VPC policy: optimal, or inaccurate with the logged plan re-checked from the
+    recorded numbers (move bounds, arc clearance, terminal set); never inaccurate as is."""
+    from oatrace.core import SolverStats, SolveStatus
+
+    meta, msgs = short_run
+    step = [m for m in msgs if isinstance(m, ControllerStep)][0]
+    st = SolverStats(solver=step.stats.solver, status=SolveStatus.INACCURATE)
+    ok = vpc_solver_status(_rec(meta, _replace(msgs, ControllerStep, 0, stats=st)))
+    assert ok.verdict is Verdict.HOLDS and "accepted after re-check" in ok.reason
+    U = step.decision["U"].copy()
+    U[3, 0] = 1.0  # a tight move beyond its bound: the plan does not re-check
+    bad = vpc_solver_status(_rec(meta, _replace(msgs, ControllerStep, 0, stats=st,
+                                                decision=dict(step.decision, U=U))))
+    assert bad.verdict is Verdict.VIOLATED and "re-check fails" in bad.where
+
+
+def test_unsolved_nmpc_step_is_not_accepted(short_run):
+    from oatrace.core import SolverStats, SolveStatus
+
+    meta, msgs = short_run
+    step = [m for m in msgs if isinstance(m, ControllerStep)][2]
+    st = SolverStats(solver=step.stats.solver, status=SolveStatus.NOT_SOLVED)
+    c = vpc_solver_status(_rec(meta, _replace(msgs, ControllerStep, 2, stats=st)))
+    assert c.verdict is Verdict.VIOLATED and "not accepted" in c.where
+
+
 def test_logged_features_must_be_the_projection_of_the_states(short_run):
     meta, msgs = short_run
     f = [m for m in msgs if isinstance(m, Features)][-1]

@@ -18,10 +18,20 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from oatrace.analysis.certificates import DEFAULT_TOL, Certificate, Verdict, suite_for
+from oatrace.analysis.certificates import (
+    DEFAULT_TOL,
+    Certificate,
+    CertificateFn,
+    UnknownFamilyError,
+    Verdict,
+    suite_for,
+)
 from oatrace.core import ConfigError, OatraceError, RecordingError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
 
 __all__ = [
     "CheckResult",
@@ -60,14 +70,16 @@ class CheckResult:
 
 
 def check_recording(
-    rec: Any,
+    rec: Recording,
     *,
     path: str | None = None,
-    certificates: Sequence[Callable[[Any], Certificate]] | None = None,
+    certificates: Sequence[CertificateFn] | None = None,
 ) -> CheckResult:
     """Run every certificate on a `Recording` (read problems become CheckResult.problems).
 
-    ``certificates`` defaults to the suite of the recorded controller (`suite_for`).
+    ``certificates`` defaults to the suite of the recorded controller family (`suite_for`);
+    a recording whose family is missing or unknown gets no certificates and that problem
+    (exit code 2), never another family's suite.
     A certificate that raises is reported INCONCLUSIVE and adds a problem line (so the
     exit code is 2): a checker failure is never a pass.
     """
@@ -76,7 +88,13 @@ def check_recording(
     if trunc is not None and not any("truncated" in p for p in problems):
         problems.insert(0, f"truncated at t={trunc:g} s")
     out: list[Certificate] = []
-    for fn in suite_for(rec) if certificates is None else certificates:
+    if certificates is None:
+        try:
+            certificates = suite_for(rec)
+        except UnknownFamilyError as e:
+            return CheckResult(str(path or getattr(rec, "path", None) or "<memory>"), (),
+                               (*problems, str(e)))
+    for fn in certificates:
         name = getattr(fn, "__name__", str(fn))
         try:
             out.append(fn(rec))
@@ -219,19 +237,19 @@ def to_junit(
                 out.text = f"{_verdict_text(c)}: {c.reason}; {detail}"
         if exp is not None:
             got = {c.name for c in r.certificates}
-            for name, v in exp.items():
+            for name, want in exp.items():
                 if name not in got:
                     tc = ET.SubElement(suite, "testcase", name=name, classname=cls)
                     ET.SubElement(tc, "failure", type="mismatch",
-                                  message=f"expected {v.value}, but it was not computed")
+                                  message=f"expected {want.value}, but it was not computed")
                     cnt["tests"] += 1
                     cnt["failures"] += 1
-        for k, v in cnt.items():
-            suite.set(k, str(v))
-            tot[k] += v
+        for k, n in cnt.items():
+            suite.set(k, str(n))
+            tot[k] += n
         suite.set("file", r.path)
-    for k, v in tot.items():
-        root.set(k, str(v))
+    for k, n in tot.items():
+        root.set(k, str(n))
     ET.indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode")
 
@@ -287,8 +305,8 @@ def render_table(results: Sequence[CheckResult], console: Any) -> None:
             table.add_column("where", overflow="fold", ratio=2)
             table.add_column("reason", overflow="fold", ratio=3)
         for c in r.certificates:
-            cells = [c.name, Text(_verdict_text(c), style=_STYLE[c.verdict]),
-                     _fmt_margin(c.margin)]
+            cells: list[str | Text] = [c.name, Text(_verdict_text(c), style=_STYLE[c.verdict]),
+                                       _fmt_margin(c.margin)]
             if narrow:
                 text = Text(c.reason)
                 if c.where:

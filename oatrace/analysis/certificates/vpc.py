@@ -17,7 +17,8 @@ applied inputs and logged plans). Nothing here imports the model, the controller
 - `vpc_online_feasibility`: every logged plan within the bounds of its moves (tight on the
   first N_c - N_r, relaxed on the rest, (9), the recorded factor in [1, 10]: above 10 is
   VIOLATED, see `RELAX_MAX`) and clear of the obstacles along its arcs (10);
-- `vpc_solver_status`: every solve succeeded, no fallback;
+- `plan_recheck`: the per-solve re-check by which the VPC solver-status policy
+  (``vpc_solver_status``, `_suites.VPC_STATUS`) accepts an inaccurate solve;
 - `vpc_convergence`: final feature error <= the recorded bound, and the logged features are
   the projection of the logged states;
 - `vpc_stuck`: the stuck-in-a-local-minimum detector: classifies the run as converged,
@@ -28,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -45,6 +46,10 @@ from oatrace.analysis.certificates._common import (
 )
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
+from oatrace.core import FloatArray
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
 
 CONSISTENCY_TOL = 1e-6
 """Largest residual [m, rad] between a logged successor and the exact motion recomputed here
@@ -106,14 +111,14 @@ class _Vpc:
     notes: tuple[str, ...] = ()  # clamps applied to recorded knobs, for the reasons
 
 
-def _params(rec: Any) -> _Vpc | None:
+def _params(rec: Recording) -> _Vpc | None:
     for robot in robots(rec):
         m = (getattr(rec, "models", {}) or {}).get(robot)
         if m is None or "landmark" not in m.extra:
             continue
         x = m.extra
 
-        def f(key: str, default: float = math.nan, x: dict = x) -> float:
+        def f(key: str, default: float = math.nan, x: dict[str, Any] = x) -> float:
             v = x.get(key)
             return float(np.asarray(v, float).ravel()[0]) if v is not None else default
 
@@ -233,7 +238,7 @@ def _path_distance(c: np.ndarray, z: np.ndarray, u: np.ndarray, T: float) -> flo
 # --------------------------------------------------------------------------- data
 
 
-def _plans(rec: Any, p: _Vpc) -> tuple[pd.DataFrame, np.ndarray] | None:
+def _plans(rec: Recording, p: _Vpc) -> tuple[pd.DataFrame, np.ndarray] | None:
     """(frame with one ``t_ns`` per logged plan, plans (n_plans, N_c, 3)) from ``rec.plans``
     (the logged decision ``U``: one row per move, one column per input)."""
     try:
@@ -260,24 +265,81 @@ def _horizon(U: np.ndarray, N_p: int) -> np.ndarray:
     return np.vstack([U, np.repeat(U[-1:], N_p - len(U), axis=0)])
 
 
-def _state_at(states: tuple, t_ns: int) -> np.ndarray | None:
+def _state_at(states: tuple[np.ndarray, np.ndarray], t_ns: int) -> np.ndarray | None:
     t, Z = states
     i = int(np.searchsorted(t, t_ns))
     return Z[i] if i < len(t) and t[i] == t_ns else None
 
 
-def _states(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray] | None:
+def _states(rec: Recording, p: _Vpc) -> tuple[np.ndarray, np.ndarray] | None:
     sm = state_matrix(rec, p.robot)
     if sm is None:
         return None
     return sm[0], sm[2]
 
 
+def _move_bounds(p: _Vpc) -> tuple[FloatArray, FloatArray]:
+    """(lower, upper), each (N_c, 3): the bounds of each move of a plan (9), tight on the
+    first N_c - N_r moves and relaxed by the recorded factor on the last N_r."""
+    lo = np.tile(p.u_lower, (p.N_c, 1))
+    hi = np.tile(p.u_upper, (p.N_c, 1))
+    lo[p.N_c - p.N_r :] *= p.relax
+    hi[p.N_c - p.N_r :] *= p.relax
+    return lo, hi
+
+
+def _clearance_slack(z: FloatArray, U: FloatArray, p: _Vpc) -> float:
+    """min over the plan's predicted arcs from z of the distance to the obstacle points,
+    minus delta_c [m] (10); +inf when the obstacle constraint is off or there are none."""
+    c_slack = math.inf
+    if p.obstacle and len(p.obstacles):
+        for q in _horizon(U, p.N_p):
+            c_slack = min(c_slack, min(_path_distance(c, z, q, p.dt) for c in p.obstacles)
+                          - p.delta_c)
+            z = _move(z, q, p.dt)
+    return c_slack
+
+
+def _terminal_error(z: FloatArray, U: FloatArray, p: _Vpc) -> float:
+    """||S^(k+N_p) - S*||: the feature error at the end of the plan re-predicted from z."""
+    for q in _horizon(U, p.N_p):
+        z = _move(z, q, p.dt)
+    return float(np.linalg.norm(_project(z, p)[0] - p.desired))
+
+
+def plan_recheck(rec: Recording) -> pd.DataFrame | None:
+    """Per-solve re-check of the logged plans from the recorded numbers: one row per plan at
+    a logged state with ``robot``, ``t_ns`` and ``slack`` = the worst of its move bounds (9),
+    its arc clearance (10) and, when imposed, its terminal constraint (8); None when there
+    is no plan to re-check. The VPC solver-status policy accepts an inaccurate solve by it."""
+    p = _params(rec)
+    if p is None:
+        return None
+    plans, states = _plans(rec, p), _states(rec, p)
+    if plans is None or states is None:
+        return None
+    steps, U_all = plans
+    lo, hi = _move_bounds(p)
+    rows = []
+    for k, t_ns in enumerate(steps["t_ns"].to_numpy(np.int64)):
+        z = _state_at(states, int(t_ns))
+        if z is None:
+            continue
+        U = U_all[k]
+        slack = min(float(np.min(np.minimum(U - lo, hi - U))), _clearance_slack(z, U, p))
+        if p.terminal is None:
+            slack = -math.inf  # whether (8) was imposed is unknown: not re-checked
+        elif p.terminal:
+            slack = min(slack, p.delta_tc - _terminal_error(z, U, p))
+        rows.append((p.robot, int(t_ns), slack))
+    return pd.DataFrame(rows, columns=["robot", "t_ns", "slack"]) if rows else None
+
+
 # --------------------------------------------------------------------------- certificates
 
 
 @per_sample("input")
-def vpc_input_bounds(rec: Any) -> Certificate:
+def vpc_input_bounds(rec: Recording) -> Certificate:
     """Every applied input within the tight bounds: the recorded bounds in force and the
     model's actuator box (the tighter of the two)."""
     name = "vpc_input_bounds"
@@ -301,7 +363,7 @@ def vpc_input_bounds(rec: Any) -> Certificate:
 
 
 @per_sample("state", "input")
-def vpc_model_consistency(rec: Any) -> Certificate:
+def vpc_model_consistency(rec: Recording) -> Certificate:
     """Each logged successor equals the exact motion of the logged state under the applied
     input (residual <= 1e-6): the executed path between samples is then the recomputed arc."""
     name = "vpc_model_consistency"
@@ -333,7 +395,7 @@ def vpc_model_consistency(rec: Any) -> Certificate:
 
 
 @per_sample("state", "input")
-def vpc_clearance(rec: Any) -> Certificate:
+def vpc_clearance(rec: Recording) -> Certificate:
     """distance(C_m, executed arc or segment) >= delta_c for every obstacle point and every
     sample interval, recomputed from the logged states and applied inputs (10)."""
     name = "vpc_clearance"
@@ -367,15 +429,20 @@ def vpc_clearance(rec: Any) -> Certificate:
                 evidence=ev)
 
 
-def _replan(rec: Any, p: _Vpc, name: str):  # noqa: ANN202
+_Replan = tuple[tuple[pd.DataFrame, np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""((one row per logged plan, plans (n_plans, N_c, 3)), (state times [ns], states (N, 4)))."""
+
+
+def _replan(rec: Recording, p: _Vpc, name: str) -> _Replan | Certificate:
+    """The logged plans and states, or the INCONCLUSIVE certificate when either is missing."""
     plans, st = _plans(rec, p), _states(rec, p)
     if plans is None or st is None:
-        return None, inconclusive(name, "no logged plans (decision U) or no states")
-    return (plans, st), None
+        return inconclusive(name, "no logged plans (decision U) or no states")
+    return plans, st
 
 
 @per_sample("state", "step")
-def vpc_terminal_constraint(rec: Any) -> Certificate:
+def vpc_terminal_constraint(rec: Recording) -> Certificate:
     """Recursive feasibility: at every solve ||S^(k+N_p) - S*|| <= delta_tc, re-predicted from
     the logged state and the logged plan (never read from the solver); the plan's first move
     is the applied input."""
@@ -390,9 +457,9 @@ def vpc_terminal_constraint(rec: Any) -> Certificate:
     if not p.terminal:
         return inconclusive(name, "this configuration has no terminal constraint (8) "
                             "(controller.terminal = 0)")
-    data, bad = _replan(rec, p, name)
-    if bad is not None:
-        return bad
+    data = _replan(rec, p, name)
+    if isinstance(data, Certificate):
+        return data
     (steps, plans), states = data
     im = input_matrices(rec, p.robot)
     rows = []
@@ -400,10 +467,7 @@ def vpc_terminal_constraint(rec: Any) -> Certificate:
         z = _state_at(states, int(t_ns))
         if z is None:
             continue
-        Q = _horizon(plans[k], p.N_p)
-        for q in Q:
-            z = _move(z, q, p.dt)
-        e = float(np.linalg.norm(_project(z, p)[0] - p.desired))
+        e = _terminal_error(z, plans[k], p)
         first = math.nan
         if im is not None:
             j = int(np.searchsorted(im[0], t_ns))
@@ -431,7 +495,7 @@ def vpc_terminal_constraint(rec: Any) -> Certificate:
 
 
 @per_sample("state", "step")
-def vpc_online_feasibility(rec: Any) -> Certificate:
+def vpc_online_feasibility(rec: Recording) -> Certificate:
     """Every logged plan within the bounds of its moves ((9): tight on the first N_c - N_r,
     relax x on the last N_r; recomputed from the model box) and, when the obstacle constraint
     is on, at least delta_c from every obstacle point along its predicted arcs (10)."""
@@ -439,25 +503,17 @@ def vpc_online_feasibility(rec: Any) -> Certificate:
     p = _params(rec)
     if p is None:
         return _not_vpc(name)
-    data, bad = _replan(rec, p, name)
-    if bad is not None:
-        return bad
+    data = _replan(rec, p, name)
+    if isinstance(data, Certificate):
+        return data
     (steps, plans), states = data
-    lo = np.tile(p.u_lower, (p.N_c, 1))
-    hi = np.tile(p.u_upper, (p.N_c, 1))
-    lo[p.N_c - p.N_r :] *= p.relax
-    hi[p.N_c - p.N_r :] *= p.relax
+    lo, hi = _move_bounds(p)
     rows = []
     for k, t_ns in enumerate(steps["t_ns"].to_numpy(np.int64)):
         U = plans[k]
         b_slack = float(np.min(np.minimum(U - lo, hi - U)))
-        c_slack = math.inf
         z = _state_at(states, int(t_ns))
-        if p.obstacle and len(p.obstacles) and z is not None:
-            for q in _horizon(U, p.N_p):
-                c_slack = min(c_slack, min(_path_distance(c, z, q, p.dt) for c in p.obstacles)
-                              - p.delta_c)
-                z = _move(z, q, p.dt)
+        c_slack = _clearance_slack(z, U, p) if z is not None else math.inf
         rows.append((t_ns / 1e9, b_slack, c_slack))
     ev = pd.DataFrame(rows, columns=["t", "bound_slack", "clearance_slack"])
     ev["slack"] = ev[["bound_slack", "clearance_slack"]].min(axis=1)
@@ -483,31 +539,7 @@ def vpc_online_feasibility(rec: Any) -> Certificate:
                 values={"violations": float(n_viol)})
 
 
-@per_sample("step")
-def vpc_solver_status(rec: Any) -> Certificate:
-    """Every solve returned optimal (or inaccurate) and no fallback was applied."""
-    name = "vpc_solver_status"
-    p = _params(rec)
-    if p is None:
-        return _not_vpc(name)
-    try:
-        steps = rec.steps(p.robot)
-    except (KeyError, LookupError):
-        return inconclusive(name, "no controller steps")
-    ok = steps["status"].isin(["optimal", "inaccurate"]).to_numpy() & ~steps["fallback"].to_numpy()
-    n_bad = int((~ok).sum())
-    if n_bad == 0:
-        return Certificate(name, Verdict.HOLDS, 0.0, None,
-                           f"{len(steps)} solves succeeded, no fallback",
-                           values={"failures": 0.0})
-    k = int(np.argmax(~ok))
-    return Certificate(name, Verdict.VIOLATED, -float(n_bad), fmt_t(steps["t"].iloc[k]),
-                       f"{n_bad} of {len(steps)} solves failed or fell back (first at "
-                       f"{fmt_t(steps['t'].iloc[k])}: {steps['status'].iloc[k]})",
-                       values={"failures": float(n_bad)})
-
-
-def _errors(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def _errors(rec: Recording, p: _Vpc) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     st = _states(rec, p)
     if st is None:
         return None
@@ -517,7 +549,7 @@ def _errors(rec: Any, p: _Vpc) -> tuple[np.ndarray, np.ndarray, np.ndarray] | No
 
 
 @per_sample("features")
-def vpc_convergence(rec: Any) -> Certificate:
+def vpc_convergence(rec: Recording) -> Certificate:
     """Final feature error ||S - S*|| (recomputed from the last logged state) <= the recorded
     bound; the logged features must be the projection of the logged states."""
     name = "vpc_convergence"
@@ -561,7 +593,7 @@ STUCK_CLASSES = {"converged": 0.0, "stuck": 1.0, "progressing": 2.0}
 
 
 @per_sample("state", "features")
-def vpc_stuck(rec: Any) -> Certificate:
+def vpc_stuck(rec: Recording) -> Certificate:
     """Stuck-in-a-local-minimum detector, on the feature error recomputed from the states.
 
     Over a window W (recorded ``check.stuck_window_s``, at most `STUCK_WINDOW_MAX_S`) the run
@@ -617,18 +649,6 @@ def vpc_stuck(rec: Any) -> Certificate:
                        evidence=pd.DataFrame({"t": t, "error": E}), values=vals)
 
 
-VPC_CERTIFICATES = (
-    vpc_input_bounds,
-    vpc_model_consistency,
-    vpc_clearance,
-    vpc_terminal_constraint,
-    vpc_online_feasibility,
-    vpc_solver_status,
-    vpc_convergence,
-    vpc_stuck,
-)
-"""The VPC suite, in display order."""
-
 __all__ = [
     "CONSISTENCY_TOL",
     "RELAX_MAX",
@@ -636,13 +656,12 @@ __all__ = [
     "STUCK_PROGRESS_MIN",
     "STUCK_WINDOW_MAX_S",
     "STUCK_CLASSES",
-    "VPC_CERTIFICATES",
+    "plan_recheck",
     "vpc_clearance",
     "vpc_convergence",
     "vpc_input_bounds",
     "vpc_model_consistency",
     "vpc_online_feasibility",
-    "vpc_solver_status",
     "vpc_stuck",
     "vpc_terminal_constraint",
 ]

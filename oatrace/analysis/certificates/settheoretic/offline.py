@@ -1,320 +1,46 @@
-"""Feasibility: online programs re-checked, solver statuses, offline set certificates.
+"""Offline set certificates of the set-theoretic controller (seed 000 §4), re-verified.
 
-SPEC §5, fourth bullet; seed 000 (55)-(57) and §4. Everything is recomputed from the
-recorded numbers:
-
-- `online_feasibility`: at each ONLINE_QP step, with d = [z - c; u - u_eq] for the
-  claimed set T_k = E(c, P) and its extended ellipsoid W_k,
-  q = d^T W_k^{-1} d <= gamma_z <= 1, u^T R_u u <= gamma_u, lower <= u <= upper, at the
-  recorded z, u and decision values (q <= 1 is checked even when gamma_z is not logged:
-  it is what puts the successor in T_{k-1}); at each LOCAL_GAIN step the law
-  u = u_eq + K (z - c) of the claimed set is recomputed and compared.
-- `solver_status`: every step optimal / not_solved (inaccurate, or not_solved in an
-  online step, accepted only when the re-check above holds); any fallback (mode, flag or
-  a ``solver_failure`` / ``fallback`` event) or failed status is a violation.
-- `offline_sets`: each set's own claims (P, W, half-spaces, input range, obstacle
-  separation) and its certificates ``rpi``, ``one_step``, ``containment`` re-verified:
-  LMIs by their exact smallest eigenvalue at the recorded multiplier, and every
-  certificate tied to the set, the recorded model and the neighbouring sets it names.
+`offline_sets`: each set's own claims (P, W, half-spaces, input range, obstacle
+separation) and its certificates ``rpi``, ``one_step``, ``containment`` re-verified: LMIs
+by their exact smallest eigenvalue at the recorded multiplier, and every certificate tied
+to the set, the recorded model and the neighbouring sets it names.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from scipy.linalg import solve_triangular
 
 from oatrace.analysis.certificates._common import (
+    Polygon,
     cert_tol,
     check_tol,
     fmt_lo,
     fmt_num,
-    fmt_t,
-    frame,
-    input_matrices,
     lam_min,
     mat,
     model_for_dim,
     obstacles,
-    robots,
     scalar,
     set_name,
-    state_matrix,
-    times,
     vec,
 )
-from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
+from oatrace.core import FloatArray
 
-__all__ = ["offline_sets", "online_feasibility", "solver_status"]
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+    from oatrace.trace import EllipsoidSet, ModelInfo, World
 
-_OK_STATUS = {"optimal", "not_solved"}
-_FAILED_STATUS = {"infeasible", "error"}
-_FAILURE_EVENTS = {"solver_failure", "fallback"}
+__all__ = ["offline_sets"]
 
-
-# --------------------------------------------------------------------------- online
-
-
-def _recheck(rec: Any) -> tuple[pd.DataFrame | None, list[str]]:
-    """Per-step re-check of ONLINE_QP and LOCAL_GAIN steps: slack and failed constraint."""
-    sets = getattr(rec, "sets", {}) or {}
-    by_key = {(f, int(s.index)): s for f, ss in sets.items() for s in ss}
-    frames: list[pd.DataFrame] = []
-    notes: list[str] = []
-    for robot in robots(rec):
-        steps = frame(rec, "steps", robot)
-        st = state_matrix(rec, robot)
-        ip = input_matrices(rec, robot)
-        if steps is None:
-            continue
-        mode = steps["mode"].astype(str).to_numpy(dtype=object)
-        sel = np.flatnonzero((mode == "online_qp") | (mode == "local_gain"))
-        if not len(sel):
-            continue
-        if st is None or ip is None:
-            notes.append(f"{robot}: {len(sel)} steps without recorded states or inputs")
-            continue
-        steps = steps.iloc[sel].reset_index(drop=True)
-        mode = mode[sel]
-        s_ns, s_t = times(steps)
-        z_ns, _, Z, _ = st
-        u_ns, _, U, lo, hi, _ = ip
-        zp = np.minimum(np.searchsorted(z_ns, s_ns), len(z_ns) - 1)
-        up = np.minimum(np.searchsorted(u_ns, s_ns), len(u_ns) - 1)
-        ok = (z_ns[zp] == s_ns) & (u_ns[up] == s_ns)
-        if (~ok).any():
-            notes.append(f"{robot}: {int((~ok).sum())} steps without a state or input at their "
-                         "time (not checked)")
-        model = (rec.models or {}).get(robot)
-        extra = model.extra if model is not None else {}
-        R = mat(extra["controller.R_u"]) if "controller.R_u" in extra else None
-        N = len(steps)
-        Zs, Us = Z[zp], U[up]
-        fam = steps["family"].astype(str).to_numpy(dtype=object)
-        k = steps["k"].to_numpy(dtype=np.int64)
-        gz = steps["gamma_z"].to_numpy(np.float64) if "gamma_z" in steps else np.full(N, np.nan)
-        gu = steps["gamma_u"].to_numpy(np.float64) if "gamma_u" in steps else np.full(N, np.nan)
-        q = np.full(N, np.nan)
-        law_err = np.full(N, np.nan)
-        missing = np.zeros(N, dtype=bool)
-        for key in _keys(fam, k):
-            rows = np.flatnonzero((fam == key[0]) & (k == key[1]) & ok)
-            if not len(rows):
-                continue
-            s = by_key.get(key)
-            if s is None:
-                missing[rows] = True
-                continue
-            c, ueq = vec(s.center), vec(s.u_eq)
-            qr = rows[mode[rows] == "online_qp"]
-            lr = rows[mode[rows] == "local_gain"]
-            if len(qr):
-                q[qr] = _ext_level(s.W, np.hstack([Zs[qr] - c, Us[qr] - ueq]))
-            if len(lr):
-                if not s.local_gain or s.K is None:
-                    law_err[lr] = np.inf
-                else:
-                    K = mat(s.K)
-                    law = ueq[None, :] + (Zs[lr] - c) @ K.T
-                    law_err[lr] = np.max(np.abs(Us[lr] - law), axis=1)
-        is_qp = mode == "online_qp"
-        cols: list[np.ndarray] = []
-        labels: list[str] = []
-        applies: list[np.ndarray] = []
-
-        def add(v: np.ndarray, label: str, where: np.ndarray, cols=cols, labels=labels,
-                applies=applies) -> None:  # noqa: ANN001
-            cols.append(np.asarray(v, dtype=np.float64))
-            labels.append(label)
-            applies.append(where)
-
-        add(1.0 - q, "q <= 1", is_qp)
-        add(gz - q, "q <= gamma_z", is_qp & np.isfinite(gz))
-        add(1.0 - gz, "gamma_z <= 1", is_qp & np.isfinite(gz))
-        if R is not None and R.shape == (Us.shape[1], Us.shape[1]):
-            uRu = np.einsum("ij,jk,ik->i", Us, R, Us)
-            add(gu - uRu, "u^T R_u u <= gamma_u", is_qp & np.isfinite(gu))
-        if lo is not None and hi is not None:
-            add(np.min(Us - lo[up], axis=1), "u >= lower", is_qp)
-            add(np.min(hi[up] - Us, axis=1), "u <= upper", is_qp)
-        add(-law_err, "u = u_eq + K (z - c)", ~is_qp)
-        S = np.vstack(cols).T
-        A_ = np.vstack(applies).T
-        checked = ok & ~missing
-        # a NaN where a check applies (NaN z, u or gamma) counts as a violation
-        S = np.where(A_ & np.isnan(S), -np.inf, S)
-        S = np.where(A_, S, np.inf)
-        j = np.argmin(S, axis=1)
-        slack = S[np.arange(N), j]
-        which = np.asarray(labels, dtype=object)[j]
-        slack = np.where(missing, -np.inf, slack)
-        which = np.where(missing, "claimed set not recorded", which)
-        frames.append(pd.DataFrame({
-            "t": s_t, "t_ns": s_ns, "robot": robot, "mode": mode, "family": fam, "k": k,
-            "q": q, "gamma_z": gz, "gamma_u": gu, "law_error": law_err,
-            "slack": slack, "constraint": which, "checked": checked | missing,
-        }))
-        if R is None:
-            notes.append(f"{robot}: no controller.R_u recorded (gamma_u not checked)")
-        if not np.isfinite(gz[is_qp]).all():
-            notes.append(f"{robot}: gamma_z not logged at every online step")
-    if not frames:
-        return None, notes
-    ev = pd.concat(frames, ignore_index=True)
-    return ev[ev["checked"].to_numpy(dtype=bool)].reset_index(drop=True), notes
-
-
-def _keys(fam: np.ndarray, k: np.ndarray) -> set[tuple[str, int]]:
-    df = pd.DataFrame({"f": fam, "k": k}).drop_duplicates()
-    return {(str(f), int(kk)) for f, kk in zip(df["f"], df["k"], strict=True)}
-
-
-def _ext_level(W: Any, D: np.ndarray) -> np.ndarray:
-    """d^T W^{-1} d per row of D (own Cholesky of W); +inf if W is missing or not PD."""
-    if W is None:
-        return np.full(len(D), np.inf)
-    W = mat(W)
-    if W.shape != (D.shape[1], D.shape[1]) or not np.all(np.isfinite(W)):
-        return np.full(len(D), np.inf)
-    try:
-        L = np.linalg.cholesky(0.5 * (W + W.T))
-    except np.linalg.LinAlgError:
-        return np.full(len(D), np.inf)
-    Y = solve_triangular(L, D.T, lower=True, check_finite=False)
-    out = np.einsum("ij,ij->j", Y, Y)
-    out[~np.all(np.isfinite(D), axis=1)] = np.nan
-    return out
-
-
-@per_sample("state", "input", "step")
-def online_feasibility(rec: Any) -> Certificate:
-    """Each online program's logged solution meets its constraints; local-gain law recomputed."""
-    name = "online_feasibility"
-    tol = check_tol(rec)
-    ev, notes = _recheck(rec)
-    note = f" [{'; '.join(notes)}]" if notes else ""
-    if ev is None or not len(ev):
-        return inconclusive(name, "no online-program or local-gain step to re-check" + note)
-    sl = ev["slack"].to_numpy()
-    i = int(np.argmin(sl))
-    w = ev.iloc[i]
-    margin = float(sl[i])
-    where = (f"{fmt_t(w['t'])} robot {w['robot']} {w['mode']} in "
-             f"{set_name(w['family'], int(w['k']))}: {w['constraint']}")
-    n_qp = int(np.sum(ev["mode"] == "online_qp"))
-    n_lg = len(ev) - n_qp
-    if margin >= -tol:
-        return Certificate(
-            name, Verdict.HOLDS, margin, where,
-            f"{n_qp} online programs and {n_lg} local-gain steps re-checked (worst slack "
-            f"{fmt_lo(margin)})" + note, ev,
-        )
-    n_bad = int(np.sum(sl < -tol))
-    return Certificate(
-        name, Verdict.VIOLATED, margin, where,
-        f"{n_bad} of {len(ev)} steps fail the re-check; worst {w['constraint']} by "
-        f"{fmt_num(-margin)} at {fmt_t(w['t'])}" + note, ev,
-    )
-
-
-@per_sample("step")
-def solver_status(rec: Any) -> Certificate:
-    """Every step solved (or no solve needed); any fallback or failed status is a violation."""
-    name = "solver_status"
-    tol = check_tol(rec)
-    frames: list[pd.DataFrame] = []
-    for robot in robots(rec):
-        steps = frame(rec, "steps", robot)
-        if steps is None:
-            continue
-        t_ns, t = times(steps)
-        frames.append(pd.DataFrame({
-            "t": t, "t_ns": t_ns, "robot": robot,
-            "mode": steps["mode"].astype(str).to_numpy(dtype=object),
-            "status": steps["status"].astype(str).to_numpy(dtype=object),
-            "fallback": steps["fallback"].to_numpy(dtype=bool),
-            "solver": steps["solver"].astype(str).to_numpy(dtype=object),
-            "family": steps["family"].astype(str).to_numpy(dtype=object),
-        }))
-    if not frames:
-        return inconclusive(name, "no controller steps recorded")
-    ev = pd.concat(frames, ignore_index=True)
-    status, mode = ev["status"].to_numpy(dtype=object), ev["mode"].to_numpy(dtype=object)
-    needs_recheck = (status == "inaccurate") | ((status == "not_solved") & (mode == "online_qp"))
-    recheck_ok = np.ones(len(ev), dtype=bool)
-    recheck_margin = np.full(len(ev), np.nan)
-    if needs_recheck.any():
-        rc, _ = _recheck(rec)
-        key = pd.MultiIndex.from_arrays([ev["robot"], ev["t_ns"]])
-        if rc is not None and len(rc):
-            s = pd.Series(rc["slack"].to_numpy(),
-                          index=pd.MultiIndex.from_arrays([rc["robot"], rc["t_ns"]]))
-            s = s[~s.index.duplicated()]
-            recheck_margin = s.reindex(key).to_numpy(dtype=np.float64)
-        recheck_ok = ~needs_recheck | (recheck_margin >= -tol)
-    reason = np.full(len(ev), "", dtype=object)
-    known = np.isin(status, ["optimal", "not_solved", "inaccurate", "infeasible", "error"])
-    reason[~known] = "unknown status"
-    # A step must not opt out of the set checks by its own labels.
-    reason[~np.isin(mode, ["online_qp", "local_gain", "fallback"])] = "unknown mode"
-    reason[(ev["family"].to_numpy(dtype=object) == "") & (mode != "fallback")] = (
-        "no membership claim")
-    reason[np.isin(status, list(_FAILED_STATUS))] = "failed status"
-    reason[needs_recheck & ~recheck_ok] = "status not optimal and the re-check fails"
-    reason[mode == "fallback"] = "fallback mode"
-    reason[ev["fallback"].to_numpy(dtype=bool)] = "fallback flag"
-    try:
-        evs = rec.events()
-    except (KeyError, AttributeError):
-        evs = None
-    n_events = 0
-    first_event: float | None = None
-    if evs is not None and len(evs):
-        kinds = evs["kind"].astype(str).to_numpy(dtype=object)
-        fe = np.isin(kinds, list(_FAILURE_EVENTS))
-        n_events = int(fe.sum())
-        if n_events:
-            first_event = float(evs["t"].to_numpy()[fe].min())
-            ev_t = set(evs["t_ns"].to_numpy(dtype=np.int64)[fe].tolist())
-            hit = np.isin(ev["t_ns"].to_numpy(dtype=np.int64), list(ev_t))
-            reason[hit & (reason == "")] = "a solver_failure event at this step"
-    ev["recheck_slack"] = recheck_margin
-    ev["problem"] = reason
-    bad = reason != ""
-    n_bad = int(bad.sum())
-    n_inacc = int(needs_recheck.sum())
-    if n_bad == 0 and n_events == 0:
-        rm = recheck_margin[needs_recheck]
-        margin = float(np.min(rm)) if len(rm) else 0.0
-        extra = (f"; {n_inacc} inaccurate/unsolved online steps accepted after re-check"
-                 if n_inacc else "")
-        return Certificate(name, Verdict.HOLDS, margin, None,
-                           f"{len(ev)} steps: every status optimal or no solve needed{extra}",
-                           ev, {"failures": 0.0})
-    if n_bad:
-        i = int(np.flatnonzero(bad)[0])
-        w = ev.iloc[i]
-        where = (f"{fmt_t(w['t'])} robot {w['robot']}: {w['problem']} (status {w['status']}, "
-                 f"mode {w['mode']})")
-        first = float(w['t'])
-    else:
-        where = f"{fmt_t(first_event)}: solver_failure event"  # type: ignore[arg-type]
-        first = float(first_event)  # type: ignore[arg-type]
-    n_fb = int(np.sum((mode == "fallback") | ev["fallback"].to_numpy(dtype=bool)))
-    return Certificate(
-        name, Verdict.VIOLATED, -float(max(n_bad, n_events)), where,
-        f"{n_bad} of {len(ev)} steps failed or fell back ({n_fb} fallbacks, {n_events} failure "
-        f"events); first at {fmt_t(first)}", ev,
-        {"failures": float(max(n_bad, n_events)), "first_failure_s": first},
-    )
-
-
-# --------------------------------------------------------------------------- offline
-
+_ByKey = dict[tuple[str, int], "EllipsoidSet"]
+"""(family, index) -> the recorded set."""
+_Data = dict[str, FloatArray]
+"""The recorded data of one offline certificate."""
 
 class _Rows:
     """Accumulates (set, check, slack, tol) rows; a row holds when slack >= -tol."""
@@ -323,13 +49,13 @@ class _Rows:
         self.rows: list[tuple[str, int, str, float, float, bool, bool]] = []
         self.unverified: list[str] = []
 
-    def add(self, s: Any, check: str, slack: float, tol: float, strict: bool = False,
+    def add(self, s: EllipsoidSet, check: str, slack: float, tol: float, strict: bool = False,
             equality: bool = False) -> None:
         slack = float(slack) if slack == slack else -math.inf  # NaN -> -inf
         ok = slack > 0 if strict else slack >= -tol
         self.rows.append((s.family, int(s.index), check, slack, tol, ok, equality))
 
-    def equal(self, s: Any, check: str, a: Any, b: Any, tol: float) -> None:
+    def equal(self, s: EllipsoidSet, check: str, a: Any, b: Any, tol: float) -> None:
         """Recorded a == b: slack -max|a - b| / max(1, max|b|)."""
         a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
         if a.size != b.size:
@@ -347,8 +73,8 @@ def _psd_cover(G: np.ndarray, Gw: np.ndarray, w_bound: float) -> float:
     return lam_min(G @ G.T - (w_bound**2) * (Gw @ Gw.T))
 
 
-def _check_set(rec: Any, s: Any, rows: _Rows, by_key: dict, all_sets: list, polys: list,
-               tol0: float) -> None:
+def _check_set(rec: Recording, s: EllipsoidSet, rows: _Rows, by_key: _ByKey,
+               all_sets: list[EllipsoidSet], polys: list[Polygon], tol0: float) -> None:
     c = vec(s.center)
     n = c.size
     model = model_for_dim(rec, n)
@@ -399,7 +125,7 @@ def _check_set(rec: Any, s: Any, rows: _Rows, by_key: dict, all_sets: list, poly
         _check_input_range(s, ueq, W, K, Ps, model, rows, tol0)
     # obstacle rows: true separation, and one per obstacle of the set's scenario
     if world is not None:
-        _check_obstacles(rec, s, hs, labels, n, model, world, polys, rows, tol0)
+        _check_obstacles(s, hs, labels, n, model, world, polys, rows, tol0)
     # certificates
     kinds = [cd.kind for cd in s.certificates]
     if s.local_gain and "rpi" not in kinds:
@@ -427,7 +153,8 @@ def _check_set(rec: Any, s: Any, rows: _Rows, by_key: dict, all_sets: list, poly
             rows.add(s, f"{cd.kind}: malformed data ({type(e).__name__}: {e})", -math.inf, tol)
 
 
-def _check_model_rows(s, c, Ps, model, world, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _check_model_rows(s: EllipsoidSet, c: FloatArray, Ps: FloatArray, model: ModelInfo,
+                      world: World | None, rows: _Rows, tol: float) -> None:
     if model.state_H is not None and np.size(model.state_H):
         H = mat(model.state_H)
         g = vec(model.state_g)
@@ -446,7 +173,9 @@ def _check_model_rows(s, c, Ps, model, world, rows: _Rows, tol) -> None:  # noqa
                      (c[p] - ext) - lo[j], tol)
 
 
-def _check_input_range(s, ueq, W, K, Ps, model, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _check_input_range(s: EllipsoidSet, ueq: FloatArray, W: FloatArray | None,
+                       K: FloatArray | None, Ps: FloatArray, model: ModelInfo, rows: _Rows,
+                       tol: float) -> None:
     """u_eq +- sqrt(W_uu,ii) (or of K P K^T for a local-gain set) within the model's box."""
     ul, uu = vec(model.u_lower), vec(model.u_upper)
     m = ueq.size
@@ -466,7 +195,9 @@ def _check_input_range(s, ueq, W, K, Ps, model, rows: _Rows, tol) -> None:  # no
             rows.add(s, f"input {nm} >= {ul[i]:g} ({what})", (ueq[i] - ul[i]) - ext[i], tol)
 
 
-def _check_obstacles(rec, s, hs, labels, n, model, world, polys, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _check_obstacles(s: EllipsoidSet, hs: FloatArray | None, labels: list[str], n: int,
+                     model: ModelInfo | None, world: World, polys: list[Polygon],
+                     rows: _Rows, tol: float) -> None:
     r = float(world.robot_radius)
     pos = list(model.position_index) if model is not None else [0, 1]
     scen_ok = not len(world.scenarios) or int(s.scenario) in {int(x) for x in world.scenarios}
@@ -507,7 +238,8 @@ def _check_obstacles(rec, s, hs, labels, n, model, world, polys, rows: _Rows, to
                      -math.inf, tol)
 
 
-def _cert_rpi(s, d, c, Ps, K, ueq, model, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _cert_rpi(s: EllipsoidSet, d: _Data, c: FloatArray, Ps: FloatArray, K: FloatArray | None,
+              ueq: FloatArray, model: ModelInfo | None, rows: _Rows, tol: float) -> None:
     Q, Kc, A, B, G = mat(d["Q"]), mat(d["K"]), mat(d["A"]), mat(d["B"]), mat(d["G"])
     lam = scalar(d["lam"])
     n, q = Q.shape[0], G.shape[1]
@@ -523,7 +255,9 @@ def _cert_rpi(s, d, c, Ps, K, ueq, model, rows: _Rows, tol) -> None:  # noqa: AN
     _tie_model(s, "rpi", A, B, G, c, ueq, model, rows, tol)
 
 
-def _tie_model(s, kind, A, B, G, c, ueq, model, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _tie_model(s: EllipsoidSet, kind: str, A: FloatArray, B: FloatArray, G: FloatArray,
+               c: FloatArray, ueq: FloatArray, model: ModelInfo | None, rows: _Rows,
+               tol: float) -> None:
     """The certificate's A, B, G are the recorded model's; c is an equilibrium."""
     if model is None or model.A is None or model.B is None:
         rows.unverified.append(f"{set_name(s.family, int(s.index))}: {kind} not tied to a "
@@ -545,7 +279,9 @@ def _tie_model(s, kind, A, B, G, c, ueq, model, rows: _Rows, tol) -> None:  # no
                  equality=True)
 
 
-def _cert_one_step(s, d, c, ueq, W, model, by_key, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _cert_one_step(s: EllipsoidSet, d: _Data, c: FloatArray, ueq: FloatArray,
+                   W: FloatArray | None, model: ModelInfo | None, by_key: _ByKey, rows: _Rows,
+                   tol: float) -> None:
     Wc, M, G, Qp = mat(d["W"]), mat(d["M"]), mat(d["G"]), mat(d["Q_prev"])
     lam = scalar(d["lam"])
     nm, q = Wc.shape[0], G.shape[1]
@@ -574,7 +310,9 @@ def _cert_one_step(s, d, c, ueq, W, model, by_key, rows: _Rows, tol) -> None:  #
         rows.add(s, "one_step: M is [A B]", -math.inf, tol)
 
 
-def _cert_containment(s, d, c, Ps, by_key, all_sets, rows: _Rows, tol) -> None:  # noqa: ANN001
+def _cert_containment(s: EllipsoidSet, d: _Data, c: FloatArray, Ps: FloatArray,
+                      by_key: _ByKey, all_sets: list[EllipsoidSet], rows: _Rows,
+                      tol: float) -> None:
     ci, Qi, co, Qo = vec(d["c_inner"]), mat(d["Q_inner"]), vec(d["c_outer"]), mat(d["Q_outer"])
     tau = scalar(d["tau"])
     n = ci.size
@@ -613,7 +351,7 @@ def _cert_containment(s, d, c, Ps, by_key, all_sets, rows: _Rows, tol) -> None: 
         rows.equal(s, "containment: c_outer == its center", co, vec(outer.center), tol)
 
 
-def offline_sets(rec: Any) -> Certificate:
+def offline_sets(rec: Recording) -> Certificate:
     """Every recorded set's own claims and its offline certificates, re-verified."""
     name = "offline_sets"
     tol0 = check_tol(rec)
@@ -650,13 +388,13 @@ def offline_sets(rec: Any) -> Certificate:
     ineq = ev[~ev["equality"].to_numpy(dtype=bool)]
     w = ineq.iloc[int(np.argmin(ineq["slack"].to_numpy()))] if len(ineq) else None
     margin = float(w['slack']) if w is not None else math.inf
-    where = f"{set_name(w['family'], int(w['index']))}: {w['check']}" if w is not None else None
+    worst = f"{set_name(w['family'], int(w['index']))}: {w['check']}" if w is not None else None
     if rows.unverified:
-        return Certificate(name, Verdict.INCONCLUSIVE, margin, where,
+        return Certificate(name, Verdict.INCONCLUSIVE, margin, worst,
                            f"{n_sets} sets checked, but some claims cannot be verified" + unv, ev,
                            values)
     return Certificate(
-        name, Verdict.HOLDS, margin, where,
+        name, Verdict.HOLDS, margin, worst,
         f"{n_sets} sets and {n_cert} certificates re-verified (worst slack {fmt_lo(margin)}, "
         f"worst LMI lambda_min {fmt_num(values['min_lmi_margin'])})",
         ev, values,

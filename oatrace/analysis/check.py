@@ -98,7 +98,7 @@ def check_recording(
         name = getattr(fn, "__name__", str(fn))
         try:
             out.append(fn(rec))
-        except Exception as e:  # noqa: BLE001 - one line, never a traceback
+        except Exception as e:
             msg = f"{type(e).__name__}: {e}".splitlines()[0]
             out.append(Certificate(name, Verdict.INCONCLUSIVE, math.nan, None,
                                    f"could not be computed ({msg})"))

@@ -29,6 +29,7 @@ from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.sets.geometry import ellipse_2d, polygon_2d
+from oatrace.trace import SetTheoreticParams
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
@@ -182,17 +183,19 @@ def path_figure(rec: Recording, name: str) -> Figure:
     return fig
 
 
-_KIND_STYLE = {0: ("tab:blue", "-", 0.5, 0.6), 1: ("darkorange", "-", 1.3, 1.0),
-               2: ("tab:green", "--", 0.8, 0.9)}
-_KIND_NAME = {0: "scenario sequence", 1: "obstacle family", 2: "switching family"}
+_KIND_STYLE = {"scenario": ("tab:blue", "-", 0.5, 0.6),
+               "obstacle": ("darkorange", "-", 1.3, 1.0),
+               "switch": ("tab:green", "--", 0.8, 0.9)}
+_KIND_NAME = {"scenario": "scenario sequence", "obstacle": "obstacle family",
+              "switch": "switching family"}
+_KIND_RANK = {k: i for i, k in enumerate(_KIND_NAME)}
 
 
-def _family_kinds(model: ModelInfo) -> dict[str, int]:
-    out = {}
-    for k, v in (model.extra or {}).items():
-        if k.startswith("controller.family."):
-            out[k[len("controller.family."):]] = int(np.ravel(v)[0])
-    return out
+def _family_kinds(model: ModelInfo) -> dict[str, str]:
+    """family name -> kind (scenario / obstacle / switch) from the recorded switching scheme."""
+    p = model.params
+    sw = p.switching if isinstance(p, SetTheoreticParams) else None
+    return {f.name: f.kind for f in sw.families} if sw is not None else {}
 
 
 def _scenario_periods(rec: Recording, t_end: float) -> list[tuple[float, float, int]]:
@@ -221,17 +224,17 @@ def switching_path_figure(rec: Recording, name: str) -> Figure:
     used: dict[str, set[int]] = {}
     for f, k in zip(steps["family"], steps["k"], strict=True):
         used.setdefault(f, set()).add(int(k))
-    by_kind: dict[int, list[np.ndarray]] = {}
+    by_kind: dict[str, list[np.ndarray]] = {}
     for fam, sets in rec.sets.items():
         chosen = [s for s in sets if s.index in used.get(fam, ())]
-        by_kind.setdefault(kinds.get(fam, 0), []).extend(_ellipses(chosen, pidx))
+        by_kind.setdefault(kinds.get(fam, "scenario"), []).extend(_ellipses(chosen, pidx))
     fig, ax, p = _map_axes(rec, f"{name}: path under time-varying obstacles",
                            [b for v in by_kind.values() for b in v])
     _draw_world(ax, world)
-    for kc in sorted(by_kind, key=lambda k: (k == 1, k)):  # obstacle family drawn on top
+    for kc in sorted(by_kind, key=lambda k: (k == "obstacle", k)):  # obstacle family drawn on top
         col, ls, lw, alpha = _KIND_STYLE.get(kc, ("tab:gray", "-", 0.5, 0.6))
         ax.add_collection(LineCollection(
-            by_kind[kc], colors=col, linestyles=ls, lw=lw, alpha=alpha, zorder=2 + (kc == 1),
+            by_kind[kc], colors=col, linestyles=ls, lw=lw, alpha=alpha, zorder=2 + (kc == "obstacle"),
             label=f"{_KIND_NAME.get(kc, 'family')} sets used ({len(by_kind[kc])})"))
     sc_at = np.zeros(len(st), dtype=int)
     for a, b, s_ in _scenario_periods(rec, t_end + 1):
@@ -295,10 +298,10 @@ def switching_membership_figure(rec: Recording, name: str) -> Figure:
             seen.add(s_)
     # colour = family kind (as on the map), marker = the family within its kind
     markers = ("s", "D", "v", "P", "X")
-    n_kind: dict[int, int] = {}
-    for fam in sorted(set(steps["family"]), key=lambda f: (kinds.get(f, 0), f)):
+    n_kind: dict[str, int] = {}
+    for fam in sorted(set(steps["family"]), key=lambda f: (_KIND_RANK.get(kinds.get(f, "scenario"), 3), f)):
         s_ = steps[steps["family"] == fam]
-        kc = kinds.get(fam, 0)
+        kc = kinds.get(fam, "scenario")
         j = n_kind[kc] = n_kind.get(kc, -1) + 1
         ax.plot(s_["t"], s_["k"], markers[j % len(markers)], ms=3, ls="none",
                 color=_KIND_STYLE.get(kc, ("tab:gray",))[0],

@@ -22,6 +22,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from oatrace.analysis import _figstyle as fs
+from oatrace.trace import VpcParams
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
@@ -41,22 +42,23 @@ def _sampled(states: np.ndarray, inputs: np.ndarray, T: float, n: int = 12) -> n
     return np.vstack(pts)
 
 
-def _flag(model: ModelInfo, key: str) -> bool | None:
-    """A 0/1 controller flag of the recording (None when not recorded)."""
-    v = (model.extra or {}).get(key)
-    return None if v is None or np.size(v) == 0 else bool(np.ravel(v)[0])
+def _params(model: ModelInfo) -> VpcParams:
+    """The recorded VPC parameters (a VPC report of another family's run is an error)."""
+    if not isinstance(model.params, VpcParams):
+        raise ValueError(f"robot {model.robot}: no VPC parameters recorded")
+    return model.params
 
 
 def map_figure(rec: Recording, name: str) -> Figure:
     """Fig. 5a/c/e: path, predicted paths, obstacle and safety circle, landmark, goal."""
     robot, model = fs.first_robot(rec)
     st = rec.states(robot)
-    x = model.extra
+    x = _params(model)
     world = rec.world
     t_circ = np.linspace(0, 2 * np.pi, 200)
     discs = list(world.discs) if world is not None else []
-    lm = np.asarray(x["landmark"]).reshape(-1, 3)
-    g = np.asarray(x["goal.camera"]).ravel()
+    lm = np.asarray(x.landmark).reshape(-1, 3)
+    g = np.asarray(x.goal_camera).ravel()
     preds = rec.prediction_messages.get(robot, ())
     pick = sorted({0, min(20, len(preds) - 1), min(29, len(preds) - 1), len(preds) - 1}) \
         if preds else []
@@ -100,7 +102,7 @@ def features_figure(rec: Recording, name: str) -> Figure:
     """Fig. 5b/d/f: the image-plane feature trajectories (normalised coordinates)."""
     robot, model = fs.first_robot(rec)
     feat = rec.features(robot)
-    nv = len(np.asarray(model.extra["landmark"]).reshape(-1, 3))
+    nv = len(np.asarray(_params(model).landmark).reshape(-1, 3))
     fig, ax = fs.new_figure(figsize=(6.4, 4.8))
     for j in range(nv):
         X, Y = feat[f"X{j + 1}"].to_numpy(), feat[f"Y{j + 1}"].to_numpy()
@@ -122,7 +124,7 @@ def signals_figure(rec: Recording, name: str) -> Figure:
     """Feature error, terminal and clearance margins against 0, N_m, solve time."""
     robot, model = fs.first_robot(rec)
     steps = rec.steps(robot)
-    terminal = _flag(model, "controller.terminal")
+    terminal = _params(model).controller.terminal
     rows = [
         ("feature_error", "feature error", r"$\|S - S^*\|$ [-]"),
         ("terminal_margin", "terminal-constraint margin (8)",

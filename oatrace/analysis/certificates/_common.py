@@ -17,6 +17,7 @@ from scipy.linalg import solve_triangular
 
 from oatrace.analysis.certificates._verdict import DEFAULT_TOL, MAX_TOL, Certificate, Verdict
 from oatrace.core import FloatArray
+from oatrace.trace import LinearDynamics, SetTheoreticParams, SwitchingParams, VpcParams
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
@@ -213,6 +214,48 @@ def input_matrices(
     lo = df[lo_cols].to_numpy(dtype=np.float64) if all(c in df for c in lo_cols) else None
     hi = df[hi_cols].to_numpy(dtype=np.float64) if all(c in df for c in hi_cols) else None
     return t_ns, t, U, lo, hi, names
+
+
+# --------------------------------------------------------------------------- family params
+
+
+def first_model(rec: Recording) -> ModelInfo | None:
+    """The model of the first robot (by id), or None."""
+    models = getattr(rec, "models", {}) or {}
+    return models[min(models)] if models else None
+
+
+def robot_radius(rec: Recording, robot: str) -> float:
+    """The radius [m] of robot ``robot``: its model's, else the world's (0 when neither)."""
+    m = (getattr(rec, "models", {}) or {}).get(robot)
+    if m is not None and m.radius is not None:
+        return float(m.radius)
+    w = getattr(rec, "world", None)
+    return float(w.robot_radius) if w is not None else 0.0
+
+
+def linear_dynamics(model: ModelInfo | None) -> LinearDynamics | None:
+    """The recorded z+ = A z + B u + G_w w of a set-theoretic model, else None."""
+    p = model.params if model is not None else None
+    return p.dynamics if isinstance(p, SetTheoreticParams) else None
+
+
+def set_theoretic_params(rec: Recording) -> SetTheoreticParams | None:
+    """The first robot's `SetTheoreticParams`, or None (another family, or none recorded)."""
+    m = first_model(rec)
+    return m.params if m is not None and isinstance(m.params, SetTheoreticParams) else None
+
+
+def switching_params(rec: Recording) -> SwitchingParams | None:
+    """The recorded switching scheme (eps, d, D, graph, families), or None."""
+    p = set_theoretic_params(rec)
+    return p.switching if p is not None else None
+
+
+def vpc_params(rec: Recording) -> VpcParams | None:
+    """The first robot's `VpcParams`, or None."""
+    m = first_model(rec)
+    return m.params if m is not None and isinstance(m.params, VpcParams) else None
 
 
 def is_truncated(rec: Recording) -> bool:

@@ -1,9 +1,8 @@
 """Certificates of the switching scheme (seed 000 §4.3, Steps 1-15 of §5.3, Proposition 4).
 
 Recomputed from recorded numbers only (states, inputs, the scenario schedule, the sets and
-ModelInfo.extra: ``controller.eps``, ``controller.assumption2_d``, ``controller.graph``,
-``controller.family.<name>`` = [kind code 0 scenario / 1 obstacle / 2 switch, scenario, j],
-``controller.ring.<name>``); nothing is read from a logged verdict:
+the recorded `SwitchingParams`: eps, the Assumption-2 distance, the graph G and each family's
+kind, scenario i and obstacle j); nothing is read from a logged verdict:
 
 - `scenario_changes`: every recorded change i -> i' is an edge of the recorded graph G and
   Assumption 2 holds at it: the robot is outside every new obstacle inflated by d,
@@ -37,7 +36,7 @@ ModelInfo.extra: ``controller.eps``, ``controller.assumption2_d``, ``controller.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -52,6 +51,7 @@ from oatrace.analysis.certificates._common import (
     frame,
     input_matrices,
     lam_min,
+    linear_dynamics,
     mat,
     obstacles,
     period_index,
@@ -59,6 +59,7 @@ from oatrace.analysis.certificates._common import (
     scenario_schedule,
     set_name,
     state_matrix,
+    switching_params,
     terminal_bound,
     times,
     vec,
@@ -78,35 +79,13 @@ __all__ = [
     "uub_switching",
 ]
 
-_KIND = {0: "scenario", 1: "obstacle", 2: "switch"}
-
-
 # --------------------------------------------------------------------------- recorded data
 
 
-def _extra(rec: Recording) -> dict[str, Any]:
-    for r in sorted(getattr(rec, "models", {}) or {}):
-        return rec.models[r].extra or {}
-    return {}
-
-
-def _num(extra: dict[str, Any], key: str) -> float | None:
-    if key not in extra:
-        return None
-    v = vec(extra[key])
-    return float(v[0]) if v.size else None
-
-
 def _families(rec: Recording) -> dict[str, tuple[str, int, int]]:
-    """family -> (kind, scenario, j) from ``controller.family.<name>``."""
-    out = {}
-    for k, v in _extra(rec).items():
-        if k.startswith("controller.family."):
-            a = vec(v)
-            if a.size == 3:
-                out[k[len("controller.family."):]] = (_KIND.get(int(a[0]), "?"), int(a[1]),
-                                                      int(a[2]))
-    return out
+    """family -> (kind, scenario i, obstacle j) from the recorded `SwitchingParams`."""
+    sw = switching_params(rec)
+    return {f.name: (f.kind, f.scenario, f.obstacle) for f in sw.families} if sw else {}
 
 
 def _levels(rec: Recording, Z: np.ndarray) -> dict[str, np.ndarray]:
@@ -145,11 +124,11 @@ def scenario_changes(rec: Recording) -> Certificate:
     """Each scenario change is an admissible edge of G and happens >= d from the new obstacles."""
     name = "scenario_changes"
     tol = check_tol(rec)
-    extra = _extra(rec)
-    d = _num(extra, "controller.assumption2_d")
-    if d is None or "controller.graph" not in extra:
+    sw = switching_params(rec)
+    if sw is None:
         return inconclusive(name, "no Assumption-2 distance or scenario graph recorded")
-    graph = {(int(a), int(b)) for a, b in mat(extra["controller.graph"]).reshape(-1, 2)}
+    d = sw.assumption2_d
+    graph = {(e.source, e.target) for e in sw.graph}
     world = getattr(rec, "world", None)
     polys = obstacles(world)
     starts, scen = scenario_schedule(rec)
@@ -320,9 +299,10 @@ def _runs(xs: list[str]) -> list[str]:
 
 
 def _disp_matrix(model: ModelInfo | None) -> np.ndarray | None:
-    if model is None or model.A is None or model.B is None:
+    ld = linear_dynamics(model)
+    if model is None or ld is None:
         return None
-    A, B = mat(model.A), mat(model.B)
+    A, B = mat(ld.A), mat(ld.B)
     n = A.shape[0]
     pos = list(model.position_index)
     Bp = np.zeros((len(pos), n))
@@ -336,7 +316,8 @@ def displacement(rec: Recording) -> Certificate:
     eps^2 I - E W E^T >= 0 for each of their sets."""
     name = "displacement"
     tol = check_tol(rec)
-    eps = _num(_extra(rec), "controller.eps")
+    sw = switching_params(rec)
+    eps = sw.eps if sw is not None else None
     fams = _families(rec)
     if eps is None or not fams:
         return inconclusive(name, "no eps (controller.eps) or family kinds recorded")
@@ -590,13 +571,14 @@ def family_sets(rec: Recording) -> Certificate:
     if not sets or not fams:
         return inconclusive(name, "no sets or family kinds recorded")
     rows = []
-    extra = _extra(rec)
+    sw = switching_params(rec)
+    unnested_of = {f.name: set(f.unnested) for f in sw.families} if sw else {}
     n_declared = 0
     n_checked_declared = 0
     unnested: list[tuple[str, int, float]] = []  # declared-unnested sets that are not nested
     for f in sorted(sets):
         ss = sorted(sets[f], key=lambda s: int(s.index))
-        declared = {int(v) for v in vec(extra.get(f"controller.unnested.{f}", []))}
+        declared = unnested_of.get(f, set())
         n_declared += len(declared)
         if f not in fams:
             rows.append((f, -1, "family kind recorded", -math.inf))
@@ -633,7 +615,7 @@ def family_sets(rec: Recording) -> Certificate:
                 continue
             rows.append((f, int(b.index), f"T_{{k-1}} in T_k ({kind})", slack))
     # eps by (38)-(41) from the rings
-    eps_rec, d_rec = _num(extra, "controller.eps"), _num(extra, "controller.assumption2_d")
+    eps_rec, d_rec = (sw.eps, sw.assumption2_d) if sw is not None else (None, None)
     world = getattr(rec, "world", None)
     polys = {(p.scenario, p.name): p for p in obstacles(world)}
     model = next(iter((rec.models or {}).values()), None)

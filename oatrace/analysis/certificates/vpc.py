@@ -1,7 +1,7 @@
 """Certificates of the visual predictive controller (seed 001), recomputed from the recording.
 
 The kinematics, the pinhole projection and the distance to an arc are re-derived here in
-numpy from the recorded numbers (ModelInfo.extra: Delta_rp, f, camera height, landmark,
+numpy from the recorded numbers (`VpcParams`: Delta_rp, f, camera height, landmark,
 S*, obstacle points, horizons, delta_tc, delta_c, bounds per move; the logged states,
 applied inputs and logged plans). Nothing here imports the model, the controller or a solver.
 
@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -47,6 +47,7 @@ from oatrace.analysis.certificates._common import (
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
 from oatrace.core import FloatArray
+from oatrace.trace import VpcParams
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
@@ -114,30 +115,24 @@ class _Vpc:
 def _params(rec: Recording) -> _Vpc | None:
     for robot in robots(rec):
         m = (getattr(rec, "models", {}) or {}).get(robot)
-        if m is None or "landmark" not in m.extra:
+        p = m.params if m is not None else None
+        if m is None or not isinstance(p, VpcParams):
             continue
-        x = m.extra
-
-        def f(key: str, default: float = math.nan, x: dict[str, Any] = x) -> float:
-            v = x.get(key)
-            return float(np.asarray(v, float).ravel()[0]) if v is not None else default
-
+        c, chk = p.controller, p.check
         notes: list[str] = []
-        term_raw = f("controller.terminal")
-        terminal = bool(term_raw) if math.isfinite(term_raw) else None
-        relax_rec = f("controller.relax", RELAX_MAX)
+        relax_rec = float(c.relax)
         relax = relax_rec
         if not (math.isfinite(relax_rec) and RELAX_MIN <= relax_rec <= RELAX_MAX):
             relax = RELAX_MAX
             if not relax_rec > RELAX_MAX:  # above: vpc_online_feasibility is VIOLATED
                 notes.append(f"recorded controller.relax = {relax_rec:g} outside "
                              f"[{RELAX_MIN:g}, {RELAX_MAX:g}]: the paper's {RELAX_MAX:g}x used")
-        rho = f("check.stuck_progress", 0.01)
+        rho = float(chk.stuck_progress)
         if not (math.isfinite(rho) and rho >= STUCK_PROGRESS_MIN):
             notes.append(f"recorded check.stuck_progress = {rho:g} clamped to the minimum "
                          f"{STUCK_PROGRESS_MIN:g}")
             rho = STUCK_PROGRESS_MIN
-        win = f("check.stuck_window_s", 10.0)
+        win = float(chk.stuck_window_s)
         if not (math.isfinite(win) and win > 0):
             notes.append(f"recorded check.stuck_window_s = {win:g} invalid: 10 s used")
             win = 10.0
@@ -148,23 +143,23 @@ def _params(rec: Recording) -> _Vpc | None:
         return _Vpc(
             robot=robot,
             dt=float(m.dt),
-            delta_rp=f("camera.delta_rp"),
-            focal=f("camera.focal"),
-            height=f("camera.height"),
-            landmark=np.asarray(x["landmark"], float).reshape(-1, 3),
-            desired=np.asarray(x["goal.features"], float).ravel(),
-            obstacles=np.asarray(x.get("obstacle.points", np.zeros((0, 2))), float).reshape(-1, 2),
-            N_p=int(f("controller.N_p")),
-            N_c=int(f("controller.N_c")),
-            N_r=int(f("controller.N_r")),
-            terminal=terminal,
-            obstacle=bool(f("controller.obstacle", 1.0)),
-            delta_tc=f("controller.delta_tc"),
-            delta_c=f("controller.delta_c"),
+            delta_rp=float(p.camera.delta_rp),
+            focal=float(p.camera.focal),
+            height=float(p.camera.height),
+            landmark=np.asarray(p.landmark, float).reshape(-1, 3),
+            desired=np.asarray(p.goal_features, float).ravel(),
+            obstacles=np.asarray(p.obstacle_points, float).reshape(-1, 2),
+            N_p=int(c.N_p),
+            N_c=int(c.N_c),
+            N_r=int(c.N_r),
+            terminal=c.terminal,
+            obstacle=bool(c.obstacle),
+            delta_tc=float(c.delta_tc),
+            delta_c=float(c.delta_c),
             relax=relax,
             u_lower=np.asarray(m.u_lower, float),
             u_upper=np.asarray(m.u_upper, float),
-            converge_tol=min(f("check.converge_tol", 0.005), 0.05),
+            converge_tol=min(float(chk.converge_tol), 0.05),
             stuck_window_s=win,
             stuck_progress=rho,
             relax_recorded=relax_rec,

@@ -29,6 +29,7 @@ from oatrace.analysis.certificates._common import (
     make,
     obstacles,
     period_index,
+    robot_radius,
     robots,
     scenario_schedule,
     state_matrix,
@@ -155,7 +156,7 @@ def state_bounds(rec: Recording) -> Certificate:
         pos = _position_index(model, names)
         if world is not None and pos is not None:
             # The walls are obstacles too: the robot centre keeps robot_radius from them.
-            r = float(getattr(world, "robot_radius", 0.0) or 0.0)
+            r = robot_radius(rec, robot)
             lo, hi = vec(world.lower) + r, vec(world.upper) - r
             Pm = Z[:, list(pos)]
             if lo.size == len(pos):
@@ -192,7 +193,6 @@ def obstacle_clearance(rec: Recording) -> Certificate:
     polys = obstacles(world)
     if not polys:
         return inconclusive(name, "the world has no obstacles")
-    r = float(world.robot_radius)
     starts, scen = scenario_schedule(rec)
     frames: list[pd.DataFrame] = []
     for robot in robots(rec):
@@ -203,6 +203,7 @@ def obstacle_clearance(rec: Recording) -> Certificate:
         pos = _position_index((rec.models or {}).get(robot), names)
         if pos is None or len(pos) != 2:
             continue
+        r = robot_radius(rec, robot)
         P = Z[:, list(pos)]
         N = len(P)
         idx = period_index(starts, t_ns)
@@ -259,6 +260,7 @@ def obstacle_clearance(rec: Recording) -> Certificate:
         return inconclusive(name, "no obstacle belongs to a scenario in force during the run")
     n_s = int(np.sum(cs < -tol))
     n_g = int(np.sum(cg < -tol))
+    r = robot_radius(rec, str(row["robot"]))  # the worst robot's
     seg_only = n_g > 0 and n_s == 0
     return make(
         name, margin, tol, where,

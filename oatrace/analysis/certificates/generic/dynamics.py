@@ -25,6 +25,7 @@ from oatrace.analysis.certificates._common import (
     fmt_num,
     fmt_t,
     input_matrices,
+    linear_dynamics,
     make,
     mat,
     robots,
@@ -49,7 +50,8 @@ def disturbance_bound(rec: Recording) -> Certificate:
     notes: list[str] = []
     for robot in robots(rec):
         model = (getattr(rec, "models", {}) or {}).get(robot)
-        if model is None or model.A is None or model.B is None or model.G_w is None:
+        ld = linear_dynamics(model)
+        if model is None or ld is None or ld.G_w is None:
             notes.append(f"{robot}: no linear model (A, B, G_w) recorded")
             continue
         st = state_matrix(rec, robot)
@@ -59,13 +61,13 @@ def disturbance_bound(rec: Recording) -> Certificate:
             continue
         z_ns, z_t, Z, _names = st
         u_ns, _u_t, U, _lo, _hi, _unames = ins
-        A, B, G = mat(model.A), mat(model.B), mat(model.G_w)
+        A, B, G = mat(ld.A), mat(ld.B), mat(ld.G_w)
         n, m = Z.shape[1], U.shape[1]
         if A.shape != (n, n) or B.shape != (n, m) or G.shape[0] != n:
             notes.append(f"{robot}: model shapes A{A.shape} B{B.shape} G_w{G.shape} do not "
                          f"match {n} states / {m} inputs")
             continue
-        w_bound = float(model.w_bound)
+        w_bound = float(ld.w_bound)
         bounds[robot] = w_bound
         # pairs (i, i+1) of states dt apart, and the input at z(t_i)
         dt_ns = int(round(model.dt * 1e9)) if model.dt and model.dt > 0 else 0

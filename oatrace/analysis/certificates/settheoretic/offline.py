@@ -21,6 +21,7 @@ from oatrace.analysis.certificates._common import (
     fmt_lo,
     fmt_num,
     lam_min,
+    linear_dynamics,
     mat,
     model_for_dim,
     obstacles,
@@ -198,7 +199,8 @@ def _check_input_range(s: EllipsoidSet, ueq: FloatArray, W: FloatArray | None,
 def _check_obstacles(s: EllipsoidSet, hs: FloatArray | None, labels: list[str], n: int,
                      model: ModelInfo | None, world: World, polys: list[Polygon],
                      rows: _Rows, tol: float) -> None:
-    r = float(world.robot_radius)
+    r = float(model.radius) if model is not None and model.radius is not None \
+        else float(world.robot_radius)
     pos = list(model.position_index) if model is not None else [0, 1]
     scen_ok = not len(world.scenarios) or int(s.scenario) in {int(x) for x in world.scenarios}
     if not scen_ok:
@@ -259,19 +261,20 @@ def _tie_model(s: EllipsoidSet, kind: str, A: FloatArray, B: FloatArray, G: Floa
                c: FloatArray, ueq: FloatArray, model: ModelInfo | None, rows: _Rows,
                tol: float) -> None:
     """The certificate's A, B, G are the recorded model's; c is an equilibrium."""
-    if model is None or model.A is None or model.B is None:
+    ld = linear_dynamics(model)
+    if ld is None:
         rows.unverified.append(f"{set_name(s.family, int(s.index))}: {kind} not tied to a "
                                "linear model (none recorded)")
         return
-    rows.equal(s, f"{kind}: A == model A", A, mat(model.A), tol)
-    rows.equal(s, f"{kind}: B == model B", B, mat(model.B), tol)
-    Gw = mat(model.G_w) if model.G_w is not None else np.zeros((A.shape[0], 0))
+    Am, Bm = mat(ld.A), mat(ld.B)
+    rows.equal(s, f"{kind}: A == model A", A, Am, tol)
+    rows.equal(s, f"{kind}: B == model B", B, Bm, tol)
+    Gw = mat(ld.G_w) if ld.G_w is not None else np.zeros((A.shape[0], 0))
     if Gw.shape[0] == G.shape[0]:
-        rows.add(s, f"{kind}: G covers the model disturbance G_w ||w|| <= {model.w_bound:g}",
-                 _psd_cover(G, Gw, float(model.w_bound)), tol)
+        rows.add(s, f"{kind}: G covers the model disturbance G_w ||w|| <= {ld.w_bound:g}",
+                 _psd_cover(G, Gw, float(ld.w_bound)), tol)
     else:
         rows.add(s, f"{kind}: G shape matches G_w", -math.inf, tol)
-    Am, Bm = mat(model.A), mat(model.B)
     if Bm.shape[1] == ueq.size:
         res = Am @ c + Bm @ ueq - c
         rows.add(s, f"{kind}: A c + B u_eq == c (equilibrium)",

@@ -33,6 +33,7 @@ from oatrace.analysis.certificates._common import (
 )
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
+from oatrace.trace import SetTheoreticParams
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
@@ -73,8 +74,9 @@ def _recheck(rec: Recording) -> tuple[pd.DataFrame | None, list[str]]:
             notes.append(f"{robot}: {int((~ok).sum())} steps without a state or input at their "
                          "time (not checked)")
         model = (rec.models or {}).get(robot)
-        extra = model.extra if model is not None else {}
-        R = mat(extra["controller.R_u"]) if "controller.R_u" in extra else None
+        params = model.params if model is not None else None
+        cost = params.cost if isinstance(params, SetTheoreticParams) else None
+        R = mat(cost.R_u) if cost is not None else None
         N = len(steps)
         Zs, Us = Z[zp], U[up]
         fam = steps["family"].astype(str).to_numpy(dtype=object)

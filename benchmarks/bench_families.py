@@ -4,8 +4,9 @@ Run: python benchmarks/bench_families.py [--experiment franze2015-lti] [--worker
 (designs the experiment's families twice: ~40 s serial + the parallel run on 2 cores).
 
 Families of one stage of the Families Construction Procedure are independent (the two
-scenario sequences, then the four rings, then the four switching families), so a process
-pool of spawned workers (OPENBLAS_NUM_THREADS=1) designs them side by side; the ratio is
+scenario sequences, then the four rings, then the four switching families), so
+`oatrace.sim.parallel.ProcessExecutor` (spawned workers, one BLAS thread each) designs them
+side by side; the ratio is
 bounded by the slowest family of each stage. Online: the time of one `SwitchingController`
 step (Steps 1-15: membership in every family + the step of the candidate family) for states
 of the reference run, grouped by the kind of family in use.
@@ -25,9 +26,7 @@ import numpy as np  # noqa: E402
 
 
 def main() -> None:
-    from oatrace.controllers.settheoretic.switching import SwitchingController
-    from oatrace.sim import load_experiment
-    from oatrace.sim._switching import prepare, run
+    from oatrace.sim import ProcessExecutor, SerialExecutor, load_experiment, prepare, run
     from oatrace.trace import MemoryRecorder, ScenarioChange, State
 
     ap = argparse.ArgumentParser()
@@ -38,10 +37,10 @@ def main() -> None:
     cfg = load_experiment(args.experiment)
 
     t = time.perf_counter()
-    ser = prepare(cfg, workers=1)
+    ser = prepare(cfg, executor=SerialExecutor())
     t_ser = time.perf_counter() - t
     t = time.perf_counter()
-    par = prepare(cfg, workers=args.workers)
+    par = prepare(cfg, executor=ProcessExecutor(args.workers))
     t_par = time.perf_counter() - t
     F = ser.design
     same = all(
@@ -70,7 +69,7 @@ def main() -> None:
         for t_ns, scen in changes:
             if s.t_ns >= t_ns:
                 sc[n] = scen
-    ctrl = SwitchingController(F, ser.model, ser.ccfg)
+    ctrl = ser.family.controllers(ser, ("robot0",), fail_at_steps=frozenset())["robot0"]
     ctrl.reset(np.zeros(4))
     per: dict[str, list[float]] = {}
     choose: list[float] = []

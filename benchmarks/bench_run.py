@@ -16,7 +16,7 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from oatrace.record import McapRecorder  # noqa: E402
-from oatrace.sim import load_experiment, prepare, run_prepared  # noqa: E402
+from oatrace.sim import load_experiment, prepare, run  # noqa: E402
 from oatrace.trace import FanoutRecorder, RecorderBase  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,7 +39,7 @@ def _time(make_sink, prep, reps: int = 3) -> float:  # noqa: ANN001
         sink = make_sink()
         t0 = time.perf_counter()
         with sink:
-            summary = run_prepared(prep, sink)
+            summary = run(prep, sink)
         best = min(best, time.perf_counter() - t0)
     return best, summary
 

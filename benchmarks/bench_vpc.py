@@ -27,21 +27,21 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from oatrace.controllers.vpc import VpcConfig, VpcController  # noqa: E402
-from oatrace.sim import load_experiment, prepare  # noqa: E402
+from oatrace.sim import load_experiment  # noqa: E402
+from oatrace.sim._vpc import build_model_from  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def arm(name: str, solver: str, improve: bool | None, steps: int, sqp_max_iter: int) -> dict:
     cfg = load_experiment(name, search=ROOT / "experiments")
-    prep = prepare(cfg)
     params = dict(cfg.controller_params, solver=solver)
     if solver == "sqp":
         params["max_iter"] = sqp_max_iter
     if improve is not None:
         params["improve"] = improve
     ccfg = VpcConfig.from_dict(params)
-    model, w = prep.model, cfg.world
+    model, w = build_model_from(cfg.spec.model, cfg.spec.world), cfg.world
     desired = model.features_at_camera(w.goal_camera)
     ctrl = VpcController(model, ccfg, np.array([o.center for o in w.obstacles]), desired)
     z = np.array(w.start, float)

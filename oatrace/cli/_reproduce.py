@@ -24,7 +24,7 @@ from oatrace.analysis.compare import (
 )
 from oatrace.core import OatraceError
 from oatrace.record import McapRecorder, load
-from oatrace.sim import parse_experiment, prepare, prepare_from_recorded, run_prepared
+from oatrace.sim import parse_experiment, prepare, prepare_from_recorded, run
 
 Say = Callable[[str], None]
 Progress = Callable[[int, int, str], None]
@@ -51,7 +51,7 @@ def reproduce_recording(
         prep = prepare_from_recorded(cfg, rec.sets, rec.models)
     out.parent.mkdir(parents=True, exist_ok=True)
     with McapRecorder(str(out)) as sink:
-        run_prepared(prep, sink, seed=seed, progress=progress)
+        run(prep, sink, seed=seed, progress=progress)
     new = load(str(out))
     what = "offline design recomputed" if redesign else "online loop on the recorded design"
     say(f"reproduce {path} (seed {seed}, {what}) -> {out}")

@@ -25,8 +25,6 @@ import typer
 from rich.console import Console
 from typer.core import TyperArgument, TyperCommand, TyperGroup
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads: small BLAS on 2 cores
-
 EXIT_CODES = (
     "Exit codes: 0 everything asked for succeeded and every certificate holds (or "
     "matches --expect); 1 the command ran but a certificate is violated or inconclusive "
@@ -172,6 +170,21 @@ def _needs(cmd: str) -> Iterator[None]:
         raise _fail(
             f"{cmd} needs the '{extra}' extra: pip install 'oatrace[{extra}]' (missing: {dist})"
         ) from None
+
+
+@contextmanager
+def _one_blas_thread() -> Iterator[None]:
+    """One BLAS thread while a command designs and runs controllers (their matrices are
+    small: threads only cost time on 2 cores), restored afterwards; limited at run time
+    with threadpoolctl (part of the 'control' extra those commands need), never by an
+    environment write."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        yield
+        return
+    with threadpool_limits(limits=1):
+        yield
 
 
 def _need_file(path: Path) -> None:
@@ -361,8 +374,9 @@ class _Stages:
 def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool, cmd: str = "run"):  # noqa: ANN001, ANN202
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with _needs(cmd):
-        from oatrace.sim import prepare, run_prepared
+    with _needs(cmd), _one_blas_thread():
+        from oatrace.sim import prepare
+        from oatrace.sim import run as run_loop
         from oatrace.trace import FanoutRecorder
 
         with Progress(
@@ -378,7 +392,7 @@ def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool, cmd: str = "run"):  
             prep = prepare(cfg, progress=stages)  # DesignError here: nothing written yet
             stages.finish()
             with FanoutRecorder(_sinks(out, rrd)) as rec:
-                summary = run_prepared(prep, rec, seed=seed, progress=stages)
+                summary = run_loop(prep, rec, seed=seed, progress=stages)
             stages.finish()
             return summary
 
@@ -669,10 +683,11 @@ def reproduce(
         raise _fail(f"no such file or directory: {path}")
     out = out or Path("runs") / f"{path.stem}-reproduced.mcap"
     try:
-        code = reproduce_recording(
-            path, out, redesign=redesign,
-            say=lambda line: console.print(line, highlight=False, markup=False),
-        )
+        with _one_blas_thread():
+            code = reproduce_recording(
+                path, out, redesign=redesign,
+                say=lambda line: console.print(line, highlight=False, markup=False),
+            )
     except OatraceError as e:
         raise _fail(str(e)) from None
     if code:

@@ -1,6 +1,7 @@
-"""numpy-only core: typed results, simulated time, errors."""
+"""numpy-only core: typed results, simulated time, errors, the Controller and Executor seams."""
 
 from oatrace.core._errors import ConfigError, DesignError, OatraceError, RecordingError
+from oatrace.core._protocols import Controller, Executor
 from oatrace.core._types import (
     NS_PER_S,
     FloatArray,
@@ -16,7 +17,9 @@ from oatrace.core._types import (
 __all__ = [
     "NS_PER_S",
     "ConfigError",
+    "Controller",
     "DesignError",
+    "Executor",
     "FloatArray",
     "Membership",
     "Mode",

@@ -15,7 +15,8 @@ class Model(Protocol):
     """A discrete-time robot model.
 
     ``step(z, u, w)`` returns the successor state (n,) after one sample time dt [s]
-    under input u (m,) and disturbance w.
+    under input u (m,) and disturbance w. ``position_index``: the indices of the robot's
+    position in z, 2 (planar) or 3 (spatial).
     """
 
     name: str
@@ -31,7 +32,7 @@ class Model(Protocol):
 class LinearModel:
     """z+ = A z + B u + G_w w; ||w||_2 <= w_bound; u_lower <= u <= u_upper; state_H z <= state_g.
 
-    A: (n, n), B: (n, m), G_w: (n, q). position_index: indices of the planar position in z.
+    A: (n, n), B: (n, m), G_w: (n, q). position_index: indices of the position in z (2 or 3).
     """
 
     name: str
@@ -68,31 +69,40 @@ class LinearModel:
 
 
 def double_integrator(
-    *, dt: float, a_max: float, v_max: float, w_bound: float
+    *, dt: float, a_max: float, v_max: float, w_bound: float, dim: int = 2
 ) -> LinearModel:
-    """Planar double integrator z = (x, y, vx, vy), u = (ax, ay), exact zero-order hold.
+    """Double integrator in the plane (dim 2: z = (x, y, vx, vy), u = (ax, ay)) or in space
+    (dim 3: z = (x, y, z, vx, vy, vz), u = (ax, ay, az)), exact zero-order hold.
 
-    A = [[I, dt I], [0, I]], B = [[dt^2/2 I], [dt I]], G_w = I_4 (w in m and m/s),
-    |ax|, |ay| <= a_max [m/s^2], |vx|, |vy| <= v_max [m/s] (speed box).
+    A = [[I, dt I], [0, I]], B = [[dt^2/2 I], [dt I]], G_w = I_{2 dim} (w in m and m/s),
+    |a_i| <= a_max [m/s^2], |v_i| <= v_max [m/s] (speed box); the position is z[:dim].
+
+    >>> double_integrator(dt=0.5, a_max=1.0, v_max=1.0, w_bound=0.0, dim=3).position_index
+    (0, 1, 2)
     """
     if dt <= 0 or a_max <= 0 or v_max <= 0 or w_bound < 0:
         raise ConfigError("double integrator needs dt, a_max, v_max > 0 and w_bound >= 0")
-    I2 = np.eye(2)
-    A = np.block([[I2, dt * I2], [np.zeros((2, 2)), I2]])
-    B = np.vstack([0.5 * dt**2 * I2, dt * I2])
-    H = np.array([[0, 0, 1, 0], [0, 0, -1, 0], [0, 0, 0, 1], [0, 0, 0, -1]], dtype=float)
+    if dim not in (2, 3):
+        raise ConfigError(f"double integrator dim must be 2 or 3, got {dim}")
+    axes = ("x", "y", "z")[:dim]
+    I = np.eye(dim)
+    A = np.block([[I, dt * I], [np.zeros((dim, dim)), I]])
+    B = np.vstack([0.5 * dt**2 * I, dt * I])
+    H = np.zeros((2 * dim, 2 * dim))
+    for j in range(dim):
+        H[2 * j, dim + j], H[2 * j + 1, dim + j] = 1.0, -1.0
     return LinearModel(
-        name="double_integrator",
-        state_names=("x", "y", "vx", "vy"),
-        input_names=("ax", "ay"),
+        name="double_integrator" if dim == 2 else "double_integrator_3d",
+        state_names=(*axes, *(f"v{a}" for a in axes)),
+        input_names=tuple(f"a{a}" for a in axes),
         dt=dt,
         A=A,
         B=B,
-        G_w=np.eye(4),
+        G_w=np.eye(2 * dim),
         w_bound=w_bound,
-        u_lower=-a_max * np.ones(2),
-        u_upper=a_max * np.ones(2),
+        u_lower=-a_max * np.ones(dim),
+        u_upper=a_max * np.ones(dim),
         state_H=H,
-        state_g=v_max * np.ones(4),
-        position_index=(0, 1),
+        state_g=v_max * np.ones(2 * dim),
+        position_index=tuple(range(dim)),
     )

@@ -1,4 +1,4 @@
-"""Closed-loop simulation, disturbances, experiment configs."""
+"""Closed-loop simulation: experiment configs, the controller families, the one loop."""
 
 from oatrace.sim.experiment import (
     ExperimentConfig,
@@ -7,23 +7,31 @@ from oatrace.sim.experiment import (
     load_experiment,
     parse_experiment,
 )
+from oatrace.sim.family import Family, Plant, Prepared, RobotStep, Schedule, StepOutput
 from oatrace.sim.loop import (
     ROBOT,
-    Prepared,
     RunSummary,
     ball_disturbance,
     prepare,
     prepare_from_recorded,
+    run,
     run_experiment,
     run_meta,
-    run_prepared,
 )
+from oatrace.sim.parallel import ProcessExecutor, SerialExecutor
 
 __all__ = [
     "ROBOT",
     "ExperimentConfig",
+    "Family",
+    "Plant",
     "Prepared",
+    "ProcessExecutor",
+    "RobotStep",
     "RunSummary",
+    "Schedule",
+    "SerialExecutor",
+    "StepOutput",
     "ball_disturbance",
     "describe",
     "list_experiments",
@@ -31,7 +39,7 @@ __all__ = [
     "parse_experiment",
     "prepare",
     "prepare_from_recorded",
+    "run",
     "run_experiment",
     "run_meta",
-    "run_prepared",
 ]

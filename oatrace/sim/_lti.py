@@ -1,52 +1,49 @@
-"""Sim plugin of the set-theoretic LTI controller (seed 000 section 4, one scenario).
-
-Turns the controller's typed results into trace messages for a Recorder.
+"""Family ``settheoretic-lti``: the set-theoretic MPC of seed 000 §4, one scenario, planar
+double integrator. Its hooks (`LtiFamily`) turn the controller's typed results into trace
+messages; the linear plant and the polygonal world are shared with the switching family.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from oatrace.core import Mode, to_ns
+from oatrace.core import Executor, FloatArray, Mode
 from oatrace.models import LinearModel, double_integrator
 from oatrace.sim.experiment import ExperimentConfig, LtiSpec, parse_lti
+from oatrace.sim.family import FixedScenario, Prepared, Progress, RobotStep, StepOutput
 from oatrace.sim.loop import (
-    ROBOT,
-    Prepared,
-    Progress,
-    RunSummary,
+    ball_disturbance,
     designed_sets,
-    disturbance,
-    end_messages,
     linear_model_info,
-    run_meta,
     set_message,
     step_messages,
 )
 from oatrace.trace import (
     EllipsoidSet,
     Event,
+    Message,
     ModelInfo,
     Obstacle,
-    Recorder,
     ScenarioChange,
     State,
     World,
 )
 
+if TYPE_CHECKING:
+    from oatrace.controllers.settheoretic import Design, SetTheoreticController
 
-def parse(raw: dict[str, Any], origin: str) -> LtiSpec:
-    return parse_lti(raw)
 
-
-def build_model(cfg: ExperimentConfig) -> LinearModel:
+def build_model(cfg: ExperimentConfig[Any]) -> LinearModel:
+    """The double integrator of ``[model]``."""
     m = cfg.model
     return double_integrator(dt=m.dt, a_max=m.a_max, v_max=m.v_max, w_bound=m.w_bound)
 
 
-def _world(cfg: ExperimentConfig) -> World:
+def _world(cfg: ExperimentConfig[Any]) -> World:
     w = cfg.world
     return World(
         lower=w.env_lo,
@@ -61,126 +58,161 @@ def _world(cfg: ExperimentConfig) -> World:
     )
 
 
-def prepare(cfg: ExperimentConfig, *, progress: Progress | None = None) -> Prepared:
-    """Build the model and run the controller's offline design (no output is written)."""
-    from oatrace.controllers.settheoretic import SetTheoreticConfig, design
-
-    model = build_model(cfg)
-    ccfg = SetTheoreticConfig.from_dict(cfg.controller_params)
-    w = cfg.world
-    scenario = w.scenarios[0]
-    obst = [o for o in w.obstacles if o.scenario == scenario]
-    dz = design(
-        model,
-        goal=w.goal,
-        start=w.start,
-        obstacles=[o.polytope for o in obst],
-        obstacle_names=[o.name for o in obst],
-        env_lo=w.env_lo,
-        env_hi=w.env_hi,
-        robot_radius=w.robot_radius,
-        cfg=ccfg,
-        scenario=scenario,
-        progress=progress,
-    )
-    return Prepared(cfg=cfg, model=model, ccfg=ccfg, design=dz, scenario=scenario)
+def disturbance(rng: np.random.Generator, model: LinearModel, kind: str) -> FloatArray:
+    """The next disturbance sample w of the configured kind (``uniform_ball`` or ``none``)."""
+    q = model.G_w.shape[1]
+    return ball_disturbance(rng, q, model.w_bound) if kind == "uniform_ball" else np.zeros(q)
 
 
-def from_recorded(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]],
-                  models: dict[str, ModelInfo]) -> Prepared:  # noqa: ARG001
-    """The recorded chain as a `Prepared` (``oatrace reproduce``); nothing is redesigned."""
-    from oatrace.controllers.settheoretic import Design, SetTheoreticConfig
+@dataclass(frozen=True)
+class LinearPlant:
+    """z+ = A z + B u + G_w w, w drawn each step as ``[sim] disturbance`` says."""
 
-    scenario = cfg.world.scenarios[0]
-    (family,) = sets  # one scenario, one family
-    ds = designed_sets(sets[family])
-    ir = tuple(s.index for s in ds if s.local_gain)
-    dz = Design(sets=ds, family=family, ir=ir, guide_path=np.zeros((0, 2)), n_segments=len(ir))
-    ccfg = SetTheoreticConfig.from_dict(cfg.controller_params)
-    return Prepared(cfg=cfg, model=build_model(cfg), ccfg=ccfg, design=dz, scenario=scenario)
+    model: LinearModel
+    z0: FloatArray
+    disturbance: str
+
+    @property
+    def dt(self) -> float:
+        return self.model.dt
+
+    def step(self, z: FloatArray, u: FloatArray, rng: np.random.Generator) -> FloatArray:
+        return self.model.step(z, u, disturbance(rng, self.model, self.disturbance))
 
 
-def run(
-    prep: Prepared,
-    recorder: Recorder,
-    *,
-    seed: int | None = None,
-    progress: Progress | None = None,
-    fail_at_steps: frozenset[int] = frozenset(),
-) -> RunSummary:
-    """Run the closed loop of a prepared experiment, writing every message to ``recorder``.
+def linear_plant(cfg: ExperimentConfig[Any]) -> LinearPlant:
+    """The double integrator of ``[model]`` started at ``world.start``."""
+    return LinearPlant(build_model(cfg), np.asarray(cfg.world.start, float), cfg.sim.disturbance)
 
-    The recorder is opened here and closed by the caller (use it as a context manager).
-    ``fail_at_steps`` forces solver failures at those steps (fault tests).
-    """
-    from oatrace.controllers.settheoretic import SetTheoreticController
 
-    cfg, model, ccfg, dz, scenario = prep.cfg, prep.model, prep.ccfg, prep.design, prep.scenario
-    seed = cfg.seed if seed is None else seed
-    w = cfg.world
-    recorder.open(run_meta(cfg, seed, dt=model.dt))
-    recorder.write(
-        linear_model_info(
-            model,
-            {
-                "controller.R_u": np.asarray(ccfg.R_u, float),
-                "controller.alpha": np.array([ccfg.alpha]),
-                "controller.beta": np.array([ccfg.beta]),
-            },
+def model_messages(cfg: ExperimentConfig[Any], extra: dict[str, FloatArray],
+                   robots: Sequence[str]) -> list[Message]:
+    """One linear ModelInfo per robot (controller data in ``extra``) and the World."""
+    info = linear_model_info(build_model(cfg), extra)
+    return [*(replace(info, robot=r) for r in robots), _world(cfg)]
+
+
+def linear_step_output(step: RobotStep[Any], model: LinearModel, scenario: int,
+                       arrived: bool, family: str) -> StepOutput:
+    """ControllerStep + Input (+ solver_failure) of one step; arrived: the terminal_set
+    event ``entered T^<family>_0``."""
+    msgs = step_messages(step.t_ns, step.result, step.robot, model.u_lower, model.u_upper,
+                         scenario)
+    ev = None
+    if arrived:
+        ev = Event(t_ns=step.t_ns, level="info", kind="terminal_set",
+                   text=f"entered {family}_0 at t={step.t:g} s")
+    return StepOutput(tuple(msgs), ev)
+
+
+@dataclass(frozen=True)
+class LtiFamily:
+    """Hooks of ``settheoretic-lti`` (design: the controllers' `Design`, one set sequence)."""
+
+    name: str = "settheoretic-lti"
+    per_step: tuple[str, ...] = ()
+
+    def parse(self, raw: dict[str, Any], origin: str) -> LtiSpec:
+        del origin
+        return parse_lti(raw)
+
+    def prepare(self, cfg: ExperimentConfig[LtiSpec], *, progress: Progress | None,
+                executor: Executor | None) -> Design:
+        """The OCSP sequence of the scenario in force at t = 0 (no executor: one chain)."""
+        from oatrace.controllers.settheoretic import SetTheoreticConfig, design
+
+        del executor
+        w = cfg.spec.world
+        scenario = w.scenarios[0]
+        obst = [o for o in w.obstacles if o.scenario == scenario]
+        return design(
+            build_model(cfg),
+            goal=w.goal,
+            start=w.start,
+            obstacles=[o.polytope for o in obst],
+            obstacle_names=[o.name for o in obst],
+            env_lo=w.env_lo,
+            env_hi=w.env_hi,
+            robot_radius=w.robot_radius,
+            cfg=SetTheoreticConfig.from_dict(cfg.spec.controller_params),
+            scenario=scenario,
+            progress=progress,
         )
-    )
-    recorder.write(_world(cfg))
-    for s in dz.sets:
-        recorder.write(set_message(s))
-    recorder.write(ScenarioChange(t_ns=0, scenario=scenario, previous=-1))
-    recorder.write(
-        Event(
-            t_ns=0,
-            level="info",
-            kind="design",
-            text=f"{len(dz.sets)} sets in {dz.n_segments} segments, IR = {list(dz.ir)}",
-        )
-    )
 
-    ctrl = SetTheoreticController(dz, model, ccfg, fail_at_steps=fail_at_steps)
-    ctrl.reset(w.start, seed=seed)
-    rng = np.random.default_rng(seed)
-    z = np.array(w.start, dtype=float)
-    n_steps = int(round(cfg.sim.duration_s / model.dt))
-    hold = int(round(cfg.sim.hold_s / model.dt))
-    reached: int | None = None
-    fallbacks = 0
-    i = 0
-    for i in range(n_steps):
-        t = i * model.dt
-        t_ns = to_ns(t)
-        recorder.write(State(t_ns=t_ns, robot=ROBOT, z=z.copy()))
-        res = ctrl.step(t, z, scenario)
-        mem = res.membership
-        for msg in step_messages(t_ns, res, model, scenario):
-            recorder.write(msg)
-        fallbacks += res.fallback
-        if reached is None and mem is not None and mem.k == 0 and res.mode is Mode.LOCAL_GAIN:
-            reached = i
-            recorder.write(
-                Event(
-                    t_ns=t_ns, level="info", kind="terminal_set", text=f"entered T_0 at t={t:g} s"
-                )
-            )
-        if progress is not None:
-            progress(i + 1, n_steps, "run")
-        wk = disturbance(rng, model, cfg.sim.disturbance)
-        z = model.step(z, res.u, wk)
-        if reached is not None and hold > 0 and i - reached >= hold:
-            break
-    t_end = (i + 1) * model.dt
-    for msg in end_messages(t_end, z, i + 1):
-        recorder.write(msg)
-    return RunSummary(
-        steps=i + 1,
-        final_t=t_end,
-        reached_terminal_at=None if reached is None else reached * model.dt,
-        fallbacks=fallbacks,
-        n_sets=len(dz.sets),
-        design_time_s=float(dz.timings.get("total_s", 0.0)),
-    )
+    def from_recorded(self, cfg: ExperimentConfig[LtiSpec],
+                      sets: Mapping[str, Sequence[EllipsoidSet]],
+                      models: Mapping[str, ModelInfo]) -> Design:
+        """The recorded chain (``oatrace reproduce``); nothing is redesigned."""
+        from oatrace.controllers.settheoretic import Design
+
+        del cfg, models
+        (family,) = sets  # one scenario, one family
+        ds = designed_sets(list(sets[family]))
+        ir = tuple(s.index for s in ds if s.local_gain)
+        return Design(sets=ds, family=family, ir=ir, guide_path=np.zeros((0, 2)),
+                      n_segments=len(ir))
+
+    def controllers(self, prep: Prepared[LtiSpec, Design, SetTheoreticController],
+                    robots: Sequence[str], *, fail_at_steps: frozenset[int]
+                    ) -> dict[str, SetTheoreticController]:
+        from oatrace.controllers.settheoretic import SetTheoreticConfig, SetTheoreticController
+
+        model = build_model(prep.cfg)
+        ccfg = SetTheoreticConfig.from_dict(prep.cfg.spec.controller_params)
+        return {r: SetTheoreticController(prep.design, model, ccfg, fail_at_steps=fail_at_steps)
+                for r in robots}
+
+    def plant(self, prep: Prepared[LtiSpec, Design, SetTheoreticController],
+              robot: str) -> LinearPlant:
+        del robot
+        return linear_plant(prep.cfg)
+
+    def params(self, prep: Prepared[LtiSpec, Design, SetTheoreticController],
+               robots: Sequence[str]) -> list[Message]:
+        """ModelInfo (R_u, alpha, beta in ``extra``), World, the sets, the initial scenario
+        and the design event."""
+        from oatrace.controllers.settheoretic import SetTheoreticConfig
+
+        ccfg = SetTheoreticConfig.from_dict(prep.cfg.spec.controller_params)
+        dz = prep.design
+        extra = {
+            "controller.R_u": np.asarray(ccfg.R_u, float),
+            "controller.alpha": np.array([ccfg.alpha]),
+            "controller.beta": np.array([ccfg.beta]),
+        }
+        return [
+            *model_messages(prep.cfg, extra, robots),
+            *(set_message(s) for s in dz.sets),
+            ScenarioChange(t_ns=0, scenario=prep.cfg.spec.world.scenarios[0], previous=-1),
+            Event(t_ns=0, level="info", kind="design",
+                  text=f"{len(dz.sets)} sets in {dz.n_segments} segments, IR = {list(dz.ir)}"),
+        ]
+
+    def schedule(self, prep: Prepared[LtiSpec, Design, SetTheoreticController]
+                 ) -> FixedScenario:
+        return FixedScenario(prep.cfg.spec.world.scenarios[0])
+
+    def step_messages(self, prep: Prepared[LtiSpec, Design, SetTheoreticController],
+                      step: RobotStep[SetTheoreticController]) -> StepOutput:
+        """Arrived: the local gain of T_0 applies."""
+        res, mem = step.result, step.result.membership
+        arrived = mem is not None and mem.k == 0 and res.mode is Mode.LOCAL_GAIN
+        return linear_step_output(step, step.controller.model, step.scenario, arrived, "T")
+
+    def end_messages(self, prep: Prepared[LtiSpec, Design, SetTheoreticController],
+                     robot: str, t_ns: int, z: FloatArray) -> list[Message]:
+        del prep
+        return [State(t_ns=t_ns, robot=robot, z=z.copy())]
+
+    def end_note(self, prep: Prepared[LtiSpec, Design, SetTheoreticController],
+                 finals: Mapping[str, FloatArray]) -> str:
+        del prep, finals
+        return ""
+
+    def design_summary(self, prep: Prepared[LtiSpec, Design, SetTheoreticController]
+                       ) -> tuple[int, float]:
+        return len(prep.design.sets), float(prep.design.timings.get("total_s", 0.0))
+
+
+LTI = LtiFamily()
+"""The ``settheoretic-lti`` family."""

@@ -1,11 +1,12 @@
-"""Sim plugin ``settheoretic-switching``: the set-theoretic MPC under switching obstacle
+"""Family ``settheoretic-switching``: the set-theoretic MPC under switching obstacle
 scenarios (seed 000 §4.3 and the on-line Steps 1-15 of §5.3), planar double integrator.
 
 TOML tables beyond the LTI ones (`parse_lti`):
 
-* ``[families]``: ``ring_offset`` [m] (loop of the obstacle families), ``workers`` (process
-  pool size of the offline design; 1 = serial), ``guides = {"<i>" = [[x, y], ...]}`` (optional
-  guide polyline start -> goal of scenario i's sequence), and ``[families.scenario]``,
+* ``[families]``: ``ring_offset`` [m] (loop of the obstacle families), ``workers`` (the
+  default executor of the offline design: a process pool of that size; 1 = serial),
+  ``guides = {"<i>" = [[x, y], ...]}`` (optional guide polyline start -> goal of scenario
+  i's sequence), and ``[families.scenario]``,
   ``[families.obstacle]``, ``[families.switch]``: `SetTheoreticConfig` overrides per kind.
 * ``[switching]``: ``graph = [[i, i'], ...]`` the admissible switches (Definitions 6-7),
   ``schedule = [{t = 56.0, scenario = 2}, ...]`` the requested changes, and
@@ -26,13 +27,14 @@ whose one-step set was designed without T_{k-1} in T_k (nesting infeasible there
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from oatrace.core import ConfigError, Mode, OatraceError, to_ns
-from oatrace.sim._lti import _world, build_model
+from oatrace.core import ConfigError, Executor, FloatArray, Mode, OatraceError, to_ns
+from oatrace.sim._lti import build_model, linear_plant, linear_step_output, model_messages
 from oatrace.sim.experiment import (
     ExperimentConfig,
     ModelConfig,
@@ -40,27 +42,24 @@ from oatrace.sim.experiment import (
     check_keys,
     parse_lti,
 )
-from oatrace.sim.loop import (
-    ROBOT,
-    Prepared,
-    Progress,
-    RunSummary,
-    designed_sets,
-    disturbance,
-    end_messages,
-    linear_model_info,
-    run_meta,
-    set_message,
-    step_messages,
-)
+from oatrace.sim.family import Prepared, Progress, RobotStep, StepOutput
+from oatrace.sim.loop import designed_sets, set_message
+from oatrace.sim.loop import run as run  # re-exported: tests/analysis import it from here
+from oatrace.sim.parallel import executor_for
 from oatrace.trace import (
     EllipsoidSet,
     Event,
+    Message,
     ModelInfo,
-    Recorder,
     ScenarioChange,
     State,
 )
+
+if TYPE_CHECKING:
+    from oatrace.controllers.settheoretic import SetTheoreticConfig
+    from oatrace.controllers.settheoretic.families import Families
+    from oatrace.controllers.settheoretic.switching import SwitchingController
+    from oatrace.sim._lti import LinearPlant
 
 _KINDS = ("scenario", "obstacle", "switch")
 TABLES = ("families", "switching")
@@ -75,7 +74,7 @@ class Assumption2Error(OatraceError):
 
 @dataclass(frozen=True)
 class SwitchingSpec:
-    """What the switching plugin reads: the LTI tables plus ``[families]``, ``[switching]``."""
+    """What the switching family reads: the LTI tables plus ``[families]``, ``[switching]``."""
 
     model: ModelConfig
     world: WorldConfig
@@ -94,6 +93,8 @@ class SwitchingSpec:
     """Requested scenario changes (t [s], new scenario), increasing in t."""
     assumption2: str
     """"defer" or "refuse" a change that breaks Assumption 2."""
+    robots: tuple[str, ...] = ("robot0",)
+    """Robot ids; each starts at ``world.start`` with its own controller."""
 
 
 def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
@@ -174,7 +175,7 @@ def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
     )  # fmt: skip
 
 
-def _configs(cfg: ExperimentConfig) -> tuple[Any, dict[Any, Any]]:
+def _configs(cfg: ExperimentConfig[SwitchingSpec]) -> tuple[Any, dict[Any, Any]]:
     from oatrace.controllers.settheoretic import SetTheoreticConfig
     from oatrace.controllers.settheoretic.families import FamilyKind
 
@@ -186,7 +187,7 @@ def _configs(cfg: ExperimentConfig) -> tuple[Any, dict[Any, Any]]:
     return base, per
 
 
-def _scenarios(cfg: ExperimentConfig) -> list[Any]:
+def _scenarios(cfg: ExperimentConfig[SwitchingSpec]) -> list[Any]:
     from oatrace.controllers.settheoretic.families import ScenarioObstacles
 
     w = cfg.world
@@ -200,33 +201,15 @@ def _scenarios(cfg: ExperimentConfig) -> list[Any]:
     ]
 
 
-def prepare(
-    cfg: ExperimentConfig, *, progress: Progress | None = None, workers: int | None = None
-) -> Prepared:
-    """Build the model and every family (FCP, a progress bar); nothing is written."""
-    from oatrace.controllers.settheoretic.families import build_families
-
-    model = build_model(cfg)
-    base, per = _configs(cfg)
-    w = cfg.world
-    fams = build_families(
-        model, goal=w.goal, start=w.start, scenarios=_scenarios(cfg), graph=cfg.spec.graph,
-        env_lo=w.env_lo, env_hi=w.env_hi, robot_radius=w.robot_radius, cfg=per,
-        ring_offset=cfg.spec.ring_offset, workers=workers or cfg.spec.workers, progress=progress,
-        guides=cfg.spec.guides,
-    )  # fmt: skip
-    return Prepared(cfg=cfg, model=model, ccfg=base, design=fams, scenario=w.scenarios[0])
-
-
-def families_from_sets(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]],
-                       extra: dict[str, Any]) -> Prepared:
+def families_from_sets(cfg: ExperimentConfig[SwitchingSpec],
+                       sets: Mapping[str, Sequence[EllipsoidSet]],
+                       extra: dict[str, Any]) -> Prepared[SwitchingSpec, Families,
+                                                          SwitchingController]:
     """A `Prepared` rebuilt from recorded sets and ModelInfo.extra (reuse a committed design
     without recomputing it, e.g. for sweeps over switching times)."""
     from oatrace.controllers.settheoretic import Design
     from oatrace.controllers.settheoretic.families import Families, FamilyKind
 
-    model = build_model(cfg)
-    base, _ = _configs(cfg)
     kinds = {0: FamilyKind.SCENARIO, 1: FamilyKind.OBSTACLE, 2: FamilyKind.SWITCH}
     designs, kind, scen, obst, eq = {}, {}, {}, {}, {}
     names = sorted(k[len("controller.family."):] for k in extra if k.startswith(
@@ -235,7 +218,7 @@ def families_from_sets(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]
     names.sort(key=lambda f: (order[kinds[int(np.ravel(extra[f"controller.family.{f}"])[0])]], f))
     for f in names:
         code, i, j = (int(v) for v in np.ravel(extra[f"controller.family.{f}"]))
-        ds = designed_sets(sets[f])
+        ds = designed_sets(list(sets[f]))
         ir = tuple(s.index for s in ds if s.local_gain)
         un = tuple(int(v) for v in np.ravel(extra.get(f"controller.unnested.{f}", [])))
         designs[f] = Design(sets=ds, family=f, ir=ir, guide_path=np.zeros((0, 2)),
@@ -249,13 +232,7 @@ def families_from_sets(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]
         d=float(np.ravel(extra["controller.eps_d"])[0]),
         D=float(np.ravel(extra["controller.eps_D"])[0]),
     )  # fmt: skip
-    return Prepared(cfg=cfg, model=model, ccfg=base, design=fams, scenario=cfg.world.scenarios[0])
-
-
-def from_recorded(cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]],
-                  models: dict[str, ModelInfo]) -> Prepared:
-    """The recorded families as a `Prepared` (``oatrace reproduce``)."""
-    return families_from_sets(cfg, sets, models[ROBOT].extra)
+    return Prepared(cfg=cfg, design=fams, family=SWITCHING)
 
 
 def _a2_slack(p: np.ndarray, obstacles: list[Any], d: float) -> float:
@@ -268,21 +245,8 @@ def _a2_slack(p: np.ndarray, obstacles: list[Any], d: float) -> float:
     return worst
 
 
-def run(
-    prep: Prepared,
-    recorder: Recorder,
-    *,
-    seed: int | None = None,
-    progress: Progress | None = None,
-    fail_at_steps: frozenset[int] = frozenset(),
-) -> RunSummary:
-    """Run the closed loop (Steps 1-15) with the scenario schedule, writing every message."""
-    from oatrace.controllers.settheoretic.switching import SwitchingController
-
-    cfg, model, ccfg, fams = prep.cfg, prep.model, prep.ccfg, prep.design
-    seed = cfg.seed if seed is None else seed
-    w = cfg.world
-    spec = cfg.spec
+def model_extra(ccfg: SetTheoreticConfig, fams: Families) -> dict[str, FloatArray]:
+    """ModelInfo.extra of the switching family (see the module docstring)."""
     extra: dict[str, np.ndarray] = {
         "controller.R_u": np.asarray(ccfg.R_u, float),
         "controller.alpha": np.array([ccfg.alpha]),
@@ -300,89 +264,159 @@ def run(
         extra[f"controller.unnested.{f}"] = np.asarray(fams.designs[f].unnested, float)
         if f in fams.ring_d:
             extra[f"controller.ring.{f}"] = np.array([fams.ring_d[f], fams.ring_D[f]])
-    recorder.open(run_meta(cfg, seed, dt=model.dt))
-    recorder.write(linear_model_info(model, extra))
-    recorder.write(_world(cfg))
-    for dz in fams.designs.values():
-        for s in dz.sets:
-            recorder.write(set_message(s))
-    scenario = prep.scenario
-    recorder.write(ScenarioChange(t_ns=0, scenario=scenario, previous=-1))
-    sizes = ", ".join(f"{f} {len(d.sets)}" for f, d in fams.designs.items())
-    recorder.write(Event(
-        t_ns=0, level="info", kind="design",
-        text=f"{fams.n_sets} sets: {sizes}; eps = {fams.eps:.4g} m (d = {fams.d:.4g}, "
-             f"D = {fams.D:.4g}); (37) {'binding' if fams.eps_binding else 'inactive'}",
-    ))  # fmt: skip
+    return extra
 
-    ctrl = SwitchingController(fams, model, ccfg, fail_at_steps=fail_at_steps)
-    ctrl.reset(w.start, seed=seed)
-    rng = np.random.default_rng(seed)
-    z = np.array(w.start, dtype=float)
-    n_steps = int(round(cfg.sim.duration_s / model.dt))
-    hold = int(round(cfg.sim.hold_s / model.dt))
-    pending = list(spec.schedule)
-    deferred_logged: set[int] = set()
-    seq_names = {f for f in fams.designs if fams.kind[f].code == 0}
-    reached: int | None = None
-    fallbacks = 0
-    i = 0
-    for i in range(n_steps):
-        t = i * model.dt
+
+class SwitchingSchedule:
+    """The requested scenario changes of ``[switching] schedule``, under Assumption 2.
+
+    A change due at or before t is made when every robot is at least d (the design's
+    Assumption-2 distance) from the new scenario's obstacles; otherwise it is deferred
+    (one ``scenario_deferred`` warning per change) or, with ``assumption2 = "refuse"``,
+    the run stops with `Assumption2Error`.
+    """
+
+    def __init__(self, cfg: ExperimentConfig[SwitchingSpec], fams: Families) -> None:
+        self.cfg, self.fams = cfg, fams
+        self.position_index = list(build_model(cfg).position_index)
+        self.scenario = cfg.spec.world.scenarios[0]
+        self._pending = list(cfg.spec.schedule)
+        self._deferred_logged: set[int] = set()
+
+    @property
+    def pending(self) -> bool:
+        return bool(self._pending)
+
+    def advance(self, t: float, states: Mapping[str, FloatArray]) -> list[Message]:
+        w, d, spec = self.cfg.spec.world, self.fams.d, self.cfg.spec
         t_ns = to_ns(t)
-        while pending and pending[0][0] <= t + 1e-9:
-            t_req, new = pending[0]
+        out: list[Message] = []
+        scenario = self.scenario
+        while self._pending and self._pending[0][0] <= t + 1e-9:
+            t_req, new = self._pending[0]
             obs = [o for o in w.obstacles if o.scenario == new]
-            slack = _a2_slack(z[list(model.position_index)], obs, fams.d)
+            slack = min(_a2_slack(z[self.position_index], obs, d) for z in states.values())
             if slack >= 0:
-                recorder.write(ScenarioChange(t_ns=t_ns, scenario=new, previous=scenario))
-                recorder.write(Event(
+                out.append(ScenarioChange(t_ns=t_ns, scenario=new, previous=scenario))
+                out.append(Event(
                     t_ns=t_ns, level="info", kind="scenario_change",
                     text=f"O{scenario} -> O{new} (requested at t={t_req:g} s; robot "
-                         f"{slack + fams.d:.3g} m from the new obstacles >= d = {fams.d:.3g})",
+                         f"{slack + d:.3g} m from the new obstacles >= d = {d:.3g})",
                 ))  # fmt: skip
                 scenario = new
-                pending.pop(0)
+                self._pending.pop(0)
                 continue
             if spec.assumption2 == "refuse":
                 raise Assumption2Error(
                     f"scheduled change O{scenario} -> O{new} at t={t:g} s breaks Assumption 2: "
-                    f"the robot is {slack + fams.d:.3g} m from the new obstacles (< d = "
-                    f"{fams.d:.3g} m)"
+                    f"the robot is {slack + d:.3g} m from the new obstacles (< d = "
+                    f"{d:.3g} m)"
                 )
-            if len(pending) not in deferred_logged:
-                deferred_logged.add(len(pending))
-                recorder.write(Event(
+            if len(self._pending) not in self._deferred_logged:
+                self._deferred_logged.add(len(self._pending))
+                out.append(Event(
                     t_ns=t_ns, level="warning", kind="scenario_deferred",
                     text=f"O{scenario} -> O{new} requested at t={t_req:g} s deferred: robot "
-                         f"{slack + fams.d:.3g} m from the new obstacles (< d = {fams.d:.3g})",
+                         f"{slack + d:.3g} m from the new obstacles (< d = {d:.3g})",
                 ))  # fmt: skip
             break
-        recorder.write(State(t_ns=t_ns, robot=ROBOT, z=z.copy()))
-        res = ctrl.step(t, z, scenario)
+        self.scenario = scenario
+        return out
+
+
+SwitchingPrepared = Prepared["SwitchingSpec", "Families", "SwitchingController"]
+
+
+@dataclass(frozen=True)
+class SwitchingFamily:
+    """Hooks of ``settheoretic-switching`` (design: the controllers' `Families`)."""
+
+    name: str = "settheoretic-switching"
+    per_step: tuple[str, ...] = ()
+
+    def parse(self, raw: dict[str, Any], origin: str) -> SwitchingSpec:
+        return parse(raw, origin)
+
+    def prepare(self, cfg: ExperimentConfig[SwitchingSpec], *, progress: Progress | None,
+                executor: Executor | None) -> Families:
+        """Every family (FCP, a progress bar); executor: by default a process pool of
+        ``[families] workers`` (serial for 1)."""
+        from oatrace.controllers.settheoretic.families import build_families
+
+        _, per = _configs(cfg)
+        w = cfg.spec.world
+        return build_families(
+            build_model(cfg), goal=w.goal, start=w.start, scenarios=_scenarios(cfg),
+            graph=cfg.spec.graph, env_lo=w.env_lo, env_hi=w.env_hi,
+            robot_radius=w.robot_radius, cfg=per, ring_offset=cfg.spec.ring_offset,
+            executor=executor if executor is not None else executor_for(cfg.spec.workers),
+            progress=progress, guides=cfg.spec.guides,
+        )  # fmt: skip
+
+    def from_recorded(self, cfg: ExperimentConfig[SwitchingSpec],
+                      sets: Mapping[str, Sequence[EllipsoidSet]],
+                      models: Mapping[str, ModelInfo]) -> Families:
+        """The recorded families (``oatrace reproduce``), from the first robot's ModelInfo."""
+        return families_from_sets(cfg, sets, models[cfg.spec.robots[0]].extra).design
+
+    def controllers(self, prep: SwitchingPrepared, robots: Sequence[str], *,
+                    fail_at_steps: frozenset[int]) -> dict[str, SwitchingController]:
+        from oatrace.controllers.settheoretic.switching import SwitchingController
+
+        model = build_model(prep.cfg)
+        base, _ = _configs(prep.cfg)
+        return {r: SwitchingController(prep.design, model, base, fail_at_steps=fail_at_steps)
+                for r in robots}
+
+    def plant(self, prep: SwitchingPrepared, robot: str) -> LinearPlant:
+        del robot
+        return linear_plant(prep.cfg)
+
+    def params(self, prep: SwitchingPrepared, robots: Sequence[str]) -> list[Message]:
+        """ModelInfo (`model_extra`), World, every family's sets, the initial scenario and
+        the design event."""
+        fams = prep.design
+        base, _ = _configs(prep.cfg)
+        sizes = ", ".join(f"{f} {len(d.sets)}" for f, d in fams.designs.items())
+        return [
+            *model_messages(prep.cfg, model_extra(base, fams), robots),
+            *(set_message(s) for dz in fams.designs.values() for s in dz.sets),
+            ScenarioChange(t_ns=0, scenario=prep.cfg.spec.world.scenarios[0], previous=-1),
+            Event(
+                t_ns=0, level="info", kind="design",
+                text=f"{fams.n_sets} sets: {sizes}; eps = {fams.eps:.4g} m (d = {fams.d:.4g}, "
+                     f"D = {fams.D:.4g}); (37) {'binding' if fams.eps_binding else 'inactive'}",
+            ),
+        ]  # fmt: skip
+
+    def schedule(self, prep: SwitchingPrepared) -> SwitchingSchedule:
+        return SwitchingSchedule(prep.cfg, prep.design)
+
+    def step_messages(self, prep: SwitchingPrepared,
+                      step: RobotStep[SwitchingController]) -> StepOutput:
+        """Recorded scenario: the one whose families were used (``curr``). Arrived: the local
+        gain of T_0 of a scenario sequence, once no requested change is pending."""
+        fams, res = prep.design, step.result
         mem = res.membership
-        for msg in step_messages(t_ns, res, model, int(ctrl.curr)):
-            recorder.write(msg)
-        fallbacks += res.fallback
-        if (reached is None and mem is not None and mem.k == 0 and mem.family in seq_names
-                and res.mode is Mode.LOCAL_GAIN and not pending):
-            reached = i
-            recorder.write(Event(t_ns=t_ns, level="info", kind="terminal_set",
-                                 text=f"entered T^{mem.family}_0 at t={t:g} s"))
-        if progress is not None:
-            progress(i + 1, n_steps, "run")
-        wk = disturbance(rng, model, cfg.sim.disturbance)
-        z = model.step(z, res.u, wk)
-        if reached is not None and hold > 0 and i - reached >= hold:
-            break
-    t_end = (i + 1) * model.dt
-    for msg in end_messages(t_end, z, i + 1):
-        recorder.write(msg)
-    return RunSummary(
-        steps=i + 1,
-        final_t=t_end,
-        reached_terminal_at=None if reached is None else reached * model.dt,
-        fallbacks=fallbacks,
-        n_sets=fams.n_sets,
-        design_time_s=float(fams.timings.get("total_s", 0.0)),
-    )
+        ctrl = step.controller
+        arrived = (mem is not None and mem.k == 0 and fams.kind[mem.family].code == 0
+                   and res.mode is Mode.LOCAL_GAIN and not step.pending)
+        assert ctrl.curr is not None  # set by every step
+        return linear_step_output(step, ctrl.model, ctrl.curr, arrived,
+                                  f"T^{mem.family if mem else ''}")
+
+    def end_messages(self, prep: SwitchingPrepared, robot: str, t_ns: int,
+                     z: FloatArray) -> list[Message]:
+        del prep
+        return [State(t_ns=t_ns, robot=robot, z=z.copy())]
+
+    def end_note(self, prep: SwitchingPrepared, finals: Mapping[str, FloatArray]) -> str:
+        del prep, finals
+        return ""
+
+    def design_summary(self, prep: SwitchingPrepared) -> tuple[int, float]:
+        return prep.design.n_sets, float(prep.design.timings.get("total_s", 0.0))
+
+
+SWITCHING = SwitchingFamily()
+"""The ``settheoretic-switching`` family."""

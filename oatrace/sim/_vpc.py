@@ -1,4 +1,4 @@
-"""Sim plugin of the visual predictive controller (seed 001): parse, prepare, run.
+"""Family ``vpc``: the visual predictive controller of seed 001 (`VpcFamily`).
 
 Tables: ``[model]`` (pan-camera robot), ``[world]`` (landmark, start, goal camera pose, disc
 obstacles, display box), ``[controller]`` (`VpcConfig`), ``[check]`` (convergence bound and
@@ -8,12 +8,13 @@ hold after convergence; no disturbance).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-from typing import Any
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from oatrace.core import ConfigError, FloatArray, to_ns
+from oatrace.core import ConfigError, Executor, FloatArray
 from oatrace.models import PanCameraRobot, pan_camera_robot
 from oatrace.sim.experiment import (
     ExperimentConfig,
@@ -23,22 +24,27 @@ from oatrace.sim.experiment import (
     table,
     vec,
 )
-from oatrace.sim.loop import GRID_PER_STEP, ROBOT, Prepared, Progress, RunSummary, run_meta
+from oatrace.sim.family import FixedScenario, Prepared, Progress, RobotStep, StepOutput
+from oatrace.sim.loop import ROBOT
 from oatrace.trace import (
     ControllerStep,
     Disc,
+    EllipsoidSet,
     Event,
     Features,
     Input,
+    Message,
     ModelInfo,
     Prediction,
-    Recorder,
     State,
     World,
 )
 
+if TYPE_CHECKING:
+    from oatrace.controllers.vpc import VpcController
+
 TABLES = ("model", "world", "controller", "check")
-"""Top-level tables read by the VPC plugin (besides ``[experiment]`` and ``[sim]``)."""
+"""Top-level tables read by the VPC family (besides ``[experiment]`` and ``[sim]``)."""
 WORLD_KEYS = ("landmark", "start", "goal_camera", "obstacles", "env_lo", "env_hi")
 DISC_KEYS = ("name", "center", "radius")
 
@@ -106,10 +112,14 @@ class VpcCheckConfig:
 
 @dataclass(frozen=True)
 class VpcSpec:
+    """What the VPC family reads: ``[model]``, ``[world]``, ``[controller]``, ``[check]``."""
+
     model: VpcModelConfig
     world: VpcWorldConfig
     controller_params: dict[str, Any]
     check: VpcCheckConfig
+    robots: tuple[str, ...] = ("robot0",)
+    """Robot ids; each starts at ``world.start`` with its own controller."""
 
 
 def parse(raw: dict[str, Any], origin: str) -> VpcSpec:  # noqa: ARG001
@@ -186,21 +196,6 @@ def build_model_from(mc: VpcModelConfig, world: VpcWorldConfig) -> PanCameraRobo
     )
 
 
-def prepare(cfg: ExperimentConfig, *, progress: Progress | None = None) -> Prepared:  # noqa: ARG001
-    """No offline design: the model and the controller config."""
-    from oatrace.controllers.vpc import VpcConfig
-
-    model = build_model_from(cfg.model, cfg.world)
-    return Prepared(cfg=cfg, model=model, ccfg=VpcConfig.from_dict(cfg.controller_params),
-                    design=None, scenario=0)
-
-
-def from_recorded(cfg: ExperimentConfig, sets: dict[str, Any],  # noqa: ARG001
-                  models: dict[str, Any]) -> Prepared:  # noqa: ARG001
-    """No offline design to restore: the VPC solves its NLP online (``oatrace reproduce``)."""
-    return prepare(cfg)
-
-
 def model_info(model: PanCameraRobot, ccfg: Any, check: VpcCheckConfig,  # noqa: ANN401
                desired: FloatArray, goal: FloatArray, obstacles: FloatArray) -> ModelInfo:
     """The model as recorded; every parameter the checker re-derives from is in ``extra``."""
@@ -239,87 +234,154 @@ def model_info(model: PanCameraRobot, ccfg: Any, check: VpcCheckConfig,  # noqa:
     )
 
 
-def run(
-    prep: Prepared,
-    recorder: Recorder,
-    *,
-    seed: int | None = None,
-    progress: Progress | None = None,
-    fail_at_steps: frozenset[int] = frozenset(),
-) -> RunSummary:
-    """The closed loop: measure, solve, apply the first move over T_s, record everything."""
-    from oatrace.controllers.vpc import VpcController, rollout
-    from oatrace.controllers.vpc.plan import horizon_inputs
+def _model(cfg: ExperimentConfig[VpcSpec]) -> tuple[PanCameraRobot, FloatArray]:
+    """The robot of ``[model]`` and the desired features S* seen from ``goal_camera``."""
+    model = build_model_from(cfg.spec.model, cfg.spec.world)
+    return model, model.features_at_camera(np.asarray(cfg.spec.world.goal_camera, float))
 
-    cfg, model, ccfg = prep.cfg, prep.model, prep.ccfg
-    seed = cfg.seed if seed is None else seed
-    w, chk = cfg.world, cfg.spec.check
-    goal = np.asarray(w.goal_camera, float)
-    desired = model.features_at_camera(goal)
-    obstacles = np.array([o.center for o in w.obstacles], float).reshape(-1, 2)
-    recorder.open(run_meta(cfg, seed, dt=model.dt,
-                              per_step=(*GRID_PER_STEP, "features")))
-    recorder.write(model_info(model, ccfg, chk, desired, goal, obstacles))
-    recorder.write(World(
-        lower=w.env_lo, upper=w.env_hi, obstacles=(), scenarios=(0,), robot_radius=0.0,
-        start=w.start, goal=goal,
-        discs=tuple(Disc(scenario=0, name=o.name, center=o.center, radius=o.radius,
-                         safety_radius=ccfg.delta_c) for o in w.obstacles),
-    ))
-    ctrl = VpcController(model, ccfg, obstacles, desired, fail_at_steps=fail_at_steps)
-    ctrl.reset(w.start, seed=seed)
-    z = np.array(w.start, dtype=float)
-    n_steps = int(round(cfg.sim.duration_s / model.dt))
-    hold = int(round(cfg.sim.hold_s / model.dt))
-    reached: int | None = None
-    fallbacks = 0
-    i = 0
-    for i in range(n_steps):
-        t_ns = to_ns(i * model.dt)
-        recorder.write(State(t_ns=t_ns, robot=ROBOT, z=z.copy()))
-        res = ctrl.step(i * model.dt, z, 0)
+
+def _obstacle_points(cfg: ExperimentConfig[VpcSpec]) -> FloatArray:
+    """(N_o, 2) obstacle centres C_m [m]."""
+    return np.array([o.center for o in cfg.spec.world.obstacles], float).reshape(-1, 2)
+
+
+@dataclass(frozen=True)
+class CameraRobotPlant:
+    """The pan-camera robot, inputs held over T_s; no disturbance."""
+
+    model: PanCameraRobot
+    z0: FloatArray
+
+    @property
+    def dt(self) -> float:
+        return self.model.dt
+
+    def step(self, z: FloatArray, u: FloatArray, rng: np.random.Generator) -> FloatArray:
+        del rng
+        return self.model.step(z, u)
+
+
+VpcPrepared = Prepared[VpcSpec, None, "VpcController"]
+
+
+@dataclass(frozen=True)
+class VpcFamily:
+    """Hooks of ``vpc``: no offline design (the NLP is solved online), features per step."""
+
+    name: str = "vpc"
+    per_step: tuple[str, ...] = ("features",)
+
+    def parse(self, raw: dict[str, Any], origin: str) -> VpcSpec:
+        return parse(raw, origin)
+
+    def prepare(self, cfg: ExperimentConfig[VpcSpec], *, progress: Progress | None,
+                executor: Executor | None) -> None:
+        """Nothing to design offline."""
+        del cfg, progress, executor
+
+    def from_recorded(self, cfg: ExperimentConfig[VpcSpec],
+                      sets: Mapping[str, Sequence[EllipsoidSet]],
+                      models: Mapping[str, ModelInfo]) -> None:
+        """No offline design to restore (``oatrace reproduce``)."""
+        del cfg, sets, models
+
+    def controllers(self, prep: VpcPrepared, robots: Sequence[str], *,
+                    fail_at_steps: frozenset[int]) -> dict[str, VpcController]:
+        from oatrace.controllers.vpc import VpcConfig, VpcController
+
+        model, desired = _model(prep.cfg)
+        ccfg = VpcConfig.from_dict(prep.cfg.spec.controller_params)
+        return {r: VpcController(model, ccfg, _obstacle_points(prep.cfg), desired,
+                                 fail_at_steps=fail_at_steps) for r in robots}
+
+    def plant(self, prep: VpcPrepared, robot: str) -> CameraRobotPlant:
+        del robot
+        model, _ = _model(prep.cfg)
+        return CameraRobotPlant(model, np.asarray(prep.cfg.spec.world.start, float))
+
+    def params(self, prep: VpcPrepared, robots: Sequence[str]) -> list[Message]:
+        """ModelInfo (`model_info`) per robot and the World with its disc obstacles."""
+        from oatrace.controllers.vpc import VpcConfig
+
+        spec = prep.cfg.spec
+        w = spec.world
+        model, desired = _model(prep.cfg)
+        ccfg = VpcConfig.from_dict(spec.controller_params)
+        goal = np.asarray(w.goal_camera, float)
+        info = model_info(model, ccfg, spec.check, desired, goal, _obstacle_points(prep.cfg))
+        return [
+            *(replace(info, robot=r) for r in robots),
+            World(
+                lower=w.env_lo, upper=w.env_hi, obstacles=(), scenarios=(0,), robot_radius=0.0,
+                start=w.start, goal=goal,
+                discs=tuple(Disc(scenario=0, name=o.name, center=o.center, radius=o.radius,
+                                 safety_radius=ccfg.delta_c) for o in w.obstacles),
+            ),
+        ]
+
+    def schedule(self, prep: VpcPrepared) -> FixedScenario:
+        del prep
+        return FixedScenario(0)
+
+    def step_messages(self, prep: VpcPrepared, step: RobotStep[VpcController]) -> StepOutput:
+        """ControllerStep, Input, the predicted horizon, the image features (+ the solver
+        failure); arrived: feature error ||S - S*|| <= check.converge_tol."""
+        from oatrace.controllers.vpc import rollout
+        from oatrace.controllers.vpc.plan import horizon_inputs
+
+        ctrl, res, z, t_ns, r = step.controller, step.result, step.z, step.t_ns, step.robot
+        model, ccfg, desired = ctrl.model, ctrl.cfg, ctrl.desired
         U = res.decision["U"]
-        recorder.write(ControllerStep(
-            t_ns=t_ns, robot=ROBOT, mode=res.mode, family="", k=-1, target_family="",
-            target_k=-1, stats=res.stats, decision=res.decision, fallback=res.fallback,
-            scenario=0,
-        ))
-        recorder.write(Input(t_ns=t_ns, robot=ROBOT, u=res.u, lower=model.u_lower,
-                             upper=model.u_upper))
-        recorder.write(Prediction(t_ns=t_ns, robot=ROBOT, states=rollout(model, z, U, ccfg.N_p),
-                                  inputs=horizon_inputs(U, ccfg.N_p)))
         S, depth = model.features(z)
-        recorder.write(Features(t_ns=t_ns, robot=ROBOT, current=S, desired=desired, depth=depth,
-                                camera=model.camera(z),
-                                predicted=ctrl.predicted_features(z, U)))
+        msgs: list[Message] = [
+            ControllerStep(
+                t_ns=t_ns, robot=r, mode=res.mode, family="", k=-1, target_family="",
+                target_k=-1, stats=res.stats, decision=res.decision, fallback=res.fallback,
+                scenario=step.scenario,
+            ),
+            Input(t_ns=t_ns, robot=r, u=res.u, lower=model.u_lower, upper=model.u_upper),
+            Prediction(t_ns=t_ns, robot=r, states=rollout(model, z, U, ccfg.N_p),
+                       inputs=horizon_inputs(U, ccfg.N_p)),
+            Features(t_ns=t_ns, robot=r, current=S, desired=desired, depth=depth,
+                     camera=model.camera(z), predicted=ctrl.predicted_features(z, U)),
+        ]
         if res.fallback:
-            fallbacks += 1
-            recorder.write(Event(
+            msgs.append(Event(
                 t_ns=t_ns, level="error", kind="solver_failure",
                 text=f"{res.stats.solver} returned {res.stats.status.value}; following the "
-                     "previous plan" if i else f"{res.stats.solver} returned "
+                     "previous plan" if step.i else f"{res.stats.solver} returned "
                      f"{res.stats.status.value} at the first step; stop",
             ))
         err = float(np.linalg.norm(S - desired))
-        if reached is None and err <= chk.converge_tol:
-            reached = i
-            recorder.write(Event(t_ns=t_ns, level="info", kind="converged",
-                                 text=f"feature error {err:.3g} <= {chk.converge_tol:g} at "
-                                      f"t={i * model.dt:g} s"))
-        if progress is not None:
-            progress(i + 1, n_steps, "run")
-        z = model.step(z, res.u)
-        if reached is not None and i - reached >= hold:
-            break
-    t_end = (i + 1) * model.dt
-    recorder.write(State(t_ns=to_ns(t_end), robot=ROBOT, z=z.copy()))
-    S, depth = model.features(z)
-    recorder.write(Features(t_ns=to_ns(t_end), robot=ROBOT, current=S, desired=desired,
-                            depth=depth, camera=model.camera(z),
-                            predicted=np.zeros((0, S.size))))
-    recorder.write(Event(t_ns=to_ns(t_end), level="info", kind="end",
-                         text=f"end of run after {i + 1} steps; final feature error "
-                              f"{float(np.linalg.norm(S - desired)):.4g}"))
-    return RunSummary(steps=i + 1, final_t=t_end,
-                      reached_terminal_at=None if reached is None else reached * model.dt,
-                      fallbacks=fallbacks, n_sets=0, design_time_s=0.0)
+        tol = prep.cfg.spec.check.converge_tol
+        arrived = None
+        if err <= tol:
+            arrived = Event(t_ns=t_ns, level="info", kind="converged",
+                            text=f"feature error {err:.3g} <= {tol:g} at t={step.t:g} s")
+        return StepOutput(tuple(msgs), arrived)
+
+    def end_messages(self, prep: VpcPrepared, robot: str, t_ns: int,
+                     z: FloatArray) -> list[Message]:
+        model, desired = _model(prep.cfg)
+        S, depth = model.features(z)
+        return [
+            State(t_ns=t_ns, robot=robot, z=z.copy()),
+            Features(t_ns=t_ns, robot=robot, current=S, desired=desired, depth=depth,
+                     camera=model.camera(z), predicted=np.zeros((0, S.size))),
+        ]
+
+    def end_note(self, prep: VpcPrepared, finals: Mapping[str, FloatArray]) -> str:
+        """``; final feature error e`` (per robot when there are several)."""
+        model, desired = _model(prep.cfg)
+        err = {r: float(np.linalg.norm(model.features(z)[0] - desired)) for r, z in finals.items()}
+        if len(err) == 1:
+            return f"; final feature error {next(iter(err.values())):.4g}"
+        return "; final feature error " + ", ".join(f"{r} {e:.4g}" for r, e in err.items())
+
+    def design_summary(self, prep: VpcPrepared) -> tuple[int, float]:
+        del prep
+        return 0, 0.0
+
+
+VPC = VpcFamily()
+"""The ``vpc`` family."""

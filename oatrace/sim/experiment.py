@@ -4,38 +4,27 @@ Every field is checked on load; a bad config raises `ConfigError` with one line
 naming the file and the field, before anything runs or is written. Every table and every
 key is checked too: an unknown one (a typo) is refused with the closest known name, e.g.
 ``experiments/x.toml: [world]: unknown key 'robot_radus' (did you mean 'robot_radius'?)``
-(`check_keys`, `check_tables`, used by every plugin's ``parse``).
+(`check_keys`, `check_tables`, used by every family's ``parse``). The controller name picks
+the family (`oatrace.sim.registry.FAMILIES`) that parses its own tables.
 """
 
 from __future__ import annotations
 
 import difflib
 import hashlib
-import importlib
 import os
 import tomllib
 from collections.abc import Iterable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
 from oatrace.core import ConfigError, FloatArray
 from oatrace.sets import Polytope
 
-CONTROLLERS: dict[str, str] = {
-    "settheoretic-lti": "oatrace.sim._lti",
-    "vpc": "oatrace.sim._vpc",
-    "settheoretic-switching": "oatrace.sim._switching",
-}
-"""Controller name -> the sim plugin module that parses its tables, designs and runs it.
-
-A plugin module exposes ``parse(raw: dict, origin: str) -> spec`` (which calls
-`check_tables` with its top-level tables and `check_keys` on every table it reads),
-``prepare(cfg, progress) -> Prepared`` and ``run(prepared, recorder, *, seed, progress,
-fail_at_steps) -> RunSummary``. Imported lazily by name: nothing is registered by importing.
-"""
+SpecT = TypeVar("SpecT")
 
 
 @dataclass(frozen=True)
@@ -105,19 +94,21 @@ class SimConfig:
 
 @dataclass(frozen=True)
 class LtiSpec:
-    """What the set-theoretic LTI plugin reads from ``[model]``, ``[world]``, ``[controller]``."""
+    """What the set-theoretic LTI family reads from ``[model]``, ``[world]``, ``[controller]``."""
 
     model: ModelConfig
     world: WorldConfig
     controller_params: dict[str, Any]
+    robots: tuple[str, ...] = ("robot0",)
+    """Robot ids; each starts at ``world.start`` with its own controller."""
 
 
 @dataclass(frozen=True)
-class ExperimentConfig:
+class ExperimentConfig(Generic[SpecT]):
     """One experiment: what to run, on what, for how long; loaded from TOML.
 
-    ``spec`` is what the controller's sim plugin parsed from the ``[model]``,
-    ``[world]`` and ``[controller]`` tables (e.g. `LtiSpec`).
+    ``spec`` is what the controller's family parsed from its tables (``[model]``,
+    ``[world]``, ``[controller]``, ...; e.g. `LtiSpec`).
     """
 
     name: str
@@ -125,7 +116,7 @@ class ExperimentConfig:
     seed: int
     controller: str
     sim: SimConfig
-    spec: Any
+    spec: SpecT
     source: str = ""
     """The TOML text this config was loaded from (recorded as an attachment)."""
 
@@ -133,18 +124,21 @@ class ExperimentConfig:
     def config_hash(self) -> str:
         return hashlib.sha256(self.source.encode()).hexdigest()[:16]
 
-    # Shortcuts to the plugin's spec (every plugin so far has a model and a world).
+    # Shortcuts to the family's spec (every family so far has a model and a world).
     @property
     def model(self) -> Any:
-        return self.spec.model
+        spec: Any = self.spec
+        return spec.model
 
     @property
     def world(self) -> Any:
-        return self.spec.world
+        spec: Any = self.spec
+        return spec.world
 
     @property
     def controller_params(self) -> dict[str, Any]:
-        return self.spec.controller_params
+        spec: Any = self.spec
+        return spec.controller_params
 
 
 def vec(where: str, x: Any, n: int | None = None) -> FloatArray:
@@ -170,7 +164,7 @@ EXPERIMENT_KEYS = ("name", "description", "controller", "seed")
 LTI_TABLES = ("model", "world", "controller")
 """Top-level tables read by `parse_lti` (besides ``[experiment]`` and ``[sim]``)."""
 LTI_WORLD_KEYS = ("env_lo", "env_hi", "start", "goal", "robot_radius", "scenarios", "obstacles")
-"""Keys of ``[world]`` of the set-theoretic plugins."""
+"""Keys of ``[world]`` of the set-theoretic families."""
 OBSTACLE_KEYS = ("name", "scenario", "box", "H", "g")
 """Keys of one ``[[world.obstacles]]`` polygon."""
 
@@ -257,7 +251,7 @@ def obstacle(where: str, d: dict[str, Any]) -> ObstacleConfig:
     raise ConfigError(f"{where} needs box = [x_lo, x_hi, y_lo, y_hi] or H and g")
 
 
-def parse_experiment(text: str, *, origin: str = "<string>") -> ExperimentConfig:
+def parse_experiment(text: str, *, origin: str = "<string>") -> ExperimentConfig[Any]:
     """Parse and validate an experiment TOML text. Raises ConfigError (one line)."""
     try:
         raw = tomllib.loads(text)
@@ -272,7 +266,9 @@ def parse_experiment(text: str, *, origin: str = "<string>") -> ExperimentConfig
         raise ConfigError(f"{origin}: {e}") from None
 
 
-def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
+def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig[Any]:
+    from oatrace.sim.registry import FAMILIES
+
     exp = raw.get("experiment")
     if not isinstance(exp, dict) or "name" not in exp:
         near = difflib.get_close_matches("experiment", [str(k) for k in raw], n=1)
@@ -280,9 +276,9 @@ def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
         raise ConfigError(f"missing [experiment] table with a name{hint}")
     check_keys("[experiment]", exp, EXPERIMENT_KEYS)
     controller = exp.get("controller", "settheoretic-lti")
-    if controller not in CONTROLLERS:
+    if controller not in FAMILIES:
         raise ConfigError(
-            f"experiment.controller {controller!r} unknown; known: {tuple(CONTROLLERS)}"
+            f"experiment.controller {controller!r} unknown; known: {tuple(FAMILIES)}"
         )
     seed = exp.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
@@ -292,7 +288,7 @@ def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
     positive("sim.hold_s", sim.hold_s, allow_zero=True)
     if sim.disturbance not in ("uniform_ball", "none"):
         raise ConfigError(f"sim.disturbance must be uniform_ball or none, got {sim.disturbance!r}")
-    spec = plugin(controller).parse(raw, origin)
+    spec = FAMILIES[controller].parse(raw, origin)
     return ExperimentConfig(
         name=str(exp["name"]),
         description=str(exp.get("description", "")),
@@ -302,11 +298,6 @@ def _build(raw: dict[str, Any], text: str, origin: str) -> ExperimentConfig:
         spec=spec,
         source=text,
     )
-
-
-def plugin(controller: str) -> Any:
-    """The sim plugin module of a controller name (imported on first use)."""
-    return importlib.import_module(CONTROLLERS[controller])
 
 
 def parse_lti(raw: dict[str, Any], tables: Iterable[str] = ()) -> LtiSpec:
@@ -395,7 +386,7 @@ def experiments_dir(search: Path | None = None) -> Path:
     return Path(env) if env else Path("experiments")
 
 
-def load_experiment(name_or_path: str, *, search: Path | None = None) -> ExperimentConfig:
+def load_experiment(name_or_path: str, *, search: Path | None = None) -> ExperimentConfig[Any]:
     """Load ``<folder>/<name>.toml`` (or a path to a TOML file) and validate it.
 
     The folder is `search` if given, else ``$OATRACE_EXPERIMENTS`` if that environment

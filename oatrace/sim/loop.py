@@ -1,20 +1,23 @@
-"""The closed loop, generic part: dispatch to the controller's sim plugin, shared helpers.
+"""The one closed loop: every controller family, N robots, one `Recorder`.
 
-Controllers know nothing of recordings; the plugin (e.g. `oatrace.sim._lti`) turns their
-typed results into trace messages for a Recorder. Time is simulated (integer ns); randomness comes
+`run` drives a `Prepared` experiment through its `Family` hooks (`oatrace.sim.family`):
+per step i at t = i dt, for every robot: state, controller step, the family's messages,
+the plant's successor. Controllers know nothing of recordings; the family's hooks turn
+their typed results into trace messages. Time is simulated (integer ns); randomness comes
 from one seeded numpy Generator, so the same config and seed give the same data.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from oatrace.core import FloatArray, StepResult, to_ns
-from oatrace.sim.experiment import ExperimentConfig, plugin
+from oatrace.core import Executor, FloatArray, StepResult, to_ns
+from oatrace.sim.experiment import ExperimentConfig
+from oatrace.sim.family import Family, Prepared, Progress, RobotStep
 from oatrace.trace import (
     CertificateData,
     ControllerStep,
@@ -29,14 +32,16 @@ from oatrace.trace import (
 )
 
 ROBOT = "robot0"
-
-Progress = Callable[[int, int, str], None]
-"""progress(done, total, text): called during design and during the run."""
+"""The robot id of a single-robot experiment (the specs' default ``robots``)."""
 
 
 @dataclass(frozen=True)
 class RunSummary:
-    """What a run did, for the CLI's one-line report."""
+    """What a run did, for the CLI's one-line report.
+
+    reached_terminal_at [s]: when the last robot arrived (terminal set, converged), None
+    when one never did; fallbacks: over all robots.
+    """
 
     steps: int
     final_t: float
@@ -60,7 +65,7 @@ GRID_PER_STEP = ("state", "input", "step")
 
 
 def run_meta(
-    cfg: ExperimentConfig,
+    cfg: ExperimentConfig[Any],
     seed: int,
     *,
     dt: float,
@@ -90,36 +95,42 @@ def run_meta(
     )
 
 
-@dataclass(frozen=True)
-class Prepared:
-    """An experiment with its offline design done: reusable for many seeds (sweeps).
+def family(name: str) -> Family[Any, Any, Any]:
+    """The family of a controller name (`oatrace.sim.registry.FAMILIES`)."""
+    from oatrace.sim.registry import FAMILIES
 
-    model: the robot model; ccfg: the controller's config; design: its offline
-    artefact (e.g. the ellipsoid families); scenario: the scenario in force at t = 0.
+    return FAMILIES[name]
+
+
+def prepare(
+    cfg: ExperimentConfig[Any],
+    *,
+    progress: Progress | None = None,
+    executor: Executor | None = None,
+) -> Prepared[Any, Any, Any]:
+    """Run the controller's offline design (no output is written).
+
+    executor: runs the design's independent jobs (`oatrace.sim.parallel`); None: the
+    family's default (e.g. ``[families] workers`` of the switching family).
     """
-
-    cfg: ExperimentConfig
-    model: Any
-    ccfg: Any
-    design: Any
-    scenario: int
-
-
-def prepare(cfg: ExperimentConfig, *, progress: Progress | None = None) -> Prepared:
-    """Build the model and run the controller's offline design (no output is written)."""
-    return plugin(cfg.controller).prepare(cfg, progress=progress)
+    fam = family(cfg.controller)
+    return Prepared(cfg=cfg, design=fam.prepare(cfg, progress=progress, executor=executor),
+                    family=fam)
 
 
 def prepare_from_recorded(
-    cfg: ExperimentConfig, sets: dict[str, list[EllipsoidSet]], models: dict[str, ModelInfo]
-) -> Prepared:
+    cfg: ExperimentConfig[Any],
+    sets: Mapping[str, list[EllipsoidSet]],
+    models: Mapping[str, ModelInfo],
+) -> Prepared[Any, Any, Any]:
     """The `Prepared` of a recorded run: its offline design rebuilt from the recorded sets.
 
     No design is recomputed: ``oatrace reproduce`` re-runs the online loop against exactly
     the design stored in the recording, which gives the same data on any machine where the
     online arithmetic does (it is tiny: closed-form steps, or one NLP per step).
     """
-    return plugin(cfg.controller).from_recorded(cfg, sets, models)
+    fam = family(cfg.controller)
+    return Prepared(cfg=cfg, design=fam.from_recorded(cfg, sets, models), family=fam)
 
 
 def designed_sets(msgs: list[EllipsoidSet]) -> tuple[Any, ...]:
@@ -139,7 +150,7 @@ def designed_sets(msgs: list[EllipsoidSet]) -> tuple[Any, ...]:
 
 
 def run_experiment(
-    cfg: ExperimentConfig,
+    cfg: ExperimentConfig[Any],
     recorder: Recorder,
     *,
     seed: int | None = None,
@@ -147,7 +158,7 @@ def run_experiment(
     fail_at_steps: frozenset[int] = frozenset(),
 ) -> RunSummary:
     """Design the controller, run the closed loop and write every message to ``recorder``."""
-    return run_prepared(
+    return run(
         prepare(cfg, progress=progress),
         recorder,
         seed=seed,
@@ -156,8 +167,8 @@ def run_experiment(
     )
 
 
-def run_prepared(
-    prep: Prepared,
+def run(
+    prep: Prepared[Any, Any, Any],
     recorder: Recorder,
     *,
     seed: int | None = None,
@@ -166,15 +177,87 @@ def run_prepared(
 ) -> RunSummary:
     """Run the closed loop of a prepared experiment, writing every message to ``recorder``.
 
-    The recorder is opened here and closed by the caller (use it as a context manager).
-    ``fail_at_steps`` forces solver failures at those steps (fault tests).
+    Every robot of ``prep.cfg.spec.robots`` steps at t = i dt [s], i = 0 .. N - 1 with
+    N = round(duration_s / dt); the run stops earlier once every robot has arrived (the
+    family's ``arrived`` event) and hold_s [s] has passed since the last one did (hold_s 0:
+    run to duration_s). ``seed`` (default: the config's) seeds the controllers' ``reset``
+    and the one disturbance generator. The recorder is opened here and closed by the caller
+    (use it as a context manager). ``fail_at_steps`` forces solver failures at those steps
+    (fault tests).
     """
-    return plugin(prep.cfg.controller).run(
-        prep, recorder, seed=seed, progress=progress, fail_at_steps=fail_at_steps
+    cfg, fam = prep.cfg, prep.family
+    seed = cfg.seed if seed is None else seed
+    robots = tuple(cfg.spec.robots)
+    plants = {r: fam.plant(prep, r) for r in robots}
+    dt = plants[robots[0]].dt
+    recorder.open(run_meta(cfg, seed, dt=dt, robots=robots,
+                           per_step=(*GRID_PER_STEP, *fam.per_step)))
+    for msg in fam.params(prep, robots):
+        recorder.write(msg)
+    ctrls = fam.controllers(prep, robots, fail_at_steps=fail_at_steps)
+    z: dict[str, FloatArray] = {}
+    for r in robots:
+        ctrls[r].reset(plants[r].z0, seed=seed)
+        z[r] = np.array(plants[r].z0, dtype=float)
+    schedule = fam.schedule(prep)
+    rng = np.random.default_rng(seed)
+    n_steps = int(round(cfg.sim.duration_s / dt))
+    hold = int(round(cfg.sim.hold_s / dt))
+    reached: dict[str, int | None] = dict.fromkeys(robots)
+    fallbacks = 0
+    i = 0
+    for i in range(n_steps):
+        t = i * dt
+        t_ns = to_ns(t)
+        for msg in schedule.advance(t, z):
+            recorder.write(msg)
+        results: dict[str, StepResult] = {}
+        for r in robots:
+            recorder.write(State(t_ns=t_ns, robot=r, z=z[r].copy()))
+            res = ctrls[r].step(t, z[r], schedule.scenario)
+            out = fam.step_messages(prep, RobotStep(
+                robot=r, i=i, t=t, t_ns=t_ns, z=z[r], scenario=schedule.scenario,
+                pending=schedule.pending, result=res, controller=ctrls[r],
+            ))  # fmt: skip
+            for msg in out.messages:
+                recorder.write(msg)
+            fallbacks += res.fallback
+            if reached[r] is None and out.arrived is not None:
+                reached[r] = i
+                recorder.write(out.arrived)
+            results[r] = res
+        if progress is not None:
+            progress(i + 1, n_steps, "run")
+        for r in robots:
+            z[r] = plants[r].step(z[r], results[r].u, rng)
+        last = _all_arrived(reached)
+        if last is not None and hold > 0 and i - last >= hold:
+            break
+    t_end = (i + 1) * dt
+    for r in robots:
+        for msg in fam.end_messages(prep, r, to_ns(t_end), z[r]):
+            recorder.write(msg)
+    recorder.write(Event(t_ns=to_ns(t_end), level="info", kind="end",
+                         text=f"end of run after {i + 1} steps{fam.end_note(prep, z)}"))
+    last = _all_arrived(reached)
+    n_sets, design_time_s = fam.design_summary(prep)
+    return RunSummary(
+        steps=i + 1,
+        final_t=t_end,
+        reached_terminal_at=None if last is None else last * dt,
+        fallbacks=fallbacks,
+        n_sets=n_sets,
+        design_time_s=design_time_s,
     )
 
 
-# Message builders shared by the plugins (the loops differ; the messages do not).
+def _all_arrived(reached: Mapping[str, int | None]) -> int | None:
+    """The step at which the last robot arrived, None while one has not."""
+    steps = list(reached.values())
+    return None if any(s is None for s in steps) else max(s for s in steps if s is not None)
+
+
+# Message builders shared by the families (the hooks differ; the messages do not).
 
 
 def linear_model_info(model: Any, extra: dict[str, FloatArray]) -> ModelInfo:
@@ -201,17 +284,23 @@ def set_message(s: Any) -> EllipsoidSet:
     )  # fmt: skip
 
 
-def step_messages(t_ns: int, res: StepResult, model: Any, scenario: int) -> list[Message]:
-    """ControllerStep + Input of one step, and a solver_failure Event after a fallback."""
+def step_messages(
+    t_ns: int, res: StepResult, robot: str, u_lower: FloatArray, u_upper: FloatArray,
+    scenario: int,
+) -> list[Message]:
+    """ControllerStep + Input of one robot's step, and a solver_failure Event after a fallback.
+
+    u_lower, u_upper: the input box (m,) recorded with the input.
+    """
     mem = res.membership
     out: list[Message] = [
         ControllerStep(
-            t_ns=t_ns, robot=ROBOT, mode=res.mode, family=mem.family if mem else "",
+            t_ns=t_ns, robot=robot, mode=res.mode, family=mem.family if mem else "",
             k=mem.k if mem else -1, target_family=mem.target_family if mem else "",
             target_k=mem.target_k if mem else -1, stats=res.stats, decision=res.decision,
             fallback=res.fallback, scenario=scenario,
         ),
-        Input(t_ns=t_ns, robot=ROBOT, u=res.u, lower=model.u_lower, upper=model.u_upper),
+        Input(t_ns=t_ns, robot=robot, u=res.u, lower=u_lower, upper=u_upper),
     ]  # fmt: skip
     if res.fallback:
         out.append(Event(
@@ -219,17 +308,3 @@ def step_messages(t_ns: int, res: StepResult, model: Any, scenario: int) -> list
             text=f"{res.stats.solver} returned {res.stats.status.value}; fallback law applied",
         ))  # fmt: skip
     return out
-
-
-def disturbance(rng: np.random.Generator, model: Any, kind: str) -> FloatArray:
-    """The next disturbance sample w of the configured kind (``uniform_ball`` or ``none``)."""
-    q = model.G_w.shape[1]
-    return ball_disturbance(rng, q, model.w_bound) if kind == "uniform_ball" else np.zeros(q)
-
-
-def end_messages(t_end: float, z: FloatArray, steps: int) -> list[Message]:
-    """The successor state of the last step and the end-of-run event."""
-    return [
-        State(t_ns=to_ns(t_end), robot=ROBOT, z=z.copy()),
-        Event(t_ns=to_ns(t_end), level="info", kind="end", text=f"end of run after {steps} steps"),
-    ]

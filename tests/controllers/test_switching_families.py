@@ -16,8 +16,7 @@ SMALL = ROOT / "tests" / "data" / "switching_small.toml"
 @pytest.fixture(scope="module")
 def small_prep():
     pytest.importorskip("cvxpy")
-    from oatrace.sim import load_experiment
-    from oatrace.sim._switching import prepare
+    from oatrace.sim import load_experiment, prepare
 
     return prepare(load_experiment(str(SMALL)))
 
@@ -67,7 +66,7 @@ def test_switching_family_ends_inside_the_target_sequence(small_prep):
 def test_small_run_certifies(small_prep):
     from oatrace.analysis.certificates import SWITCHING_CERTIFICATES, Verdict
     from oatrace.record.reader import recording_from_messages
-    from oatrace.sim._switching import run
+    from oatrace.sim import run
     from oatrace.trace import MemoryRecorder
 
     mem = MemoryRecorder()
@@ -90,6 +89,7 @@ def test_parallel_stage_equals_serial():
     from oatrace.controllers.settheoretic import SetTheoreticConfig
     from oatrace.controllers.settheoretic.families import _run_stage
     from oatrace.models import double_integrator
+    from oatrace.sim.parallel import ProcessExecutor, SerialExecutor
 
     m = double_integrator(dt=0.5, a_max=0.5, v_max=0.4, w_bound=0.005)
     cfg = SetTheoreticConfig(lam=0.99, terminal_lam=0.95, saturation_tol=0.05, max_sets=200)
@@ -99,8 +99,8 @@ def test_parallel_stage_equals_serial():
                       robot_radius=0.2, cfg=cfg, family=f"f{i}")
         for i, s in enumerate((2.0, 2.5))
     }
-    ser = _run_stage(jobs, 1, None, [0], 2)
-    par = _run_stage(jobs, 2, None, [0], 2)
+    ser = _run_stage(jobs, SerialExecutor(), None, [0], 2)
+    par = _run_stage(jobs, ProcessExecutor(2), None, [0], 2)
     for f in jobs:
         assert len(ser[f].sets) == len(par[f].sets)
         for a, b in zip(ser[f].sets, par[f].sets, strict=True):

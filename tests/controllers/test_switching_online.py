@@ -12,15 +12,14 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def ctrl_rec():
-    from oatrace.controllers.settheoretic.switching import SwitchingController
     from oatrace.record.reader import load
     from oatrace.sim import load_experiment
-    from oatrace.sim._switching import families_from_sets
+    from oatrace.sim._switching import SWITCHING, families_from_sets
 
     rec = load(str(ROOT / "recordings" / "franze2015-lti.mcap"))
     cfg = load_experiment(str(ROOT / "experiments" / "franze2015-lti.toml"))
     prep = families_from_sets(cfg, rec.sets, rec.models["robot0"].extra)
-    return SwitchingController(prep.design, prep.model, prep.ccfg), rec
+    return SWITCHING.controllers(prep, ("robot0",), fail_at_steps=frozenset())["robot0"], rec
 
 
 def _z(rec, t):

@@ -90,15 +90,13 @@ def test_runs_are_deterministic():
 
 
 def test_forced_solver_failure_falls_back_to_the_previous_plan():
-    from oatrace.controllers.vpc import VpcController
     from oatrace.sim import prepare
 
     cfg = _cfg("vpc2020-omega2", duration=2.0)
     prep = prepare(cfg)
     w = cfg.world
-    model = prep.model
-    ctrl = VpcController(model, prep.ccfg, np.array([o.center for o in w.obstacles]),
-                         model.features_at_camera(w.goal_camera), fail_at_steps=frozenset({1}))
+    ctrl = prep.family.controllers(prep, ("robot0",), fail_at_steps=frozenset({1}))["robot0"]
+    model = ctrl.model
     z = np.array(w.start)
     r0 = ctrl.step(0.0, z, 0)
     z = model.step(z, r0.u)

@@ -1,4 +1,4 @@
-"""The switching plugin: config validation, Assumption 2 in the schedule, and a grid of
+"""The switching family: config validation, Assumption 2 in the schedule, and a grid of
 switching times on the committed design (recordings/franze2015-lti.mcap), every run certified."""
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def prep():
 
 def _run(prep, schedule, assumption2="defer"):
     from oatrace.record.reader import recording_from_messages
-    from oatrace.sim._switching import run
+    from oatrace.sim import run
     from oatrace.trace import MemoryRecorder
 
     spec = dataclasses.replace(prep.cfg.spec, schedule=tuple(schedule), assumption2=assumption2)

@@ -18,17 +18,16 @@ and V_r = {i' : (i, i') in E} the scenarios that can be switched to:
    roles of z(0)/z_f are read as "from the obstacle equilibrium to the target sequence",
    which is what the switch needs).
 
-Families of one stage are independent: `build_families(..., workers=k)` designs them in a
-process pool (spawned workers with OPENBLAS_NUM_THREADS=1); ``workers=1`` is the serial path.
+Families of one stage are independent: `build_families(..., executor=...)` hands them to an
+`oatrace.core.Executor` (e.g. `oatrace.sim.parallel.ProcessExecutor`), which may design them
+side by side; without one they are designed here, one after the other.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
@@ -37,7 +36,7 @@ import numpy as np
 
 from oatrace.controllers.settheoretic.config import SetTheoreticConfig
 from oatrace.controllers.settheoretic.design import Design, DesignedSet, design
-from oatrace.core import DesignError, FloatArray
+from oatrace.core import DesignError, Executor, FloatArray
 from oatrace.models import LinearModel
 from oatrace.sets import Polytope
 
@@ -338,35 +337,20 @@ def _job(kw: dict[str, Any]) -> Design:
     return design(**kw)
 
 
-def _run_stage(jobs: dict[str, dict[str, Any]], workers: int, progress: Progress | None,
-               done: list[int], total: int) -> dict[str, Design]:
+def _run_stage(jobs: dict[str, dict[str, Any]], executor: Executor | None,
+               progress: Progress | None, done: list[int], total: int) -> dict[str, Design]:
+    """Design every job (family name -> `design` keywords), in ``executor`` if given and there
+    are several jobs, else here; progress after each family, in the order of ``jobs``."""
     out: dict[str, Design] = {}
-    if workers <= 1 or len(jobs) <= 1:
-        for name, kw in jobs.items():
-            out[name] = design(**kw)
-            done[0] += 1
-            if progress is not None:
-                progress(done[0], total, f"{name}: {len(out[name].sets)} sets")
-        return out
-    import multiprocessing as mp
-
-    old = os.environ.get("OPENBLAS_NUM_THREADS")
-    os.environ["OPENBLAS_NUM_THREADS"] = "1"  # inherited by the spawned workers
-    try:
-        with ProcessPoolExecutor(
-            max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn")
-        ) as ex:
-            futs = {name: ex.submit(_job, kw) for name, kw in jobs.items()}
-            for name, f in futs.items():
-                out[name] = f.result()
-                done[0] += 1
-                if progress is not None:
-                    progress(done[0], total, f"{name}: {len(out[name].sets)} sets")
-    finally:
-        if old is None:
-            os.environ.pop("OPENBLAS_NUM_THREADS", None)
-        else:
-            os.environ["OPENBLAS_NUM_THREADS"] = old
+    if executor is None or executor.workers <= 1 or len(jobs) <= 1:
+        results = (design(**kw) for kw in jobs.values())
+    else:
+        results = executor.map(_job, list(jobs.values()))
+    for name, dz in zip(jobs, results, strict=True):
+        out[name] = dz
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], total, f"{name}: {len(dz.sets)} sets")
     return out
 
 
@@ -392,15 +376,17 @@ def build_families(
     robot_radius: float,
     cfg: dict[FamilyKind, SetTheoreticConfig],
     ring_offset: float,
-    workers: int = 1,
+    executor: Executor | None = None,
     progress: Progress | None = None,
     guides: dict[int, FloatArray] | None = None,
 ) -> Families:
     """Families Construction Procedure (seed 000 §4.3.3), steps 1-5 (see the module doc).
 
     cfg: the controller configuration of each family kind; ring_offset [m]: distance of the
-    obstacle families' loop from the obstacle (it must exceed robot_radius); guides: optional
-    guide polyline (N, 2), start -> goal, of a scenario's sequence (else the shortest path).
+    obstacle families' loop from the obstacle (it must exceed robot_radius); executor: runs
+    the independent families of each stage (None: one after the other, here); guides:
+    optional guide polyline (N, 2), start -> goal, of a scenario's sequence (else the
+    shortest path).
     Raises DesignError when a family cannot be built or eps <= 0.
     """
     t0 = time.perf_counter()
@@ -426,7 +412,7 @@ def build_families(
     # 1. the scenario sequences
     t = time.perf_counter()
     seq = _run_stage({scenario_name(s.scenario): scen_job(s.scenario, None) for s in scenarios},
-                     workers, progress, done, total)
+                     executor, progress, done, total)
     t1 = time.perf_counter() - t
     # 2. obstacle families around every obstacle of every target scenario
     t = time.perf_counter()
@@ -450,7 +436,7 @@ def build_families(
             jobs[fam] = dict(common, goal=z, start=z, obstacles=list(sc.polytopes),
                              obstacle_names=list(sc.names), cfg=cfg[FamilyKind.OBSTACLE],
                              family=fam, scenario=i2, path=loop, loop=True)
-    rings = _run_stage(jobs, workers, progress, done, total)
+    rings = _run_stage(jobs, executor, progress, done, total)
     t2 = time.perf_counter() - t
     # 3. epsilon by (38)-(41)
     ring_d, ring_D = {}, {}
@@ -471,7 +457,7 @@ def build_families(
     binding = bool(redo)
     if redo:
         seq.update(_run_stage({f: scen_job(int(f[len("scenario"):]), eps) for f in redo},
-                              workers, progress, done, total))
+                              executor, progress, done, total))
     else:
         done[0] += len(seq)
         if progress is not None:
@@ -493,7 +479,7 @@ def build_families(
             jobs[fam] = dict(common, goal=z, start=z_ob, obstacles=list(sc.polytopes),
                              obstacle_names=list(sc.names), cfg=cfg[FamilyKind.SWITCH],
                              family=fam, scenario=i2, eps=eps, terminal_outer=target.sets[k])
-    sws = _run_stage(jobs, workers, progress, done, total)
+    sws = _run_stage(jobs, executor, progress, done, total)
     t5 = time.perf_counter() - t
     designs: dict[str, Design] = {}
     kind: dict[str, FamilyKind] = {}
@@ -512,7 +498,8 @@ def build_families(
         eps=float(eps), d=float(d), D=float(D), ring_d=ring_d, ring_D=ring_D,
         eps_binding=binding,
         timings={"scenario_s": t1, "obstacle_s": t2, "rescenario_s": t4, "switch_s": t5,
-                 "total_s": time.perf_counter() - t0, "workers": float(workers)},
+                 "total_s": time.perf_counter() - t0,
+                 "workers": float(1 if executor is None else executor.workers)},
     )
 
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -95,7 +95,7 @@ def plain_decode(path: str) -> int:
     return n
 
 
-def best_of(fn, repeat: int):  # noqa: ANN001, ANN201
+def best_of(fn, repeat: int):
     best, out = float("inf"), None
     for _ in range(repeat):
         t0 = time.perf_counter()

@@ -10,20 +10,20 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import time  # noqa: E402
-import warnings  # noqa: E402
+import time
+import warnings
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from oatrace.controllers.settheoretic import (  # noqa: E402
+from oatrace.controllers.settheoretic import (
     Scene,
     SetTheoreticConfig,
-    cvx,  # noqa: E402
+    cvx,
     design,
     qp_fast,
 )
-from oatrace.models import double_integrator  # noqa: E402
-from oatrace.sets import Polytope  # noqa: E402
+from oatrace.models import double_integrator
+from oatrace.sets import Polytope
 
 
 def main() -> None:

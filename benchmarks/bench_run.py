@@ -15,31 +15,31 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from oatrace.record import McapRecorder  # noqa: E402
-from oatrace.sim import load_experiment, prepare, run_prepared  # noqa: E402
-from oatrace.trace import FanoutRecorder, RecorderBase  # noqa: E402
+from oatrace.record import McapRecorder
+from oatrace.sim import load_experiment, prepare, run
+from oatrace.trace import FanoutRecorder, RecorderBase
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 class NullRecorder(RecorderBase):
-    def open(self, meta) -> None:  # noqa: ANN001
+    def open(self, meta) -> None:
         pass
 
-    def write(self, msg) -> None:  # noqa: ANN001
+    def write(self, msg) -> None:
         pass
 
     def close(self) -> None:
         pass
 
 
-def _time(make_sink, prep, reps: int = 3) -> float:  # noqa: ANN001
+def _time(make_sink, prep, reps: int = 3) -> float:
     best = float("inf")
     for _ in range(reps):
         sink = make_sink()
         t0 = time.perf_counter()
         with sink:
-            summary = run_prepared(prep, sink)
+            summary = run(prep, sink)
         best = min(best, time.perf_counter() - t0)
     return best, summary
 

@@ -20,28 +20,28 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import time
+from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from oatrace.controllers.vpc import VpcConfig, VpcController  # noqa: E402
-from oatrace.sim import load_experiment, prepare  # noqa: E402
+from oatrace.controllers.vpc import VpcConfig, VpcController
+from oatrace.sim import load_experiment
+from oatrace.sim._vpc import build_model_from
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def arm(name: str, solver: str, improve: bool | None, steps: int, sqp_max_iter: int) -> dict:
     cfg = load_experiment(name, search=ROOT / "experiments")
-    prep = prepare(cfg)
     params = dict(cfg.controller_params, solver=solver)
     if solver == "sqp":
         params["max_iter"] = sqp_max_iter
     if improve is not None:
         params["improve"] = improve
     ccfg = VpcConfig.from_dict(params)
-    model, w = prep.model, cfg.world
+    model, w = build_model_from(cfg.spec.model, cfg.spec.world), cfg.world
     desired = model.features_at_camera(w.goal_camera)
     ctrl = VpcController(model, ccfg, np.array([o.center for o in w.obstacles]), desired)
     z = np.array(w.start, float)

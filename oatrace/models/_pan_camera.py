@@ -46,7 +46,7 @@ NUMPY_OPS = SimpleNamespace(
 """The operations the prediction formulas use; a solver adapter passes its symbolic ones."""
 
 
-def sinc(x: Any, ops: Any = NUMPY_OPS) -> Any:  # noqa: ANN401 - numpy or symbolic
+def sinc(x: Any, ops: Any = NUMPY_OPS) -> Any:
     """sin(x)/x with the removable singularity at 0 handled (finite derivatives everywhere).
 
     >>> float(sinc(0.0)), round(float(sinc(np.pi / 2)), 12)
@@ -57,7 +57,7 @@ def sinc(x: Any, ops: Any = NUMPY_OPS) -> Any:  # noqa: ANN401 - numpy or symbol
     return ops.where(small, 1.0 - x * x / 6.0, ops.sin(xs) / xs)
 
 
-def arc_step(z: Any, u: Any, T: float, ops: Any = NUMPY_OPS) -> list:  # noqa: ANN401
+def arc_step(z: Any, u: Any, T: float, ops: Any = NUMPY_OPS) -> list:
     """Exact successor of z = (x, y, theta_r, theta_p) under u = (v, omega_r, omega_p) over T [s].
 
     Returns [x+, y+, theta_r+, theta_p+] (a list, so symbolic entries work too):
@@ -71,7 +71,7 @@ def arc_step(z: Any, u: Any, T: float, ops: Any = NUMPY_OPS) -> list:  # noqa: A
     return [x + L * ops.cos(a), y + L * ops.sin(a), th + wr * T, tp + wp * T]
 
 
-def camera_pose(z: Any, delta_rp: float, ops: Any = NUMPY_OPS) -> list:  # noqa: ANN401
+def camera_pose(z: Any, delta_rp: float, ops: Any = NUMPY_OPS) -> list:
     """chi_c = (x_c, y_c, theta_c) of robot state z: O_c = O_r + Delta_rp (cos, sin)(theta_r)."""
     return [
         z[0] + delta_rp * ops.cos(z[2]),
@@ -81,7 +81,7 @@ def camera_pose(z: Any, delta_rp: float, ops: Any = NUMPY_OPS) -> list:  # noqa:
 
 
 def camera_coordinates(
-    cam: Any, points: FloatArray, height: float, ops: Any = NUMPY_OPS  # noqa: ANN401
+    cam: Any, points: FloatArray, height: float, ops: Any = NUMPY_OPS
 ) -> tuple[list, list, list]:
     """(x_j, y_j, z_j) of world points (N_v, 3) in the camera frame of pose cam, height h [m].
 
@@ -99,7 +99,7 @@ def camera_coordinates(
 
 
 def project_points(
-    cam: Any, points: FloatArray, focal: float, height: float, ops: Any = NUMPY_OPS  # noqa: ANN401
+    cam: Any, points: FloatArray, focal: float, height: float, ops: Any = NUMPY_OPS
 ) -> tuple[list, list]:
     """Features S = (X_1, Y_1, ..., X_Nv, Y_Nv) = f (x_j, y_j) / z_j and the depths z_j."""
     xs, ys, zs = camera_coordinates(cam, points, height, ops)
@@ -110,7 +110,7 @@ def project_points(
 
 
 def points_from_features(
-    S: Any, depth: Any, theta_p: Any, delta_rp: float, focal: float,  # noqa: ANN401
+    S: Any, depth: Any, theta_p: Any, delta_rp: float, focal: float,
     ops: Any = NUMPY_OPS,
 ) -> list[tuple]:
     """Landmark points in the current robot frame from measured features and known depths.
@@ -131,7 +131,7 @@ def points_from_features(
 
 
 def project_local(
-    z: Any, pts: list[tuple], delta_rp: float, focal: float, ops: Any = NUMPY_OPS  # noqa: ANN401
+    z: Any, pts: list[tuple], delta_rp: float, focal: float, ops: Any = NUMPY_OPS
 ) -> tuple[list, list]:
     """Features and depths of robot-frame points (from `points_from_features`) seen from z."""
     cam = camera_pose(z, delta_rp, ops)
@@ -148,7 +148,7 @@ def project_local(
 
 
 def predict_features(
-    S: Any, depth: Any, theta_p: Any, u: Any, T: float, delta_rp: float, focal: float,  # noqa: ANN401
+    S: Any, depth: Any, theta_p: Any, u: Any, T: float, delta_rp: float, focal: float,
     ops: Any = NUMPY_OPS,
 ) -> tuple[list, list, Any]:
     """One step of the prediction model (2): (S(t+T), depths(t+T), theta_p(t+T)).

@@ -40,7 +40,7 @@ class RecorderBase:
     def __enter__(self) -> RecorderBase:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:  # noqa: ANN001
+    def __exit__(self, exc_type, exc, tb) -> None:
         self.close()
 
     def close(self) -> None:  # pragma: no cover - overridden
@@ -89,7 +89,7 @@ class FanoutRecorder(RecorderBase):
         for s in self.sinks:
             try:
                 s.close()
-            except BaseException as e:  # noqa: BLE001 - close every sink, re-raise after
+            except BaseException as e:
                 errors.append(e)
         if errors:
             raise errors[0]

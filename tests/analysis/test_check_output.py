@@ -165,7 +165,7 @@ def test_render_table(good, bad):
 
 
 def test_failing_certificate_becomes_a_problem(base):
-    def broken(rec):  # noqa: ARG001
+    def broken(rec):
         raise RuntimeError("boom")
 
     res = check_recording(S.rec(base), certificates=(broken,))

@@ -8,9 +8,9 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from oatrace.analysis.diff import first_divergence  # noqa: E402
-from oatrace.analysis.diff_figure import DIVERGENCE_GID, diff_figure, write_diff_figure  # noqa: E402
-from oatrace.record.reader import load  # noqa: E402
+from oatrace.analysis.diff import first_divergence
+from oatrace.analysis.diff_figure import DIVERGENCE_GID, diff_figure, write_diff_figure
+from oatrace.record.reader import load
 
 ROOT = Path(__file__).resolve().parents[2]
 GOOD = ROOT / "recordings" / "lti-single.mcap"

@@ -16,13 +16,13 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from matplotlib.collections import Collection  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+from matplotlib.collections import Collection
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
-from oatrace.analysis import _figstyle as fs  # noqa: E402
-from oatrace.analysis.report import build_figures  # noqa: E402
-from oatrace.record import load  # noqa: E402
+from oatrace.analysis import _figstyle as fs
+from oatrace.analysis.report import build_figures
+from oatrace.record import load
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORDINGS = ("lti-single", "franze2015-lti", "vpc2020-omega1", "vpc2020-omega2",

@@ -36,12 +36,12 @@ def committed():
 
 @pytest.fixture(scope="module")
 def run_msgs(committed):
-    from oatrace.sim import load_experiment
-    from oatrace.sim._switching import families_from_sets, run
+    from oatrace.sim import load_experiment, run
+    from oatrace.sim._switching import families_from_sets
     from oatrace.trace import MemoryRecorder
 
     cfg = load_experiment(str(ROOT / "experiments" / "franze2015-lti.toml"))
-    prep = families_from_sets(cfg, committed.sets, committed.models["robot0"].extra)
+    prep = families_from_sets(cfg, committed.sets, committed.models["robot0"].params.switching)
     mem = MemoryRecorder()
     with mem:
         run(prep, mem)

@@ -146,7 +146,7 @@ def run_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, RunMeta, li
     return path, meta, msgs
 
 
-def test_file_opens_with_make_reader_and_has_zstd_chunks(run_file) -> None:  # noqa: ANN001
+def test_file_opens_with_make_reader_and_has_zstd_chunks(run_file) -> None:
     path, _meta, msgs = run_file
     with open(path, "rb") as f:
         reader = make_reader(f)
@@ -168,7 +168,7 @@ def test_file_opens_with_make_reader_and_has_zstd_chunks(run_file) -> None:  # n
         assert by_topic["/sets/s0"] == 4
 
 
-def test_times_are_simulated_and_sequences_per_channel(run_file) -> None:  # noqa: ANN001
+def test_times_are_simulated_and_sequences_per_channel(run_file) -> None:
     path, _meta, msgs = run_file
     states = [m for m in msgs if isinstance(m, State)]
     with open(path, "rb") as f:
@@ -179,7 +179,7 @@ def test_times_are_simulated_and_sequences_per_channel(run_file) -> None:  # noq
     assert decode("oatrace.State", got[5][2].data).t_ns == states[5].t_ns
 
 
-def test_metadata_and_config_attachment(run_file) -> None:  # noqa: ANN001
+def test_metadata_and_config_attachment(run_file) -> None:
     path, meta, _msgs = run_file
     with open(path, "rb") as f:
         reader = make_reader(f)
@@ -200,7 +200,7 @@ def test_metadata_and_config_attachment(run_file) -> None:  # noqa: ANN001
     assert atts["config.toml"].data.decode() == meta.config_toml
 
 
-def test_foxglove_channels(run_file) -> None:  # noqa: ANN001
+def test_foxglove_channels(run_file) -> None:
     from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
     from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
     from google.protobuf import descriptor_pb2
@@ -247,7 +247,7 @@ def test_foxglove_channels(run_file) -> None:  # noqa: ANN001
     assert 2 * math.atan2(q.z, q.w) == pytest.approx(yaw)
 
 
-def test_foxglove_false_writes_only_oatrace_topics(tmp_path) -> None:  # noqa: ANN001
+def test_foxglove_false_writes_only_oatrace_topics(tmp_path) -> None:
     meta, msgs = synthetic_run(50)
     path = str(tmp_path / "plain.mcap")
     write_run(path, meta, msgs, foxglove=False)
@@ -258,7 +258,7 @@ def test_foxglove_false_writes_only_oatrace_topics(tmp_path) -> None:  # noqa: A
     assert all(not c.topic.startswith(("/scene", "/log")) for c in summary.channels.values())
 
 
-def test_close_is_idempotent_and_exit_closes_on_exception(tmp_path) -> None:  # noqa: ANN001
+def test_close_is_idempotent_and_exit_closes_on_exception(tmp_path) -> None:
     meta, msgs = synthetic_run(30)
     path = str(tmp_path / "crash.mcap")
     with pytest.raises(RuntimeError, match="boom"):
@@ -275,7 +275,7 @@ def test_close_is_idempotent_and_exit_closes_on_exception(tmp_path) -> None:  # 
         rec.write(msgs[0])
 
 
-def test_write_before_open_and_close_without_open(tmp_path) -> None:  # noqa: ANN001
+def test_write_before_open_and_close_without_open(tmp_path) -> None:
     rec = McapRecorder(str(tmp_path / "never.mcap"))
     with pytest.raises(RuntimeError, match="before open"):
         rec.write(synthetic_run(1)[1][0])

@@ -76,7 +76,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, list[Message]]:
     return path, msgs
 
 
-def test_load_equals_recording_from_messages(run) -> None:  # noqa: ANN001
+def test_load_equals_recording_from_messages(run) -> None:
     path, msgs = run
     rec = load(path)
     assert rec.problems == ()
@@ -88,7 +88,7 @@ def test_load_equals_recording_from_messages(run) -> None:  # noqa: ANN001
     assert rec.config_toml is not None and "horizon = 10" in rec.config_toml
 
 
-def test_memory_recorder_gives_the_same_recording(run) -> None:  # noqa: ANN001
+def test_memory_recorder_gives_the_same_recording(run) -> None:
     path, msgs = run
     mem = MemoryRecorder()
     with mem:
@@ -97,7 +97,7 @@ def test_memory_recorder_gives_the_same_recording(run) -> None:  # noqa: ANN001
     assert_same_recording(load(path), recording_from_messages(mem.messages, {}, None))
 
 
-def test_state_and_input_columns(run) -> None:  # noqa: ANN001
+def test_state_and_input_columns(run) -> None:
     path, msgs = run
     rec = load(path)
     states = [m for m in msgs if isinstance(m, State)]
@@ -114,7 +114,7 @@ def test_state_and_input_columns(run) -> None:  # noqa: ANN001
     assert (di["ax_lo"] == -1.0).all() and (di["ay_hi"] == 1.0).all()
 
 
-def test_step_columns(run) -> None:  # noqa: ANN001
+def test_step_columns(run) -> None:
     path, msgs = run
     steps = [m for m in msgs if isinstance(m, ControllerStep)]
     df = load(path).steps()
@@ -134,7 +134,7 @@ def test_step_columns(run) -> None:  # noqa: ANN001
     np.testing.assert_array_equal(df["scenario"][998:1002], [0, 0, 1, 1])
 
 
-def test_events_scenarios_sets_models(run) -> None:  # noqa: ANN001
+def test_events_scenarios_sets_models(run) -> None:
     path, msgs = run
     rec = load(path)
     ev = rec.events()
@@ -157,7 +157,7 @@ def test_events_scenarios_sets_models(run) -> None:  # noqa: ANN001
         rec.states("nobody")
 
 
-def test_iter_messages_returns_typed_messages_in_order(run) -> None:  # noqa: ANN001
+def test_iter_messages_returns_typed_messages_in_order(run) -> None:
     path, msgs = run
     meta, config, problems, got = iter_messages(path)
     assert problems == []
@@ -188,7 +188,7 @@ def test_encode_roundtrip_sanity() -> None:
     assert all(encode(m).schema_version == SCHEMA_MAJOR == 2 for m in msgs)
 
 
-def test_generated_protobuf_module_matches_regeneration(tmp_path) -> None:  # noqa: ANN001
+def test_generated_protobuf_module_matches_regeneration(tmp_path) -> None:
     if importlib.util.find_spec("grpc_tools") is None:
         pytest.skip("grpcio-tools is not installed (pip install oatrace[dev])")
     schemas = REPO / "oatrace" / "trace" / "schemas"

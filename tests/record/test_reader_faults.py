@@ -64,7 +64,7 @@ def _write(tmp_path: Path, name: str, data: bytes) -> str:
     return str(p)
 
 
-def _kinds(rec) -> list[str]:  # noqa: ANN001
+def _kinds(rec) -> list[str]:
     return [p.kind for p in rec.problems]
 
 
@@ -74,7 +74,7 @@ def _flip(data: bytes, at: int) -> bytes:
     return bytes(b)
 
 
-def test_cut_at_half_reads_every_whole_chunk(run, tmp_path) -> None:  # noqa: ANN001
+def test_cut_at_half_reads_every_whole_chunk(run, tmp_path) -> None:
     path, msgs, lay = run
     cut = len(lay.data) // 2
     rec = load(_write(tmp_path, "cut.mcap", lay.data[:cut]))
@@ -93,7 +93,7 @@ def test_cut_at_half_reads_every_whole_chunk(run, tmp_path) -> None:  # noqa: AN
 
 
 def test_flipped_byte_in_chunk_data_names_the_chunk_and_reads_the_rest(
-    run, tmp_path  # noqa: ANN001
+    run, tmp_path
 ) -> None:
     path, msgs, lay = run
     i = len(lay.chunks) // 2
@@ -114,7 +114,7 @@ def test_flipped_byte_in_chunk_data_names_the_chunk_and_reads_the_rest(
     assert rec.truncated_at_s is None
 
 
-def test_flipped_byte_and_cut_together(run, tmp_path) -> None:  # noqa: ANN001
+def test_flipped_byte_and_cut_together(run, tmp_path) -> None:
     path, msgs, lay = run
     i = len(lay.chunks) // 3
     ci = lay.chunks[i]
@@ -130,7 +130,7 @@ def test_flipped_byte_and_cut_together(run, tmp_path) -> None:  # noqa: ANN001
     assert_same_recording(rec, recording_from_messages(kept, {}, None))
 
 
-def test_lost_first_chunk_in_a_cut_file_keeps_later_channels(run, tmp_path) -> None:  # noqa: ANN001
+def test_lost_first_chunk_in_a_cut_file_keeps_later_channels(run, tmp_path) -> None:
     # chunk #0 holds the channel records; without a summary the reader maps later
     # messages through the "oatrace.channel" metadata records written outside the chunks
     path, msgs, lay = run
@@ -148,7 +148,7 @@ def test_lost_first_chunk_in_a_cut_file_keeps_later_channels(run, tmp_path) -> N
 
 
 @pytest.mark.parametrize("field", ["length", "opcode"])
-def test_broken_chunk_header_with_summary(run, tmp_path, field) -> None:  # noqa: ANN001
+def test_broken_chunk_header_with_summary(run, tmp_path, field) -> None:
     path, msgs, lay = run
     i = len(lay.chunks) // 2
     ci = lay.chunks[i]
@@ -166,7 +166,7 @@ def test_broken_chunk_header_with_summary(run, tmp_path, field) -> None:  # noqa
     assert_same_recording(rec, want)
 
 
-def test_broken_chunk_length_without_summary_resyncs(run, tmp_path) -> None:  # noqa: ANN001
+def test_broken_chunk_length_without_summary_resyncs(run, tmp_path) -> None:
     path, msgs, lay = run
     i = len(lay.chunks) // 3
     ci = lay.chunks[i]
@@ -182,7 +182,7 @@ def test_broken_chunk_length_without_summary_resyncs(run, tmp_path) -> None:  # 
     assert_same_recording(rec, recording_from_messages(kept, {}, None))
 
 
-def test_cut_before_first_chunk(run, tmp_path) -> None:  # noqa: ANN001
+def test_cut_before_first_chunk(run, tmp_path) -> None:
     _path, _msgs, lay = run
     rec = load(_write(tmp_path, "early.mcap", lay.data[: lay.chunks[0].chunk_start_offset + 20]))
     assert rec.topics == {} and rec.truncated_at_s == 0.0
@@ -194,7 +194,7 @@ def test_cut_before_first_chunk(run, tmp_path) -> None:  # noqa: ANN001
         _kinds(tiny))
 
 
-def test_never_a_traceback_on_damage(run, tmp_path) -> None:  # noqa: ANN001
+def test_never_a_traceback_on_damage(run, tmp_path) -> None:
     _path, _msgs, lay = run
     rng = np.random.default_rng(0)
     size = len(lay.data)
@@ -217,7 +217,7 @@ def test_never_a_traceback_on_damage(run, tmp_path) -> None:  # noqa: ANN001
     "content, match",
     [(b"", "empty"), (b"hello, this is not mcap at all", "not an MCAP file"), (b"\x89MC", "not")],
 )
-def test_not_mcap_raises_one_line(tmp_path, content, match) -> None:  # noqa: ANN001
+def test_not_mcap_raises_one_line(tmp_path, content, match) -> None:
     path = _write(tmp_path, "bad.mcap", content)
     for reader in (load, iter_messages):
         with pytest.raises(RecordingError, match=match) as e:
@@ -225,7 +225,7 @@ def test_not_mcap_raises_one_line(tmp_path, content, match) -> None:  # noqa: AN
         assert "\n" not in str(e.value)
 
 
-def test_missing_file_raises_recording_error(tmp_path) -> None:  # noqa: ANN001
+def test_missing_file_raises_recording_error(tmp_path) -> None:
     with pytest.raises(RecordingError, match="no such file"):
         load(str(tmp_path / "nope.mcap"))
 
@@ -243,7 +243,7 @@ def _bare_file(path: str, schema: str, topic: str, payload: bytes,
         w.finish()
 
 
-def test_unknown_schema_major_version(tmp_path) -> None:  # noqa: ANN001
+def test_unknown_schema_major_version(tmp_path) -> None:
     p = str(tmp_path / "v3.mcap")
     _bare_file(p, "oatrace.State", "/robot/r0/state",
                pb.State(schema_version=3, t_ns=0, robot="r0", z=[1.0]).SerializeToString())
@@ -262,7 +262,7 @@ def test_unknown_schema_major_version(tmp_path) -> None:  # noqa: ANN001
         load(p)
 
 
-def test_unknown_oatrace_schema_is_reported_not_fatal(tmp_path) -> None:  # noqa: ANN001
+def test_unknown_oatrace_schema_is_reported_not_fatal(tmp_path) -> None:
     p = str(tmp_path / "newtype.mcap")
     _bare_file(p, "oatrace.FutureThing", "/future", b"\x08\x01")
     rec = load(p)
@@ -270,7 +270,7 @@ def test_unknown_oatrace_schema_is_reported_not_fatal(tmp_path) -> None:  # noqa
     assert rec.topics == {}
 
 
-def test_run_that_never_closed_is_readable(tmp_path) -> None:  # noqa: ANN001
+def test_run_that_never_closed_is_readable(tmp_path) -> None:
     # a crashed process: the recorder is never closed, the file has no summary/footer
     from oatrace.record import McapRecorder
 

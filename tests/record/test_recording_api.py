@@ -36,7 +36,7 @@ def lti(monkeypatch: pytest.MonkeyPatch) -> oatrace.Recording:
     return oatrace.load(LTI)
 
 
-def test_time_series_are_methods_and_static_things_attributes(vpc) -> None:  # noqa: ANN001
+def test_time_series_are_methods_and_static_things_attributes(vpc) -> None:
     for name in SERIES:
         for df in (getattr(vpc, name)(), getattr(vpc, name)("robot0")):
             assert isinstance(df, pd.DataFrame) and len(df), name
@@ -53,7 +53,7 @@ def test_time_series_are_methods_and_static_things_attributes(vpc) -> None:  # n
     assert "Time series are *methods*" in (oatrace.Recording.__doc__ or "")
 
 
-def test_plans_are_long_format_and_steps_scalar(vpc) -> None:  # noqa: ANN001
+def test_plans_are_long_format_and_steps_scalar(vpc) -> None:
     steps, plans = vpc.steps(), vpc.plans()
     n_c = int(np.asarray(vpc.models["robot0"].extra["controller.N_c"]).ravel()[0])
     assert n_c == 15
@@ -78,7 +78,7 @@ def test_plans_are_long_format_and_steps_scalar(vpc) -> None:  # noqa: ANN001
     assert steps["terminal_margin"].iloc[k] == typed[k].decision["terminal_margin"][0]
 
 
-def test_predictions_long_format(vpc) -> None:  # noqa: ANN001
+def test_predictions_long_format(vpc) -> None:
     pred = vpc.predictions()
     msgs = vpc.prediction_messages["robot0"]
     assert len(pred) == sum(len(m.states) for m in msgs)
@@ -121,7 +121,7 @@ def test_plans_of_varying_height_and_naming() -> None:
     assert plans["col"].iloc[3:].tolist() == [5.0, 6.0]
 
 
-def test_a_missing_series_is_one_recording_error_line(lti) -> None:  # noqa: ANN001
+def test_a_missing_series_is_one_recording_error_line(lti) -> None:
     with pytest.raises(oatrace.RecordingError) as e:
         lti.features()
     assert str(e.value) == (
@@ -146,7 +146,7 @@ def test_a_missing_series_is_one_recording_error_line(lti) -> None:  # noqa: ANN
         two.steps("a")
 
 
-def test_certificates_still_see_a_missing_series_as_absent(lti) -> None:  # noqa: ANN001
+def test_certificates_still_see_a_missing_series_as_absent(lti) -> None:
     from oatrace.analysis.certificates._common import frame
 
     assert frame(lti, "features", "robot0") is None

@@ -17,12 +17,12 @@ import pytest
 
 pytest.importorskip("cvxpy")
 
-from oatrace.analysis.certificates import Verdict  # noqa: E402
-from oatrace.analysis.check import check_recording  # noqa: E402
-from oatrace.analysis.compare import COUNT_RTOL  # noqa: E402
-from oatrace.record.reader import recording_from_messages  # noqa: E402
-from oatrace.sim import load_experiment, run_experiment  # noqa: E402
-from oatrace.trace import MemoryRecorder  # noqa: E402
+from oatrace.analysis.certificates import Verdict
+from oatrace.analysis.check import check_recording
+from oatrace.analysis.compare import COUNT_RTOL
+from oatrace.record.reader import recording_from_messages
+from oatrace.sim import load_experiment, run_experiment
+from oatrace.trace import MemoryRecorder
 
 ROOT = Path(__file__).resolve().parents[2]
 

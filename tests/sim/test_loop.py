@@ -91,7 +91,7 @@ def test_forced_solver_failure_is_logged_and_fallback_applied(small_cfg):
     from oatrace.analysis.check import check_recording
     from oatrace.record.reader import recording_from_messages
 
-    res = check_recording(recording_from_messages(rec.messages, {}, None))
+    res = check_recording(recording_from_messages(rec.messages, dict(rec.meta.extra), None))
     verdicts = {c.name: c.verdict for c in res.certificates}
     assert verdicts["solver_status"] is Verdict.VIOLATED
     # the fallback law kept every constraint: only the solver failure is flagged

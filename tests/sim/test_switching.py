@@ -1,4 +1,4 @@
-"""The switching plugin: config validation, Assumption 2 in the schedule, and a grid of
+"""The switching family: config validation, Assumption 2 in the schedule, and a grid of
 switching times on the committed design (recordings/franze2015-lti.mcap), every run certified."""
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ def prep():
     from oatrace.sim._switching import families_from_sets
 
     rec = load(str(REC))
-    return families_from_sets(load_experiment(str(TOML)), rec.sets, rec.models["robot0"].extra)
+    return families_from_sets(load_experiment(str(TOML)), rec.sets, rec.models["robot0"].params.switching)
 
 
 def _run(prep, schedule, assumption2="defer"):
     from oatrace.record.reader import recording_from_messages
-    from oatrace.sim._switching import run
+    from oatrace.sim import run
     from oatrace.trace import MemoryRecorder
 
     spec = dataclasses.replace(prep.cfg.spec, schedule=tuple(schedule), assumption2=assumption2)

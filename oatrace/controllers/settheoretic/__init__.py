@@ -16,7 +16,6 @@ from oatrace.controllers.settheoretic.design import (
     Scene,
     SetCertificate,
     design,
-    design_kw,
 )
 from oatrace.controllers.settheoretic.online import SetTheoreticController
 
@@ -29,5 +28,4 @@ __all__ = [
     "SetTheoreticConfig",
     "SetTheoreticController",
     "design",
-    "design_kw",
 ]

@@ -573,24 +573,3 @@ def _check_disp(
     lmin = lambda_min(displacement_lmi(W, E, eps))
     if lmin < -tol:
         raise DesignError(f"{what} violates the displacement bound eps={eps:g} ({lmin:.3g})")
-
-
-def design_kw(
-    model: LinearModel,
-    *,
-    cfg: SetTheoreticConfig,
-    progress: Progress | None = None,
-    goal: FloatArray,
-    start: FloatArray,
-    obstacles: Sequence[Polytope],
-    env_lo: FloatArray,
-    env_hi: FloatArray,
-    robot_radius: float,
-    obstacle_names: Sequence[str] | None = None,
-    scenario: int = 0,
-    **options: object,
-) -> Design:
-    """Transitional keyword form of :func:`design` for callers not yet passing a `Scene` and
-    `DesignOptions` (``options``: the `DesignOptions` fields). Remove once they do."""
-    scene = Scene(goal, start, obstacles, env_lo, env_hi, robot_radius, obstacle_names, scenario)
-    return design(model, scene, cfg, DesignOptions(**options), progress=progress)  # type: ignore[arg-type]

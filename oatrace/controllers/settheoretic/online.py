@@ -155,7 +155,7 @@ class SetTheoreticController:
                 if forced:
                     raise RuntimeError("forced solver failure (fail_at_steps)")
                 (u1, u2), obj, status, iters = qp_fast.solve(self._fast[k], z.tolist())
-            except Exception:  # noqa: BLE001 - a failed solve becomes the fallback law
+            except Exception:
                 return np.full(2, np.nan), SolverStats(
                     "settheoretic-fast", SolveStatus.ERROR, 0, time.perf_counter() - t0
                 )

@@ -114,7 +114,7 @@ class SwitchingController:
             c.fail_at_steps = frozenset()
 
 
-def c_mode_fallback():  # noqa: ANN201
+def c_mode_fallback():
     from oatrace.core import Mode
 
     return Mode.FALLBACK

@@ -44,7 +44,7 @@ class VpcController:
         self.fail_at_steps = fail_at_steps
         self.reset(np.zeros(4))
 
-    def reset(self, z0: FloatArray, *, seed: int | None = None) -> None:  # noqa: ARG002
+    def reset(self, z0: FloatArray, *, seed: int | None = None) -> None:
         self._prev: FloatArray | None = None
         self._lam: tuple[FloatArray, FloatArray] | None = None
         self._k = 0
@@ -54,7 +54,7 @@ class VpcController:
             return np.zeros((self.cfg.N_c, 3))
         return np.vstack([self._prev[1:], np.zeros((1, 3))])
 
-    def step(self, t: float, z: FloatArray, scenario: int) -> StepResult:  # noqa: ARG002
+    def step(self, t: float, z: FloatArray, scenario: int) -> StepResult:
         cfg, model = self.cfg, self.model
         z = np.asarray(z, float)
         S, depth = model.features(z)

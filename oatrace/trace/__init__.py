@@ -17,7 +17,7 @@ from oatrace.trace._codec import (
     schema_version,
     topic,
 )
-from oatrace.trace._legacy import extra_from_params, params_from_extra
+from oatrace.trace._legacy import params_from_extra
 from oatrace.trace._messages import (
     STATIC_MESSAGES,
     CertificateData,
@@ -98,7 +98,6 @@ __all__ = [
     "World",
     "decode",
     "encode",
-    "extra_from_params",
     "file_descriptor_set",
     "log_time_ns",
     "params_from_extra",

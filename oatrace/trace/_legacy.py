@@ -1,9 +1,8 @@
 """Schema major 1's ``ModelInfo.extra`` (flat string keys -> arrays) <-> the typed params.
 
-Two users: the reader, which decodes major-1 recordings into `SetTheoreticParams` /
-`VpcParams`, and the transition properties of `ModelInfo` (``extra``, ``A`` ...), which
-give consumers not yet migrated the old flat dict. `extra_from_params` inverts
-`params_from_extra` exactly on what major 1 wrote (scalars as (1,) arrays, codes as floats).
+The reader decodes major-1 recordings into `SetTheoreticParams` / `VpcParams` with
+`params_from_extra`; `extra_from_params` inverts it exactly on what major 1 wrote (scalars
+as (1,) arrays, codes as floats), which the tests use to prove the mapping loses nothing.
 
 Key -> field (``sw`` = ``SetTheoreticParams.switching``, ``fam[f]`` its `SetFamily` named f;
 ``ctl`` = ``VpcParams.controller``, ``chk`` = ``VpcParams.check``):

@@ -9,25 +9,16 @@ for exponents); times are simulated nanoseconds. The family parameters are in
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from oatrace.core import FloatArray, Mode, SolverStats
-from oatrace.trace._legacy import extra_from_params, params_from_extra
 from oatrace.trace._params import (
     IntArray,
-    LinearDynamics,
     Params,
-    SetTheoreticParams,
-    VpcParams,
 )
 
-_UNSET = object()
-"""Transition: a ModelInfo keyword (A, B, G_w, w_bound) not given."""
 
-
-@dataclass(frozen=True, slots=True, init=False)
+@dataclass(frozen=True, slots=True)
 class ModelInfo:
     """One robot's model as recorded: names, sample time dt [s], constraints, its radius
     and the parameters of its controller family.
@@ -36,11 +27,6 @@ class ModelInfo:
     radius [m]: the robot's required clearance to obstacles (None: not recorded, the
     world's ``robot_radius`` applies; the reader fills it in). params: the family's typed
     parameters (`SetTheoreticParams` with the linear dynamics, `VpcParams`, or None).
-
-    Transition (removed once consumers read ``params``): the keyword arguments ``A``,
-    ``B``, ``G_w``, ``w_bound`` (into ``SetTheoreticParams.dynamics``) and ``extra`` (a
-    major-1 flat dict, parsed by `oatrace.trace._legacy.params_from_extra`) are accepted,
-    and read back by the properties of the same names.
     """
 
     robot: str
@@ -55,87 +41,6 @@ class ModelInfo:
     position_index: tuple[int, ...]
     radius: float | None = None
     params: Params | None = None
-
-    def __init__(
-        self, robot: str, name: str, state_names: tuple[str, ...],
-        input_names: tuple[str, ...], dt: float, u_lower: FloatArray, u_upper: FloatArray,
-        state_H: FloatArray, state_g: FloatArray, position_index: tuple[int, ...],
-        radius: float | None = None, params: Params | None = None, *,
-        A: FloatArray | None | object = _UNSET, B: FloatArray | None | object = _UNSET,
-        G_w: FloatArray | None | object = _UNSET, w_bound: float | object = _UNSET,
-        extra: Mapping[str, FloatArray] | None = None,
-    ) -> None:  # fmt: skip
-        if any(v is not _UNSET for v in (A, B, G_w, w_bound)):
-            params = _with_dynamics(params, A, B, G_w, w_bound)
-        if extra is not None:
-            params = params_from_extra(extra, _dynamics(params))
-        put = object.__setattr__
-        for k, v in (
-            ("robot", robot), ("name", name), ("state_names", tuple(state_names)),
-            ("input_names", tuple(input_names)), ("dt", dt), ("u_lower", u_lower),
-            ("u_upper", u_upper), ("state_H", state_H), ("state_g", state_g),
-            ("position_index", tuple(position_index)),
-            ("radius", None if radius is None else float(radius)), ("params", params),
-        ):
-            put(self, k, v)
-
-    # -- transition: removed once consumers read ``params`` ------------------------------
-
-    @property
-    def extra(self) -> dict[str, FloatArray]:
-        """Transition: the major-1 flat dict of ``params`` (keys: `oatrace.trace._legacy`)."""
-        return extra_from_params(self.params)
-
-    @property
-    def A(self) -> FloatArray | None:
-        """Transition: ``params.dynamics.A`` (None without linear dynamics)."""
-        d = _dynamics(self.params)
-        return None if d is None else d.A
-
-    @property
-    def B(self) -> FloatArray | None:
-        """Transition: ``params.dynamics.B``."""
-        d = _dynamics(self.params)
-        return None if d is None else d.B
-
-    @property
-    def G_w(self) -> FloatArray | None:
-        """Transition: ``params.dynamics.G_w``."""
-        d = _dynamics(self.params)
-        return None if d is None else d.G_w
-
-    @property
-    def w_bound(self) -> float:
-        """Transition: ``params.dynamics.w_bound`` (0 without linear dynamics)."""
-        d = _dynamics(self.params)
-        return 0.0 if d is None else d.w_bound
-
-
-def _dynamics(params: Params | None) -> LinearDynamics | None:
-    return params.dynamics if isinstance(params, SetTheoreticParams) else None
-
-
-def _with_dynamics(params: Params | None, A: object, B: object, G_w: object, w_bound: object
-                   ) -> Params | None:
-    """Transition: ``params`` with the ModelInfo keywords A, B, G_w, w_bound merged into its
-    linear dynamics (a keyword not given keeps the old value; A or B None: no dynamics)."""
-    old = _dynamics(params)
-
-    def pick(v: object, name: str, default: object) -> object:
-        return v if v is not _UNSET else (default if old is None else getattr(old, name))
-
-    a, b = pick(A, "A", None), pick(B, "B", None)
-    g, wb = pick(G_w, "G_w", None), pick(w_bound, "w_bound", 0.0)
-    dyn = None
-    if a is not None and b is not None:
-        dyn = LinearDynamics(A=a, B=b, G_w=g, w_bound=float(wb))  # type: ignore[arg-type]
-    if isinstance(params, VpcParams):
-        if dyn is not None:
-            raise ValueError("a VpcParams model has no linear dynamics (A, B, G_w, w_bound)")
-        return params
-    if params is None:
-        return None if dyn is None else SetTheoreticParams(dynamics=dyn)
-    return dataclasses.replace(params, dynamics=dyn)
 
 
 @dataclass(frozen=True, slots=True)

@@ -30,9 +30,12 @@ from oatrace.trace import (
     EllipsoidSet,
     Event,
     Input,
+    LinearDynamics,
     ModelInfo,
     Obstacle,
+    OnlineCost,
     ScenarioChange,
+    SetTheoreticParams,
     State,
     World,
 )
@@ -72,9 +75,11 @@ def model_info(robot: str = "r0") -> ModelInfo:
         robot=robot, name="double_integrator", state_names=("x", "y", "vx", "vy"),
         input_names=("ax", "ay"), dt=DT, u_lower=-A_MAX * np.ones(2),
         u_upper=A_MAX * np.ones(2), state_H=H, state_g=V_MAX * np.ones(4),
-        position_index=(0, 1), A=A, B=B, G_w=Gw, w_bound=W_BOUND,
-        extra={"controller.R_u": np.eye(2), "controller.alpha": np.array([1.0]),
-               "controller.beta": np.array([0.01])},
+        position_index=(0, 1),
+        params=SetTheoreticParams(
+            dynamics=LinearDynamics(A=A, B=B, G_w=Gw, w_bound=W_BOUND),
+            cost=OnlineCost(R_u=np.eye(2), alpha=1.0, beta=0.01),
+        ),
     )
 
 
@@ -194,7 +199,7 @@ def run(
                   ScenarioChange(t_ns=0, scenario=0, previous=-1)]
     z = start_in(sets, len(sets) - 1) if z0 is None else np.asarray(z0, float)
     fam = sets[0].family
-    R = mi.extra["controller.R_u"]
+    R = mi.params.cost.R_u
     for i in range(steps):
         t_ns = int(round(i * DT * NS))
         msgs.append(State(t_ns=t_ns, robot=robot, z=z.copy()))

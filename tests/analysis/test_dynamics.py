@@ -53,7 +53,9 @@ def test_tampered_state_is_violated_at_that_step(small_run):
 def test_tampered_w_bound_is_violated(small_run):
     _meta, msgs, _ = small_run
     info = next(m for m in msgs if isinstance(m, ModelInfo))
-    bad, _ = _replace(msgs, lambda m: m is info, w_bound=1e-6)
+    dyn = dataclasses.replace(info.params.dynamics, w_bound=1e-6)
+    bad, _ = _replace(msgs, lambda m: m is info,
+                      params=dataclasses.replace(info.params, dynamics=dyn))
     c = disturbance_bound(_rec(bad))
     assert c.verdict is Verdict.VIOLATED, c.reason
     assert c.values["w_bound"] == 1e-6
@@ -62,6 +64,8 @@ def test_tampered_w_bound_is_violated(small_run):
 
 def test_model_without_a_b_is_inconclusive(small_run):
     _meta, msgs, _ = small_run
-    bad, _ = _replace(msgs, lambda m: isinstance(m, ModelInfo), A=None, B=None)
+    info = next(m for m in msgs if isinstance(m, ModelInfo))
+    bad, _ = _replace(msgs, lambda m: m is info,
+                      params=dataclasses.replace(info.params, dynamics=None))
     c = disturbance_bound(_rec(bad))
     assert c.verdict is Verdict.INCONCLUSIVE, c.reason

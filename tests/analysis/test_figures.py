@@ -115,7 +115,7 @@ def test_map_labels_do_not_collide_and_the_map_is_fitted(report):
         w = rec.world.upper - rec.world.lower
         assert x1 - x0 <= 1.1 * w[0] and y1 - y0 <= 1.1 * w[1]
     else:  # VPC: path, obstacle and landmark with a small margin, not the whole world box
-        lm = np.asarray(rec.models["robot0"].extra["landmark"]).reshape(-1, 3)
+        lm = np.asarray(rec.models["robot0"].params.landmark).reshape(-1, 3)
         assert x1 - x0 <= 1.2 * (max(hi[0], lm[:, 0].max()) - min(lo[0], lm[:, 0].min()))
 
 
@@ -157,5 +157,5 @@ def test_vpc_signals_integer_axis_and_terminal_panel(report):
     assert lo <= 0 and hi >= top + 1 - 1e-9
     assert all(float(v).is_integer() for v in nm.get_yticks())
     terminal = [a for a in axes if "terminal" in a.get_title(loc="left")]
-    imposed = bool(np.ravel(rec.models["robot0"].extra["controller.terminal"])[0])
+    imposed = bool(rec.models["robot0"].params.controller.terminal)
     assert len(terminal) == (1 if imposed else 0), stem

@@ -22,7 +22,14 @@ from oatrace.analysis.certificates import (
     uub_switching,
 )
 from oatrace.record.reader import load, recording_from_messages
-from oatrace.trace import ControllerStep, EllipsoidSet, ModelInfo, ScenarioChange, State
+from oatrace.trace import (
+    ControllerStep,
+    EllipsoidSet,
+    ModelInfo,
+    ScenarioChange,
+    ScenarioEdge,
+    State,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 REC = ROOT / "recordings" / "franze2015-lti.mcap"
@@ -57,6 +64,17 @@ def _replace(msgs, pred, **changes):
     j = next(i for i, m in enumerate(out) if pred(m))
     out[j] = dataclasses.replace(out[j], **changes)
     return out
+
+
+def _with_switching(msgs, mi, **changes):
+    """msgs with the ModelInfo mi's recorded SwitchingParams changed (dataclasses.replace)."""
+    p = mi.params
+    sw = dataclasses.replace(p.switching, **changes)
+    return _replace(msgs, lambda m: m is mi, params=dataclasses.replace(p, switching=sw))
+
+
+def _unnested(mi, family):
+    return next(set(f.unnested) for f in mi.params.switching.families if f.name == family)
 
 
 def test_committed_recording_certifies_and_tells_the_story(committed):
@@ -100,8 +118,7 @@ def test_scenario_change_too_close_or_not_an_edge(run_msgs):
     assert c.verdict is Verdict.VIOLATED and "Assumption 2" in c.reason
     # a graph without the switch 2 -> 1
     mi = next(m for m in msgs if isinstance(m, ModelInfo))
-    extra = dict(mi.extra, **{"controller.graph": np.array([[1.0, 2.0]])})
-    bad = _replace(msgs, lambda m: m is mi, extra=extra)
+    bad = _with_switching(msgs, mi, graph=(ScenarioEdge(1, 2),))
     assert scenario_changes(_rec(src, bad)).verdict is Verdict.VIOLATED
 
 
@@ -123,8 +140,7 @@ def test_family_transition_not_the_rule(run_msgs):
 def test_displacement_bound(run_msgs):
     src, msgs = run_msgs
     mi = next(m for m in msgs if isinstance(m, ModelInfo))
-    bad = _replace(msgs, lambda m: m is mi,
-                   extra=dict(mi.extra, **{"controller.eps": np.array([0.1])}))
+    bad = _with_switching(msgs, mi, eps=0.1)
     c = displacement(_rec(src, bad))
     assert c.verdict is Verdict.VIOLATED and c.margin < 0
 
@@ -158,28 +174,28 @@ def test_family_sets_nesting_and_eps(run_msgs):
     src, msgs = run_msgs
     # shrink a one-step set that is declared nested: T_{k-1} no longer inside T_k
     mi = next(m for m in msgs if isinstance(m, ModelInfo))
-    declared = set(np.ravel(mi.extra["controller.unnested.scenario2"]).astype(int).tolist())
+    declared = _unnested(mi, "scenario2")
     s = next(m for m in msgs if isinstance(m, EllipsoidSet) and m.family == "scenario2"
              and not m.local_gain and m.index > 1 and m.index not in declared
              and (m.index + 1) not in declared)
     bad = _replace(msgs, lambda m: m is s, P=0.5 * s.P, W=0.5 * s.W)
     assert family_sets(_rec(src, bad)).verdict is Verdict.VIOLATED
     # a recorded eps larger than (38)-(41) give
-    bad = _replace(msgs, lambda m: m is mi,
-                   extra=dict(mi.extra, **{"controller.eps": np.array([5.0])}))
+    bad = _with_switching(msgs, mi, eps=5.0)
     c = family_sets(_rec(src, bad))
     assert c.verdict is Verdict.VIOLATED and "(38)-(41)" in c.where
 
 
 def _declare_all_unnested(msgs):
     """Copy of msgs whose ModelInfo declares every one-step set of every family unnested."""
-    idx: dict[str, list[float]] = {}
+    idx: dict[str, list[int]] = {}
     for m in msgs:
         if isinstance(m, EllipsoidSet) and not m.local_gain and m.index > 0:
-            idx.setdefault(m.family, []).append(float(m.index))
+            idx.setdefault(m.family, []).append(int(m.index))
     mi = next(m for m in msgs if isinstance(m, ModelInfo))
-    extra = dict(mi.extra, **{f"controller.unnested.{f}": np.array(v) for f, v in idx.items()})
-    return _replace(msgs, lambda m: m is mi, extra=extra)
+    fams = tuple(dataclasses.replace(f, unnested=tuple(idx.get(f.name, f.unnested)))
+                 for f in mi.params.switching.families)
+    return _with_switching(msgs, mi, families=fams)
 
 
 def test_declared_unnested_sets_are_not_exempt(run_msgs):
@@ -194,7 +210,7 @@ def test_declared_unnested_sets_are_not_exempt(run_msgs):
     # shrink a set whose nesting is claimed, then declare it (and all others) unnested: it
     # used to be skipped (HOLDS); now it is counted and the verdict is not HOLDS
     mi = next(m for m in msgs if isinstance(m, ModelInfo))
-    declared = set(np.ravel(mi.extra["controller.unnested.scenario2"]).astype(int).tolist())
+    declared = _unnested(mi, "scenario2")
     s = next(m for m in msgs if isinstance(m, EllipsoidSet) and m.family == "scenario2"
              and not m.local_gain and m.index > 1 and m.index not in declared
              and (m.index + 1) not in declared)

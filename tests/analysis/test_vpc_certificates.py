@@ -22,7 +22,8 @@ from oatrace.analysis.certificates.vpc import (
     vpc_terminal_constraint,
 )
 from oatrace.record import load, recording_from_messages
-from oatrace.trace import ControllerStep, Features, Input, ModelInfo, State
+from oatrace.trace import ControllerStep, Features, Input, ModelInfo, State, params_from_extra
+from oatrace.trace._legacy import extra_from_params
 
 ROOT = Path(__file__).resolve().parents[2]
 REC = {k: ROOT / "recordings" / f"vpc2020-omega{k}.mcap" for k in (1, 2, 3)}
@@ -105,13 +106,14 @@ def test_obstacle_on_the_executed_arc_is_caught(short_run):
     mid = z[:2] + u[0] * 0.25 * np.sinc(eta / np.pi) * np.array([np.cos(z[2] + eta),
                                                                   np.sin(z[2] + eta)])
     model = next(m for m in msgs if isinstance(m, ModelInfo))
-    dc = float(model.extra["controller.delta_c"][0])
+    dc = float(model.params.controller.delta_c)
     normal = np.array([-np.sin(z[2]), np.cos(z[2])])
     point = mid + (dc - 0.002) * normal
     ends = [np.hypot(*(s.z[:2] - point)) for s in states]
     assert min(ends) > dc  # every sample clears it
-    extra = dict(model.extra, **{"obstacle.points": point[None, :]})
-    bad = [dataclasses.replace(m, extra=extra) if isinstance(m, ModelInfo) else m for m in msgs]
+    params = dataclasses.replace(model.params, obstacle_points=point[None, :])
+    bad = [dataclasses.replace(m, params=params) if isinstance(m, ModelInfo) else m
+           for m in msgs]
     c = vpc_clearance(_rec(meta, bad))
     assert c.verdict is Verdict.VIOLATED and -0.003 < c.margin < 0
 
@@ -251,14 +253,14 @@ def test_check_of_a_vpc_recording_imports_no_solver_or_viewer(tmp_path):
 
 
 def _with_extra(msgs, drop=(), **set_):
-    """Copy of msgs whose ModelInfo.extra has the keys in drop removed and set_ set
-    (``__`` in a keyword stands for ``.``)."""
+    """Copy of msgs whose ModelInfo params, as major 1's flat keys, have the keys in drop
+    removed and set_ set (``__`` in a keyword stands for ``.``)."""
     out = []
     for m in msgs:
         if isinstance(m, ModelInfo):
-            extra = {k: v for k, v in m.extra.items() if k not in drop}
+            extra = {k: v for k, v in extra_from_params(m.params).items() if k not in drop}
             extra.update({k.replace("__", "."): np.array([float(v)]) for k, v in set_.items()})
-            m = dataclasses.replace(m, extra=extra)
+            m = dataclasses.replace(m, params=params_from_extra(extra))
         out.append(m)
     return out
 

@@ -21,11 +21,13 @@ from oatrace.trace import (
     EllipsoidSet,
     Event,
     Input,
+    LinearDynamics,
     Message,
     ModelInfo,
     Obstacle,
     RunMeta,
     ScenarioChange,
+    SetTheoreticParams,
     State,
     World,
     decode,
@@ -49,10 +51,12 @@ def synthetic_run(n_steps: int = 2000, seed: int = 7) -> tuple[RunMeta, list[Mes
         state_H=np.vstack([np.eye(4), -np.eye(4)]),
         state_g=np.full(8, 10.0),
         position_index=(0, 1),
-        A=np.eye(4) + DT * np.eye(4, k=2),
-        B=np.vstack([0.5 * DT**2 * np.eye(2), DT * np.eye(2)]),
-        G_w=np.eye(4),
-        w_bound=0.01,
+        params=SetTheoreticParams(dynamics=LinearDynamics(
+            A=np.eye(4) + DT * np.eye(4, k=2),
+            B=np.vstack([0.5 * DT**2 * np.eye(2), DT * np.eye(2)]),
+            G_w=np.eye(4),
+            w_bound=0.01,
+        )),
     )
     world = World(
         lower=np.array([-10.0, -10.0]),
@@ -124,7 +128,8 @@ def synthetic_run(n_steps: int = 2000, seed: int = 7) -> tuple[RunMeta, list[Mes
         msgs.append(Input(t_ns=t_ns, robot="r0", u=u, lower=-np.ones(2), upper=np.ones(2)))
         if j == 17:
             msgs.append(Event(t_ns=t_ns, level="warning", kind="fallback", text="fallback used"))
-        z = model.A @ z + model.B @ u
+        dyn = model.params.dynamics
+        z = dyn.A @ z + dyn.B @ u
     msgs.append(Event(t_ns=n_steps * int(DT * NS_PER_S), level="info", kind="end", text="done"))
     meta = RunMeta(experiment="synthetic", seed=seed, config_toml=CONFIG, config_hash="abc123",
                    description="synthetic test run", extra={"controller": "set_theoretic"})

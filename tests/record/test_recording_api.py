@@ -55,7 +55,7 @@ def test_time_series_are_methods_and_static_things_attributes(vpc) -> None:
 
 def test_plans_are_long_format_and_steps_scalar(vpc) -> None:
     steps, plans = vpc.steps(), vpc.plans()
-    n_c = int(np.asarray(vpc.models["robot0"].extra["controller.N_c"]).ravel()[0])
+    n_c = vpc.models["robot0"].params.controller.N_c
     assert n_c == 15
     assert len(steps.columns) < 40
     assert not [c for c in steps.columns if "[" in c]

@@ -33,9 +33,11 @@ from oatrace.trace import (
     VpcParams,
     decode,
     encode,
+    params_from_extra,
     schema_name,
     topic,
 )
+from oatrace.trace._legacy import extra_from_params
 from oatrace.trace._pb import oatrace_pb2 as pb
 from oatrace.trace._pb import oatrace_v1_pb2 as pb1
 
@@ -100,19 +102,20 @@ def test_major1_extra_becomes_typed_params_and_reads_back_exactly(path: Path) ->
     model = load(path).models["robot0"]
     extra = {x.name: np.asarray(x.value.data).reshape(
         (-1,) if x.value.ndim == 1 else (x.value.rows, x.value.cols)) for x in raw.extra}
-    assert list(model.extra) == list(extra)  # every key, in major 1's order
+    back = extra_from_params(model.params)
+    assert list(back) == list(extra)  # every key, in major 1's order
     for k, v in extra.items():
-        assert model.extra[k].shape == v.shape and np.array_equal(model.extra[k], v), k
+        assert back[k].shape == v.shape and np.array_equal(back[k], v), k
     if "landmark" in extra:
         p = model.params
-        assert isinstance(p, VpcParams) and model.A is None and model.w_bound == 0.0
+        assert isinstance(p, VpcParams)
         assert p.controller.N_c == 15 and p.controller.terminal is False
         assert p.landmark.shape == (4, 3) and p.obstacle_points.shape == (1, 2)
     else:
         p = model.params
         assert isinstance(p, SetTheoreticParams) and p.dynamics is not None
-        assert np.array_equal(model.A, np.asarray(raw.A.data).reshape(4, 4))
-        assert model.w_bound == raw.w_bound
+        assert np.array_equal(p.dynamics.A, np.asarray(raw.A.data).reshape(4, 4))
+        assert p.dynamics.w_bound == raw.w_bound
         assert isinstance(p.cost, OnlineCost) and p.cost.R_u.shape == (2, 2)
         if "controller.graph" in extra:
             sw = p.switching
@@ -130,13 +133,13 @@ def test_major1_extra_becomes_typed_params_and_reads_back_exactly(path: Path) ->
 
 def test_reproduce_of_the_major1_fixture_runs_in_major2(tmp_path: Path) -> None:
     from oatrace.analysis.compare import compare_data
-    from oatrace.sim import parse_experiment, prepare_from_recorded, run_prepared
+    from oatrace.sim import parse_experiment, prepare_from_recorded, run
 
     old = load(FIXTURE)
     cfg = parse_experiment(old.config_toml, origin="small_v1.mcap:config.toml")
     prep = prepare_from_recorded(cfg, old.sets, old.models)
     with McapRecorder(tmp_path / "r.mcap") as sink:
-        run_prepared(prep, sink, seed=int(old.meta["seed"]))
+        run(prep, sink, seed=int(old.meta["seed"]))
     new = load(tmp_path / "r.mcap")
     assert new.meta["schema_major"] == "2"
     assert same(old.models, new.models) and same(old.sets, new.sets)
@@ -202,23 +205,11 @@ def test_family_params_version_is_checked() -> None:
         decode("oatrace.ModelInfo", data.SerializeToString())
 
 
-def test_transition_keywords_and_properties() -> None:
-    m = _model()
-    assert m.extra == {} and np.array_equal(m.A, np.eye(2)) and m.G_w is None
-    legacy = {"controller.R_u": np.eye(1), "controller.alpha": np.array([1.0]),
-              "controller.beta": np.array([0.01])}
-    m2 = dataclasses.replace(m, extra=legacy)
-    assert isinstance(m2.params, SetTheoreticParams) and m2.params.cost.beta == 0.01
-    assert np.array_equal(m2.A, m.A)  # the dynamics survive a new extra
-    assert same(m2.extra, legacy)
-    m3 = dataclasses.replace(m2, A=None, B=None)
-    assert m3.A is None and same(m3.params.cost, m2.params.cost) and m3.w_bound == 0.0
-    m4 = dataclasses.replace(m2, w_bound=0.5)
-    assert m4.w_bound == 0.5 and np.array_equal(m4.B, m.B)
+def test_major1_extra_refuses_unknown_or_incomplete_keys() -> None:
     with pytest.raises(ValueError, match="unknown ModelInfo.extra key"):
-        dataclasses.replace(m, extra={"controller.nonsense": np.zeros(1)})
+        params_from_extra({"controller.nonsense": np.zeros(1)})
     with pytest.raises(ValueError, match="lacks 'camera.delta_rp'"):
-        dataclasses.replace(m, extra={"landmark": np.zeros((1, 3))})
+        params_from_extra({"landmark": np.zeros((1, 3))})
 
 
 def test_the_reader_does_not_import_the_writer() -> None:

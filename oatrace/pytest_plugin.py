@@ -28,11 +28,18 @@ when the option is given. Like ``oatrace check`` it needs no solver and no viewe
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
+
+if TYPE_CHECKING:  # pytest does not export the types of its Node.repr_failure
+    from _pytest._code.code import TerminalRepr, TracebackStyle
+
+    from oatrace.record.reader import Recording
 
 __all__ = [
     "CertificateFailure", "CertificateItem", "MissingItem", "ReadProblemItem", "RecordingFile",
@@ -137,9 +144,9 @@ class CertificateFailure(Exception):
 class RecordingFile(pytest.File):
     """One recording: loaded at collection, one item per certificate of its suite."""
 
-    rec: Any = None
+    rec: Recording | None = None
 
-    def collect(self):  # type: ignore[override]
+    def collect(self) -> Iterator[pytest.Item]:
         from oatrace.analysis.certificates import UnknownFamilyError, suite_for
         from oatrace.analysis.check import check_recording
         from oatrace.core import OatraceError
@@ -176,7 +183,7 @@ class RecordingFile(pytest.File):
                     self, name=name, text=f"{name}: expected {v.value}, but it was not computed"
                 )
 
-    def recording(self) -> Any:
+    def recording(self) -> Recording:
         """The loaded recording (read again if a teardown let it go, e.g. on a rerun)."""
         if self.rec is None:
             from oatrace.record.reader import load
@@ -189,12 +196,13 @@ class RecordingFile(pytest.File):
 
 
 class _OatraceItem(pytest.Item):
-    def repr_failure(self, excinfo, style=None):  # type: ignore[override]
+    def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException],
+                     style: TracebackStyle | None = None) -> str | TerminalRepr:
         if isinstance(excinfo.value, CertificateFailure):
             return str(excinfo.value)
         return super().repr_failure(excinfo, style=style)
 
-    def reportinfo(self):  # type: ignore[override]
+    def reportinfo(self) -> tuple[os.PathLike[str] | str, int | None, str]:
         return self.path, None, self.name  # no dots: pytest -v shows them as "::"
 
 

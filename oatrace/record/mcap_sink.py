@@ -37,6 +37,7 @@ from oatrace.trace import (
     Event,
     Message,
     ModelInfo,
+    PbClass,
     RecorderBase,
     RunMeta,
     State,
@@ -51,7 +52,7 @@ __all__ = ["CHANNEL_METADATA", "McapRecorder", "foxglove_descriptor_set", "run_m
 
 
 
-def foxglove_descriptor_set(message_cls: type) -> bytes:
+def foxglove_descriptor_set(message_cls: PbClass) -> bytes:
     """Serialized FileDescriptorSet of a generated protobuf class and all its imports.
 
     Files are listed dependencies first, as MCAP protobuf readers expect.
@@ -122,9 +123,6 @@ class McapRecorder(RecorderBase):
         self._fox: _FoxgloveScene | None = None
 
     # -- lifecycle -------------------------------------------------------------------
-
-    def __enter__(self) -> McapRecorder:
-        return self
 
     def open(self, meta: RunMeta) -> None:
         if self._writer is not None or self._closed:
@@ -203,7 +201,7 @@ class McapRecorder(RecorderBase):
         )
         return cid
 
-    def _write_raw(self, topic_name: str, cls: type, log_time: int, data: bytes) -> None:
+    def _write_raw(self, topic_name: str, cls: PbClass, log_time: int, data: bytes) -> None:
         """Write already-serialized bytes of the protobuf class ``cls`` on ``topic_name``."""
         assert self._writer is not None
         ch = self._channels.get(topic_name)
@@ -220,8 +218,6 @@ class McapRecorder(RecorderBase):
 
 class _FoxgloveScene:
     """Translates typed messages into Foxglove well-known messages on the visual topics."""
-
-    _LEVELS = {"debug": 1, "info": 2, "warning": 3, "warn": 3, "error": 4, "fatal": 5}
 
     def __init__(self, rec: McapRecorder) -> None:
         # Imported here: only the Foxglove path needs these classes.
@@ -243,23 +239,26 @@ class _FoxgloveScene:
         self.Log, self.Point3, self.Pose, self.PoseInFrame = Log, Point3, Pose, PoseInFrame
         self.Quaternion, self.SceneEntity, self.SceneUpdate = Quaternion, SceneEntity, SceneUpdate
         self.Vector3, self.Timestamp = Vector3, Timestamp
+        self.levels = {"debug": Log.DEBUG, "info": Log.INFO, "warning": Log.WARNING,
+                       "warn": Log.WARNING, "error": Log.ERROR, "fatal": Log.FATAL}
         self.plane: tuple[int, int] = (0, 1)  # position_index of the first ModelInfo
         self.have_model = False
         # robot -> (topic, ix, iy, yaw source: ("theta", i) | ("vel", ivx, ivy) | None)
         self.robots: dict[str, tuple[str, int, int, tuple[int, ...] | None]] = {}
         self.models: dict[str, ModelInfo] = {}
-        self._dispatch = {
-            State: self._state,
-            Event: self._event,
-            World: self._world,
-            EllipsoidSet: self._set,
-            ModelInfo: self._model,
-        }
 
     def write(self, msg: Message) -> None:
-        f = self._dispatch.get(type(msg))
-        if f is not None:
-            f(msg)
+        match msg:
+            case State():
+                self._state(msg)
+            case Event():
+                self._event(msg)
+            case World():
+                self._world(msg)
+            case EllipsoidSet():
+                self._set(msg)
+            case ModelInfo():
+                self._model(msg)
 
     # -- helpers -------------------------------------------------------------------
 
@@ -333,7 +332,7 @@ class _FoxgloveScene:
     def _event(self, msg: Event) -> None:
         log = self.Log(
             timestamp=self._stamp(msg.t_ns),
-            level=self._LEVELS.get(msg.level.lower(), 0),
+            level=self.levels.get(msg.level.lower(), self.Log.UNKNOWN),
             message=msg.text,
             name=msg.kind,
         )

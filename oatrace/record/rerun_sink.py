@@ -133,6 +133,10 @@ class _RobotBuffer:
             lst.clear()
 
 
+_Timed = State | Input | ControllerStep | ScenarioChange | Event | Prediction | Features
+"""The messages a `RerunRecorder` logs at their ``t_ns`` (the rest are static)."""
+
+
 class RerunRecorder(RecorderBase):
     """A Recorder writing a rerun recording; an explicit ``rr.RecordingStream``, no global.
 
@@ -174,15 +178,6 @@ class RerunRecorder(RecorderBase):
         self.serve_web = serve_web
         self.flush_every = flush_every
         self._buffered = 0
-        self._handlers = {
-            State: self._on_state,
-            Input: self._on_input,
-            ControllerStep: self._on_step,
-            ScenarioChange: self._on_scenario,
-            Event: self._on_event,
-            Prediction: self._on_prediction,
-            Features: self._on_features,
-        }
         self.web_uri: str | None = None
         self._rec = rr.RecordingStream(application_id)
         self._canvas = Canvas(self._rec)
@@ -213,26 +208,42 @@ class RerunRecorder(RecorderBase):
     def write(self, msg: Message) -> None:
         if self._closed:
             raise RuntimeError("write after close")
-        handler = self._handlers.get(type(msg))
-        if handler is None:
-            if isinstance(msg, (ModelInfo, World, EllipsoidSet)):
-                if self._committed:
-                    self._log_static(msg)
-                else:
-                    self._pending_static.append(msg)
-                return
+        if isinstance(msg, ModelInfo | World | EllipsoidSet):
+            if self._committed:
+                self._log_static(msg)
+            else:
+                self._pending_static.append(msg)
+            return
+        if not isinstance(msg, _Timed):
             raise TypeError(f"RerunRecorder cannot record {type(msg).__name__}")
         if not self._committed:
             self._commit()
         t = int(msg.t_ns)
-        if self._t_first is None:
+        if self._t_first is None or self._t_last is None:
             self._t_first = self._t_last = t
         elif t > self._t_last:
             self._t_last = t
-        handler(t, msg)
+        self._handle(t, msg)
         self._buffered += 1
         if self._buffered >= self.flush_every:
             self._flush()
+
+    def _handle(self, t: int, msg: _Timed) -> None:
+        match msg:
+            case State():
+                self._on_state(t, msg)
+            case Input():
+                self._on_input(t, msg)
+            case ControllerStep():
+                self._on_step(t, msg)
+            case ScenarioChange():
+                self._on_scenario(t, msg)
+            case Event():
+                self._on_event(t, msg)
+            case Prediction():
+                self._on_prediction(t, msg)
+            case Features():
+                self._on_features(t, msg)
 
     def _on_state(self, t: int, msg: State) -> None:
         b = self._buf(msg.robot)
@@ -320,11 +331,13 @@ class RerunRecorder(RecorderBase):
         self._active_obs_s.append(s)
 
     def _on_scenario(self, t: int, msg: ScenarioChange) -> None:
-        if self._scenario is None:
-            self._start_scenario(int(msg.previous))
+        previous = self._scenario
+        if previous is None:
+            previous = int(msg.previous)
+            self._start_scenario(previous)
         self._scen_last_t = t
         self._scen_t += [t, t]
-        self._scen_v += [self._scenario, int(msg.scenario)]
+        self._scen_v += [previous, int(msg.scenario)]
         self._scenario = int(msg.scenario)
         self._active_obs_t.append(t)
         self._active_obs_s.append(int(msg.scenario))
@@ -375,11 +388,13 @@ class RerunRecorder(RecorderBase):
             self._rec.send_property(
                 "oatrace",
                 rr.AnyValues(
+                    drop_untyped_nones=True,
                     experiment=meta.experiment,
                     seed=str(meta.seed),
                     config_hash=meta.config_hash,
                     description=meta.description,
-                    **{k: str(v) for k, v in meta.extra.items() if k.isidentifier()},
+                    **{k: str(v) for k, v in meta.extra.items()
+                       if k.isidentifier() and k != "drop_untyped_nones"},
                 ),
             )
         pending, self._pending_static = self._pending_static, []

@@ -25,7 +25,7 @@ import functools
 import types
 import typing
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 from google.protobuf.descriptor import Descriptor, FieldDescriptor
@@ -44,12 +44,17 @@ SCHEMA_MAJOR = 2
 SUPPORTED_MAJORS = (1, 2)
 """Majors the reader decodes; it refuses any other."""
 
+
+PbClass: TypeAlias = type[PbMessage]
+"""A generated protobuf message class (``DESCRIPTOR``, ``FromString``, its constructor).
+google.protobuf has no stubs here, so its members are untyped."""
+
 _SET_SHAPES: dict[type, str] = {
     m.EllipsoidSet: "ellipsoid", m.PolytopeSet: "polytope", m.PolynomialSet: "polynomial",
 }
 """Typed set class -> its member of the ``Set.shape`` oneof."""
-_FLAT = (m.ModelInfo, m.World, m.ScenarioChange, m.State, m.Input, m.ControllerStep,
-         m.Event, m.Prediction, m.Features)
+_FLAT: tuple[type, ...] = (m.ModelInfo, m.World, m.ScenarioChange, m.State, m.Input,
+                           m.ControllerStep, m.Event, m.Prediction, m.Features)
 """Typed top-level messages whose protobuf message has the class's name."""
 _UNRECORDED: dict[type, enum.Enum] = {SolveStatus: SolveStatus.ERROR}
 """What an empty string decodes to for an Enum field (a status never recorded)."""
@@ -75,13 +80,14 @@ def _imat(a: p.IntArray) -> pb.IntMatrix:
     return pb.IntMatrix(rows=a.shape[0], cols=a.shape[1], data=a.ravel().tolist(), ndim=ndim)
 
 
-def _unmat(x: Any, dtype: type, optional: bool) -> np.ndarray | None:
+def _unmat(x: pb.Matrix | pb.IntMatrix, dtype: type[np.float64] | type[np.int64],
+           optional: bool) -> np.ndarray | None:
     """Matrix / IntMatrix -> array; an empty (0 x 0) one -> None when optional."""
     if x.rows == 0 and x.cols == 0:
         if optional:
             return None
         return np.zeros(0 if x.ndim == 1 else (0, 0), dtype=dtype)
-    a = np.asarray(x.data, dtype=dtype)
+    a: np.ndarray = np.asarray(x.data, dtype=dtype)
     return a if x.ndim == 1 else a.reshape(x.rows, x.cols)
 
 
@@ -133,11 +139,10 @@ def _field_encoder(fd: FieldDescriptor, hint: Any) -> Encoder:
             return _imat
         if name == "NamedArray":
             return lambda d: [pb.NamedArray(name=k, value=_mat(v)) for k, v in d.items()]
-        cls = GetMessageClass(fd.message_type)
         if _is_repeated(fd):
-            enc = _encoder(_element(base), cls)
+            enc = _encoder(_element(base), fd.message_type)
             return lambda xs: [enc(x) for x in xs]
-        return _encoder(base, cls)
+        return _encoder(base, fd.message_type)
     if _is_repeated(fd):
         if fd.cpp_type in (_F.CPPTYPE_DOUBLE, _F.CPPTYPE_FLOAT):
             return lambda v: np.asarray(v, dtype=np.float64).tolist()
@@ -204,10 +209,12 @@ def _oneof_members(desc: Descriptor, name: str, hint: Any) -> dict[str, tuple[ty
 
 
 @functools.cache
-def _encoder(cls: type, pb_cls: type, member: str | None = None) -> Callable[[Any], PbMessage]:
-    """typed ``cls`` -> protobuf ``pb_cls``, every field by name; with ``member`` (a set's
-    shape), the fields ``pb_cls`` lacks go into that oneof member's message."""
-    desc = pb_cls.DESCRIPTOR
+def _encoder(cls: type, desc: Descriptor,
+             member: str | None = None) -> Callable[[Any], PbMessage]:
+    """typed ``cls`` -> protobuf message of descriptor ``desc``, every field by name; with
+    ``member`` (a set's shape), the fields ``desc`` lacks go into that oneof member's
+    message."""
+    pb_cls = GetMessageClass(desc)
     mdesc = None if member is None else desc.fields_by_name[member].message_type
     hints = _hints(cls)
     outer: list[tuple[str, Encoder]] = []
@@ -217,8 +224,7 @@ def _encoder(cls: type, pb_cls: type, member: str | None = None) -> Callable[[An
         if _is_oneof(desc, f.name):
             members = _oneof_members(desc, f.name, hints[f.name])
             oneofs.append((f.name, {
-                c.__name__: (_encoder(c, GetMessageClass(desc.fields_by_name[fname].message_type)),
-                             fname)
+                c.__name__: (_encoder(c, desc.fields_by_name[fname].message_type), fname)
                 for c, fname in members.values()
             }))  # fmt: skip
         elif f.name in desc.fields_by_name:
@@ -246,7 +252,7 @@ def _encoder(cls: type, pb_cls: type, member: str | None = None) -> Callable[[An
             if v is not None:
                 enc, fname = members[type(v).__name__]
                 kw[fname] = enc(v)
-        if member_cls is not None:
+        if member is not None and member_cls is not None:
             kw[member] = member_cls(**{n: e(v) for n, e in inner
                                        if (v := getattr(obj, n)) is not None})
         return pb_cls(**kw)
@@ -269,7 +275,8 @@ def _decoder(cls: type, desc: Descriptor, member: str | None = None) -> Callable
                        for k, (c, fname) in _oneof_members(desc, f.name, hints[f.name]).items()}
             by_field = {fname: dec for dec, fname in members.values()}
 
-            def dec_oneof(x: Any, _name: str = f.name, _by: dict = by_field) -> Any:
+            def dec_oneof(x: Any, _name: str = f.name,
+                          _by: dict[str, Decoder] = by_field) -> Any:
                 which = x.WhichOneof(_name)
                 return None if which is None else _by[which](getattr(x, which))
 
@@ -299,7 +306,9 @@ def _decode_set(x: pb.Set) -> m.SetMessage:
     if which is None:
         raise ValueError(f"oatrace.Set {x.family}/{x.index} has no shape")
     cls = next(c for c, name in _SET_SHAPES.items() if name == which)
-    return _decoder(cls, pb.Set.DESCRIPTOR, which)(x)
+    msg = _decoder(cls, pb.Set.DESCRIPTOR, which)(x)
+    assert isinstance(msg, m.EllipsoidSet | m.PolytopeSet | m.PolynomialSet)
+    return msg
 
 
 # --------------------------------------------------------------------------- major 1
@@ -308,6 +317,7 @@ def _decode_set(x: pb.Set) -> m.SetMessage:
 def _decode_model_v1(x: pb1.ModelInfo) -> m.ModelInfo:
     """A major-1 ModelInfo: its generic fields, and A, B, G_w, w_bound, extra as params."""
     base = _decoder(m.ModelInfo, pb1.ModelInfo.DESCRIPTOR)(x)
+    assert isinstance(base, m.ModelInfo)
     A = _unmat(x.A, np.float64, optional=True)
     B = _unmat(x.B, np.float64, optional=True)
     dyn = None
@@ -320,19 +330,19 @@ def _decode_model_v1(x: pb1.ModelInfo) -> m.ModelInfo:
 # --------------------------------------------------------------------------- public
 
 
-_PB_BY_TYPE: dict[type, type] = {c: getattr(pb, c.__name__) for c in _FLAT} | {
+_PB_BY_TYPE: dict[type, PbClass] = {c: getattr(pb, c.__name__) for c in _FLAT} | {
     c: pb.Set for c in _SET_SHAPES
 }
 
 
-def _top_level(module: types.ModuleType) -> dict[str, type]:
+def _top_level(module: types.ModuleType) -> dict[str, PbClass]:
     return {d.name: getattr(module, d.name) for d in module.DESCRIPTOR.message_types_by_name
             .values() if "schema_version" in d.fields_by_name}
 
 
 _V1 = _top_level(pb1)
 _V2 = _top_level(pb)
-_DECODERS: dict[tuple[str, int], tuple[type, Callable[[Any], Any]]] = {
+_DECODERS: dict[tuple[str, int], tuple[PbClass, Callable[[Any], m.Message]]] = {
     **{(f"oatrace.{n}", 1): (c, _decoder(getattr(m, n), c.DESCRIPTOR)) for n, c in _V1.items()
        if n != "ModelInfo"},
     ("oatrace.ModelInfo", 1): (pb1.ModelInfo, _decode_model_v1),
@@ -346,11 +356,11 @@ SCHEMAS: frozenset[str] = frozenset(s for s, _ in _DECODERS)
 
 def encode(msg: m.Message) -> PbMessage:
     """Typed message -> protobuf message of schema major `SCHEMA_MAJOR` (schema_version set)."""
-    cls = type(msg)
+    cls: type = type(msg)
     pb_cls = _PB_BY_TYPE.get(cls)
     if pb_cls is None:
         raise TypeError(f"not an oatrace message: {cls.__name__}")
-    return _encoder(cls, pb_cls, _SET_SHAPES.get(cls))(msg)
+    return _encoder(cls, pb_cls.DESCRIPTOR, _SET_SHAPES.get(cls))(msg)
 
 
 def schema_version(schema: str, data: bytes) -> int:
@@ -361,7 +371,7 @@ def schema_version(schema: str, data: bytes) -> int:
     for major in SUPPORTED_MAJORS:
         entry = _DECODERS.get((schema, major))
         if entry is not None:
-            return entry[0].FromString(data).schema_version
+            return int(entry[0].FromString(data).schema_version)
     raise ValueError(f"unknown schema {schema!r}")
 
 
@@ -382,7 +392,7 @@ def decode(schema: str, data: bytes) -> m.Message:
 
 def schema_name(msg: m.Message) -> str:
     """Full protobuf name of a typed message, e.g. ``oatrace.State``."""
-    return _PB_BY_TYPE[type(msg)].DESCRIPTOR.full_name
+    return str(_PB_BY_TYPE[type(msg)].DESCRIPTOR.full_name)
 
 
 def file_descriptor_set() -> bytes:
@@ -391,7 +401,7 @@ def file_descriptor_set() -> bytes:
 
     fds = descriptor_pb2.FileDescriptorSet()
     pb.DESCRIPTOR.CopyToProto(fds.file.add())
-    return fds.SerializeToString()
+    return bytes(fds.SerializeToString())
 
 
 def topic(msg: m.Message) -> str:

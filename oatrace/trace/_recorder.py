@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from types import TracebackType
-from typing import Protocol, runtime_checkable
+from typing import Protocol, Self, TypeVar, runtime_checkable
 
 from oatrace.trace._messages import Message, RunMeta
+
+M = TypeVar("M")
 
 
 @runtime_checkable
@@ -37,10 +39,15 @@ class Recorder(Protocol):
 class RecorderBase:
     """Context-manager plumbing shared by the sinks: ``with sink: ...`` closes it."""
 
-    def __enter__(self) -> RecorderBase:
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:  # noqa: ANN001
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
     def close(self) -> None:  # pragma: no cover - overridden
@@ -66,7 +73,8 @@ class MemoryRecorder(RecorderBase):
     def close(self) -> None:
         self.closed = True
 
-    def of_type(self, cls: type) -> list:
+    def of_type(self, cls: type[M]) -> list[M]:
+        """The messages that are instances of ``cls``, in write order."""
         return [x for x in self.messages if isinstance(x, cls)]
 
 

@@ -148,11 +148,11 @@ class _InputSeries:
 
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         model = models.get(self.robot)
-        names = tuple(model.input_names) if model is not None else ()
-        width = max(self.lens[0], default=len(names))
+        known = tuple(model.input_names) if model is not None else ()
+        width = max(self.lens[0], default=len(known))
         U, L, H = (_matrix(f, n, width) for f, n in zip(self.flat, self.lens, strict=True))
         cols: dict[str, np.ndarray] = _time_cols(self.t)
-        names = _names(names, width, "u")
+        names = _names(known, width, "u")
         for j, name in enumerate(names):
             cols[name] = U[:, j]
         for j, name in enumerate(names):
@@ -195,7 +195,7 @@ class _StepSeries:
         self.t: list[int] = []
         self.rows: list[tuple] = []  # one tuple per step, in _STEP_FIXED[2:] order
         # (name, rows, cols) -> (step rows, values concatenated)
-        self.decision: dict[tuple[str, int, int], tuple[list[int], list]] = {}
+        self.decision: dict[tuple[str, int, int], tuple[list[int], list[float]]] = {}
         self.parse = pb.ControllerStep.FromString
 
     def add(self, data: bytes, _t: int) -> None:
@@ -225,7 +225,7 @@ class _StepSeries:
 
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:  # noqa: ARG002
         n = len(self.t)
-        out: dict[str, object] = _time_cols(self.t)
+        out: dict[str, object] = dict(_time_cols(self.t))
         columns = list(zip(*self.rows, strict=True)) if self.rows else [()] * 14
         for name, vals in zip(_STEP_FIXED[2:], columns, strict=True):
             if name in _INT_COLS:
@@ -242,12 +242,12 @@ class _StepSeries:
                 continue  # a matrix: `plan_frame`
             names = _decision_columns(dname, r, c)
             idx = np.asarray(rows, dtype=np.intp)
-            vals = np.asarray(flat, dtype=np.float64).reshape(len(rows), len(names))
+            block = np.asarray(flat, dtype=np.float64).reshape(len(rows), len(names))
             for j, name in enumerate(names):
                 col = dec.get(name)
                 if col is None:
                     col = dec[name] = np.full(n, np.nan)
-                col[idx] = vals[:, j]
+                col[idx] = block[:, j]
         for name, col in dec.items():
             if name not in out:
                 out[name] = col
@@ -380,7 +380,7 @@ class _RowSeries:
             c["previous"].append(x.previous)
 
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:  # noqa: ARG002
-        out: dict[str, object] = _time_cols(self.cols["t_ns"])
+        out: dict[str, object] = dict(_time_cols(self.cols["t_ns"]))
         for name, vals in self.cols.items():
             if name == "t_ns":
                 continue
@@ -391,7 +391,9 @@ class _RowSeries:
         return pd.DataFrame(out)
 
 
-_SERIES = {
+_Series = _StateSeries | _InputSeries | _StepSeries | _FeatureSeries
+"""A per-robot series of one schema (the keys of `_SERIES`)."""
+_SERIES: dict[str, Callable[[str, str], _Series]] = {
     "oatrace.State": _StateSeries,
     "oatrace.Input": _InputSeries,
     "oatrace.ControllerStep": _StepSeries,
@@ -418,9 +420,7 @@ class Builder:
         self.world: World | None = None
         self.sets: dict[str, list[SetMessage]] = {}
         self.predictions: dict[str, list[Prediction]] = {}
-        self.series: dict[
-            str, _StateSeries | _InputSeries | _StepSeries | _FeatureSeries | _RowSeries
-        ] = {}
+        self.series: dict[str, _Series | _RowSeries] = {}
 
     def handler(self, topic_name: str, schema: str) -> Handler | None:
         """The function that takes (payload, log_time) of a channel, None to skip it."""

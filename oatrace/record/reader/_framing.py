@@ -119,7 +119,7 @@ class _Decompressor:
         if compression == "zstd":
             return self.dctx.decompress(data, max_output_size=size)
         if compression == "lz4":
-            import lz4.frame  # type: ignore[import-not-found]
+            import lz4.frame
 
             return lz4.frame.decompress(data)
         if compression == "":

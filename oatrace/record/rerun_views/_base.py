@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -50,8 +51,8 @@ def esc(part: str) -> str:
     return rr.escape_entity_path_part(str(part))
 
 
-def ui(points: float) -> rr.components.Radius:
-    """A radius in UI points (independent of the map's scale)."""
+def ui(points: float) -> npt.ArrayLike:
+    """A ``radii=`` value of ``points`` UI points (independent of the map's scale)."""
     return rr.components.Radius.ui_points(points)
 
 

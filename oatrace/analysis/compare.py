@@ -30,11 +30,11 @@ from oatrace.analysis.diff import (
     without_wall_clock,
 )
 from oatrace.record import is_provenance_key
+from oatrace.trace import EllipsoidSet
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.analysis.check import CheckResult
     from oatrace.record.reader import Recording
-    from oatrace.trace import EllipsoidSet
 
 DATA_ATOL = 1e-9
 """Absolute tolerance of a reproduced run's numbers (states in m, m/s; inputs; decisions)."""
@@ -170,7 +170,8 @@ class DesignComparison:
 
 def covered_path(sets: list[EllipsoidSet]) -> float:
     """Length [m] of the polyline through a chain's segment equilibria (local-gain sets,
-    in index order) plus the reach of its last set: how far along its path a family goes."""
+    in index order) plus the reach of its last set: how far along its path a family goes.
+    ``sets``: a family's ellipsoids (`compare_designs` passes no set of another kind)."""
     ss = sorted(sets, key=lambda s: s.index)
     if not ss:
         return 0.0
@@ -185,11 +186,14 @@ def covered_path(sets: list[EllipsoidSet]) -> float:
 
 def compare_designs(a: Recording, b: Recording, checks_a: CheckResult, checks_b: CheckResult
                     ) -> DesignComparison:
-    """Two recordings of the same experiment, each with its own offline design."""
+    """Two recordings of the same experiment, each with its own offline design. A family's
+    set counts are of every kind; its covered path is that of its ellipsoids only."""
     rows = []
     for fam in sorted(set(a.sets) | set(b.sets)):
-        sa, sb = list(a.sets.get(fam, ())), list(b.sets.get(fam, ()))
-        rows.append(FamilyRow(fam, len(sa), len(sb), covered_path(sa), covered_path(sb)))
+        sa, sb = a.sets.get(fam, ()), b.sets.get(fam, ())
+        ea = [s for s in sa if isinstance(s, EllipsoidSet)]
+        eb = [s for s in sb if isinstance(s, EllipsoidSet)]
+        rows.append(FamilyRow(fam, len(sa), len(sb), covered_path(ea), covered_path(eb)))
     va = {c.name: c.verdict.value for c in checks_a.certificates}
     vb = {c.name: c.verdict.value for c in checks_b.certificates}
     verdicts = tuple((n, va.get(n, "-"), vb.get(n, "-")) for n in dict.fromkeys([*va, *vb]))

@@ -13,9 +13,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from oatrace.trace import EllipsoidSet
+
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
-    from oatrace.trace import EllipsoidSet
+    from oatrace.trace import SetMessage
 
 WALL_CLOCK_COLUMNS = ("solve_time_s",)
 
@@ -77,8 +79,10 @@ def _frame_diff(topic: str, a: pd.DataFrame, b: pd.DataFrame) -> Difference | No
     return None
 
 
-def _sets_diff(a: dict[str, tuple[EllipsoidSet, ...]], b: dict[str, tuple[EllipsoidSet, ...]]
+def _sets_diff(a: dict[str, tuple[SetMessage, ...]], b: dict[str, tuple[SetMessage, ...]]
                ) -> list[Difference]:
+    """Per family: the set counts, each pair's kind, and an ellipsoid pair's center and P.
+    Two sets of the same other kind (polytope, polynomial) are not compared."""
     out = []
     for fam in sorted(set(a) | set(b)):
         sa, sb = a.get(fam, ()), b.get(fam, ())
@@ -86,7 +90,11 @@ def _sets_diff(a: dict[str, tuple[EllipsoidSet, ...]], b: dict[str, tuple[Ellips
             out.append(Difference(f"/sets/{fam}", f"{len(sa)} sets vs {len(sb)} sets"))
             continue
         for x, y in zip(sa, sb, strict=True):
-            if not (np.array_equal(x.center, y.center) and np.array_equal(x.P, y.P)):
+            if type(x) is not type(y):
+                out.append(Difference(f"/sets/{fam}", f"set {x.index} differs (kind)"))
+                break
+            if (isinstance(x, EllipsoidSet) and isinstance(y, EllipsoidSet)
+                    and not (np.array_equal(x.center, y.center) and np.array_equal(x.P, y.P))):
                 out.append(Difference(f"/sets/{fam}", f"set {x.index} differs (center or P)"))
                 break
     return out
@@ -102,7 +110,8 @@ def data_frames(rec: Recording) -> dict[str, pd.DataFrame]:
 
 
 def diff_recordings(a: Recording, b: Recording) -> list[Difference]:
-    """Every topic's data and every set compared exactly; [] when the runs are identical."""
+    """Every topic's data and every set compared exactly (`_sets_diff`: ellipsoids by center
+    and P, sets of another kind by kind only); [] when the runs are identical."""
     out: list[Difference] = []
     fa, fb = data_frames(a), data_frames(b)
     for topic in sorted(set(fa) | set(fb)):

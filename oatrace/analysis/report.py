@@ -29,11 +29,11 @@ from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.sets.geometry import ellipse_2d, polygon_2d
-from oatrace.trace import SetTheoreticParams
+from oatrace.trace import EllipsoidSet, SetTheoreticParams
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
-    from oatrace.trace import EllipsoidSet, ModelInfo, World
+    from oatrace.trace import ModelInfo, World
 
 FIGURES: dict[str, Callable[..., dict[str, Figure]]] = {}
 """Controller family (metadata ``controller``) -> ``figures(rec, name) -> {png name: Figure}``;
@@ -157,7 +157,8 @@ def _component_bounds(model: ModelInfo) -> dict[str, tuple[float, float]]:
 
 
 def path_figure(rec: Recording, name: str) -> Figure:
-    """Seed 000 Fig. 3: environment, obstacle, every ellipsoid (used in blue), the path."""
+    """Seed 000 Fig. 3: environment, obstacle, every ellipsoid (used in blue), the path.
+    Sets of another kind (polytope, polynomial) are not drawn."""
     robot, model = fs.first_robot(rec)
     steps = rec.steps(robot)
     pidx = tuple(model.position_index)
@@ -166,6 +167,8 @@ def path_figure(rec: Recording, name: str) -> Figure:
     other_b: list[np.ndarray] = []
     for fam, sets in rec.sets.items():
         for s in sets:
+            if not isinstance(s, EllipsoidSet):
+                continue
             b = ellipse_2d(s.center, s.P, pidx, n=72)
             if b is not None:
                 (used_b if (fam, s.index) in used else other_b).append(b)
@@ -212,7 +215,8 @@ def _scenario_periods(rec: Recording, t_end: float) -> list[tuple[float, float, 
 def switching_path_figure(rec: Recording, name: str) -> Figure:
     """Seed 000 Fig. 3 with switching scenarios: every scenario's obstacles (a box shared
     by scenarios once), the ellipsoids used per family kind, the path coloured by the
-    scenario in force and the time of each change. Only the sets used are drawn."""
+    scenario in force and the time of each change. Only the ellipsoids used are drawn
+    (sets of another kind are not)."""
     robot, model = fs.first_robot(rec)
     st, steps = rec.states(robot), rec.steps(robot)
     pidx = tuple(model.position_index)
@@ -226,7 +230,8 @@ def switching_path_figure(rec: Recording, name: str) -> Figure:
         used.setdefault(f, set()).add(int(k))
     by_kind: dict[str, list[np.ndarray]] = {}
     for fam, sets in rec.sets.items():
-        chosen = [s for s in sets if s.index in used.get(fam, ())]
+        chosen = [s for s in sets
+                  if isinstance(s, EllipsoidSet) and s.index in used.get(fam, ())]
         by_kind.setdefault(kinds.get(fam, "scenario"), []).extend(_ellipses(chosen, pidx))
     fig, ax, p = _map_axes(rec, f"{name}: path under time-varying obstacles",
                            [b for v in by_kind.values() for b in v])
@@ -234,7 +239,8 @@ def switching_path_figure(rec: Recording, name: str) -> Figure:
     for kc in sorted(by_kind, key=lambda k: (k == "obstacle", k)):  # obstacle family drawn on top
         col, ls, lw, alpha = _KIND_STYLE.get(kc, ("tab:gray", "-", 0.5, 0.6))
         ax.add_collection(LineCollection(
-            by_kind[kc], colors=col, linestyles=ls, lw=lw, alpha=alpha, zorder=2 + (kc == "obstacle"),
+            by_kind[kc], colors=col, linestyles=ls, lw=lw, alpha=alpha,
+            zorder=2 + (kc == "obstacle"),
             label=f"{_KIND_NAME.get(kc, 'family')} sets used ({len(by_kind[kc])})"))
     sc_at = np.zeros(len(st), dtype=int)
     for a, b, s_ in _scenario_periods(rec, t_end + 1):
@@ -299,7 +305,10 @@ def switching_membership_figure(rec: Recording, name: str) -> Figure:
     # colour = family kind (as on the map), marker = the family within its kind
     markers = ("s", "D", "v", "P", "X")
     n_kind: dict[str, int] = {}
-    for fam in sorted(set(steps["family"]), key=lambda f: (_KIND_RANK.get(kinds.get(f, "scenario"), 3), f)):
+    def rank(f: str) -> tuple[int, str]:
+        return _KIND_RANK.get(kinds.get(f, "scenario"), 3), f
+
+    for fam in sorted(set(steps["family"]), key=rank):
         s_ = steps[steps["family"] == fam]
         kc = kinds.get(fam, "scenario")
         j = n_kind[kc] = n_kind.get(kc, -1) + 1

@@ -20,7 +20,7 @@ from oatrace.analysis.certificates import (
 )
 from oatrace.core import Mode
 from oatrace.record.reader import recording_from_messages
-from oatrace.trace import ControllerStep, EllipsoidSet, State, World
+from oatrace.trace import ControllerStep, EllipsoidSet, PolytopeSet, State, World
 
 
 def _rec(meta, msgs):
@@ -103,3 +103,25 @@ def test_real_run_with_solver_failures_is_flagged(small_cfg):
     c = solver_status(_rec(mem.meta, mem.messages))
     assert c.verdict is Verdict.VIOLATED
     assert c.values["failures"] >= 1 and "t=2.5 s" in c.where
+
+
+def test_a_set_of_another_kind_makes_offline_sets_inconclusive(small_run):
+    """offline_sets checks ellipsoids only: a polytope in a family is unchecked evidence,
+    so the certificate that holds on the run alone is INCONCLUSIVE and names the polytope."""
+    meta, msgs, _ = small_run
+    ells = [m for m in msgs if isinstance(m, EllipsoidSet)]
+    fam = ells[0].family
+    k = max(s.index for s in ells if s.family == fam) + 1
+    box = PolytopeSet(family=fam, index=k, scenario=0, H=np.vstack([np.eye(4), -np.eye(4)]),
+                      g=np.ones(8))
+    at = msgs.index(ells[-1]) + 1
+    c = offline_sets(_rec(meta, [*msgs[:at], box, *msgs[at:]]))
+    assert c.verdict is Verdict.INCONCLUSIVE, c.reason
+    assert f"T^{fam}_{k} (polytope)" in c.reason
+    assert f"{len(ells)} sets checked" in c.reason
+    # polytopes only: nothing to check, and never a HOLDS
+    only = [m for m in msgs if not isinstance(m, EllipsoidSet)]
+    c = offline_sets(_rec(meta, [*only, box]))
+    assert c.verdict is Verdict.INCONCLUSIVE
+    assert c.reason == f"no ellipsoid sets; 1 set(s) of a kind this certificate cannot " \
+                       f"check: T^{fam}_{k} (polytope)"

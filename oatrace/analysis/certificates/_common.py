@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -17,11 +17,20 @@ from scipy.linalg import solve_triangular
 
 from oatrace.analysis.certificates._verdict import DEFAULT_TOL, MAX_TOL, Certificate, Verdict
 from oatrace.core import FloatArray
-from oatrace.trace import LinearDynamics, SetTheoreticParams, SwitchingParams, VpcParams
+from oatrace.trace import (
+    EllipsoidSet,
+    LinearDynamics,
+    PolynomialSet,
+    PolytopeSet,
+    SetMessage,
+    SetTheoreticParams,
+    SwitchingParams,
+    VpcParams,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
-    from oatrace.trace import EllipsoidSet, ModelInfo, Obstacle, World
+    from oatrace.trace import ModelInfo, Obstacle, World
 
 IntArray = npt.NDArray[np.int64]
 
@@ -262,19 +271,43 @@ def is_truncated(rec: Recording) -> bool:
     return getattr(rec, "truncated_at_s", None) is not None or bool(getattr(rec, "problems", ()))
 
 
-def all_sets(rec: Recording) -> list[EllipsoidSet]:
-    out: list[EllipsoidSet] = []
-    for fam in sorted(getattr(rec, "sets", {}) or {}):
-        out.extend(rec.sets[fam])
-    return out
-
-
-def set_index(rec: Recording) -> dict[tuple[str, int], EllipsoidSet]:
-    return {(s.family, int(s.index)): s for s in all_sets(rec)}
-
-
 def set_name(family: str, k: int) -> str:
     return f"T^{family}_{k}"
+
+
+_KIND = {EllipsoidSet: "ellipsoid", PolytopeSet: "polytope", PolynomialSet: "polynomial"}
+
+
+class EllipsoidSets(NamedTuple):
+    """The recorded sets split by kind, for the certificates that check ellipsoids only."""
+
+    by_family: dict[str, tuple[EllipsoidSet, ...]]
+    """family -> its ellipsoids in record order (families with none are left out)."""
+    unchecked: tuple[SetMessage, ...]
+    """Every set of another kind (polytope, polynomial), families sorted, record order."""
+
+    def note(self) -> str:
+        """One clause naming the sets not checked ("" when there are none)."""
+        if not self.unchecked:
+            return ""
+        names = [f"{set_name(s.family, int(s.index))} ({_KIND[type(s)]})"
+                 for s in self.unchecked[:3]]
+        more = " ..." if len(self.unchecked) > 3 else ""
+        return (f"{len(self.unchecked)} set(s) of a kind this certificate cannot check: "
+                f"{', '.join(names)}{more}")
+
+
+def ellipsoid_sets(rec: Recording) -> EllipsoidSets:
+    """``rec.sets`` split into its ellipsoids (by family) and the sets of any other kind."""
+    sets: dict[str, tuple[SetMessage, ...]] = getattr(rec, "sets", {}) or {}
+    by_family: dict[str, tuple[EllipsoidSet, ...]] = {}
+    unchecked: list[SetMessage] = []
+    for fam in sorted(sets):
+        ells = tuple(s for s in sets[fam] if isinstance(s, EllipsoidSet))
+        if ells:
+            by_family[fam] = ells
+        unchecked += [s for s in sets[fam] if not isinstance(s, EllipsoidSet)]
+    return EllipsoidSets(by_family, tuple(unchecked))
 
 
 def model_for_dim(rec: Recording, n: int) -> ModelInfo | None:

@@ -18,6 +18,7 @@ from oatrace.analysis.certificates._common import (
     Polygon,
     cert_tol,
     check_tol,
+    ellipsoid_sets,
     fmt_lo,
     fmt_num,
     lam_min,
@@ -355,13 +356,18 @@ def _cert_containment(s: EllipsoidSet, d: _Data, c: FloatArray, Ps: FloatArray,
 
 
 def offline_sets(rec: Recording) -> Certificate:
-    """Every recorded set's own claims and its offline certificates, re-verified."""
+    """Every recorded ellipsoid's own claims and its offline certificates, re-verified.
+
+    A recorded set of another kind (polytope, polynomial) is not checked: it makes the
+    verdict INCONCLUSIVE (never HOLDS), and the message names it.
+    """
     name = "offline_sets"
     tol0 = check_tol(rec)
-    sets = getattr(rec, "sets", {}) or {}
-    all_sets = [s for f in sorted(sets) for s in sets[f]]
+    sel = ellipsoid_sets(rec)
+    all_sets = [s for f in sel.by_family for s in sel.by_family[f]]
     if not all_sets:
-        return inconclusive(name, "no sets recorded")
+        return inconclusive(name, f"no ellipsoid sets; {sel.note()}" if sel.unchecked
+                            else "no sets recorded")
     by_key = {(s.family, int(s.index)): s for s in all_sets}
     polys = obstacles(getattr(rec, "world", None))
     rows = _Rows()
@@ -376,6 +382,7 @@ def offline_sets(rec: Recording) -> Certificate:
     n_cert = sum(len(s.certificates) for s in all_sets)
     unv = f" [{'; '.join(rows.unverified[:3])}{' ...' if len(rows.unverified) > 3 else ''}]" \
         if rows.unverified else ""
+    unchecked = f"; {sel.note()}" if sel.unchecked else ""
     if len(bad):
         i = int(np.argmin(bad["slack"].to_numpy()))
         w = bad.iloc[i]
@@ -386,7 +393,7 @@ def offline_sets(rec: Recording) -> Certificate:
             name, Verdict.VIOLATED, float(w['slack']), where,
             f"{len(bad)} failed checks in {n_bad_sets} of {n_sets} sets; first "
             f"{set_name(first['family'], int(first['index']))}: {first['check']} "
-            f"(slack {fmt_lo(first['slack'])})" + unv, ev, values,
+            f"(slack {fmt_lo(first['slack'])})" + unv + unchecked, ev, values,
         )
     ineq = ev[~ev["equality"].to_numpy(dtype=bool)]
     w = ineq.iloc[int(np.argmin(ineq["slack"].to_numpy()))] if len(ineq) else None
@@ -394,8 +401,11 @@ def offline_sets(rec: Recording) -> Certificate:
     worst = f"{set_name(w['family'], int(w['index']))}: {w['check']}" if w is not None else None
     if rows.unverified:
         return Certificate(name, Verdict.INCONCLUSIVE, margin, worst,
-                           f"{n_sets} sets checked, but some claims cannot be verified" + unv, ev,
-                           values)
+                           f"{n_sets} sets checked, but some claims cannot be verified" + unv
+                           + unchecked, ev, values)
+    if sel.unchecked:
+        return Certificate(name, Verdict.INCONCLUSIVE, margin, worst,
+                           f"{n_sets} sets checked, but {sel.note()}", ev, values)
     return Certificate(
         name, Verdict.HOLDS, margin, worst,
         f"{n_sets} sets and {n_cert} certificates re-verified (worst slack {fmt_lo(margin)}, "

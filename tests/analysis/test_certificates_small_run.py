@@ -15,6 +15,7 @@ from oatrace.analysis.certificates import (
     membership_successor,
     obstacle_clearance,
     offline_sets,
+    online_feasibility,
     solver_status,
     uub,
 )
@@ -115,10 +116,18 @@ def test_a_set_of_another_kind_makes_offline_sets_inconclusive(small_run):
     box = PolytopeSet(family=fam, index=k, scenario=0, H=np.vstack([np.eye(4), -np.eye(4)]),
                       g=np.ones(8))
     at = msgs.index(ells[-1]) + 1
-    c = offline_sets(_rec(meta, [*msgs[:at], box, *msgs[at:]]))
+    mixed = _rec(meta, [*msgs[:at], box, *msgs[at:]])
+    c = offline_sets(mixed)
     assert c.verdict is Verdict.INCONCLUSIVE, c.reason
     assert f"T^{fam}_{k} (polytope)" in c.reason
     assert f"{len(ells)} sets checked" in c.reason
+    # the certificates relating steps to sets see the ellipsoids only, and then never hold
+    for cert in (membership_claims, membership_successor, online_feasibility, uub):
+        c = cert(mixed)
+        assert c.verdict is Verdict.INCONCLUSIVE, (c.name, c.reason)
+        assert c.reason.startswith("1 set(s) of a kind this certificate cannot check: "
+                                   f"T^{fam}_{k} (polytope); on the ellipsoids alone holds")
+        assert c.values["unchecked_sets"] == 1.0
     # polytopes only: nothing to check, and never a HOLDS
     only = [m for m in msgs if not isinstance(m, EllipsoidSet)]
     c = offline_sets(_rec(meta, [*only, box]))

@@ -6,7 +6,10 @@ polygon vertex and every distance is computed again from the recorded numbers.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -295,6 +298,30 @@ class EllipsoidSets(NamedTuple):
         more = " ..." if len(self.unchecked) > 3 else ""
         return (f"{len(self.unchecked)} set(s) of a kind this certificate cannot check: "
                 f"{', '.join(names)}{more}")
+
+
+def ellipsoids_only(fn: Callable[[Recording], Certificate]) -> Callable[[Recording], Certificate]:
+    """Decorator: a certificate whose checks read the recorded ellipsoids and relate them
+    (claims of a step, nesting, levels). It sees only the ellipsoids; a set of another kind
+    is evidence it cannot check, so its verdict is then at most INCONCLUSIVE (never HOLDS,
+    nor a VIOLATED that may come from the set left out) and its reason names those sets."""
+
+    @functools.wraps(fn)
+    def checked(rec: Recording) -> Certificate:
+        sel = ellipsoid_sets(rec)
+        if not sel.unchecked:
+            return fn(rec)
+        ellipsoids: dict[str, tuple[SetMessage, ...]] = dict(sel.by_family)
+        cert = fn(dataclasses.replace(rec, sets=ellipsoids))
+        values = {**cert.values, "unchecked_sets": float(len(sel.unchecked))}
+        if cert.verdict is Verdict.INCONCLUSIVE:
+            return dataclasses.replace(cert, values=values, reason=f"{cert.reason}; {sel.note()}")
+        return dataclasses.replace(
+            cert, verdict=Verdict.INCONCLUSIVE, values=values,
+            reason=f"{sel.note()}; on the ellipsoids alone {cert.verdict.value}: {cert.reason}",
+        )
+
+    return checked
 
 
 def ellipsoid_sets(rec: Recording) -> EllipsoidSets:

@@ -45,6 +45,7 @@ from oatrace.analysis.certificates._common import (
     Ellipsoid,
     Polygon,
     check_tol,
+    ellipsoids_only,
     fmt_hi,
     fmt_lo,
     fmt_t,
@@ -187,6 +188,7 @@ def scenario_changes(rec: Recording) -> Certificate:
 # --------------------------------------------------------------------------- transitions
 
 
+@ellipsoids_only
 @per_sample("state", "step")
 def family_transitions(rec: Recording) -> Certificate:
     """Steps 1-10 replayed: the logged curr, family and k are the algorithm's, at every step."""
@@ -310,6 +312,7 @@ def _disp_matrix(model: ModelInfo | None) -> np.ndarray | None:
     return Bp @ np.hstack([A - np.eye(n), B])
 
 
+@ellipsoids_only
 @per_sample("state", "step")
 def displacement(rec: Recording) -> Certificate:
     """(37): ||B (A z + B u - z)|| <= eps at each step of a scenario / switching family, and
@@ -388,6 +391,7 @@ def displacement(rec: Recording) -> Certificate:
 # --------------------------------------------------------------------------- UUB
 
 
+@ellipsoids_only
 @per_sample("state", "step")
 def uub_switching(rec: Recording) -> Certificate:
     """Proposition 4: z(t) in the union of all families at every sample, and UUB: after the
@@ -562,6 +566,7 @@ def _containment_slack(a: EllipsoidSet, b: EllipsoidSet, tol: float) -> float:
     return -math.inf
 
 
+@ellipsoids_only
 def family_sets(rec: Recording) -> Certificate:
     """Each family: kind recorded, T_0 local gain, consecutive sets nested; eps by (38)-(41)."""
     name = "family_sets"

@@ -19,6 +19,7 @@ import pandas as pd
 from oatrace.analysis.certificates._common import (
     Ellipsoid,
     check_tol,
+    ellipsoids_only,
     fmt_hi,
     fmt_lo,
     fmt_t,
@@ -64,6 +65,7 @@ def _claims(rec: Recording, robot: str) -> dict[str, np.ndarray] | None:
     }
 
 
+@ellipsoids_only
 @per_sample("state", "step")
 def membership_claims(rec: Recording) -> Certificate:
     """Every claim z(t) in T^family_k holds and k is the smallest containing index."""
@@ -147,6 +149,7 @@ def membership_claims(rec: Recording) -> Certificate:
     )
 
 
+@ellipsoids_only
 @per_sample("state", "step")
 def membership_successor(rec: Recording) -> Certificate:
     """The logged target is the algorithm's (k if T_k is local-gain else k-1, same family)

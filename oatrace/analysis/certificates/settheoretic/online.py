@@ -19,6 +19,8 @@ from scipy.linalg import solve_triangular
 
 from oatrace.analysis.certificates._common import (
     check_tol,
+    ellipsoid_sets,
+    ellipsoids_only,
     fmt_lo,
     fmt_num,
     fmt_t,
@@ -45,8 +47,7 @@ __all__ = ["online_feasibility", "online_recheck"]
 
 def _recheck(rec: Recording) -> tuple[pd.DataFrame | None, list[str]]:
     """Per-step re-check of ONLINE_QP and LOCAL_GAIN steps: slack and failed constraint."""
-    sets = getattr(rec, "sets", {}) or {}
-    by_key = {(f, int(s.index)): s for f, ss in sets.items() for s in ss}
+    by_key = {(f, int(s.index)): s for f, ss in ellipsoid_sets(rec).by_family.items() for s in ss}
     frames: list[pd.DataFrame] = []
     notes: list[str] = []
     for robot in robots(rec):
@@ -175,6 +176,7 @@ def _ext_level(W: Any, D: np.ndarray) -> np.ndarray:
     return out
 
 
+@ellipsoids_only
 @per_sample("state", "input", "step")
 def online_feasibility(rec: Recording) -> Certificate:
     """Each online program's logged solution meets its constraints; local-gain law recomputed."""

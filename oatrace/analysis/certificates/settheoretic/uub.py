@@ -20,6 +20,7 @@ import pandas as pd
 from oatrace.analysis.certificates._common import (
     Ellipsoid,
     check_tol,
+    ellipsoids_only,
     fmt_hi,
     fmt_num,
     fmt_t,
@@ -41,6 +42,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["uub"]
 
 
+@ellipsoids_only
 @per_sample("state", "step")
 def uub(rec: Recording) -> Certificate:
     """Entry into the terminal set T_0, staying inside afterwards, and the ultimate bound."""

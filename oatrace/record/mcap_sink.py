@@ -60,7 +60,7 @@ def foxglove_descriptor_set(message_cls: PbClass) -> bytes:
     fds = descriptor_pb2.FileDescriptorSet()
     seen: set[str] = set()
 
-    def add(fd: Any) -> None:  # noqa: ANN401 - a google.protobuf FileDescriptor
+    def add(fd: Any) -> None:  # a google.protobuf FileDescriptor
         if fd.name in seen:
             return
         seen.add(fd.name)
@@ -127,7 +127,7 @@ class McapRecorder(RecorderBase):
     def open(self, meta: RunMeta) -> None:
         if self._writer is not None or self._closed:
             raise RuntimeError("McapRecorder.open() called twice")
-        self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        self._file = open(self.path, "wb")  # closed in close()
         try:
             w = Writer(
                 self._file,
@@ -262,11 +262,11 @@ class _FoxgloveScene:
 
     # -- helpers -------------------------------------------------------------------
 
-    def _stamp(self, t_ns: int) -> Any:  # noqa: ANN401 - google.protobuf Timestamp
+    def _stamp(self, t_ns: int) -> Any:  # google.protobuf Timestamp
         return self.Timestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
 
     def _loop(self, pts: FloatArray, rgba: tuple[float, float, float, float],
-              thickness: float) -> Any:  # noqa: ANN401
+              thickness: float) -> Any:
         return self.LinePrimitive(
             type=self.LinePrimitive.LINE_LOOP,
             pose=self.Pose(orientation=self.Quaternion(w=1.0)),
@@ -276,7 +276,7 @@ class _FoxgloveScene:
             color=self.Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]),
         )
 
-    def _entity(self, eid: str, lines: list, meta: dict[str, str]) -> Any:  # noqa: ANN401
+    def _entity(self, eid: str, lines: list, meta: dict[str, str]) -> Any:
         return self.SceneEntity(
             timestamp=self._stamp(0),
             frame_id="world",

@@ -97,7 +97,7 @@ class FanoutRecorder(RecorderBase):
         for s in self.sinks:
             try:
                 s.close()
-            except BaseException as e:  # noqa: BLE001 - close every sink, re-raise after
+            except BaseException as e:  # close every sink, re-raise after
                 errors.append(e)
         if errors:
             raise errors[0]

@@ -223,7 +223,7 @@ class _StepSeries:
                     entry[1].extend(vals)
         t.append(x.t_ns)
 
-    def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:  # noqa: ARG002
+    def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         n = len(self.t)
         out: dict[str, object] = dict(_time_cols(self.t))
         columns = list(zip(*self.rows, strict=True)) if self.rows else [()] * 14
@@ -338,7 +338,7 @@ class _FeatureSeries:
             n.append(len(vals))
             f.extend(vals)
 
-    def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:  # noqa: ARG002
+    def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         cols: dict[str, np.ndarray] = _time_cols(self.t)
         nf = max(self.lens[0], default=0)
         nv = (nf + 1) // 2
@@ -379,7 +379,7 @@ class _RowSeries:
             c["scenario"].append(x.scenario)
             c["previous"].append(x.previous)
 
-    def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:  # noqa: ARG002
+    def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         out: dict[str, object] = dict(_time_cols(self.cols["t_ns"]))
         for name, vals in self.cols.items():
             if name == "t_ns":

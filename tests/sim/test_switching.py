@@ -24,7 +24,8 @@ def prep():
     from oatrace.sim._switching import families_from_sets
 
     rec = load(str(REC))
-    return families_from_sets(load_experiment(str(TOML)), rec.sets, rec.models["robot0"].params.switching)
+    sw = rec.models["robot0"].params.switching
+    return families_from_sets(load_experiment(str(TOML)), rec.sets, sw)
 
 
 def _run(prep, schedule, assumption2="defer"):

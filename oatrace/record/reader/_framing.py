@@ -119,7 +119,7 @@ class _Decompressor:
         if compression == "zstd":
             return self.dctx.decompress(data, max_output_size=size)
         if compression == "lz4":
-            import lz4.frame  # type: ignore[import-not-found]
+            import lz4.frame
 
             return lz4.frame.decompress(data)
         if compression == "":
@@ -190,7 +190,7 @@ def scan_file(path: str, handler: HandlerFactory) -> Scan:
     """
     try:
         size = os.path.getsize(path)
-        f = open(path, "rb")
+        f = open(path, "rb")  # closed below
     except FileNotFoundError:
         raise RecordingError(f"{path}: no such file") from None
     except OSError as e:
@@ -267,7 +267,7 @@ class Scanner:
                     channels.append(Channel.read(_stream(body)))
                 elif op == _OP_CHUNK_INDEX:
                     index.append(ChunkIndex.read(_stream(body)))
-        except Exception as e:
+        except Exception as e:  # any parse failure: ignore the summary
             self.problem(ProblemKind.BAD_SUMMARY, f"the summary section is unreadable ({e}); "
                          "data section read sequentially without it")
             return False
@@ -398,7 +398,7 @@ class Scanner:
                     # a zstd block cannot be decoded in part: estimate from the whole chunks
                     n = round(usize * self.whole_messages / self.whole_bytes)
                     lost = f"about {n}"
-            except Exception:
+            except Exception:  # a best-effort count
                 pass
         if self.last_whole is None:
             t_ns, where = 0, "no whole chunk"
@@ -428,7 +428,7 @@ class Scanner:
             if len(raw) != usize:
                 raise ValueError(f"uncompressed size {len(raw)} != recorded {usize}")
             records = _chunk_records(raw)
-        except Exception as e:
+        except Exception as e:  # zstd, CRC, framing: name the chunk, go on
             reason = str(e) or type(e).__name__
             if isinstance(e, CRCValidationError):
                 reason = f"CRC mismatch (expected {e.expected:#010x}, got {e.actual:#010x})"
@@ -451,7 +451,7 @@ class Scanner:
                 self.definition(op, body)
         except RecordingError:
             raise
-        except Exception as e:
+        except Exception as e:  # a damaged record: name it, go on
             self.problem(ProblemKind.CORRUPT_RECORD, f"record at byte offset {pos} (opcode "
                          f"0x{op:02x}) is unreadable ({e}); skipped")
 
@@ -477,7 +477,7 @@ class Scanner:
                         h(data, log_time)
                     except RecordingError:
                         raise
-                    except Exception:
+                    except Exception:  # a payload that does not parse
                         self.bad_messages += 1
             else:
                 try:

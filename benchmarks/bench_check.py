@@ -57,7 +57,8 @@ def build(path: str, n_samples: int) -> None:
     D = Z[:-1] - c
     gz = np.einsum("ij,jk,ik->i", D, Pinv, D)
     gu = np.einsum("ij,ij->i", U, U)
-    meta = RunMeta(experiment="bench_check", seed=0, config_toml="", config_hash="0")
+    meta = RunMeta(experiment="bench_check", seed=0, config_toml="", config_hash="0",
+                   extra={"controller": "settheoretic-lti"})
     none = SolverStats.none()
     with McapRecorder(path, foxglove=False) as rec:
         rec.open(meta)
@@ -127,6 +128,8 @@ def main() -> None:
     t_dec, n_msg = best_of(lambda: plain_decode(path), args.repeat)
     t_load, rec = best_of(lambda: load(path), args.repeat)
     t_chk, res = best_of(lambda: check_recording(rec, path=path), args.repeat)
+    if not res.certificates:
+        raise SystemExit(f"no certificate ran: {'; '.join(res.problems)}")
     print(f"plain decode (mcap + protobuf FromString): {t_dec:8.3f} s  ({n_msg} messages, "
           f"{n_msg / t_dec / 1e3:.0f} k msg/s)")
     print(f"load() into DataFrames:                    {t_load:8.3f} s")

@@ -23,7 +23,7 @@ from oatrace.analysis.compare import (
     compare_designs,
 )
 from oatrace.core import OatraceError
-from oatrace.record import McapRecorder, load
+from oatrace.record import McapRecorder, Recording, load
 from oatrace.sim import parse_experiment, prepare, prepare_from_recorded, run
 
 Say = Callable[[str], None]
@@ -58,7 +58,7 @@ def reproduce_recording(
     return _redesign_report(rec, new, say) if redesign else _data_report(rec, new, say)
 
 
-def _data_report(rec: object, new: object, say: Say) -> int:
+def _data_report(rec: Recording, new: Recording, say: Say) -> int:
     cmp = compare_data(rec, new)
     tol = f"atol {DATA_ATOL:g} + rtol {DATA_RTOL:g}"
     if cmp.identical:
@@ -74,7 +74,7 @@ def _data_report(rec: object, new: object, say: Say) -> int:
     return 1
 
 
-def _redesign_report(rec: object, new: object, say: Say) -> int:
+def _redesign_report(rec: Recording, new: Recording, say: Say) -> int:
     ca, cb = check_recording(rec), check_recording(new)
     dc = compare_designs(rec, new, ca, cb)
     say(f"design (tolerance: set count ±{COUNT_RTOL:.0%}, covered path ±{PATH_RTOL:.0%})")

@@ -19,11 +19,14 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
 from typer.core import TyperArgument, TyperCommand, TyperGroup
+
+if TYPE_CHECKING:
+    from oatrace.trace import Recorder
 
 EXIT_CODES = (
     "Exit codes: 0 everything asked for succeeded and every certificate holds (or "
@@ -328,7 +331,7 @@ def _not_holding(results: list) -> str:
     """``1 certificate violated (uub), 1 inconclusive (family_sets)``."""
     from oatrace.analysis.certificates import Verdict
 
-    parts = []
+    parts: list[str] = []
     for v in (Verdict.VIOLATED, Verdict.INCONCLUSIVE):
         names = [c.name for r in results for c in r.certificates if c.verdict is v]
         if names:
@@ -397,14 +400,14 @@ def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool, cmd: str = "run"):
             return summary
 
 
-def _sinks(out: Path, rrd: bool) -> list:
+def _sinks(out: Path, rrd: bool) -> list[Recorder]:
     from oatrace.record import McapRecorder
 
     out.parent.mkdir(parents=True, exist_ok=True)
-    sinks = [McapRecorder(str(out))]
+    sinks: list[Recorder] = [McapRecorder(str(out))]
     if rrd:
         try:
-            from oatrace.record import RerunRecorder
+            from oatrace.record.rerun_sink import RerunRecorder
         except ImportError:
             _say("warning: rerun-sdk is not installed, writing no .rrd "
                  "(pip install 'oatrace[viewer]')", to=err)

@@ -23,13 +23,13 @@ from oatrace.sim.loop import (
     step_messages,
 )
 from oatrace.trace import (
-    EllipsoidSet,
     Event,
     Message,
     ModelInfo,
     Obstacle,
     OnlineCost,
     ScenarioChange,
+    SetMessage,
     SetTheoreticParams,
     State,
     World,
@@ -134,14 +134,14 @@ class LtiFamily:
         return design(build_model(cfg), scene, cc, progress=progress)
 
     def from_recorded(self, cfg: ExperimentConfig[LtiSpec],
-                      sets: Mapping[str, Sequence[EllipsoidSet]],
+                      sets: Mapping[str, Sequence[SetMessage]],
                       models: Mapping[str, ModelInfo]) -> Design:
         """The recorded chain (``oatrace reproduce``); nothing is redesigned."""
         from oatrace.controllers.settheoretic import Design
 
         del cfg, models
         (family,) = sets  # one scenario, one family
-        ds = designed_sets(list(sets[family]))
+        ds = designed_sets(sets[family])
         ir = tuple(s.index for s in ds if s.local_gain)
         return Design(sets=ds, family=family, ir=ir, guide_path=np.zeros((0, 2)),
                       n_segments=len(ir))

@@ -45,7 +45,6 @@ from oatrace.sim.family import Prepared, Progress, RobotStep, StepOutput
 from oatrace.sim.loop import designed_sets, set_message
 from oatrace.sim.parallel import executor_for
 from oatrace.trace import (
-    EllipsoidSet,
     Event,
     Message,
     ModelInfo,
@@ -53,6 +52,7 @@ from oatrace.trace import (
     ScenarioChange,
     ScenarioEdge,
     SetFamily,
+    SetMessage,
     SetTheoreticParams,
     State,
     SwitchingParams,
@@ -205,7 +205,7 @@ def _scenarios(cfg: ExperimentConfig[SwitchingSpec]) -> list[Any]:
 
 
 def families_from_sets(cfg: ExperimentConfig[SwitchingSpec],
-                       sets: Mapping[str, Sequence[EllipsoidSet]],
+                       sets: Mapping[str, Sequence[SetMessage]],
                        sw: SwitchingParams) -> Prepared[SwitchingSpec, Families,
                                                         SwitchingController]:
     """A `Prepared` rebuilt from recorded sets and the recorded `SwitchingParams` (reuse a
@@ -217,7 +217,7 @@ def families_from_sets(cfg: ExperimentConfig[SwitchingSpec],
     recorded = sorted(sw.families, key=lambda f: (order[FamilyKind(f.kind)], f.name))
     designs, kind, scen, obst, eq = {}, {}, {}, {}, {}
     for f in recorded:
-        ds = designed_sets(list(sets[f.name]))
+        ds = designed_sets(sets[f.name])
         ir = tuple(s.index for s in ds if s.local_gain)
         designs[f.name] = Design(sets=ds, family=f.name, ir=ir, guide_path=np.zeros((0, 2)),
                                  n_segments=len(ir), n_unnested=len(f.unnested),
@@ -345,7 +345,7 @@ class SwitchingFamily:
         )  # fmt: skip
 
     def from_recorded(self, cfg: ExperimentConfig[SwitchingSpec],
-                      sets: Mapping[str, Sequence[EllipsoidSet]],
+                      sets: Mapping[str, Sequence[SetMessage]],
                       models: Mapping[str, ModelInfo]) -> Families:
         """The recorded families (``oatrace reproduce``), from the first robot's ModelInfo."""
         params = models[cfg.spec.robots[0]].params

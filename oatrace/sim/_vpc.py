@@ -29,13 +29,13 @@ from oatrace.sim.loop import ROBOT
 from oatrace.trace import (
     ControllerStep,
     Disc,
-    EllipsoidSet,
     Event,
     Features,
     Input,
     Message,
     ModelInfo,
     Prediction,
+    SetMessage,
     State,
     World,
 )
@@ -272,7 +272,7 @@ class VpcFamily:
         del cfg, progress, executor
 
     def from_recorded(self, cfg: ExperimentConfig[VpcSpec],
-                      sets: Mapping[str, Sequence[EllipsoidSet]],
+                      sets: Mapping[str, Sequence[SetMessage]],
                       models: Mapping[str, ModelInfo]) -> None:
         """No offline design to restore (``oatrace reproduce``)."""
         del cfg, sets, models

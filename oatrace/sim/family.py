@@ -33,7 +33,7 @@ from oatrace.core import Controller, Executor, FloatArray, StepResult
 
 if TYPE_CHECKING:
     from oatrace.sim.experiment import ExperimentConfig
-    from oatrace.trace import EllipsoidSet, Event, Message, ModelInfo
+    from oatrace.trace import Event, Message, ModelInfo, SetMessage
 
 Progress = Callable[[int, int, str], None]
 """progress(done, total, text): called during design and during the run."""
@@ -147,7 +147,7 @@ class Family(Protocol[S, D, C]):
     def from_recorded(
         self,
         cfg: ExperimentConfig[S],
-        sets: Mapping[str, Sequence[EllipsoidSet]],
+        sets: Mapping[str, Sequence[SetMessage]],
         models: Mapping[str, ModelInfo],
     ) -> D: ...
 

@@ -10,13 +10,13 @@ from one seeded numpy Generator, so the same config and seed give the same data.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from oatrace.core import Executor, FloatArray, StepResult, to_ns
+from oatrace.core import Executor, FloatArray, OatraceError, StepResult, to_ns
 from oatrace.sim.experiment import ExperimentConfig
 from oatrace.sim.family import Family, Prepared, Progress, RobotStep
 from oatrace.trace import (
@@ -30,11 +30,13 @@ from oatrace.trace import (
     ModelInfo,
     Recorder,
     RunMeta,
+    SetMessage,
     SetTheoreticParams,
     State,
 )
 
 if TYPE_CHECKING:
+    from oatrace.controllers.settheoretic import DesignedSet
     from oatrace.models import LinearModel
 
 ROBOT = "robot0"
@@ -126,10 +128,11 @@ def prepare(
 
 def prepare_from_recorded(
     cfg: ExperimentConfig[Any],
-    sets: Mapping[str, list[EllipsoidSet]],
+    sets: Mapping[str, Sequence[SetMessage]],
     models: Mapping[str, ModelInfo],
 ) -> Prepared[Any, Any, Any]:
-    """The `Prepared` of a recorded run: its offline design rebuilt from the recorded sets.
+    """The `Prepared` of a recorded run: its offline design rebuilt from the recorded sets
+    (family name -> its sets, as `Recording.sets`).
 
     No design is recomputed: ``oatrace reproduce`` re-runs the online loop against exactly
     the design stored in the recording, which gives the same data on any machine where the
@@ -139,10 +142,22 @@ def prepare_from_recorded(
     return Prepared(cfg=cfg, design=fam.from_recorded(cfg, sets, models), family=fam)
 
 
-def designed_sets(msgs: list[EllipsoidSet]) -> tuple[Any, ...]:
-    """Recorded `EllipsoidSet` messages (sorted by index) as the controllers' `DesignedSet`."""
+def designed_sets(msgs: Sequence[SetMessage]) -> tuple[DesignedSet, ...]:
+    """Recorded `EllipsoidSet` messages (sorted by index) as the controllers' `DesignedSet`.
+
+    Raises OatraceError for a set of another kind: a set-theoretic design is made of
+    ellipsoids.
+    """
     from oatrace.controllers.settheoretic import DesignedSet, SetCertificate
 
+    ells: list[EllipsoidSet] = []
+    for s in msgs:
+        if not isinstance(s, EllipsoidSet):
+            raise OatraceError(
+                f"recorded set {s.family}[{s.index}] is a {type(s).__name__}: a set-theoretic "
+                "design is made of ellipsoids (EllipsoidSet)"
+            )
+        ells.append(s)
     return tuple(
         DesignedSet(
             s.family, s.index, s.scenario, np.asarray(s.center), np.asarray(s.P),
@@ -151,7 +166,7 @@ def designed_sets(msgs: list[EllipsoidSet]) -> tuple[Any, ...]:
             tuple(SetCertificate(c.kind, dict(c.data), c.tolerance) for c in s.certificates),
             np.asarray(s.halfspaces), tuple(s.halfspace_labels),
         )  # fmt: skip
-        for s in sorted(msgs, key=lambda s: s.index)
+        for s in sorted(ells, key=lambda s: s.index)
     )
 
 
@@ -280,7 +295,7 @@ def linear_model_info(model: LinearModel, params: SetTheoreticParams,
     )  # fmt: skip
 
 
-def set_message(s: Any) -> EllipsoidSet:
+def set_message(s: DesignedSet) -> EllipsoidSet:
     """A designed set (controllers' `DesignedSet`) as its trace message."""
     return EllipsoidSet(
         family=s.family, index=s.index, scenario=s.scenario, center=s.center, P=s.P,

@@ -27,12 +27,13 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from oatrace.controllers.settheoretic.config import SetTheoreticConfig
 from oatrace.controllers.settheoretic.design import (
@@ -261,7 +262,9 @@ def approach_hint(seq: Design, kmax: int, pi: Sequence[int]) -> FloatArray:
     return seq.sets[0].center[pi]
 
 
-def _in_sets(pts: FloatArray, sets: Sequence[tuple[FloatArray, FloatArray]]) -> FloatArray:
+def _in_sets(
+    pts: FloatArray, sets: Sequence[tuple[FloatArray, FloatArray]]
+) -> npt.NDArray[np.bool_]:
     ok = np.ones(len(pts), dtype=bool)
     for c, Pinv in sets:
         d = pts - c
@@ -289,10 +292,10 @@ def ring_distances(
     dmin, dmax = np.inf, -np.inf
     for a, b in in_regions(dz, pi):
         sa, sb = dz.sets[a], dz.sets[b]
-        ells = []
+        ells: list[tuple[FloatArray, FloatArray, FloatArray]] = []
         for s in (sa, sb):
             Ppp = s.P[np.ix_(pi, pi)]
-            ells.append((s.center[pi], np.linalg.inv(Ppp), Ppp))
+            ells.append((s.center[pi], np.asarray(np.linalg.inv(Ppp), dtype=np.float64), Ppp))
         lo = np.maximum.reduce([c - np.sqrt(np.diag(P)) for c, _, P in ells])
         hi = np.minimum.reduce([c + np.sqrt(np.diag(P)) for c, _, P in ells])
         if np.any(lo > hi):
@@ -354,6 +357,7 @@ def _run_stage(jobs: dict[str, _Job], executor: Executor | None,
     """Design every job (family name -> `_Job`), in ``executor`` if given and there are
     several jobs, else here; progress after each family, in the order of ``jobs``."""
     out: dict[str, Design] = {}
+    results: Iterator[Design]
     if executor is None or executor.workers <= 1 or len(jobs) <= 1:
         results = (_job(j) for j in jobs.values())
     else:

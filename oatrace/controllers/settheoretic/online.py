@@ -15,6 +15,7 @@ gamma_z = level <= 1); the successor is promised in T_{k-1}.
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from oatrace.controllers.settheoretic.config import SetTheoreticConfig
 from oatrace.controllers.settheoretic.design import Design
 from oatrace.core import FloatArray, Membership, Mode, SolverStats, SolveStatus, StepResult
 from oatrace.models import LinearModel
+
+if TYPE_CHECKING:
+    from oatrace.controllers.settheoretic import cvx
 
 LEVEL_TOL = 1e-9
 
@@ -53,7 +57,7 @@ class SetTheoreticController:
         self._local = [s.local_gain for s in sets]
         # selector gains u_s = u_eq + S_k (z - c): W_ux W_xx^{-1} (= K for IR sets)
         self._sel = [s.W[n:, :n] @ np.linalg.inv(s.W[:n, :n]) for s in sets]
-        self._fast = [
+        self._fast: list[qp_fast.FastSet | None] = [
             None
             if s.local_gain
             else qp_fast.FastSet(
@@ -61,8 +65,8 @@ class SetTheoreticController:
             )
             for s in sets
         ]
-        self._lmi = None
-        self._lmi_data: dict[int, object] = {}
+        self._lmi: cvx.LmiOnline | None = None
+        self._lmi_data: dict[int, cvx.OnlineData] = {}
         if cfg.solver == "cvxpy":
             from oatrace.controllers.settheoretic import cvx
 
@@ -126,6 +130,7 @@ class SetTheoreticController:
         k = int(np.argmax(inside))
         s = self.design.sets[k]
         if self._local[k]:
+            assert s.K is not None, "a local-gain set carries its gain K"
             u = self._clip(s.u_eq + s.K @ (z - s.center))
             return StepResult(
                 u=u,
@@ -150,11 +155,13 @@ class SetTheoreticController:
     def _solve(self, k: int, z: FloatArray, step_no: int) -> tuple[FloatArray, SolverStats]:
         forced = step_no in self.fail_at_steps
         if self._lmi is None:
+            fast = self._fast[k]
+            assert fast is not None, "the online program runs on one-step sets only"
             t0 = time.perf_counter()
             try:
                 if forced:
                     raise RuntimeError("forced solver failure (fail_at_steps)")
-                (u1, u2), obj, status, iters = qp_fast.solve(self._fast[k], z.tolist())
+                (u1, u2), obj, status, iters = qp_fast.solve(fast, z.tolist())
             except Exception:
                 return np.full(2, np.nan), SolverStats(
                     "settheoretic-fast", SolveStatus.ERROR, 0, time.perf_counter() - t0

@@ -63,10 +63,12 @@ class CasadiVpc:
         p = ca.vertcat(S, depth, theta_p, obs, S_star)
         ops = CASADI_OPS
         pts = points_from_features(S, depth, theta_p, model.delta_rp, model.focal, ops)
-        z = [0.0, 0.0, 0.0, theta_p]
-        J = 0
-        g, lbg, ubg = [], [], []
-        e = None
+        z: list[float | ca.SX] = [0.0, 0.0, 0.0, theta_p]
+        J: float | ca.SX = 0
+        g: list[ca.SX] = []
+        lbg: list[float] = []
+        ubg: list[float] = []
+        e: ca.SX | None = None
         r_c = cfg.delta_c + cfg.backoff_c
         for n in range(N_p):
             j = min(n, N_c - 1)
@@ -85,14 +87,17 @@ class CasadiVpc:
             e = ca.vertcat(*Sn) - S_star
             J = J + ca.sumsqr(e)
         if cfg.terminal:
+            assert e is not None, "N_p >= 1 (VpcConfig)"
             g.append(ca.sumsqr(e) / cfg.delta_tc**2)
             lbg.append(-np.inf)
             ubg.append((1.0 - cfg.backoff_tc) ** 2)
         self.n_g = len(g)
-        nlp = {"x": U, "p": p, "f": J, "g": ca.vertcat(*g) if g else ca.SX(0, 1)}
+        nlp: dict[str, ca.SX | float] = {
+            "x": U, "p": p, "f": J, "g": ca.vertcat(*g) if g else ca.SX(0, 1)
+        }
         self.warm = None
         if cfg.solver == "ipopt":
-            opts = {
+            opts: dict[str, bool | int | float | str] = {
                 "ipopt.print_level": 0,
                 "print_time": False,
                 "ipopt.sb": "yes",

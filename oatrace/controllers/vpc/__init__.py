@@ -4,7 +4,8 @@
 - `VpcConfig`: horizons, terminal constraint, relaxed bounds, obstacle constraint,
   improvement (Table I), solver choice.
 - `VpcController`: the online step (`casadi_nlp` is the only module that imports casadi,
-  and it is imported on the controller's construction).
+  `nlopt_slsqp` the only one that imports nlopt; both are imported on the controller's
+  construction, nlopt only for ``solver = "slsqp"``).
 - `plan`: numpy rollout, constraint margins and the trajectory improvement (section IV).
 """
 

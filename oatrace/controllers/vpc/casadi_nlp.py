@@ -1,5 +1,7 @@
 """The VPC's nonlinear program in CasADi: the only module of oatrace.controllers.vpc that
-imports casadi.
+imports casadi. Solved by IPOPT or CasADi's sqpmethod through ``nlpsol``, or by NLopt's SLSQP
+(`nlopt_slsqp`, imported only for ``solver = "slsqp"``) from CasADi functions of the cost,
+the constraints and their exact gradients, built once here.
 
 Decision: U = [Q(k), ..., Q(k + N_c - 1)] (single shooting on the exact prediction (2)).
 Parameters: measured features S(k), known depths z_j, platform angle theta_p, obstacle
@@ -20,6 +22,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from types import SimpleNamespace
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -28,6 +31,9 @@ from oatrace.controllers.vpc.config import VpcConfig
 from oatrace.controllers.vpc.plan import slot_bounds
 from oatrace.core import FloatArray, SolverStats, SolveStatus
 from oatrace.models import PanCameraRobot, arc_step, points_from_features, project_local
+
+if TYPE_CHECKING:
+    from oatrace.controllers.vpc.nlopt_slsqp import SlsqpSolver
 
 CASADI_OPS = SimpleNamespace(sin=ca.sin, cos=ca.cos, fabs=ca.fabs, where=ca.if_else,
                              sqrt=ca.sqrt)
@@ -96,7 +102,25 @@ class CasadiVpc:
             "x": U, "p": p, "f": J, "g": ca.vertcat(*g) if g else ca.SX(0, 1)
         }
         self.warm = None
-        if cfg.solver == "ipopt":
+        lo, hi = slot_bounds(model, cfg)
+        self.lbx, self.ubx = lo.ravel(), hi.ravel()
+        self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
+        self.slsqp: SlsqpSolver | None = None
+        if cfg.solver == "slsqp":
+            from oatrace.controllers.vpc.nlopt_slsqp import SlsqpSolver
+
+            G = nlp["g"]
+            fg = ca.Function("vpc_fg", [U, p], [J, ca.gradient(J, U), G, ca.jacobian(G, U)])
+
+            def fg_np(x: FloatArray, par: FloatArray
+                      ) -> tuple[float, FloatArray, FloatArray, FloatArray]:
+                f, df, g_, dg = fg(x, par)
+                return (float(f), np.asarray(df, float).ravel(), np.asarray(g_, float).ravel(),
+                        np.asarray(dg, float).reshape(self.n_g, U.numel()))
+
+            self.slsqp = SlsqpSolver(fg_np, self.lbx, self.ubx, self.lbg, self.ubg,
+                                     max_eval=cfg.max_iter, tol=cfg.tol)
+        elif cfg.solver == "ipopt":
             opts: dict[str, bool | int | float | str] = {
                 "ipopt.print_level": 0,
                 "print_time": False,
@@ -117,7 +141,7 @@ class CasadiVpc:
                     "ipopt.warm_start_mult_bound_push": 1e-6,
                     "ipopt.mu_init": 1e-4,
                 })
-        else:
+        else:  # "sqp"
             # CasADi's sqpmethod; qrqp with a limited-memory (BFGS) Hessian was the only
             # variant that solved the first step here: with the exact Hessian qrqp aborts,
             # qpOASES reports infeasible QPs (and prints its banner to stdout).
@@ -135,9 +159,6 @@ class CasadiVpc:
                 "tol_du": 1e-8,
                 "error_on_fail": False,
             })
-        lo, hi = slot_bounds(model, cfg)
-        self.lbx, self.ubx = lo.ravel(), hi.ravel()
-        self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
 
     def solve(self, S: FloatArray, depth: FloatArray, theta_p: float, obs_local: FloatArray,
               desired: FloatArray, U0: FloatArray, lam_x0: FloatArray | None = None,
@@ -145,6 +166,10 @@ class CasadiVpc:
         """Solve from the initial guess U0 (N_c, 3); multipliers warm-started when given."""
         p = np.concatenate([S, depth, [theta_p], np.asarray(obs_local, float).ravel(), desired])
         x0 = np.clip(np.asarray(U0, float).ravel(), self.lbx, self.ubx)
+        if self.slsqp is not None:
+            r = self.slsqp.solve(x0, p)
+            return NlpResult(U=r.x.reshape(self.cfg.N_c, 3), stats=r.stats,
+                             lam_x=np.zeros(self.lbx.size), lam_g=np.zeros(self.lbg.size))
         args = {"x0": x0, "p": p, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg,
                 "ubg": self.ubg}
         solver = self.cold

@@ -7,7 +7,7 @@ from typing import Any
 
 from oatrace.core import ConfigError
 
-SOLVERS = ("ipopt", "sqp")
+SOLVERS = ("ipopt", "slsqp", "sqp")
 
 
 @dataclass(frozen=True)
@@ -38,11 +38,13 @@ class VpcConfig:
     within v T / (2 M) of a sample, so the NLP asks distance >= delta_c + v T / (2 M) at the
     samples: a conservative, exact guarantee of (10) (the checker uses the closed form)."""
     solver: str = "ipopt"
-    """``ipopt`` (main) or ``sqp`` (CasADi sqpmethod with qpOASES; the paper used SQP)."""
+    """``ipopt`` (IPOPT through CasADi), ``slsqp`` (NLopt's LD_SLSQP, the paper's SQP solver,
+    gradients from CasADi) or ``sqp`` (CasADi's sqpmethod with qrqp and L-BFGS)."""
     max_iter: int = 300
-    """Iteration limit of the NLP solver."""
+    """Iteration limit of the NLP solver (``slsqp``: NLopt's evaluation limit)."""
     tol: float = 1e-8
-    """Optimality tolerance of the NLP solver."""
+    """Optimality tolerance of the NLP solver (``slsqp``: relative x tolerance, and the
+    constraint tolerance a returned point must meet to count as optimal)."""
     dual_warm_start: bool = True
     """IPOPT: also warm-start the multipliers from the previous solve."""
     backoff_tc: float = 1e-3

@@ -43,8 +43,9 @@ class VpcConfig:
     max_iter: int = 300
     """Iteration limit of the NLP solver (``slsqp``: NLopt's evaluation limit)."""
     tol: float = 1e-8
-    """Optimality tolerance of the NLP solver (``slsqp``: relative x tolerance, and the
-    constraint tolerance a returned point must meet to count as optimal)."""
+    """Optimality tolerance of the NLP solver (``slsqp``: relative x tolerance, relative f
+    tolerance / 100, and the constraint tolerance a returned point must meet to count as
+    optimal)."""
     dual_warm_start: bool = True
     """IPOPT: also warm-start the multipliers from the previous solve."""
     backoff_tc: float = 1e-3

@@ -25,6 +25,12 @@ SOLVER_NAME = "nlopt-slsqp"
 Fg = Callable[[FloatArray, FloatArray], tuple[float, FloatArray, FloatArray, FloatArray]]
 """(x (n,), p) -> (f, grad f (n,), g (m,), dg/dx (m, n))."""
 
+FTOL_FACTOR = 1e-2
+"""NLopt's f test (|f_k - f_k-1| <= ftol |f_k| between iterates) at ftol = FTOL_FACTOR x tol.
+At ftol = tol it stops SLSQP on the flat VPC cost early (a 6-move plan: cost 2.5e-5 above
+IPOPT's optimum, moves 0.47 off); at tol / 100 it reaches it (cost within 1e-7); without
+an f test (x test only) most closed-loop steps run into the evaluation limit."""
+
 _CONVERGED = {nlopt.SUCCESS, nlopt.STOPVAL_REACHED, nlopt.FTOL_REACHED, nlopt.XTOL_REACHED}
 _LIMIT = {nlopt.MAXEVAL_REACHED, nlopt.MAXTIME_REACHED}
 
@@ -56,9 +62,9 @@ class SlsqpSolver:
     """LD_SLSQP on one problem structure (n decision variables, m constraints).
 
     max_eval: NLopt's evaluation limit (one evaluation = f, g and their gradients at one
-    point); tol: NLopt's relative x tolerance (its stopping test), and the constraint
-    tolerance (in the units of g) both inside NLopt and in the optimality check of the
-    returned point.
+    point); tol: NLopt's relative x tolerance (its f tolerance is FTOL_FACTOR x tol), and
+    the constraint tolerance (in the units of g) both inside NLopt and in the optimality
+    check of the returned point.
     """
 
     def __init__(self, fg: Fg, lbx: FloatArray, ubx: FloatArray, lbg: FloatArray,
@@ -107,9 +113,8 @@ class SlsqpSolver:
         opt.set_min_objective(objective)
         if self._r.size:
             opt.add_inequality_mconstraint(constraints, np.full(self._r.size, self.tol))
-        # x tolerance only: NLopt's f test (|f_k - f_k-1| <= tol |f_k|) stops SLSQP on the
-        # flat VPC cost far from the optimum (a 6-move plan 0.47 off IPOPT's at tol = 1e-8)
         opt.set_xtol_rel(self.tol)
+        opt.set_ftol_rel(FTOL_FACTOR * self.tol)
         opt.set_maxeval(self.max_eval)
         t0 = time.perf_counter()
         try:

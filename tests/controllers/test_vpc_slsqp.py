@@ -3,6 +3,8 @@ problem, honest statuses when it cannot converge, config validation."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -95,3 +97,29 @@ def test_unknown_solver_is_refused_with_one_line():
         VpcConfig(solver="snopt")
     msg = str(e.value)
     assert "controller.solver" in msg and "slsqp" in msg and "\n" not in msg
+
+
+def test_retry_cold_recovers_a_failed_warm_started_ipopt_solve():
+    """vpc2020-omega2 at t = 23.5 s: the shifted plan puts a relaxed move (v = 1.50 m/s) in
+    the last tight slot, clipped to 0.4; IPOPT warm-started with the previous multipliers
+    stops at its iteration limit, the cold retry from the same primal start is optimal."""
+    from oatrace.controllers.vpc import VpcConfig, VpcController
+    from oatrace.sim import load_experiment
+    from oatrace.sim._vpc import build_model_from
+
+    cfg = load_experiment("vpc2020-omega2", search=Path(__file__).parents[2] / "experiments")
+    model, w = build_model_from(cfg.spec.model, cfg.spec.world), cfg.world
+    desired = model.features_at_camera(w.goal_camera)
+    obstacles = np.array([o.center for o in w.obstacles])
+    ctrls = [VpcController(model, VpcConfig.from_dict(dict(cfg.controller_params,
+                                                           retry_cold=retry)),
+                           obstacles, desired) for retry in (False, True)]
+    z = np.array(w.start, float)
+    for k in range(47):
+        r = [c.step(0.5 * k, z, 0) for c in ctrls]
+        np.testing.assert_array_equal(r[0].u, r[1].u)  # no retry needed before t = 23.5 s
+        z = model.step(z, r[0].u)
+    plain, retried = (c.step(23.5, z, 0) for c in ctrls)
+    assert plain.stats.status is SolveStatus.ERROR and plain.fallback
+    assert retried.stats.status is SolveStatus.OPTIMAL and not retried.fallback
+    assert retried.stats.iterations > plain.stats.iterations  # both calls counted

@@ -20,7 +20,7 @@ measured features and depths (6b), then seen from each predicted pose.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import SimpleNamespace
 from typing import TYPE_CHECKING
 
@@ -172,10 +172,18 @@ class CasadiVpc:
                              lam_x=np.zeros(self.lbx.size), lam_g=np.zeros(self.lbg.size))
         args = {"x0": x0, "p": p, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg,
                 "ubg": self.ubg}
-        solver = self.cold
-        if lam_x0 is not None and lam_g0 is not None and self.warm is not None:
-            args["lam_x0"], args["lam_g0"] = lam_x0, lam_g0
-            solver = self.warm
+        if lam_x0 is None or lam_g0 is None or self.warm is None:
+            return self._nlpsol(self.cold, args, x0)
+        res = self._nlpsol(self.warm, {**args, "lam_x0": lam_x0, "lam_g0": lam_g0}, x0)
+        if not self.cfg.retry_cold or res.stats.status is SolveStatus.OPTIMAL:
+            return res
+        cold = self._nlpsol(self.cold, args, x0)
+        stats = replace(cold.stats, iterations=res.stats.iterations + cold.stats.iterations,
+                        solve_time_s=res.stats.solve_time_s + cold.stats.solve_time_s)
+        return replace(cold, stats=stats)
+
+    def _nlpsol(self, solver: ca.Function, args: dict[str, FloatArray], x0: FloatArray
+                ) -> NlpResult:
         t0 = time.perf_counter()
         try:
             sol = solver(**args)

@@ -48,6 +48,12 @@ class VpcConfig:
     optimal)."""
     dual_warm_start: bool = True
     """IPOPT: also warm-start the multipliers from the previous solve."""
+    retry_cold: bool = False
+    """IPOPT: when a multiplier-warm-started solve is not optimal, solve once more from the
+    same primal start without multipliers (the statistics add both calls). The shifted
+    warm start can move a relaxed move into a tight slot, where it is clipped; the previous
+    multipliers then misguide IPOPT (vpc2020-omega2/3: 4 failed solves, none with this).
+    Off by default: the committed recordings were made without it."""
     backoff_tc: float = 1e-3
     """Relative back-off of the terminal threshold inside the NLP (absorbs solver tolerances;
     the validation and the checker use delta_tc itself)."""
@@ -74,7 +80,7 @@ class VpcConfig:
             raise ConfigError(f"controller.relax must be >= 1, got {self.relax!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"controller.solver must be one of {SOLVERS}, got {self.solver!r}")
-        for name in ("terminal", "obstacle", "improve", "dual_warm_start"):
+        for name in ("terminal", "obstacle", "improve", "dual_warm_start", "retry_cold"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"controller.{name} must be true or false")
         if not 0 <= self.backoff_tc < 0.5 or not 0 <= self.backoff_c < 0.1:

@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import nlopt
+import nlopt  # type: ignore[import-untyped]  # (nlopt ships no type information)
 import numpy as np
 
 from oatrace.core import FloatArray, SolverStats, SolveStatus

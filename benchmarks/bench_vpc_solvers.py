@@ -1,12 +1,21 @@
 """Per-step solve time and outcome of the VPC (seed 001) with NLopt's SLSQP (the paper's SQP
 solver) vs IPOPT, for each configuration of Table I, measured in one run.
 
-Run: python benchmarks/bench_vpc_solvers.py [--steps 84]
+Run: python benchmarks/bench_vpc_solvers.py [--steps 105] [--slsqp-max-iter N]
 (the closed loop of the vpc2020 scene from its start; each arm runs the same number of steps
-in this process, one core, and follows its own solutions, fallbacks included). Reports per
+in this process, one core, and follows its own solutions, fallbacks included). The IPOPT
+arm runs experiments/vpc2020-omegaN.toml, the SLSQP arm vpc2020-omegaN-slsqp.toml (the same
+controller with solver = "slsqp" and max_iter = 1000 evaluations). Reports per
 arm: median / mean / p90 solve time per step, median iterations (SLSQP: evaluations),
 statuses, fallbacks, steps where the improvement changed the first move (N_m > 1), the
 final feature error; then the ratio SLSQP / IPOPT of the median solve time per step.
+
+Measured here (2026-12-16, 105 steps, one core shared with other jobs): median solve time
+per step IPOPT / SLSQP: Omega1 24.4 / 6.0 ms (ratio 0.25; both stuck at e = 0.233, no
+failed solve); Omega2 65.8 / 270 ms (4.1; 4 / 5 failed solves, e = 0.0004 / 0.0011);
+Omega3 68.3 / 305 ms (4.5; same outcomes as Omega2). SLSQP at its default max_iter = 300
+evaluations (--slsqp-max-iter 300): every Omega2/3 solve stops short of feasible and the
+robot never leaves the start.
 """
 
 from __future__ import annotations
@@ -32,9 +41,14 @@ CONFIGS = (("vpc2020-omega1", "Omega1"), ("vpc2020-omega2", "Omega2"),
 SOLVERS = ("ipopt", "slsqp")
 
 
-def arm(name: str, solver: str, steps: int) -> dict:
-    cfg = load_experiment(name, search=ROOT / "experiments")
-    ccfg = VpcConfig.from_dict(dict(cfg.controller_params, solver=solver))
+def arm(name: str, solver: str, steps: int, max_iter: int | None) -> dict:
+    cfg = load_experiment(name if solver == "ipopt" else f"{name}-slsqp",
+                          search=ROOT / "experiments")
+    params = dict(cfg.controller_params)
+    assert params["solver"] == solver, (name, params["solver"])
+    if max_iter is not None and solver == "slsqp":
+        params["max_iter"] = max_iter
+    ccfg = VpcConfig.from_dict(params)
     model, w = build_model_from(cfg.spec.model, cfg.spec.world), cfg.world
     desired = model.features_at_camera(w.goal_camera)
     ctrl = VpcController(model, ccfg, np.array([o.center for o in w.obstacles]), desired)
@@ -62,8 +76,11 @@ def arm(name: str, solver: str, steps: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=84,
-                    help="closed-loop steps per arm (84 = 42 s, where Omega2/3 end with IPOPT)")
+    ap.add_argument("--steps", type=int, default=105,
+                    help="closed-loop steps per arm (105 = 52.5 s, where the SLSQP runs of "
+                         "Omega2/3 end)")
+    ap.add_argument("--slsqp-max-iter", type=int, default=None,
+                    help="override the SLSQP arm's evaluation limit (its TOML: 1000)")
     args = ap.parse_args()
     print(f"{args.steps} closed-loop steps per arm; solve time per step")
     print(f"{'config':7s} {'solver':6s} {'median':>8s} {'mean':>8s} {'p90':>8s} {'iters':>6s} "
@@ -71,7 +88,7 @@ def main() -> None:
     res: dict[tuple[str, str], dict] = {}
     for name, label in CONFIGS:
         for solver in SOLVERS:
-            r = arm(name, solver, args.steps)
+            r = arm(name, solver, args.steps, args.slsqp_max_iter)
             res[(label, solver)] = r
             print(f"{label:7s} {solver:6s} {r['median_ms']:6.1f}ms {r['mean_ms']:6.1f}ms "
                   f"{r['p90_ms']:6.1f}ms {r['iters']:6.0f} {r['fails']:5d} {r['merged']:5d} "

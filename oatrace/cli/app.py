@@ -143,6 +143,7 @@ _EXTRAS = {
     "cvxpy": ("control", "cvxpy"),
     "clarabel": ("control", "clarabel"),
     "casadi": ("control", "casadi"),
+    "nlopt": ("control", "nlopt"),
     "matplotlib": ("report", "matplotlib"),
     "rerun": ("viewer", "rerun-sdk"),
 }

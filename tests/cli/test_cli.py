@@ -80,7 +80,7 @@ def test_check_imports_no_solver_or_viewer(small_mcap, tmp_path):
         "except SystemExit as e:\n"
         "    code = e.code\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-        "('cvxpy', 'clarabel', 'casadi', 'rerun', 'matplotlib'))\n"
+        "('cvxpy', 'clarabel', 'casadi', 'nlopt', 'rerun', 'matplotlib'))\n"
         "print('IMPORTED', bad)\n"
         "sys.exit(code)\n"
     )

@@ -219,5 +219,35 @@ def ellipse_2d(
     return boundary
 
 
+def distance_to_polygon(vertices: FloatArray, p: FloatArray) -> tuple[float, FloatArray]:
+    """Distance [m] from the point p (2,) to the convex polygon with vertices (v, 2) in
+    counter-clockwise order, and the polygon's point (2,) nearest to p (p itself, distance 0,
+    when p is inside).
 
-__all__ = ["ELLIPSE_POINTS", "Ellipsoid", "Polytope", "ellipse_2d", "polygon_2d"]
+    >>> distance_to_polygon(np.array([[0., 0], [1, 0], [1, 1], [0, 1]]), np.array([2., 2]))[0]
+    1.4142135623730951
+    """
+    V = np.asarray(vertices, dtype=np.float64).reshape(-1, 2)
+    q = np.asarray(p, dtype=np.float64).reshape(2)
+    a, b = V, np.roll(V, -1, axis=0)
+    e = b - a
+    cross = e[:, 0] * (q[1] - a[:, 1]) - e[:, 1] * (q[0] - a[:, 0])
+    if V.shape[0] >= 3 and np.all(cross >= 0):
+        return 0.0, q.copy()
+    t = np.clip(
+        np.einsum("ij,ij->i", q - a, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300), 0.0, 1.0
+    )
+    near = a + t[:, None] * e
+    dist = np.linalg.norm(near - q, axis=1)
+    i = int(np.argmin(dist))
+    return float(dist[i]), near[i]
+
+
+__all__ = [
+    "ELLIPSE_POINTS",
+    "Ellipsoid",
+    "Polytope",
+    "distance_to_polygon",
+    "ellipse_2d",
+    "polygon_2d",
+]

@@ -12,10 +12,10 @@ from collections.abc import Sequence
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra
 
 from oatrace.core import DesignError, FloatArray
-from oatrace.sets.geometry import Polytope
+from oatrace.sets.geometry import Polytope, distance_to_polygon, polygon_2d
 
 
 def guide_path(
@@ -26,14 +26,62 @@ def guide_path(
     env_hi: FloatArray,
     clearance: float,
     margin: float,
+    names: Sequence[str] | None = None,
 ) -> FloatArray:
-    """Shortest polyline start -> goal avoiding the obstacles inflated by ``clearance`` [m].
+    """Shortest polyline start -> goal keeping ``clearance`` [m] (the robot radius) from the
+    obstacles and inside the environment box [env_lo, env_hi] (2,) shrunk by it.
 
-    Visibility graph over the vertices of the obstacles inflated by clearance + margin that lie
-    inside the environment box [env_lo, env_hi] (2,) shrunk by clearance; Dijkstra (scipy).
-    start, goal: (2,). Returns (N, 2), start first; raises DesignError if no path exists.
+    First the corner graph: a visibility graph over the vertices of the obstacles inflated
+    (face by face) by clearance + margin. When that graph does not connect start and goal (a
+    narrow corridor), the corridor graph: a visibility graph of the obstacles inflated exactly
+    (Minkowski sum with a disc) by clearance + m, for the largest m of margin, margin/2,
+    margin/4, margin/10, 0 that connects (see :func:`corridor_path`). start, goal: (2,);
+    names: the obstacles' names in the refusal ("0", "1", ... if None). Returns (N, 2), start
+    first; raises DesignError naming the obstacles that close every corridor, or the obstacle
+    or wall nearer to start or goal than ``clearance``.
     """
     start, goal = np.asarray(start, dtype=np.float64), np.asarray(goal, dtype=np.float64)
+    path = _corner_path(start, goal, obstacles, env_lo, env_hi, clearance, margin)
+    if path is not None:
+        return path
+    names = list(names) if names is not None else [str(i) for i in range(len(obstacles))]
+    for what, p in (("start", start), ("goal", goal)):
+        near, dist = nearest_obstacle(p, obstacles, names, env_lo, env_hi)
+        if dist < clearance:
+            where = (
+                f"lies inside {near}"
+                if dist <= 0
+                else f"is {dist:.2f} m from {near}, closer than the robot radius {clearance:g} m"
+            )
+            raise DesignError(f"the {what} {_pt(p)} {where}")
+    for m in dict.fromkeys((margin, margin / 2, margin / 4, margin / 10, 0.0)):
+        path = corridor_path(start, goal, obstacles, env_lo, env_hi, clearance, m)
+        if path is not None:
+            return path
+    blockers = blocking_obstacles(start, goal, obstacles, env_lo, env_hi, clearance)
+    what = ", ".join(names[i] for i in blockers) if blockers else "the environment walls"
+    raise DesignError(
+        f"no free corridor for a robot of radius {clearance:g} m from start {_pt(start)} to "
+        f"goal {_pt(goal)}: blocked by {what}"
+    )
+
+
+def _pt(p: FloatArray) -> str:
+    return f"({p[0]:.2f}, {p[1]:.2f})"
+
+
+def _corner_path(
+    start: FloatArray,
+    goal: FloatArray,
+    obstacles: Sequence[Polytope],
+    env_lo: FloatArray,
+    env_hi: FloatArray,
+    clearance: float,
+    margin: float,
+) -> FloatArray | None:
+    """The corner graph of :func:`guide_path` (vertices of the obstacles inflated by
+    clearance + margin inside the box shrunk by clearance; edges avoid the obstacles inflated
+    by clearance); Dijkstra. None if start and goal are not connected."""
     nodes = [start, goal]
     lo = np.asarray(env_lo, dtype=np.float64) + clearance
     hi = np.asarray(env_hi, dtype=np.float64) - clearance
@@ -50,11 +98,184 @@ def guide_path(
                 Wm[i, j] = Wm[j, i] = max(float(np.linalg.norm(nodes[i] - nodes[j])), 1e-12)
     dist, pred = dijkstra(csr_matrix(Wm), indices=0, return_predecessors=True)
     if not np.isfinite(dist[1]):
-        raise DesignError("no obstacle-free guide path from start to goal")
+        return None
+    return _walk(pred, nodes)
+
+
+def _walk(pred: np.ndarray, nodes: Sequence[FloatArray]) -> FloatArray:
+    """The polyline node 0 -> node 1 from Dijkstra's predecessors (run from node 0)."""
     path = [1]
     while path[-1] != 0:
         path.append(int(pred[path[-1]]))
     return np.array([nodes[i] for i in reversed(path)])
+
+
+ARC_STEP = np.pi / 12
+"""Largest turn [rad] between two nodes on the rounded corner of an exactly inflated obstacle:
+the nodes' polygon lies at most clearance (1 / cos(ARC_STEP / 2) - 1) < 0.9 % outside the
+disc arc it circumscribes."""
+
+
+def _polygons(
+    obstacles: Sequence[Polytope], env_lo: FloatArray, env_hi: FloatArray, pad: float
+) -> list[tuple[int, FloatArray]]:
+    """(obstacle index, counter-clockwise vertices (v, 2)) of each non-empty obstacle clipped
+    to the environment box grown by ``pad`` [m] (so an unbounded obstacle is a polygon)."""
+    out = []
+    lo, hi = np.asarray(env_lo, float) - pad, np.asarray(env_hi, float) + pad
+    for i, ob in enumerate(obstacles):
+        V = polygon_2d(ob.H, ob.g, lo, hi)
+        if V is not None:
+            out.append((i, V))
+    return out
+
+
+def nearest_obstacle(
+    p: FloatArray,
+    obstacles: Sequence[Polytope],
+    names: Sequence[str],
+    env_lo: FloatArray,
+    env_hi: FloatArray,
+) -> tuple[str, float]:
+    """The obstacle (by name) or "the environment wall" nearest to the point p (2,), and its
+    distance [m] (0 inside an obstacle, negative outside the environment box)."""
+    p = np.asarray(p, dtype=np.float64)[:2]
+    lo, hi = np.asarray(env_lo, float), np.asarray(env_hi, float)
+    best = ("the environment wall", float(min(np.min(p - lo), np.min(hi - p))))
+    for i, V in _polygons(obstacles, env_lo, env_hi, 1.0):
+        dist = distance_to_polygon(V, p)[0]
+        if dist < best[1]:
+            best = (names[i], dist)
+    return best
+
+
+def _segment_polygon_distance(A: FloatArray, B: FloatArray, V: FloatArray) -> FloatArray:
+    """(S,) distances [m] between the segments A_s B_s (A, B: (S, 2)) and the convex polygon
+    with counter-clockwise vertices V (v, 2); 0 where a segment meets the polygon."""
+
+    def pt_seg(P: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+        e = b - a
+        t = np.einsum("...i,...i->...", P - a, e) / np.maximum(
+            np.einsum("...i,...i->...", e, e), 1e-300
+        )
+        out: FloatArray = np.linalg.norm(a + np.clip(t, 0.0, 1.0)[..., None] * e - P, axis=-1)
+        return out
+
+    Va, Vb = V, np.roll(V, -1, axis=0)
+    d_a = pt_seg(A[:, None, :], Va[None], Vb[None]).min(axis=1)  # endpoints to the edges
+    d_b = pt_seg(B[:, None, :], Va[None], Vb[None]).min(axis=1)
+    d_v = pt_seg(V[None], A[:, None, :], B[:, None, :]).min(axis=1)  # vertices to the segment
+    # Cyrus-Beck: the segment meets {p : n_i^T (p - Va_i) <= 0} for every edge i
+    e = Vb - Va
+    nrm = np.stack([e[:, 1], -e[:, 0]], axis=1)  # outward normals
+    a = np.einsum("sj,ij->si", A, nrm) - np.einsum("ij,ij->i", Va, nrm)
+    b = np.einsum("sj,ij->si", B - A, nrm)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -a / b
+    t0 = np.max(np.where(b < 0, t, 0.0), axis=1)
+    t1 = np.min(np.where(b > 0, t, 1.0), axis=1)
+    parallel_out = np.any((b == 0) & (a > 0), axis=1)
+    meets = (t0 <= t1) & ~parallel_out
+    out: FloatArray = np.where(meets, 0.0, np.minimum(np.minimum(d_a, d_b), d_v))
+    return out
+
+
+def corridor_path(
+    start: FloatArray,
+    goal: FloatArray,
+    obstacles: Sequence[Polytope],
+    env_lo: FloatArray,
+    env_hi: FloatArray,
+    clearance: float,
+    margin: float,
+) -> FloatArray | None:
+    """Shortest polyline start -> goal (2,) in the corridor graph: nodes on the rounded corners
+    of every obstacle inflated exactly by d = clearance + margin [m] (the disc arc of each
+    vertex circumscribed by chords of at most ARC_STEP), inside the environment box [env_lo,
+    env_hi] shrunk by clearance and at least d from every obstacle; an edge keeps distance d
+    from every obstacle (a segment from start or goal: the smaller of d and that end's own
+    distance, so an end inside the margin still leaves). Dijkstra. Returns (N, 2), start
+    first, or None if start and goal are not connected.
+    """
+    d = clearance + margin
+    lo = np.asarray(env_lo, dtype=np.float64) + clearance
+    hi = np.asarray(env_hi, dtype=np.float64) - clearance
+    polys = _polygons(obstacles, env_lo, env_hi, 2 * d + 1.0)
+    nodes = [start, goal]
+    for _, V in polys:
+        nrm_in, nrm_out = _vertex_normals(V)
+        for v, na, nb in zip(V, nrm_in, nrm_out, strict=True):
+            ta = np.arctan2(na[1], na[0])
+            phi = (np.arctan2(nb[1], nb[0]) - ta) % (2 * np.pi)
+            k = max(1, int(np.ceil(phi / ARC_STEP - 1e-9)))
+            delta = phi / k
+            rho = d / np.cos(delta / 2) * (1 + 1e-9)
+            for j in range(k):
+                th = ta + (j + 0.5) * delta
+                nodes.append(v + rho * np.array([np.cos(th), np.sin(th)]))
+    P = np.array(nodes)
+    keep = np.all(P >= lo - 1e-12, axis=1) & np.all(P <= hi + 1e-12, axis=1)
+    end_clear = np.full((2, len(polys)), d)
+    for j, (_, V) in enumerate(polys):
+        dist = np.array([distance_to_polygon(V, p)[0] for p in P])
+        keep[2:] &= dist[2:] >= d * (1 - 1e-9)
+        end_clear[:, j] = np.minimum(d, dist[:2])
+    keep[:2] = True
+    idx = np.flatnonzero(keep)
+    P = P[idx]
+    N = P.shape[0]
+    I, J = np.triu_indices(N, k=1)
+    free = np.ones(I.size, dtype=bool)
+    for j, (_, V) in enumerate(polys):
+        need = np.full(I.size, d)
+        for end in (0, 1):  # a segment from start or goal keeps that end's own clearance
+            need = np.where((I == end) | (J == end), np.minimum(need, end_clear[end, j]), need)
+        free &= _segment_polygon_distance(P[I], P[J], V) >= need * (1 - 1e-9)
+    L = np.maximum(np.linalg.norm(P[I] - P[J], axis=1), 1e-12)
+    Wm = csr_matrix((np.r_[L[free], L[free]], (np.r_[I[free], J[free]], np.r_[J[free], I[free]])),
+                    shape=(N, N))  # fmt: skip
+    dist, pred = dijkstra(Wm, indices=0, return_predecessors=True)
+    if not np.isfinite(dist[1]):
+        return None
+    return _walk(pred, list(P))
+
+
+def blocking_obstacles(
+    start: FloatArray,
+    goal: FloatArray,
+    obstacles: Sequence[Polytope],
+    env_lo: FloatArray,
+    env_hi: FloatArray,
+    clearance: float,
+) -> tuple[int, ...]:
+    """Indices of the obstacles that close every corridor start -> goal (2,) of a robot of
+    radius ``clearance`` [m]: obstacles closer than 2 clearance to each other form a chain
+    the robot cannot pass; a chain blocks if the corridor graph with that chain alone (and the
+    environment box) does not connect start and goal. Some single chain always blocks when
+    the whole scene does (the box is simply connected). () if none does."""
+    polys = _polygons(obstacles, env_lo, env_hi, 2 * clearance + 1.0)
+    k = len(polys)
+    touch = np.eye(k, dtype=bool)
+    for a in range(k):
+        Va = polys[a][1]
+        for b in range(a + 1, k):
+            gap = _segment_polygon_distance(Va, np.roll(Va, -1, axis=0), polys[b][1]).min()
+            touch[a, b] = touch[b, a] = gap < 2 * clearance
+    _, label = connected_components(csr_matrix(touch), directed=False)
+    out: list[int] = []
+    for c in np.unique(label):
+        chain = [obstacles[polys[a][0]] for a in np.flatnonzero(label == c)]
+        if corridor_path(start, goal, chain, env_lo, env_hi, clearance, 0.0) is None:
+            out += [polys[a][0] for a in np.flatnonzero(label == c)]
+    return tuple(sorted(out))
+
+
+def _vertex_normals(V: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Outward unit normals (v, 2) of the edge arriving at and the edge leaving each vertex of
+    the counter-clockwise polygon V (v, 2)."""
+    e = np.roll(V, -1, axis=0) - V  # edge i: V_i -> V_{i+1}
+    n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1)[:, None]
+    return np.roll(n, 1, axis=0), n
 
 
 def path_length(path: FloatArray) -> float:
@@ -133,4 +354,13 @@ def advance_on_path(
     return at(s), s
 
 
-__all__ = ["advance_on_path", "furthest_on_path", "guide_path", "path_length"]
+__all__ = [
+    "ARC_STEP",
+    "advance_on_path",
+    "blocking_obstacles",
+    "corridor_path",
+    "furthest_on_path",
+    "guide_path",
+    "nearest_obstacle",
+    "path_length",
+]

@@ -47,6 +47,54 @@ def _cp():
     return cp
 
 
+class SolverFailure(DesignError):
+    """No usable solution from one solver for one design problem; the message names the
+    problem and the status, never the solver's own text (that is the ``__cause__``). The
+    design turns it into a refusal in the scene's terms."""
+
+    def __init__(self, message: str, *, numerical: bool) -> None:
+        super().__init__(message)
+        self.numerical = numerical
+        """True: the solver raised (no status); False: it returned a status (infeasible, ...)."""
+
+
+_SCS_OPTS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 20_000}  # ~1 s per problem
+FALLBACK_SOLVERS = ("SCS",)
+"""Solvers tried, in order, when every CLARABEL attempt of a design problem failed; their
+results pass the same re-checks as Clarabel's."""
+
+
+def design_solvers() -> tuple[str, ...]:
+    """CLARABEL and the installed FALLBACK_SOLVERS, in the order the design tries them."""
+    installed = set(_cp().installed_solvers())
+    return ("CLARABEL", *(s for s in FALLBACK_SOLVERS if s in installed))
+
+
+def _solve(prob, solver: str, what: str, retry: bool = True) -> None:
+    """Solve the cvxpy Problem ``prob`` with ``solver`` (CLARABEL: tight tolerances, and with
+    ``retry`` its defaults after a numerical failure); raise SolverFailure unless the status
+    is optimal or inaccurate."""
+    if solver != "CLARABEL":
+        attempts: tuple[dict[str, float], ...] = (_SCS_OPTS,)
+    else:
+        attempts = (_DESIGN_OPTS, {}) if retry else (_DESIGN_OPTS,)
+    err: Exception | None = None
+    for opts in attempts:
+        try:
+            with warnings.catch_warnings():  # status is kept; certificates are re-verified
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=solver, **opts)
+            err = None
+            if _status(prob.status) is SolveStatus.OPTIMAL:
+                break
+        except Exception as exc:
+            err = exc
+    if err is not None:
+        raise SolverFailure(f"{what}: {solver} failed numerically", numerical=True) from err
+    if _status(prob.status) not in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE):
+        raise SolverFailure(f"{what}: {solver} status {prob.status}", numerical=False)
+
+
 def _status(status: str) -> SolveStatus:
     s = status.lower()
     if s == "optimal" or s == "solved":
@@ -70,8 +118,10 @@ def solve_rpi(
     Q_outer: FloatArray | None = None,
     margin: float = 0.0,
     disp: tuple[FloatArray, float] | None = None,
+    solver: str = "CLARABEL",
 ) -> tuple[FloatArray, FloatArray, float]:
-    """RPI pair in shifted coordinates: returns (Q (n,n), K (m,n), solve time [s]).
+    """RPI pair in shifted coordinates: returns (Q (n,n), K (m,n), solve time [s]); raises
+    SolverFailure when ``solver`` (one of :func:`design_solvers`) gives no usable solution.
 
     h_rows: (p, n) rows h, r: (p,) right-hand sides r = b - h^T c > 0 of h^T x <= r.
     Q_outer: if given, also impose Q <= Q_outer (containment in a scaled outer set).
@@ -96,22 +146,10 @@ def solve_rpi(
         cons.append(lmi.gain_displacement(Q, Y, *disp, margin))
     prob = cp.Problem(cp.Maximize(cp.log_det(Q)), cons)
     t0 = time.perf_counter()
-    err: Exception | None = None
-    for opts in (_DESIGN_OPTS, {}):  # a numerical failure: retry at Clarabel's defaults
-        try:
-            with warnings.catch_warnings():  # status is kept; certificates are re-verified
-                warnings.simplefilter("ignore", UserWarning)
-                prob.solve(solver="CLARABEL", **opts)
-            err = None
-            if _status(prob.status) is SolveStatus.OPTIMAL:
-                break
-        except Exception as exc:  # solver failures become DesignError
-            err = exc
-    if err is not None:
-        raise DesignError(f"RPI design failed in the solver: {err}") from err
+    _solve(prob, solver, "RPI problem")
     dt = time.perf_counter() - t0
-    if _status(prob.status) not in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE) or Q.value is None:
-        raise DesignError(f"RPI design infeasible (solver status {prob.status})")
+    if Q.value is None or Y.value is None:
+        raise SolverFailure(f"RPI problem: {solver} returned no point", numerical=False)
     Qv = 0.5 * (Q.value + Q.value.T)
     K = np.linalg.solve(Qv, Y.value.T).T
     return Qv, K, dt
@@ -169,9 +207,15 @@ class OneStepProblem:
         assert self.problem.is_dcp(dpp=True)
 
     def solve(
-        self, Q_prev: FloatArray, h_rows: FloatArray, r: FloatArray, lam: float
+        self,
+        Q_prev: FloatArray,
+        h_rows: FloatArray,
+        r: FloatArray,
+        lam: float,
+        solver: str = "CLARABEL",
     ) -> tuple[FloatArray, float]:
-        """Returns (W (n+m, n+m), solve time [s]); raises DesignError when infeasible."""
+        """Returns (W (n+m, n+m), solve time [s]); raises SolverFailure when ``solver`` gives
+        no usable solution."""
         self.lam.value = lam
         self.one_minus_lam.value = 1.0 - lam
         self.Q_prev.value = 0.5 * (Q_prev + Q_prev.T)
@@ -179,18 +223,10 @@ class OneStepProblem:
             S.value = np.outer(h, h)
             r2.value = float(ri) ** 2 * (1 - BACKOFF)
         t0 = time.perf_counter()
-        try:
-            with warnings.catch_warnings():  # status is kept; certificates are re-verified
-                warnings.simplefilter("ignore", UserWarning)
-                self.problem.solve(solver="CLARABEL", **_DESIGN_OPTS)
-        except Exception as exc:
-            raise DesignError(f"one-step set design failed in the solver: {exc}") from exc
+        _solve(self.problem, solver, "one-step problem", retry=False)
         dt = time.perf_counter() - t0
-        st = _status(self.problem.status)
-        if st not in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE) or self.W.value is None:
-            raise DesignError(
-                f"one-step set design infeasible (solver status {self.problem.status})"
-            )
+        if self.W.value is None:
+            raise SolverFailure(f"one-step problem: {solver} returned no point", numerical=False)
         W = self.W.value
         return 0.5 * (W + W.T), dt
 

@@ -41,12 +41,23 @@ from oatrace.sets.conditions import (
     one_step_lmi,
     rpi_lmi,
 )
-from oatrace.sets.guide import advance_on_path, furthest_on_path, guide_path, path_length
+from oatrace.sets.geometry import distance_to_polygon, polygon_2d
+from oatrace.sets.guide import (
+    advance_on_path,
+    furthest_on_path,
+    guide_path,
+    nearest_obstacle,
+    path_length,
+)
 
 if TYPE_CHECKING:
     from oatrace.controllers.settheoretic.cvx import OneStepProblem
 
 Progress = Callable[[int, int, str], None]
+
+ROOMY = 0.5
+"""Room [m] beyond the robot radius from which a refused set is blamed on the input, speed and
+disturbance bounds instead of the obstacles' clearance."""
 
 
 @dataclass(frozen=True)
@@ -248,6 +259,7 @@ class _Designer:
         from oatrace.controllers.settheoretic import cvx
 
         self.cvx = cvx
+        self.solvers = cvx.design_solvers()  # CLARABEL first; the others only once it failed
         # Recorded with every certificate: the LMI margin and the row back-off it was solved with.
         self.margins = {"lmi_margin": np.array([self.margin]), "backoff": np.array([cvx.BACKOFF])}
         self.t_solve = self.t_verify = 0.0
@@ -256,7 +268,7 @@ class _Designer:
         if path is None:
             path = guide_path(
                 self.start[self.pi], self.goal[self.pi], self.obstacles, self.env_lo,
-                self.env_hi, self.radius, options.guide_margin,
+                self.env_hi, self.radius, options.guide_margin, names=self.names,
             )  # fmt: skip
         self.path = np.asarray(path, float)
         self.path_from_goal = self.path[::-1]
@@ -277,6 +289,40 @@ class _Designer:
         if self.progress is not None:
             self.progress(len(sets), self.cfg.max_sets, text)
 
+    def place(self, index: int, c: FloatArray) -> str:
+        """Where set ``index`` is centred, in the user's terms: "the goal (x, y)" or "the
+        equilibrium (x, y)"."""
+        p = c[self.pi]
+        what = "the goal" if index == 0 else "the equilibrium"
+        return f"{what} ({p[0]:.2f}, {p[1]:.2f})"
+
+    def refusal(
+        self, kind: str, index: int, c: FloatArray, errors: Sequence[DesignError]
+    ) -> DesignError:
+        """The one-line refusal of set ``index`` (of ``kind``) centred at c after the attempts
+        that raised ``errors``: where, and how far its centre is from the nearest obstacle or
+        wall; never a solver's own message."""
+        name, dist = nearest_obstacle(c[self.pi], self.obstacles, self.names, self.env_lo,
+                                      self.env_hi)  # fmt: skip
+        room = dist - self.radius
+        if errors and all(isinstance(e, self.cvx.SolverFailure) and e.numerical for e in errors):
+            why = (f"every solver ({', '.join(self.solvers)}) failed numerically on it; it is "
+                   f"{dist:.2f} m from {name}, the nearest obstacle or wall")  # fmt: skip
+        elif room < ROOMY:
+            why = (
+                f"it is {dist:.2f} m from {name}, the nearest obstacle or wall, which leaves "
+                f"{room:.2f} m beyond the robot radius {self.radius:g} m for the set"
+            )
+        else:
+            why = (f"it has {room:.2f} m of room beyond the robot radius (nearest: {name}), but "
+                   f"the input and speed bounds admit no such set against the disturbance "
+                   f"bound {self.model.w_bound:g}")  # fmt: skip
+        what = "terminal set" if index == 0 else kind
+        return DesignError(
+            f"{what} T_{index} of family {self.opts.family} infeasible at "
+            f"{self.place(index, c)}: {why}"
+        )
+
     def covers_start(self, s: DesignedSet) -> bool:
         return Ellipsoid(s.center, s.P).level(self.start) <= 1.0
 
@@ -286,6 +332,11 @@ class _Designer:
         if np.any(um <= 0):
             raise DesignError("the equilibrium input lies on the input bounds")
         return um
+
+    def attempts(self, lams: Sequence[float]) -> list[tuple[str, float]]:
+        """(solver, multiplier) pairs in the order a set is tried: every multiplier with
+        CLARABEL, then every multiplier with each fallback solver."""
+        return [(sv, lam) for sv in self.solvers for lam in dict.fromkeys(lams)]
 
     def one_step_problem(self, u_max: FloatArray, nested: bool) -> OneStepProblem:
         """The parameterised one-step problem for these input bounds (built once, reused)."""
@@ -299,10 +350,12 @@ class _Designer:
             )  # fmt: skip
         return self._problems[key]
 
-    def halfspaces(self, c: FloatArray) -> tuple[FloatArray, tuple[str, ...]]:
-        """(q, n+1) rows [h, b] (h^T z <= b) imposed on a set centred at c, and their labels:
-        the speed box, the environment shrunk by the robot radius, and per obstacle the face
-        separating it (inflated by the radius) from c."""
+    def halfspaces(self, c: FloatArray, index: int) -> tuple[FloatArray, tuple[str, ...]]:
+        """(q, n+1) rows [h, b] (h^T z <= b) imposed on set ``index`` centred at c, and their
+        labels: the speed box, the environment shrunk by the robot radius, and per obstacle the
+        face separating it (inflated by the radius) from c -- or, where no face does (c off a
+        corner of the face-inflated obstacle), the line at the robot radius beyond the
+        obstacle's point nearest to c, normal to it."""
         n, pi, r = self.n, self.pi, self.radius
         rows, labels = [], []
         for h, b in zip(self.model.state_H, self.model.state_g, strict=True):
@@ -318,13 +371,22 @@ class _Designer:
         for ob, name in zip(self.obstacles, self.names, strict=True):
             marg = ob.face_margins(p, r)
             i = int(np.argmax(marg))
-            if marg[i] <= 0:
-                raise DesignError(
-                    f"equilibrium {p.tolist()} is within robot_radius of obstacle {name}"
-                )
             h = np.zeros(n)
-            h[pi] = -ob.H[i]
-            rows.append(np.append(h, -(ob.g[i] + r * np.linalg.norm(ob.H, axis=1)[i])))
+            if marg[i] > 0:
+                h[pi] = -ob.H[i]
+                rows.append(np.append(h, -(ob.g[i] + r * np.linalg.norm(ob.H, axis=1)[i])))
+            else:
+                pad = np.full(2, 2 * r + 1.0)
+                V = polygon_2d(ob.H, ob.g, self.env_lo - pad, self.env_hi + pad)
+                dist, q = distance_to_polygon(V, p) if V is not None else (0.0, p)
+                if dist <= r:
+                    raise DesignError(
+                        f"set T_{index} of family {self.opts.family}: {self.place(index, c)} "
+                        f"is {dist:.2f} m from {name}, closer than the robot radius {r:g} m"
+                    )
+                normal = (p - q) / dist
+                h[pi] = -normal
+                rows.append(np.append(h, -(normal @ q + r)))
             labels.append(f"obstacle:{name}")
         return np.array(rows), tuple(labels)
 
@@ -333,25 +395,29 @@ class _Designer:
         """RPI pair (K, T = E(c, Q)) at the equilibrium c, inside E(c, Q_outer) if given."""
         A, B, G, tol, cfg = self.A, self.B, self.G, self.tol, self.cfg
         u_eq = self.model.equilibrium_input(c)
-        hs, labels = self.halfspaces(c)
+        hs, labels = self.halfspaces(c, index)
         um = self.u_max_at(u_eq)
         err: DesignError | None = None
-        for lam_t in dict.fromkeys((cfg.terminal_lam, 0.9, 0.8, 0.97)):
-            # cfg.terminal_lam first; other multipliers when the solve fails numerically
+        errors: list[DesignError] = []
+        for solver, lam_t in self.attempts((cfg.terminal_lam, 0.9, 0.8, 0.97)):
+            # CLARABEL at cfg.terminal_lam first; other multipliers, then other solvers, when
+            # the solve fails or its result does not re-check
             try:
                 Q, K, dt = self.cvx.solve_rpi(
                     A, B, G, lam_t, um, hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c, Q_outer,
-                    margin=self.margin, disp=self.disp,
+                    margin=self.margin, disp=self.disp, solver=solver,
                 )  # fmt: skip
             except DesignError as e:
                 err = e
+                errors.append(e)
                 continue
             if lambda_min(rpi_lmi(Q, K, lam_t, A, B, G)) >= -tol:
                 err = None
                 break
             err = DesignError(f"RPI certificate of set {index} fails re-check")
+            errors.append(err)
         if err is not None:
-            raise err
+            raise self.refusal("RPI set", index, c, errors) from err
         self.t_solve += dt
         tv = time.perf_counter()
         lmin = lambda_min(rpi_lmi(Q, K, lam_t, A, B, G))
@@ -468,20 +534,21 @@ class _Designer:
         k: int,
     ) -> tuple[FloatArray, float, float, bool]:
         """W of T_k that re-checks: cfg.lam first, smaller multipliers when a solve fails; per
-        multiplier the nested problem, then the free one. Returns (W, lam, solve time [s],
-        nested: T_{k-1} in T_k holds to the tolerance)."""
-        last_err = DesignError("no one-step solve attempted")
-        for lam_k in self.lam_grid:
+        multiplier the nested problem, then the free one; all of it with CLARABEL, then with
+        the fallback solvers. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds to
+        the tolerance); raises the refusal in the scene's terms when nothing re-checks."""
+        errors: list[DesignError] = []
+        for solver, lam_k in self.attempts(self.lam_grid):
             for prob in problems:
                 try:
-                    W, dt = prob.solve(Q_prev, h_rows, r, lam_k)
+                    W, dt = prob.solve(Q_prev, h_rows, r, lam_k, solver=solver)
                 except DesignError as exc:
-                    last_err = exc
+                    errors.append(exc)
                     continue
                 bad = _recheck_one_step(W, lam_k, self.M, self.G, Q_prev, um, c, hs,
                                         self.disp, self.tol, self.n, k)  # fmt: skip
                 if bad is not None:  # an inaccurate solve: try the next multiplier
-                    last_err = bad
+                    errors.append(bad)
                     continue
                 scale = max(1.0, float(np.max(np.abs(Q_prev))))
                 nested = not self.cfg.nested or (
@@ -489,7 +556,7 @@ class _Designer:
                     and lambda_min(W[: self.n, : self.n] - Q_prev) >= -self.tol * scale
                 )  # nesting dropped, or not met to the tolerance: declared, not claimed
                 return W, lam_k, dt, nested
-        raise last_err
+        raise self.refusal("one-step set", k, c, errors) from errors[-1]
 
     # ------------------------------------------------------------------ new equilibria
     def next_equilibrium(

@@ -3,7 +3,25 @@ import pytest
 
 from oatrace.core import DesignError
 from oatrace.sets import Polytope
-from oatrace.sets.guide import advance_on_path, furthest_on_path, guide_path, path_length
+from oatrace.sets.geometry import distance_to_polygon, polygon_2d
+from oatrace.sets.guide import (
+    advance_on_path,
+    blocking_obstacles,
+    corridor_path,
+    furthest_on_path,
+    guide_path,
+    path_length,
+)
+
+ENV = (np.zeros(2), 8 * np.ones(2))
+
+
+def _clearance(path, ob, n=200):
+    """Smallest distance [m] from the polyline (N, 2) to the obstacle, sampled n per segment."""
+    V = polygon_2d(ob.H, ob.g)
+    pts = [a + t * (b - a) for a, b in zip(path[:-1], path[1:], strict=True)
+           for t in np.linspace(0, 1, n)]  # fmt: skip
+    return min(distance_to_polygon(V, p)[0] for p in pts)
 
 
 def test_guide_path_goes_around_the_obstacle():
@@ -14,10 +32,83 @@ def test_guide_path_goes_around_the_obstacle():
     blocker = box.inflate(0.3)
     assert not any(blocker.blocks_segment(a, b) for a, b in zip(path[:-1], path[1:], strict=True))
     assert path_length(path) > np.hypot(6, 6)
-    with pytest.raises(DesignError, match="guide path"):
-        wall = Polytope.box([3.0, -1.0], [5.0, 9.0])
-        guide_path(np.array([1.0, 1.0]), np.array([7.0, 7.0]), [wall], np.zeros(2),
-                   8 * np.ones(2), clearance=0.3, margin=0.1)  # fmt: skip
+    wall = Polytope.box([3.0, -1.0], [5.0, 9.0])
+    msg = (r"^no free corridor for a robot of radius 0.3 m from start \(1.00, 1.00\) to goal "
+           r"\(7.00, 7.00\): blocked by wall$")  # fmt: skip
+    with pytest.raises(DesignError, match=msg):
+        guide_path(np.array([1.0, 1.0]), np.array([7.0, 7.0]), [wall], *ENV, clearance=0.3,
+                   margin=0.1, names=["wall"])  # fmt: skip
+
+
+def test_a_start_in_a_narrow_gap_leaves_through_it_with_the_largest_margin():
+    # the 1.4 m gap of issue 16: 0.8 m for the centre of a robot of radius 0.3 m
+    west, east = Polytope.box([1.0, 1.0], [3.3, 5.0]), Polytope.box([4.7, 1.0], [7.0, 5.0])
+    start, goal = np.array([4.0, 2.5]), np.array([1.5, 6.8])
+    path = guide_path(start, goal, [west, east], *ENV, clearance=0.3, margin=1.0)
+    assert np.allclose(path[0], start) and np.allclose(path[-1], goal)
+    # margins 1.0 and 0.5 do not fit in the gap (0.7 m to each box); 0.25 does and is kept
+    clear = min(_clearance(path, ob) for ob in (west, east))
+    assert 0.3 + 0.25 - 1e-6 <= clear < 0.3 + 0.5
+    assert path_length(path) < 8.0  # up through the gap and over the west box, not around
+
+
+def test_the_corridor_graph_agrees_with_a_grid_flood_fill():
+    from scipy import ndimage
+
+    from oatrace.sets.guide import _segment_polygon_distance
+
+    rng = np.random.default_rng(2)
+    r, h = 0.3, 0.025
+    xs = np.arange(0.0, 8.0 + 1e-9, h)
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    pts = np.stack([X.ravel(), Y.ravel()], axis=1)
+    connected = blocked = 0
+    for _ in range(8):
+        obs = []
+        for _ in range(int(rng.integers(5, 10))):
+            c, w = rng.uniform(1, 7, 2), rng.uniform(0.3, 2.5, 2)
+            obs.append(Polytope.box(c - w / 2, c + w / 2))
+        free = np.all((pts >= r) & (pts <= 8 - r), axis=1)
+        for ob in obs:
+            q = pts[free]
+            d = _segment_polygon_distance(q, q, polygon_2d(ob.H, ob.g))  # points as segments
+            free[np.flatnonzero(free)] = d >= r
+        label = ndimage.label(free.reshape(X.shape))[0].ravel()
+        for _ in range(3):
+            i, j = rng.choice(np.flatnonzero(free), 2)
+            path = corridor_path(pts[i], pts[j], obs, *ENV, r, 0.0)
+            assert (path is not None) == (label[i] == label[j])
+            if path is None:
+                blocked += 1
+                assert blocking_obstacles(pts[i], pts[j], obs, *ENV, r)
+            else:
+                connected += 1
+                assert min(_clearance(path, ob, 20) for ob in obs) >= r - 1e-6
+    assert connected and blocked
+
+
+def test_a_blocked_start_names_the_obstacles_that_enclose_it():
+    ring = [Polytope.box([2, 2], [6, 2.5]), Polytope.box([2, 5.5], [6, 6]),
+            Polytope.box([2, 2], [2.5, 6]), Polytope.box([5.5, 2.4], [6, 6]),
+            Polytope.box([7, 7], [7.5, 7.5])]  # fmt: skip
+    names = ["south", "north", "west", "east", "far"]
+    with pytest.raises(DesignError, match=r"blocked by south, north, west, east$"):
+        guide_path(np.array([4.0, 4.0]), np.array([1.0, 7.0]), ring, *ENV, clearance=0.3,
+                   margin=1.0, names=names)  # fmt: skip
+    # two boxes from wall to wall, 0.2 m apart: one chain (0.2 < the robot's diameter)
+    row = [Polytope.box([0, 3], [4.1, 4]), Polytope.box([4.3, 3], [8, 4])]
+    assert blocking_obstacles(np.array([1.0, 1.0]), np.array([7.0, 7.0]), row, *ENV, 0.3) == (0, 1)
+
+
+def test_a_start_or_goal_too_close_to_an_obstacle_is_refused_by_its_distance():
+    box = Polytope.box([3.0, 3.0], [5.0, 5.0])
+    with pytest.raises(DesignError, match=r"^the goal \(2.90, 4.00\) is 0.10 m from box, closer "
+                                          r"than the robot radius 0.2 m$"):  # fmt: skip
+        guide_path(np.array([6.5, 1.5]), np.array([2.9, 4.0]), [box], *ENV, clearance=0.2,
+                   margin=1.0, names=["box"])  # fmt: skip
+    with pytest.raises(DesignError, match=r"^the start \(4.00, 4.00\) lies inside box$"):
+        guide_path(np.array([4.0, 4.0]), np.array([1.0, 1.0]), [box], *ENV, clearance=0.2,
+                   margin=1.0, names=["box"])  # fmt: skip
 
 
 def test_points_on_path_inside_a_disc():

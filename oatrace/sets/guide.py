@@ -1,9 +1,12 @@
 """Guide paths in the plane and where an ellipsoid meets them (numpy, scipy.sparse.csgraph).
 
 A guide path is a polyline (N, 2) [m]. The set-theoretic designs place new equilibria on it:
-:func:`guide_path` is the shortest obstacle-free polyline start -> goal; :func:`furthest_on_path`
-and :func:`advance_on_path` find the point of a path (goal first) furthest along inside the
-position slice {p : (p - c)^T P_pp^{-1} (p - c) <= rho^2} of a saturated set.
+:func:`guide_path` is the shortest obstacle-free polyline start -> goal (a corner graph first;
+when that does not connect, :func:`corridor_path` on the obstacles inflated exactly by the
+robot radius, so every corridor the robot fits through is found; :func:`blocking_obstacles`
+names those that close them all). :func:`furthest_on_path` and :func:`advance_on_path` find
+the point of a path (goal first) furthest along inside the position slice
+{p : (p - c)^T P_pp^{-1} (p - c) <= rho^2} of a saturated set.
 """
 
 from __future__ import annotations
@@ -48,22 +51,27 @@ def guide_path(
     for what, p in (("start", start), ("goal", goal)):
         near, dist = nearest_obstacle(p, obstacles, names, env_lo, env_hi)
         if dist < clearance:
-            where = (
-                f"lies inside {near}"
-                if dist <= 0
-                else f"is {dist:.2f} m from {near}, closer than the robot radius {clearance:g} m"
-            )
+            if dist > 0:
+                where = f"is {dist:.2f} m from {near}, closer than the robot radius {clearance:g} m"
+            elif near == WALL:
+                where = "lies outside the environment box"
+            else:
+                where = f"lies inside {near}"
             raise DesignError(f"the {what} {_pt(p)} {where}")
     for m in dict.fromkeys((margin, margin / 2, margin / 4, margin / 10, 0.0)):
         path = corridor_path(start, goal, obstacles, env_lo, env_hi, clearance, m)
         if path is not None:
             return path
     blockers = blocking_obstacles(start, goal, obstacles, env_lo, env_hi, clearance)
-    what = ", ".join(names[i] for i in blockers) if blockers else "the environment walls"
+    what = ", ".join(names[i] for i in blockers) if blockers else "the obstacles together"
     raise DesignError(
         f"no free corridor for a robot of radius {clearance:g} m from start {_pt(start)} to "
         f"goal {_pt(goal)}: blocked by {what}"
     )
+
+
+WALL = "the environment wall"
+"""The name :func:`nearest_obstacle` gives the environment box."""
 
 
 def _pt(p: FloatArray) -> str:
@@ -141,7 +149,7 @@ def nearest_obstacle(
     distance [m] (0 inside an obstacle, negative outside the environment box)."""
     p = np.asarray(p, dtype=np.float64)[:2]
     lo, hi = np.asarray(env_lo, float), np.asarray(env_hi, float)
-    best = ("the environment wall", float(min(np.min(p - lo), np.min(hi - p))))
+    best = (WALL, float(min(np.min(p - lo), np.min(hi - p))))
     for i, V in _polygons(obstacles, env_lo, env_hi, 1.0):
         dist = distance_to_polygon(V, p)[0]
         if dist < best[1]:

@@ -12,6 +12,11 @@ assembled from the `oatrace.sets.lmi` builders:
   ``W_uu,ii <= u_max_i^2``, ``h W_xx h^T <= r^2``, optionally ``W_xx >= Q_prev``. Built once
   (DPP, parameters Q_prev, S_i = h_i h_i^T, r_i^2), re-solved for every k.
 
+Both are solved with CLARABEL; the design asks for a fallback solver (SCS, `design_solvers`)
+only after every CLARABEL attempt at a set failed, and re-checks its result exactly as
+Clarabel's. A failure is a `SolverFailure` naming the problem and the status, never the
+solver's own message; the design turns it into a refusal in the scene's terms.
+
 Online (seed 000 (55)-(57)), the same program in two references:
 
 * :class:`LmiOnline` -- cvxpy DPP problem: minimise alpha*gamma_z + beta*gamma_u s.t.

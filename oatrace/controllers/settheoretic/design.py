@@ -13,7 +13,9 @@ shifted coordinates x = z - c, v = u - u_eq around an equilibrium (A c + B u_eq 
 Reconstruction (documented): the paper picks c' = argmin ||c' - z(0)|| (5b); with an obstacle
 between goal and start that drives c' into the obstacle face, so c' is the point of a guide
 path (shortest obstacle-free polyline start -> goal over a visibility graph of the inflated
-obstacle vertices) furthest along from the goal that lies in shrink * T_{N_m} (velocity 0).
+obstacle vertices, or through the narrow corridors of the exactly inflated obstacles when that
+graph does not connect, `oatrace.sets.guide`) furthest along from the goal that lies in
+shrink * T_{N_m} (velocity 0).
 
 This module is the recursion; the set conditions (numeric re-checks in `oatrace.sets.conditions`,
 cvxpy constraints in `oatrace.sets.lmi`, assembled into problems in ``cvx``) and the guide path
@@ -188,8 +190,10 @@ def design(
     T_0 is an RPI set at the goal; one-step sets grow from it until log det P saturates; then
     a new equilibrium on the guide path inside shrink * T_{N_m} gets an RPI set contained in
     T_{N_m} and the recursion restarts, until a set covers the start (or the loop closes).
-    Raises DesignError if a solve fails, a certificate does not re-check, max_sets is reached
-    without covering start, or a segment makes no progress.
+    Raises DesignError if no corridor joins start and goal, a set cannot be designed with any
+    solver (one line in the scene's terms: the set, where, its clearance; never the solver's
+    message), a certificate does not re-check, max_sets is reached without covering start, or
+    a segment makes no progress.
     """
     t_start = time.perf_counter()
     options = options if options is not None else DesignOptions()

@@ -698,6 +698,46 @@ def reproduce(
         raise typer.Exit(code)
 
 
+@app.command()
+def scene(
+    family: Annotated[
+        str,
+        typer.Argument(metavar="FAMILY", help="settheoretic-lti, settheoretic-switching or vpc."),
+    ],
+    seed: Annotated[int, typer.Option(metavar="SEED", help="Seed of the scene's draws.")],
+    out: Annotated[
+        Path | None,
+        typer.Option(metavar="PATH", help="Write the TOML here (default: print it)."),
+    ] = None,
+) -> None:
+    """Generate a random scene of a controller family as an experiment TOML.
+
+    Obstacles, start and goal (and the schedule, the landmark) are drawn from the seed
+    alone: the same seed gives the same file, which `oatrace run` accepts. Exit 0, or 2
+    for an unknown family, a negative seed or an unwritable --out.
+
+    Example: oatrace scene settheoretic-lti --seed 3 --out my-scene.toml
+    """
+    from oatrace.core import OatraceError
+    from oatrace.sim.scenes import generate
+
+    if out is not None:
+        _need_writable(out)
+    try:
+        text = generate(family, seed)
+    except OatraceError as e:
+        raise _fail(str(e)) from None
+    if out is None:
+        sys.stdout.write(text)
+        return
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text, encoding="utf-8")
+    except OSError as e:
+        raise _fail(f"cannot write {out}: {e.strerror or e}") from None
+    _say(f"wrote {out}")
+
+
 def main() -> None:
     try:
         app()

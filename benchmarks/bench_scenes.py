@@ -1,0 +1,125 @@
+"""Generated scenes end to end: design, run and check N seeded scenes of one family (issue 16).
+
+    python benchmarks/bench_scenes.py --family settheoretic-lti --n 10 --engine process
+
+Each scene (`oatrace.sim.scenes.generate(family, seed)`, seeds 0..N-1, or from --first) is
+one job of an `oatrace.sim.parallel` executor (serial, or a process pool of --workers): the
+offline design runs serially inside its job. Every outcome is counted as one of
+
+- certified: designed, ran, every certificate holds;
+- refused: a one-line `OatraceError` (DesignError / ConfigError / a run refusal), tallied
+  by reason (numbers masked so that reasons of one kind group);
+- not holding: ran, but some certificate is violated or inconclusive (named);
+- crashed: any other exception (its traceback is printed).
+
+No timing is asserted; the wall time per scene is printed for information.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import tempfile
+import time
+import traceback
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from oatrace.sim.parallel import ProcessExecutor, SerialExecutor
+from oatrace.sim.scenes import FAMILY_NAMES
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What became of one scene: kind is certified / refused / not_holding / crashed."""
+
+    seed: int
+    kind: str
+    detail: str
+    seconds: float
+
+
+def scene_job(job: tuple[str, int]) -> Outcome:
+    """Generate, design, run (MCAP to a temporary folder) and check one scene."""
+    from oatrace.analysis.certificates import Verdict
+    from oatrace.analysis.check import check_paths
+    from oatrace.core import OatraceError
+    from oatrace.record import McapRecorder
+    from oatrace.sim import parse_experiment, prepare, run
+    from oatrace.sim.scenes import generate
+
+    family, seed = job
+    t0 = time.perf_counter()
+    try:
+        cfg = parse_experiment(generate(family, seed), origin=f"scene-{seed}")
+        prep = prepare(cfg, executor=SerialExecutor())
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "scene.mcap"
+            with McapRecorder(str(out)) as rec:
+                run(prep, rec)
+            results = check_paths([out])
+    except OatraceError as e:
+        return Outcome(seed, "refused", " ".join(str(e).split()), time.perf_counter() - t0)
+    except Exception:
+        return Outcome(seed, "crashed", traceback.format_exc(), time.perf_counter() - t0)
+    dt = time.perf_counter() - t0
+    bad = [f"{c.name} {c.verdict.value}" for r in results for c in r.certificates
+           if c.verdict is not Verdict.HOLDS]
+    problems = [p for r in results for p in r.problems]
+    if bad or problems or not any(r.certificates for r in results):
+        return Outcome(seed, "not_holding", ", ".join(bad + problems) or "no certificates", dt)
+    return Outcome(seed, "certified", "", dt)
+
+
+def _reason(msg: str) -> str:
+    """The refusal with its numbers and coordinates masked (``#``)."""
+    return re.sub(r"-?\d+(\.\d+)?(e-?\d+)?", "#", msg.removeprefix("scene-").strip())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--family", choices=FAMILY_NAMES, required=True)
+    ap.add_argument("--n", type=int, default=10, help="number of scenes (seeds)")
+    ap.add_argument("--first", type=int, default=0, help="first seed")
+    ap.add_argument("--engine", choices=("serial", "process"), default="serial")
+    ap.add_argument("--workers", type=int, default=2, help="process pool size")
+    a = ap.parse_args()
+    ex = SerialExecutor() if a.engine == "serial" else ProcessExecutor(a.workers)
+    jobs = [(a.family, s) for s in range(a.first, a.first + a.n)]
+    t0 = time.perf_counter()
+    outcomes = list(ex.map(scene_job, jobs))
+    wall = time.perf_counter() - t0
+
+    print(f"{a.family}: {a.n} scenes (seeds {a.first}..{a.first + a.n - 1}), engine "
+          f"{a.engine}, {wall:.0f} s wall")
+    print(f"{'seed':>5} {'outcome':<12} {'s':>6}  detail")
+    for o in outcomes:
+        first = o.detail.strip().splitlines()[-1] if o.kind == "crashed" else o.detail
+        print(f"{o.seed:>5} {o.kind:<12} {o.seconds:>6.1f}  {first}")
+    counts = Counter(o.kind for o in outcomes)
+    print()
+    print(f"{'outcome':<12} {'scenes':>6} {'share':>6}")
+    for kind in ("certified", "refused", "not_holding", "crashed"):
+        print(f"{kind:<12} {counts[kind]:>6} {counts[kind] / max(a.n, 1):>6.0%}")
+    reasons = Counter(_reason(o.detail) for o in outcomes if o.kind == "refused")
+    if reasons:
+        print("\nrefusal reasons:")
+        for r, k in reasons.most_common():
+            print(f"  {k} x {r}")
+    names = Counter(n.split()[0] for o in outcomes if o.kind == "not_holding"
+                    for n in o.detail.split(", "))
+    if names:
+        print("\ncertificates not holding:")
+        for r, k in names.most_common():
+            print(f"  {k} x {r}")
+    for o in outcomes:
+        if o.kind == "crashed":
+            print(f"\ncrash, seed {o.seed}:\n{o.detail}")
+
+
+if __name__ == "__main__":
+    main()

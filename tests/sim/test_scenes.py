@@ -124,3 +124,17 @@ def test_generated_lti_scene_runs_and_certifies_or_refuses(tmp_path: Path) -> No
     assert r.exception is None or isinstance(r.exception, SystemExit), r.exception
     assert r.exit_code == 0, r.stdout
     assert runner.invoke(app, ["check", str(out)]).exit_code == 0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_vpc_disc_lies_near_the_line_and_keeps_start_and_goal_clear(seed: int) -> None:
+    cfg = parse_experiment(generate("vpc", seed))
+    w, delta_c = cfg.world, cfg.controller_params["delta_c"]
+    (disc,) = w.obstacles
+    s, g = w.start[:2], w.goal_camera[:2]
+    for p in (s, g):
+        assert np.hypot(*(p - disc.center)) >= delta_c + 0.3
+    d = (g - s) / np.hypot(*(g - s))
+    off = abs(d[0] * (disc.center - s)[1] - d[1] * (disc.center - s)[0])
+    assert off <= 0.3 + 0.01
+    assert np.allclose(w.landmark[:, 0], 8.5)

@@ -123,8 +123,8 @@ def corridor_connected(
         j = int(np.clip((p[1] - env_lo[1]) // GRID, 0, ys.size - 1))
         return int(labels[i, j])
 
-    a, b = cell(start), cell(goal)
-    return a != 0 and a == b
+    at_start, at_goal = cell(start), cell(goal)
+    return at_start != 0 and at_start == at_goal
 
 
 def _fmt(x: float) -> str:

@@ -23,12 +23,14 @@ A scene that cannot be drawn within ``max_attempts`` raises `ConfigError` (one l
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from oatrace.core import ConfigError, FloatArray
+from oatrace.sim.experiment import _did_you_mean
 
 FAMILY_NAMES = ("settheoretic-lti", "settheoretic-switching", "vpc")
 """The families `generate` knows."""
@@ -76,10 +78,12 @@ def generate(family: str, seed: int, **knobs: Any) -> str:
                           f"{', '.join(FAMILY_NAMES)}")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ConfigError(f"the scene seed must be a non-negative integer, got {seed!r}")
-    try:
-        return makers[family](seed, **knobs)
-    except TypeError as e:  # an unknown knob
-        raise ConfigError(f"scene {family}: {e}") from None
+    maker = makers[family]
+    known = [k for k in inspect.signature(maker).parameters if k != "seed"]
+    for k in knobs:
+        if k not in known:
+            raise ConfigError(f"scene {family}: unknown knob {k!r}{_did_you_mean(k, known)}")
+    return maker(seed, **knobs)
 
 
 # --------------------------------------------------------------------------- geometry

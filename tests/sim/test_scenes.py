@@ -87,7 +87,7 @@ def test_flood_fill_sees_a_closed_wall() -> None:
 def test_unknown_family_knob_and_impossible_scene_are_one_line() -> None:
     with pytest.raises(ConfigError, match="no scene generator for family 'foo'"):
         generate("foo", 0)
-    with pytest.raises(ConfigError, match="unexpected keyword argument 'n_box'"):
+    with pytest.raises(ConfigError, match="unknown knob 'n_box' \\(did you mean 'n_boxes'\\?\\)"):
         generate("settheoretic-lti", 0, n_box=2)
     with pytest.raises(ConfigError, match="no scene with a free corridor"):
         generate("settheoretic-lti", 0, env=(4.0, 4.0), max_attempts=5)

@@ -1,4 +1,4 @@
-"""`oatrace` command line: list / run / check / view / report / diff / reproduce.
+"""`oatrace` command line: list / run / scene / check / view / report / diff / reproduce.
 
 Exit codes, one rule for every command:
 

@@ -29,7 +29,7 @@ from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.sets.geometry import ellipse_2d, polygon_2d
-from oatrace.trace import EllipsoidSet, SetTheoreticParams
+from oatrace.trace import FAMILY_KINDS, EllipsoidSet, SetTheoreticParams
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
@@ -191,7 +191,7 @@ _KIND_STYLE = {"scenario": ("tab:blue", "-", 0.5, 0.6),
                "switch": ("tab:green", "--", 0.8, 0.9)}
 _KIND_NAME = {"scenario": "scenario sequence", "obstacle": "obstacle family",
               "switch": "switching family"}
-_KIND_RANK = {k: i for i, k in enumerate(_KIND_NAME)}
+_KIND_RANK = {k: i for i, k in enumerate(FAMILY_KINDS)}
 
 
 def _family_kinds(model: ModelInfo) -> dict[str, str]:

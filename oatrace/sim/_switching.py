@@ -45,6 +45,7 @@ from oatrace.sim.family import Prepared, Progress, RobotStep, StepOutput
 from oatrace.sim.loop import designed_sets, set_message
 from oatrace.sim.parallel import executor_for
 from oatrace.trace import (
+    FAMILY_KINDS,
     Event,
     Message,
     ModelInfo,
@@ -213,8 +214,7 @@ def families_from_sets(cfg: ExperimentConfig[SwitchingSpec],
     from oatrace.controllers.settheoretic import Design
     from oatrace.controllers.settheoretic.families import Families, FamilyKind
 
-    order = {FamilyKind.SCENARIO: 0, FamilyKind.OBSTACLE: 1, FamilyKind.SWITCH: 2}
-    recorded = sorted(sw.families, key=lambda f: (order[FamilyKind(f.kind)], f.name))
+    recorded = sorted(sw.families, key=lambda f: (FAMILY_KINDS.index(f.kind), f.name))
     designs, kind, scen, obst, eq = {}, {}, {}, {}, {}
     for f in recorded:
         ds = designed_sets(sets[f.name])

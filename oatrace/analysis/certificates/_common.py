@@ -237,13 +237,17 @@ def first_model(rec: Recording) -> ModelInfo | None:
     return models[min(models)] if models else None
 
 
+def model_radius(model: ModelInfo | None, world: World | None) -> float:
+    """A robot's radius [m]: its model's, else the world's (0 when neither is recorded)."""
+    if model is not None and model.radius is not None:
+        return float(model.radius)
+    return float(world.robot_radius) if world is not None else 0.0
+
+
 def robot_radius(rec: Recording, robot: str) -> float:
-    """The radius [m] of robot ``robot``: its model's, else the world's (0 when neither)."""
-    m = (getattr(rec, "models", {}) or {}).get(robot)
-    if m is not None and m.radius is not None:
-        return float(m.radius)
-    w = getattr(rec, "world", None)
-    return float(w.robot_radius) if w is not None else 0.0
+    """The radius [m] of robot ``robot`` (`model_radius` of its recorded model)."""
+    models = getattr(rec, "models", {}) or {}
+    return model_radius(models.get(robot), getattr(rec, "world", None))
 
 
 def linear_dynamics(model: ModelInfo | None) -> LinearDynamics | None:

@@ -25,6 +25,7 @@ from oatrace.analysis.certificates._common import (
     linear_dynamics,
     mat,
     model_for_dim,
+    model_radius,
     obstacles,
     scalar,
     set_name,
@@ -200,8 +201,7 @@ def _check_input_range(s: EllipsoidSet, ueq: FloatArray, W: FloatArray | None,
 def _check_obstacles(s: EllipsoidSet, hs: FloatArray | None, labels: list[str], n: int,
                      model: ModelInfo | None, world: World, polys: list[Polygon],
                      rows: _Rows, tol: float) -> None:
-    r = float(model.radius) if model is not None and model.radius is not None \
-        else float(world.robot_radius)
+    r = model_radius(model, world)
     pos = list(model.position_index) if model is not None else [0, 1]
     scen_ok = not len(world.scenarios) or int(s.scenario) in {int(x) for x in world.scenarios}
     if not scen_ok:

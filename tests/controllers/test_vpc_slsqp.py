@@ -100,9 +100,12 @@ def test_unknown_solver_is_refused_with_one_line():
 
 
 def test_retry_cold_recovers_a_failed_warm_started_ipopt_solve():
-    """vpc2020-omega2 at t = 23.5 s: the shifted plan puts a relaxed move (v = 1.50 m/s) in
-    the last tight slot, clipped to 0.4; IPOPT warm-started with the previous multipliers
-    stops at its iteration limit, the cold retry from the same primal start is optimal."""
+    """A multiplier-warm-started IPOPT solve that is not optimal is solved once more from the
+    same primal start without multipliers (seen on vpc2020-omega2 at t = 23.5 s: the shifted
+    plan clips a relaxed move into the last tight slot). The warm solve's failure is forced
+    here, so the test does not depend on where this machine's IPOPT happens to fail."""
+    from dataclasses import replace
+
     from oatrace.controllers.vpc import VpcConfig, VpcController
     from oatrace.sim import load_experiment
     from oatrace.sim._vpc import build_model_from
@@ -111,15 +114,35 @@ def test_retry_cold_recovers_a_failed_warm_started_ipopt_solve():
     model, w = build_model_from(cfg.spec.model, cfg.spec.world), cfg.world
     desired = model.features_at_camera(w.goal_camera)
     obstacles = np.array([o.center for o in w.obstacles])
-    ctrls = [VpcController(model, VpcConfig.from_dict(dict(cfg.controller_params,
-                                                           retry_cold=retry)),
-                           obstacles, desired) for retry in (False, True)]
+
+    def controller(retry: bool) -> VpcController:
+        c = VpcController(model, VpcConfig.from_dict(dict(cfg.controller_params,
+                                                          retry_cold=retry)),
+                          obstacles, desired)
+        nlp = c.nlp
+        real = nlp._nlpsol
+        calls: list[str] = []
+        iters: list[int] = []
+
+        def nlpsol(solver, args, x0):
+            r = real(solver, args, x0)
+            calls.append("warm" if solver is nlp.warm else "cold")
+            iters.append(r.stats.iterations)
+            if solver is nlp.warm:  # the warm-started solve fails
+                return replace(r, stats=replace(r.stats, status=SolveStatus.ERROR))
+            return r
+
+        nlp._nlpsol = nlpsol
+        c.calls, c.iters = calls, iters
+        return c
+
     z = np.array(w.start, float)
-    for k in range(47):
-        r = [c.step(0.5 * k, z, 0) for c in ctrls]
-        np.testing.assert_array_equal(r[0].u, r[1].u)  # no retry needed before t = 23.5 s
-        z = model.step(z, r[0].u)
-    plain, retried = (c.step(23.5, z, 0) for c in ctrls)
-    assert plain.stats.status is SolveStatus.ERROR and plain.fallback
-    assert retried.stats.status is SolveStatus.OPTIMAL and not retried.fallback
-    assert retried.stats.iterations > plain.stats.iterations  # both calls counted
+    plain, retried = controller(False), controller(True)
+    for c in (plain, retried):  # the first step is cold (no multipliers yet)
+        assert c.step(0.0, z, 0).stats.status is SolveStatus.OPTIMAL
+    p, r = plain.step(0.5, z, 0), retried.step(0.5, z, 0)
+    assert p.stats.status is SolveStatus.ERROR and p.fallback
+    assert plain.calls == ["cold", "warm"]
+    assert r.stats.status is SolveStatus.OPTIMAL and not r.fallback
+    assert retried.calls == ["cold", "warm", "cold"]
+    assert r.stats.iterations == sum(retried.iters[1:])  # both calls counted

@@ -16,13 +16,16 @@ from oatrace.models._pan_camera import (
     project_points,
     sinc,
 )
+from oatrace.models._unicycle import Unicycle, applied_velocity, unicycle_step
 
 __all__ = [
     "NUMPY_OPS",
     "LinearModel",
     "Model",
     "PanCameraRobot",
+    "Unicycle",
     "arc_distance",
+    "applied_velocity",
     "arc_step",
     "camera_pose",
     "double_integrator",
@@ -34,4 +37,5 @@ __all__ = [
     "project_local",
     "project_points",
     "sinc",
+    "unicycle_step",
 ]

@@ -158,11 +158,49 @@ class VpcParams:
     check: VpcCheckParams
 
 
-Params = SetTheoreticParams | VpcParams
+@dataclass(frozen=True, slots=True)
+class DefoortParams:
+    """Constants of the decentralized robust RHC of seed 002 (SPEC 4.3), per robot.
+
+    robots: ids in the order of the recorded conflict-set vectors; goals: (N, 2) [m];
+    edges: (E, 2) int indices of the communication graph; bounds v_max [m/s], w_max
+    [rad/s]; plan bounds v_max - eps_v, w_max - eps_w; perturbation bounds perturb_v,
+    perturb_w; d_safe, d_com, rho (tracking tube), delta (compatibility), radius via
+    ModelInfo; horizon_s T_p, update_s T_u [s]; n_samples; knots of the cubic B-spline;
+    solver_margin [m]; goal_tol [m]; settle_s [s].
+    """
+
+    VERSION: ClassVar[int] = 1
+
+    scheme: str
+    robots: tuple[str, ...]
+    goals: FloatArray
+    edges: IntArray
+    v_max: float
+    w_max: float
+    eps_v: float
+    eps_w: float
+    perturb_v: float
+    perturb_w: float
+    d_safe: float
+    d_com: float
+    rho: float
+    delta: float
+    horizon_s: float
+    update_s: float
+    n_samples: int
+    knots: FloatArray
+    solver_margin: float
+    goal_tol: float
+    settle_s: float
+
+
+Params = SetTheoreticParams | VpcParams | DefoortParams
 """The family parameters a `ModelInfo` can carry (the ``params`` oneof)."""
 
 __all__ = [
     "FAMILY_KINDS",
+    "DefoortParams",
     "IntArray",
     "LinearDynamics",
     "OnlineCost",

@@ -57,7 +57,7 @@ class SolverStats(_message.Message):
     def __init__(self, solver: _Optional[str] = ..., status: _Optional[str] = ..., iterations: _Optional[int] = ..., solve_time_s: _Optional[float] = ..., objective: _Optional[float] = ..., primal_residual: _Optional[float] = ..., dual_residual: _Optional[float] = ...) -> None: ...
 
 class ModelInfo(_message.Message):
-    __slots__ = ("schema_version", "robot", "name", "state_names", "input_names", "dt", "u_lower", "u_upper", "state_H", "state_g", "position_index", "radius", "set_theoretic", "vpc")
+    __slots__ = ("schema_version", "robot", "name", "state_names", "input_names", "dt", "u_lower", "u_upper", "state_H", "state_g", "position_index", "radius", "set_theoretic", "vpc", "defoort")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     ROBOT_FIELD_NUMBER: _ClassVar[int]
     NAME_FIELD_NUMBER: _ClassVar[int]
@@ -72,6 +72,7 @@ class ModelInfo(_message.Message):
     RADIUS_FIELD_NUMBER: _ClassVar[int]
     SET_THEORETIC_FIELD_NUMBER: _ClassVar[int]
     VPC_FIELD_NUMBER: _ClassVar[int]
+    DEFOORT_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     robot: str
     name: str
@@ -86,7 +87,8 @@ class ModelInfo(_message.Message):
     radius: float
     set_theoretic: SetTheoreticParams
     vpc: VpcParams
-    def __init__(self, schema_version: _Optional[int] = ..., robot: _Optional[str] = ..., name: _Optional[str] = ..., state_names: _Optional[_Iterable[str]] = ..., input_names: _Optional[_Iterable[str]] = ..., dt: _Optional[float] = ..., u_lower: _Optional[_Iterable[float]] = ..., u_upper: _Optional[_Iterable[float]] = ..., state_H: _Optional[_Union[Matrix, _Mapping]] = ..., state_g: _Optional[_Iterable[float]] = ..., position_index: _Optional[_Iterable[int]] = ..., radius: _Optional[float] = ..., set_theoretic: _Optional[_Union[SetTheoreticParams, _Mapping]] = ..., vpc: _Optional[_Union[VpcParams, _Mapping]] = ...) -> None: ...
+    defoort: DefoortParams
+    def __init__(self, schema_version: _Optional[int] = ..., robot: _Optional[str] = ..., name: _Optional[str] = ..., state_names: _Optional[_Iterable[str]] = ..., input_names: _Optional[_Iterable[str]] = ..., dt: _Optional[float] = ..., u_lower: _Optional[_Iterable[float]] = ..., u_upper: _Optional[_Iterable[float]] = ..., state_H: _Optional[_Union[Matrix, _Mapping]] = ..., state_g: _Optional[_Iterable[float]] = ..., position_index: _Optional[_Iterable[int]] = ..., radius: _Optional[float] = ..., set_theoretic: _Optional[_Union[SetTheoreticParams, _Mapping]] = ..., vpc: _Optional[_Union[VpcParams, _Mapping]] = ..., defoort: _Optional[_Union[DefoortParams, _Mapping]] = ...) -> None: ...
 
 class LinearDynamics(_message.Message):
     __slots__ = ("A", "B", "G_w", "w_bound")
@@ -479,3 +481,51 @@ class Features(_message.Message):
     camera: _containers.RepeatedScalarFieldContainer[float]
     predicted: Matrix
     def __init__(self, schema_version: _Optional[int] = ..., t_ns: _Optional[int] = ..., robot: _Optional[str] = ..., current: _Optional[_Iterable[float]] = ..., desired: _Optional[_Iterable[float]] = ..., depth: _Optional[_Iterable[float]] = ..., camera: _Optional[_Iterable[float]] = ..., predicted: _Optional[_Union[Matrix, _Mapping]] = ...) -> None: ...
+
+class DefoortParams(_message.Message):
+    __slots__ = ("version", "scheme", "robots", "goals", "edges", "v_max", "w_max", "eps_v", "eps_w", "perturb_v", "perturb_w", "d_safe", "d_com", "rho", "delta", "horizon_s", "update_s", "n_samples", "knots", "solver_margin", "goal_tol", "settle_s")
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    SCHEME_FIELD_NUMBER: _ClassVar[int]
+    ROBOTS_FIELD_NUMBER: _ClassVar[int]
+    GOALS_FIELD_NUMBER: _ClassVar[int]
+    EDGES_FIELD_NUMBER: _ClassVar[int]
+    V_MAX_FIELD_NUMBER: _ClassVar[int]
+    W_MAX_FIELD_NUMBER: _ClassVar[int]
+    EPS_V_FIELD_NUMBER: _ClassVar[int]
+    EPS_W_FIELD_NUMBER: _ClassVar[int]
+    PERTURB_V_FIELD_NUMBER: _ClassVar[int]
+    PERTURB_W_FIELD_NUMBER: _ClassVar[int]
+    D_SAFE_FIELD_NUMBER: _ClassVar[int]
+    D_COM_FIELD_NUMBER: _ClassVar[int]
+    RHO_FIELD_NUMBER: _ClassVar[int]
+    DELTA_FIELD_NUMBER: _ClassVar[int]
+    HORIZON_S_FIELD_NUMBER: _ClassVar[int]
+    UPDATE_S_FIELD_NUMBER: _ClassVar[int]
+    N_SAMPLES_FIELD_NUMBER: _ClassVar[int]
+    KNOTS_FIELD_NUMBER: _ClassVar[int]
+    SOLVER_MARGIN_FIELD_NUMBER: _ClassVar[int]
+    GOAL_TOL_FIELD_NUMBER: _ClassVar[int]
+    SETTLE_S_FIELD_NUMBER: _ClassVar[int]
+    version: int
+    scheme: str
+    robots: _containers.RepeatedScalarFieldContainer[str]
+    goals: Matrix
+    edges: IntMatrix
+    v_max: float
+    w_max: float
+    eps_v: float
+    eps_w: float
+    perturb_v: float
+    perturb_w: float
+    d_safe: float
+    d_com: float
+    rho: float
+    delta: float
+    horizon_s: float
+    update_s: float
+    n_samples: int
+    knots: _containers.RepeatedScalarFieldContainer[float]
+    solver_margin: float
+    goal_tol: float
+    settle_s: float
+    def __init__(self, version: _Optional[int] = ..., scheme: _Optional[str] = ..., robots: _Optional[_Iterable[str]] = ..., goals: _Optional[_Union[Matrix, _Mapping]] = ..., edges: _Optional[_Union[IntMatrix, _Mapping]] = ..., v_max: _Optional[float] = ..., w_max: _Optional[float] = ..., eps_v: _Optional[float] = ..., eps_w: _Optional[float] = ..., perturb_v: _Optional[float] = ..., perturb_w: _Optional[float] = ..., d_safe: _Optional[float] = ..., d_com: _Optional[float] = ..., rho: _Optional[float] = ..., delta: _Optional[float] = ..., horizon_s: _Optional[float] = ..., update_s: _Optional[float] = ..., n_samples: _Optional[int] = ..., knots: _Optional[_Iterable[float]] = ..., solver_margin: _Optional[float] = ..., goal_tol: _Optional[float] = ..., settle_s: _Optional[float] = ...) -> None: ...

@@ -11,6 +11,17 @@ from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING
 
 from oatrace.analysis.certificates._verdict import Certificate
+from oatrace.analysis.certificates.defoort import (
+    defoort_arrival,
+    defoort_clearance,
+    defoort_conflict_sets,
+    defoort_links,
+    defoort_perturbation,
+    defoort_plans,
+    defoort_separation,
+    defoort_tracking,
+    plans_recheck,
+)
 from oatrace.analysis.certificates.generic import (
     ModeRule,
     StatusPolicy,
@@ -84,7 +95,20 @@ VPC_STATUS = StatusPolicy(
 """Visual predictive control (seed 001): an inaccurate solve is accepted only when
 `plan_recheck` of its logged plan holds (move bounds, arc clearance, terminal set)."""
 
+DEFOORT_STATUS = StatusPolicy(
+    name="defoort_solver_status",
+    modes={
+        # an update's SQP: optimal, or an inaccurate solve whose plan re-checks against the
+        # announced plans (`plans_recheck`); between updates no solver runs (not_solved)
+        "nmpc": ModeRule(accept=frozenset({"optimal", "not_solved"}),
+                         recheck=frozenset({"inaccurate"})),
+    },
+    recheck=plans_recheck,
+)
+"""Decentralized robust RHC (seed 002): a kept previous plan (fallback) is a violation."""
+
 solver_status = solver_status_certificate(SETTHEORETIC_STATUS)
+defoort_solver_status = solver_status_certificate(DEFOORT_STATUS)
 vpc_solver_status = solver_status_certificate(VPC_STATUS)
 
 # --------------------------------------------------------------------------- suites
@@ -126,10 +150,25 @@ VPC_CERTIFICATES: tuple[CertificateFn, ...] = (
 )
 """The VPC suite, in display order."""
 
+DEFOORT_CERTIFICATES: tuple[CertificateFn, ...] = (
+    input_bounds,
+    defoort_perturbation,
+    defoort_separation,
+    defoort_links,
+    defoort_clearance,
+    defoort_plans,
+    defoort_conflict_sets,
+    defoort_solver_status,
+    defoort_tracking,
+    defoort_arrival,
+)
+"""The suite of the decentralized robust RHC (seed 002) and its centralized reference."""
+
 SUITES: dict[str, tuple[CertificateFn, ...]] = {
     "settheoretic-lti": (completeness, *ALL_CERTIFICATES),
     "settheoretic-switching": (completeness, *SWITCHING_CERTIFICATES),
     "vpc": (completeness, *VPC_CERTIFICATES),
+    "defoort": (completeness, *DEFOORT_CERTIFICATES),
 }
 """Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
 Every suite starts with `completeness` (the declared sample grid is all there: missing
@@ -139,6 +178,7 @@ STATUS_POLICIES: dict[str, StatusPolicy] = {
     "settheoretic-lti": SETTHEORETIC_STATUS,
     "settheoretic-switching": SETTHEORETIC_STATUS,
     "vpc": VPC_STATUS,
+    "defoort": DEFOORT_STATUS,
 }
 """Controller name -> the solver-status policy its suite's status certificate applies."""
 

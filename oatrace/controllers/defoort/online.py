@@ -20,7 +20,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from oatrace.controllers.defoort.config import DefoortConfig
-from oatrace.controllers.defoort.problem import Limits, Problem, RobotTask, Solution, solve
+from oatrace.controllers.defoort.problem import (
+    FEAS_TOL,
+    Limits,
+    Problem,
+    RobotTask,
+    Solution,
+    solve,
+)
 from oatrace.controllers.defoort.spline import Basis, basis, evaluate, flat_to_unicycle
 from oatrace.controllers.defoort.tracking import IsmTracker, nominal_law, robot_frame_error
 from oatrace.core import Executor, FloatArray, Mode, SolverStats, SolveStatus, StepResult
@@ -65,7 +72,7 @@ def margins(cfg: DefoortConfig, model: Unicycle, scene: Scene) -> Limits:
     obs = np.asarray(scene.obstacles, float).reshape(-1, 3).copy()
     obs[:, 2] = scene.radius + obs[:, 2] + cfg.rho + gap / 2 + cfg.solver_margin
     return Limits(
-        v_bar=v_bar, w_bar=w_bar, obstacles=obs,
+        v_bar=v_bar - cfg.solver_margin, w_bar=w_bar - cfg.solver_margin, obstacles=obs,
         D_coll=cfg.d_safe + 2 * cfg.rho + dl + gap + cfg.solver_margin,
         D_com=cfg.d_com - 2 * cfg.rho - dl - gap - cfg.solver_margin,
         delta=cfg.delta - cfg.solver_margin, w_goal=cfg.w_goal, w_input=cfg.w_input,
@@ -87,6 +94,12 @@ def conflict_sets(cfg: DefoortConfig, lim: Limits, pos: FloatArray,
         if d[a, b] + reach >= lim.D_com:
             com[a, b] = com[b, a] = 1.0
     return coll, com
+
+
+def _usable(s: Solution) -> bool:
+    """A solution whose plan satisfies every constraint (optimal, or feasible but stopped)."""
+    return s.violation <= FEAS_TOL and s.stats.status in (SolveStatus.OPTIMAL,
+                                                         SolveStatus.INACCURATE)
 
 
 def solve_job(job: tuple[Problem, str, int]) -> Solution:
@@ -158,6 +171,11 @@ class Coordinator:
         C, *_ = np.linalg.lstsq(self.basis.B0, target, rcond=None)
         return np.asarray(C, float)
 
+    def _fit(self, samples: FloatArray) -> FloatArray:
+        """Control points (least squares) through the samples (n_s + 1, 2)."""
+        C, *_ = np.linalg.lstsq(self.basis.B0, samples, rcond=None)
+        return np.asarray(C, float)
+
     def update(self, k: int, step_index: int) -> Update:
         """Run update k at t_k = k T_u (once; later calls return it)."""
         if self.current is not None and self.current.k == k:
@@ -179,39 +197,58 @@ class Coordinator:
                            guess=self._guess(old[r], self.scene.goals[n]), old=old[r])
                  for n, r in enumerate(robots)]  # fmt: skip
         t_wall = time.perf_counter()
+        cont = {r: self._fit(old[r]) for r in robots}
         if self.cfg.scheme == "centralized":
             coll = np.ones((N, N)) - np.eye(N)
             com = np.zeros((N, N))
             for a, b in self.scene.edges:
                 com[a, b] = com[b, a] = 1.0
-            prob = Problem(
-                self.basis, self.cfg.h,
-                tuple(RobotTask(tk.p0, tk.v0, tk.goal, tk.guess, a0=tk.a0) for tk in tasks),
-                self.limits, tuple((a, b) for a in range(N) for b in range(a + 1, N)),
-                tuple(self.scene.edges),
-            )  # fmt: skip
-            sol = solve_job((prob, self.cfg.solver, self.cfg.max_iter))
+
+            def central(guesses: Sequence[FloatArray]) -> Problem:
+                return Problem(
+                    self.basis, self.cfg.h,
+                    tuple(RobotTask(tk.p0, tk.v0, tk.goal, g, a0=tk.a0)
+                          for tk, g in zip(tasks, guesses, strict=True)),
+                    self.limits, tuple((a, b) for a in range(N) for b in range(a + 1, N)),
+                    tuple(self.scene.edges),
+                )  # fmt: skip
+
+            sol = solve_job((central([tk.guess for tk in tasks]), self.cfg.solver,
+                             self.cfg.max_iter))
+            if not _usable(sol):  # retry from the continuation of the plans in force
+                sol = solve_job((central([cont[r] for r in robots]), self.cfg.solver,
+                                 self.cfg.max_iter))
             sols = [Solution((C,), sol.stats, sol.violation) for C in sol.C]
         else:
             coll, com = conflict_sets(self.cfg, self.limits, p0, self.scene.edges)
-            jobs = []
-            for n, tk in enumerate(tasks):
-                jobs.append((Problem(self.basis, self.cfg.h, (RobotTask(
-                    tk.p0, tk.v0, tk.goal, tk.guess, old=tk.old, a0=tk.a0,
-                    coll=np.array([old[robots[q]] for q in np.flatnonzero(coll[n])]
-                                  ).reshape(-1, self.basis.tau.size, 2),
-                    com=np.array([old[robots[q]] for q in np.flatnonzero(com[n])]
-                                 ).reshape(-1, self.basis.tau.size, 2),
-                ),), self.limits), self.cfg.solver, self.cfg.max_iter))  # fmt: skip
+
+            def local(n: int, guess: FloatArray) -> tuple[Problem, str, int]:
+                tk = tasks[n]
+                nb = {kind: np.array([old[robots[q]] for q in np.flatnonzero(mask[n])]
+                                     ).reshape(-1, self.basis.tau.size, 2)
+                      for kind, mask in (("coll", coll), ("com", com))}
+                return (Problem(self.basis, self.cfg.h, (RobotTask(
+                    tk.p0, tk.v0, tk.goal, guess, old=tk.old, a0=tk.a0, coll=nb["coll"],
+                    com=nb["com"]),), self.limits), self.cfg.solver, self.cfg.max_iter)
+
             ex = self.executor
-            sols = list(ex.map(solve_job, jobs) if ex is not None else map(solve_job, jobs))
+
+            def run(jobs: list[tuple[Problem, str, int]]) -> list[Solution]:
+                return list(ex.map(solve_job, jobs) if ex is not None else map(solve_job, jobs))
+
+            sols = run([local(n, tk.guess) for n, tk in enumerate(tasks)])
+            bad = [n for n, s in enumerate(sols) if not _usable(s)]
+            if bad:  # retry from the continuation of the plan in force
+                for n, s in zip(bad, run([local(n, cont[robots[n]]) for n in bad]),
+                                strict=True):
+                    if _usable(s):
+                        sols[n] = s
         wall = time.perf_counter() - t_wall
         plans, stats, fb = {}, {}, {}
         forced = step_index in self.fail_at_steps
         for n, r in enumerate(robots):
             s = sols[n]
-            usable = s.violation <= 1e-7 and s.stats.status in (SolveStatus.OPTIMAL,
-                                                                 SolveStatus.INACCURATE)
+            usable = _usable(s)
             if forced:
                 s = Solution(s.C, SolverStats(s.stats.solver, SolveStatus.ERROR,
                                               s.stats.iterations, s.stats.solve_time_s),

@@ -116,9 +116,12 @@ def _run(rec: Recording) -> _Run | str:
 
 
 def _interval_bounds(d: FloatArray, spread: float) -> tuple[FloatArray, FloatArray]:
-    """(lower, upper) bound of a distance over each interval between samples (module doc)."""
+    """(lower, upper) bound of a distance over each interval between samples (module doc);
+    never looser than the samples themselves (data that break the speed bound would)."""
     mid = 0.5 * (d[:-1] + d[1:])
-    return mid - spread, mid + spread
+    lo = np.minimum(mid - spread, np.minimum(d[:-1], d[1:]))
+    hi = np.maximum(mid + spread, np.maximum(d[:-1], d[1:]))
+    return lo, hi
 
 
 def _pairs(run: _Run) -> list[tuple[int, int]]:

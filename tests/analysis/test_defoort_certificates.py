@@ -194,3 +194,20 @@ def test_a_forced_solver_failure_is_a_violated_status():
     assert status.verdict is Verdict.VIOLATED
     # the kept plan is still re-checked against what was announced
     assert defoort_plans(rec).values["fallbacks"] >= 3.0  # the three robots of step 8
+
+
+def test_the_rerun_view_draws_links_and_circles(small, tmp_path):
+    pytest.importorskip("rerun")
+    from oatrace.record import McapRecorder
+    from oatrace.record.view import view
+    from oatrace.trace import RunMeta
+
+    messages, meta, toml = small
+    path = tmp_path / "d.mcap"
+    with McapRecorder(str(path)) as r:
+        r.open(RunMeta(experiment="defoort-small", seed=1, config_toml=toml, config_hash="x",
+                       extra=meta))
+        for m in messages:
+            r.write(m)
+    out = view(str(path), rrd_out=str(tmp_path / "d.rrd"))
+    assert Path(out).stat().st_size > 20_000

@@ -324,7 +324,7 @@ def _plan_rows(rec: Recording, run: _Run) -> pd.DataFrame | str:
     p = run.p
     n_s, h = int(p.n_samples), p.horizon_s / p.n_samples
     shift = int(round(p.update_s / h))
-    tau = np.arange(n_s + 1) * h
+    tau: FloatArray = np.arange(n_s + 1, dtype=np.float64) * h
     v_bar, w_bar = p.v_max - p.eps_v, p.w_max - p.eps_w
     gap = v_bar * h
     dec = p.scheme == "decentralized"
@@ -333,19 +333,20 @@ def _plan_rows(rec: Recording, run: _Run) -> pd.DataFrame | str:
     D_com = p.d_com - 2 * p.rho - dl - gap
     ups: dict[str, dict[int, _Update]] = {}
     for r in run.ids:
-        u = _updates(rec, run, r)
-        if isinstance(u, str):
-            return u
-        ups[r] = {x.t_ns: x for x in u}
+        got = _updates(rec, run, r)
+        if isinstance(got, str):
+            return got
+        ups[r] = {x.t_ns: x for x in got}
     times = sorted(set().union(*[set(v) for v in ups.values()]))
     start = {r: run.Z[r][0, :2] for r in run.ids}
     rows = []
     for k, t_ns in enumerate(times):
         prev_t = times[k - 1] if k else None
         for n, r in enumerate(run.ids):
-            u = ups[r].get(t_ns)
-            if u is None:
+            found = ups[r].get(t_ns)
+            if found is None:
                 return f"robot {r} has no update at t={t_ns / 1e9:g} s"
+            u = found
             P, V, A = _spline(p, u.C, u.t - u.t0 + tau)
             checks: dict[str, float] = {}
             vv = np.sum(V[1:] ** 2, axis=1)

@@ -1,0 +1,104 @@
+"""The paper's comparison (seed 002), measured: computation time per update of the
+centralized RHC against the decentralized scheme, on the same scene in one run, and how both
+scale with the number of robots (5, 10, 20 on a generated scene); the local problems of one
+update through the executor seam (serial against a process pool).
+
+Each arm runs the planning updates only (the coordinator's `update(k)`, the robots on their
+plans: the tracking law costs microseconds), --updates updates from the same start, in this
+process (the pool: spawned workers, one BLAS thread each). Per update: the centralized
+problem's wall time; the decentralized update's wall time run serially (the sum of the local
+solves, retries included), and the largest local solve of the update (what each robot would
+wait for when it solves its own problem onboard, as in the paper). A scheme stops growing
+once one of its updates exceeds --budget seconds.
+
+Generated scene: N robots on a grid of 0.75 m (rows of 5), targets 8 m to the right, two
+disc obstacles beside the lanes, communication edges between grid neighbours (a star is
+impossible for 20 robots with d_safe = 0.3 m and d_com = 1.2 m).
+
+Run: python benchmarks/bench_defoort_scaling.py [--updates 8] [--sizes 5 10 20]
+     [--budget 60] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+
+from oatrace.controllers.defoort import Coordinator, DefoortConfig, Scene
+from oatrace.models import Unicycle
+from oatrace.sim.parallel import ProcessExecutor, SerialExecutor
+
+MODEL = Unicycle(dt=0.1, v_max=0.5, w_max=1.5, eps_v=0.04, eps_w=0.25)
+CFG = DefoortConfig(horizon_s=2.4, update_s=0.4, n_samples=12, d_safe=0.3, d_com=1.2,
+                    rho=0.06, delta=0.1)
+
+
+def scene(n: int) -> Scene:
+    cols = 5
+    rows = int(np.ceil(n / cols))
+    ids, starts, edges = [], [], []
+    for i in range(n):
+        r, c = divmod(i, cols)
+        ids.append(f"r{i + 1}")
+        starts.append([1.0 + 0.75 * r, 1.0 + 0.75 * c, 0.0])
+        if c and i - 1 >= 0:
+            edges.append((i - 1, i))
+        if r:
+            edges.append((i - cols, i))
+    S = np.array(starts)
+    y_mid = 1.0 + 0.75 * (min(n, cols) - 1) / 2
+    obs = np.array([[5.0, y_mid + 0.75 * cols / 2 + 1.0, 0.4],
+                    [6.5, y_mid - 0.75 * cols / 2 - 1.0, 0.4]])
+    del rows
+    return Scene(tuple(ids), S, S[:, :2] + [8.0, 0.0], obs, 0.1, tuple(sorted(edges)))
+
+
+def arm(sc: Scene, scheme: str, updates: int, executor: object | None) -> dict[str, float]:
+    cfg = dataclasses.replace(CFG, scheme=scheme)
+    co = Coordinator(cfg, MODEL, sc, executor)  # type: ignore[arg-type]
+    walls, worst_local, fails = [], [], 0
+    for k in range(updates):
+        t0 = time.perf_counter()
+        upd = co.update(k, k * cfg.shift * 2)
+        walls.append(time.perf_counter() - t0)
+        worst_local.append(max(s.solve_time_s for s in upd.stats.values()))
+        fails += sum(upd.fallback.values())
+    return {"wall": float(np.mean(walls)), "wall_max": float(np.max(walls)),
+            "local_max": float(np.mean(worst_local)), "fallbacks": float(fails)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--updates", type=int, default=8)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[5, 10, 20])
+    ap.add_argument("--budget", type=float, default=60.0)
+    ap.add_argument("--workers", type=int, default=2)
+    a = ap.parse_args()
+    print(f"{a.updates} updates per arm; T_u = {CFG.update_s} s; times are per update [s]")
+    print(f"{'N':>3s} {'central':>9s} {'decentr.':>9s} {'pool':>9s} {'max local':>10s} "
+          f"{'C/D':>6s} {'C/local':>8s} {'serial/pool':>11s} {'fallbacks C, D':>15s}")
+    central_ok = True
+    for n in a.sizes:
+        sc = scene(n)
+        d = arm(sc, "decentralized", a.updates, SerialExecutor())
+        p = arm(sc, "decentralized", a.updates, ProcessExecutor(a.workers))
+        c = arm(sc, "centralized", a.updates, None) if central_ok else None
+        if c is not None and c["wall_max"] > a.budget:
+            central_ok = False
+        cw = f"{c['wall']:9.3f}" if c else f"{'> budget':>9s}"
+        ratio = f"{c['wall'] / d['wall']:6.1f}" if c else f"{'-':>6s}"
+        ratio_l = f"{c['wall'] / d['local_max']:8.1f}" if c else f"{'-':>8s}"
+        fb = f"{int(c['fallbacks']) if c else '-'}, {int(d['fallbacks'])}"
+        print(f"{n:3d} {cw} {d['wall']:9.3f} {p['wall']:9.3f} {d['local_max']:10.3f} {ratio} "
+              f"{ratio_l} {d['wall'] / p['wall']:11.2f} {fb:>15s}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -213,12 +213,24 @@ def solve_slsqp(prob: Problem, *, max_iter: int = 100) -> Solution:
         v, g = prob.cost(x)
         return v * scale, g * scale
 
+    last: dict[str, tuple[bytes, tuple[FloatArray, FloatArray]]] = {}
+
+    def cached(kind: str, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """SLSQP asks for values and Jacobians separately at the same x: compute once."""
+        key = x.tobytes()
+        hit = last.get(kind)
+        if hit is None or hit[0] != key:
+            hit = (key, prob.eq(x) if kind == "eq" else prob.ineq(x))
+            last[kind] = hit
+        return hit[1]
+
     res = minimize(
         f, x0, jac=True, method="SLSQP",
         constraints=[
-            {"type": "eq", "fun": lambda x: prob.eq(x)[0], "jac": lambda x: prob.eq(x)[1]},
-            {"type": "ineq", "fun": lambda x: prob.ineq(x)[0],
-             "jac": lambda x: prob.ineq(x)[1]},
+            {"type": "eq", "fun": lambda x: cached("eq", x)[0],
+             "jac": lambda x: cached("eq", x)[1]},
+            {"type": "ineq", "fun": lambda x: cached("ineq", x)[0],
+             "jac": lambda x: cached("ineq", x)[1]},
         ],
         options={"maxiter": max_iter, "ftol": SLSQP_FTOL},
     )  # fmt: skip

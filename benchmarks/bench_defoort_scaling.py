@@ -40,6 +40,32 @@ CFG = DefoortConfig(horizon_s=2.4, update_s=0.4, n_samples=12, d_safe=0.3, d_com
                     rho=0.06, delta=0.1)
 
 
+class PersistentPool:
+    """An `Executor` over one long-lived pool of spawned workers (one BLAS thread each):
+    `oatrace.sim.parallel.ProcessExecutor` starts a pool per `map` call, which costs seconds
+    per update (measured in the "pool (per map)" column)."""
+
+    def __init__(self, workers: int) -> None:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        from oatrace.sim.parallel import _one_blas_thread
+
+        self.n = workers
+        self.ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                      initializer=_one_blas_thread)
+
+    @property
+    def workers(self) -> int:
+        return self.n
+
+    def map(self, fn, items):  # type: ignore[no-untyped-def]
+        return self.ex.map(fn, list(items))
+
+    def close(self) -> None:
+        self.ex.shutdown()
+
+
 def scene(n: int) -> Scene:
     cols = 5
     rows = int(np.ceil(n / cols))
@@ -58,6 +84,18 @@ def scene(n: int) -> Scene:
                     [6.5, y_mid - 0.75 * cols / 2 - 1.0, 0.4]])
     del rows
     return Scene(tuple(ids), S, S[:, :2] + [8.0, 0.0], obs, 0.1, tuple(sorted(edges)))
+
+
+def experiment_scene() -> Scene:
+    """The scene of experiments/defoort-five-robots.toml (star graph, six discs)."""
+    from pathlib import Path
+
+    from oatrace.sim import load_experiment
+
+    spec = load_experiment("defoort-five-robots",
+                           search=Path(__file__).resolve().parents[1] / "experiments").spec
+    return Scene(spec.robots, spec.starts, spec.goals, spec.obstacles, spec.radius,
+                 spec.edges)
 
 
 def arm(sc: Scene, scheme: str, updates: int, executor: object | None) -> dict[str, float]:
@@ -80,15 +118,23 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[5, 10, 20])
     ap.add_argument("--budget", type=float, default=60.0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--experiment", action="store_true",
+                    help="first row (N = 0 printed as 'exp'): the scene of defoort-five-robots")
     a = ap.parse_args()
     print(f"{a.updates} updates per arm; T_u = {CFG.update_s} s; times are per update [s]")
-    print(f"{'N':>3s} {'central':>9s} {'decentr.':>9s} {'pool':>9s} {'max local':>10s} "
-          f"{'C/D':>6s} {'C/local':>8s} {'serial/pool':>11s} {'fallbacks C, D':>15s}")
+    print(f"{'N':>3s} {'central':>9s} {'decentr.':>9s} {'pool/map':>9s} {'pool':>9s} "
+          f"{'max local':>10s} {'C/D':>6s} {'C/local':>8s} {'serial/pool':>11s} "
+          f"{'fallbacks C, D':>15s}")
     central_ok = True
-    for n in a.sizes:
-        sc = scene(n)
+    pool = PersistentPool(a.workers)
+    arm(scene(5), "decentralized", 1, pool)  # start the workers (imports) before timing
+    for n in (0, *a.sizes):
+        if n == 0 and not a.experiment:
+            continue
+        sc = experiment_scene() if n == 0 else scene(n)
         d = arm(sc, "decentralized", a.updates, SerialExecutor())
-        p = arm(sc, "decentralized", a.updates, ProcessExecutor(a.workers))
+        pm = arm(sc, "decentralized", min(a.updates, 2), ProcessExecutor(a.workers))
+        p = arm(sc, "decentralized", a.updates, pool)
         c = arm(sc, "centralized", a.updates, None) if central_ok else None
         if c is not None and c["wall_max"] > a.budget:
             central_ok = False
@@ -96,8 +142,10 @@ def main() -> None:
         ratio = f"{c['wall'] / d['wall']:6.1f}" if c else f"{'-':>6s}"
         ratio_l = f"{c['wall'] / d['local_max']:8.1f}" if c else f"{'-':>8s}"
         fb = f"{int(c['fallbacks']) if c else '-'}, {int(d['fallbacks'])}"
-        print(f"{n:3d} {cw} {d['wall']:9.3f} {p['wall']:9.3f} {d['local_max']:10.3f} {ratio} "
-              f"{ratio_l} {d['wall'] / p['wall']:11.2f} {fb:>15s}", flush=True)
+        print(f"{n if n else 'exp':>3} {cw} {d['wall']:9.3f} {pm['wall']:9.3f} {p['wall']:9.3f} "
+              f"{d['local_max']:10.3f} {ratio} {ratio_l} {d['wall'] / p['wall']:11.2f} "
+              f"{fb:>15s}", flush=True)
+    pool.close()
 
 
 if __name__ == "__main__":

@@ -33,8 +33,10 @@ def rows() -> list[str]:
         rec = load(str(p))
         res = check_recording(rec, path=str(p))
         certs = {c.name: c for c in res.certificates}
-        steps = len(rec.steps())
-        t_end = float(rec.states()["t"].iloc[-1]) if len(rec.states()) else math.nan
+        first = rec.robots[0]  # several robots step together on one grid
+        steps = len(rec.steps(first))
+        states = rec.states(first)
+        t_end = float(states["t"].iloc[-1]) if len(states) else math.nan
         n_sets = sum(len(v) for v in rec.sets.values())
         sets = f"{n_sets} in {len(rec.sets)} " + ("family" if len(rec.sets) == 1 else
                                                   "families") if n_sets else "—"
@@ -57,6 +59,10 @@ def rows() -> list[str]:
         fs = certs.get("family_sets")
         if fs is not None:
             key.append(f"family_sets {fs.verdict.value}")
+        for name, what in (("defoort_separation", "pairs"), ("defoort_links", "links")):
+            c = certs.get(name)
+            if c is not None and c.verdict.value == "holds":
+                key.append(f"{what} {fmt_lo(c.margin)} m inside their bound")
         for name in ("vpc_convergence", "vpc_stuck", "vpc_solver_status"):
             c = certs.get(name)
             if c is not None:

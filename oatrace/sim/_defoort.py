@@ -125,7 +125,7 @@ def parse(raw: dict[str, Any], origin: str) -> DefoortSpec:
         raise ConfigError("missing [[robots]]: one table per robot with id, start, goal")
     ids, starts, goals = [], [], []
     for i, r in enumerate(rlist):
-        check_keys(f"[[robots]][{i}]", r, ROBOT_KEYS)
+        check_keys(f"[robots[{i}]]", r, ROBOT_KEYS)
         rid = r.get("id")
         if not isinstance(rid, str) or not rid or "/" in rid:
             raise ConfigError(f"robots[{i}].id must be a non-empty string without '/'")

@@ -108,7 +108,7 @@ def test_a_gap_in_a_committed_recording_proves_nothing(name):
     from oatrace.record.reader import load
 
     r = load(str(ROOT / "recordings" / name))
-    topic = "/robot/robot0/state"
+    topic = f"/robot/{r.robots[0]}/state"
     df = r.topics[topic]
     r.topics[topic] = df.drop(index=df.index[40:50]).reset_index(drop=True)
     certs = {c.name: c for c in check_recording(r).certificates}

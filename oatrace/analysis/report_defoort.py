@@ -31,7 +31,7 @@ def _params(rec: Recording) -> DefoortParams:
 
 
 def _xy(rec: Recording, r: str) -> np.ndarray:
-    return rec.states(r)[["x", "y"]].to_numpy(float)
+    return np.asarray(rec.states(r)[["x", "y"]].to_numpy(float), dtype=np.float64)
 
 
 def paths_figure(rec: Recording, name: str) -> Figure:

@@ -15,6 +15,13 @@ Generated scene: N robots on a grid of 0.75 m (rows of 5), targets 8 m to the ri
 disc obstacles beside the lanes, communication edges between grid neighbours (a star is
 impossible for 20 robots with d_safe = 0.3 m and d_com = 1.2 m).
 
+Measured here (2 cores shared with other jobs; s per update; --updates 5, the experiment
+row --updates 20): centralized / decentralized-serial / persistent pool (2) / largest local
+solve: experiment scene 1.18 / 0.83 / 0.73 / 0.31 (centralized / largest local 3.9x);
+generated N = 5: 0.38 / 0.59 / 0.59 / 0.20 (1.9x); N = 10: 3.05 / 1.81 / 1.68 / 0.34 (9.0x);
+N = 20: 24.6 / 6.9 / 6.2 / 0.89 (27.6x; 4 decentralized fallbacks). A pool per update
+(ProcessExecutor) costs 11-22 s per update. The paper: 10 s vs 0.3 s (33x) at 5 robots.
+
 Run: python benchmarks/bench_defoort_scaling.py [--updates 8] [--sizes 5 10 20]
      [--budget 60] [--workers 2]
 """

@@ -211,3 +211,24 @@ def test_the_rerun_view_draws_links_and_circles(small, tmp_path):
             r.write(m)
     out = view(str(path), rrd_out=str(tmp_path / "d.rrd"))
     assert Path(out).stat().st_size > 20_000
+
+
+def test_plans_inconclusive_when_an_announced_plan_is_missing(small):
+    msgs = [m for m in small[0] if not (isinstance(m, Prediction) and m.robot == "b"
+                                        and m.t_ns == 800_000_000)]
+    c = defoort_plans(_rec(small, msgs))
+    assert c.verdict is Verdict.INCONCLUSIVE and "missing" in c.reason
+
+
+def test_ism_violated_when_the_surface_is_not_the_integral(small):
+    def bump(m):
+        d = dict(m.decision)
+        d["s"] = d["s"] + np.array([0.001, 0.0])
+        return dataclasses.replace(m, decision=d)
+
+    from oatrace.analysis.certificates.defoort import defoort_ism
+
+    assert defoort_ism(_rec(small)).verdict is Verdict.HOLDS
+    msgs = _tamper(small, ControllerStep, "a", lambda x: x == 2_000_000_000, bump)
+    c = defoort_ism(_rec(small, msgs))
+    assert c.verdict is Verdict.VIOLATED and "robot a" in (c.where or "")

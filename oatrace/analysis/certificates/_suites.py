@@ -15,6 +15,7 @@ from oatrace.analysis.certificates.defoort import (
     defoort_arrival,
     defoort_clearance,
     defoort_conflict_sets,
+    defoort_ism,
     defoort_links,
     defoort_perturbation,
     defoort_plans,
@@ -160,6 +161,7 @@ DEFOORT_CERTIFICATES: tuple[CertificateFn, ...] = (
     defoort_conflict_sets,
     defoort_solver_status,
     defoort_tracking,
+    defoort_ism,
     defoort_arrival,
 )
 """The suite of the decentralized robust RHC (seed 002) and its centralized reference."""

@@ -28,6 +28,8 @@ for two robots (one robot and a fixed disc: s_j = 0). These bounds are what
   (collision set) or farther than d_com (link set) over [t_k, t_k + T_p];
 - `defoort_tracking`: the recorded reference is the plan in force and, after settle_s, the
   tracking error ||p - p_ref|| <= rho (the tube the planner's margins assume);
+- `defoort_ism`: the recorded ISM surface is the integral recomputed from the states and
+  the nominal inputs, the ISM term is the saturated law of it, the input their clipped sum;
 - `defoort_arrival`: every robot ends within goal_tol of its target.
 """
 
@@ -379,7 +381,7 @@ def _plan_rows(rec: Recording, run: _Run) -> pd.DataFrame | str:
                         continue
                     Q = announced(q)
                     if Q is None:
-                        checks["announced plan missing"] = -math.inf
+                        checks["announced plan missing"] = math.nan
                         continue
                     d = np.hypot(*(P[1:] - Q[1:]).T)
                     checks[kind] = min(checks.get(kind, np.inf),
@@ -387,17 +389,18 @@ def _plan_rows(rec: Recording, run: _Run) -> pd.DataFrame | str:
             own = announced(r) if dec else None
             if dec:
                 if own is None:
-                    checks["announced plan missing"] = -math.inf
+                    checks["announced plan missing"] = math.nan
                 else:
                     checks["compatibility"] = float(np.min(
                         p.delta - np.hypot(*(P[1:] - own[1:]).T)))
                     checks["continuity"] = CONTINUITY_TOL - float(np.hypot(*(P[0] - own[0])))
             if u.pred is None:
-                checks["prediction missing"] = -math.inf
+                checks["prediction missing"] = math.nan
             else:
                 checks["prediction"] = CONTINUITY_TOL - float(np.max(np.hypot(
                     *(u.pred[:, :2] - P).T)))
-            which = min(checks, key=lambda c: checks[c])
+            missing = [c for c, v in checks.items() if math.isnan(v)]
+            which = missing[0] if missing else min(checks, key=lambda c: checks[c])
             rows.append({"robot": r, "t_ns": t_ns, "t": u.t, "slack": checks[which],
                          "worst": which, "fallback": u.t0 < u.t - 1e-9})
     return pd.DataFrame(rows)
@@ -425,6 +428,14 @@ def defoort_plans(rec: Recording) -> Certificate:
         return inconclusive(name, ev)
     if not len(ev):
         return inconclusive(name, "no updates recorded")
+    gaps = ev[ev["slack"].isna()]
+    known = ev[ev["slack"].notna()]
+    if len(gaps) and (not len(known) or float(known["slack"].min()) >= -check_tol(rec)):
+        g = gaps.iloc[0]
+        return inconclusive(name, f"{len(gaps)} plans cannot be re-checked: {g['worst']} "
+                                  f"(first at {fmt_t(g['t'])} robot {g['robot']}); the "
+                                  f"{len(known)} others satisfy their constraints")
+    ev = known
     w = ev.iloc[int(np.argmin(ev["slack"].to_numpy()))]
     n_fb = int(ev["fallback"].sum())
     fb = f"; {n_fb} kept a previous plan" if n_fb else ""
@@ -535,6 +546,48 @@ def defoort_tracking(rec: Recording) -> Certificate:
                 {"ultimate_bound_m": worst_after, "max_error_m": worst_all})
 
 
+def defoort_ism(rec: Recording) -> Certificate:
+    """The integral sliding-mode term as specified (22): the recorded surface is
+    s_k = sum_{j<k} (a_j - u_nom,j) dt with a_j the velocity applied over step j (recovered
+    from the states), the ISM input is u_ism,k = -clip(s_k / dt, -K, K), K = (eps_v, eps_w),
+    and the applied input is the clipped sum u_nom + u_ism."""
+    name = "defoort_ism"
+    run = _run(rec)
+    if isinstance(run, str):
+        return inconclusive(name, run)
+    p, dt = run.p, run.dt
+    K = np.array([p.eps_v, p.eps_w])
+    lo, hi = np.array([-p.v_max, -p.w_max]), np.array([p.v_max, p.w_max])
+    rows = []
+    for r in run.ids:
+        st = frame(rec, "steps", r)
+        im = input_matrices(rec, r)
+        cols = ["s[0]", "s[1]", "u_nom[0]", "u_nom[1]", "u_ism[0]", "u_ism[1]"]
+        if st is None or im is None or not all(c in st.columns for c in cols):
+            return inconclusive(name, f"robot {r}: no ISM surface recorded")
+        n = min(len(st), len(run.t_ns) - 1, len(im[2]))
+        if n < 2 or np.any(st["t_ns"].to_numpy(np.int64)[:n] != run.t_ns[:n]):
+            return inconclusive(name, f"robot {r}: steps and states are not aligned")
+        S = st[["s[0]", "s[1]"]].to_numpy(float)[:n]
+        Un = st[["u_nom[0]", "u_nom[1]"]].to_numpy(float)[:n]
+        Us = st[["u_ism[0]", "u_ism[1]"]].to_numpy(float)[:n]
+        A = _applied(run.Z[r], dt)[:n, :2]
+        S_re = np.vstack([np.zeros(2), np.cumsum((A - Un) * dt, axis=0)[:-1]])
+        surface = np.max(np.abs(S - S_re), axis=1)
+        law = np.max(np.abs(Us + np.clip(S / dt, -K, K)), axis=1)
+        applied = np.max(np.abs(im[2][:n] - np.clip(Un + Us, lo, hi)), axis=1)
+        off = np.maximum.reduce([surface, law, applied])
+        rows.append(pd.DataFrame({"robot": r, "t": run.t[:n], "residual": off,
+                                  "slack": CONTINUITY_TOL - off}))
+    ev = pd.concat(rows, ignore_index=True)
+    w = ev.iloc[int(np.argmin(ev["slack"].to_numpy()))]
+    return make(name, float(w["slack"]), check_tol(rec), f"{fmt_t(w['t'])} robot {w['robot']}",
+                f"{len(ev)} steps: surface, ISM term and applied input as specified (worst "
+                f"residual {fmt_num(w['residual'])})",
+                f"robot {w['robot']}: the ISM surface, term or applied input is off by "
+                f"{fmt_num(w['residual'])}", ev)
+
+
 def defoort_arrival(rec: Recording) -> Certificate:
     """Every robot's last state within goal_tol of its target."""
     name = "defoort_arrival"
@@ -557,6 +610,7 @@ __all__ = [
     "defoort_arrival",
     "defoort_clearance",
     "defoort_conflict_sets",
+    "defoort_ism",
     "defoort_links",
     "defoort_perturbation",
     "defoort_plans",

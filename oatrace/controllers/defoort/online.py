@@ -13,7 +13,7 @@ A failed solve keeps the robot's previous plan (a fallback, recorded).
 
 from __future__ import annotations
 
-import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -180,7 +180,6 @@ class Coordinator:
         """Run update k at t_k = k T_u (once; later calls return it)."""
         if self.current is not None and self.current.k == k:
             return self.current
-        import time
 
         t = k * self.cfg.update_s
         robots = self.scene.robots
@@ -345,6 +344,3 @@ def controllers(cfg: DefoortConfig, model: Unicycle, scene: Scene, *,
     co = Coordinator(cfg, model, scene, executor, fail_at_steps)
     return {r: DefoortController(r, co) for r in scene.robots}
 
-
-def heading_wrap(a: float) -> float:
-    return math.remainder(a, 2 * math.pi)

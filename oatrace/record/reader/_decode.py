@@ -13,12 +13,13 @@ from __future__ import annotations
 import dataclasses
 import re
 from collections.abc import Callable, Iterable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
 
 from oatrace.core import NS_PER_S, RecordingError
+from oatrace.record.reader._fastpb import Table, merge, parse
 from oatrace.record.reader._framing import Handler
 from oatrace.trace import (
     SCHEMAS,
@@ -52,6 +53,9 @@ ROBOT_TOPIC = re.compile(
 )
 
 _MAJORS = frozenset(SUPPORTED_MAJORS)
+_MAJOR_A = np.array(sorted(SUPPORTED_MAJORS), dtype=np.int64)
+_MAJOR_BYTE = np.zeros(256, dtype=bool)  # a one-byte varint that is a known major
+_MAJOR_BYTE[[v for v in SUPPORTED_MAJORS if v < 0x80]] = True
 
 
 def check_version(schema: str, v: int, topic_name: str) -> None:
@@ -79,7 +83,8 @@ def _matrix(flat: list[float], lens: list[int], width: int) -> np.ndarray:
     a = np.asarray(flat, dtype=np.float64)
     if n == 0:
         return np.zeros((0, width))
-    if a.size == n * width and (width == 0 or min(lens) == max(lens) == width):
+    la = np.asarray(lens)
+    if a.size == n * width and (width == 0 or la.min() == la.max() == width):
         return a.reshape(n, width)
     out = np.full((n, width), np.nan)
     ends = np.cumsum(lens)
@@ -89,16 +94,146 @@ def _matrix(flat: list[float], lens: list[int], width: int) -> np.ndarray:
     return out
 
 
+def _max(lens: Any, default: int) -> int:
+    return int(np.max(lens)) if len(lens) else default
+
+
 def _names(names: tuple[str, ...], width: int, prefix: str) -> list[str]:
     if len(names) >= width:
         return list(names[:width]) if width else list(names)
     return list(names) + [f"{prefix}{i}" for i in range(len(names), width)]
 
 
-class _StateSeries:
-    def __init__(self, topic_name: str, robot: str) -> None:
-        self.topic, self.robot = topic_name, robot
-        self.t: list[int] = []
+class _Spans:
+    """The payloads of one time-series topic, decoded all at once by `settle`.
+
+    Fast path (``fast=True``, the default of `Builder`): payloads are kept as spans of
+    the decompressed chunks (`add_batch`, or `__call__` for a single payload) and
+    `settle` decodes them with `_fastpb.parse` into a `Table`. The per-message decoder
+    (``add``: protobuf ``FromString`` of each payload into Python lists) is the fallback:
+    it decodes the topic when ``fast=False`` and when `parse` gives up (a topic with more
+    than `_fastpb.MAX_LAYOUTS` byte layouts). Both give the same frame.
+    """
+
+    pb_class: Any
+    schema: str
+
+    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
+        self.topic, self.robot, self.fast = topic_name, robot, fast
+        self.t: list[int] | np.ndarray = []
+        self.table: Table | None = None
+        self._bufs: list[np.ndarray] = []
+        self._starts: list[np.ndarray] = []
+        self._ends: list[np.ndarray] = []
+        self._n = 0
+
+    def add(self, data: bytes, _t: int) -> None:
+        raise NotImplementedError
+
+    def __call__(self, data: bytes, t: int) -> None:
+        """One payload (a `Handler`): kept for `settle`, or decoded now when not fast."""
+        if not self.fast:
+            self.add(data, t)
+            return
+        if len(data) < 2 or data[0] != 0x08 or data[1] not in _MAJORS:
+            self._check(data)
+        buf = np.frombuffer(data, dtype=np.uint8)
+        self._bufs.append(buf)
+        self._starts.append(np.zeros(1, dtype=np.intp))
+        self._ends.append(np.array([len(data)], dtype=np.intp))
+        self._n += 1
+
+    def add_batch(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> None:
+        """Payloads buf[starts[i]:ends[i]] (uint8 buf, intp spans) in topic order."""
+        if not self.fast:
+            raw = buf.tobytes()
+            for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
+                self.add(raw[s:e], 0)
+            return
+        if starts.size:
+            # schema_version (field 1, varint) first and a known major: the common case
+            head = np.where(ends - starts >= 2, starts, 0)
+            quick = (ends - starts >= 2) & (buf[head] == 0x08) & _MAJOR_BYTE[buf[head + 1]]
+            for i in np.flatnonzero(~quick):
+                self._check(buf[starts[i] : ends[i]].tobytes())
+        self._bufs.append(buf)
+        self._starts.append(starts)
+        self._ends.append(ends)
+        self._n += len(starts)
+
+    def _check(self, data: bytes) -> None:
+        """Raise on a payload of an unknown major now, as the per-message decoder does."""
+        try:
+            v = self.pb_class.FromString(data).schema_version
+        except Exception:  # corrupt: counted by `settle`
+            return
+        if v not in _MAJORS:
+            check_version(self.schema, v, self.topic)
+
+    def settle(self) -> int:
+        """Decode the kept payloads; the number of payloads that do not parse (skipped)."""
+        if not self._n:
+            return 0
+        parts = _parts(self._bufs, self._starts, self._ends)
+        self._bufs, self._starts, self._ends, self._n = [], [], [], 0
+        tables = [parse(self.pb_class, *p) for p in parts]
+        table = merge(tables) if all(t is not None for t in tables) else None
+        if table is None:  # too many layouts: message by message
+            bad = 0
+            for buf, starts, ends in parts:
+                raw = buf.tobytes()
+                for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
+                    try:
+                        self.add(raw[s:e], 0)
+                    except RecordingError:
+                        raise
+                    except Exception:  # a payload that does not parse
+                        bad += 1
+            return bad
+        v = table.scalar(("schema_version",), np.int64)
+        wrong = np.flatnonzero(~np.isin(v, _MAJOR_A))
+        if wrong.size:
+            check_version(self.schema, int(v[wrong[0]]), self.topic)
+        self.table = table
+        self.t = table.scalar(("t_ns",), np.uint64).astype(np.int64)
+        return table.bad
+
+
+def _parts(bufs: list[np.ndarray], starts: list[np.ndarray], ends: list[np.ndarray]
+           ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The kept spans as few (buffer, starts, ends) parts, in order: the payloads of
+    consecutive small buffers (single payloads) are joined, large ones stay as they are."""
+    out: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    small: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def join() -> None:
+        if not small:
+            return
+        if len(small) == 1:
+            out.append(small[0])
+        else:
+            shift = np.cumsum([0] + [len(b) for b, _, _ in small[:-1]])
+            out.append((np.concatenate([b for b, _, _ in small]),
+                        np.concatenate([s + o for (_, s, _), o in zip(small, shift, strict=True)]),
+                        np.concatenate([e + o for (_, _, e), o in zip(small, shift, strict=True)])))
+        small.clear()
+
+    for b, s, e in zip(bufs, starts, ends, strict=True):
+        if len(b) > 1 << 16:
+            join()
+            out.append((b, s, e))
+        else:
+            small.append((b, s, e))
+    join()
+    return out
+
+
+class _StateSeries(_Spans):
+    pb_class = pb.State
+    schema = "oatrace.State"
+
+    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
+        super().__init__(topic_name, robot, fast)
         self.lens: list[int] = []
         self.z: list[float] = []  # all rows, concatenated
         self.parse = pb.State.FromString
@@ -107,7 +242,7 @@ class _StateSeries:
         x = self.parse(data)
         if x.schema_version not in _MAJORS:
             check_version("oatrace.State", x.schema_version, self.topic)
-        self.t.append(x.t_ns)
+        self.t.append(x.t_ns)  # type: ignore[union-attr]  # lists until settled
         z = x.z
         self.lens.append(len(z))
         self.z.extend(z)
@@ -115,18 +250,21 @@ class _StateSeries:
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         model = models.get(self.robot)
         names = tuple(model.state_names) if model is not None else ()
-        width = max(self.lens, default=len(names))
+        lens, flat = (self.lens, self.z) if self.table is None else self.table.ragged(("z",))
+        width = _max(lens, len(names))
         cols: dict[str, np.ndarray] = _time_cols(self.t)
-        Z = _matrix(self.z, self.lens, width)
+        Z = _matrix(flat, lens, width)
         for j, name in enumerate(_names(names, width, "z")):
             cols[name] = Z[:, j]
         return pd.DataFrame(cols)
 
 
-class _InputSeries:
-    def __init__(self, topic_name: str, robot: str) -> None:
-        self.topic, self.robot = topic_name, robot
-        self.t: list[int] = []
+class _InputSeries(_Spans):
+    pb_class = pb.Input
+    schema = "oatrace.Input"
+
+    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
+        super().__init__(topic_name, robot, fast)
         self.flat: tuple[list[float], list[float], list[float]] = ([], [], [])  # u, lo, hi
         self.lens: tuple[list[int], list[int], list[int]] = ([], [], [])
         self.parse = pb.Input.FromString
@@ -135,7 +273,7 @@ class _InputSeries:
         x = self.parse(data)
         if x.schema_version not in _MAJORS:
             check_version("oatrace.Input", x.schema_version, self.topic)
-        self.t.append(x.t_ns)
+        self.t.append(x.t_ns)  # type: ignore[union-attr]
         fu, fl, fh = self.flat
         nu, nl, nh = self.lens
         u, lo, hi = x.u, x.lower, x.upper
@@ -149,8 +287,9 @@ class _InputSeries:
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         model = models.get(self.robot)
         known = tuple(model.input_names) if model is not None else ()
-        width = max(self.lens[0], default=len(known))
-        U, L, H = (_matrix(f, n, width) for f, n in zip(self.flat, self.lens, strict=True))
+        lens, flat = self._ragged()
+        width = _max(lens[0], len(known))
+        U, L, H = (_matrix(f, n, width) for f, n in zip(flat, lens, strict=True))
         cols: dict[str, np.ndarray] = _time_cols(self.t)
         names = _names(known, width, "u")
         for j, name in enumerate(names):
@@ -159,6 +298,22 @@ class _InputSeries:
             cols[f"{name}_lo"] = L[:, j]
             cols[f"{name}_hi"] = H[:, j]
         return pd.DataFrame(cols)
+
+    def _ragged(self) -> tuple[tuple, tuple]:
+        if self.table is None:
+            return self.lens, self.flat
+        r = [self.table.ragged((f,)) for f in ("u", "lower", "upper")]
+        return tuple(x[0] for x in r), tuple(x[1] for x in r)
+
+
+def _str_column(vals: Any) -> Any:
+    """A string column: pd.array(dtype="str") of a sequence or of (codes, texts)."""
+    if isinstance(vals, tuple) and len(vals) == 2 and isinstance(vals[1], np.ndarray):
+        codes, texts = vals
+        if not len(codes):
+            return np.array([], object)
+        return pd.array(texts, dtype="str").take(codes)
+    return pd.array(list(vals), dtype="str") if vals else np.array([], object)
 
 
 def _decision_columns(name: str, rows: int, cols: int) -> tuple[str, ...]:
@@ -189,13 +344,15 @@ _FLOAT_COLS = frozenset(("solve_time_s", "objective", "primal_residual", "dual_r
 _PLAN_FIXED = ("t_ns", "t", "move")
 
 
-class _StepSeries:
-    def __init__(self, topic_name: str, robot: str) -> None:
-        self.topic, self.robot = topic_name, robot
-        self.t: list[int] = []
+class _StepSeries(_Spans):
+    pb_class = pb.ControllerStep
+    schema = "oatrace.ControllerStep"
+
+    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
+        super().__init__(topic_name, robot, fast)
         self.rows: list[tuple] = []  # one tuple per step, in _STEP_FIXED[2:] order
         # (name, rows, cols) -> (step rows, values concatenated)
-        self.decision: dict[tuple[str, int, int], tuple[list[int], list[float]]] = {}
+        self.decision: dict[tuple[str, int, int], tuple[Any, Any]] = {}
         self.parse = pb.ControllerStep.FromString
 
     def add(self, data: bytes, _t: int) -> None:
@@ -203,6 +360,7 @@ class _StepSeries:
         if x.schema_version not in _MAJORS:
             check_version("oatrace.ControllerStep", x.schema_version, self.topic)
         t = self.t
+        assert isinstance(t, list)
         s = x.stats
         self.rows.append((
             x.mode, x.family, x.k, x.target_family, x.target_k, x.scenario, x.fallback,
@@ -223,10 +381,35 @@ class _StepSeries:
                     entry[1].extend(vals)
         t.append(x.t_ns)
 
+    def settle(self) -> int:
+        if not self._n:
+            return 0
+        bad = super().settle()
+        if self.table is not None:
+            self.decision = _decisions(self.table.repeated(("decision",)))
+        return bad
+
+    def _columns(self) -> list[Any]:
+        """The _STEP_FIXED[2:] columns, from the per-message rows or the table."""
+        tb = self.table
+        if tb is None:
+            return list(zip(*self.rows, strict=True)) if self.rows else [()] * 14
+        codes, status = tb.categories(("stats", "status"))
+        status[status == ""] = "error"
+        return [
+            tb.categories(("mode",)), tb.categories(("family",)), tb.scalar(("k",), np.int64),
+            tb.categories(("target_family",)), tb.scalar(("target_k",), np.int64),
+            tb.scalar(("scenario",), np.int64), tb.scalar(("fallback",), bool),
+            tb.categories(("stats", "solver")), (codes, status),
+            tb.scalar(("stats", "iterations"), np.int64),
+            *(tb.scalar(("stats", f), np.float64) for f in
+              ("solve_time_s", "objective", "primal_residual", "dual_residual")),
+        ]
+
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         n = len(self.t)
         out: dict[str, object] = dict(_time_cols(self.t))
-        columns = list(zip(*self.rows, strict=True)) if self.rows else [()] * 14
+        columns = self._columns()
         for name, vals in zip(_STEP_FIXED[2:], columns, strict=True):
             if name in _INT_COLS:
                 out[name] = np.asarray(vals, dtype=np.int64)
@@ -235,7 +418,7 @@ class _StepSeries:
             elif name in _FLOAT_COLS:
                 out[name] = np.asarray(vals, dtype=np.float64)
             else:
-                out[name] = pd.array(list(vals), dtype="str") if vals else np.array([], object)
+                out[name] = _str_column(vals)
         dec: dict[str, np.ndarray] = {}
         for (dname, r, c), (rows, flat) in self.decision.items():
             if r > 1:
@@ -258,7 +441,7 @@ class _StepSeries:
 
         A step has as many rows (``move`` 0, 1, ...) as its tallest matrix decision.
         """
-        multi = [(k, v) for k, v in self.decision.items() if k[1] > 1 and v[0]]
+        multi = [(k, v) for k, v in self.decision.items() if k[1] > 1 and len(v[0])]
         if not multi:
             return None
         moves = np.zeros(len(self.t), dtype=np.int64)
@@ -287,6 +470,30 @@ class _StepSeries:
                     col = out[col_name] = np.full(total, np.nan)
                 col[pos] = vals[:, j]
         return pd.DataFrame(out)
+
+
+def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
+    """The ``decision`` occurrences of a table -> (name, rows, cols) -> (step rows, values
+    concatenated), keys in order of first occurrence; as `_StepSeries.add` builds it."""
+    if not d.n:
+        return {}
+    names = d.strings(("name",))
+    r = d.scalar(("value", "rows"), np.int64)
+    c = d.scalar(("value", "cols"), np.int64)
+    lens, flat = d.ragged(("value", "data"))
+    offs = np.cumsum(lens) - lens
+    code = pd.factorize(names)[0].astype(np.int64)
+    rc = pd.factorize((r << 32) | c)[0].astype(np.int64)
+    key, uniq = pd.factorize(code * (int(rc.max()) + 1) + rc)
+    first = np.unique(key, return_index=True)[1]  # codes number keys by first occurrence
+    valid = lens == r * c
+    out: dict[tuple[str, int, int], tuple[Any, Any]] = {}
+    for q, i in enumerate(first):
+        sel = np.flatnonzero((key == q) & valid)
+        w = int(r[i] * c[i])
+        vals = flat[(offs[sel][:, None] + np.arange(w)[None, :]).ravel()]
+        out[(names[i], int(r[i]), int(c[i]))] = (d.parent[sel], vals)
+    return out
 
 
 def prediction_frame(msgs: tuple[Prediction, ...], model: ModelInfo | None) -> pd.DataFrame:
@@ -318,12 +525,14 @@ def prediction_frame(msgs: tuple[Prediction, ...], model: ModelInfo | None) -> p
     return pd.DataFrame(out)
 
 
-class _FeatureSeries:
+class _FeatureSeries(_Spans):
     """Image features: current, desired, depth, camera pose (fixed widths per recording)."""
 
-    def __init__(self, topic_name: str, robot: str) -> None:
-        self.topic, self.robot = topic_name, robot
-        self.t: list[int] = []
+    pb_class = pb.Features
+    schema = "oatrace.Features"
+
+    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
+        super().__init__(topic_name, robot, fast)
         self.flat: tuple[list[float], ...] = ([], [], [], [])  # current, desired, depth, camera
         self.lens: tuple[list[int], ...] = ([], [], [], [])
         self.parse = pb.Features.FromString
@@ -332,7 +541,7 @@ class _FeatureSeries:
         x = self.parse(data)
         if x.schema_version not in _MAJORS:
             check_version("oatrace.Features", x.schema_version, self.topic)
-        self.t.append(x.t_ns)
+        self.t.append(x.t_ns)  # type: ignore[union-attr]
         for f, n, vals in zip(self.flat, self.lens, (x.current, x.desired, x.depth, x.camera),
                               strict=True):
             n.append(len(vals))
@@ -340,15 +549,20 @@ class _FeatureSeries:
 
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         cols: dict[str, np.ndarray] = _time_cols(self.t)
-        nf = max(self.lens[0], default=0)
+        if self.table is None:
+            flats, lens = self.flat, self.lens
+        else:
+            r = [self.table.ragged((f,)) for f in ("current", "desired", "depth", "camera")]
+            flats, lens = tuple(x[1] for x in r), tuple(x[0] for x in r)
+        nf = _max(lens[0], 0)
         nv = (nf + 1) // 2
         names = (
             [f"{a}{j + 1}" for j in range(nv) for a in ("X", "Y")][:nf],
             [f"{a}{j + 1}_des" for j in range(nv) for a in ("X", "Y")][:nf],
-            [f"depth{j + 1}" for j in range(max(self.lens[2], default=0))],
-            ["x_c", "y_c", "theta_c"][: max(self.lens[3], default=0)],
+            [f"depth{j + 1}" for j in range(_max(lens[2], 0))],
+            ["x_c", "y_c", "theta_c"][: _max(lens[3], 0)],
         )
-        for f, n, nm in zip(self.flat, self.lens, names, strict=True):
+        for f, n, nm in zip(flats, lens, names, strict=True):
             M = _matrix(f, n, len(nm))
             for j, c in enumerate(nm):
                 cols[c] = M[:, j]
@@ -413,9 +627,14 @@ class Decoded(NamedTuple):
 
 
 class Builder:
-    """Collects the decoded messages of one recording; `finish` gives its `Decoded` parts."""
+    """Collects the decoded messages of one recording; `finish` gives its `Decoded` parts.
 
-    def __init__(self) -> None:
+    fast: decode the time-series topics all at once (`_Spans`); False decodes every
+    message on arrival (the per-message decoder, the reference of the tests).
+    """
+
+    def __init__(self, fast: bool = True) -> None:
+        self.fast = fast
         self.models: dict[str, ModelInfo] = {}
         self.world: World | None = None
         self.sets: dict[str, list[SetMessage]] = {}
@@ -429,8 +648,8 @@ class Builder:
             robot = m.group(2) if m else topic_name
             s = self.series.get(topic_name)
             if s is None:
-                s = self.series[topic_name] = _SERIES[schema](topic_name, robot)
-            return s.add
+                s = self.series[topic_name] = _SERIES[schema](topic_name, robot, self.fast)
+            return s if isinstance(s, _Spans) else s.add
         if schema in ("oatrace.Event", "oatrace.ScenarioChange"):
             s = self.series.get(topic_name)
             if s is None:
@@ -448,8 +667,13 @@ class Builder:
         elif isinstance(msg, EllipsoidSet | PolytopeSet | PolynomialSet):
             self.sets.setdefault(msg.family, []).append(msg)
 
+    def settle(self) -> int:
+        """Decode what the time series kept; the number of payloads that do not parse."""
+        return sum(s.settle() for s in self.series.values() if isinstance(s, _Spans))
+
     def finish(self) -> Decoded:
         """The recording's parts; a model without its own radius gets the world's."""
+        self.settle()
         topics = {
             name: s.frame(self.models) for name, s in sorted(self.series.items()) if _n(s)
         }

@@ -16,6 +16,15 @@ read. The record framing (opcode u8, length u64, little-endian) and the record c
 come from the ``mcap`` package (`mcap.records`), whose ``breakup_chunk`` logic is
 reproduced in `_chunk_records` with offsets and without a Python object per message.
 This module knows nothing of protobuf: a `Handler` per channel takes the payloads.
+
+Fast path: a chunk whose records are exactly its messages, at the offsets listed by
+the MessageIndex records that follow it (what `mcap.writer.Writer` writes for every
+chunk without a schema or channel record), is split with numpy (the listed offsets
+verified against the record lengths: the split is the one a record-by-record walk
+gives) and its messages go in bulk to the handlers that have ``add_batch``. Such chunks
+are handed over together (`Scanner.flush`) before anything else is read or reported,
+so handlers see messages in file order. Other chunks (with definitions, without or with
+an unreadable message index) are walked record by record (`_chunk_records`).
 """
 
 from __future__ import annotations
@@ -30,8 +39,10 @@ from enum import StrEnum
 from io import BytesIO
 from typing import NamedTuple
 
+import numpy as np
+
 from mcap.data_stream import ReadDataStream
-from mcap.records import Attachment, Channel, ChunkIndex, Metadata, Schema
+from mcap.records import Attachment, Channel, Metadata, Schema
 from mcap.stream_reader import CRCValidationError
 
 from oatrace.core import NS_PER_S, RecordingError
@@ -80,7 +91,7 @@ _MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression len
 _FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, crc
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
-_OP_CHUNK, _OP_CHUNK_INDEX, _OP_ATTACHMENT = 0x06, 0x08, 0x09
+_OP_CHUNK, _OP_MESSAGE_INDEX, _OP_CHUNK_INDEX, _OP_ATTACHMENT = 0x06, 0x07, 0x08, 0x09
 _OP_METADATA, _OP_DATA_END = 0x0C, 0x0F
 _KNOWN_OPS = frozenset(range(0x01, 0x10))
 _RESYNC_MARKS = (b"\x04\x00\x00\x00zstd", b"\x03\x00\x00\x00lz4")
@@ -92,6 +103,25 @@ def _fmt_s(t_ns: int) -> str:
 
 def _stream(data: bytes) -> ReadDataStream:
     return ReadDataStream(BytesIO(data))
+
+
+class _ChunkIndex(NamedTuple):
+    """The fields of an MCAP ChunkIndex record that the scan uses."""
+
+    message_start_time: int
+    message_end_time: int
+    chunk_start_offset: int
+
+    @classmethod
+    def read(cls, body: bytes) -> _ChunkIndex:
+        """Parse a ChunkIndex record body (as `mcap.records.ChunkIndex.read`, by struct)."""
+        t0, t1, offset, _length, map_len = struct.unpack_from("<QQQQI", body, 0)
+        pos = 36 + map_len
+        _index_len, comp_len = struct.unpack_from("<QI", body, pos)
+        pos += 12
+        body[pos : pos + comp_len].decode("utf-8")
+        struct.unpack_from("<QQ", body, pos + comp_len)  # compressed, uncompressed size
+        return cls(t0, t1, offset)
 
 
 class _Chan(NamedTuple):
@@ -172,6 +202,48 @@ def _chunk_records(raw: bytes) -> list[tuple[int, int, int, bytes]]:
     return out
 
 
+_U8 = np.arange(8, dtype=np.intp)
+
+
+def _u64(a: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Little-endian u64 at the byte offsets ``at`` of the uint8 array ``a``."""
+    return a[at[:, None] + _U8].view("<u8")[:, 0]
+
+
+def _message_index(mm: mmap.mmap, at: int, size: int) -> np.ndarray | None:
+    """Sorted chunk offsets listed by the MessageIndex records from byte ``at`` on."""
+    offs: list[np.ndarray] = []
+    while at + 15 <= size and mm[at] == _OP_MESSAGE_INDEX:
+        (ln,) = struct.unpack_from("<Q", mm, at + 1)
+        (rlen,) = struct.unpack_from("<I", mm, at + 11)
+        if ln < 6 or 6 + rlen > ln or rlen % 16 or at + 9 + ln > size:
+            return None
+        if rlen:
+            offs.append(np.frombuffer(mm[at + 15 : at + 15 + rlen], dtype="<u8")[1::2])
+        at += 9 + ln
+    if not offs:
+        return None
+    return np.sort(np.concatenate(offs))
+
+
+def _split(raw: bytes, listed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(uint8 chunk, record offsets, record ends) when the chunk's records are exactly
+    message records at the ``listed`` offsets, each one's length leading to the next and
+    the last to the chunk's end; else None (walk it record by record)."""
+    n = len(raw)
+    if not listed.size or int(listed[0]) != 0 or int(listed[-1]) + 31 > n:
+        return None
+    a = np.frombuffer(raw, dtype=np.uint8)
+    at = listed.astype(np.intp)
+    lens = _u64(a, at + 1)
+    if (a[at] != _OP_MESSAGE).any() or (lens < 22).any() or (lens > n).any():
+        return None
+    ends = at + 9 + lens.astype(np.intp)
+    if int(ends[-1]) != n or (ends[:-1] != at[1:]).any():
+        return None
+    return a, at, ends
+
+
 def _count_messages(raw: bytes) -> int:
     n, pos, end = 0, 0, len(raw)
     while pos + 9 <= end:
@@ -183,9 +255,12 @@ def _count_messages(raw: bytes) -> int:
     return n
 
 
-def scan_file(path: str, handler: HandlerFactory) -> Scan:
+def scan_file(path: str, handler: HandlerFactory, settle: Callable[[], int] | None = None
+              ) -> Scan:
     """Scan one MCAP file, calling ``handler``'s Handlers with every message it can reach.
 
+    settle: called once after the last message, before the problems are summed up; it
+    returns how many payloads the handlers kept for later could not decode.
     Raises RecordingError for a missing, empty or non-MCAP file or an unknown schema major.
     """
     try:
@@ -201,14 +276,17 @@ def scan_file(path: str, handler: HandlerFactory) -> Scan:
         if size < len(_MAGIC) or f.read(len(_MAGIC)) != _MAGIC:
             raise RecordingError(f"{path} is not an MCAP file (bad magic bytes)")
         with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-            return Scanner(path, mm, size, handler).run()
+            return Scanner(path, mm, size, handler, settle).run()
 
 
 class Scanner:
     def __init__(
-        self, path: str, mm: mmap.mmap, size: int, handler: HandlerFactory
+        self, path: str, mm: mmap.mmap, size: int, handler: HandlerFactory,
+        settle: Callable[[], int] | None = None,
     ) -> None:
         self.path, self.mm, self.size, self.make_handler = path, mm, size, handler
+        self.settle = settle
+        self.pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # split chunks
         self.out = Scan()
         self.schemas: dict[int, tuple[str, str]] = {}  # id -> (name, encoding)
         self.channels: dict[int, _Chan] = {}
@@ -216,7 +294,7 @@ class Scanner:
         self.unknown: dict[int, int] = {}  # channel id -> messages skipped
         self.unknown_schemas: set[str] = set()
         self.bad_messages = 0
-        self.chunk_index: list[ChunkIndex] = []  # from the summary, when readable
+        self.chunk_index: list[_ChunkIndex] = []  # from the summary, when readable
         self.chunk_no: dict[int, int] = {}  # chunk offset -> number (from the summary)
         self.visited: set[int] = set()
         self.n_chunks = 0
@@ -226,6 +304,7 @@ class Scanner:
         self.decompress = _Decompressor()
 
     def problem(self, kind: ProblemKind, text: str) -> None:
+        self.flush()
         self.out.problems.append(ReadProblem(kind, text))
 
     # -- summary --------------------------------------------------------------------
@@ -253,7 +332,7 @@ class Scanner:
             return False
         schemas: dict[int, tuple[str, str]] = {}
         channels: list[Channel] = []
-        index: list[ChunkIndex] = []
+        index: list[_ChunkIndex] = []
         try:
             pos = 0
             while pos < len(summary):
@@ -266,7 +345,7 @@ class Scanner:
                 elif op == _OP_CHANNEL:
                     channels.append(Channel.read(_stream(body)))
                 elif op == _OP_CHUNK_INDEX:
-                    index.append(ChunkIndex.read(_stream(body)))
+                    index.append(_ChunkIndex.read(body))
         except Exception as e:  # any parse failure: ignore the summary
             self.problem(ProblemKind.BAD_SUMMARY, f"the summary section is unreadable ({e}); "
                          "data section read sequentially without it")
@@ -326,10 +405,13 @@ class Scanner:
                         pos = nxt
                         continue
             elif op == _OP_METADATA:
+                self.flush()
                 self.metadata(pos, mm[pos + 9 : end])
             elif op == _OP_ATTACHMENT:
+                self.flush()
                 self.attachment(pos, mm[pos + 9 : end])
             elif op in (_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE):
+                self.flush()
                 self.loose(pos, op, mm[pos + 9 : end])
             elif op == _OP_DATA_END or op == _OP_FOOTER:
                 ended = True
@@ -343,6 +425,7 @@ class Scanner:
         ):
             self.problem(ProblemKind.BAD_SUMMARY, "the footer is missing or damaged; the data "
                          "section was read sequentially")
+        self.flush()
         for ci in self.chunk_index:
             if ci.chunk_start_offset not in self.visited:
                 i = self.chunk_no[ci.chunk_start_offset]
@@ -350,6 +433,8 @@ class Scanner:
                              f"{ci.chunk_start_offset} (t={_fmt_s(ci.message_start_time)}.."
                              f"{_fmt_s(ci.message_end_time)} s) could not be read (its record "
                              "header is damaged); skipped")
+        if self.settle is not None:
+            self.bad_messages += self.settle()
         self.summarise()
         return self.out
 
@@ -427,7 +512,9 @@ class Scanner:
                     raise CRCValidationError(expected=crc, actual=actual, record=None)  # type: ignore[arg-type]
             if len(raw) != usize:
                 raise ValueError(f"uncompressed size {len(raw)} != recorded {usize}")
-            records = _chunk_records(raw)
+            listed = _message_index(self.mm, pos + 9 + len(body), self.size)
+            split = None if listed is None else _split(raw, listed)
+            records = _chunk_records(raw) if split is None else []
         except Exception as e:  # zstd, CRC, framing: name the chunk, go on
             reason = str(e) or type(e).__name__
             if isinstance(e, CRCValidationError):
@@ -435,9 +522,13 @@ class Scanner:
             self.problem(ProblemKind.CORRUPT_CHUNK, f"chunk #{i} at byte offset {pos}{t} is "
                          f"corrupt: {reason}; skipped")
             return False
-        self.dispatch(records)
+        if split is None:
+            self.flush()
+            self.dispatch(records)
+        else:
+            self.pending.append(split)
         self.last_whole = (i, end)
-        self.whole_messages += len(records)
+        self.whole_messages += len(records) if split is None else len(split[1])
         self.whole_bytes += usize
         return True
 
@@ -484,6 +575,47 @@ class Scanner:
                     self.definition(op, data)
                 except Exception:
                     self.bad_messages += 1
+
+    def flush(self) -> None:
+        """Hand the split chunks' messages to their handlers (bulk where they can)."""
+        if not self.pending:
+            return
+        pending, self.pending = self.pending, []
+        if len(pending) == 1:
+            a, at, ends = pending[0]
+        else:
+            shift = np.cumsum([0] + [len(p[0]) for p in pending[:-1]])
+            a = np.concatenate([p[0] for p in pending])
+            at = np.concatenate([p[1] + s for p, s in zip(pending, shift, strict=True)])
+            ends = np.concatenate([p[2] + s for p, s in zip(pending, shift, strict=True)])
+        cid = a[at[:, None] + np.array([9, 10])].view("<u2")[:, 0]
+        starts = at + 31
+        handlers = self.handlers
+        bulk: dict[int, tuple[Callable[..., None], list[np.ndarray]]] = {}
+        single: list[np.ndarray] = []
+        for c in np.flatnonzero(np.bincount(cid)).tolist():
+            sel = np.flatnonzero(cid == c)
+            if c not in handlers:
+                self.unknown[c] = self.unknown.get(c, 0) + len(sel)
+                continue
+            h = handlers[c]
+            if h is None:
+                continue
+            add = getattr(h, "add_batch", None)
+            if add is None:
+                single.append(sel)
+            else:
+                bulk.setdefault(id(h), (add, []))[1].append(sel)
+        for add, sels in bulk.values():
+            sel = np.sort(np.concatenate(sels)) if len(sels) > 1 else sels[0]
+            add(a, starts[sel], ends[sel])
+        if single:
+            sel = np.sort(np.concatenate(single))
+            log = _u64(a, at[sel] + 15)
+            raw = a.data
+            self.dispatch([(_OP_MESSAGE, c, t, bytes(raw[s:e])) for c, t, s, e in zip(
+                cid[sel].tolist(), log.tolist(), starts[sel].tolist(), ends[sel].tolist(),
+                strict=True)])
 
     def metadata(self, pos: int, body: bytes) -> None:
         try:

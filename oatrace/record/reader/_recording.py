@@ -236,7 +236,7 @@ def load(path: str | os.PathLike[str]) -> Recording:
     """
     p = os.fspath(path)
     builder = Builder()
-    scan = scan_file(p, builder.handler)
+    scan = scan_file(p, builder.handler, builder.settle)
     return _recording(p, builder.finish(), scan.meta, scan.config, scan.problems,
                       scan.truncated_at_s)
 

@@ -1,0 +1,498 @@
+"""Whole-topic protobuf decoding with numpy: all messages of one byte layout at once.
+
+Every sample of a topic (``State``, ``Input``, ``ControllerStep``, ``Features``) is a small
+protobuf message whose *byte layout* (which fields are present, in which order, with which
+varint and length widths) is the same for nearly every sample: only the values differ.
+`parse` exploits that:
+
+1. the payloads are grouped by length;
+2. one message of a group (the representative) is walked by `_walk`, a strict protobuf
+   parser that gives its *layout*: the offset and width of every value, and the
+   *structural* bytes (tags, length prefixes, the continuation bits of varints);
+3. every other message of the same length whose structural bytes are the same has the
+   same layout (the walk's every decision depends on them only), so all of them are
+   decoded at once by numpy: doubles and fixed64 viewed from their bytes, varints summed
+   from their 7-bit groups, strings deduplicated (`numpy.unique`) before UTF-8 decoding;
+4. the messages left over start step 2 again with a new representative.
+
+The walk accepts a strict subset of the protobuf encoding: known fields only, each
+singular field and each packed repeated field at most once, single-byte tags, the wire
+type of the schema, packed repeated doubles, varints of at most 10 bytes. A message
+outside that subset (unknown fields, unpacked or split repeated fields, a duplicated
+field merged by protobuf, invalid UTF-8...) is parsed by protobuf itself, stripped of
+unknown fields and re-serialised: that canonical form is what the walk reads, so values
+are protobuf's own. A payload protobuf rejects is dropped and counted (`Table.bad`), as
+the per-message decoder does. Only when a topic has more than `MAX_LAYOUTS` layouts does
+`parse` give up (None): the caller then decodes message by message.
+
+Proto3 semantics: a field absent from a layout has its default (0, 0.0, "", empty),
+which is how protobuf omits defaults; a submessage absent or empty gives its defaults.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from google.protobuf.descriptor import Descriptor, FieldDescriptor
+
+__all__ = ["MAX_LAYOUTS", "Table", "parse", "spec_of"]
+
+MAX_LAYOUTS = 256
+"""Layouts tried per topic before `parse` gives up (a topic of all-different messages)."""
+
+Path = tuple[str | int, ...]
+"""A value's place: field names, with the occurrence number after a repeated message."""
+
+_VARINT = {
+    FieldDescriptor.TYPE_UINT32: "u32", FieldDescriptor.TYPE_INT32: "i32",
+    FieldDescriptor.TYPE_BOOL: "bool", FieldDescriptor.TYPE_UINT64: "u64",
+    FieldDescriptor.TYPE_INT64: "i64",
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _Field:
+    name: str
+    kind: str  # u32 i32 bool u64 i64 | fixed64 double | str pdbl | msg rmsg
+    wire: int
+    sub: dict[int, _Field] | None = None
+
+
+_SPECS: dict[str, dict[int, _Field]] = {}
+
+
+def spec_of(desc: Descriptor) -> dict[int, _Field]:
+    """Field number -> how the walk reads it; fields of unsupported types are left out
+    (a message that has one is then outside the subset and goes through protobuf)."""
+    spec = _SPECS.get(desc.full_name)
+    if spec is not None:
+        return spec
+    spec = _SPECS[desc.full_name] = {}
+    for f in desc.fields:
+        repeated = f.is_repeated
+        t = f.type
+        if t == FieldDescriptor.TYPE_MESSAGE:
+            spec[f.number] = _Field(f.name, "rmsg" if repeated else "msg", 2,
+                                    spec_of(f.message_type))
+        elif repeated:
+            if t == FieldDescriptor.TYPE_DOUBLE:
+                spec[f.number] = _Field(f.name, "pdbl", 2)
+        elif t in _VARINT:
+            spec[f.number] = _Field(f.name, _VARINT[t], 0)
+        elif t == FieldDescriptor.TYPE_FIXED64:
+            spec[f.number] = _Field(f.name, "fixed64", 1)
+        elif t == FieldDescriptor.TYPE_DOUBLE:
+            spec[f.number] = _Field(f.name, "double", 1)
+        elif t == FieldDescriptor.TYPE_STRING:
+            spec[f.number] = _Field(f.name, "str", 2)
+    return spec
+
+
+@dataclass
+class _Layout:
+    leaves: list[tuple[Path, str, int, int]]  # (path, kind, offset, width in bytes)
+    counts: dict[Path, int]  # repeated message path -> occurrences
+    struct_at: np.ndarray  # offsets of the structural bytes
+    struct_mask: np.ndarray  # 0xFF (the byte) or 0x80 (a varint's continuation bit)
+    struct_val: np.ndarray
+
+
+class _Reject(Exception):
+    pass
+
+
+def _varint(b: bytes, pos: int, end: int) -> tuple[int, int]:
+    v, shift, start = 0, 0, pos
+    while True:
+        if pos >= end or pos - start >= 10:
+            raise _Reject
+        c = b[pos]
+        v |= (c & 0x7F) << shift
+        shift += 7
+        pos += 1
+        if c < 0x80:
+            return v, pos
+
+
+def _walk(b: bytes, pos: int, end: int, spec: dict[int, _Field], path: Path,
+          out: _Layout, struct: list[tuple[int, int, int]]) -> None:
+    """Walk one message b[pos:end] (strict subset, see the module docstring)."""
+    seen: set[int] = set()
+    while pos < end:
+        tag = b[pos]
+        f = spec.get(tag >> 3) if tag < 0x80 else None
+        if f is None or f.wire != tag & 7:
+            raise _Reject
+        if f.kind != "rmsg":
+            if tag in seen:
+                raise _Reject
+            seen.add(tag)
+        struct.append((pos, 0xFF, tag))
+        pos += 1
+        here = (*path, f.name)
+        if f.wire == 0:
+            start = pos
+            _v, pos = _varint(b, pos, end)
+            if pos - start == 10 and b[pos - 1] > 1:
+                raise _Reject
+            struct.extend((i, 0x80, b[i] & 0x80) for i in range(start, pos))
+            out.leaves.append((here, f.kind, start, pos - start))
+        elif f.wire == 1:
+            if pos + 8 > end:
+                raise _Reject
+            out.leaves.append((here, f.kind, pos, 8))
+            pos += 8
+        else:
+            start = pos
+            n, pos = _varint(b, pos, end)
+            struct.extend((i, 0xFF, b[i]) for i in range(start, pos))
+            stop = pos + n
+            if stop > end:
+                raise _Reject
+            if f.kind == "str":
+                out.leaves.append((here, "str", pos, n))
+            elif f.kind == "pdbl":
+                if n % 8:
+                    raise _Reject
+                out.leaves.append((here, "pdbl", pos, n))
+            elif f.kind == "msg":
+                assert f.sub is not None
+                _walk(b, pos, stop, f.sub, here, out, struct)
+            else:
+                assert f.sub is not None
+                j = out.counts.get(here, 0)
+                out.counts[here] = j + 1
+                _walk(b, pos, stop, f.sub, (*here, j), out, struct)
+            pos = stop
+    if pos != end:
+        raise _Reject
+
+
+def layout_of(payload: bytes, spec: dict[int, _Field]) -> _Layout | None:
+    """The layout of one payload, or None when it is outside the accepted subset."""
+    out = _Layout([], {}, np.zeros(0, np.intp), np.zeros(0, np.uint8), np.zeros(0, np.uint8))
+    struct: list[tuple[int, int, int]] = []
+    try:
+        _walk(payload, 0, len(payload), spec, (), out, struct)
+    except _Reject:
+        return None
+    if struct:
+        a = np.array(struct, dtype=np.int64)
+        out.struct_at = a[:, 0].astype(np.intp)
+        out.struct_mask = a[:, 1].astype(np.uint8)
+        out.struct_val = a[:, 2].astype(np.uint8)
+    return out
+
+
+@dataclass
+class _Group:
+    idx: np.ndarray  # message numbers (rows of the table)
+    leaves: dict[Path, np.ndarray]  # path -> (m,) values or (m, k) packed doubles
+    counts: dict[Path, int]
+
+
+def _varint_values(G: np.ndarray) -> np.ndarray:
+    v = np.zeros(G.shape[0], dtype=np.uint64)
+    for i in range(G.shape[1]):
+        v |= (G[:, i] & 0x7F).astype(np.uint64) << np.uint64(7 * i)
+    return v
+
+
+def _convert(kind: str, v: np.ndarray) -> np.ndarray:
+    if kind == "u32":
+        return (v & np.uint64(0xFFFFFFFF)).astype(np.int64)
+    if kind == "i32":
+        return (v & np.uint64(0xFFFFFFFF)).astype(np.uint32).view(np.int32).astype(np.int64)
+    if kind == "bool":
+        return v != 0
+    if kind == "i64":
+        return v.view(np.int64)
+    return v
+
+
+def _view(M: np.ndarray, off: int, dtype: str, k: int) -> np.ndarray:
+    """(m, k) values of ``dtype`` (8 bytes) from byte ``off`` of each row of M (no copy)."""
+    return np.ndarray((M.shape[0], k), dtype=dtype, buffer=M, offset=off,
+                      strides=(M.strides[0], 8))
+
+
+class _Raw(np.ndarray):
+    """(m, nb) bytes of a string field, decoded when the table is asked (`_text`)."""
+
+
+def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, np.ndarray], np.ndarray]:
+    """Values of m messages of one layout (M: (m, length) bytes, C order) and which are
+    valid (a string that is not UTF-8, a 10-byte varint beyond 64 bits)."""
+    m = M.shape[0]
+    ok = np.ones(m, dtype=bool)
+    leaves: dict[Path, np.ndarray] = {}
+    for path, kind, off, nb in lay.leaves:
+        G = M[:, off : off + nb]
+        if kind == "fixed64":
+            leaves[path] = _view(M, off, "<u8", 1)[:, 0]
+        elif kind == "double":
+            leaves[path] = _view(M, off, "<f8", 1)[:, 0]
+        elif kind == "pdbl":
+            leaves[path] = _view(M, off, "<f8", nb // 8)
+        elif kind == "str":
+            if nb and (G >= 0x80).any():  # not ASCII: decode now to know it is UTF-8
+                leaves[path] = _strings(G, ok)
+            else:
+                leaves[path] = G.view(_Raw)
+        else:
+            if nb == 10:
+                ok &= G[:, 9] <= 1
+            leaves[path] = _convert(kind, _varint_values(G))
+    return leaves, ok
+
+
+def _distinct(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of G (m, nb) uint8 -> (index of one row per distinct value, (m,) codes)."""
+    m, nb = G.shape
+    if (G == G[0]).all():  # the common case: one value
+        return np.zeros(1, dtype=np.intp), np.zeros(m, dtype=np.intp)
+    w = -(-nb // 8)
+    W = np.zeros((m, w * 8), dtype=np.uint8)
+    W[:, :nb] = G
+    words = W.view("<u8")
+    if w == 1:
+        codes, _ = pd.factorize(words[:, 0])
+    else:  # hash the words, then check that equal hashes are equal rows
+        mix = np.array([0x9E3779B97F4A7C15 * (2 * i + 1) & 0xFFFFFFFFFFFFFFFF
+                        for i in range(w)], dtype=np.uint64)
+        codes, _ = pd.factorize((words * mix).sum(axis=1, dtype=np.uint64))
+        rep = np.unique(codes, return_index=True)[1]
+        if not (words == words[rep[codes]]).all():
+            _, rep, codes = np.unique(words, axis=0, return_index=True, return_inverse=True)
+            return rep, codes.ravel()
+    rep = np.unique(codes, return_index=True)[1]
+    return rep, codes
+
+
+def _strings(G: np.ndarray, ok: np.ndarray | None = None) -> np.ndarray:
+    """(m,) object array of the UTF-8 strings in the rows of G; rows that are not valid
+    UTF-8 are cleared in ``ok`` (and given "")."""
+    m, nb = G.shape
+    out = np.empty(m, dtype=object)
+    if nb == 0 or m == 0:
+        out[:] = ""
+        return out
+    rep, codes = _distinct(G)
+    texts = np.empty(len(rep), dtype=object)
+    bad = np.zeros(len(rep), dtype=bool)
+    for i, r in enumerate(rep):
+        try:
+            texts[i] = G[r].tobytes().decode("utf-8")
+        except UnicodeDecodeError:
+            texts[i], bad[i] = "", True
+    out[:] = texts[codes]
+    if ok is not None and bad.any():
+        ok &= ~bad[codes]
+    return out
+
+
+def _gather(buf: np.ndarray, starts: np.ndarray, length: int) -> np.ndarray:
+    """(m, length) bytes from each start (C order)."""
+    if length == 0:
+        return np.zeros((len(starts), 0), dtype=np.uint8)
+    return np.lib.stride_tricks.sliding_window_view(buf, length)[starts]
+
+
+def _groups(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, spec: dict[int, _Field]
+            ) -> tuple[list[_Group], np.ndarray] | None:
+    """Layout groups of the messages [starts, ends) of buf, and the messages left over
+    (outside the subset or with an invalid value). None: more than MAX_LAYOUTS layouts."""
+    lengths = ends - starts
+    order = np.argsort(lengths, kind="stable")
+    ls = lengths[order]
+    cuts = np.flatnonzero(np.diff(ls)) + 1
+    groups: list[_Group] = []
+    left: list[np.ndarray] = []
+    tries = 0
+    for members in np.split(order, cuts):
+        if not members.size:
+            continue
+        L = int(lengths[members[0]])
+        M = _gather(buf, starts[members], L)
+        rest = np.arange(members.size)
+        while rest.size:
+            tries += 1
+            if tries > MAX_LAYOUTS:
+                return None
+            r = rest[0]
+            lay = layout_of(M[r].tobytes(), spec)
+            if lay is None:
+                left.append(members[rest[:1]])
+                rest = rest[1:]
+                continue
+            if lay.struct_at.size:
+                S = (M if rest.size == len(M) else M[rest]).take(lay.struct_at, axis=1)
+                same = ((S & lay.struct_mask) == lay.struct_val).all(axis=1)
+                sel = rest[same]
+                rest = rest[~same]
+            else:
+                sel, rest = rest, rest[:0]
+            leaves, ok = _decode_group(M if sel.size == len(M) else M[sel], lay)
+            if not ok.all():
+                left.append(members[sel[~ok]])
+                leaves = {p: v[ok] for p, v in leaves.items()}
+                sel = sel[ok]
+            if sel.size:
+                groups.append(_Group(members[sel], leaves, lay.counts))
+    rest_idx = np.concatenate(left) if left else np.zeros(0, dtype=np.intp)
+    return groups, np.sort(rest_idx)
+
+
+@dataclass
+class Table:
+    """The decoded values of n messages (rows), by path; absent values are defaults.
+
+    ``bad``: payloads protobuf itself rejects (dropped: not rows). For the occurrences of
+    a repeated message (`repeated`), ``parent`` and ``pos`` give each row's message and
+    its place in it.
+    """
+
+    n: int
+    groups: list[_Group]
+    bad: int = 0
+    parent: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+
+    def _with(self, path: Path) -> Iterator[tuple[_Group, np.ndarray]]:
+        for g in self.groups:
+            a = g.leaves.get(path)
+            if a is not None:
+                yield g, a
+
+    def scalar(self, path: Path, dtype: Any) -> np.ndarray:
+        """(n,) values of a varint, fixed64 or double field (0 where absent)."""
+        out = np.zeros(self.n, dtype=dtype)
+        for g, a in self._with(path):
+            out[g.idx] = a
+        return out
+
+    def strings(self, path: Path) -> np.ndarray:
+        """(n,) object array of str ("" where absent)."""
+        codes, texts = self.categories(path)
+        return texts[codes]
+
+    def categories(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
+        """A string field as (n,) codes into an object array of its distinct texts."""
+        codes = np.zeros(self.n, dtype=np.intp)
+        known: dict[str, int] = {"": 0}
+        for g, a in self._with(path):
+            if isinstance(a, _Raw) and a.shape[1]:
+                rep, c = _distinct(a)
+                texts = [a[r].tobytes().decode("ascii") for r in rep]
+            else:
+                texts_a, c = np.unique(a if not isinstance(a, _Raw) else np.full(len(a), ""),
+                                       return_inverse=True)
+                texts = list(texts_a)
+            at = np.array([known.setdefault(t, len(known)) for t in texts], dtype=np.intp)
+            codes[g.idx] = at[c.ravel()]
+        out = np.empty(len(known), dtype=object)
+        out[:] = list(known)
+        return codes, out
+
+    def ragged(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
+        """A packed repeated double: (n,) lengths and the values concatenated in row order."""
+        lens = np.zeros(self.n, dtype=np.int64)
+        widths = set()
+        for g, a in self._with(path):
+            lens[g.idx] = a.shape[1]
+            widths.add(a.shape[1])
+        if len(widths) == 1 and sum(len(g.idx) for g, _ in self._with(path)) == self.n:
+            k = widths.pop()
+            Z = np.empty((self.n, k), dtype=np.float64)
+            for g, a in self._with(path):
+                Z[g.idx] = a
+            return lens, Z.ravel()
+        offs = np.cumsum(lens) - lens
+        flat = np.empty(int(lens.sum()), dtype=np.float64)
+        for g, a in self._with(path):
+            k = a.shape[1]
+            if k:
+                flat[(offs[g.idx][:, None] + np.arange(k)[None, :]).ravel()] = a.ravel()
+        return lens, flat
+
+    def repeated(self, path: Path) -> Table:
+        """The occurrences of a repeated message field, as a table in (message, place) order."""
+        subs: list[tuple[np.ndarray, int, dict[Path, np.ndarray], dict[Path, int]]] = []
+        k = len(path)
+        for g in self.groups:
+            for j in range(g.counts.get(path, 0)):
+                pre = (*path, j)
+                leaves = {p[k + 1 :]: v for p, v in g.leaves.items() if p[: k + 1] == pre}
+                counts = {p[k + 1 :]: c for p, c in g.counts.items() if p[: k + 1] == pre}
+                subs.append((g.idx, j, leaves, counts))
+        if not subs:
+            return Table(0, [])
+        parent = np.concatenate([s[0] for s in subs]).astype(np.int64)
+        pos = np.concatenate([np.full(len(s[0]), s[1], dtype=np.int64) for s in subs])
+        order = np.lexsort((pos, parent))
+        rank = np.empty(len(order), dtype=np.intp)
+        rank[order] = np.arange(len(order))
+        groups, at = [], 0
+        for idx, _j, leaves, counts in subs:
+            groups.append(_Group(rank[at : at + len(idx)], leaves, counts))
+            at += len(idx)
+        return Table(len(order), groups, 0, parent[order], pos[order])
+
+
+def parse(pb_class: Any, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray
+          ) -> Table | None:
+    """Decode the messages buf[starts[i]:ends[i]] of the generated class ``pb_class``.
+
+    buf: uint8 array; starts, ends: (N,) intp. Rows are the messages protobuf accepts, in
+    order. None when the topic has more than `MAX_LAYOUTS` layouts (decode it otherwise).
+    """
+    spec = spec_of(pb_class.DESCRIPTOR)
+    found = _groups(buf, starts, ends, spec)
+    if found is None:
+        return None
+    groups, left = found
+    n = len(starts)
+    alive = np.ones(n, dtype=bool)
+    if left.size:
+        canon: list[bytes] = []
+        keep: list[int] = []
+        for i in left:
+            try:
+                msg = pb_class.FromString(buf[starts[i] : ends[i]].tobytes())
+            except Exception:  # protobuf rejects it: a corrupt message
+                alive[i] = False
+                continue
+            msg.DiscardUnknownFields()
+            canon.append(msg.SerializeToString())
+            keep.append(int(i))
+        if canon:
+            cbuf = np.frombuffer(b"".join(canon), dtype=np.uint8)
+            lens = np.array([len(c) for c in canon], dtype=np.intp)
+            cends = np.cumsum(lens)
+            again = _groups(cbuf, cends - lens, cends, spec)
+            if again is None or again[1].size:
+                return None
+            kept = np.asarray(keep, dtype=np.intp)
+            for g in again[0]:
+                groups.append(_Group(kept[g.idx], g.leaves, g.counts))
+    bad = int(n - alive.sum())
+    if bad:
+        row = np.cumsum(alive) - 1
+        groups = [_Group(row[g.idx], g.leaves, g.counts) for g in groups]
+    return Table(n - bad, groups, bad)
+
+
+def merge(tables: list[Table]) -> Table:
+    """The tables of consecutive parts of one topic as one table (rows in order)."""
+    if len(tables) == 1:
+        return tables[0]
+    groups: list[_Group] = []
+    at = 0
+    for t in tables:
+        groups.extend(_Group(g.idx + at, g.leaves, g.counts) for g in t.groups)
+        at += t.n
+    return Table(at, groups, sum(t.bad for t in tables))

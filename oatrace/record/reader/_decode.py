@@ -54,8 +54,6 @@ ROBOT_TOPIC = re.compile(
 
 _MAJORS = frozenset(SUPPORTED_MAJORS)
 _MAJOR_A = np.array(sorted(SUPPORTED_MAJORS), dtype=np.int64)
-_MAJOR_BYTE = np.zeros(256, dtype=bool)  # a one-byte varint that is a known major
-_MAJOR_BYTE[[v for v in SUPPORTED_MAJORS if v < 0x80]] = True
 
 
 def check_version(schema: str, v: int, topic_name: str) -> None:
@@ -107,19 +105,21 @@ def _names(names: tuple[str, ...], width: int, prefix: str) -> list[str]:
 class _Spans:
     """The payloads of one time-series topic, decoded all at once by `settle`.
 
-    Fast path (``fast=True``, the default of `Builder`): payloads are kept as spans of
-    the decompressed chunks (`add_batch`, or `__call__` for a single payload) and
-    `settle` decodes them with `_fastpb.parse` into a `Table`. The per-message decoder
-    (``add``: protobuf ``FromString`` of each payload into Python lists) is the fallback:
-    it decodes the topic when ``fast=False`` and when `parse` gives up (a topic with more
-    than `_fastpb.MAX_LAYOUTS` byte layouts). Both give the same frame.
+    Fast path (the default of `Builder`): the object is the topic's `Handler`; payloads
+    are kept as spans of the decompressed chunks (`add_batch`, or one by one through
+    `__call__`) and `settle` decodes them with `_fastpb.parse` into a `Table` (a payload
+    of an unknown schema major raises `RecordingError` there, after the scan). The
+    per-message decoder (``add``: protobuf ``FromString`` of each payload into Python
+    lists, the reader before the fast path) is the fallback: it is the handler when
+    ``Builder(fast=False)``, and it decodes the kept payloads when `parse` gives up (a
+    topic with more than `_fastpb.MAX_LAYOUTS` byte layouts). Both give the same frame.
     """
 
     pb_class: Any
     schema: str
 
-    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
-        self.topic, self.robot, self.fast = topic_name, robot, fast
+    def __init__(self, topic_name: str, robot: str) -> None:
+        self.topic, self.robot = topic_name, robot
         self.t: list[int] | np.ndarray = []
         self.table: Table | None = None
         self._bufs: list[np.ndarray] = []
@@ -130,13 +130,8 @@ class _Spans:
     def add(self, data: bytes, _t: int) -> None:
         raise NotImplementedError
 
-    def __call__(self, data: bytes, t: int) -> None:
-        """One payload (a `Handler`): kept for `settle`, or decoded now when not fast."""
-        if not self.fast:
-            self.add(data, t)
-            return
-        if len(data) < 2 or data[0] != 0x08 or data[1] not in _MAJORS:
-            self._check(data)
+    def __call__(self, data: bytes, _t: int) -> None:
+        """One payload (a `Handler`), kept for `settle`."""
         buf = np.frombuffer(data, dtype=np.uint8)
         self._bufs.append(buf)
         self._starts.append(np.zeros(1, dtype=np.intp))
@@ -144,31 +139,11 @@ class _Spans:
         self._n += 1
 
     def add_batch(self, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> None:
-        """Payloads buf[starts[i]:ends[i]] (uint8 buf, intp spans) in topic order."""
-        if not self.fast:
-            raw = buf.tobytes()
-            for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
-                self.add(raw[s:e], 0)
-            return
-        if starts.size:
-            # schema_version (field 1, varint) first and a known major: the common case
-            head = np.where(ends - starts >= 2, starts, 0)
-            quick = (ends - starts >= 2) & (buf[head] == 0x08) & _MAJOR_BYTE[buf[head + 1]]
-            for i in np.flatnonzero(~quick):
-                self._check(buf[starts[i] : ends[i]].tobytes())
+        """Payloads buf[starts[i]:ends[i]] (uint8 buf, intp spans), kept for `settle`."""
         self._bufs.append(buf)
         self._starts.append(starts)
         self._ends.append(ends)
         self._n += len(starts)
-
-    def _check(self, data: bytes) -> None:
-        """Raise on a payload of an unknown major now, as the per-message decoder does."""
-        try:
-            v = self.pb_class.FromString(data).schema_version
-        except Exception:  # corrupt: counted by `settle`
-            return
-        if v not in _MAJORS:
-            check_version(self.schema, v, self.topic)
 
     def settle(self) -> int:
         """Decode the kept payloads; the number of payloads that do not parse (skipped)."""
@@ -232,8 +207,8 @@ class _StateSeries(_Spans):
     pb_class = pb.State
     schema = "oatrace.State"
 
-    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
-        super().__init__(topic_name, robot, fast)
+    def __init__(self, topic_name: str, robot: str) -> None:
+        super().__init__(topic_name, robot)
         self.lens: list[int] = []
         self.z: list[float] = []  # all rows, concatenated
         self.parse = pb.State.FromString
@@ -263,8 +238,8 @@ class _InputSeries(_Spans):
     pb_class = pb.Input
     schema = "oatrace.Input"
 
-    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
-        super().__init__(topic_name, robot, fast)
+    def __init__(self, topic_name: str, robot: str) -> None:
+        super().__init__(topic_name, robot)
         self.flat: tuple[list[float], list[float], list[float]] = ([], [], [])  # u, lo, hi
         self.lens: tuple[list[int], list[int], list[int]] = ([], [], [])
         self.parse = pb.Input.FromString
@@ -348,8 +323,8 @@ class _StepSeries(_Spans):
     pb_class = pb.ControllerStep
     schema = "oatrace.ControllerStep"
 
-    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
-        super().__init__(topic_name, robot, fast)
+    def __init__(self, topic_name: str, robot: str) -> None:
+        super().__init__(topic_name, robot)
         self.rows: list[tuple] = []  # one tuple per step, in _STEP_FIXED[2:] order
         # (name, rows, cols) -> (step rows, values concatenated)
         self.decision: dict[tuple[str, int, int], tuple[Any, Any]] = {}
@@ -477,14 +452,13 @@ def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
     concatenated), keys in order of first occurrence; as `_StepSeries.add` builds it."""
     if not d.n:
         return {}
-    names = d.strings(("name",))
+    code, names = d.categories(("name",))
     r = d.scalar(("value", "rows"), np.int64)
     c = d.scalar(("value", "cols"), np.int64)
     lens, flat = d.ragged(("value", "data"))
     offs = np.cumsum(lens) - lens
-    code = pd.factorize(names)[0].astype(np.int64)
     rc = pd.factorize((r << 32) | c)[0].astype(np.int64)
-    key, uniq = pd.factorize(code * (int(rc.max()) + 1) + rc)
+    key, uniq = pd.factorize(code.astype(np.int64) * (int(rc.max()) + 1) + rc)
     first = np.unique(key, return_index=True)[1]  # codes number keys by first occurrence
     valid = lens == r * c
     out: dict[tuple[str, int, int], tuple[Any, Any]] = {}
@@ -492,7 +466,7 @@ def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
         sel = np.flatnonzero((key == q) & valid)
         w = int(r[i] * c[i])
         vals = flat[(offs[sel][:, None] + np.arange(w)[None, :]).ravel()]
-        out[(names[i], int(r[i]), int(c[i]))] = (d.parent[sel], vals)
+        out[(names[code[i]], int(r[i]), int(c[i]))] = (d.parent[sel], vals)
     return out
 
 
@@ -531,8 +505,8 @@ class _FeatureSeries(_Spans):
     pb_class = pb.Features
     schema = "oatrace.Features"
 
-    def __init__(self, topic_name: str, robot: str, fast: bool = True) -> None:
-        super().__init__(topic_name, robot, fast)
+    def __init__(self, topic_name: str, robot: str) -> None:
+        super().__init__(topic_name, robot)
         self.flat: tuple[list[float], ...] = ([], [], [], [])  # current, desired, depth, camera
         self.lens: tuple[list[int], ...] = ([], [], [], [])
         self.parse = pb.Features.FromString
@@ -648,8 +622,8 @@ class Builder:
             robot = m.group(2) if m else topic_name
             s = self.series.get(topic_name)
             if s is None:
-                s = self.series[topic_name] = _SERIES[schema](topic_name, robot, self.fast)
-            return s if isinstance(s, _Spans) else s.add
+                s = self.series[topic_name] = _SERIES[schema](topic_name, robot)
+            return s if isinstance(s, _Spans) and self.fast else s.add
         if schema in ("oatrace.Event", "oatrace.ScenarioChange"):
             s = self.series.get(topic_name)
             if s is None:

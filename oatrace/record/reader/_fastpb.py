@@ -96,9 +96,8 @@ def spec_of(desc: Descriptor) -> dict[int, _Field]:
 class _Layout:
     leaves: list[tuple[Path, str, int, int]]  # (path, kind, offset, width in bytes)
     counts: dict[Path, int]  # repeated message path -> occurrences
-    struct_at: np.ndarray  # offsets of the structural bytes
-    struct_mask: np.ndarray  # 0xFF (the byte) or 0x80 (a varint's continuation bit)
-    struct_val: np.ndarray
+    mask: np.ndarray  # (words,) u64: the structural bits of each byte of the message,
+    val: np.ndarray  # 0xFF (tags, lengths) or 0x80 (varints' continuation, strings' high bit)
 
 
 class _Reject(Exception):
@@ -154,6 +153,7 @@ def _walk(b: bytes, pos: int, end: int, spec: dict[int, _Field], path: Path,
             if stop > end:
                 raise _Reject
             if f.kind == "str":
+                struct.extend((i, 0x80, b[i] & 0x80) for i in range(pos, stop))
                 out.leaves.append((here, "str", pos, n))
             elif f.kind == "pdbl":
                 if n % 8:
@@ -174,7 +174,9 @@ def _walk(b: bytes, pos: int, end: int, spec: dict[int, _Field], path: Path,
 
 def layout_of(payload: bytes, spec: dict[int, _Field]) -> _Layout | None:
     """The layout of one payload, or None when it is outside the accepted subset."""
-    out = _Layout([], {}, np.zeros(0, np.intp), np.zeros(0, np.uint8), np.zeros(0, np.uint8))
+    width = _words(len(payload)) * 8
+    mask, val = np.zeros(width, np.uint8), np.zeros(width, np.uint8)
+    out = _Layout([], {}, mask.view("<u8"), val.view("<u8"))
     struct: list[tuple[int, int, int]] = []
     try:
         _walk(payload, 0, len(payload), spec, (), out, struct)
@@ -182,20 +184,34 @@ def layout_of(payload: bytes, spec: dict[int, _Field]) -> _Layout | None:
         return None
     if struct:
         a = np.array(struct, dtype=np.int64)
-        out.struct_at = a[:, 0].astype(np.intp)
-        out.struct_mask = a[:, 1].astype(np.uint8)
-        out.struct_val = a[:, 2].astype(np.uint8)
+        mask[a[:, 0]] = a[:, 1]
+        val[a[:, 0]] = a[:, 2]
     return out
+
+
+def _words(length: int) -> int:
+    """u64 words of a gathered row of ``length`` bytes (at least one)."""
+    return max(1, -(-length // 8))
 
 
 @dataclass
 class _Group:
-    idx: np.ndarray  # message numbers (rows of the table)
+    idx: np.ndarray  # message numbers (rows of the table), ascending
     leaves: dict[Path, np.ndarray]  # path -> (m,) values or (m, k) packed doubles
     counts: dict[Path, int]
 
+    @property
+    def rows(self) -> np.ndarray | slice:
+        """idx, as a slice when it is a run (assigning to a slice is cheaper)."""
+        i = self.idx
+        if len(i) and int(i[-1]) - int(i[0]) + 1 == len(i):
+            return slice(int(i[0]), int(i[-1]) + 1)
+        return i
+
 
 def _varint_values(G: np.ndarray) -> np.ndarray:
+    if G.shape[1] == 1:
+        return G[:, 0].astype(np.uint64)
     v = np.zeros(G.shape[0], dtype=np.uint64)
     for i in range(G.shape[1]):
         v |= (G[:, i] & 0x7F).astype(np.uint64) << np.uint64(7 * i)
@@ -238,8 +254,8 @@ def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, np.ndarray], 
             leaves[path] = _view(M, off, "<f8", 1)[:, 0]
         elif kind == "pdbl":
             leaves[path] = _view(M, off, "<f8", nb // 8)
-        elif kind == "str":
-            if nb and (G >= 0x80).any():  # not ASCII: decode now to know it is UTF-8
+        elif kind == "str":  # high bits are structural: all rows ASCII iff the first is
+            if nb and (G[0] >= 0x80).any():  # not ASCII: decode now to know it is UTF-8
                 leaves[path] = _strings(G, ok)
             else:
                 leaves[path] = G.view(_Raw)
@@ -295,11 +311,25 @@ def _strings(G: np.ndarray, ok: np.ndarray | None = None) -> np.ndarray:
     return out
 
 
-def _gather(buf: np.ndarray, starts: np.ndarray, length: int) -> np.ndarray:
-    """(m, length) bytes from each start (C order)."""
-    if length == 0:
-        return np.zeros((len(starts), 0), dtype=np.uint8)
-    return np.lib.stride_tricks.sliding_window_view(buf, length)[starts]
+def _rows(a: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """(m, width) copy of the ``width`` bytes of a from each start (all inside a)."""
+    every = np.ndarray((len(a) - width + 1,), dtype=f"V{width}", buffer=a, strides=(1,))
+    return every[starts].view(np.uint8).reshape(len(starts), width)
+
+
+def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """(m, width) bytes from each start (C order; zeros past the end of buf)."""
+    inside = starts + width <= len(buf)
+    if inside.all():
+        return _rows(buf, starts, width)
+    out = np.zeros((len(starts), width), dtype=np.uint8)
+    if inside.any():
+        out[inside] = _rows(buf, starts[inside], width)
+    s = starts[~inside]
+    lo = int(s.min())
+    tail = np.concatenate([buf[lo:], np.zeros(width, dtype=np.uint8)])
+    out[~inside] = _rows(tail, s - lo, width)
+    return out
 
 
 def _groups(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, spec: dict[int, _Field]
@@ -317,25 +347,23 @@ def _groups(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, spec: dict[in
         if not members.size:
             continue
         L = int(lengths[members[0]])
-        M = _gather(buf, starts[members], L)
+        M = _gather(buf, starts[members], _words(L) * 8)
+        M64 = M.view("<u8")
         rest = np.arange(members.size)
         while rest.size:
             tries += 1
             if tries > MAX_LAYOUTS:
                 return None
             r = rest[0]
-            lay = layout_of(M[r].tobytes(), spec)
+            lay = layout_of(M[r, :L].tobytes(), spec)
             if lay is None:
                 left.append(members[rest[:1]])
                 rest = rest[1:]
                 continue
-            if lay.struct_at.size:
-                S = (M if rest.size == len(M) else M[rest]).take(lay.struct_at, axis=1)
-                same = ((S & lay.struct_mask) == lay.struct_val).all(axis=1)
-                sel = rest[same]
-                rest = rest[~same]
-            else:
-                sel, rest = rest, rest[:0]
+            S = M64 if rest.size == len(M) else M64[rest]
+            same = ((S & lay.mask) == lay.val).all(axis=1)
+            sel = rest[same]
+            rest = rest[~same]
             leaves, ok = _decode_group(M if sel.size == len(M) else M[sel], lay)
             if not ok.all():
                 left.append(members[sel[~ok]])
@@ -372,7 +400,7 @@ class Table:
         """(n,) values of a varint, fixed64 or double field (0 where absent)."""
         out = np.zeros(self.n, dtype=dtype)
         for g, a in self._with(path):
-            out[g.idx] = a
+            out[g.rows] = a
         return out
 
     def strings(self, path: Path) -> np.ndarray:
@@ -409,7 +437,7 @@ class Table:
             k = widths.pop()
             Z = np.empty((self.n, k), dtype=np.float64)
             for g, a in self._with(path):
-                Z[g.idx] = a
+                Z[g.rows] = a
             return lens, Z.ravel()
         offs = np.cumsum(lens) - lens
         flat = np.empty(int(lens.sum()), dtype=np.float64)

@@ -94,6 +94,7 @@ _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03,
 _OP_CHUNK, _OP_MESSAGE_INDEX, _OP_CHUNK_INDEX, _OP_ATTACHMENT = 0x06, 0x07, 0x08, 0x09
 _OP_METADATA, _OP_DATA_END = 0x0C, 0x0F
 _KNOWN_OPS = frozenset(range(0x01, 0x10))
+_BLOCK = 32 << 20  # arena block [B]; the first is the summary's total when known
 _RESYNC_MARKS = (b"\x04\x00\x00\x00zstd", b"\x03\x00\x00\x00lz4")
 
 
@@ -111,6 +112,7 @@ class _ChunkIndex(NamedTuple):
     message_start_time: int
     message_end_time: int
     chunk_start_offset: int
+    uncompressed_size: int
 
     @classmethod
     def read(cls, body: bytes) -> _ChunkIndex:
@@ -120,8 +122,8 @@ class _ChunkIndex(NamedTuple):
         _index_len, comp_len = struct.unpack_from("<QI", body, pos)
         pos += 12
         body[pos : pos + comp_len].decode("utf-8")
-        struct.unpack_from("<QQ", body, pos + comp_len)  # compressed, uncompressed size
-        return cls(t0, t1, offset)
+        _csize, usize = struct.unpack_from("<QQ", body, pos + comp_len)
+        return cls(t0, t1, offset, usize)
 
 
 class _Chan(NamedTuple):
@@ -155,6 +157,20 @@ class _Decompressor:
         if compression == "":
             return data
         raise ValueError(f"unsupported compression {compression!r}")
+
+    def into(self, data: bytes, out: memoryview) -> bool:
+        """Decompress one zstd frame into ``out``; True iff it fills ``out`` exactly."""
+        try:
+            r = self.dctx.stream_reader(data)
+            n, size = 0, len(out)
+            while n < size:
+                k = r.readinto(out[n:])
+                if not k:
+                    return False
+                n += k
+            return not r.read(1)
+        except Exception:  # zstd: the caller decodes it again for the error text
+            return False
 
     def partial(self, compression: str, data: bytes) -> bytes:
         if compression == "zstd":
@@ -202,12 +218,15 @@ def _chunk_records(raw: bytes) -> list[tuple[int, int, int, bytes]]:
     return out
 
 
-_U8 = np.arange(8, dtype=np.intp)
+def _at(a: np.ndarray, at: np.ndarray, dtype: str) -> np.ndarray:
+    """Values of ``dtype`` (little-endian) at the byte offsets ``at`` of the uint8 array a."""
+    size = np.dtype(dtype).itemsize
+    return np.ndarray((len(a) - size + 1,), dtype=dtype, buffer=a, strides=(1,))[at]
 
 
 def _u64(a: np.ndarray, at: np.ndarray) -> np.ndarray:
-    """Little-endian u64 at the byte offsets ``at`` of the uint8 array ``a``."""
-    return a[at[:, None] + _U8].view("<u8")[:, 0]
+    """Little-endian u64 at the byte offsets ``at`` of the uint8 array ``a`` (at + 8 <= len)."""
+    return _at(a, at, "<u8")
 
 
 def _message_index(mm: mmap.mmap, at: int, size: int) -> np.ndarray | None:
@@ -226,22 +245,55 @@ def _message_index(mm: mmap.mmap, at: int, size: int) -> np.ndarray | None:
     return np.sort(np.concatenate(offs))
 
 
-def _split(raw: bytes, listed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """(uint8 chunk, record offsets, record ends) when the chunk's records are exactly
-    message records at the ``listed`` offsets, each one's length leading to the next and
-    the last to the chunk's end; else None (walk it record by record)."""
-    n = len(raw)
-    if not listed.size or int(listed[0]) != 0 or int(listed[-1]) + 31 > n:
-        return None
-    a = np.frombuffer(raw, dtype=np.uint8)
-    at = listed.astype(np.intp)
+class _Pending(NamedTuple):
+    """A whole chunk (CRC verified) whose records are split at the next `Scanner.flush`."""
+
+    block: np.ndarray  # the arena block holding its uncompressed bytes
+    at: int  # their offset in the block
+    size: int
+    index_at: int  # file offset of the MessageIndex records after the chunk
+    number: int
+    end_ns: int  # message end time of the chunk
+    where: str  # "at byte offset O (t=a..b s)", for a problem
+
+
+def _split(pending: list[_Pending], listed: list[np.ndarray | None]
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Chunks of one arena block split at their ``listed`` message offsets.
+
+    Returns (the block, record offsets in it, record ends, chunk of each
+    record, whether each chunk split as listed). A chunk splits as listed when its
+    records are exactly message records at those offsets, each one's length leading to
+    the next and the last to the chunk's end: the split a record-by-record walk gives.
+    """
+    a = pending[0].block  # one block, the chunks back to back
+    sizes = np.array([p.size for p in pending], dtype=np.intp)
+    base = np.array([p.at for p in pending], dtype=np.intp)
+    good = np.array([x is not None and x.size > 0 for x in listed], dtype=bool)
+    counts = np.array([x.size if x is not None else 0 for x in listed], dtype=np.intp)
+    if not good.any():
+        z = np.zeros(0, dtype=np.intp)
+        return a, z, z, z, good
+    rel = np.concatenate([x for x in listed if x is not None])
+    chunk = np.repeat(np.arange(len(pending)), counts)
+    last = np.cumsum(counts) - 1
+    first = last - counts + 1
+    room = (sizes - 31)[chunk]  # a message record has 9 + 22 header bytes
+    fits = rel.astype(np.int64) <= room  # (u64 garbage is huge, or negative as int64)
+    fits &= rel.astype(np.int64) >= 0
+    at = np.where(fits, rel.astype(np.int64), 0).astype(np.intp) + base[chunk]
     lens = _u64(a, at + 1)
-    if (a[at] != _OP_MESSAGE).any() or (lens < 22).any() or (lens > n).any():
-        return None
-    ends = at + 9 + lens.astype(np.intp)
-    if int(ends[-1]) != n or (ends[:-1] != at[1:]).any():
-        return None
-    return a, at, ends
+    ok = fits & (a[at] == _OP_MESSAGE) & (lens - np.uint64(22) <= np.uint64(1 << 40))
+    ends = at + 9 + np.where(ok, lens, 0).astype(np.intp)
+    nxt = np.empty_like(at)
+    nxt[:-1] = at[1:]
+    nxt[last[counts > 0]] = (base + sizes)[counts > 0]
+    ok &= ends == nxt
+    has = counts > 0
+    ok[first[has]] &= at[first[has]] == base[has]
+    bad = np.bincount(chunk, weights=~ok, minlength=len(pending)) > 0
+    good &= ~bad
+    return a, at, ends, chunk, good
 
 
 def _count_messages(raw: bytes) -> int:
@@ -286,7 +338,11 @@ class Scanner:
     ) -> None:
         self.path, self.mm, self.size, self.make_handler = path, mm, size, handler
         self.settle = settle
-        self.pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # split chunks
+        self.pending: list[_Pending] = []
+        self.arena: np.ndarray | None = None  # uncompressed chunks, back to back
+        self.arena_at = 0
+        self.block_size = _BLOCK
+        self.last_before_pending: tuple[int, int] | None = None
         self.out = Scan()
         self.schemas: dict[int, tuple[str, str]] = {}  # id -> (name, encoding)
         self.channels: dict[int, _Chan] = {}
@@ -355,6 +411,9 @@ class Scanner:
             self.add_channel(c.id, c.topic, self.schema(c.schema_id), c.message_encoding)
         index.sort(key=lambda ci: ci.chunk_start_offset)
         self.chunk_index = index
+        total = sum(ci.uncompressed_size for ci in index)
+        if 0 < total <= self.size * 64:  # a plausible total: one block for all chunks
+            self.block_size = total
         self.chunk_no = {ci.chunk_start_offset: i for i, ci in enumerate(index)}
         return True
 
@@ -469,6 +528,7 @@ class Scanner:
         return best
 
     def truncated(self, pos: int, partial: bytes | None) -> None:
+        self.flush()
         lost = "no"
         if partial is not None:
             lost = "an unknown number of"
@@ -505,6 +565,9 @@ class Scanner:
                 start, end = struct.unpack_from("<QQ", body, 0)
                 t = f" (t={_fmt_s(start)}..{_fmt_s(end)} s)"
             start, end, usize, crc, comp, data = _parse_chunk(body)
+            if crc != 0 and comp == "zstd" and self.into_arena(pos, body, i, end, t, usize,
+                                                               crc, data):
+                return True
             raw = self.decompress(comp, data, usize)
             if crc != 0:
                 actual = zlib.crc32(raw)
@@ -512,9 +575,7 @@ class Scanner:
                     raise CRCValidationError(expected=crc, actual=actual, record=None)  # type: ignore[arg-type]
             if len(raw) != usize:
                 raise ValueError(f"uncompressed size {len(raw)} != recorded {usize}")
-            listed = _message_index(self.mm, pos + 9 + len(body), self.size)
-            split = None if listed is None else _split(raw, listed)
-            records = _chunk_records(raw) if split is None else []
+            records = _chunk_records(raw)
         except Exception as e:  # zstd, CRC, framing: name the chunk, go on
             reason = str(e) or type(e).__name__
             if isinstance(e, CRCValidationError):
@@ -522,13 +583,32 @@ class Scanner:
             self.problem(ProblemKind.CORRUPT_CHUNK, f"chunk #{i} at byte offset {pos}{t} is "
                          f"corrupt: {reason}; skipped")
             return False
-        if split is None:
-            self.flush()
-            self.dispatch(records)
-        else:
-            self.pending.append(split)
+        self.flush()
+        self.dispatch(records)
         self.last_whole = (i, end)
-        self.whole_messages += len(records) if split is None else len(split[1])
+        self.whole_messages += len(records)
+        self.whole_bytes += usize
+        return True
+
+    def into_arena(self, pos: int, body: bytes, i: int, end: int, t: str, usize: int,
+                   crc: int, data: bytes) -> bool:
+        """Decompress a zstd chunk into the arena and queue it (False: not whole, or not
+        zstd as expected; the caller then reads it the usual way for the exact error)."""
+        block, at = self.arena, self.arena_at
+        if block is None or at + usize > len(block):
+            block, at = np.empty(max(usize, self.block_size), dtype=np.uint8), 0
+            self.block_size = _BLOCK
+        view = memoryview(block)[at : at + usize]  # type: ignore[arg-type]
+        if not self.decompress.into(data, view) or zlib.crc32(view) != crc:
+            return False
+        if self.pending and self.pending[-1].block is not block:
+            self.flush()
+        self.arena, self.arena_at = block, at + usize
+        if not self.pending:
+            self.last_before_pending = self.last_whole
+        self.pending.append(_Pending(block, at, usize, pos + 9 + len(body), i, end,
+                                     f"at byte offset {pos}{t}"))
+        self.last_whole = (i, end)
         self.whole_bytes += usize
         return True
 
@@ -577,18 +657,49 @@ class Scanner:
                     self.bad_messages += 1
 
     def flush(self) -> None:
-        """Hand the split chunks' messages to their handlers (bulk where they can)."""
+        """Split the pending chunks and hand their messages over, in file order.
+
+        Chunks that split as their MessageIndex lists go in bulk (`_bulk`); any other
+        (a chunk with schema or channel records, or without a readable index) is walked
+        record by record, as a chunk without CRC is at once. A CRC-verified chunk whose
+        records do not frame (a writer's bug, not damage) is reported corrupt here.
+        """
         if not self.pending:
             return
         pending, self.pending = self.pending, []
-        if len(pending) == 1:
-            a, at, ends = pending[0]
-        else:
-            shift = np.cumsum([0] + [len(p[0]) for p in pending[:-1]])
-            a = np.concatenate([p[0] for p in pending])
-            at = np.concatenate([p[1] + s for p, s in zip(pending, shift, strict=True)])
-            ends = np.concatenate([p[2] + s for p, s in zip(pending, shift, strict=True)])
-        cid = a[at[:, None] + np.array([9, 10])].view("<u2")[:, 0]
+        listed = [_message_index(self.mm, p.index_at, self.size) for p in pending]
+        a, at, ends, chunk, good = _split(pending, listed)
+        last_ok = self.last_before_pending
+        k, n = 0, len(pending)
+        while k < n:
+            if good[k]:
+                j = k
+                while j < n and good[j]:
+                    j += 1
+                lo, hi = np.searchsorted(chunk, [k, j])
+                self._bulk(a, at[lo:hi], ends[lo:hi])
+                self.whole_messages += int(hi - lo)
+                last_ok = (pending[j - 1].number, pending[j - 1].end_ns)
+                k = j
+                continue
+            p = pending[k]
+            try:
+                records = _chunk_records(p.block[p.at : p.at + p.size].tobytes())
+            except ValueError as e:
+                self.problem(ProblemKind.CORRUPT_CHUNK, f"chunk #{p.number} {p.where} is "
+                             f"corrupt: {e}; skipped")
+                self.whole_bytes -= p.size
+            else:
+                self.dispatch(records)
+                self.whole_messages += len(records)
+                last_ok = (p.number, p.end_ns)
+            k += 1
+        self.last_whole = last_ok
+
+    def _bulk(self, a: np.ndarray, at: np.ndarray, ends: np.ndarray) -> None:
+        """Message records [at, ends) of a: to ``add_batch`` handlers per channel, the
+        others one by one in file order."""
+        cid = _at(a, at + 9, "<u2")
         starts = at + 31
         handlers = self.handlers
         bulk: dict[int, tuple[Callable[..., None], list[np.ndarray]]] = {}

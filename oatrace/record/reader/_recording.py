@@ -232,10 +232,21 @@ class McapContents(NamedTuple):
 def load(path: str | os.PathLike[str]) -> Recording:
     """Read an MCAP recording into a `Recording` (see the module docstring for robustness).
 
+    The time-series topics are decoded whole (`oatrace.record.reader._fastpb`); the
+    frames are those of the per-message decoder (`load_per_message`).
     Raises RecordingError for an empty or non-MCAP file or an unknown schema major version.
     """
-    p = os.fspath(path)
-    builder = Builder()
+    return _load(os.fspath(path), fast=True)
+
+
+def load_per_message(path: str | os.PathLike[str]) -> Recording:
+    """`load` with the per-message decoder (protobuf ``FromString`` of every payload):
+    the reader before the fast path, kept as its reference (tests, benchmarks)."""
+    return _load(os.fspath(path), fast=False)
+
+
+def _load(p: str, fast: bool) -> Recording:
+    builder = Builder(fast=fast)
     scan = scan_file(p, builder.handler, builder.settle)
     return _recording(p, builder.finish(), scan.meta, scan.config, scan.problems,
                       scan.truncated_at_s)

@@ -1,17 +1,20 @@
-"""Fast reads: `load` with the per-message decoder against the whole-topic one, same run.
+"""Fast reads: today's `load` against the reader before the fast path, in one run.
 
 Builds the synthetic recording of ``bench_check.py`` (N samples, default 100 000: one
-State, ControllerStep and Input per sample, written by the real MCAP sink), then times,
-interleaved and best of ``--repeat``:
+State, ControllerStep and Input per sample, written by the real MCAP sink), checks that
+the fast `load` and the per-message decoder give identical frames, then times, each in
+a fresh interpreter (imports and one warm-up load excluded), interleaved, best of
+``--repeat``:
 
-1. ``load`` with the per-message decoder (``Builder(fast=False)``: protobuf
-   ``FromString`` of every payload, the reader before the fast path);
-2. ``load`` as shipped (MessageIndex-guided chunk split, `_fastpb` layout groups);
-3. zstd decompression + CRC of every chunk alone (the floor of any reader);
-4. ``oatrace check FILE`` in-process (load + every certificate + the table) with each
-   decoder.
+1. ``load`` of the reader *before* the fast path: the oatrace tree of ``--before``
+   (default: the parent of the commit that added ``_fastpb.py``), from ``git archive``;
+2. ``load`` of this tree (the fast path);
+3. ``load_per_message`` of this tree (the per-message decoder kept as the fallback);
+4. zstd decompression + CRC of every chunk alone (the floor of any reader);
+5. ``oatrace check FILE`` (load, every certificate, the table) with the before and the
+   current tree.
 
-It checks that both loads give identical frames, and prints messages/s and the ratios.
+and prints messages/s and the ratios.
 
     python benchmarks/bench_reads.py [--samples 100000] [--repeat 3] [--keep out.mcap]
 """
@@ -19,14 +22,13 @@ It checks that both loads give identical frames, and prints messages/s and the r
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import os
+import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 import zlib
-from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -36,62 +38,74 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-
-@contextlib.contextmanager
-def per_message_decoder() -> Iterator[None]:
-    """`load` (and so ``oatrace check``) with the per-message decoder, for the 'before'."""
-    import functools
-
-    from oatrace.record.reader import _recording
-    from oatrace.record.reader._decode import Builder
-
-    saved = _recording.Builder
-    _recording.Builder = functools.partial(Builder, fast=False)  # type: ignore[misc]
+_LOAD = """
+import sys, time
+from oatrace.record.reader import {fn} as load
+p = sys.argv[1]
+load(p)
+t0 = time.perf_counter(); load(p); print(time.perf_counter() - t0)
+"""
+_PER_MESSAGE = _LOAD.replace("from oatrace.record.reader import {fn} as load",
+                             "from oatrace.record.reader._recording import {fn} as load")
+_CHECK = """
+import contextlib, io, sys, time
+from oatrace.cli import app
+out = io.StringIO()
+t0 = time.perf_counter()
+with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
     try:
-        yield
-    finally:
-        _recording.Builder = saved  # type: ignore[misc]
+        app(["check", sys.argv[1]])
+    except SystemExit as e:
+        code = e.code
+print(time.perf_counter() - t0, code)
+"""
 
 
-def load_old(path: str) -> Any:
-    from oatrace.record.reader import load
+def before_tree(rev: str | None, into: str) -> str:
+    """Extract the oatrace package of ``rev`` (default: before the fast path) into ``into``."""
+    if rev is None:
+        added = subprocess.run(
+            ["git", "log", "--format=%H", "--diff-filter=A", "--",
+             "oatrace/record/reader/_fastpb.py"],
+            cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+        if not added:
+            raise SystemExit("cannot find the commit that added _fastpb.py; pass --before")
+        rev = f"{added[-1]}^"
+    tar = os.path.join(into, "before.tar")
+    subprocess.run(["git", "archive", "-o", tar, rev, "oatrace"], cwd=ROOT, check=True)
+    with tarfile.open(tar) as t:
+        t.extractall(into, filter="data")
+    sha = subprocess.run(["git", "rev-parse", "--short", rev], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout.strip()
+    return sha
 
-    with per_message_decoder():
-        return load(path)
+
+def timed(code: str, tree: str, path: str) -> list[str]:
+    env = dict(os.environ, PYTHONPATH=tree, OPENBLAS_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, "-c", code, path], env=env, capture_output=True,
+                         text=True, check=True, cwd=tree).stdout.split()
+    return out
 
 
-def decompress_only(path: str) -> int:
-    """Every chunk decompressed and CRC-checked (mcap + zstandard), nothing decoded."""
+def decompress_only(path: str) -> float:
+    """Seconds to decompress and CRC every chunk (mcap + zstandard), nothing decoded."""
     import zstandard
+    from mcap.data_stream import ReadDataStream
     from mcap.reader import make_reader
     from mcap.records import Chunk
 
     dctx = zstandard.ZstdDecompressor()
-    n = 0
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
         assert summary is not None
+        chunks = []
         for ci in summary.chunk_indexes:
             f.seek(ci.chunk_start_offset + 9)
-            from mcap.data_stream import ReadDataStream
-
-            c = Chunk.read(ReadDataStream(f))
-            raw = dctx.decompress(c.data, max_output_size=c.uncompressed_size)
-            zlib.crc32(raw)
-            n += len(raw)
-    return n
-
-
-def cli_check(path: str) -> int:
-    from oatrace.cli import app
-
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
-        try:
-            app(["check", path])
-        except SystemExit as e:
-            return int(e.code or 0)
-    return 0
+            chunks.append(Chunk.read(ReadDataStream(f)))
+    t0 = time.perf_counter()
+    for c in chunks:
+        zlib.crc32(dctx.decompress(c.data, max_output_size=c.uncompressed_size))
+    return time.perf_counter() - t0
 
 
 def message_count(path: str) -> int:
@@ -101,17 +115,6 @@ def message_count(path: str) -> int:
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics is not None
     return int(summary.statistics.message_count)
-
-
-def interleaved(fns: list[Callable[[], Any]], repeat: int) -> list[float]:
-    """Best time of each function, run in turn ``repeat`` times (fair under a noisy load)."""
-    best = [float("inf")] * len(fns)
-    for _ in range(repeat):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            fn()
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return best
 
 
 def same(a: Any, b: Any) -> None:
@@ -129,54 +132,61 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=100_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--before", default=None, help="git revision of the 'before' reader")
     ap.add_argument("--keep", default=None, help="keep the recording at this path")
     args = ap.parse_args()
 
     from bench_check import build
 
     from oatrace.record.reader import load
+    from oatrace.record.reader._recording import load_per_message
 
-    tmp = None
-    path = args.keep
-    if path is None:
-        tmp = tempfile.TemporaryDirectory()
-        path = os.path.join(tmp.name, "bench.mcap")
+    tmp = tempfile.TemporaryDirectory()
+    path = args.keep or os.path.join(tmp.name, "bench.mcap")
     if not os.path.exists(path):
         t0 = time.perf_counter()
         build(path, args.samples)
         print(f"built {args.samples} samples in {time.perf_counter() - t0:.1f} s")
     n_msg = message_count(path)
     print(f"{path}: {os.path.getsize(path) / 1e6:.1f} MB, {n_msg} messages")
+    old_tree = os.path.join(tmp.name, "before")
+    os.makedirs(old_tree)
+    sha = before_tree(args.before, old_tree)
+    same(load_per_message(path), load(path))
+    print("fast load == per-message decoder (assert_frame_equal, check_exact)")
 
-    same(load_old(path), load(path))
-    print("per-message and fast load give identical frames (assert_frame_equal, exact)")
+    best: dict[str, float] = {}
+    codes: set[str] = set()
 
-    t_old, t_new, t_raw = interleaved(
-        [lambda: load_old(path), lambda: load(path), lambda: decompress_only(path)],
-        args.repeat)
-    print(f"load, per-message decoder: {t_old:7.3f} s  {n_msg / t_old / 1e3:8.0f} k msg/s")
-    print(f"load, fast path:           {t_new:7.3f} s  {n_msg / t_new / 1e3:8.0f} k msg/s")
-    print(f"decompress + CRC only:     {t_raw:7.3f} s  {n_msg / t_raw / 1e3:8.0f} k msg/s")
-    print(f"load speed-up: {t_old / t_new:.1f}x (target >= 10x); fast load / decompress: "
-          f"{t_new / t_raw:.1f}")
+    def keep(name: str, t: float) -> None:
+        best[name] = min(best.get(name, float("inf")), t)
 
-    codes: list[int] = []
+    for _ in range(args.repeat):
+        keep("before", float(timed(_LOAD.format(fn="load"), old_tree, path)[0]))
+        keep("fast", float(timed(_LOAD.format(fn="load"), str(ROOT), path)[0]))
+        keep("per-message", float(timed(_PER_MESSAGE.format(fn="load_per_message"),
+                                        str(ROOT), path)[0]))
+        keep("decompress", decompress_only(path))
+    for _ in range(max(1, args.repeat - 1)):
+        for name, tree in (("check before", old_tree), ("check fast", str(ROOT))):
+            t, code = timed(_CHECK, tree, path)
+            keep(name, float(t))
+            codes.add(f"{name.split()[1]} exit {code}")
 
-    def check_old() -> None:
-        with per_message_decoder():
-            codes.append(cli_check(path))
+    def line(label: str, name: str) -> None:
+        t = best[name]
+        print(f"{label:44s} {t:7.3f} s  {n_msg / t / 1e3:8.0f} k msg/s")
 
-    def check_new() -> None:
-        codes.append(cli_check(path))
-
-    c_old, c_new = interleaved([check_old, check_new], max(1, args.repeat - 1))
-    if len(set(codes)) != 1:
-        raise SystemExit(f"oatrace check exit codes differ between decoders: {codes}")
-    print(f"oatrace check (load + certificates), per-message decoder: {c_old:7.3f} s")
-    print(f"oatrace check (load + certificates), fast path:           {c_new:7.3f} s  "
-          f"({c_old / c_new:.1f}x, exit {codes[0]})")
-    if tmp is not None:
-        tmp.cleanup()
+    line(f"load, before the fast path ({sha}):", "before")
+    line("load, fast path:", "fast")
+    line("load_per_message (the fallback decoder):", "per-message")
+    line("zstd decompression + CRC only:", "decompress")
+    print(f"load speed-up: {best['before'] / best['fast']:.1f}x (target >= 10x); fast load / "
+          f"decompression: {best['fast'] / best['decompress']:.1f}x")
+    print(f"oatrace check, before: {best['check before']:7.3f} s   fast: "
+          f"{best['check fast']:7.3f} s   ({best['check before'] / best['check fast']:.1f}x; "
+          f"{', '.join(sorted(codes))})")
+    tmp.cleanup()
 
 
 if __name__ == "__main__":

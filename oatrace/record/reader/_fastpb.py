@@ -197,7 +197,7 @@ def _words(length: int) -> int:
 @dataclass
 class _Group:
     idx: np.ndarray  # message numbers (rows of the table), ascending
-    leaves: dict[Path, np.ndarray]  # path -> (m,) values or (m, k) packed doubles
+    leaves: dict[Path, Any]  # path -> (m,) values, (m, k) packed doubles, or `_Raw` text
     counts: dict[Path, int]
 
     @property
@@ -236,16 +236,46 @@ def _view(M: np.ndarray, off: int, dtype: str, k: int) -> np.ndarray:
                       strides=(M.strides[0], 8))
 
 
-class _Raw(np.ndarray):
-    """(m, nb) bytes of a string field, decoded when the table is asked (`_text`)."""
+class _Raw:
+    """ASCII bytes [off, off + nb) of the rows of M (a string field), decoded only when
+    the table is asked for them."""
+
+    __slots__ = ("M", "nb", "off")
+
+    def __init__(self, M: np.ndarray, off: int, nb: int) -> None:
+        self.M, self.off, self.nb = M, off, nb
+
+    @property
+    def G(self) -> np.ndarray:
+        return self.M[:, self.off : self.off + self.nb]
+
+    def same(self) -> bool:
+        """Every row holds the same text."""
+        return self.nb == 0 or _same_text(self.M.view("<u8"), self.off, self.nb)
+
+    def __len__(self) -> int:
+        return len(self.M)
+
+    def __getitem__(self, rows: np.ndarray) -> _Raw:
+        return _Raw(self.M[rows], self.off, self.nb)
 
 
-def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, np.ndarray], np.ndarray]:
+def _same_text(M64: np.ndarray, off: int, nb: int) -> bool:
+    """Whether bytes [off, off + nb) are the same in every row (M64: rows as u64 words)."""
+    w0, w1 = off // 8, (off + nb - 1) // 8 + 1
+    mask = np.zeros((w1 - w0) * 8, dtype=np.uint8)
+    mask[off - 8 * w0 : off - 8 * w0 + nb] = 0xFF
+    m = mask.view("<u8")
+    W = M64[:, w0:w1]
+    return bool(((W & m) == (W[0] & m)).all())
+
+
+def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndarray]:
     """Values of m messages of one layout (M: (m, length) bytes, C order) and which are
     valid (a string that is not UTF-8, a 10-byte varint beyond 64 bits)."""
     m = M.shape[0]
     ok = np.ones(m, dtype=bool)
-    leaves: dict[Path, np.ndarray] = {}
+    leaves: dict[Path, Any] = {}
     for path, kind, off, nb in lay.leaves:
         G = M[:, off : off + nb]
         if kind == "fixed64":
@@ -258,7 +288,7 @@ def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, np.ndarray], 
             if nb and (G[0] >= 0x80).any():  # not ASCII: decode now to know it is UTF-8
                 leaves[path] = _strings(G, ok)
             else:
-                leaves[path] = G.view(_Raw)
+                leaves[path] = _Raw(M, off, nb)
         else:
             if nb == 10:
                 ok &= G[:, 9] <= 1
@@ -269,8 +299,6 @@ def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, np.ndarray], 
 def _distinct(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rows of G (m, nb) uint8 -> (index of one row per distinct value, (m,) codes)."""
     m, nb = G.shape
-    if (G == G[0]).all():  # the common case: one value
-        return np.zeros(1, dtype=np.intp), np.zeros(m, dtype=np.intp)
     w = -(-nb // 8)
     W = np.zeros((m, w * 8), dtype=np.uint8)
     W[:, :nb] = G
@@ -413,12 +441,14 @@ class Table:
         codes = np.zeros(self.n, dtype=np.intp)
         known: dict[str, int] = {"": 0}
         for g, a in self._with(path):
-            if isinstance(a, _Raw) and a.shape[1]:
-                rep, c = _distinct(a)
-                texts = [a[r].tobytes().decode("ascii") for r in rep]
+            if isinstance(a, _Raw):
+                if a.same():
+                    texts, c = [a.G[0].tobytes().decode("ascii")], np.zeros(len(a), np.intp)
+                else:
+                    rep, c = _distinct(a.G)
+                    texts = [a.G[r].tobytes().decode("ascii") for r in rep]
             else:
-                texts_a, c = np.unique(a if not isinstance(a, _Raw) else np.full(len(a), ""),
-                                       return_inverse=True)
+                texts_a, c = np.unique(a, return_inverse=True)
                 texts = list(texts_a)
             at = np.array([known.setdefault(t, len(known)) for t in texts], dtype=np.intp)
             codes[g.idx] = at[c.ravel()]

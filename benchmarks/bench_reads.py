@@ -43,7 +43,9 @@ import sys, time
 from oatrace.record.reader import {fn} as load
 p = sys.argv[1]
 load(p)
-t0 = time.perf_counter(); load(p); print(time.perf_counter() - t0)
+t0, c0 = time.perf_counter(), time.process_time()
+load(p)
+print(time.perf_counter() - t0, time.process_time() - c0)
 """
 _PER_MESSAGE = _LOAD.replace("from oatrace.record.reader import {fn} as load",
                              "from oatrace.record.reader._recording import {fn} as load")
@@ -51,13 +53,13 @@ _CHECK = """
 import contextlib, io, sys, time
 from oatrace.cli import app
 out = io.StringIO()
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
     try:
         app(["check", sys.argv[1]])
     except SystemExit as e:
         code = e.code
-print(time.perf_counter() - t0, code)
+print(time.perf_counter() - t0, time.process_time() - c0, code)
 """
 
 
@@ -155,37 +157,41 @@ def main() -> None:
     same(load_per_message(path), load(path))
     print("fast load == per-message decoder (assert_frame_equal, check_exact)")
 
-    best: dict[str, float] = {}
+    wall: dict[str, float] = {}
+    cpu: dict[str, float] = {}
     codes: set[str] = set()
 
-    def keep(name: str, t: float) -> None:
-        best[name] = min(best.get(name, float("inf")), t)
+    def keep(name: str, out: list[str]) -> None:
+        wall[name] = min(wall.get(name, float("inf")), float(out[0]))
+        cpu[name] = min(cpu.get(name, float("inf")), float(out[1]))
 
     for _ in range(args.repeat):
-        keep("before", float(timed(_LOAD.format(fn="load"), old_tree, path)[0]))
-        keep("fast", float(timed(_LOAD.format(fn="load"), str(ROOT), path)[0]))
-        keep("per-message", float(timed(_PER_MESSAGE.format(fn="load_per_message"),
-                                        str(ROOT), path)[0]))
-        keep("decompress", decompress_only(path))
+        keep("before", timed(_LOAD.format(fn="load"), old_tree, path))
+        keep("fast", timed(_LOAD.format(fn="load"), str(ROOT), path))
+        keep("per-message", timed(_PER_MESSAGE.format(fn="load_per_message"), str(ROOT), path))
+        t = decompress_only(path)
+        keep("decompress", [str(t), str(t)])
     for _ in range(max(1, args.repeat - 1)):
         for name, tree in (("check before", old_tree), ("check fast", str(ROOT))):
-            t, code = timed(_CHECK, tree, path)
-            keep(name, float(t))
-            codes.add(f"{name.split()[1]} exit {code}")
+            out = timed(_CHECK, tree, path)
+            keep(name, out)
+            codes.add(f"{name.split()[1]} exit {out[2]}")
 
     def line(label: str, name: str) -> None:
-        t = best[name]
-        print(f"{label:44s} {t:7.3f} s  {n_msg / t / 1e3:8.0f} k msg/s")
+        print(f"{label:44s} wall {wall[name]:7.3f} s ({n_msg / wall[name] / 1e3:5.0f} k msg/s)"
+              f"   cpu {cpu[name]:7.3f} s ({n_msg / cpu[name] / 1e3:5.0f} k msg/s)")
 
     line(f"load, before the fast path ({sha}):", "before")
     line("load, fast path:", "fast")
     line("load_per_message (the fallback decoder):", "per-message")
-    line("zstd decompression + CRC only:", "decompress")
-    print(f"load speed-up: {best['before'] / best['fast']:.1f}x (target >= 10x); fast load / "
-          f"decompression: {best['fast'] / best['decompress']:.1f}x")
-    print(f"oatrace check, before: {best['check before']:7.3f} s   fast: "
-          f"{best['check fast']:7.3f} s   ({best['check before'] / best['check fast']:.1f}x; "
-          f"{', '.join(sorted(codes))})")
+    print(f"{'zstd decompression + CRC only:':44s} wall {wall['decompress']:7.3f} s")
+    print(f"load speed-up (target >= 10x): wall {wall['before'] / wall['fast']:.1f}x, "
+          f"cpu {cpu['before'] / cpu['fast']:.1f}x; fast load / decompression: "
+          f"{wall['fast'] / wall['decompress']:.1f}x")
+    line("oatrace check, before:", "check before")
+    line("oatrace check, fast path:", "check fast")
+    print(f"oatrace check speed-up: wall {wall['check before'] / wall['check fast']:.1f}x, "
+          f"cpu {cpu['check before'] / cpu['check fast']:.1f}x ({', '.join(sorted(codes))})")
     tmp.cleanup()
 
 

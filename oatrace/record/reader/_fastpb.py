@@ -210,8 +210,6 @@ class _Group:
 
 
 def _varint_values(G: np.ndarray) -> np.ndarray:
-    if G.shape[1] == 1:
-        return G[:, 0].astype(np.uint64)
     v = np.zeros(G.shape[0], dtype=np.uint64)
     for i in range(G.shape[1]):
         v |= (G[:, i] & 0x7F).astype(np.uint64) << np.uint64(7 * i)
@@ -289,6 +287,8 @@ def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndar
                 leaves[path] = _strings(G, ok)
             else:
                 leaves[path] = _Raw(M, off, nb)
+        elif nb == 1:  # < 128: the same value for every varint kind
+            leaves[path] = G[:, 0] != 0 if kind == "bool" else G[:, 0].astype(np.int64)
         else:
             if nb == 10:
                 ok &= G[:, 9] <= 1

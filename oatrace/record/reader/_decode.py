@@ -452,6 +452,25 @@ def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
     concatenated), keys in order of first occurrence; as `_StepSeries.add` builds it."""
     if not d.n:
         return {}
+    blocks = d.blocks(("name",), (("value", "rows"), ("value", "cols")), ("value", "data"))
+    if blocks is not None:  # the common case: each layout group has one key
+        keys: dict[tuple[str, int, int], list[tuple[np.ndarray, np.ndarray]]] = {}
+        for idx, name, (r0, c0), v in sorted(blocks, key=lambda b: int(b[0][0])):
+            entries = keys.setdefault((name, r0, c0), [])
+            if v.shape[1] == r0 * c0:
+                entries.append((idx, v))
+        out: dict[tuple[str, int, int], tuple[Any, Any]] = {}
+        for key, entries in keys.items():
+            if not entries:
+                out[key] = (d.parent[:0], np.zeros(0))
+                continue
+            idx = np.concatenate([e[0] for e in entries])
+            vals = np.concatenate([e[1] for e in entries])
+            if len(entries) > 1:
+                order = np.argsort(idx, kind="stable")
+                idx, vals = idx[order], vals[order]
+            out[key] = (d.parent[idx], vals.ravel())
+        return out
     code, names = d.categories(("name",))
     r = d.scalar(("value", "rows"), np.int64)
     c = d.scalar(("value", "cols"), np.int64)
@@ -461,7 +480,7 @@ def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
     key, uniq = pd.factorize(code.astype(np.int64) * (int(rc.max()) + 1) + rc)
     first = np.unique(key, return_index=True)[1]  # codes number keys by first occurrence
     valid = lens == r * c
-    out: dict[tuple[str, int, int], tuple[Any, Any]] = {}
+    out = {}
     for q, i in enumerate(first):
         sel = np.flatnonzero((key == q) & valid)
         w = int(r[i] * c[i])

@@ -238,10 +238,11 @@ class _Raw:
     """ASCII bytes [off, off + nb) of the rows of M (a string field), decoded only when
     the table is asked for them."""
 
-    __slots__ = ("M", "nb", "off")
+    __slots__ = ("M", "_same", "nb", "off")
 
     def __init__(self, M: np.ndarray, off: int, nb: int) -> None:
         self.M, self.off, self.nb = M, off, nb
+        self._same: bool | None = None
 
     @property
     def G(self) -> np.ndarray:
@@ -249,7 +250,9 @@ class _Raw:
 
     def same(self) -> bool:
         """Every row holds the same text."""
-        return self.nb == 0 or _same_text(self.M.view("<u8"), self.off, self.nb)
+        if self._same is None:
+            self._same = self.nb == 0 or _same_text(self.M.view("<u8"), self.off, self.nb)
+        return self._same
 
     def __len__(self) -> int:
         return len(self.M)
@@ -265,7 +268,7 @@ def _same_text(M64: np.ndarray, off: int, nb: int) -> bool:
     mask[off - 8 * w0 : off - 8 * w0 + nb] = 0xFF
     m = mask.view("<u8")
     W = M64[:, w0:w1]
-    return bool(((W & m) == (W[0] & m)).all())
+    return not ((W ^ W[0]) & m).any()
 
 
 def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndarray]:
@@ -476,6 +479,35 @@ class Table:
             if k:
                 flat[(offs[g.idx][:, None] + np.arange(k)[None, :]).ravel()] = a.ravel()
         return lens, flat
+
+    def blocks(self, text: Path, ints: tuple[Path, ...], values: Path
+               ) -> list[tuple[np.ndarray, str, tuple[int, ...], np.ndarray]] | None:
+        """Per layout group whose ``text`` and ``ints`` fields are one value in every row:
+        (rows, text, ints, (m, k) packed doubles of ``values``); None when a group is not
+        like that (then read the fields with `categories`, `scalar`, `ragged`)."""
+        out = []
+        for g in self.groups:
+            t = g.leaves.get(text)
+            if isinstance(t, _Raw) and t.same():
+                txt = t.G[0].tobytes().decode("ascii")
+            elif t is None:
+                txt = ""
+            else:
+                return None
+            nums = []
+            for p in ints:
+                a = g.leaves.get(p)
+                if a is None:
+                    nums.append(0)
+                    continue
+                if a.min() != a.max():
+                    return None
+                nums.append(int(a[0]))
+            v = g.leaves.get(values)
+            if v is None:
+                v = np.zeros((len(g.idx), 0))
+            out.append((g.idx, txt, tuple(nums), v))
+        return out
 
     def repeated(self, path: Path) -> Table:
         """The occurrences of a repeated message field, as a table in (message, place) order."""

@@ -9,6 +9,9 @@ Three houses, each readable alone:
   major.
 - `oatrace.record.reader._decode` — protobuf payloads of schema majors 1 and 2 -> columns
   (time series) and typed messages (model, world, sets, predictions).
+- `oatrace.record.reader._fastpb` — the time-series topics decoded whole: numpy over the
+  messages of one byte layout at once (the per-message protobuf decoder of `_decode` is
+  its fallback and its reference, `load_per_message`).
 - `oatrace.record.reader._recording` — the public `Recording` and the entry points
   `load`, `iter_messages`, `recording_from_messages`.
 

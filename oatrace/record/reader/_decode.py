@@ -1,9 +1,12 @@
 """Decoding: protobuf payloads (schema majors 1 and 2) -> columns and typed messages.
 
 The time-series topics (states, inputs, controller steps, features, events, scenario
-switches) are parsed straight into column lists (no typed message per sample: the fast
-path of ``oatrace check``); their messages are wire-identical in majors 1 and 2, so one
-generated class parses both. The static messages (model, world, sets) and the
+switches) are parsed straight into columns, no typed message per sample; their messages
+are wire-identical in majors 1 and 2, so one generated class parses both. States,
+inputs, steps and features are kept as payload spans and decoded whole by
+`oatrace.record.reader._fastpb` (`_Spans`); the per-message decoder (protobuf
+``FromString`` per payload into lists) is their fallback and the reference
+(``Builder(fast=False)``); events and scenario switches, a few per run, use it always. The static messages (model, world, sets) and the
 predictions go through `oatrace.trace.decode`, which turns major 1's ``ModelInfo.extra``
 into typed params. `Builder` collects one recording; `Builder.finish` gives its parts.
 """
@@ -70,12 +73,13 @@ def empty_frame(cols: Iterable[str]) -> pd.DataFrame:
     return pd.DataFrame({c: [] for c in cols})
 
 
-def _time_cols(t_ns: list[int]) -> dict[str, np.ndarray]:
+def _time_cols(t_ns: list[int] | np.ndarray) -> dict[str, np.ndarray]:
     a = np.asarray(t_ns, dtype=np.int64)
     return {"t_ns": a, "t": a / NS_PER_S}
 
 
-def _matrix(flat: list[float], lens: list[int], width: int) -> np.ndarray:
+def _matrix(flat: list[float] | np.ndarray, lens: list[int] | np.ndarray, width: int
+            ) -> np.ndarray:
     """Concatenated rows (row i has lens[i] values) -> (len(lens), width), NaN-padded."""
     n = len(lens)
     a = np.asarray(flat, dtype=np.float64)
@@ -152,7 +156,8 @@ class _Spans:
         parts = _parts(self._bufs, self._starts, self._ends)
         self._bufs, self._starts, self._ends, self._n = [], [], [], 0
         tables = [parse(self.pb_class, *p) for p in parts]
-        table = merge(tables) if all(t is not None for t in tables) else None
+        whole = [t for t in tables if t is not None]
+        table = merge(whole) if len(whole) == len(tables) else None
         if table is None:  # too many layouts: message by message
             bad = 0
             for buf, starts, ends in parts:
@@ -542,6 +547,8 @@ class _FeatureSeries(_Spans):
 
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         cols: dict[str, np.ndarray] = _time_cols(self.t)
+        flats: tuple[Any, ...]
+        lens: tuple[Any, ...]
         if self.table is None:
             flats, lens = self.flat, self.lens
         else:

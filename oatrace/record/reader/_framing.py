@@ -40,7 +40,6 @@ from io import BytesIO
 from typing import NamedTuple
 
 import numpy as np
-
 from mcap.data_stream import ReadDataStream
 from mcap.records import Attachment, Channel, Metadata, Schema
 from mcap.stream_reader import CRCValidationError
@@ -95,6 +94,7 @@ _OP_CHUNK, _OP_MESSAGE_INDEX, _OP_CHUNK_INDEX, _OP_ATTACHMENT = 0x06, 0x07, 0x08
 _OP_METADATA, _OP_DATA_END = 0x0C, 0x0F
 _KNOWN_OPS = frozenset(range(0x01, 0x10))
 _BLOCK = 32 << 20  # arena block [B]; the first is the summary's total when known
+_BLOCK_MAX = 1 << 31  # a larger chunk (or a damaged size field) is read the usual way
 _RESYNC_MARKS = (b"\x04\x00\x00\x00zstd", b"\x03\x00\x00\x00lz4")
 
 
@@ -229,20 +229,23 @@ def _u64(a: np.ndarray, at: np.ndarray) -> np.ndarray:
     return _at(a, at, "<u8")
 
 
+_MESSAGE_INDEX = struct.Struct("<BQHI")  # opcode, length, channel id, records length
+
+
 def _message_index(mm: mmap.mmap, at: int, size: int) -> np.ndarray | None:
     """Sorted chunk offsets listed by the MessageIndex records from byte ``at`` on."""
-    offs: list[np.ndarray] = []
-    while at + 15 <= size and mm[at] == _OP_MESSAGE_INDEX:
-        (ln,) = struct.unpack_from("<Q", mm, at + 1)
-        (rlen,) = struct.unpack_from("<I", mm, at + 11)
+    entries: list[bytes] = []
+    unpack = _MESSAGE_INDEX.unpack_from
+    while at + 15 <= size:
+        op, ln, _cid, rlen = unpack(mm, at)
+        if op != _OP_MESSAGE_INDEX:
+            break
         if ln < 6 or 6 + rlen > ln or rlen % 16 or at + 9 + ln > size:
             return None
-        if rlen:
-            offs.append(np.frombuffer(mm[at + 15 : at + 15 + rlen], dtype="<u8")[1::2])
+        entries.append(mm[at + 15 : at + 15 + rlen])
         at += 9 + ln
-    if not offs:
-        return None
-    return np.sort(np.concatenate(offs))
+    offs = np.frombuffer(b"".join(entries), dtype="<u8")[1::2]  # (log time, offset) pairs
+    return np.sort(offs) if offs.size else None
 
 
 class _Pending(NamedTuple):
@@ -254,7 +257,8 @@ class _Pending(NamedTuple):
     index_at: int  # file offset of the MessageIndex records after the chunk
     number: int
     end_ns: int  # message end time of the chunk
-    where: str  # "at byte offset O (t=a..b s)", for a problem
+    pos: int  # file offset of the chunk record
+    start_ns: int  # message start time of the chunk
 
 
 def _split(pending: list[_Pending], listed: list[np.ndarray | None]
@@ -412,7 +416,7 @@ class Scanner:
         index.sort(key=lambda ci: ci.chunk_start_offset)
         self.chunk_index = index
         total = sum(ci.uncompressed_size for ci in index)
-        if 0 < total <= self.size * 64:  # a plausible total: one block for all chunks
+        if 0 < total <= min(self.size * 64, _BLOCK_MAX):  # plausible: one block for all
             self.block_size = total
         self.chunk_no = {ci.chunk_start_offset: i for i, ci in enumerate(index)}
         return True
@@ -561,13 +565,16 @@ class Scanner:
         self.visited.add(pos)
         t = ""
         try:
+            parsed: tuple[int, int, int, int, str, bytes] | None = _parse_chunk(body)
+        except Exception:  # named below
+            parsed = None
+        if parsed is not None and self.into_arena(pos, body, i, *parsed):
+            return True
+        try:
             if len(body) >= 16:
                 start, end = struct.unpack_from("<QQ", body, 0)
                 t = f" (t={_fmt_s(start)}..{_fmt_s(end)} s)"
             start, end, usize, crc, comp, data = _parse_chunk(body)
-            if crc != 0 and comp == "zstd" and self.into_arena(pos, body, i, end, t, usize,
-                                                               crc, data):
-                return True
             raw = self.decompress(comp, data, usize)
             if crc != 0:
                 actual = zlib.crc32(raw)
@@ -590,13 +597,18 @@ class Scanner:
         self.whole_bytes += usize
         return True
 
-    def into_arena(self, pos: int, body: bytes, i: int, end: int, t: str, usize: int,
-                   crc: int, data: bytes) -> bool:
-        """Decompress a zstd chunk into the arena and queue it (False: not whole, or not
-        zstd as expected; the caller then reads it the usual way for the exact error)."""
+    def into_arena(self, pos: int, body: bytes, i: int, start: int, end: int, usize: int,
+                   crc: int, compression: str, data: bytes) -> bool:
+        """Decompress a zstd chunk with a CRC into the arena and queue it (False: not such
+        a chunk, or not whole; the caller then reads it the usual way, for the error)."""
+        if crc == 0 or compression != "zstd" or usize > _BLOCK_MAX:
+            return False
         block, at = self.arena, self.arena_at
         if block is None or at + usize > len(block):
-            block, at = np.empty(max(usize, self.block_size), dtype=np.uint8), 0
+            try:
+                block, at = np.empty(max(usize, self.block_size), dtype=np.uint8), 0
+            except MemoryError:  # e.g. a damaged size field
+                return False
             self.block_size = _BLOCK
         view = memoryview(block)[at : at + usize]  # type: ignore[arg-type]
         if not self.decompress.into(data, view) or zlib.crc32(view) != crc:
@@ -606,8 +618,7 @@ class Scanner:
         self.arena, self.arena_at = block, at + usize
         if not self.pending:
             self.last_before_pending = self.last_whole
-        self.pending.append(_Pending(block, at, usize, pos + 9 + len(body), i, end,
-                                     f"at byte offset {pos}{t}"))
+        self.pending.append(_Pending(block, at, usize, pos + 9 + len(body), i, end, pos, start))
         self.last_whole = (i, end)
         self.whole_bytes += usize
         return True
@@ -686,7 +697,8 @@ class Scanner:
             try:
                 records = _chunk_records(p.block[p.at : p.at + p.size].tobytes())
             except ValueError as e:
-                self.problem(ProblemKind.CORRUPT_CHUNK, f"chunk #{p.number} {p.where} is "
+                self.problem(ProblemKind.CORRUPT_CHUNK, f"chunk #{p.number} at byte offset "
+                             f"{p.pos} (t={_fmt_s(p.start_ns)}..{_fmt_s(p.end_ns)} s) is "
                              f"corrupt: {e}; skipped")
                 self.whole_bytes -= p.size
             else:
@@ -704,8 +716,11 @@ class Scanner:
         handlers = self.handlers
         bulk: dict[int, tuple[Callable[..., None], list[np.ndarray]]] = {}
         single: list[np.ndarray] = []
-        for c in np.flatnonzero(np.bincount(cid)).tolist():
-            sel = np.flatnonzero(cid == c)
+        by_channel = np.argsort(cid, kind="stable")  # file order within a channel
+        counts = np.bincount(cid)
+        stops = np.cumsum(counts)
+        for c in np.flatnonzero(counts).tolist():
+            sel = by_channel[stops[c] - counts[c] : stops[c]]
             if c not in handlers:
                 self.unknown[c] = self.unknown.get(c, 0) + len(sel)
                 continue

@@ -1,7 +1,8 @@
 """The public `Recording`: one run read back from its MCAP file or from typed messages.
 
-`load` decodes the time-series topics straight into columns (the fast path used by
-``oatrace check``); `iter_messages` returns every oatrace message typed (for ``oatrace
+`load` decodes the time-series topics straight into columns, each topic whole (the fast
+path used by ``oatrace check``; `load_per_message` is the per-message decoder it is
+tested against); `iter_messages` returns every oatrace message typed (for ``oatrace
 view``); `recording_from_messages` builds the same `Recording` from in-memory messages,
 through the same protobuf encoding and column code as `load`.
 """

@@ -98,6 +98,8 @@ class _Layout:
     counts: dict[Path, int]  # repeated message path -> occurrences
     mask: np.ndarray  # (words,) u64: the structural bits of each byte of the message,
     val: np.ndarray  # 0xFF (tags, lengths) or 0x80 (varints' continuation, strings' high bit)
+    text_words: np.ndarray | None = None  # words holding string bytes, and those bytes
+    text_mask: np.ndarray | None = None
 
 
 class _Reject(Exception):
@@ -186,6 +188,14 @@ def layout_of(payload: bytes, spec: dict[int, _Field]) -> _Layout | None:
         a = np.array(struct, dtype=np.int64)
         mask[a[:, 0]] = a[:, 1]
         val[a[:, 0]] = a[:, 2]
+    text = np.zeros(width, np.uint8)
+    for _path, kind, off, nb in out.leaves:
+        if kind == "str":
+            text[off : off + nb] = 0xFF
+    t64 = text.view("<u8")
+    if t64.any():
+        out.text_words = np.flatnonzero(t64)
+        out.text_mask = t64[out.text_words]
     return out
 
 
@@ -277,6 +287,10 @@ def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndar
     m = M.shape[0]
     ok = np.ones(m, dtype=bool)
     leaves: dict[Path, Any] = {}
+    same = False  # every string field holds one text in all rows (one pass over them)
+    if lay.text_words is not None:
+        T = M.view("<u8")[:, lay.text_words]
+        same = not ((T ^ T[0]) & lay.text_mask).any()
     for path, kind, off, nb in lay.leaves:
         G = M[:, off : off + nb]
         if kind == "fixed64":
@@ -289,7 +303,9 @@ def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndar
             if nb and (G[0] >= 0x80).any():  # not ASCII: decode now to know it is UTF-8
                 leaves[path] = _strings(G, ok)
             else:
-                leaves[path] = _Raw(M, off, nb)
+                leaves[path] = r = _Raw(M, off, nb)
+                if same:
+                    r._same = True
         elif nb == 1:  # < 128: the same value for every varint kind
             leaves[path] = G[:, 0] != 0 if kind == "bool" else G[:, 0].astype(np.int64)
         else:

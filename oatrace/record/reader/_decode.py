@@ -6,9 +6,10 @@ are wire-identical in majors 1 and 2, so one generated class parses both. States
 inputs, steps and features are kept as payload spans and decoded whole by
 `oatrace.record.reader._fastpb` (`_Spans`); the per-message decoder (protobuf
 ``FromString`` per payload into lists) is their fallback and the reference
-(``Builder(fast=False)``); events and scenario switches, a few per run, use it always. The static messages (model, world, sets) and the
-predictions go through `oatrace.trace.decode`, which turns major 1's ``ModelInfo.extra``
-into typed params. `Builder` collects one recording; `Builder.finish` gives its parts.
+(``Builder(fast=False)``); events and scenario switches, a few per run, use it always.
+The static messages (model, world, sets) and the predictions go through
+`oatrace.trace.decode`, which turns major 1's ``ModelInfo.extra`` into typed params.
+`Builder` collects one recording; `Builder.finish` gives its parts.
 """
 
 from __future__ import annotations

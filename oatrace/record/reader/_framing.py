@@ -16,6 +16,15 @@ read. The record framing (opcode u8, length u64, little-endian) and the record c
 come from the ``mcap`` package (`mcap.records`), whose ``breakup_chunk`` logic is
 reproduced in `_chunk_records` with offsets and without a Python object per message.
 This module knows nothing of protobuf: a `Handler` per channel takes the payloads.
+
+Fast path: a chunk whose records are exactly its messages, at the offsets listed by
+the MessageIndex records that follow it (what `mcap.writer.Writer` writes for every
+chunk without a schema or channel record), is split with numpy (the listed offsets
+verified against the record lengths: the split is the one a record-by-record walk
+gives) and its messages go in bulk to the handlers that have ``add_batch``. Such chunks
+are handed over together (`Scanner.flush`) before anything else is read or reported,
+so handlers see messages in file order. Other chunks (with definitions, without or with
+an unreadable message index) are walked record by record (`_chunk_records`).
 """
 
 from __future__ import annotations
@@ -30,8 +39,9 @@ from enum import StrEnum
 from io import BytesIO
 from typing import NamedTuple
 
+import numpy as np
 from mcap.data_stream import ReadDataStream
-from mcap.records import Attachment, Channel, ChunkIndex, Metadata, Schema
+from mcap.records import Attachment, Channel, Metadata, Schema
 from mcap.stream_reader import CRCValidationError
 
 from oatrace.core import NS_PER_S, RecordingError
@@ -80,9 +90,11 @@ _MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression len
 _FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, crc
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
-_OP_CHUNK, _OP_CHUNK_INDEX, _OP_ATTACHMENT = 0x06, 0x08, 0x09
+_OP_CHUNK, _OP_MESSAGE_INDEX, _OP_CHUNK_INDEX, _OP_ATTACHMENT = 0x06, 0x07, 0x08, 0x09
 _OP_METADATA, _OP_DATA_END = 0x0C, 0x0F
 _KNOWN_OPS = frozenset(range(0x01, 0x10))
+_BLOCK = 32 << 20  # arena block [B]; the first is the summary's total when known
+_BLOCK_MAX = 1 << 31  # a larger chunk (or a damaged size field) is read the usual way
 _RESYNC_MARKS = (b"\x04\x00\x00\x00zstd", b"\x03\x00\x00\x00lz4")
 
 
@@ -92,6 +104,26 @@ def _fmt_s(t_ns: int) -> str:
 
 def _stream(data: bytes) -> ReadDataStream:
     return ReadDataStream(BytesIO(data))
+
+
+class _ChunkIndex(NamedTuple):
+    """The fields of an MCAP ChunkIndex record that the scan uses."""
+
+    message_start_time: int
+    message_end_time: int
+    chunk_start_offset: int
+    uncompressed_size: int
+
+    @classmethod
+    def read(cls, body: bytes) -> _ChunkIndex:
+        """Parse a ChunkIndex record body (as `mcap.records.ChunkIndex.read`, by struct)."""
+        t0, t1, offset, _length, map_len = struct.unpack_from("<QQQQI", body, 0)
+        pos = 36 + map_len
+        _index_len, comp_len = struct.unpack_from("<QI", body, pos)
+        pos += 12
+        body[pos : pos + comp_len].decode("utf-8")
+        _csize, usize = struct.unpack_from("<QQ", body, pos + comp_len)
+        return cls(t0, t1, offset, usize)
 
 
 class _Chan(NamedTuple):
@@ -125,6 +157,20 @@ class _Decompressor:
         if compression == "":
             return data
         raise ValueError(f"unsupported compression {compression!r}")
+
+    def into(self, data: bytes, out: memoryview) -> bool:
+        """Decompress one zstd frame into ``out``; True iff it fills ``out`` exactly."""
+        try:
+            r = self.dctx.stream_reader(data)
+            n, size = 0, len(out)
+            while n < size:
+                k = r.readinto(out[n:])
+                if not k:
+                    return False
+                n += k
+            return not r.read(1)
+        except Exception:  # zstd: the caller decodes it again for the error text
+            return False
 
     def partial(self, compression: str, data: bytes) -> bytes:
         if compression == "zstd":
@@ -172,6 +218,88 @@ def _chunk_records(raw: bytes) -> list[tuple[int, int, int, bytes]]:
     return out
 
 
+def _at(a: np.ndarray, at: np.ndarray, dtype: str) -> np.ndarray:
+    """Values of ``dtype`` (little-endian) at the byte offsets ``at`` of the uint8 array a."""
+    size = np.dtype(dtype).itemsize
+    return np.ndarray((len(a) - size + 1,), dtype=dtype, buffer=a, strides=(1,))[at]
+
+
+def _u64(a: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Little-endian u64 at the byte offsets ``at`` of the uint8 array ``a`` (at + 8 <= len)."""
+    return _at(a, at, "<u8")
+
+
+_MESSAGE_INDEX = struct.Struct("<BQHI")  # opcode, length, channel id, records length
+
+
+def _message_index(mm: mmap.mmap, at: int, size: int) -> np.ndarray | None:
+    """Sorted chunk offsets listed by the MessageIndex records from byte ``at`` on."""
+    entries: list[bytes] = []
+    unpack = _MESSAGE_INDEX.unpack_from
+    while at + 15 <= size:
+        op, ln, _cid, rlen = unpack(mm, at)
+        if op != _OP_MESSAGE_INDEX:
+            break
+        if ln < 6 or 6 + rlen > ln or rlen % 16 or at + 9 + ln > size:
+            return None
+        entries.append(mm[at + 15 : at + 15 + rlen])
+        at += 9 + ln
+    offs = np.frombuffer(b"".join(entries), dtype="<u8")[1::2]  # (log time, offset) pairs
+    return np.sort(offs) if offs.size else None
+
+
+class _Pending(NamedTuple):
+    """A whole chunk (CRC verified) whose records are split at the next `Scanner.flush`."""
+
+    block: np.ndarray  # the arena block holding its uncompressed bytes
+    at: int  # their offset in the block
+    size: int
+    index_at: int  # file offset of the MessageIndex records after the chunk
+    number: int
+    end_ns: int  # message end time of the chunk
+    pos: int  # file offset of the chunk record
+    start_ns: int  # message start time of the chunk
+
+
+def _split(pending: list[_Pending], listed: list[np.ndarray | None]
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Chunks of one arena block split at their ``listed`` message offsets.
+
+    Returns (the block, record offsets in it, record ends, chunk of each
+    record, whether each chunk split as listed). A chunk splits as listed when its
+    records are exactly message records at those offsets, each one's length leading to
+    the next and the last to the chunk's end: the split a record-by-record walk gives.
+    """
+    a = pending[0].block  # one block, the chunks back to back
+    sizes = np.array([p.size for p in pending], dtype=np.intp)
+    base = np.array([p.at for p in pending], dtype=np.intp)
+    good = np.array([x is not None and x.size > 0 for x in listed], dtype=bool)
+    counts = np.array([x.size if x is not None else 0 for x in listed], dtype=np.intp)
+    if not good.any():
+        z = np.zeros(0, dtype=np.intp)
+        return a, z, z, z, good
+    rel = np.concatenate([x for x in listed if x is not None])
+    chunk = np.repeat(np.arange(len(pending)), counts)
+    last = np.cumsum(counts) - 1
+    first = last - counts + 1
+    room = (sizes - 31)[chunk]  # a message record has 9 + 22 header bytes
+    fits = rel.astype(np.int64) <= room  # (u64 garbage is huge, or negative as int64)
+    fits &= rel.astype(np.int64) >= 0
+    at = np.where(fits, rel.astype(np.int64), 0).astype(np.intp) + base[chunk]
+    lens = _u64(a, at + 1)
+    ok = fits & (a[at] == _OP_MESSAGE) & (lens - np.uint64(22) <= np.uint64(1 << 40))
+    ends = at + 9 + np.where(ok, lens, 0).astype(np.intp)
+    nxt = np.empty_like(at)
+    nxt[:-1] = at[1:]
+    nxt[last[counts > 0]] = (base + sizes)[counts > 0]
+    ok &= ends == nxt
+    has = counts > 0
+    ok[first[has]] &= at[first[has]] == base[has]
+    bad = np.bincount(chunk, weights=~ok, minlength=len(pending)) > 0
+    good &= ~bad
+    return a, at, ends, chunk, good
+
+
 def _count_messages(raw: bytes) -> int:
     n, pos, end = 0, 0, len(raw)
     while pos + 9 <= end:
@@ -183,9 +311,12 @@ def _count_messages(raw: bytes) -> int:
     return n
 
 
-def scan_file(path: str, handler: HandlerFactory) -> Scan:
+def scan_file(path: str, handler: HandlerFactory, settle: Callable[[], int] | None = None
+              ) -> Scan:
     """Scan one MCAP file, calling ``handler``'s Handlers with every message it can reach.
 
+    settle: called once after the last message, before the problems are summed up; it
+    returns how many payloads the handlers kept for later could not decode.
     Raises RecordingError for a missing, empty or non-MCAP file or an unknown schema major.
     """
     try:
@@ -201,14 +332,21 @@ def scan_file(path: str, handler: HandlerFactory) -> Scan:
         if size < len(_MAGIC) or f.read(len(_MAGIC)) != _MAGIC:
             raise RecordingError(f"{path} is not an MCAP file (bad magic bytes)")
         with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-            return Scanner(path, mm, size, handler).run()
+            return Scanner(path, mm, size, handler, settle).run()
 
 
 class Scanner:
     def __init__(
-        self, path: str, mm: mmap.mmap, size: int, handler: HandlerFactory
+        self, path: str, mm: mmap.mmap, size: int, handler: HandlerFactory,
+        settle: Callable[[], int] | None = None,
     ) -> None:
         self.path, self.mm, self.size, self.make_handler = path, mm, size, handler
+        self.settle = settle
+        self.pending: list[_Pending] = []
+        self.arena: np.ndarray | None = None  # uncompressed chunks, back to back
+        self.arena_at = 0
+        self.block_size = _BLOCK
+        self.last_before_pending: tuple[int, int] | None = None
         self.out = Scan()
         self.schemas: dict[int, tuple[str, str]] = {}  # id -> (name, encoding)
         self.channels: dict[int, _Chan] = {}
@@ -216,7 +354,7 @@ class Scanner:
         self.unknown: dict[int, int] = {}  # channel id -> messages skipped
         self.unknown_schemas: set[str] = set()
         self.bad_messages = 0
-        self.chunk_index: list[ChunkIndex] = []  # from the summary, when readable
+        self.chunk_index: list[_ChunkIndex] = []  # from the summary, when readable
         self.chunk_no: dict[int, int] = {}  # chunk offset -> number (from the summary)
         self.visited: set[int] = set()
         self.n_chunks = 0
@@ -226,6 +364,7 @@ class Scanner:
         self.decompress = _Decompressor()
 
     def problem(self, kind: ProblemKind, text: str) -> None:
+        self.flush()
         self.out.problems.append(ReadProblem(kind, text))
 
     # -- summary --------------------------------------------------------------------
@@ -253,7 +392,7 @@ class Scanner:
             return False
         schemas: dict[int, tuple[str, str]] = {}
         channels: list[Channel] = []
-        index: list[ChunkIndex] = []
+        index: list[_ChunkIndex] = []
         try:
             pos = 0
             while pos < len(summary):
@@ -266,7 +405,7 @@ class Scanner:
                 elif op == _OP_CHANNEL:
                     channels.append(Channel.read(_stream(body)))
                 elif op == _OP_CHUNK_INDEX:
-                    index.append(ChunkIndex.read(_stream(body)))
+                    index.append(_ChunkIndex.read(body))
         except Exception as e:  # any parse failure: ignore the summary
             self.problem(ProblemKind.BAD_SUMMARY, f"the summary section is unreadable ({e}); "
                          "data section read sequentially without it")
@@ -276,6 +415,9 @@ class Scanner:
             self.add_channel(c.id, c.topic, self.schema(c.schema_id), c.message_encoding)
         index.sort(key=lambda ci: ci.chunk_start_offset)
         self.chunk_index = index
+        total = sum(ci.uncompressed_size for ci in index)
+        if 0 < total <= min(self.size * 64, _BLOCK_MAX):  # plausible: one block for all
+            self.block_size = total
         self.chunk_no = {ci.chunk_start_offset: i for i, ci in enumerate(index)}
         return True
 
@@ -326,10 +468,13 @@ class Scanner:
                         pos = nxt
                         continue
             elif op == _OP_METADATA:
+                self.flush()
                 self.metadata(pos, mm[pos + 9 : end])
             elif op == _OP_ATTACHMENT:
+                self.flush()
                 self.attachment(pos, mm[pos + 9 : end])
             elif op in (_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE):
+                self.flush()
                 self.loose(pos, op, mm[pos + 9 : end])
             elif op == _OP_DATA_END or op == _OP_FOOTER:
                 ended = True
@@ -343,6 +488,7 @@ class Scanner:
         ):
             self.problem(ProblemKind.BAD_SUMMARY, "the footer is missing or damaged; the data "
                          "section was read sequentially")
+        self.flush()
         for ci in self.chunk_index:
             if ci.chunk_start_offset not in self.visited:
                 i = self.chunk_no[ci.chunk_start_offset]
@@ -350,6 +496,8 @@ class Scanner:
                              f"{ci.chunk_start_offset} (t={_fmt_s(ci.message_start_time)}.."
                              f"{_fmt_s(ci.message_end_time)} s) could not be read (its record "
                              "header is damaged); skipped")
+        if self.settle is not None:
+            self.bad_messages += self.settle()
         self.summarise()
         return self.out
 
@@ -384,6 +532,7 @@ class Scanner:
         return best
 
     def truncated(self, pos: int, partial: bytes | None) -> None:
+        self.flush()
         lost = "no"
         if partial is not None:
             lost = "an unknown number of"
@@ -416,6 +565,12 @@ class Scanner:
         self.visited.add(pos)
         t = ""
         try:
+            parsed: tuple[int, int, int, int, str, bytes] | None = _parse_chunk(body)
+        except Exception:  # named below
+            parsed = None
+        if parsed is not None and self.into_arena(pos, body, i, *parsed):
+            return True
+        try:
             if len(body) >= 16:
                 start, end = struct.unpack_from("<QQ", body, 0)
                 t = f" (t={_fmt_s(start)}..{_fmt_s(end)} s)"
@@ -435,9 +590,36 @@ class Scanner:
             self.problem(ProblemKind.CORRUPT_CHUNK, f"chunk #{i} at byte offset {pos}{t} is "
                          f"corrupt: {reason}; skipped")
             return False
+        self.flush()
         self.dispatch(records)
         self.last_whole = (i, end)
         self.whole_messages += len(records)
+        self.whole_bytes += usize
+        return True
+
+    def into_arena(self, pos: int, body: bytes, i: int, start: int, end: int, usize: int,
+                   crc: int, compression: str, data: bytes) -> bool:
+        """Decompress a zstd chunk with a CRC into the arena and queue it (False: not such
+        a chunk, or not whole; the caller then reads it the usual way, for the error)."""
+        if crc == 0 or compression != "zstd" or usize > _BLOCK_MAX:
+            return False
+        block, at = self.arena, self.arena_at
+        if block is None or at + usize > len(block):
+            try:
+                block, at = np.empty(max(usize, self.block_size), dtype=np.uint8), 0
+            except MemoryError:  # e.g. a damaged size field
+                return False
+            self.block_size = _BLOCK
+        view = memoryview(block)[at : at + usize]  # type: ignore[arg-type]
+        if not self.decompress.into(data, view) or zlib.crc32(view) != crc:
+            return False
+        if self.pending and self.pending[-1].block is not block:
+            self.flush()
+        self.arena, self.arena_at = block, at + usize
+        if not self.pending:
+            self.last_before_pending = self.last_whole
+        self.pending.append(_Pending(block, at, usize, pos + 9 + len(body), i, end, pos, start))
+        self.last_whole = (i, end)
         self.whole_bytes += usize
         return True
 
@@ -484,6 +666,82 @@ class Scanner:
                     self.definition(op, data)
                 except Exception:
                     self.bad_messages += 1
+
+    def flush(self) -> None:
+        """Split the pending chunks and hand their messages over, in file order.
+
+        Chunks that split as their MessageIndex lists go in bulk (`_bulk`); any other
+        (a chunk with schema or channel records, or without a readable index) is walked
+        record by record, as a chunk without CRC is at once. A CRC-verified chunk whose
+        records do not frame (a writer's bug, not damage) is reported corrupt here.
+        """
+        if not self.pending:
+            return
+        pending, self.pending = self.pending, []
+        listed = [_message_index(self.mm, p.index_at, self.size) for p in pending]
+        a, at, ends, chunk, good = _split(pending, listed)
+        last_ok = self.last_before_pending
+        k, n = 0, len(pending)
+        while k < n:
+            if good[k]:
+                j = k
+                while j < n and good[j]:
+                    j += 1
+                lo, hi = np.searchsorted(chunk, [k, j])
+                self._bulk(a, at[lo:hi], ends[lo:hi])
+                self.whole_messages += int(hi - lo)
+                last_ok = (pending[j - 1].number, pending[j - 1].end_ns)
+                k = j
+                continue
+            p = pending[k]
+            try:
+                records = _chunk_records(p.block[p.at : p.at + p.size].tobytes())
+            except ValueError as e:
+                self.problem(ProblemKind.CORRUPT_CHUNK, f"chunk #{p.number} at byte offset "
+                             f"{p.pos} (t={_fmt_s(p.start_ns)}..{_fmt_s(p.end_ns)} s) is "
+                             f"corrupt: {e}; skipped")
+                self.whole_bytes -= p.size
+            else:
+                self.dispatch(records)
+                self.whole_messages += len(records)
+                last_ok = (p.number, p.end_ns)
+            k += 1
+        self.last_whole = last_ok
+
+    def _bulk(self, a: np.ndarray, at: np.ndarray, ends: np.ndarray) -> None:
+        """Message records [at, ends) of a: to ``add_batch`` handlers per channel, the
+        others one by one in file order."""
+        cid = _at(a, at + 9, "<u2")
+        starts = at + 31
+        handlers = self.handlers
+        bulk: dict[int, tuple[Callable[..., None], list[np.ndarray]]] = {}
+        single: list[np.ndarray] = []
+        by_channel = np.argsort(cid, kind="stable")  # file order within a channel
+        counts = np.bincount(cid)
+        stops = np.cumsum(counts)
+        for c in np.flatnonzero(counts).tolist():
+            sel = by_channel[stops[c] - counts[c] : stops[c]]
+            if c not in handlers:
+                self.unknown[c] = self.unknown.get(c, 0) + len(sel)
+                continue
+            h = handlers[c]
+            if h is None:
+                continue
+            add = getattr(h, "add_batch", None)
+            if add is None:
+                single.append(sel)
+            else:
+                bulk.setdefault(id(h), (add, []))[1].append(sel)
+        for add, sels in bulk.values():
+            sel = np.sort(np.concatenate(sels)) if len(sels) > 1 else sels[0]
+            add(a, starts[sel], ends[sel])
+        if single:
+            sel = np.sort(np.concatenate(single))
+            log = _u64(a, at[sel] + 15)
+            raw = a.data
+            self.dispatch([(_OP_MESSAGE, c, t, bytes(raw[s:e])) for c, t, s, e in zip(
+                cid[sel].tolist(), log.tolist(), starts[sel].tolist(), ends[sel].tolist(),
+                strict=True)])
 
     def metadata(self, pos: int, body: bytes) -> None:
         try:

@@ -1,7 +1,8 @@
 """The public `Recording`: one run read back from its MCAP file or from typed messages.
 
-`load` decodes the time-series topics straight into columns (the fast path used by
-``oatrace check``); `iter_messages` returns every oatrace message typed (for ``oatrace
+`load` decodes the time-series topics straight into columns, each topic whole (the fast
+path used by ``oatrace check``; `load_per_message` is the per-message decoder it is
+tested against); `iter_messages` returns every oatrace message typed (for ``oatrace
 view``); `recording_from_messages` builds the same `Recording` from in-memory messages,
 through the same protobuf encoding and column code as `load`.
 """
@@ -232,11 +233,22 @@ class McapContents(NamedTuple):
 def load(path: str | os.PathLike[str]) -> Recording:
     """Read an MCAP recording into a `Recording` (see the module docstring for robustness).
 
+    The time-series topics are decoded whole (`oatrace.record.reader._fastpb`); the
+    frames are those of the per-message decoder (`load_per_message`).
     Raises RecordingError for an empty or non-MCAP file or an unknown schema major version.
     """
-    p = os.fspath(path)
-    builder = Builder()
-    scan = scan_file(p, builder.handler)
+    return _load(os.fspath(path), fast=True)
+
+
+def load_per_message(path: str | os.PathLike[str]) -> Recording:
+    """`load` with the per-message decoder (protobuf ``FromString`` of every payload):
+    the reader before the fast path, kept as its reference (tests, benchmarks)."""
+    return _load(os.fspath(path), fast=False)
+
+
+def _load(p: str, fast: bool) -> Recording:
+    builder = Builder(fast=fast)
+    scan = scan_file(p, builder.handler, builder.settle)
     return _recording(p, builder.finish(), scan.meta, scan.config, scan.problems,
                       scan.truncated_at_s)
 

@@ -26,6 +26,7 @@ from matplotlib.patches import Polygon
 from oatrace.analysis import _figstyle as fs
 from oatrace.analysis.certificates import family_of
 from oatrace.analysis.check import check_recording
+from oatrace.analysis.report_li2005 import li2005_figures
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.sets.geometry import ellipse_2d, polygon_2d
@@ -436,3 +437,4 @@ def _summary(rec: Recording, out: Path, path: str, figures: list[str]) -> str:
 FIGURES["settheoretic-lti"] = settheoretic_figures
 FIGURES["settheoretic-switching"] = switching_figures
 FIGURES["vpc"] = vpc_figures
+FIGURES["li2005"] = li2005_figures

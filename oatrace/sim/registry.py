@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from oatrace.sim._li2005 import LI2005
 from oatrace.sim._lti import LTI
 from oatrace.sim._switching import SWITCHING
 from oatrace.sim._vpc import VPC
@@ -19,6 +20,7 @@ FAMILIES: Mapping[str, Family[Any, Any, Any]] = {
     LTI.name: LTI,
     VPC.name: VPC,
     SWITCHING.name: SWITCHING,
+    LI2005.name: LI2005,
 }
 """Controller name -> its `Family` (parse, design, controllers, plant, messages)."""
 

@@ -158,12 +158,98 @@ class VpcParams:
     check: VpcCheckParams
 
 
-Params = SetTheoreticParams | VpcParams
+@dataclass(frozen=True, slots=True)
+class Li2005Geometry:
+    """Platform and arm of seed 003 [m]: wheel track d_m, wheel radius r_f, castor pivot
+    l_r behind the axle, trail d_r, castor radius r_r (eq. (1)-(4)); the body box (3,) in
+    the platform frame; the arm base ``mount`` (3,); ``dh`` (n, 4) standard DH rows
+    (d, a, alpha, theta_offset); the links' capsule radius."""
+
+    d_m: float
+    r_f: float
+    l_r: float
+    d_r: float
+    r_r: float
+    box_lower: FloatArray
+    box_upper: FloatArray
+    mount: FloatArray
+    dh: FloatArray
+    link_radius: float
+
+
+@dataclass(frozen=True, slots=True)
+class Li2005Ball:
+    """A ball obstacle: centre (3,) and radius [m]."""
+
+    name: str
+    center: FloatArray
+    radius: float
+
+
+@dataclass(frozen=True, slots=True)
+class Li2005ControllerParams:
+    """Planner (11)-(14) and RANFC (15)-(23) constants (see `Li2005Config`); h_lower/upper
+    (n + 2,) and x_in_lower/upper (N_i,): the bounds of the initialisation (18)."""
+
+    K_P: float
+    K_I: float
+    K: float
+    gamma_mu: float
+    gamma_sigma: float
+    gamma_w: float
+    Lambda: float
+    N_r: int
+    d_c: float
+    k_phi: float
+    boundary_layer: float
+    weighting: str
+    posture_gain: float
+    qsd_max: float
+    h_lower: FloatArray
+    h_upper: FloatArray
+    x_in_lower: FloatArray
+    x_in_upper: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class Li2005CheckParams:
+    """What the checker requires: ||x - x_d|| <= track_tol over the last settle_s [s];
+    sigma_min(J) >= sigma_min; nonholonomic residuals <= constraint_tol."""
+
+    track_tol: float
+    settle_s: float
+    sigma_min: float
+    constraint_tol: float
+
+
+@dataclass(frozen=True, slots=True)
+class Li2005Params:
+    """Parameters of the mobile modular manipulator family (seed 003): geometry, ball
+    obstacles, controller constants, check thresholds, the candidate critical points'
+    labels (the order of the recorded ``distance`` / ``critical``, point-major, obstacle
+    fastest) and the actuator limits tau_max (n + 2,) [N m]."""
+
+    VERSION: ClassVar[int] = 1
+
+    geometry: Li2005Geometry
+    obstacles: tuple[Li2005Ball, ...]
+    controller: Li2005ControllerParams
+    check: Li2005CheckParams
+    candidate_labels: tuple[str, ...]
+    tau_max: FloatArray
+
+
+Params = SetTheoreticParams | VpcParams | Li2005Params
 """The family parameters a `ModelInfo` can carry (the ``params`` oneof)."""
 
 __all__ = [
     "FAMILY_KINDS",
     "IntArray",
+    "Li2005Ball",
+    "Li2005CheckParams",
+    "Li2005ControllerParams",
+    "Li2005Geometry",
+    "Li2005Params",
     "LinearDynamics",
     "OnlineCost",
     "PanCamera",

@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from oatrace.controllers.li2005.model import (  # noqa: E402
+from oatrace.controllers.li2005.model import (
     A_matrix,
     MobileManipulator,
     S_bar,

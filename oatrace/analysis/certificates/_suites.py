@@ -21,6 +21,7 @@ from oatrace.analysis.certificates.generic import (
     solver_status_certificate,
     state_bounds,
 )
+from oatrace.analysis.certificates.li2005 import LI2005_CERTIFICATES
 from oatrace.analysis.certificates.settheoretic import (
     membership_claims,
     membership_successor,
@@ -84,8 +85,19 @@ VPC_STATUS = StatusPolicy(
 """Visual predictive control (seed 001): an inaccurate solve is accepted only when
 `plan_recheck` of its logged plan holds (move bounds, arc clearance, terminal set)."""
 
+LI2005_STATUS = StatusPolicy(
+    name="li2005_solver_status",
+    modes={
+        # the closed-form law (20): no solver call, so its status is "not_solved"
+        "local_gain": ModeRule(accept=frozenset({"not_solved"})),
+    },
+)
+"""Mobile manipulator (seed 003): no online solver; every step must be the closed-form law
+(any other mode, or a fallback, is a violation)."""
+
 solver_status = solver_status_certificate(SETTHEORETIC_STATUS)
 vpc_solver_status = solver_status_certificate(VPC_STATUS)
+li2005_solver_status = solver_status_certificate(LI2005_STATUS)
 
 # --------------------------------------------------------------------------- suites
 
@@ -126,10 +138,16 @@ VPC_CERTIFICATES: tuple[CertificateFn, ...] = (
 )
 """The VPC suite, in display order."""
 
+LI2005_SUITE: tuple[CertificateFn, ...] = (
+    input_bounds, *LI2005_CERTIFICATES, li2005_solver_status,
+)
+"""The mobile-manipulator suite (seed 003), in display order."""
+
 SUITES: dict[str, tuple[CertificateFn, ...]] = {
     "settheoretic-lti": (completeness, *ALL_CERTIFICATES),
     "settheoretic-switching": (completeness, *SWITCHING_CERTIFICATES),
     "vpc": (completeness, *VPC_CERTIFICATES),
+    "li2005": (completeness, *LI2005_SUITE),
 }
 """Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
 Every suite starts with `completeness` (the declared sample grid is all there: missing
@@ -139,6 +157,7 @@ STATUS_POLICIES: dict[str, StatusPolicy] = {
     "settheoretic-lti": SETTHEORETIC_STATUS,
     "settheoretic-switching": SETTHEORETIC_STATUS,
     "vpc": VPC_STATUS,
+    "li2005": LI2005_STATUS,
 }
 """Controller name -> the solver-status policy its suite's status certificate applies."""
 

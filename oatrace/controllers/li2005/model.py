@@ -118,7 +118,8 @@ def S_matrix(xi: FloatArray, g: ManipulatorGeometry) -> FloatArray:
         [rf * cm / 2, rf * cm / 2],
         [rf * sm / 2, rf * sm / 2],
         [-rf / dm, rf / dm],
-        [rf * (dm * cr + 2 * lr * sr) / (2 * dm * rr), rf * (dm * cr - 2 * lr * sr) / (2 * dm * rr)],
+        [rf * (dm * cr + 2 * lr * sr) / (2 * dm * rr),
+         rf * (dm * cr - 2 * lr * sr) / (2 * dm * rr)],
         [rf * (dm * sr + 2 * kr) / (2 * dm * dr), rf * (dm * sr - 2 * kr) / (2 * dm * dr)],
         [1.0, 0.0],
         [0.0, 1.0],
@@ -223,7 +224,8 @@ class MobileManipulator:
         jp = m.addJoint(jy, pin.JointModelRZ(), eye, "phi_m")
         lo, hi = np.array(g.box_lower), np.array(g.box_upper)
         box = pin.Inertia.FromBox(g.platform_mass, *(hi - lo))
-        m.appendBodyToJoint(jp, box, pin.SE3(np.eye(3), np.array([-g.l_G, 0.0, (lo[2] + hi[2]) / 2])))
+        com = np.array([-g.l_G, 0.0, (lo[2] + hi[2]) / 2])
+        m.appendBodyToJoint(jp, box, pin.SE3(np.eye(3), com))
         # castor: bar about a vertical axis at the pivot, wheel about the bar's y axis
         jb = m.addJoint(jp, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([-g.l_r, 0.0, g.r_r])),
                         "beta_r")
@@ -322,7 +324,8 @@ class MobileManipulator:
         return float(ke), float(pe)
 
     # ---- the reduction (10) in q
-    def reduced(self, zeta: FloatArray, qd: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def reduced(self, zeta: FloatArray,
+                qd: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(M_q, V_q, G_q): M_q = S_bar^T M S_bar (n+2, n+2), V_q = S_bar^T (M S_bar' +
         C S_bar), G_q = S_bar^T G; M_q q'' + V_q q' + G_q = tau."""
         g = self.geometry

@@ -57,7 +57,7 @@ class SolverStats(_message.Message):
     def __init__(self, solver: _Optional[str] = ..., status: _Optional[str] = ..., iterations: _Optional[int] = ..., solve_time_s: _Optional[float] = ..., objective: _Optional[float] = ..., primal_residual: _Optional[float] = ..., dual_residual: _Optional[float] = ...) -> None: ...
 
 class ModelInfo(_message.Message):
-    __slots__ = ("schema_version", "robot", "name", "state_names", "input_names", "dt", "u_lower", "u_upper", "state_H", "state_g", "position_index", "radius", "set_theoretic", "vpc")
+    __slots__ = ("schema_version", "robot", "name", "state_names", "input_names", "dt", "u_lower", "u_upper", "state_H", "state_g", "position_index", "radius", "set_theoretic", "vpc", "li2005")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     ROBOT_FIELD_NUMBER: _ClassVar[int]
     NAME_FIELD_NUMBER: _ClassVar[int]
@@ -72,6 +72,7 @@ class ModelInfo(_message.Message):
     RADIUS_FIELD_NUMBER: _ClassVar[int]
     SET_THEORETIC_FIELD_NUMBER: _ClassVar[int]
     VPC_FIELD_NUMBER: _ClassVar[int]
+    LI2005_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     robot: str
     name: str
@@ -86,7 +87,8 @@ class ModelInfo(_message.Message):
     radius: float
     set_theoretic: SetTheoreticParams
     vpc: VpcParams
-    def __init__(self, schema_version: _Optional[int] = ..., robot: _Optional[str] = ..., name: _Optional[str] = ..., state_names: _Optional[_Iterable[str]] = ..., input_names: _Optional[_Iterable[str]] = ..., dt: _Optional[float] = ..., u_lower: _Optional[_Iterable[float]] = ..., u_upper: _Optional[_Iterable[float]] = ..., state_H: _Optional[_Union[Matrix, _Mapping]] = ..., state_g: _Optional[_Iterable[float]] = ..., position_index: _Optional[_Iterable[int]] = ..., radius: _Optional[float] = ..., set_theoretic: _Optional[_Union[SetTheoreticParams, _Mapping]] = ..., vpc: _Optional[_Union[VpcParams, _Mapping]] = ...) -> None: ...
+    li2005: Li2005Params
+    def __init__(self, schema_version: _Optional[int] = ..., robot: _Optional[str] = ..., name: _Optional[str] = ..., state_names: _Optional[_Iterable[str]] = ..., input_names: _Optional[_Iterable[str]] = ..., dt: _Optional[float] = ..., u_lower: _Optional[_Iterable[float]] = ..., u_upper: _Optional[_Iterable[float]] = ..., state_H: _Optional[_Union[Matrix, _Mapping]] = ..., state_g: _Optional[_Iterable[float]] = ..., position_index: _Optional[_Iterable[int]] = ..., radius: _Optional[float] = ..., set_theoretic: _Optional[_Union[SetTheoreticParams, _Mapping]] = ..., vpc: _Optional[_Union[VpcParams, _Mapping]] = ..., li2005: _Optional[_Union[Li2005Params, _Mapping]] = ...) -> None: ...
 
 class LinearDynamics(_message.Message):
     __slots__ = ("A", "B", "G_w", "w_bound")
@@ -479,3 +481,107 @@ class Features(_message.Message):
     camera: _containers.RepeatedScalarFieldContainer[float]
     predicted: Matrix
     def __init__(self, schema_version: _Optional[int] = ..., t_ns: _Optional[int] = ..., robot: _Optional[str] = ..., current: _Optional[_Iterable[float]] = ..., desired: _Optional[_Iterable[float]] = ..., depth: _Optional[_Iterable[float]] = ..., camera: _Optional[_Iterable[float]] = ..., predicted: _Optional[_Union[Matrix, _Mapping]] = ...) -> None: ...
+
+class Li2005Geometry(_message.Message):
+    __slots__ = ("d_m", "r_f", "l_r", "d_r", "r_r", "box_lower", "box_upper", "mount", "dh", "link_radius")
+    D_M_FIELD_NUMBER: _ClassVar[int]
+    R_F_FIELD_NUMBER: _ClassVar[int]
+    L_R_FIELD_NUMBER: _ClassVar[int]
+    D_R_FIELD_NUMBER: _ClassVar[int]
+    R_R_FIELD_NUMBER: _ClassVar[int]
+    BOX_LOWER_FIELD_NUMBER: _ClassVar[int]
+    BOX_UPPER_FIELD_NUMBER: _ClassVar[int]
+    MOUNT_FIELD_NUMBER: _ClassVar[int]
+    DH_FIELD_NUMBER: _ClassVar[int]
+    LINK_RADIUS_FIELD_NUMBER: _ClassVar[int]
+    d_m: float
+    r_f: float
+    l_r: float
+    d_r: float
+    r_r: float
+    box_lower: _containers.RepeatedScalarFieldContainer[float]
+    box_upper: _containers.RepeatedScalarFieldContainer[float]
+    mount: _containers.RepeatedScalarFieldContainer[float]
+    dh: Matrix
+    link_radius: float
+    def __init__(self, d_m: _Optional[float] = ..., r_f: _Optional[float] = ..., l_r: _Optional[float] = ..., d_r: _Optional[float] = ..., r_r: _Optional[float] = ..., box_lower: _Optional[_Iterable[float]] = ..., box_upper: _Optional[_Iterable[float]] = ..., mount: _Optional[_Iterable[float]] = ..., dh: _Optional[_Union[Matrix, _Mapping]] = ..., link_radius: _Optional[float] = ...) -> None: ...
+
+class Li2005Ball(_message.Message):
+    __slots__ = ("name", "center", "radius")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    CENTER_FIELD_NUMBER: _ClassVar[int]
+    RADIUS_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    center: _containers.RepeatedScalarFieldContainer[float]
+    radius: float
+    def __init__(self, name: _Optional[str] = ..., center: _Optional[_Iterable[float]] = ..., radius: _Optional[float] = ...) -> None: ...
+
+class Li2005ControllerParams(_message.Message):
+    __slots__ = ("K_P", "K_I", "K", "gamma_mu", "gamma_sigma", "gamma_w", "Lambda", "N_r", "d_c", "k_phi", "boundary_layer", "weighting", "posture_gain", "qsd_max", "h_lower", "h_upper", "x_in_lower", "x_in_upper")
+    K_P_FIELD_NUMBER: _ClassVar[int]
+    K_I_FIELD_NUMBER: _ClassVar[int]
+    K_FIELD_NUMBER: _ClassVar[int]
+    GAMMA_MU_FIELD_NUMBER: _ClassVar[int]
+    GAMMA_SIGMA_FIELD_NUMBER: _ClassVar[int]
+    GAMMA_W_FIELD_NUMBER: _ClassVar[int]
+    LAMBDA_FIELD_NUMBER: _ClassVar[int]
+    N_R_FIELD_NUMBER: _ClassVar[int]
+    D_C_FIELD_NUMBER: _ClassVar[int]
+    K_PHI_FIELD_NUMBER: _ClassVar[int]
+    BOUNDARY_LAYER_FIELD_NUMBER: _ClassVar[int]
+    WEIGHTING_FIELD_NUMBER: _ClassVar[int]
+    POSTURE_GAIN_FIELD_NUMBER: _ClassVar[int]
+    QSD_MAX_FIELD_NUMBER: _ClassVar[int]
+    H_LOWER_FIELD_NUMBER: _ClassVar[int]
+    H_UPPER_FIELD_NUMBER: _ClassVar[int]
+    X_IN_LOWER_FIELD_NUMBER: _ClassVar[int]
+    X_IN_UPPER_FIELD_NUMBER: _ClassVar[int]
+    K_P: float
+    K_I: float
+    K: float
+    gamma_mu: float
+    gamma_sigma: float
+    gamma_w: float
+    Lambda: float
+    N_r: int
+    d_c: float
+    k_phi: float
+    boundary_layer: float
+    weighting: str
+    posture_gain: float
+    qsd_max: float
+    h_lower: _containers.RepeatedScalarFieldContainer[float]
+    h_upper: _containers.RepeatedScalarFieldContainer[float]
+    x_in_lower: _containers.RepeatedScalarFieldContainer[float]
+    x_in_upper: _containers.RepeatedScalarFieldContainer[float]
+    def __init__(self, K_P: _Optional[float] = ..., K_I: _Optional[float] = ..., K: _Optional[float] = ..., gamma_mu: _Optional[float] = ..., gamma_sigma: _Optional[float] = ..., gamma_w: _Optional[float] = ..., Lambda: _Optional[float] = ..., N_r: _Optional[int] = ..., d_c: _Optional[float] = ..., k_phi: _Optional[float] = ..., boundary_layer: _Optional[float] = ..., weighting: _Optional[str] = ..., posture_gain: _Optional[float] = ..., qsd_max: _Optional[float] = ..., h_lower: _Optional[_Iterable[float]] = ..., h_upper: _Optional[_Iterable[float]] = ..., x_in_lower: _Optional[_Iterable[float]] = ..., x_in_upper: _Optional[_Iterable[float]] = ...) -> None: ...
+
+class Li2005CheckParams(_message.Message):
+    __slots__ = ("track_tol", "settle_s", "sigma_min", "constraint_tol")
+    TRACK_TOL_FIELD_NUMBER: _ClassVar[int]
+    SETTLE_S_FIELD_NUMBER: _ClassVar[int]
+    SIGMA_MIN_FIELD_NUMBER: _ClassVar[int]
+    CONSTRAINT_TOL_FIELD_NUMBER: _ClassVar[int]
+    track_tol: float
+    settle_s: float
+    sigma_min: float
+    constraint_tol: float
+    def __init__(self, track_tol: _Optional[float] = ..., settle_s: _Optional[float] = ..., sigma_min: _Optional[float] = ..., constraint_tol: _Optional[float] = ...) -> None: ...
+
+class Li2005Params(_message.Message):
+    __slots__ = ("version", "geometry", "obstacles", "controller", "check", "candidate_labels", "tau_max")
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    GEOMETRY_FIELD_NUMBER: _ClassVar[int]
+    OBSTACLES_FIELD_NUMBER: _ClassVar[int]
+    CONTROLLER_FIELD_NUMBER: _ClassVar[int]
+    CHECK_FIELD_NUMBER: _ClassVar[int]
+    CANDIDATE_LABELS_FIELD_NUMBER: _ClassVar[int]
+    TAU_MAX_FIELD_NUMBER: _ClassVar[int]
+    version: int
+    geometry: Li2005Geometry
+    obstacles: _containers.RepeatedCompositeFieldContainer[Li2005Ball]
+    controller: Li2005ControllerParams
+    check: Li2005CheckParams
+    candidate_labels: _containers.RepeatedScalarFieldContainer[str]
+    tau_max: _containers.RepeatedScalarFieldContainer[float]
+    def __init__(self, version: _Optional[int] = ..., geometry: _Optional[_Union[Li2005Geometry, _Mapping]] = ..., obstacles: _Optional[_Iterable[_Union[Li2005Ball, _Mapping]]] = ..., controller: _Optional[_Union[Li2005ControllerParams, _Mapping]] = ..., check: _Optional[_Union[Li2005CheckParams, _Mapping]] = ..., candidate_labels: _Optional[_Iterable[str]] = ..., tau_max: _Optional[_Iterable[float]] = ...) -> None: ...

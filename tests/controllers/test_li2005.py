@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from oatrace.controllers.li2005 import (  # noqa: E402
+from oatrace.controllers.li2005 import (
     Li2005Config,
     Li2005Controller,
     MobileManipulator,
@@ -18,9 +18,9 @@ from oatrace.controllers.li2005 import (  # noqa: E402
     self_motion,
     task_space,
 )
-from oatrace.controllers.li2005.planner import null_seed  # noqa: E402
-from oatrace.core import ConfigError  # noqa: E402
-from oatrace.testing import check_controller  # noqa: E402
+from oatrace.controllers.li2005.planner import null_seed
+from oatrace.core import ConfigError
+from oatrace.testing import check_controller
 
 
 @pytest.fixture(scope="module")
@@ -120,11 +120,11 @@ def test_nfs_adaptation_22_follows_the_gradients_23():
             plus, minus = theta.copy(), theta.copy()
             plus[idx] += h
             minus[idx] -= h
-            def f(val, name=name):
+            def f(val, name=name, k=idx[0]):
                 other = NeuralFuzzy(before.m.copy(), before.sigma.copy(), before.w.copy(),
                                     before.sigma0)
                 setattr(other, name, val)
-                return other.evaluate(x)[0][idx[0]]
+                return other.evaluate(x)[0][k]
             grad = (f(plus) - f(minus)) / (2 * h)
             step = getattr(nfs, name)[idx] - theta[idx]
             np.testing.assert_allclose(step, -dt * gamma * s[idx[0]] * grad, rtol=1e-5,

@@ -146,6 +146,7 @@ _EXTRAS = {
     "nlopt": ("control", "nlopt"),
     "matplotlib": ("report", "matplotlib"),
     "rerun": ("viewer", "rerun-sdk"),
+    "pinocchio": ("manipulator", "pin"),
 }
 """Top-level module -> (extra that installs it, distribution name)."""
 

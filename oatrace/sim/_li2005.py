@@ -124,6 +124,13 @@ def parse(raw: dict[str, Any], origin: str) -> Li2005Spec:
     if sim.get("disturbance", "uniform_ball") != "none":
         raise ConfigError('sim.disturbance must be "none" for li2005 (F_ext = 0)')
     duration = positive("sim.duration_s", sim.get("duration_s", 200.0))
+    from oatrace.controllers.li2005 import MobileManipulator
+
+    J = MobileManipulator(geometry).jacobian(start[: 7 + n])
+    smin = float(np.linalg.svd(J, compute_uv=False).min())
+    if smin < 1e-6:
+        raise ConfigError(f"model.start is a singular configuration: sigma_min(J) = {smin:.3g} "
+                          "(the law (20) needs J full rank)")
     return Li2005Spec(geometry=geometry, dt=dt, substeps=substeps, start=start,
                       tau_max=tau_max, path=pv, obstacles=tuple(balls),
                       controller_params=dict(ctrl), check=check, duration_s=duration)

@@ -22,7 +22,7 @@ def base():
 ])
 def test_unknown_family_is_a_problem_not_the_lti_suite(base, meta, needle):
     rec = S.rec(base, meta=meta)
-    with pytest.raises(UnknownFamilyError, match="known: settheoretic-lti"):
+    with pytest.raises(UnknownFamilyError, match="known: .*settheoretic-lti"):
         suite_for(rec)
     res = check_recording(rec, path="runs/x.mcap")
     assert res.certificates == ()

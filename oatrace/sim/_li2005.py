@@ -105,7 +105,7 @@ def parse(raw: dict[str, Any], origin: str) -> Li2005Spec:
     if np.any(tau_max <= 0):
         raise ConfigError("model.tau_max must be > 0")
     path = check_keys("[path]", raw.get("path", {}), PATH_KEYS)
-    pv = tuple(vec(f"path.{k}", path.get(k, [0.0, 0.0, 0.0]), 3) for k in PATH_KEYS)
+    a, b, c, d = (vec(f"path.{k}", path.get(k, [0.0, 0.0, 0.0]), 3) for k in PATH_KEYS)
     w = check_keys("[world]", raw.get("world", {}), WORLD_KEYS)
     if not isinstance(w.get("obstacles", []), list):
         raise ConfigError("world.obstacles must be an array of tables [[world.obstacles]]")
@@ -132,7 +132,7 @@ def parse(raw: dict[str, Any], origin: str) -> Li2005Spec:
         raise ConfigError(f"model.start is a singular configuration: sigma_min(J) = {smin:.3g} "
                           "(the law (20) needs J full rank)")
     return Li2005Spec(geometry=geometry, dt=dt, substeps=substeps, start=start,
-                      tau_max=tau_max, path=pv, obstacles=tuple(balls),
+                      tau_max=tau_max, path=(a, b, c, d), obstacles=tuple(balls),
                       controller_params=dict(ctrl), check=check, duration_s=duration)
 
 

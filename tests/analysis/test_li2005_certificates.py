@@ -10,8 +10,8 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from oatrace.analysis.certificates import SUITES, Verdict  # noqa: E402
-from oatrace.analysis.certificates.li2005 import (  # noqa: E402
+from oatrace.analysis.certificates import SUITES, Verdict
+from oatrace.analysis.certificates.li2005 import (
     clearances,
     frames,
     jacobian_sigma_min,
@@ -21,10 +21,10 @@ from oatrace.analysis.certificates.li2005 import (  # noqa: E402
     li2005_torques,
     li2005_tracking,
 )
-from oatrace.record import recording_from_messages  # noqa: E402
-from oatrace.sim import parse_experiment  # noqa: E402
-from oatrace.sim.loop import prepare, run  # noqa: E402
-from oatrace.trace import ControllerStep, Input, MemoryRecorder, ModelInfo, State  # noqa: E402
+from oatrace.record import recording_from_messages
+from oatrace.sim import parse_experiment
+from oatrace.sim.loop import prepare, run
+from oatrace.trace import ControllerStep, Input, MemoryRecorder, ModelInfo, State
 
 SMALL = Path(__file__).resolve().parents[1] / "data" / "li2005_small.toml"
 

@@ -163,7 +163,8 @@ def jacobian_sigma_min(p: Li2005Params, zeta: FloatArray) -> FloatArray:
     Sb[:, :N_XI, :2] = S_matrix(p, zeta[:, :N_XI])
     Sb[:, N_XI:, 2:] = np.eye(n)
     J = dx @ Sb
-    return np.linalg.svd(J, compute_uv=False)[:, -1]
+    out: FloatArray = np.asarray(np.linalg.svd(J, compute_uv=False)[:, -1], dtype=np.float64)
+    return out
 
 
 def _segment_distance(c: FloatArray, A: FloatArray, B: FloatArray) -> FloatArray:
@@ -171,7 +172,8 @@ def _segment_distance(c: FloatArray, A: FloatArray, B: FloatArray) -> FloatArray
     d = B - A
     L2 = np.einsum("ij,ij->i", d, d)
     s = np.clip(np.einsum("ij,ij->i", c[None, :] - A, d) / np.where(L2 > 0, L2, 1.0), 0, 1)
-    return np.linalg.norm(A + s[:, None] * d - c[None, :], axis=1)
+    out: FloatArray = np.linalg.norm(A + s[:, None] * d - c[None, :], axis=1)
+    return out
 
 
 def _box_distance(p: Li2005Params, zeta: FloatArray, c: FloatArray) -> FloatArray:
@@ -182,7 +184,8 @@ def _box_distance(p: Li2005Params, zeta: FloatArray, c: FloatArray) -> FloatArra
     local = np.column_stack([np.cos(phi) * dx + np.sin(phi) * dy,
                              -np.sin(phi) * dx + np.cos(phi) * dy, np.full(len(phi), c[2])])
     lo, hi = np.asarray(g.box_lower, float), np.asarray(g.box_upper, float)
-    return np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
+    out: FloatArray = np.linalg.norm(local - np.clip(local, lo, hi), axis=1)
+    return out
 
 
 def clearances(p: Li2005Params, zeta: FloatArray) -> tuple[FloatArray, list[str]]:

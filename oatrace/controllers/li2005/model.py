@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from oatrace.core import FloatArray
 
@@ -266,8 +267,8 @@ class MobileManipulator:
         """Size of zeta."""
         return N_XI + self.n
 
-    def _perm(self) -> FloatArray:
-        return np.concatenate([PIN_ORDER, np.arange(N_XI, self.nz)])
+    def _perm(self) -> npt.NDArray[np.intp]:
+        return np.concatenate([PIN_ORDER, np.arange(N_XI, self.nz)]).astype(np.intp)
 
     def _pin_q(self, zeta: FloatArray) -> FloatArray:
         z = np.asarray(zeta, float)[self._perm()].copy()
@@ -342,7 +343,9 @@ class MobileManipulator:
         zd = Sb @ qd
         bias = self.rnea(zeta, zd, S_bar_dot(zeta, qd, g) @ qd)
         Mq = Sb.T @ self.mass(zeta) @ Sb
-        return np.linalg.solve(Mq, np.asarray(tau, float) - Sb.T @ bias)
+        out: FloatArray = np.asarray(np.linalg.solve(Mq, np.asarray(tau, float) - Sb.T @ bias),
+                                     dtype=np.float64)
+        return out
 
     def deriv(self, z: FloatArray, tau: FloatArray) -> FloatArray:
         """z' for z = (zeta, q'): (S_bar q', q'')."""

@@ -201,7 +201,9 @@ def test_truncated_file_reports_problem_and_verdicts(tmp_path, base):
     _write_mcap(p, S.run(steps=400))
     data = p.read_bytes()
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[: len(data) * 2 // 3])
+    # cut inside the data section: the summary section (schemas, indexes) follows it and
+    # grows with the schema, so a cut at 2/3 can land past the data
+    cut.write_bytes(data[: len(data) // 2])
     (res,) = check_paths([str(cut)])
     assert any("truncated at t=" in x for x in res.problems)
     assert [c.name for c in res.certificates] == ["completeness", *NAMES]

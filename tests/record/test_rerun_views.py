@@ -81,7 +81,7 @@ def with_family(meta: RunMeta, family: str) -> RunMeta:
 
 
 def test_every_view_is_a_family_view():
-    assert set(FAMILY_VIEWS) == {"settheoretic-lti", "settheoretic-switching", "vpc"}
+    assert set(FAMILY_VIEWS) == {"settheoretic-lti", "settheoretic-switching", "vpc", "li2005"}
     assert all(issubclass(cls, FamilyView) for cls in FAMILY_VIEWS.values())
 
 

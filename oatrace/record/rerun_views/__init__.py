@@ -8,6 +8,7 @@ adds nothing), never another family's. A new family adds one module here and one
 from __future__ import annotations
 
 from oatrace.record.rerun_views._base import Canvas, FamilyView, Panels
+from oatrace.record.rerun_views.li2005 import Li2005View
 from oatrace.record.rerun_views.settheoretic import SetTheoreticView
 from oatrace.record.rerun_views.switching import SwitchingView
 from oatrace.record.rerun_views.vpc import VpcView
@@ -16,6 +17,7 @@ FAMILY_VIEWS: dict[str, type[FamilyView]] = {
     "settheoretic-lti": SetTheoreticView,
     "settheoretic-switching": SwitchingView,
     "vpc": VpcView,
+    "li2005": Li2005View,
 }
 """Controller family -> its view class."""
 
@@ -29,6 +31,7 @@ __all__ = [
     "FAMILY_VIEWS",
     "Canvas",
     "FamilyView",
+    "Li2005View",
     "Panels",
     "SetTheoreticView",
     "SwitchingView",

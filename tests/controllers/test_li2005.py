@@ -167,6 +167,6 @@ def test_robust_term_sgn_and_boundary_layer(robot, layer):
     s = d["s"]
     r = np.sign(s) if layer == 0 else np.clip(s / layer, -1, 1)
     ts = task_space(robot.jacobian(z0[:11]), ctrl.W, ctrl._run.E)
-    tau = ts.J_E.T @ (d["h_hat"] - 50.0 * r - 100.0 * s)  # int s = 0 at the first step
+    tau = ts.J_E.T @ (ctrl.last["h_hat"] - 50.0 * r - 100.0 * s)  # int s = 0 at the first step
     np.testing.assert_allclose(ctrl.last["tau_raw"], tau, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(res.u, np.clip(tau, -ctrl.tau_max, ctrl.tau_max))

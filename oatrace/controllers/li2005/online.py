@@ -95,7 +95,8 @@ class Li2005Controller:
     x_hi: FloatArray = field(init=False)
     _run: _Run | None = field(init=False, default=None)
     last: dict[str, FloatArray] = field(init=False, default_factory=dict)
-    """The last step's decision plus the unclipped torque ``tau_raw`` and Phi ``potential``."""
+    """The last step's decision plus ``h_hat``, ``qsd`` (q_sd'), the unclipped torque
+    ``tau_raw`` and Phi ``potential``."""
 
     def __post_init__(self) -> None:
         self.points = candidate_points(self.robot)
@@ -170,14 +171,15 @@ class Li2005Controller:
         run.e_null = run.e_null + dt * (xn_dot - xn_d_dot)
         run.x_null_d = run.x_null_d + dt * xn_d_dot
         run.x_null_d_dot = xn_d_dot
-        # what is recorded (a 20 s run at 5 ms must stay under 3 MB: the unclipped torque
-        # and Phi are kept on the controller only, Phi follows from the distances)
+        # what is recorded (a 20 s run at 5 ms must stay under 3 MB: h_hat, q_sd', the
+        # unclipped torque and Phi are kept on the controller only; Phi follows from the
+        # distances)
         decision = {
-            "x_d": x_d, "x": x, "x_d_dot": x_d_dot, "x_dot": x_dot, "e_null": e[3:],
-            "s": s, "h_hat": h_hat,
+            "x_d": x_d, "x": x, "x_d_dot": x_d_dot, "x_dot": x_dot, "e_null": e[3:], "s": s,
             "distance": sm.distances.ravel(), "critical": sm.critical.ravel(),
-            "qsd": sm.qsd, "nfs_norms": run.nfs.norms(), "sigma_min": np.array([ts.sigma_min]),
+            "nfs_norms": run.nfs.norms(), "sigma_min": np.array([ts.sigma_min]),
         }  # fmt: skip
-        self.last = {**decision, "tau_raw": tau_raw, "potential": np.array([sm.potential])}
+        self.last = {**decision, "h_hat": h_hat, "qsd": sm.qsd, "tau_raw": tau_raw,
+                     "potential": np.array([sm.potential])}
         return StepResult(u=tau, mode=Mode.LOCAL_GAIN, stats=SolverStats.none(),
                           decision=decision)

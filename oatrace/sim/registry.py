@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from oatrace.sim._defoort import DEFOORT
+from oatrace.sim._li2005 import LI2005
 from oatrace.sim._lti import LTI
 from oatrace.sim._switching import SWITCHING
 from oatrace.sim._vpc import VPC
@@ -21,6 +22,7 @@ FAMILIES: Mapping[str, Family[Any, Any, Any]] = {
     VPC.name: VPC,
     SWITCHING.name: SWITCHING,
     DEFOORT.name: DEFOORT,
+    LI2005.name: LI2005,
 }
 """Controller name -> its `Family` (parse, design, controllers, plant, messages)."""
 

@@ -33,6 +33,7 @@ from oatrace.analysis.certificates.generic import (
     solver_status_certificate,
     state_bounds,
 )
+from oatrace.analysis.certificates.li2005 import LI2005_CERTIFICATES
 from oatrace.analysis.certificates.settheoretic import (
     membership_claims,
     membership_successor,
@@ -107,10 +108,20 @@ DEFOORT_STATUS = StatusPolicy(
     recheck=plans_recheck,
 )
 """Decentralized robust RHC (seed 002): a kept previous plan (fallback) is a violation."""
+LI2005_STATUS = StatusPolicy(
+    name="li2005_solver_status",
+    modes={
+        # the closed-form law (20): no solver call, so its status is "not_solved"
+        "local_gain": ModeRule(accept=frozenset({"not_solved"})),
+    },
+)
+"""Mobile manipulator (seed 003): no online solver; every step must be the closed-form law
+(any other mode, or a fallback, is a violation)."""
 
 solver_status = solver_status_certificate(SETTHEORETIC_STATUS)
 defoort_solver_status = solver_status_certificate(DEFOORT_STATUS)
 vpc_solver_status = solver_status_certificate(VPC_STATUS)
+li2005_solver_status = solver_status_certificate(LI2005_STATUS)
 
 # --------------------------------------------------------------------------- suites
 
@@ -165,12 +176,17 @@ DEFOORT_CERTIFICATES: tuple[CertificateFn, ...] = (
     defoort_arrival,
 )
 """The suite of the decentralized robust RHC (seed 002) and its centralized reference."""
+LI2005_SUITE: tuple[CertificateFn, ...] = (
+    input_bounds, *LI2005_CERTIFICATES, li2005_solver_status,
+)
+"""The mobile-manipulator suite (seed 003), in display order."""
 
 SUITES: dict[str, tuple[CertificateFn, ...]] = {
     "settheoretic-lti": (completeness, *ALL_CERTIFICATES),
     "settheoretic-switching": (completeness, *SWITCHING_CERTIFICATES),
     "vpc": (completeness, *VPC_CERTIFICATES),
     "defoort": (completeness, *DEFOORT_CERTIFICATES),
+    "li2005": (completeness, *LI2005_SUITE),
 }
 """Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
 Every suite starts with `completeness` (the declared sample grid is all there: missing
@@ -181,6 +197,7 @@ STATUS_POLICIES: dict[str, StatusPolicy] = {
     "settheoretic-switching": SETTHEORETIC_STATUS,
     "vpc": VPC_STATUS,
     "defoort": DEFOORT_STATUS,
+    "li2005": LI2005_STATUS,
 }
 """Controller name -> the solver-status policy its suite's status certificate applies."""
 

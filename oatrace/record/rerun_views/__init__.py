@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from oatrace.record.rerun_views._base import Canvas, FamilyView, Panels
 from oatrace.record.rerun_views.defoort import DefoortView
+from oatrace.record.rerun_views.li2005 import Li2005View
 from oatrace.record.rerun_views.settheoretic import SetTheoreticView
 from oatrace.record.rerun_views.switching import SwitchingView
 from oatrace.record.rerun_views.vpc import VpcView
@@ -18,6 +19,7 @@ FAMILY_VIEWS: dict[str, type[FamilyView]] = {
     "settheoretic-switching": SwitchingView,
     "vpc": VpcView,
     "defoort": DefoortView,
+    "li2005": Li2005View,
 }
 """Controller family -> its view class."""
 
@@ -31,6 +33,7 @@ __all__ = [
     "FAMILY_VIEWS",
     "Canvas",
     "FamilyView",
+    "Li2005View",
     "Panels",
     "SetTheoreticView",
     "SwitchingView",

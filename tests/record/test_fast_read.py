@@ -77,7 +77,7 @@ def test_committed_recordings_equal_the_per_message_decoder(path: Path) -> None:
     assert_same(got, want)
     decoded = fast_series(str(path))
     assert decoded and all(decoded.values()), decoded
-    assert len(got.states()) > 10
+    assert len(got.states(got.robots[0])) > 10
 
 
 # -- the parser against protobuf ---------------------------------------------------------

@@ -1,4 +1,5 @@
-"""`oatrace` command line: list / run / scene / check / view / report / diff / reproduce.
+"""`oatrace` command line: list / run / sweep / scene / check / view / report / diff /
+reproduce.
 
 Exit codes, one rule for every command:
 
@@ -417,17 +418,131 @@ def _sinks(out: Path, rrd: bool) -> list[Recorder]:
     return sinks
 
 
+# --------------------------------------------------------------------------- sweep
+
+
+@app.command()
+def sweep(
+    name: Annotated[
+        str,
+        typer.Argument(
+            metavar="NAME", help="Experiment name (DIR/NAME.toml) or a path to a TOML file."
+        ),
+    ],
+    vary: Annotated[
+        list[str] | None,
+        typer.Option(
+            metavar="KEY=START:STOP[:STEP]|KEY=A,B",
+            help="Vary a config key (dotted path into the TOML; list elements by index: "
+            "schedule.0.t; seed = experiment.seed); STOP excluded. Repeat for a grid.",
+        ),
+    ] = None,
+    vary_start: Annotated[
+        str | None,
+        typer.Option(
+            "--vary-start", metavar="inside:N|outside:N",
+            help="N seeded initial states inside the union of the design's sets of the "
+            "initial scenario (where the guarantee claims to hold), or outside it.",
+        ),
+    ] = None,
+    samples: Annotated[
+        int | None,
+        typer.Option(metavar="N", help="N seeded random draws within the ranges instead of "
+                     "the grid."),
+    ] = None,
+    sample_seed: Annotated[
+        int, typer.Option(metavar="SEED", help="Seed of --samples and --vary-start draws.")
+    ] = 0,
+    engine: Annotated[
+        str | None,
+        typer.Option(metavar="serial|process|dask",
+                     help="Where the runs execute (default: process for --workers > 1, dask "
+                     "with --scheduler, else serial)."),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(metavar="tcp://HOST:PORT", help="A running Dask scheduler (--engine dask; "
+                     "default: an embedded LocalCluster of --workers processes)."),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(metavar="K", help="Workers (default: the CPUs).")
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(metavar="DIR", help="Output folder (default: runs/sweep-NAME/)."),
+    ] = None,
+    design_from: Annotated[
+        Path | None,
+        typer.Option("--design-from", metavar="RECORDING.mcap",
+                     help="Reuse the offline design stored in this recording (as oatrace "
+                     "reproduce does) instead of designing."),
+    ] = None,
+    retries: Annotated[
+        int, typer.Option(metavar="N", help="Re-runs of a run whose worker died.")
+    ] = 1,
+    experiments: Annotated[
+        Path | None,
+        typer.Option("--experiments", metavar="DIR",
+                     help="Folder of named experiments (default: $OATRACE_EXPERIMENTS, else "
+                     "./experiments)."),
+    ] = None,
+) -> None:
+    """Run an experiment over many parameters: one design, one MCAP recording per run.
+
+    Designs once (or loads the design of --design-from), then runs every combination of
+    the --vary values (or --samples draws), each recorded as DIR/PARAMS.mcap (no .rrd)
+    with its outcome in DIR/PARAMS.run.json and the plan in DIR/sweep.json. A run that
+    raises is recorded as failed and the sweep goes on; re-running the same command
+    resumes (whole recordings are skipped, truncated ones redone). Check the folder with
+    oatrace check DIR --engine .... Exit 0 every run ran, 1 a run failed (the last line
+    names it), 2 bad input (config, --vary key, unknown experiment, missing extra).
+
+    Example: oatrace sweep lti-single --vary seed=0:4 --vary-start inside:5 --workers 2
+    Example: oatrace sweep franze2015-lti --vary schedule.0.t=50:100:0.5 --design-from recordings/franze2015-lti.mcap
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from oatrace.core import OatraceError
+
+    if out is not None:
+        _need_writable(out, folder=True)
+    if design_from is not None:
+        _need_file(design_from)
+    with _needs("sweep"), _one_blas_thread(), Progress(
+        TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(), console=err, transient=True, disable=not err.is_terminal,
+    ) as bar:
+        from oatrace.cli._sweep import sweep_command
+
+        try:
+            code = sweep_command(
+                name, vary=vary or [], vary_start=vary_start, samples=samples,
+                sample_seed=sample_seed, engine=engine, scheduler=scheduler, workers=workers,
+                out=out, design_from=design_from, experiments=experiments, retries=retries,
+                say=_say, bar=bar, stages=_Stages(bar),
+            )  # fmt: skip
+        except OatraceError as e:
+            raise _fail(str(e)) from None
+        except OSError as e:
+            raise _fail(f"cannot write {out or 'runs/'}: {e.strerror or e}") from None
+    if code:
+        raise typer.Exit(code)
+
+
 # --------------------------------------------------------------------------- check
 
 
 def _check(
-    paths: list[Path], json_out: Path | None, junit_out: Path | None, expect: Path | None
+    paths: list[Path], json_out: Path | None, junit_out: Path | None, expect: Path | None,
+    *, summary: Any = None,
 ) -> tuple[list, int]:
     """Check ``paths``, print the tables and the closing lines; (results, exit code 0/1).
 
     Bad input (a missing path, an unreadable expect file, an unwritable output, a
     damaged recording) raises the one-line exit 2; when no recording could be read at
-    all, no table is printed.
+    all, no table is printed. ``summary``: (engine, summary path) of the summary mode:
+    the recordings are checked on the engine and the summary replaces the per-recording
+    tables.
     """
     from oatrace.analysis.check import (
         check_paths,
@@ -456,10 +571,26 @@ def _check(
         except (OSError, ValueError, OatraceError) as e:
             msg = str(e) if str(expect) in str(e) else f"{expect}: {e}"
             raise _fail(f"cannot read the expected verdicts: {msg}") from None
-    results = check_paths([str(p) for p in paths])
     human = err if to_stdout else console
-    if any(r.certificates for r in results):
-        render_table(results, human)
+    if summary is None:
+        results = check_paths([str(p) for p in paths])
+        if any(r.certificates for r in results):
+            render_table(results, human)
+    else:
+        from oatrace.cli._sweep import summary_command
+        from oatrace.sweep import check_many
+
+        engine, summary_path = summary
+        try:
+            results = check_many(paths, engine)
+        finally:
+            engine.close()
+        if any(r.certificates for r in results):
+            try:
+                summary_command(paths, results, summary_path,
+                                lambda line: _say(line, to=human))
+            except OSError as e:
+                raise _fail(f"cannot write the summary: {e.strerror or e}") from None
     try:
         if to_stdout:
             sys.stdout.write(to_json(results) + "\n")
@@ -506,6 +637,26 @@ def check(
             "a mismatch.",
         ),
     ] = None,
+    engine: Annotated[
+        str | None,
+        typer.Option(metavar="serial|process|dask",
+                     help="Check the recordings in parallel on this engine and write one "
+                     "summary instead of the per-recording tables."),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(metavar="K", help="Workers of --engine (default: the CPUs).")
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(metavar="tcp://HOST:PORT", help="A running Dask scheduler (--engine dask)."),
+    ] = None,
+    summary: Annotated[
+        Path | None,
+        typer.Option(metavar="PATH",
+                     help="Where the summary goes (default: the one folder checked): "
+                     "summary.md, summary.parquet (per certificate), summary-runs.parquet "
+                     "(per recording), margins-vs-PARAM.png (with matplotlib)."),
+    ] = None,
 ) -> None:
     """Re-certify recordings from the data alone.
 
@@ -514,10 +665,25 @@ def check(
     violated or inconclusive (not proven), 2 when a recording is missing, unreadable,
     truncated or corrupt (the tables show the verdicts on the part that is whole). With
     --expect, exit 0 iff every verdict matches the expected one, 1 on a mismatch.
+    With --engine or --summary: checked in parallel, one summary (per certificate: holds /
+    violated / inconclusive, pass rate, worst margin and its recording; margins against
+    each parameter of a sweep folder's manifest).
 
     Example: oatrace check recordings/ --expect recordings/expected.json --junit check.xml
+    Example: oatrace check runs/sweep-lti-single/ --engine dask --workers 2
     """
-    _, code = _check(paths, json_out, junit, expect)
+    mode = None
+    if engine is not None or summary is not None or scheduler is not None:
+        from oatrace.core import OatraceError
+        from oatrace.sweep import make_engine
+
+        if summary is not None:
+            _need_writable(summary, folder=summary.suffix not in (".md", ".parquet"))
+        try:
+            mode = (make_engine(engine, workers=workers, scheduler=scheduler), summary)
+        except OatraceError as e:
+            raise _fail(str(e)) from None
+    _, code = _check(paths, json_out, junit, expect, summary=mode)
     if code:
         raise typer.Exit(code)
 

@@ -3,7 +3,8 @@
 `SerialExecutor` runs them one after the other in this process; `ProcessExecutor(workers)`
 in a pool of spawned worker processes, each limited to one BLAS thread (set in the worker's
 initializer, never in this process's environment), so k jobs use k cores and give the same
-numbers as the serial path. A Dask executor plugs in the same way (``workers``, ``map``).
+numbers as the serial path. `DaskExecutor(client)` runs them as tasks of a Dask cluster
+(the optional ``distributed`` extra, imported only by whoever builds the client).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -77,9 +78,28 @@ class ProcessExecutor:
             yield from ex.map(fn, jobs)
 
 
+@dataclass(frozen=True)
+class DaskExecutor:
+    """The jobs as tasks of a ``distributed.Client`` (one per job, results in order).
+
+    A job's exception is raised in the caller; ``workers``: the cluster's worker count now.
+    """
+
+    client: Any
+
+    @property
+    def workers(self) -> int:
+        return max(1, len(self.client.scheduler_info()["workers"]))
+
+    def map(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[R]:
+        futures = self.client.map(fn, list(items), pure=False)
+        for f in futures:
+            yield f.result()
+
+
 def executor_for(workers: int) -> SerialExecutor | ProcessExecutor:
     """`SerialExecutor` for ``workers == 1``, else a `ProcessExecutor` of that size."""
     return SerialExecutor() if workers <= 1 else ProcessExecutor(workers)
 
 
-__all__ = ["ProcessExecutor", "SerialExecutor", "executor_for"]
+__all__ = ["DaskExecutor", "ProcessExecutor", "SerialExecutor", "executor_for"]

@@ -63,9 +63,9 @@ def sweep_command(
         if starts is not None:
             what = (what + " x " if what else "") + f"{starts.count} starts {starts.mode}"
         n_sets, _ = prep.family.design_summary(prep)
+        kind = type(eng).__name__.removesuffix("Engine").lower()
         say(f"sweep {base.name}: {len(plan.jobs)} runs ({what or 'the experiment as is'}); "
-            f"design {design}, {n_sets} sets; engine {type(eng).__name__.removesuffix('Engine').lower()}"
-            f" x{eng.workers}")
+            f"design {design}, {n_sets} sets; engine {kind} x{eng.workers}")
         task = bar.add_task("runs", total=len(plan.jobs))
 
         def progress(done: int, total: int, failed: int) -> None:

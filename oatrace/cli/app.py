@@ -498,7 +498,8 @@ def sweep(
     names it), 2 bad input (config, --vary key, unknown experiment, missing extra).
 
     Example: oatrace sweep lti-single --vary seed=0:4 --vary-start inside:5 --workers 2
-    Example: oatrace sweep franze2015-lti --vary schedule.0.t=50:100:0.5 --design-from recordings/franze2015-lti.mcap
+    Example: oatrace sweep franze2015-lti --vary schedule.0.t=50:100:0.5
+    --design-from recordings/franze2015-lti.mcap
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 

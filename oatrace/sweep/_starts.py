@@ -169,7 +169,7 @@ def draw_starts(r: Region, draws: StartDraws, seed: int) -> FloatArray:
                 keep = np.any(np.abs(z - r.z0) > inner, axis=1)
         keep &= _admissible(r, z)
         out.extend(z[keep][: draws.count - len(out)])
-    return np.round(np.array(out), 9)
+    return np.asarray(np.round(np.array(out, dtype=np.float64), 9), dtype=np.float64)
 
 
 def start_overrides(raw_guides: dict[str, Any] | None, z: FloatArray

@@ -19,6 +19,7 @@ imports no plotting library: the figures are `oatrace.sweep._figures`.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import math
 from collections.abc import Sequence
@@ -162,9 +163,7 @@ def write_summary(results: Sequence[CheckResult], out: Path, *, folder: Path | N
                            n_recordings=sum(bool(r.certificates) for r in results),
                            failed=failed, damaged=damaged), encoding="utf-8")
     files = [md]
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("pyarrow") is None:
         for df, name in ((certs, stem), (runs, f"{stem}-runs")):
             df.to_csv(base / f"{name}.csv", index=False)
             files.append(base / f"{name}.csv")

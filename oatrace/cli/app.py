@@ -578,12 +578,21 @@ def _check(
         if any(r.certificates for r in results):
             render_table(results, human)
     else:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
         from oatrace.cli._sweep import summary_command
         from oatrace.sweep import check_many
 
         engine, summary_path = summary
         try:
-            results = check_many(paths, engine)
+            with Progress(TextColumn("checks"), BarColumn(),
+                          TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                          console=err, transient=True, disable=not err.is_terminal) as bar:
+                task = bar.add_task("checks", total=None)
+                results = check_many(
+                    paths, engine,
+                    on_progress=lambda done, total: bar.update(task, completed=done,
+                                                               total=total))
         finally:
             engine.close()
         if any(r.certificates for r in results):

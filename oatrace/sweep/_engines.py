@@ -202,7 +202,7 @@ class DaskEngine:
             if self.scheduler is None:
                 self.cluster = LocalCluster(
                     n_workers=self.workers, threads_per_worker=1, processes=True,
-                    host="127.0.0.1", dashboard_address=None, silence_logs=40,
+                    host="127.0.0.1", dashboard_address=":0", silence_logs=40,
                 )
                 self.client = Client(self.cluster)
             else:

@@ -22,7 +22,7 @@ import dataclasses
 import importlib.util
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -49,8 +49,10 @@ def recordings(paths: Sequence[Path]) -> list[str]:
     return out
 
 
-def check_many(paths: Sequence[Path], engine: Engine | None = None) -> list[CheckResult]:
-    """Every recording of ``paths`` checked on ``engine`` (default serial), in path order."""
+def check_many(paths: Sequence[Path], engine: Engine | None = None, *,
+               on_progress: Callable[[int, int], None] | None = None) -> list[CheckResult]:
+    """Every recording of ``paths`` checked on ``engine`` (default serial), in path order;
+    on_progress(done, total) after each recording."""
     files = recordings(paths)
     if not files:
         return check_paths([str(p) for p in paths])  # the "no recording found" results
@@ -59,6 +61,8 @@ def check_many(paths: Sequence[Path], engine: Engine | None = None) -> list[Chec
     for r in engine.map_unordered(check_one, None, files):
         got[r.index] = r.value if r.value is not None else CheckResult(
             files[r.index], (), (f"could not be checked: {r.error}",))
+        if on_progress is not None:
+            on_progress(len(got), len(files))
     return [got[i] for i in range(len(files))]
 
 

@@ -76,12 +76,10 @@ def test_override_a_list_element_goes_through_the_loader():
         set_path(raw, "schedule.5.t", "switching.schedule.5.t", 1.0)
 
 
-def test_inside_and_outside_starts(small_cfg):
-    pytest.importorskip("cvxpy")
-    from oatrace.sim import prepare
+def test_inside_and_outside_starts(small_prep):
     from oatrace.sweep import StartDraws, draw_starts, region
 
-    prep = prepare(small_cfg)
+    prep = small_prep
     reg = region(prep)
     assert len(reg.centers) == len(prep.design.sets)
     inside = draw_starts(reg, StartDraws("inside", 40), 3)
@@ -95,3 +93,38 @@ def test_inside_and_outside_starts(small_cfg):
     assert all(min_level(z) > 1.0 for z in outside)
     # spread over the union: not all in one set's neighbourhood
     assert np.ptp(inside[:, 0]) > 1.0 and np.ptp(inside[:, 1]) > 1.0
+
+
+def test_every_family_gets_a_start_region_through_its_hooks():
+    """VPC (no offline sets): the documented box around the configured start; switching
+    (the committed reference's design, loaded as --design-from does): the union of the
+    initial scenario's families, with the guides following the drawn start."""
+    from oatrace.record import load
+    from oatrace.sim import prepare, prepare_from_recorded
+    from oatrace.sweep import StartDraws, plan_sweep
+    from oatrace.sweep._starts import INSIDE_BOX
+
+    vpc = load_experiment(str(ROOT / "experiments" / "vpc2020-omega1.toml"))
+    plan = plan_sweep(vpc, [], [], prep=prepare(vpc), design="none",
+                      starts=StartDraws("inside", 4), sample_seed=1)
+    z0 = np.asarray(vpc.world.start)
+    for j in plan.jobs:
+        z = np.asarray(tomllib.loads(j.config_toml)["world"]["start"])
+        assert np.all(np.abs(z[:2] - z0[:2]) <= INSIDE_BOX[0])
+        assert np.all(np.abs(z[2:] - z0[2:]) <= INSIDE_BOX[1])
+        assert j.params["start.z"] == z.tolist()
+
+    rec = load(str(ROOT / "recordings" / "franze2015-lti.mcap"))
+    sw = load_experiment(str(ROOT / "experiments" / "franze2015-lti.toml"))
+    prep = prepare_from_recorded(sw, rec.sets, rec.models)
+    plan = plan_sweep(sw, [], [], prep=prep, design="recorded",
+                      starts=StartDraws("inside", 3), sample_seed=2)
+    first = {f.name for f in rec.models["robot0"].params.switching.families
+             if f.scenario == sw.world.scenarios[0]}
+    sets = [s for f in first for s in rec.sets[f]]
+    for j in plan.jobs:
+        raw = tomllib.loads(j.config_toml)
+        z = np.asarray(raw["world"]["start"])
+        assert raw["families"]["guides"]["1"][0] == z[:2].tolist()
+        levels = [float((z - s.center) @ np.linalg.solve(s.P, z - s.center)) for s in sets]
+        assert min(levels) <= 1.0 + 1e-9

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from oatrace.sweep import (
@@ -24,10 +25,8 @@ pytest.importorskip("cvxpy")
 
 
 @pytest.fixture(scope="module")
-def prep(small_cfg):
-    from oatrace.sim import prepare
-
-    return prepare(small_cfg)
+def prep(small_prep):
+    return small_prep
 
 
 @pytest.fixture(scope="module")
@@ -68,8 +67,11 @@ def test_a_failing_run_is_recorded_and_the_others_complete(tmp_path, plan, prep)
 def test_resume_skips_whole_runs_and_redoes_truncated_and_failed(tmp_path, plan, prep):
     run_sweep(plan, prep, tmp_path, SerialEngine(),
               faults=Faults(raise_in=frozenset({"seed=1"})))
+    from oatrace.record import load
+
     whole = tmp_path / "seed=0.mcap"
     cut = tmp_path / "seed=2.mcap"
+    before = load(str(cut)).states()
     data = cut.read_bytes()
     cut.write_bytes(data[: len(data) // 2])
     mtime = whole.stat().st_mtime_ns
@@ -77,7 +79,9 @@ def test_resume_skips_whole_runs_and_redoes_truncated_and_failed(tmp_path, plan,
     assert res.skipped == ("seed=0",)
     assert res.ran == 2 and not res.failed
     assert whole.stat().st_mtime_ns == mtime
-    assert cut.stat().st_size == len(data)  # the same run again: the same bytes
+    again = load(str(cut))  # the same run again, whole: the same states
+    assert not again.problems and again.truncated_at_s is None
+    pd.testing.assert_frame_equal(again.states(), before)
     assert {o["status"] for o in _outcomes(tmp_path).values()} == {"ok"}
 
 

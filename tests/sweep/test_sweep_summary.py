@@ -57,7 +57,7 @@ def test_pass_rates_and_worst_margins(folder, results):
             continue
         worst = min(m, key=m.get)
         assert by.loc[name, "worst_margin"] == m[worst]
-        assert by.loc[name, "worst_run"] == worst
+        assert m[by.loc[name, "worst_run"]] == m[worst]  # (a tie may name either)
     assert by.loc["obstacle_clearance", "worst_run"] == "lti-single-tampered"
     assert by.loc["obstacle_clearance", "worst_margin"] < 0
     assert len(runs) == 2 * len(e_ok)

@@ -4,7 +4,7 @@ Designs tests/data/small.toml once (133 sets), then, for each worker count, on o
 (Dask LocalCluster by default, ``--engine process`` for the process pool):
 
 1. runs/minute: a sweep over N disturbance seeds (one MCAP each, `run_sweep`), the
-   engine already started (its start-up time is printed apart);
+   engine already started and warmed up by one run per worker (start-up printed apart);
 2. checks/minute: `check_many` of the N recordings on the same engine;
 
 then prints the ratios 2 workers / 1 worker, and what bounds the scaling:
@@ -62,6 +62,8 @@ def main() -> None:
           f"{time.perf_counter() - t0:.1f} s (once, serial)")
     spec = f"seed=0:{a.runs}"
     plan = plan_sweep(cfg, [parse_vary(spec)], [spec], prep=prep, design="designed")
+    warm = {w: plan_sweep(cfg, [parse_vary(f"seed=1000:{1000 + w}")], [], prep=prep,
+                          design="designed") for w in (1, 2)}
     size = len(pickle.dumps(Shared(prep.design, prep.family, "/tmp"), protocol=5))
     print(f"design broadcast (once per worker): {size:,} bytes; one job (name, params, "
           f"config TOML): {len(pickle.dumps(plan.jobs[0], protocol=5)):,} bytes")
@@ -86,6 +88,8 @@ def main() -> None:
             list(eng.map_unordered(noop, None, list(range(a.noop_tasks))))
             per_task = (time.perf_counter() - t0) / a.noop_tasks
             with tempfile.TemporaryDirectory() as d:
+                # warm-up: one run per worker (imports, the design unpickled), not timed
+                run_sweep(warm[workers], prep, Path(d) / "warm", eng)
                 res = run_sweep(plan, prep, Path(d), eng)
                 assert not res.failed, res.failed
                 run_rate = res.ran / res.wall_s * 60
@@ -103,7 +107,7 @@ def main() -> None:
     r1, r2 = rates[1], rates[2]
     print(f"ratio 2 workers / 1 worker: runs {r2[0] / r1[0]:.2f}x, checks {r2[1] / r1[1]:.2f}x "
           f"(target >= 1.8x); os.cpu_count() = {os.cpu_count()}, load average "
-          f"{os.getloadavg()[0]:.1f}")
+          f"{os.getloadavg()[0]:.1f} (other processes share the cores)")
 
 
 if __name__ == "__main__":

@@ -689,6 +689,9 @@ def check(
 
         if summary is not None:
             _need_writable(summary, folder=summary.suffix not in (".md", ".parquet"))
+        elif len(paths) != 1 or not paths[0].is_dir():
+            raise _fail("--engine writes its summary into the one folder checked: give one "
+                        "folder, or --summary PATH")
         try:
             mode = (make_engine(engine, workers=workers, scheduler=scheduler), summary)
         except OatraceError as e:

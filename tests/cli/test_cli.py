@@ -17,7 +17,7 @@ runner = CliRunner()
 
 
 def test_help_of_every_command_has_an_example():
-    for cmd in ("run", "check", "view", "report", "list", "diff", "reproduce"):
+    for cmd in ("run", "sweep", "check", "view", "report", "list", "diff", "reproduce"):
         r = runner.invoke(app, [cmd, "--help"])
         assert r.exit_code == 0, r.output
         assert "Example: oatrace" in r.output

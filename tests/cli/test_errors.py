@@ -357,7 +357,7 @@ def test_not_holding_names_the_certificates():
 
 
 @pytest.mark.parametrize(
-    "cmd", [None, "list", "run", "check", "view", "report", "diff", "reproduce"]
+    "cmd", [None, "list", "run", "sweep", "check", "view", "report", "diff", "reproduce"]
 )
 def test_help_at_80_columns_has_no_type_placeholders(cmd):
     r = runner.invoke(app, [*([cmd] if cmd else []), "--help"], env={"COLUMNS": "80"})

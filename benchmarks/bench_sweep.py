@@ -93,6 +93,7 @@ def main() -> None:
                 res = run_sweep(plan, prep, Path(d), eng)
                 assert not res.failed, res.failed
                 run_rate = res.ran / res.wall_s * 60
+                cpu = sum(o["cpu_s"] for o in res.outcomes.values())
                 t0 = time.perf_counter()
                 checked = check_many([Path(d)], eng)
                 check_s = time.perf_counter() - t0
@@ -103,7 +104,9 @@ def main() -> None:
         rates[workers] = (run_rate, check_rate, per_task, start)
         print(f"{a.engine} x{workers}: start-up {start:.1f} s; {a.runs} runs in "
               f"{res.wall_s:.1f} s = {run_rate:.1f} runs/min; {a.runs} checks in {check_s:.1f} s "
-              f"= {check_rate:.1f} checks/min; no-op task overhead {per_task * 1e3:.2f} ms")
+              f"= {check_rate:.1f} checks/min; no-op task overhead {per_task * 1e3:.2f} ms; "
+              f"worker CPU {cpu / a.runs * 1e3:.0f} ms per run, cores obtained "
+              f"{cpu / res.wall_s:.2f} (worker CPU s / wall s)")
     r1, r2 = rates[1], rates[2]
     print(f"ratio 2 workers / 1 worker: runs {r2[0] / r1[0]:.2f}x, checks {r2[1] / r1[1]:.2f}x "
           f"(target >= 1.8x); os.cpu_count() = {os.cpu_count()}, load average "

@@ -63,10 +63,11 @@ class Shared:
 def run_job(shared: Shared, job: RunJob) -> dict[str, Any]:
     """Run ``job`` on the shared design into ``out_dir/NAME.mcap``; its outcome (a JSON-ready
     dict: ``status`` ok / failed, ``error``, ``steps``, ``final_t``, ``reached_at``,
-    ``fallbacks``, ``wall_s``). A run that raises gives ``failed`` and leaves no recording."""
+    ``fallbacks``, ``wall_s``, ``cpu_s``: this process's CPU time). A run that raises gives
+    ``failed`` and leaves no recording."""
     from oatrace.record import McapRecorder
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = Path(shared.out_dir) / f"{job.name}.mcap"
     part = out.with_name(out.name + ".part")
     faults = shared.faults
@@ -88,10 +89,12 @@ def run_job(shared: Shared, job: RunJob) -> dict[str, Any]:
     except Exception as e:
         part.unlink(missing_ok=True)
         return {"status": "failed", "error": f"{type(e).__name__}: {e}".splitlines()[0],
-                "wall_s": round(time.perf_counter() - t0, 3)}
+                "wall_s": round(time.perf_counter() - t0, 3),
+                "cpu_s": round(time.process_time() - c0, 3)}
     return {"status": "ok", "error": None, "steps": s.steps, "final_t": s.final_t,
             "reached_at": s.reached_terminal_at, "fallbacks": s.fallbacks,
-            "wall_s": round(time.perf_counter() - t0, 3)}
+            "wall_s": round(time.perf_counter() - t0, 3),
+            "cpu_s": round(time.process_time() - c0, 3)}
 
 
 # --------------------------------------------------------------------------- plan

@@ -11,3 +11,15 @@ def small_prep(small_cfg):
     from oatrace.sim import prepare
 
     return prepare(small_cfg)
+
+
+@pytest.fixture(scope="session")
+def small_prep_mcap(tmp_path_factory, small_prep):
+    """A recording of one run on that design (its sets: a --design-from source)."""
+    from oatrace.record import McapRecorder
+    from oatrace.sim import run
+
+    path = tmp_path_factory.mktemp("design") / "small.mcap"
+    with McapRecorder(str(path)) as rec:
+        run(small_prep, rec)
+    return path

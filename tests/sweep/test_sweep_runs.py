@@ -145,3 +145,40 @@ def test_design_is_shipped_once_per_worker_not_per_run(tmp_path, plan, prep, mon
     monkeypatch.setattr(mpc.Connection, "send", spy)
     run_sweep(plan, prep, tmp_path, ProcessEngine(2))
     assert sent.count("shared") == 2
+
+
+def test_engine_choice_and_the_fallback_without_dask(monkeypatch):
+    from oatrace.core import OatraceError
+    from oatrace.sweep import _engines, make_engine
+
+    assert isinstance(make_engine(None, workers=1), SerialEngine)
+    assert isinstance(make_engine(None, workers=2), ProcessEngine)
+    with pytest.raises(OatraceError, match="--scheduler needs --engine dask"):
+        make_engine("process", scheduler="tcp://127.0.0.1:1")
+    monkeypatch.setattr(_engines, "dask_available", lambda: False)
+    with pytest.raises(OatraceError, match=r"pip install 'oatrace\[distributed\]'"):
+        make_engine("dask", workers=2)
+
+
+def test_cli_sweep_on_a_recorded_design(tmp_path, small_prep_mcap):
+    """oatrace sweep with --design-from: nothing designed, every run recorded, exit 0; a bad
+    --vary key is one error line, exit 2."""
+    from typer.testing import CliRunner
+
+    from oatrace.cli import app
+
+    small = Path(__file__).resolve().parents[1] / "data" / "small.toml"
+    r = CliRunner().invoke(app, ["sweep", str(small), "--vary", "seed=0:2", "--design-from",
+                                 str(small_prep_mcap), "--engine", "serial", "--out",
+                                 str(tmp_path / "s")])
+    assert r.exit_code == 0, r.output
+    assert f"design from {small_prep_mcap}" in r.output
+    assert "2 runs: 2 ran, 0 skipped (whole recordings), 0 failed" in r.output
+    assert sorted(p.name for p in (tmp_path / "s").glob("*.mcap")) == ["seed=0.mcap",
+                                                                       "seed=1.mcap"]
+    bad = CliRunner().invoke(app, ["sweep", str(small), "--vary", "world.robot_radus=0.1",
+                                   "--design-from", str(small_prep_mcap)])
+    assert bad.exit_code == 2
+    assert bad.output.strip().splitlines() == [
+        "error: --vary world.robot_radus=0.1: [world]: unknown key 'robot_radus' (did you "
+        "mean 'robot_radius'?)"]

@@ -456,8 +456,8 @@ def sweep(
     engine: Annotated[
         str | None,
         typer.Option(metavar="serial|process|dask",
-                     help="Where the runs execute (default: process for --workers > 1, dask "
-                     "with --scheduler, else serial)."),
+                     help="Where the runs execute (default: dask with --scheduler, process "
+                     "with --workers > 1, else serial)."),
     ] = None,
     scheduler: Annotated[
         str | None,
@@ -465,7 +465,8 @@ def sweep(
                      "default: an embedded LocalCluster of --workers processes)."),
     ] = None,
     workers: Annotated[
-        int | None, typer.Option(metavar="K", help="Workers (default: the CPUs).")
+        int | None, typer.Option(metavar="K", help="Workers of --engine process or dask "
+                                 "(default: the CPUs).")
     ] = None,
     out: Annotated[
         Path | None,
@@ -498,6 +499,7 @@ def sweep(
     names it), 2 bad input (config, --vary key, unknown experiment, missing extra).
 
     Example: oatrace sweep lti-single --vary seed=0:4 --vary-start inside:5 --workers 2
+
     Example: oatrace sweep franze2015-lti --vary schedule.0.t=50:100:0.5
     --design-from recordings/franze2015-lti.mcap
     """

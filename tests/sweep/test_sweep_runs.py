@@ -112,6 +112,9 @@ def test_dask_local_cluster_runs_and_checks(tmp_path, plan, prep):
     eng = DaskEngine(2, retries=1)
     try:
         assert len(eng.client.scheduler_info()["workers"]) == 2
+        # the design's seam: DaskExecutor.map gives the results in the order of the items
+        assert eng.executor.workers == 2
+        assert list(eng.executor.map(abs, [-3, 1, -2, -7])) == [3, 1, 2, 7]
         res = run_sweep(plan, prep, tmp_path, eng,
                         faults=Faults(exit_once_in=frozenset({"seed=1"})))
         assert not res.failed and res.ran == 3

@@ -10,13 +10,17 @@ TOML tables beyond the LTI ones (`parse_lti`):
   ``[families.obstacle]``, ``[families.switch]``: `SetTheoreticConfig` overrides per kind.
 * ``[switching]``: ``graph = [[i, i'], ...]`` the admissible switches (Definitions 6-7),
   ``schedule = [{t = 56.0, scenario = 2}, ...]`` the requested changes, and
-  ``assumption2 = "defer" | "refuse"``.
+  ``assumption2 = "defer" | "refuse" | "force"``.
 
-Assumption 2 (a change only happens when the robot is at least d from the new obstacles,
-d recorded as ``assumption2_d``) is enforced by the schedule: a requested change
-whose condition fails is DEFERRED to the first later sample where it holds, with a warning
-event ``scenario_deferred`` (default), or REFUSED: the run stops with a one-line error.
-A schedule step that is not an edge of the graph is a config error.
+The admission test (`SwitchingSchedule`): a change i -> i' is admissible when the robot is
+at least d from the new obstacles (the paper's Assumption 2, d recorded as
+``assumption2_d``) AND its full state lies in a set of a family of i' (full-state
+Assumption 2, what Proposition 4 needs for a second-order model). A requested change that
+fails it is DEFERRED to the first later sample where it holds, with a warning event
+``scenario_deferred`` (default), REFUSED (the run stops with a one-line error) or FORCED
+(made anyway and recorded as ``scenario_inadmissible``: a study of the paper's rule; the
+checker's ``switching_admissible`` flags it). A schedule step that is not an edge of the
+graph is a config error.
 
 Recorded for the checker (`SwitchingParams` in the ModelInfo's `SetTheoreticParams`): eps
 (37), d and D (39)-(40), the Assumption-2 distance, the graph G, and per family its kind
@@ -96,7 +100,7 @@ class SwitchingSpec:
     schedule: tuple[tuple[float, int], ...]
     """Requested scenario changes (t [s], new scenario), increasing in t."""
     assumption2: str
-    """"defer" or "refuse" a change that breaks Assumption 2."""
+    """"defer", "refuse" or "force" a change that fails the admission test."""
     robots: tuple[str, ...] = ("robot0",)
     """Robot ids; each starts at ``world.start`` with its own controller."""
 
@@ -169,8 +173,9 @@ def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
         sched.append((float(t), int(new)))
         prev_t, cur = float(t), int(new)
     a2 = sw.get("assumption2", "defer")
-    if a2 not in ("defer", "refuse"):
-        raise ConfigError(f"switching.assumption2 must be 'defer' or 'refuse', got {a2!r}")
+    if a2 not in ("defer", "refuse", "force"):
+        raise ConfigError(f"switching.assumption2 must be 'defer', 'refuse' or 'force', "
+                          f"got {a2!r}")
     return SwitchingSpec(
         model=lti.model, world=lti.world, controller_params=lti.controller_params,
         family_params=params, ring_offset=float(ring), workers=workers, guides=guides,
@@ -259,12 +264,23 @@ def model_params(ccfg: SetTheoreticConfig, fams: Families) -> SetTheoreticParams
 
 
 class SwitchingSchedule:
-    """The requested scenario changes of ``[switching] schedule``, under Assumption 2.
+    """The requested scenario changes of ``[switching] schedule``, under the admission test.
 
-    A change due at or before t is made when every robot is at least d (the design's
-    Assumption-2 distance) from the new scenario's obstacles; otherwise it is deferred
-    (one ``scenario_deferred`` warning per change) or, with ``assumption2 = "refuse"``,
-    the run stops with `Assumption2Error`.
+    A change i -> i' due at or before t is ADMISSIBLE when, for every robot, (a) the
+    position is at least d from the new obstacles (the paper's Assumption 2, (58), with d
+    the design's (39)) and (b) the full state z(t) lies in the union of the families of i'
+    (`Families.cover` level <= 1; full-state Assumption 2 of this reconstruction, the
+    hypothesis Proposition 4's induction needs -- README "Switching"). An admissible change
+    is made (``scenario_change`` event with both numbers). An inadmissible one is, by
+    ``assumption2``:
+
+    * ``"defer"`` (default): the environment obeys Assumption 2 -- the change waits for the
+      first later sample at which it is admissible (one ``scenario_deferred`` warning);
+    * ``"refuse"``: the run stops with `Assumption2Error` (one line);
+    * ``"force"``: the change is made anyway (to study what the paper's rule does): an
+      ``scenario_inadmissible`` error event records the numbers; the controller then keeps
+      the old scenario's families (Steps 1-2, curr := prec), recorded per step as the
+      ControllerStep's scenario, and the checker's `switching_admissible` is violated.
     """
 
     def __init__(self, cfg: ExperimentConfig[SwitchingSpec], fams: Families) -> None:
@@ -278,21 +294,33 @@ class SwitchingSchedule:
     def pending(self) -> bool:
         return bool(self._pending)
 
+    def admission(self, new: int, states: Mapping[str, FloatArray]) -> tuple[float, float, str]:
+        """(position slack of (58) [m], worst full-state level over the robots, the set
+        nearest the worst robot's state) of a change to scenario ``new``."""
+        w, d = self.cfg.spec.world, self.fams.d
+        obs = [o for o in w.obstacles if o.scenario == new]
+        slack = min(_a2_slack(z[self.position_index], obs, d) for z in states.values())
+        worst = max((self.fams.cover(z, new) for z in states.values()), key=lambda c: c[0])
+        return slack, worst[0], f"T^{worst[1]}_{worst[2]}"
+
     def advance(self, t: float, states: Mapping[str, FloatArray]) -> list[Message]:
-        w, d, spec = self.cfg.spec.world, self.fams.d, self.cfg.spec
+        d, spec = self.fams.d, self.cfg.spec
         t_ns = to_ns(t)
         out: list[Message] = []
         scenario = self.scenario
         while self._pending and self._pending[0][0] <= t + 1e-9:
             t_req, new = self._pending[0]
-            obs = [o for o in w.obstacles if o.scenario == new]
-            slack = min(_a2_slack(z[self.position_index], obs, d) for z in states.values())
-            if slack >= 0:
+            slack, level, near = self.admission(new, states)
+            ok = slack >= 0 and level <= 1.0
+            nums = (f"robot {slack + d:.3g} m from the new obstacles (d = {d:.3g}); "
+                    f"z(t) level {level:.4g} in {near} (<= 1: in a family of O{new})")
+            if ok or spec.assumption2 == "force":
                 out.append(ScenarioChange(t_ns=t_ns, scenario=new, previous=scenario))
                 out.append(Event(
-                    t_ns=t_ns, level="info", kind="scenario_change",
-                    text=f"O{scenario} -> O{new} (requested at t={t_req:g} s; robot "
-                         f"{slack + d:.3g} m from the new obstacles >= d = {d:.3g})",
+                    t_ns=t_ns, level="info" if ok else "error",
+                    kind="scenario_change" if ok else "scenario_inadmissible",
+                    text=f"O{scenario} -> O{new} (requested at t={t_req:g} s; "
+                         f"{'admissible' if ok else 'INADMISSIBLE, forced'}: {nums})",
                 ))  # fmt: skip
                 scenario = new
                 self._pending.pop(0)
@@ -300,19 +328,21 @@ class SwitchingSchedule:
             if spec.assumption2 == "refuse":
                 raise Assumption2Error(
                     f"scheduled change O{scenario} -> O{new} at t={t:g} s breaks Assumption 2: "
-                    f"the robot is {slack + d:.3g} m from the new obstacles (< d = "
-                    f"{d:.3g} m)"
+                    f"{nums}"
                 )
             if len(self._pending) not in self._deferred_logged:
                 self._deferred_logged.add(len(self._pending))
                 out.append(Event(
                     t_ns=t_ns, level="warning", kind="scenario_deferred",
-                    text=f"O{scenario} -> O{new} requested at t={t_req:g} s deferred: robot "
-                         f"{slack + d:.3g} m from the new obstacles (< d = {d:.3g})",
+                    text=f"O{scenario} -> O{new} requested at t={t_req:g} s deferred: {nums}",
                 ))  # fmt: skip
             break
         self.scenario = scenario
         return out
+
+
+def out_family(mem: Any) -> str:
+    return f"T^{mem.family}_{mem.k}" if mem is not None else "no set"
 
 
 SwitchingPrepared = Prepared["SwitchingSpec", "Families", "SwitchingController"]
@@ -396,8 +426,20 @@ class SwitchingFamily:
         arrived = (mem is not None and mem.k == 0 and fams.kind[mem.family].value == "scenario"
                    and res.mode is Mode.LOCAL_GAIN and not step.pending)
         assert ctrl.curr is not None  # set by every step
-        return linear_step_output(step, ctrl.model, ctrl.curr, arrived,
-                                  f"T^{mem.family if mem else ''}")
+        out = linear_step_output(step, ctrl.model, ctrl.curr, arrived,
+                                 f"T^{mem.family if mem else ''}")
+        if ctrl.kept_old_changed:
+            ev = (Event(t_ns=step.t_ns, level="warning", kind="old_scenario_kept",
+                        text=f"robot {step.robot}: z(t) in no set of the families of "
+                             f"O{step.scenario} (told); Steps 1-2 keep O{ctrl.curr}'s "
+                             f"families (curr := prec), not designed against the new "
+                             f"obstacles")
+                  if ctrl.kept_old else
+                  Event(t_ns=step.t_ns, level="info", kind="scenario_joined",
+                        text=f"robot {step.robot}: z(t) in {out_family(mem)}, a family of "
+                             f"O{step.scenario}: curr = O{ctrl.curr}"))
+            out = StepOutput((*out.messages, ev), out.arrived)
+        return out
 
     def end_messages(self, prep: SwitchingPrepared, robot: str, t_ns: int,
                      z: FloatArray) -> list[Message]:

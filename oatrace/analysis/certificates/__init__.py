@@ -11,7 +11,8 @@ Layout, by kind:
   `disturbance_bound`, and `check_solver_status` judged by a family's `StatusPolicy`);
 - `settheoretic`: seed 000 (`membership_claims`, `membership_successor`, `uub`,
   `online_feasibility`, `offline_sets`);
-- `switching`: the switching scheme of seed 000 §4.3;
+- `switching`: the switching scheme of seed 000 §4.3; `switching_safety`: its full-state
+  admission test and the clearance of every claimed set;
 - `vpc`: visual predictive control, seed 001;
 - `_suites`: the table of suites and solver-status policies, one entry per family.
 
@@ -64,6 +65,10 @@ from oatrace.analysis.certificates.switching import (
     scenario_changes,
     uub_switching,
 )
+from oatrace.analysis.certificates.switching_safety import (
+    claimed_set_clearance,
+    switching_admissible,
+)
 
 __all__ = [
     "ALL_CERTIFICATES",
@@ -82,6 +87,7 @@ __all__ = [
     "UnknownFamilyError",
     "Verdict",
     "check_solver_status",
+    "claimed_set_clearance",
     "completeness",
     "displacement",
     "disturbance_bound",
@@ -98,6 +104,7 @@ __all__ = [
     "solver_status",
     "state_bounds",
     "suite_for",
+    "switching_admissible",
     "uub",
     "uub_switching",
     "vpc_solver_status",

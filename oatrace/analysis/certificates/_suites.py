@@ -36,6 +36,10 @@ from oatrace.analysis.certificates.switching import (
     scenario_changes,
     uub_switching,
 )
+from oatrace.analysis.certificates.switching_safety import (
+    claimed_set_clearance,
+    switching_admissible,
+)
 from oatrace.analysis.certificates.vpc import (
     plan_recheck,
     vpc_clearance,
@@ -106,7 +110,9 @@ ALL_CERTIFICATES: tuple[CertificateFn, ...] = (
 SWITCHING_CERTIFICATES: tuple[CertificateFn, ...] = (
     *(c for c in ALL_CERTIFICATES if c is not uub),
     scenario_changes,
+    switching_admissible,
     family_transitions,
+    claimed_set_clearance,
     displacement,
     uub_switching,
     family_sets,

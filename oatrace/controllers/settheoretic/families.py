@@ -26,6 +26,7 @@ side by side; without one they are designed here, one after the other.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -101,6 +102,35 @@ class Families:
     @property
     def n_sets(self) -> int:
         return sum(len(d.sets) for d in self.designs.values())
+
+    @functools.cached_property
+    def _stacked(self) -> dict[int, tuple[list[tuple[str, int]], FloatArray, FloatArray]]:
+        """scenario -> ((family, index) per set, centres (N, n), inverses P^{-1} (N, n, n))."""
+        out = {}
+        for i in sorted(set(self.scenario.values())):
+            keys, C, Pinv = [], [], []
+            for f in sorted(self.designs):
+                if self.scenario[f] != i:
+                    continue
+                for s in self.designs[f].sets:
+                    keys.append((f, s.index))
+                    C.append(s.center)
+                    Pinv.append(np.linalg.inv(s.P))
+            out[i] = (keys, np.asarray(C), np.asarray(Pinv))
+        return out
+
+    def cover(self, z: FloatArray, scenario: int) -> tuple[float, str, int]:
+        """(level, family, k): the smallest level (z - c)^T P^{-1} (z - c) of z over every set
+        of every family of ``scenario`` (T^i, Ob^i_j, SW^i_j), and the set attaining it.
+        level <= 1: z is in the union of that scenario's families (the full-state
+        admission test of a change to it, see `oatrace.controllers.settheoretic.switching`)."""
+        if scenario not in self._stacked:
+            return np.inf, "", -1
+        keys, C, Pinv = self._stacked[scenario]
+        d = np.asarray(z, float)[None, :] - C
+        lv = np.einsum("ij,ijk,ik->i", d, Pinv, d)
+        i = int(np.argmin(lv))
+        return float(lv[i]), keys[i][0], int(keys[i][1])
 
 
 def scenario_name(i: int) -> str:

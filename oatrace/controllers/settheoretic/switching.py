@@ -15,6 +15,14 @@ used at t - 1 (sc(0) at the start):
       (`SetTheoreticController`), promising z(t+1) in T^cand_{k-1} (or T_k in IR);
 15.   apply u(t); prec := curr.
 
+Told a change i -> i' while z(t) lies in no set of i' (an inadmissible change: the full-state
+Assumption 2 fails -- the simulation defers such changes unless ``assumption2 = "force"``),
+Steps 1-2 keep curr := prec: the robot follows the old scenario's families, which were not
+designed against the new obstacles. The controller does exactly that (the paper's rule),
+and says so: ``kept_old`` is True on such steps (the simulation records an
+``old_scenario_kept`` warning when it starts and ``scenario_joined`` when z(t) enters a
+family of the told scenario), and each step records curr as its scenario.
+
 If no family of curr contains z(t) (never, when Proposition 4's hypotheses hold), the
 nearest set's selector is applied, clipped, and the step is flagged as a fallback.
 """
@@ -53,6 +61,10 @@ class SwitchingController:
         self.prec: int | None = None
         self.curr: int | None = None
         self.candidate: str | None = None
+        self.kept_old = False
+        """This step kept the previous scenario's families (z in no set of the told one)."""
+        self.kept_old_changed = False
+        """``kept_old`` differs from the previous step's."""
         self._steps = 0
 
     def reset(self, z0: FloatArray, *, seed: int | None = None) -> None:
@@ -60,6 +72,7 @@ class SwitchingController:
         del z0, seed
         self.prec = self.curr = None
         self.candidate = None
+        self.kept_old = self.kept_old_changed = False
         self._steps = 0
         for c in self.ctrl.values():
             c.reset(np.zeros(self.model.n))
@@ -95,6 +108,8 @@ class SwitchingController:
         self._steps += 1
         curr, cand = self.choose(z, scenario)
         self.curr, self.candidate = curr, cand
+        self.kept_old_changed = (curr != scenario) != self.kept_old
+        self.kept_old = curr != scenario
         self.prec = curr
         if cand is None:
             best = min(self.ctrl, key=lambda f: float(np.min(self.ctrl[f].levels(z))))

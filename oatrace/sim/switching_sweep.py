@@ -21,7 +21,7 @@ they are run once on the design and reported separately).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,7 +29,7 @@ import numpy as np
 
 from oatrace.sim.family import Prepared
 from oatrace.sim.loop import run
-from oatrace.trace import MemoryRecorder, State
+from oatrace.trace import EllipsoidSet, MemoryRecorder, State
 
 Schedule = tuple[tuple[float, int], ...]
 """Requested changes ((t [s], new scenario), ...), increasing in t."""
@@ -96,12 +96,25 @@ def admissible_times(prep: Prepared[Any, Any, Any], messages: Sequence[Any], new
 
 
 def certify(meta: dict[str, str], messages: Sequence[Any], source: str,
-            skip: Iterable[str] = ("offline_sets", "family_sets")) -> dict[str, str]:
-    """Certificate name -> verdict of the switching suite on an in-memory run."""
+            skip: Iterable[str] = ("offline_sets", "family_sets"),
+            sets: Mapping[str, Any] | None = None) -> dict[str, str]:
+    """Certificate name -> verdict of the switching suite on an in-memory run.
+
+    sets: the decoded sets of an earlier run of the SAME design (`Recording.sets`), reused
+    instead of decoding this run's set messages again (they are the same design objects);
+    the number of set messages must match."""
     from oatrace.analysis.certificates import SUITES
     from oatrace.record.reader import recording_from_messages
 
-    rec = recording_from_messages(messages, meta, source)
+    if sets is None:
+        rec = recording_from_messages(messages, meta, source)
+    else:
+        own = [m for m in messages if isinstance(m, EllipsoidSet)]
+        if len(own) != sum(len(v) for v in sets.values()):
+            raise ValueError("the run's sets are not those of the shared design")
+        rec = recording_from_messages([m for m in messages if not isinstance(m, EllipsoidSet)],
+                                      meta, source)
+        rec = dataclasses.replace(rec, sets=dict(sets))
     skip = set(skip)
     out = {}
     for cert in SUITES["settheoretic-switching"]:
@@ -114,7 +127,8 @@ def certify(meta: dict[str, str], messages: Sequence[Any], source: str,
 
 def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], *, two_changes: bool = True,
           second_times: Callable[[float], Sequence[float]] | None = None,
-          run_inadmissible: bool = True, duration_s: float | None = None,
+          run_inadmissible: bool = True, run_inadmissible_second: bool = True,
+          duration_s: float | None = None,
           progress: Callable[[SweepRun], None] | None = None) -> list[SweepRun]:
     """Every schedule of one change (both directions: each initial scenario to the other)
     at each of ``times`` [s], and of two changes i -> i' at t1, i' -> i at t2 > t1
@@ -122,35 +136,45 @@ def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], *, two_changes:
 
     Schedules whose changes are admissible (decided from the shared prefix) are run and
     certified; inadmissible ones are run with ``assumption2 = "force"`` when
-    ``run_inadmissible`` (else recorded with no verdicts). Two-change schedules are built on
-    admitted first changes only (after an inadmissible first change the state is outside
-    the design's guarantee; the first run already shows that it is flagged).
+    ``run_inadmissible`` (``run_inadmissible_second`` for a second change), else listed
+    with no verdicts. Two-change schedules are built on admitted first changes only (after
+    an inadmissible first change the state is outside the design's guarantee, and the
+    one-change run already shows that the checker flags it). A time after the end of the
+    run it would change is skipped (the run ended before it).
     """
+    from oatrace.record.reader import recording_from_messages
+
     spec = prep.cfg.spec
     src = prep.cfg.source
     out: list[SweepRun] = []
+    shared: dict[str, Any] | None = None
 
     def done(r: SweepRun) -> None:
         out.append(r)
         if progress is not None:
             progress(r)
 
+    def certified(p: Prepared[Any, Any, Any]) -> tuple[dict[str, str], list[Any]]:
+        meta, msgs = run_messages(p)
+        return certify(meta, msgs, src, sets=shared), msgs
+
     for i0 in spec.world.scenarios:
         other = next(s for s in spec.world.scenarios if s != i0)
         base = with_schedule(prep, i0, (), duration_s=duration_s)
-        _, msgs0 = run_messages(base)
+        meta0, msgs0 = run_messages(base)
+        if shared is None:
+            shared = dict(recording_from_messages(msgs0, meta0, src).sets)
         adm1 = admissible_times(base, msgs0, other)
         for t1 in times:
             ok1 = adm1.get(round(float(t1), 9))
             if ok1 is None:
-                continue  # the run without a change ended before t1
+                continue
             sched1: Schedule = ((float(t1), other),)
             if not ok1 and not run_inadmissible:
                 done(SweepRun(i0, sched1, (False,), {}))
                 continue
-            p1 = with_schedule(prep, i0, sched1, duration_s=duration_s)
-            meta1, msgs1 = run_messages(p1)
-            done(SweepRun(i0, sched1, (ok1,), certify(meta1, msgs1, src)))
+            v1, msgs1 = certified(with_schedule(prep, i0, sched1, duration_s=duration_s))
+            done(SweepRun(i0, sched1, (ok1,), v1))
             if not (two_changes and ok1):
                 continue
             adm2 = admissible_times(prep, msgs1, i0, after=float(t1))
@@ -161,10 +185,9 @@ def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], *, two_changes:
                 if ok2 is None:
                     continue
                 sched2: Schedule = ((float(t1), other), (float(t2), i0))
-                if not ok2 and not run_inadmissible:
+                if not ok2 and not run_inadmissible_second:
                     done(SweepRun(i0, sched2, (True, False), {}))
                     continue
-                p2 = with_schedule(prep, i0, sched2, duration_s=duration_s)
-                meta2, msgs2 = run_messages(p2)
-                done(SweepRun(i0, sched2, (True, ok2), certify(meta2, msgs2, src)))
+                v2, _ = certified(with_schedule(prep, i0, sched2, duration_s=duration_s))
+                done(SweepRun(i0, sched2, (True, ok2), v2))
     return out

@@ -53,6 +53,34 @@ class SweepRun:
         return all(v == "holds" for v in self.verdicts.values())
 
 
+class _ReusedControllers:
+    """A family whose ``controllers`` hook builds the controllers once per design and robot
+    set and hands the same objects to every later run (``run`` resets them; the switching
+    controllers keep no other state between runs). Every other hook is the family's own."""
+
+    def __init__(self, family: Any) -> None:
+        self._family = family
+        self._cache: dict[tuple[int, tuple[str, ...], frozenset[int]], dict[str, Any]] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._family, name)
+
+    def controllers(self, prep: Prepared[Any, Any, Any], robots: Sequence[str], *,
+                    fail_at_steps: frozenset[int]) -> dict[str, Any]:
+        key = (id(prep.design), tuple(robots), frozenset(fail_at_steps))
+        if key not in self._cache:
+            self._cache[key] = self._family.controllers(prep, robots,
+                                                        fail_at_steps=fail_at_steps)
+        return self._cache[key]
+
+
+def reusing_controllers(prep: Prepared[Any, Any, Any]) -> Prepared[Any, Any, Any]:
+    """``prep`` whose runs share one set of controllers (built on the first run)."""
+    if isinstance(prep.family, _ReusedControllers):
+        return prep
+    return dataclasses.replace(prep, family=_ReusedControllers(prep.family))
+
+
 def with_schedule(prep: Prepared[Any, Any, Any], initial: int, schedule: Schedule, *,
                   assumption2: str = "force", duration_s: float | None = None,
                   hold_s: float | None = None) -> Prepared[Any, Any, Any]:
@@ -128,7 +156,7 @@ def certify(meta: dict[str, str], messages: Sequence[Any], source: str,
 def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], *, two_changes: bool = True,
           second_times: Callable[[float], Sequence[float]] | None = None,
           run_inadmissible: bool = True, run_inadmissible_second: bool = True,
-          duration_s: float | None = None,
+          duration_s: float | None = None, initials: Sequence[int] | None = None,
           progress: Callable[[SweepRun], None] | None = None) -> list[SweepRun]:
     """Every schedule of one change (both directions: each initial scenario to the other)
     at each of ``times`` [s], and of two changes i -> i' at t1, i' -> i at t2 > t1
@@ -140,10 +168,12 @@ def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], *, two_changes:
     with no verdicts. Two-change schedules are built on admitted first changes only (after
     an inadmissible first change the state is outside the design's guarantee, and the
     one-change run already shows that the checker flags it). A time after the end of the
-    run it would change is skipped (the run ended before it).
+    run it would change is skipped (the run ended before it). initials: the initial
+    scenarios to start from (default: every scenario of the world).
     """
     from oatrace.record.reader import recording_from_messages
 
+    prep = reusing_controllers(prep)
     spec = prep.cfg.spec
     src = prep.cfg.source
     out: list[SweepRun] = []
@@ -158,7 +188,7 @@ def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], *, two_changes:
         meta, msgs = run_messages(p)
         return certify(meta, msgs, src, sets=shared), msgs
 
-    for i0 in spec.world.scenarios:
+    for i0 in (spec.world.scenarios if initials is None else initials):
         other = next(s for s in spec.world.scenarios if s != i0)
         base = with_schedule(prep, i0, (), duration_s=duration_s)
         meta0, msgs0 = run_messages(base)

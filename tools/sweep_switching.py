@@ -1,0 +1,136 @@
+"""Switching-time sweep of the franze2015-lti reference design (issue 9 item 0).
+
+Runs, on the design stored in ``recordings/franze2015-lti.mcap`` (`families_from_sets`, no
+redesign), every schedule of
+
+* one change, both directions (start in O1 and change to O2; start in O2 and change to
+  O1), requested at every 0.5 s sample of the run without a change;
+* two changes i -> i' at t1, i' -> i at t2, for t1 every 5 s sample at which the first
+  change is admissible and t2 every later 5 s sample of that run;
+
+admission decided from the shared prefix (`oatrace.sim.switching_sweep`); admissible
+schedules run as scheduled, inadmissible ones with ``assumption2 = "force"``. Each run is
+certified by the switching suite (all but the two design-only certificates, which are run
+once on the design). Writes ``benchmarks/results/franze2015-lti-sweep.json``, which
+``tests/sim/test_switching_sweep.py`` re-checks.
+
+    PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python tools/sweep_switching.py [--part 1|2] [--merge]
+
+``--part i`` sweeps only the runs that start in scenario i (two processes side by side);
+``--merge`` joins the two parts into the result file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+REC = ROOT / "recordings" / "franze2015-lti.mcap"
+OUT = ROOT / "benchmarks" / "results" / "franze2015-lti-sweep.json"
+STEP_1, STEP_2 = 0.5, 5.0
+
+
+def design_digest(sets: dict) -> str:
+    """sha256 of every recorded set's family, index, centre and P (the design swept)."""
+    import numpy as np
+
+    h = hashlib.sha256()
+    for f in sorted(sets):
+        for s in sorted(sets[f], key=lambda s: int(s.index)):
+            h.update(f"{f}:{int(s.index)}".encode())
+            h.update(np.ascontiguousarray(np.asarray(s.center, float)).tobytes())
+            h.update(np.ascontiguousarray(np.asarray(s.P, float)).tobytes())
+    return h.hexdigest()
+
+
+def _grid(step: float, t_max: float) -> list[float]:
+    return [round(step * i, 9) for i in range(1, int(t_max / step) + 1)]
+
+
+def run_part(initial: int | None) -> dict:
+    """Sweep the runs that start in ``initial`` (None: both)."""
+    from oatrace.record.reader import load
+    from oatrace.sim import load_experiment
+    from oatrace.sim._switching import families_from_sets
+    from oatrace.sim.switching_sweep import sweep
+
+    rec = load(str(REC))
+    cfg = load_experiment(str(ROOT / "experiments" / "franze2015-lti.toml"))
+    prep = families_from_sets(cfg, rec.sets, rec.models["robot0"].params.switching)
+    times = _grid(STEP_1, cfg.sim.duration_s)
+    coarse = set(_grid(STEP_2, cfg.sim.duration_s))
+    rows: list[dict] = []
+    t0 = time.perf_counter()
+
+    def progress(r) -> None:
+        rows.append({
+            "initial": r.initial,
+            "schedule": [[t, s] for t, s in r.schedule],
+            "admissible": list(r.admissible),
+            "not_holding": {k: v for k, v in r.verdicts.items() if v != "holds"},
+            "n_certificates": len(r.verdicts),
+        })
+        if len(rows) % 25 == 0:
+            print(f"{len(rows)} runs, {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+
+    sweep(prep, times, two_changes=True,
+          second_times=lambda t1: sorted(t for t in coarse if t > t1) if t1 in coarse else [],
+          initials=None if initial is None else (initial,), progress=progress)
+    return {"rows": rows, "wall_s": time.perf_counter() - t0,
+            "design_sha256": design_digest(rec.sets), "recording": REC.name,
+            "step_one_change_s": STEP_1, "step_two_changes_s": STEP_2}
+
+
+def summarize(rows: list[dict]) -> dict:
+    def kind(r: dict) -> str:
+        return "one" if len(r["schedule"]) == 1 else "two"
+
+    out: dict[str, dict[str, int]] = {}
+    for r in rows:
+        direction = f"O{r['initial']}->O{r['schedule'][0][1]}"
+        key = f"{kind(r)} change(s), start {direction}"
+        s = out.setdefault(key, {"runs": 0, "admitted": 0, "admitted_certified": 0,
+                                 "inadmissible": 0, "inadmissible_flagged": 0})
+        s["runs"] += 1
+        if all(r["admissible"]):
+            s["admitted"] += 1
+            s["admitted_certified"] += not r["not_holding"]
+        else:
+            s["inadmissible"] += 1
+            s["inadmissible_flagged"] += r["not_holding"].get("switching_admissible") == \
+                "violated"
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--part", type=int, choices=(1, 2))
+    ap.add_argument("--merge", action="store_true")
+    a = ap.parse_args()
+    if a.merge:
+        parts = [json.loads((OUT.parent / f"part{i}.json").read_text()) for i in (1, 2)]
+        assert parts[0]["design_sha256"] == parts[1]["design_sha256"]
+        rows = [r for p in parts for r in p["rows"]]
+        res = {k: v for k, v in parts[0].items() if k not in ("rows", "wall_s")}
+        res["wall_s"] = sum(p["wall_s"] for p in parts)
+        res["summary"] = summarize(rows)
+        res["rows"] = rows
+        OUT.write_text(json.dumps(res, indent=1) + "\n")
+        print(json.dumps(res["summary"], indent=1))
+        return
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    res = run_part(a.part)
+    dest = OUT.parent / f"part{a.part}.json" if a.part else OUT
+    if not a.part:
+        res["summary"] = summarize(res["rows"])
+    dest.write_text(json.dumps(res, indent=1) + "\n")
+    print(json.dumps(summarize(res["rows"]), indent=1))
+
+
+if __name__ == "__main__":
+    main()

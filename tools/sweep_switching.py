@@ -1,20 +1,24 @@
-"""Switching-time sweep of the franze2015-lti reference design (issue 9 item 0).
+"""Switching-time sweeps of a recorded switching design (issue 9 item 0).
 
-Runs, on the design stored in ``recordings/franze2015-lti.mcap`` (`families_from_sets`, no
-redesign), every schedule of
+``--scene franze`` (default) runs, on the design stored in
+``recordings/franze2015-lti.mcap`` (`families_from_sets`, no redesign), every schedule of
 
 * one change, both directions (start in O1 and change to O2; start in O2 and change to
   O1), requested at every 0.5 s sample of the run without a change;
 * two changes i -> i' at t1, i' -> i at t2, for t1 every 5 s sample at which the first
   change is admissible and t2 every later 5 s sample of that run;
 
+``--scene tiny`` the same on the test scene ``tests/data/switching_tiny.{toml,mcap}`` with
+both changes at every 0.5 s sample;
+
 admission decided from the shared prefix (`oatrace.sim.switching_sweep`); admissible
 schedules run as scheduled, inadmissible ones with ``assumption2 = "force"``. Each run is
 certified by the switching suite (all but the two design-only certificates, which are run
-once on the design). Writes ``benchmarks/results/franze2015-lti-sweep.json``, which
+once on the design). Writes ``benchmarks/results/<scene>-sweep.json``, which
 ``tests/sim/test_switching_sweep.py`` re-checks.
 
-    PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python tools/sweep_switching.py [--part 1|2] [--merge]
+    PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python tools/sweep_switching.py [--scene franze|tiny]
+        [--part 1|2] [--merge]
 
 ``--part i`` sweeps only the runs that start in scenario i (two processes side by side);
 ``--merge`` joins the two parts into the result file.
@@ -30,9 +34,15 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-REC = ROOT / "recordings" / "franze2015-lti.mcap"
-OUT = ROOT / "benchmarks" / "results" / "franze2015-lti-sweep.json"
-STEP_1, STEP_2 = 0.5, 5.0
+SCENES = {
+    # name: (recording, experiment TOML, result, one-change step [s], two-change step [s])
+    "franze": (ROOT / "recordings" / "franze2015-lti.mcap",
+               ROOT / "experiments" / "franze2015-lti.toml",
+               ROOT / "benchmarks" / "results" / "franze2015-lti-sweep.json", 0.5, 5.0),
+    "tiny": (ROOT / "tests" / "data" / "switching_tiny.mcap",
+             ROOT / "tests" / "data" / "switching_tiny.toml",
+             ROOT / "benchmarks" / "results" / "switching-tiny-sweep.json", 0.5, 0.5),
+}
 
 
 def design_digest(sets: dict) -> str:
@@ -52,18 +62,20 @@ def _grid(step: float, t_max: float) -> list[float]:
     return [round(step * i, 9) for i in range(1, int(t_max / step) + 1)]
 
 
-def run_part(initial: int | None) -> dict:
-    """Sweep the runs that start in ``initial`` (None: both)."""
+def run_part(scene: str, initial: int | None) -> dict:
+    """Sweep the runs of ``scene`` that start in ``initial`` (None: both)."""
+    from oatrace.analysis.inmemory import certify_messages
     from oatrace.record.reader import load
     from oatrace.sim import load_experiment
     from oatrace.sim._switching import families_from_sets
     from oatrace.sim.switching_sweep import sweep
 
-    rec = load(str(REC))
-    cfg = load_experiment(str(ROOT / "experiments" / "franze2015-lti.toml"))
+    rec_path, toml, _, step_1, step_2 = SCENES[scene]
+    rec = load(str(rec_path))
+    cfg = load_experiment(str(toml))
     prep = families_from_sets(cfg, rec.sets, rec.models["robot0"].params.switching)
-    times = _grid(STEP_1, cfg.sim.duration_s)
-    coarse = set(_grid(STEP_2, cfg.sim.duration_s))
+    times = _grid(step_1, cfg.sim.duration_s)
+    coarse = set(_grid(step_2, cfg.sim.duration_s))
     rows: list[dict] = []
     t0 = time.perf_counter()
 
@@ -78,12 +90,34 @@ def run_part(initial: int | None) -> dict:
         if len(rows) % 25 == 0:
             print(f"{len(rows)} runs, {time.perf_counter() - t0:.0f} s", file=sys.stderr)
 
-    sweep(prep, times, two_changes=True,
+    sweep(prep, times, certify_messages, two_changes=True,
           second_times=lambda t1: sorted(t for t in coarse if t > t1) if t1 in coarse else [],
           initials=None if initial is None else (initial,), progress=progress)
     return {"rows": rows, "wall_s": time.perf_counter() - t0,
-            "design_sha256": design_digest(rec.sets), "recording": REC.name,
-            "step_one_change_s": STEP_1, "step_two_changes_s": STEP_2}
+            "design_sha256": design_digest(rec.sets),
+            "recording": str(rec_path.relative_to(ROOT)),
+            "step_one_change_s": step_1, "step_two_changes_s": step_2}
+
+
+ROW_FIELDS = ["initial", "schedule", "admissible", "not_holding", "n_certificates"]
+
+
+def write(path: Path, res: dict) -> None:
+    """The result as JSON, one run per line: rows are lists in the order of ROW_FIELDS."""
+    head = {k: v for k, v in res.items() if k != "rows"}
+    head["row_fields"] = ROW_FIELDS
+    lines = [json.dumps([r[k] for k in ROW_FIELDS], separators=(",", ":"))
+             for r in res["rows"]]
+    text = json.dumps(head, indent=1)[:-2] + ',\n "rows": [\n  ' + ",\n  ".join(lines)
+    path.write_text(text + "\n ]\n}\n")
+
+
+def read(path: Path) -> dict:
+    """A result written by `write`, rows as dicts."""
+    res = json.loads(path.read_text())
+    if "row_fields" in res:
+        res["rows"] = [dict(zip(res["row_fields"], r, strict=True)) for r in res["rows"]]
+    return res
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -109,26 +143,28 @@ def summarize(rows: list[dict]) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--scene", choices=sorted(SCENES), default="franze")
     ap.add_argument("--part", type=int, choices=(1, 2))
     ap.add_argument("--merge", action="store_true")
     a = ap.parse_args()
+    out = SCENES[a.scene][2]
     if a.merge:
-        parts = [json.loads((OUT.parent / f"part{i}.json").read_text()) for i in (1, 2)]
+        parts = [read(out.parent / f"{a.scene}-part{i}.json") for i in (1, 2)]
         assert parts[0]["design_sha256"] == parts[1]["design_sha256"]
         rows = [r for p in parts for r in p["rows"]]
         res = {k: v for k, v in parts[0].items() if k not in ("rows", "wall_s")}
         res["wall_s"] = sum(p["wall_s"] for p in parts)
         res["summary"] = summarize(rows)
         res["rows"] = rows
-        OUT.write_text(json.dumps(res, indent=1) + "\n")
+        write(out, res)
         print(json.dumps(res["summary"], indent=1))
         return
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    res = run_part(a.part)
-    dest = OUT.parent / f"part{a.part}.json" if a.part else OUT
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res = run_part(a.scene, a.part)
+    dest = out.parent / f"{a.scene}-part{a.part}.json" if a.part else out
     if not a.part:
         res["summary"] = summarize(res["rows"])
-    dest.write_text(json.dumps(res, indent=1) + "\n")
+    write(dest, res)
     print(json.dumps(summarize(res["rows"]), indent=1))
 
 

@@ -13,15 +13,16 @@ the change time, so
 * only schedules whose changes are admissible, and (to show that the checker flags them)
   the inadmissible ones with ``assumption2 = "force"``, are run in full.
 
-Each run is certified by the switching suite minus the design-only certificates
-(`offline_sets`, `family_sets`: they read only the sets, which a schedule does not change;
-they are run once on the design and reported separately).
+Each run is certified by the ``certify`` callable the caller hands in (the simulation does
+not import the checker), e.g. `oatrace.analysis.inmemory.certify_messages`: the switching
+suite minus the design-only certificates (`offline_sets`, `family_sets`: they read only the
+sets, which a schedule does not change).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,7 +30,7 @@ import numpy as np
 
 from oatrace.sim.family import Prepared
 from oatrace.sim.loop import run
-from oatrace.trace import EllipsoidSet, MemoryRecorder, State
+from oatrace.trace import MemoryRecorder, State
 
 Schedule = tuple[tuple[float, int], ...]
 """Requested changes ((t [s], new scenario), ...), increasing in t."""
@@ -113,8 +114,8 @@ def admissible_times(prep: Prepared[Any, Any, Any], messages: Sequence[Any], new
                      after: float = -1.0) -> dict[float, bool]:
     """t [s] -> whether a change to ``new`` requested at t is admissible (the schedule's
     own test, `SwitchingSchedule.admission`) for every recorded state after ``after``."""
-    sched = prep.family.schedule(prep)
-    out = {}
+    sched: Any = prep.family.schedule(prep)  # a `SwitchingSchedule`
+    out: dict[float, bool] = {}
     for m in messages:
         if isinstance(m, State) and m.t_ns / 1e9 > after + 1e-9:
             slack, level, _ = sched.admission(new, {m.robot: np.asarray(m.z, float)})
@@ -123,37 +124,15 @@ def admissible_times(prep: Prepared[Any, Any, Any], messages: Sequence[Any], new
     return out
 
 
-def certify(meta: dict[str, str], messages: Sequence[Any], source: str,
-            skip: Iterable[str] = ("offline_sets", "family_sets"),
-            sets: Mapping[str, Any] | None = None) -> dict[str, str]:
-    """Certificate name -> verdict of the switching suite on an in-memory run.
-
-    sets: the decoded sets of an earlier run of the SAME design (`Recording.sets`), reused
-    instead of decoding this run's set messages again (they are the same design objects);
-    the number of set messages must match."""
-    from oatrace.analysis.certificates import SUITES
-    from oatrace.record.reader import recording_from_messages
-
-    if sets is None:
-        rec = recording_from_messages(messages, meta, source)
-    else:
-        own = [m for m in messages if isinstance(m, EllipsoidSet)]
-        if len(own) != sum(len(v) for v in sets.values()):
-            raise ValueError("the run's sets are not those of the shared design")
-        rec = recording_from_messages([m for m in messages if not isinstance(m, EllipsoidSet)],
-                                      meta, source)
-        rec = dataclasses.replace(rec, sets=dict(sets))
-    skip = set(skip)
-    out = {}
-    for cert in SUITES["settheoretic-switching"]:
-        if cert.__name__ in skip:
-            continue
-        c = cert(rec)
-        out[c.name] = c.verdict.value
-    return out
+Certify = Callable[[dict[str, str], Sequence[Any], str, Mapping[str, Any] | None],
+                   dict[str, str]]
+"""(metadata, messages, config TOML, shared decoded sets or None) -> certificate name ->
+verdict; e.g. `oatrace.analysis.inmemory.certify_messages` (the simulation does not import
+the checker: the caller hands it in)."""
 
 
-def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], *, two_changes: bool = True,
+def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], certify: Certify, *,
+          two_changes: bool = True,
           second_times: Callable[[float], Sequence[float]] | None = None,
           run_inadmissible: bool = True, run_inadmissible_second: bool = True,
           duration_s: float | None = None, initials: Sequence[int] | None = None,
@@ -171,8 +150,6 @@ def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], *, two_changes:
     run it would change is skipped (the run ended before it). initials: the initial
     scenarios to start from (default: every scenario of the world).
     """
-    from oatrace.record.reader import recording_from_messages
-
     prep = reusing_controllers(prep)
     spec = prep.cfg.spec
     src = prep.cfg.source
@@ -186,14 +163,15 @@ def sweep(prep: Prepared[Any, Any, Any], times: Sequence[float], *, two_changes:
 
     def certified(p: Prepared[Any, Any, Any]) -> tuple[dict[str, str], list[Any]]:
         meta, msgs = run_messages(p)
-        return certify(meta, msgs, src, sets=shared), msgs
+        return certify(meta, msgs, src, shared), msgs
 
     for i0 in (spec.world.scenarios if initials is None else initials):
         other = next(s for s in spec.world.scenarios if s != i0)
         base = with_schedule(prep, i0, (), duration_s=duration_s)
         meta0, msgs0 = run_messages(base)
         if shared is None:
-            shared = dict(recording_from_messages(msgs0, meta0, src).sets)
+            shared = {}
+            certify(meta0, msgs0, src, shared)  # decodes the design's sets into ``shared``
         adm1 = admissible_times(base, msgs0, other)
         for t1 in times:
             ok1 = adm1.get(round(float(t1), 9))

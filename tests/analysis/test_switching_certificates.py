@@ -12,6 +12,7 @@ import pytest
 from oatrace.analysis.certificates import (
     SWITCHING_CERTIFICATES,
     Verdict,
+    claimed_set_clearance,
     completeness,
     displacement,
     family_sets,
@@ -19,6 +20,7 @@ from oatrace.analysis.certificates import (
     obstacle_clearance,
     scenario_changes,
     suite_for,
+    switching_admissible,
     uub_switching,
 )
 from oatrace.record.reader import load, recording_from_messages
@@ -91,20 +93,26 @@ def test_committed_recording_certifies_and_tells_the_story(committed):
     steps = committed.steps()
     sc = committed.scenarios()
     t_sw = float(sc["t"].iloc[1])
+    # requested at 56 s (the paper's time) while z(t) lies in no set of O2: deferred
+    ev = committed.events()
+    deferred = ev[ev["kind"] == "scenario_deferred"]
+    assert len(deferred) == 1 and float(deferred["t"].iloc[0]) == 56.0 and t_sw > 56.0
+    # until the change O1 is in force and T^1 is followed ...
+    before = steps[(steps["t"] >= 56.0) & (steps["t"] < t_sw)]
+    assert set(before["family"]) == {"scenario1"} and set(before["scenario"]) == {1}
+    # ... at the change the state is in a family of O2 (curr = 2 at once), then T^2
     at = steps[steps["t"] == t_sw].iloc[0]
-    # at the switch the old sequence is kept (curr = prec = 1) ...
-    assert at["family"] == "scenario1" and int(at["scenario"]) == 1
-    # ... then a switching or obstacle family, then the new scenario's sequence, under O2
-    fams = steps[(steps["t"] > t_sw) & (steps["t"] < float(sc["t"].iloc[2]))]["family"].tolist()
+    assert int(at["scenario"]) == 2 and at["family"].startswith(("switch2_", "obstacle2_"))
+    fams = steps[(steps["t"] >= t_sw) & (steps["t"] < float(sc["t"].iloc[2]))]["family"].tolist()
     runs = [f for i, f in enumerate(fams) if i == 0 or fams[i - 1] != f]
     # (this design goes T^1 -> obstacle family of Ob2_1 -> T^2; see the README)
-    via = next(f for f in runs if f.startswith(("switch2_", "obstacle2_")))
-    assert runs.index(via) < runs.index("scenario2"), runs
+    assert runs.index(at["family"]) < runs.index("scenario2"), runs
 
 
 def test_run_of_the_committed_design_certifies(run_msgs):
     rec = _rec(*run_msgs)
-    for cert in (scenario_changes, family_transitions, displacement, uub_switching):
+    for cert in (scenario_changes, switching_admissible, family_transitions,
+                 claimed_set_clearance, displacement, uub_switching):
         assert cert(rec).verdict is Verdict.HOLDS, cert.__name__
 
 

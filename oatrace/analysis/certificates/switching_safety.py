@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -279,7 +279,7 @@ def claimed_set_clearance(rec: Recording) -> Certificate:
     d = float(sw.assumption2_d) if sw is not None else math.nan
     eps = float(sw.eps) if sw is not None else math.nan
     starts, scen = scenario_schedule(rec)
-    rows = []
+    rows: list[tuple[Any, ...]] = []
     n_steps = 0
     for robot in robots(rec):
         steps = frame(rec, "steps", robot)

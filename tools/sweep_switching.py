@@ -9,7 +9,7 @@
   change is admissible and t2 every later 5 s sample of that run;
 
 ``--scene tiny`` the same on the test scene ``tests/data/switching_tiny.{toml,mcap}`` with
-both changes at every 0.5 s sample;
+one change at every 0.5 s sample and two changes at every 1 s sample (t1 and t2);
 
 admission decided from the shared prefix (`oatrace.sim.switching_sweep`); admissible
 schedules run as scheduled, inadmissible ones with ``assumption2 = "force"``. Each run is
@@ -41,7 +41,7 @@ SCENES = {
                ROOT / "benchmarks" / "results" / "franze2015-lti-sweep.json", 0.5, 5.0),
     "tiny": (ROOT / "tests" / "data" / "switching_tiny.mcap",
              ROOT / "tests" / "data" / "switching_tiny.toml",
-             ROOT / "benchmarks" / "results" / "switching-tiny-sweep.json", 0.5, 0.5),
+             ROOT / "benchmarks" / "results" / "switching-tiny-sweep.json", 0.5, 1.0),
 }
 
 

@@ -152,3 +152,17 @@ def test_a_run_without_changes_is_inconclusive_not_holds():
     no_change = dataclasses.replace(rec, topics={
         k: (v[v["t_ns"] == 0] if k.endswith("scenario") else v) for k, v in rec.topics.items()})
     assert switching_admissible(no_change).verdict is Verdict.INCONCLUSIVE
+
+
+def test_the_schedule_and_the_checker_compute_the_same_level(prep):
+    """The simulation's admission level (`Families.cover`) and the checker's own
+    recomputation agree at every recorded change and at the 56 s request."""
+    rec = load(str(REC))
+    ev = switching_admissible(rec).evidence
+    st = rec.states("robot0")
+    for t, new, lvl in zip(ev["t"], ev["to"], ev["min_level"], strict=True):
+        z = st[st["t"] == t][["x", "y", "vx", "vy"]].to_numpy()[0]
+        assert prep.design.cover(z, int(new))[0] == pytest.approx(lvl, rel=1e-9)
+    z56 = st[st["t"] == 56.0][["x", "y", "vx", "vy"]].to_numpy()[0]
+    level, fam, k = prep.design.cover(z56, 2)
+    assert level > 1 and (fam, k) == ("scenario2", 314)

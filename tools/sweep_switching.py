@@ -62,7 +62,7 @@ def _grid(step: float, t_max: float) -> list[float]:
     return [round(step * i, 9) for i in range(1, int(t_max / step) + 1)]
 
 
-def run_part(scene: str, initial: int | None) -> dict:
+def run_part(scene: str, initial: int | None, step2: float | None = None) -> dict:
     """Sweep the runs of ``scene`` that start in ``initial`` (None: both)."""
     from oatrace.analysis.inmemory import certify_messages
     from oatrace.record.reader import load
@@ -71,6 +71,7 @@ def run_part(scene: str, initial: int | None) -> dict:
     from oatrace.sim.switching_sweep import sweep
 
     rec_path, toml, _, step_1, step_2 = SCENES[scene]
+    step_2 = step_2 if step2 is None else step2
     rec = load(str(rec_path))
     cfg = load_experiment(str(toml))
     prep = families_from_sets(cfg, rec.sets, rec.models["robot0"].params.switching)
@@ -145,6 +146,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scene", choices=sorted(SCENES), default="franze")
     ap.add_argument("--part", type=int, choices=(1, 2))
+    ap.add_argument("--step2", type=float, help="two-change grid [s] (default: the scene's)")
     ap.add_argument("--merge", action="store_true")
     a = ap.parse_args()
     out = SCENES[a.scene][2]
@@ -160,7 +162,7 @@ def main() -> None:
         print(json.dumps(res["summary"], indent=1))
         return
     out.parent.mkdir(parents=True, exist_ok=True)
-    res = run_part(a.scene, a.part)
+    res = run_part(a.scene, a.part, a.step2)
     dest = out.parent / f"{a.scene}-part{a.part}.json" if a.part else out
     if not a.part:
         res["summary"] = summarize(res["rows"])

@@ -120,7 +120,7 @@ def test_map_labels_do_not_collide_and_the_map_is_fitted(report):
 
 
 def test_a_shared_obstacle_is_labelled_once(report):
-    stem, _, figs, _ = report
+    stem, rec, figs, _ = report
     if stem != "franze2015-lti":  # no box shared by two scenarios: no merged label
         map_fig = figs.get("fig_path.png") or figs["fig_vpc_map.png"]
         assert not any(" = " in t.get_text() for t in map_fig.axes[0].texts)
@@ -128,7 +128,8 @@ def test_a_shared_obstacle_is_labelled_once(report):
     texts = [t.get_text() for t in figs["fig_path.png"].axes[0].texts]
     assert "Ob1_2 = Ob2_2" in texts
     assert not {"Ob1_2", "Ob2_2"} & set(texts)
-    assert any(t.startswith("t=56 s") for t in texts)
+    t_sw = float(rec.scenarios()["t"].iloc[1])  # the recorded change (requested at 56 s)
+    assert any(t.startswith(f"t={t_sw:g} s") for t in texts)
 
 
 def test_bounds_are_drawn(report):

@@ -166,3 +166,15 @@ def test_the_schedule_and_the_checker_compute_the_same_level(prep):
     z56 = st[st["t"] == 56.0][["x", "y", "vx", "vy"]].to_numpy()[0]
     level, fam, k = prep.design.cover(z56, 2)
     assert level > 1 and (fam, k) == ("scenario2", 314)
+
+
+def test_a_major1_recording_loads_and_checks():
+    """The major-1 franze2015-lti reference (before the re-recording; all its sets but the
+    first 3 of each family dropped): its change at 56 s is flagged; claims of sets it no
+    longer holds are inconclusive, not violated and not holding."""
+    rec = load(str(ROOT / "tests" / "data" / "switching_v1.mcap"))
+    assert rec.meta["schema_major"] == "1"
+    c = switching_admissible(rec)
+    assert c.verdict is Verdict.VIOLATED and "t=56 s O1 -> O2" in c.where
+    c = claimed_set_clearance(rec)
+    assert c.verdict is Verdict.INCONCLUSIVE and "not recorded" in c.reason

@@ -43,7 +43,10 @@ from oatrace.trace._pb import oatrace_v1_pb2 as pb1
 
 REPO = Path(__file__).resolve().parents[2]
 FIXTURE = REPO / "tests" / "data" / "small_v1.mcap"
-MAJOR1 = [FIXTURE, REPO / "recordings" / "franze2015-lti.mcap",
+# switching_v1.mcap: the major-1 franze2015-lti reference of commit 47f1743 (re-recorded in
+# major 2 since), every message kept but the Foxglove scene and all sets beyond the first 3
+# of each family (tests/data/make_switching_v1.py)
+MAJOR1 = [FIXTURE, REPO / "tests" / "data" / "switching_v1.mcap",
           REPO / "recordings" / "vpc2020-omega1.mcap"]
 
 

@@ -326,9 +326,9 @@ def claimed_set_clearance(rec: Recording) -> Certificate:
                     if poly.scenario != scenario:
                         continue
                     sep = geo.separation(f, k, poly)
-                    if sep is None:
-                        rows.append((s_t[n], robot, f, k, what, poly.name, -math.inf,
-                                     -math.inf, kept_old, paper))
+                    if sep is None:  # the claimed set is not in the recording
+                        rows.append((s_t[n], robot, f, k, what, poly.name, math.nan,
+                                     math.nan, kept_old, paper))
                         continue
                     rows.append((s_t[n], robot, f, k, what, poly.name, sep[0] - r,
                                  sep[1] - r, kept_old, paper))
@@ -337,6 +337,10 @@ def claimed_set_clearance(rec: Recording) -> Certificate:
     ev = pd.DataFrame(rows, columns=["t", "robot", "family", "k", "set", "obstacle",
                                      "slack_lower", "slack_upper", "old_sequence_kept",
                                      "paper_argument"])
+    missing = ev[np.isnan(ev["slack_lower"].to_numpy(dtype=float))]
+    ev = ev[~np.isnan(ev["slack_lower"].to_numpy(dtype=float))].reset_index(drop=True)
+    if not len(ev):
+        return inconclusive(name, "no claimed set is in the recording")
     lo = ev["slack_lower"].to_numpy(dtype=float)
     up = ev["slack_upper"].to_numpy(dtype=float)
     i = int(np.argmin(lo))
@@ -361,6 +365,14 @@ def claimed_set_clearance(rec: Recording) -> Certificate:
                            f"{n_bad} of {n_steps} steps claim a set that overlaps an obstacle "
                            f"in force (grown by the robot radius; worst by "
                            f"{fmt_lo(-margin)} m){extra}", ev, values)
+    if len(missing):
+        m = missing.iloc[0]
+        return Certificate(name, Verdict.INCONCLUSIVE, margin,
+                           f"{fmt_t(m['t'])} robot {m['robot']}: "
+                           f"{set_name(str(m['family']), int(m['k']))}",
+                           f"{missing[['t', 'robot']].drop_duplicates().shape[0]} steps claim "
+                           f"a set that is not recorded (no evidence of its clearance); the "
+                           f"others are clear by >= {fmt_lo(margin)} m", ev, values)
     if margin < -tol:
         return Certificate(name, Verdict.INCONCLUSIVE, margin, where,
                            "separation bounds too loose to decide (lower bound "

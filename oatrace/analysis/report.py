@@ -30,6 +30,7 @@ from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.sets.geometry import ellipse_2d, polygon_2d
 from oatrace.trace import FAMILY_KINDS, EllipsoidSet, SetTheoreticParams
+from oatrace.trace import palette as pal
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
@@ -40,7 +41,8 @@ FIGURES: dict[str, Callable[..., dict[str, Figure]]] = {}
 a recording of a family not listed here is an error (`UnknownFamilyError`, exit 2). Filled
 below, explicitly."""
 
-SCENARIO_COLORS = ("tab:red", "tab:purple", "tab:brown", "tab:olive")
+SCENARIO_COLORS = pal.SCENARIO_COLORS
+"""The obstacles of the i-th scenario (shared with the rerun view and Foxglove)."""
 
 
 def build_figures(rec: Recording, path: str = "") -> dict[str, Figure]:
@@ -176,19 +178,20 @@ def path_figure(rec: Recording, name: str) -> Figure:
     if rec.world is not None:
         _draw_world(ax, rec.world)
     if other_b:
-        ax.add_collection(LineCollection(other_b, colors="0.55", lw=0.4, alpha=0.45,
-                                         label=f"sets not used ({len(other_b)})"))
+        ax.add_collection(LineCollection(other_b, colors=pal.UNUSED_SET_COLOR, lw=0.4,
+                                         alpha=0.45, label=f"sets not used ({len(other_b)})"))
     if used_b:
-        ax.add_collection(LineCollection(used_b, colors="tab:blue", lw=0.6, alpha=0.75,
+        ax.add_collection(LineCollection(used_b, colors=pal.SET_COLOR, lw=0.6, alpha=0.75,
                                          label=f"sets used ({len(used_b)})"))
     ax.plot(p[:, 0], p[:, 1], "k.-", ms=2, lw=1, label="trajectory", zorder=4)
     fs.legend_outside(ax)
     return fig
 
 
-_KIND_STYLE = {"scenario": ("tab:blue", "-", 0.5, 0.6),
-               "obstacle": ("darkorange", "-", 1.3, 1.0),
-               "switch": ("tab:green", "--", 0.8, 0.9)}
+# family kind -> (colour, line style, width, alpha); the colour is the viewer's and Foxglove's
+_KIND_STYLE = {"scenario": (pal.FAMILY_KIND_COLORS["scenario"], "-", 0.5, 0.6),
+               "obstacle": (pal.FAMILY_KIND_COLORS["obstacle"], "-", 1.3, 1.0),
+               "switch": (pal.FAMILY_KIND_COLORS["switch"], "--", 0.8, 0.9)}
 _KIND_NAME = {"scenario": "scenario sequence", "obstacle": "obstacle family",
               "switch": "switching family"}
 _KIND_RANK = {k: i for i, k in enumerate(FAMILY_KINDS)}
@@ -237,7 +240,7 @@ def switching_path_figure(rec: Recording, name: str) -> Figure:
                            [b for v in by_kind.values() for b in v])
     _draw_world(ax, world)
     for kc in sorted(by_kind, key=lambda k: (k == "obstacle", k)):  # obstacle family drawn on top
-        col, ls, lw, alpha = _KIND_STYLE.get(kc, ("tab:gray", "-", 0.5, 0.6))
+        col, ls, lw, alpha = _KIND_STYLE.get(kc, (pal.UNUSED_SET_COLOR, "-", 0.5, 0.6))
         ax.add_collection(LineCollection(
             by_kind[kc], colors=col, linestyles=ls, lw=lw, alpha=alpha,
             zorder=2 + (kc == "obstacle"),
@@ -313,7 +316,7 @@ def switching_membership_figure(rec: Recording, name: str) -> Figure:
         kc = kinds.get(fam, "scenario")
         j = n_kind[kc] = n_kind.get(kc, -1) + 1
         ax.plot(s_["t"], s_["k"], markers[j % len(markers)], ms=3, ls="none",
-                color=_KIND_STYLE.get(kc, ("tab:gray",))[0],
+                color=_KIND_STYLE.get(kc, (pal.UNUSED_SET_COLOR,))[0],
                 label=f"{fam} ({_KIND_NAME.get(kc, '?')})" if fam else "(none)")
     ax.set_xlabel(fs.TIME)
     ax.set_ylabel("set index k(t) [-]")

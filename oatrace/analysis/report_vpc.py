@@ -23,6 +23,7 @@ from matplotlib.figure import Figure
 
 from oatrace.analysis import _figstyle as fs
 from oatrace.trace import VpcParams
+from oatrace.trace import palette as pal
 
 if TYPE_CHECKING:  # pragma: no cover
     from oatrace.record.reader import Recording
@@ -72,13 +73,14 @@ def map_figure(rec: Recording, name: str) -> Figure:
     fs.fit_map(ax, lo, hi, margin=0.05)
     for j, d in enumerate(discs):
         c = np.asarray(d.center)
-        ax.plot(c[0] + d.radius * np.cos(t_circ), c[1] + d.radius * np.sin(t_circ), "g-",
-                lw=1.5, label=f"obstacle (r = {d.radius:g} m)" if j == 0 else "_nolegend_")
+        ax.plot(c[0] + d.radius * np.cos(t_circ), c[1] + d.radius * np.sin(t_circ), "-",
+                color=pal.DISC_COLOR, lw=1.5,
+                label=f"obstacle (r = {d.radius:g} m)" if j == 0 else "_nolegend_")
         ax.plot(c[0] + d.safety_radius * np.cos(t_circ),
-                c[1] + d.safety_radius * np.sin(t_circ), "g:", lw=1.2,
+                c[1] + d.safety_radius * np.sin(t_circ), ":", color=pal.DISC_COLOR, lw=1.2,
                 label=(rf"safety circle ($\delta_c$ = {d.safety_radius:g} m)" if j == 0
                        else "_nolegend_"))
-    ax.plot(lm[:, 0], lm[:, 1], "r.", ms=8, label="landmark points")
+    ax.plot(lm[:, 0], lm[:, 1], ".", color=pal.LANDMARK_COLOR, ms=8, label="landmark points")
     ax.plot(g[0], g[1], marker=(3, 0, np.degrees(g[2]) - 90), color="r", ms=12, ls="",
             label="goal camera pose")
     ax.plot(st["x"], st["y"], color="tab:orange", lw=1.8, label="robot path")
@@ -108,10 +110,13 @@ def features_figure(rec: Recording, name: str) -> Figure:
         X, Y = feat[f"X{j + 1}"].to_numpy(), feat[f"Y{j + 1}"].to_numpy()
         ax.plot(Y, X, "-", color="tab:gray", lw=0.8,
                 label="feature trajectory" if j == 0 else "_nolegend_")
-        ax.plot(Y[0], X[0], "o", color="tab:green", label="initial" if j == 0 else "_nolegend_")
-        ax.plot(Y[-1], X[-1], "o", color="tab:red", label="final" if j == 0 else "_nolegend_")
+        ax.plot(Y[0], X[0], "o", color=pal.FEATURE_COLORS["initial"],
+                label="initial" if j == 0 else "_nolegend_")
+        ax.plot(Y[-1], X[-1], "o", color=pal.FEATURE_COLORS["current"],
+                label="final" if j == 0 else "_nolegend_")
         ax.plot(feat[f"Y{j + 1}_des"].iloc[0], feat[f"X{j + 1}_des"].iloc[0], "o", mfc="none",
-                color="tab:blue", ms=9, label="desired S*" if j == 0 else "_nolegend_")
+                color=pal.FEATURE_COLORS["desired"], ms=9,
+                label="desired S*" if j == 0 else "_nolegend_")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("Y (image, right) [-]")
     ax.set_ylabel("X (image, up) [-]")

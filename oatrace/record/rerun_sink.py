@@ -9,21 +9,27 @@ archetypes and panels) is in that family's view, chosen by the recording's famil
 (``RunMeta.extra["controller"]``) from `rerun_views.FAMILY_VIEWS`. A family without a
 view gets the generic view only, and an ``events`` entry saying so.
 
-Generic layout (timeline ``sim_time``, a duration from ``t_ns``):
+Generic layout (timeline ``sim_time``, a duration from ``t_ns``; the rules every view
+follows are in `rerun_views._base`):
 
-- ``map/environment``                      box ``lower <= p <= upper`` (static)
-- ``map/obstacles/scenario<i>/<name>``     every polytope ``{p : H p <= g}`` (static, faint)
-- ``map/active_obstacles``                 the obstacles of the scenario in force (over time)
-- ``map/discs/<name>/obstacle``, ``.../safety``  disc obstacles and safety circles (static)
-- ``map/active_set``                       the set ``(family, k)`` each step claims, when
-  the family's view drew its outline
-- ``map/robot``, ``map/trail``, ``map/prediction``, ``map/start``, ``map/goal``
+- ``map``                                   ``ViewCoordinates.RUB``: the map is y-up [m]
+- ``map/environment``                       box ``lower <= p <= upper`` (static)
+- ``map/obstacles``                         the obstacles of the scenario in force, over time:
+  polytopes ``{p : H p <= g}`` and discs, one strip each, labelled, coloured by scenario
+- ``map/safety``                            the safety circles of those discs
+- ``map/active_set``                        the set ``(family, k)`` each step claims, in the
+  colour of its family's kind, when the family's view drew its outline
+- ``map/trail``                             the path travelled so far (grows with time)
+- ``map/robot``, ``map/prediction``, ``map/start``, ``map/goal``
 - ``plots/state/<name>``, ``plots/speed``, ``plots/input/<name>`` (+ ``_lo``, ``_hi``)
-- ``plots/membership/k``, ``plots/membership/target_k``
+- ``plots/membership/k``, ``plots/membership/target_k`` (families that claim a set index)
 - ``plots/solver/solve_time_ms``, ``plots/scenario``, ``events``
 
 With several robots the per-robot entities get a ``/<robot>`` suffix
-(``map/robot/<robot>``, ``plots/input/<robot>/<name>``, ...).
+(``map/robot/<robot>``, ``plots/input/<robot>/<name>``, ...). The layout (blueprint):
+the map on the left, on the right one panel per unit of the inputs, the family's panels
+and tabs of the states (one per unit), speed, solver time, scenario and events; side
+panels collapsed; every time series over the whole run.
 
 Time-series messages are buffered in Python lists and sent with ``send_columns``
 (one call per entity and flush) — two orders of magnitude faster than one
@@ -44,13 +50,10 @@ import rerun.blueprint as rrb
 from oatrace.core import FloatArray, OatraceError
 from oatrace.record.rerun_views import Canvas, FamilyView, view_class
 from oatrace.record.rerun_views._base import (
-    ACTIVE_SET_COLOR,
     BOUND_COLOR,
     DISC_COLOR,
     ENVIRONMENT_COLOR,
     GOAL_COLOR,
-    INACTIVE_OBSTACLE_COLOR,
-    OBSTACLE_COLOR,
     PREDICTION_COLOR,
     ROBOT_COLOR,
     SAFETY_COLOR,
@@ -58,9 +61,14 @@ from oatrace.record.rerun_views._base import (
     START_COLOR,
     TIMELINE,
     TRAIL_COLOR,
+    by_unit,
+    circle,
     closed,
     esc,
+    plane_view,
+    time_series,
     times,
+    trail_rows,
     ui,
 )
 from oatrace.sets.geometry import ELLIPSE_POINTS, ellipse_2d, polygon_2d
@@ -79,6 +87,7 @@ from oatrace.trace import (
     State,
     World,
 )
+from oatrace.trace import palette as pal
 
 _LEVELS = {"info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR", "debug": "DEBUG"}
 _SPEED_NAMES = (("vx", "vy"), ("v_x", "v_y"), ("xdot", "ydot"), ("dx", "dy"), ("v",), ("speed",))
@@ -106,10 +115,11 @@ class _RobotBuffer:
     step_target_k: list[int] = field(default_factory=list)
     step_solve_ms: list[float] = field(default_factory=list)
     set_t: list[int] = field(default_factory=list)
-    set_strips: list[list[FloatArray]] = field(default_factory=list)
+    set_key: list[tuple[str, int]] = field(default_factory=list)
     pred_t: list[int] = field(default_factory=list)
     pred_strips: list[list[FloatArray]] = field(default_factory=list)
     trail: list[FloatArray] = field(default_factory=list)  # (rows, 2) blocks, one per flush
+    trail_n: int = 0  # samples of the trail already sent
     last_set: tuple[str, int] | None = None
 
     def clear(self) -> None:
@@ -126,7 +136,7 @@ class _RobotBuffer:
             self.step_target_k,
             self.step_solve_ms,
             self.set_t,
-            self.set_strips,
+            self.set_key,
             self.pred_t,
             self.pred_strips,
         ):
@@ -137,15 +147,26 @@ _Timed = State | Input | ControllerStep | ScenarioChange | Event | Prediction | 
 """The messages a `RerunRecorder` logs at their ``t_ns`` (the rest are static)."""
 
 
+@dataclass(frozen=True)
+class _Obstacles:
+    """What ``map/obstacles`` and ``map/safety`` draw while one scenario is in force."""
+
+    strips: list[FloatArray] = field(default_factory=list)
+    colors: list[tuple[int, int, int, int]] = field(default_factory=list)
+    labels: list[str] = field(default_factory=list)
+    safety: list[FloatArray] = field(default_factory=list)
+
+
 class RerunRecorder(RecorderBase):
     """A Recorder writing a rerun recording; an explicit ``rr.RecordingStream``, no global.
 
     path: the .rrd file to write (None: no file; then spawn or serve_web must be set).
     spawn: also stream to a native viewer started in a separate process (raises
     OatraceError up front on a Linux box without a display).
-    serve_web: also host a gRPC server (port 9876) and a web viewer (port 9090)
-    connected to it; both live until ``close()``, so keep the process alive to
-    keep serving. ``web_uri`` is the gRPC address the viewer reads from.
+    serve_web: also host a gRPC server and a web viewer connected to it, from this process
+    (rerun's API binds every interface: `oatrace view --web` serves the written .rrd
+    through the rerun CLI on loopback instead); both live until ``close()``.
+    ``web_uri`` is the gRPC address the viewer reads from.
     flush_every: buffered time-series messages that trigger a ``send_columns`` flush.
 
     Static messages (ModelInfo, World, EllipsoidSet) are logged static; sinks are
@@ -183,7 +204,7 @@ class RerunRecorder(RecorderBase):
         self._canvas = Canvas(self._rec)
         self._view = FamilyView(self._canvas)
         self._meta: RunMeta | None = None
-        self._obstacle_polys: list[tuple[int, str, FloatArray]] = []  # (scenario, name, loop)
+        self._obstacles: dict[int, _Obstacles] = {}  # scenario -> what it draws
         self._pending_static: list[Message] = []
         self._robots: dict[str, _RobotBuffer] = {}
         self._committed = False
@@ -273,18 +294,11 @@ class RerunRecorder(RecorderBase):
         self._view.features(t, msg)
 
     def flush(self) -> None:
-        """Send everything buffered so far (time series, trail) to the sinks; keep recording."""
+        """Send everything buffered so far to the sinks; keep recording."""
         if not self._committed:
             self._commit()
         self._finish_scenarios()
         self._flush()
-        for robot, b in self._robots.items():
-            trail = np.vstack(b.trail) if b.trail else np.zeros((0, 2))
-            if trail.shape[0] >= 2:
-                self._canvas.static(
-                    self._canvas.path("map/trail", robot),
-                    rr.LineStrips2D([trail], colors=[TRAIL_COLOR], radii=ui(1.0)),
-                )
         self._rec.flush()
 
     def close(self) -> None:
@@ -314,9 +328,8 @@ class RerunRecorder(RecorderBase):
         key = (msg.family, int(msg.k))
         if key != b.last_set:
             b.last_set = key
-            strip = self._canvas.outlines.get(key)
             b.set_t.append(t)
-            b.set_strips.append([] if strip is None else [strip])
+            b.set_key.append(key)
         if self._scenario is None:
             self._start_scenario(int(msg.scenario))
         self._view.step(t, msg)
@@ -333,6 +346,9 @@ class RerunRecorder(RecorderBase):
     def _on_scenario(self, t: int, msg: ScenarioChange) -> None:
         previous = self._scenario
         if previous is None:
+            if int(msg.previous) < 0:  # the initial scenario, announced at the start
+                self._start_scenario(int(msg.scenario))
+                return
             previous = int(msg.previous)
             self._start_scenario(previous)
         self._scen_last_t = t
@@ -398,7 +414,7 @@ class RerunRecorder(RecorderBase):
                 ),
             )
         pending, self._pending_static = self._pending_static, []
-        # World and models first: sets need the position index.
+        # World and models first: sets need the position index and the family kinds.
         pending.sort(
             key=lambda m: 0 if isinstance(m, ModelInfo) else 1 if isinstance(m, World) else 2
         )
@@ -423,69 +439,55 @@ class RerunRecorder(RecorderBase):
         return {m.robot for m in msgs if isinstance(m, ModelInfo)}
 
     def _log_static(self, msg: Message) -> None:
-        rec = self._rec
         if isinstance(msg, ModelInfo):
             self._canvas.models[msg.robot] = msg
         elif isinstance(msg, World):
-            self._canvas.world = msg
-            lo = np.asarray(msg.lower, dtype=np.float64).reshape(-1)
-            hi = np.asarray(msg.upper, dtype=np.float64).reshape(-1)
-            if lo.size >= 2 and hi.size >= 2:
-                box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
-                rec.log(
-                    "map/environment",
-                    rr.LineStrips2D([closed(box)], colors=[ENVIRONMENT_COLOR], radii=ui(1.5)),
-                    static=True,
-                )
-            self._obstacle_polys = []
-            for ob in msg.obstacles:
-                v = polygon_2d(ob.H, ob.g, msg.lower, msg.upper)
-                if v is None:
-                    continue
-                self._obstacle_polys.append((int(ob.scenario), ob.name, closed(v)))
-                rec.log(
-                    f"map/obstacles/scenario{int(ob.scenario)}/{esc(ob.name)}",
-                    rr.LineStrips2D(
-                        [closed(v)],
-                        colors=[INACTIVE_OBSTACLE_COLOR],
-                        radii=ui(1.0),
-                        labels=[ob.name],
-                    ),
-                    static=True,
-                )
-            for d in msg.discs:
-                c = np.asarray(d.center, dtype=np.float64).reshape(-1)[:2]
-                tt = np.linspace(0.0, 2.0 * np.pi, ELLIPSE_POINTS)
-                circle = np.column_stack([np.cos(tt), np.sin(tt)])
-                rec.log(
-                    f"map/discs/{esc(d.name)}/obstacle",
-                    rr.LineStrips2D([c + d.radius * circle], colors=[DISC_COLOR], radii=ui(2.0),
-                                    labels=[d.name]),
-                    static=True,
-                )
-                if d.safety_radius > 0:
-                    rec.log(
-                        f"map/discs/{esc(d.name)}/safety",
-                        rr.LineStrips2D([c + d.safety_radius * circle], colors=[SAFETY_COLOR],
-                                        radii=ui(1.0)),
-                        static=True,
-                    )
-            for name, p, color in (
-                ("start", msg.start, START_COLOR),
-                ("goal", msg.goal, GOAL_COLOR),
-            ):
-                p = np.asarray(p, dtype=np.float64).reshape(-1)
-                if p.size >= 2:
-                    rec.log(
-                        f"map/{name}",
-                        rr.Points2D([p[:2]], colors=[color], radii=ui(5.0), labels=[name]),
-                        static=True,
-                    )
+            self._log_world(msg)
         self._view.static(msg)
 
-    def _obstacle_strips(self, scenario: int) -> tuple[list[FloatArray], list[str]]:
-        rows = [(v, name) for s, name, v in self._obstacle_polys if s == scenario]
-        return [v for v, _ in rows], [name for _, name in rows]
+    def _log_world(self, msg: World) -> None:
+        rec = self._rec
+        self._canvas.world = msg
+        rec.log("map", rr.ViewCoordinates.RUB, static=True)  # x right, y up
+        lo = np.asarray(msg.lower, dtype=np.float64).reshape(-1)
+        hi = np.asarray(msg.upper, dtype=np.float64).reshape(-1)
+        if lo.size >= 2 and hi.size >= 2:
+            box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+            rec.log(
+                "map/environment",
+                rr.LineStrips2D([closed(box)], colors=[ENVIRONMENT_COLOR], radii=ui(1.5)),
+                static=True,
+            )
+        scenarios = list(msg.scenarios)
+
+        def color(s: int) -> tuple[int, int, int, int]:
+            i = scenarios.index(s) if s in scenarios else 0
+            return pal.rgba255(pal.SCENARIO_COLORS[i % len(pal.SCENARIO_COLORS)])
+
+        self._obstacles = {}
+        for ob in msg.obstacles:
+            v = polygon_2d(ob.H, ob.g, msg.lower, msg.upper)
+            if v is None:
+                continue
+            o = self._obstacles.setdefault(int(ob.scenario), _Obstacles())
+            o.strips.append(closed(v))
+            o.colors.append(color(int(ob.scenario)))
+            o.labels.append(ob.name)
+        for d in msg.discs:
+            o = self._obstacles.setdefault(int(d.scenario), _Obstacles())
+            o.strips.append(circle(d.center, d.radius, ELLIPSE_POINTS))
+            o.colors.append(DISC_COLOR)
+            o.labels.append(d.name)
+            if d.safety_radius > 0:
+                o.safety.append(circle(d.center, d.safety_radius, ELLIPSE_POINTS))
+        for name, p, c in (("start", msg.start, START_COLOR), ("goal", msg.goal, GOAL_COLOR)):
+            p = np.asarray(p, dtype=np.float64).reshape(-1)
+            if p.size >= 2:
+                rec.log(
+                    f"map/{name}",
+                    rr.Points2D([p[:2]], colors=[c], radii=ui(5.0), labels=[name]),
+                    static=True,
+                )
 
     # -- flushing time series -----------------------------------------------------------
 
@@ -529,22 +531,7 @@ class RerunRecorder(RecorderBase):
                 c.scalars(entity, b.state_t, speed, name="speed", color=SERIES_COLORS[0])
             idx = c.pos_index(robot)
             if Z.shape[1] > max(idx):
-                b.trail.append(Z[:, idx])
-                entity = c.path("map/robot", robot)
-                radius = c.world.robot_radius if c.world is not None else 0.0
-                c.once(
-                    entity,
-                    rr.Points2D.from_fields(
-                        colors=[ROBOT_COLOR],
-                        radii=[radius] if radius > 0 else ui(5.0),
-                        labels=[robot] if c.multi else None,
-                    ),
-                )
-                self._rec.send_columns(
-                    entity,
-                    indexes=[times(b.state_t)],
-                    columns=rr.Points2D.columns(positions=Z[:, idx]),
-                )
+                self._flush_position(robot, b, Z[:, idx])
         if b.input_t:
             U = np.vstack(b.input_u)
             LO, HI = np.vstack(b.input_lo), np.vstack(b.input_hi)
@@ -556,46 +543,56 @@ class RerunRecorder(RecorderBase):
                 for which, (suffix, B) in enumerate((("_lo", LO), ("_hi", HI))):
                     col = self._bounds(robot, B, i, which)
                     if col is not None:
-                        bound_color = (*color[:3], 150)
-                        c.scalars(
-                            entity + suffix,
-                            b.input_t,
-                            col,
-                            name=name + suffix,
-                            color=bound_color,
-                            width=1.0,
-                        )
+                        c.scalars(entity + suffix, b.input_t, col, name=name + suffix,
+                                  color=(*color[:3], 150), width=1.0)
         if b.step_t:
-            c.scalars(
-                c.path("plots/membership/k", robot),
-                b.step_t,
-                np.asarray(b.step_k, dtype=np.float64),
-                name="k",
-                color=SERIES_COLORS[0],
-                width=2.0,
-            )
-            c.scalars(
-                c.path("plots/membership/target_k", robot),
-                b.step_t,
-                np.asarray(b.step_target_k, dtype=np.float64),
-                name="target k",
-                color=BOUND_COLOR,
-                width=1.0,
-            )
+            if self._view.membership:
+                c.scalars(c.path("plots/membership/k", robot), b.step_t,
+                          np.asarray(b.step_k, dtype=np.float64), name="k",
+                          color=SERIES_COLORS[0], width=2.0)
+                c.scalars(c.path("plots/membership/target_k", robot), b.step_t,
+                          np.asarray(b.step_target_k, dtype=np.float64), name="target k",
+                          color=BOUND_COLOR, width=1.0)
             c.scalars(
                 c.path("plots/solver/solve_time_ms", robot),
                 b.step_t,
                 np.asarray(b.step_solve_ms),
-                name="solve time [ms]",
+                name="solve time",
                 color=SERIES_COLORS[3],
             )
-        if b.set_t:
-            entity = c.path("map/active_set", robot)
-            c.strips(entity, b.set_t, b.set_strips, color=ACTIVE_SET_COLOR, width=2.0)
+        if b.set_t and self._view.membership:
+            outlines = [c.outlines.get(k) for k in b.set_key]
+            c.strips(
+                c.path("map/active_set", robot), b.set_t,
+                [[] if o is None else [o] for o in outlines],
+                color=c.family_color(""), width=2.5,
+                colors=[[] if o is None else [c.family_color(f)]
+                        for o, (f, _) in zip(outlines, b.set_key, strict=True)],
+                labels=[[] if o is None else [f"{f} k={k}"]
+                        for o, (f, k) in zip(outlines, b.set_key, strict=True)],
+                show_labels=False,
+            )
         if b.pred_t:
             entity = c.path("map/prediction", robot)
             c.strips(entity, b.pred_t, b.pred_strips, color=PREDICTION_COLOR, width=1.5)
         b.clear()
+
+    def _flush_position(self, robot: str, b: _RobotBuffer, P: FloatArray) -> None:
+        """The robot's position [m] at the buffered states, and the trail up to each."""
+        c = self._canvas
+        entity = c.path("map/robot", robot)
+        radius = c.world.robot_radius if c.world is not None else 0.0
+        c.once(entity, rr.Points2D.from_fields(
+            colors=[ROBOT_COLOR], radii=[radius] if radius > 0 else ui(5.0),
+            labels=[robot] if c.multi else None))
+        self._rec.send_columns(entity, indexes=[times(b.state_t)],
+                               columns=rr.Points2D.columns(positions=P))
+        b.trail.append(P)
+        history = np.vstack(b.trail)
+        b.trail = [history]
+        rows = trail_rows(history, b.trail_n)
+        b.trail_n = len(history)
+        c.strips(c.path("map/trail", robot), b.state_t, rows, color=TRAIL_COLOR, width=1.0)
 
     def _flush(self) -> None:
         self._buffered = 0
@@ -605,7 +602,8 @@ class RerunRecorder(RecorderBase):
         self._flush_shared()
 
     def _flush_shared(self) -> None:
-        if self._scen_t:
+        world = self._canvas.world
+        if self._scen_t and (world is None or len(world.scenarios) > 1):
             scen = np.asarray(self._scen_v, dtype=np.float64)
             self._canvas.scalars(
                 "plots/scenario",
@@ -616,15 +614,16 @@ class RerunRecorder(RecorderBase):
                 width=2.0,
             )
         if self._active_obs_t:
-            rows, labels = zip(*(self._obstacle_strips(s) for s in self._active_obs_s), strict=True)
+            drawn = [self._obstacles.get(s, _Obstacles()) for s in self._active_obs_s]
             self._canvas.strips(
-                "map/active_obstacles",
-                self._active_obs_t,
-                rows,
-                color=OBSTACLE_COLOR,
-                width=2.0,
-                labels=labels,
+                "map/obstacles", self._active_obs_t, [o.strips for o in drawn],
+                color=pal.rgba255(pal.OBSTACLE_COLOR), width=2.0,
+                colors=[o.colors for o in drawn], labels=[o.labels for o in drawn],
+                show_labels=True,
             )
+            if any(o.safety for o in self._obstacles.values()):
+                self._canvas.strips("map/safety", self._active_obs_t,
+                                    [o.safety for o in drawn], color=SAFETY_COLOR, width=1.5)
         if self._event_t:
             self._rec.send_columns(
                 "events",
@@ -636,52 +635,65 @@ class RerunRecorder(RecorderBase):
 
     # -- blueprint ------------------------------------------------------------------------
 
+    def _series_panels(self, kind: str, label: str) -> list[rrb.View]:
+        """One panel per unit of the states (``kind="state"``) or inputs of the robots."""
+        names: dict[str, list[str]] = {}
+        for robot, m in self._canvas.models.items():
+            for n in (m.state_names if kind == "state" else m.input_names):
+                names.setdefault(n, []).append(robot)
+        out: list[rrb.View] = []
+        for unit, group in by_unit(list(names)):
+            contents = []
+            for n in group:
+                for robot in names[n]:
+                    e = f"/{self._canvas.path(f'plots/{kind}', robot)}/{esc(n)}"
+                    contents += [e, e + "_lo", e + "_hi"] if kind == "input" else [e]
+            title = f"{label if len(group) == 1 else label + 's'} {', '.join(group)} [{unit}]"
+            out.append(time_series(title, f"/plots/{kind}", contents=contents))
+        return out
+
     def blueprint(self) -> rrb.Blueprint:
         """The layout saved into the file: the map on the left, time series on the right.
 
-        The family's view adds its panels (`Panels`) around the generic ones.
+        The family's view adds its panels (`Panels`) around the generic ones; the side
+        panels (sources, blueprint, selection, streams) start collapsed.
         """
-        bounds = None
         world = self._canvas.world or next(
             (m for m in self._pending_static if isinstance(m, World)), None
         )
-        if world is not None:
-            lo = np.asarray(world.lower, dtype=np.float64).reshape(-1)
-            hi = np.asarray(world.upper, dtype=np.float64).reshape(-1)
-            if lo.size >= 2 and hi.size >= 2 and np.all(np.isfinite(np.r_[lo[:2], hi[:2]])):
-                pad = 0.05 * float(np.max(hi[:2] - lo[:2]))
-                bounds = rrb.VisualBounds2D(
-                    x_range=[lo[0] - pad, hi[0] + pad], y_range=[lo[1] - pad, hi[1] + pad]
-                )
+        bounds = None if world is None else (world.lower, world.upper)
         has_speed = any(
             all(c in m.state_names for c in combo)
             for m in self._canvas.models.values()
             for combo in _SPEED_NAMES
         )
         own = self._view.panels()
+        inputs = self._series_panels("input", "Input")
+        tabs: list[rrb.View] = [
+            *self._series_panels("state", "State"),
+            *([time_series("Speed [m/s]", "/plots/speed", legend=False)] if has_speed else []),
+            time_series("Solver time [ms]", "/plots/solver", legend=False),
+            *own.tabs,
+            # a world of one scenario has nothing to show there
+            *([time_series("Scenario in force [-]", "/plots/scenario", legend=False)]
+              if world is None or len(world.scenarios) > 1 else []),
+            rrb.TextLogView(name="Events", origin="/events"),
+        ]
         right: list[rrb.View | rrb.Container] = [
             *own.top,
-            rrb.TimeSeriesView(name="Inputs and bounds", origin="/plots/input"),
+            *(inputs if len(inputs) <= 1 else [rrb.Tabs(*inputs)]),
             *own.middle,
-            rrb.TimeSeriesView(name="Solver time [ms]", origin="/plots/solver"),
+            rrb.Tabs(*tabs),
         ]
-        if has_speed:
-            right.append(rrb.TimeSeriesView(name="Speed", origin="/plots/speed"))
-        right.append(
-            rrb.Tabs(
-                rrb.TimeSeriesView(name="State", origin="/plots/state"),
-                rrb.TimeSeriesView(name="Scenario", origin="/plots/scenario"),
-                rrb.TextLogView(name="Events", origin="/events"),
-            )
-        )
         return rrb.Blueprint(
             rrb.Horizontal(
-                rrb.Spatial2DView(name="Map", origin="/map", visual_bounds=bounds),
+                plane_view("Map [m]", "/map", x="x [m]", y="y [m]", bounds=bounds),
                 rrb.Vertical(*right),
                 column_shares=[3, 2],
             ),
-            rrb.TimePanel(timeline=TIMELINE),
-            collapse_panels=False,
+            rrb.BlueprintPanel(state="collapsed"),
+            rrb.SelectionPanel(state="collapsed"),
+            rrb.TimePanel(state="collapsed", timeline=TIMELINE),
         )
 
 

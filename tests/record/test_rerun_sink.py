@@ -177,8 +177,8 @@ def test_rrd_print_lists_the_entities(rrd):
     res = subprocess.run([*rerun_cli(), "rrd", "print", str(rrd)], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     for path in (
-        "/map/obstacles/scenario1/wedge",
-        "/map/sets/scen0/0",
+        "/map/obstacles",
+        "/map/sets/scen0",
         "/plots/input/ax",
         "/plots/membership/k",
     ):
@@ -188,15 +188,14 @@ def test_rrd_print_lists_the_entities(rrd):
 def test_expected_entities(rrd):
     ents = _entities(rrd)
     expected = {
+        "/map",
         "/map/environment",
-        "/map/obstacles/scenario0/block",
-        "/map/obstacles/scenario1/block",
-        "/map/obstacles/scenario1/wedge",
-        "/map/active_obstacles",
+        "/map/obstacles",
         "/map/robot",
         "/map/trail",
         "/map/prediction",
         "/map/active_set",
+        "/map/sets/scen0",
         "/map/start",
         "/map/goal",
         "/plots/state/x",
@@ -212,8 +211,9 @@ def test_expected_entities(rrd):
         "/plots/scenario",
         "/events",
     }
-    expected |= {f"/map/sets/scen0/{i}" for i in range(N_SETS)}
     assert expected <= ents, sorted(expected - ents)
+    # one entity per family and one for the obstacles, never one per set or obstacle
+    assert not any(e.startswith(("/map/sets/scen0/", "/map/obstacles/")) for e in ents)
 
 
 def test_row_counts(rrd):
@@ -226,17 +226,47 @@ def test_row_counts(rrd):
         "/plots/state/x",
         "/plots/speed",
         "/map/robot",
+        "/map/trail",  # the trail grows: one row per state
     ):
         assert rows[e] == N_STEPS, e
     assert rows["/events"] == 3
     assert rows["/map/prediction"] == N_STEPS // 100
     # the active set is logged when (family, k) changes: N_SETS distinct values in a row
     assert rows["/map/active_set"] == N_SETS
-    # active obstacles at t0 and at the switch; scenario: start, jump (2 rows), end
-    assert rows["/map/active_obstacles"] == 2
+    # obstacles at t0 and at the switch; scenario: start, jump (2 rows), end
+    assert rows["/map/obstacles"] == 2
     assert rows["/plots/scenario"] == 4
     static = {c.entity_path for c in _chunks(rrd) if c.is_static}
-    assert {"/map/environment", "/map/sets/scen0/0", "/map/trail"} <= static
+    assert {"/map/environment", "/map/sets/scen0", "/map"} <= static
+
+
+def _temporal(rrd, entity: str):
+    [chunk] = [c for c in _chunks(rrd) if c.entity_path == entity and not c.is_static]
+    return chunk.to_record_batch()
+
+
+def test_the_trail_grows_with_time(rrd):
+    strips = _temporal(rrd, "/map/trail").column("LineStrips2D:strips").to_pylist()
+    lengths = [len(row[0]) if row else 0 for row in strips]
+    assert lengths[:3] == [0, 2, 3] and lengths[-1] == N_STEPS
+    assert lengths == sorted(lengths)
+
+
+def test_sets_are_one_batch_coloured_by_index(rrd):
+    [chunk] = [c for c in _chunks(rrd) if c.entity_path == "/map/sets/scen0"]
+    b = chunk.to_record_batch()
+    assert len(b.column("LineStrips2D:strips").to_pylist()[0]) == N_SETS
+    colors = b.column("LineStrips2D:colors").to_pylist()[0]
+    alphas = [c & 0xFF for c in colors]
+    assert len(set(colors)) == N_SETS and alphas == sorted(alphas, reverse=True)
+    assert b.column("LineStrips2D:labels").to_pylist()[0] == [f"scen0 k={i}" for i in
+                                                               range(N_SETS)]
+
+
+def test_the_map_is_y_up(rrd):
+    [chunk] = [c for c in _chunks(rrd) if c.entity_path == "/map"]
+    names = chunk.to_record_batch().schema.names
+    assert any("ViewCoordinates" in n for n in names), names
 
 
 def test_time_is_sim_time(rrd):
@@ -252,12 +282,16 @@ def test_time_is_sim_time(rrd):
     assert k[0] == N_SETS - 1 and k[-1] == 0
 
 
-def test_active_obstacles_follow_the_scenario(rrd):
-    [chunk] = [
-        c for c in _chunks(rrd) if c.entity_path == "/map/active_obstacles" and not c.is_static
-    ]
-    strips = chunk.to_record_batch().column("LineStrips2D:strips").to_pylist()
+def test_obstacles_follow_the_scenario(rrd):
+    b = _temporal(rrd, "/map/obstacles")
+    strips = b.column("LineStrips2D:strips").to_pylist()
     assert [len(row) for row in strips] == [1, 2]  # scenario 0: block; scenario 1: block + wedge
+    assert b.column("LineStrips2D:labels").to_pylist() == [["block"], ["block", "wedge"]]
+    # coloured by scenario (palette), and no static colour shadows the per-strip ones
+    colors = b.column("LineStrips2D:colors").to_pylist()
+    assert colors[0][0] != colors[1][0] and colors[1][0] == colors[1][1]
+    static = [c for c in _chunks(rrd) if c.entity_path == "/map/obstacles" and c.is_static]
+    assert all("LineStrips2D:colors" not in c.to_record_batch().schema.names for c in static)
 
 
 def test_blueprint_is_embedded(rrd):
@@ -283,7 +317,7 @@ def test_close_is_idempotent_and_runs_on_exception(tmp_path):
         sink.write(msgs[-1])
     res = subprocess.run([*rerun_cli(), "rrd", "verify", str(path)], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    assert "/map/obstacles/scenario0/block" in _entities(path)
+    assert "/map/obstacles" in _entities(path)
 
 
 def test_periodic_flush_splits_but_keeps_every_row(tmp_path):

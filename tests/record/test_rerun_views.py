@@ -1,17 +1,15 @@
 """The rerun view per controller family: chosen by ``RunMeta.extra["controller"]``.
 
 ``rerun_entities.json`` holds, for each committed recording replayed by ``oatrace view``,
-its entity paths (``map/sets/<family>/<i>`` collapsed to ``/*``) with their component
-columns, and its blueprint panels ("name @ origin"). It was taken from the views of the
-single-class sink before the split into a generic sink and family views (the data of
-every entity compared identical too); the only difference is the ``controller`` property
-the replay now passes to the sink.
+its entity paths with their component columns, and its blueprint panels ("name @
+origin"). Regenerated when the views were redesigned for their readers (one entity per
+set family, time-varying obstacles, y-up map, units in the panel names): a change of it
+is a change of what a reader sees, to be looked at in the browser (tests/browser).
 """
 
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -29,15 +27,16 @@ from oatrace.trace import Message, RunMeta, World  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = json.loads((Path(__file__).with_name("rerun_entities.json")).read_text())
 TIMELINES = {"sim_time", "log_time"}
-SET_THEORETIC_PANEL = "Set membership index k (Fig. 6) @ /plots/membership"
-VPC_PANELS = {"Image plane (Y, -X) @ /image", "VPC: error, margins, N_m @ /plots/vpc"}
+SET_THEORETIC_PANEL = "Set index k and target k [-] (Fig. 6) @ /plots/membership"
+VPC_PANELS = {"Image plane: features (Y, X) [normalised, -] @ /image",
+              "Clearance margin [m] @ /plots/vpc"}
 
 
 def entities(path: Path) -> dict[str, str]:
-    """Entity path (sets collapsed) -> its component columns, space-separated, sorted."""
+    """Entity path -> its component columns, space-separated, sorted."""
     out: dict[str, set[str]] = {}
     for c in rr.chunk.RrdReader(str(path)).stream():
-        ent = re.sub(r"^(/map/sets/[^/]+)/\d+$", r"\1/*", c.entity_path)
+        ent = c.entity_path
         names = c.to_record_batch().schema.names
         out.setdefault(ent, set()).update(
             n for n in names if n != "rerun.controls.RowId" and n not in TIMELINES
@@ -100,7 +99,7 @@ def test_small_run_draws_its_sets_and_an_unknown_family_only_the_generic_view(
     assert meta.extra["controller"] == "settheoretic-lti"
     own = write(tmp_path / "own.rrd", meta, msgs)
     ents = set(entities(own))
-    assert "/map/sets/scenario0/*" in ents and "/map/active_set" in ents
+    assert "/map/sets/scenario0" in ents and "/map/active_set" in ents
     assert SET_THEORETIC_PANEL in panels(own)
 
     other = write(tmp_path / "other.rrd", with_family(meta, "mystery"), msgs)
@@ -124,7 +123,7 @@ def test_the_view_follows_the_family_not_the_message_content(tmp_path):
                 if e.startswith(("/image", "/plots/vpc")) or e in ("/map/landmark",
                                                                     "/map/goal_camera")}
     assert vpc_only and not vpc_only & ents
-    assert "/plots/state/x" in ents and "/map/discs/obstacle/obstacle" in ents
+    assert "/plots/state/x" in ents and "/map/obstacles" in ents and "/map/safety" in ents
     assert not VPC_PANELS & set(panels(out))
 
 

@@ -538,21 +538,35 @@ def view(
     web: Annotated[
         bool, typer.Option(metavar=FLAG, help="Serve the web viewer (blocks; Ctrl-C to stop).")
     ] = False,
+    host: Annotated[
+        str,
+        typer.Option(metavar="ADDR", help="With --web: the address to listen on (0.0.0.0: "
+                     "every interface)."),
+    ] = "127.0.0.1",
+    port: Annotated[
+        int | None,
+        typer.Option(metavar="N", help="With --web: the port (default 9090, or a free one "
+                     "when it is taken; 0: a free one).", min=0, max=65535),
+    ] = None,
 ) -> None:
     """Replay a recording in the rerun viewer.
 
     Writes the .rrd view (default runs/STEM.rrd), or opens (--spawn) or serves (--web)
-    it, through the same rerun sink as a run. Exit 0 when the view is written, 2 on a
-    missing, truncated or corrupt recording (run oatrace check on it), a missing
-    'viewer' extra or an unwritable --rrd-out.
+    it, through the same rerun sink as a run. --web listens on the loopback only unless
+    --host says otherwise, prints the URL (and the ssh port-forward for a remote machine)
+    and serves until Ctrl-C. Exit 0 when the view is written or served, 2 on a missing,
+    truncated or corrupt recording (the line oatrace check gives), a missing 'viewer'
+    extra, an unwritable --rrd-out or a port that is taken.
 
-    Example: oatrace view recordings/lti-single.mcap
+    Example: oatrace view recordings/lti-single.mcap --web
     """
     from oatrace.core import OatraceError
 
     _need_file(path)
     with _needs("view"):
         from oatrace.record.view import view as _view
+    if (host != "127.0.0.1" or port is not None) and not web:
+        raise _fail("--host and --port go with --web")
     if rrd_out is None and not (spawn or web):
         rrd_out = Path("runs") / f"{path.stem}.rrd"
     if rrd_out is not None:
@@ -560,13 +574,13 @@ def view(
     try:
         out = _view(
             str(path), rrd_out=None if rrd_out is None else str(rrd_out), spawn=spawn, web=web,
-            damaged=False,
+            host=host, port=port, damaged=False, say=_say,
         )
     except OatraceError as e:
         raise _fail(str(e)) from None
     except OSError as e:
         raise _fail(f"cannot write {rrd_out}: {e.strerror or e}") from None
-    if out:
+    if out and not web:
         _say(f"wrote {out} (open with: rerun {out})")
 
 

@@ -160,13 +160,10 @@ class _Obstacles:
 class RerunRecorder(RecorderBase):
     """A Recorder writing a rerun recording; an explicit ``rr.RecordingStream``, no global.
 
-    path: the .rrd file to write (None: no file; then spawn or serve_web must be set).
+    path: the .rrd file to write (None: no file; then spawn must be set).
     spawn: also stream to a native viewer started in a separate process (raises
-    OatraceError up front on a Linux box without a display).
-    serve_web: also host a gRPC server and a web viewer connected to it, from this process
-    (rerun's API binds every interface: `oatrace view --web` serves the written .rrd
-    through the rerun CLI on loopback instead); both live until ``close()``.
-    ``web_uri`` is the gRPC address the viewer reads from.
+    OatraceError up front on a Linux box without a display). The web viewer serves a
+    written .rrd (`oatrace.record.view`): rerun's in-process servers bind every interface.
     flush_every: buffered time-series messages that trigger a ``send_columns`` flush.
 
     Static messages (ModelInfo, World, EllipsoidSet) are logged static; sinks are
@@ -182,11 +179,10 @@ class RerunRecorder(RecorderBase):
         *,
         application_id: str = "oatrace",
         spawn: bool = False,
-        serve_web: bool = False,
         flush_every: int = 50_000,
     ) -> None:
-        if path is None and not spawn and not serve_web:
-            raise ValueError("RerunRecorder needs a path, spawn=True or serve_web=True")
+        if path is None and not spawn:
+            raise ValueError("RerunRecorder needs a path or spawn=True")
         if flush_every < 1:
             raise ValueError(f"flush_every must be >= 1, got {flush_every}")
         if spawn and not _has_display():
@@ -196,10 +192,8 @@ class RerunRecorder(RecorderBase):
             )
         self.path = None if path is None else str(path)
         self.spawn = spawn
-        self.serve_web = serve_web
         self.flush_every = flush_every
         self._buffered = 0
-        self.web_uri: str | None = None
         self._rec = rr.RecordingStream(application_id)
         self._canvas = Canvas(self._rec)
         self._view = FamilyView(self._canvas)
@@ -389,15 +383,7 @@ class RerunRecorder(RecorderBase):
         if self.spawn:
             rr.spawn(connect=False, recording=self._rec)
             sinks.append(rr.GrpcSink())
-        server = None
-        if self.serve_web:
-            server = rr.GrpcServerSink()
-            sinks.append(server)
         self._rec.set_sinks(*sinks, default_blueprint=self.blueprint())
-        if server is not None:
-            # the server binds every interface; a local browser connects to the loopback
-            self.web_uri = server.uri.replace("://0.0.0.0:", "://127.0.0.1:")
-            rr.serve_web_viewer(connect_to=self.web_uri)
         if self._meta is not None:
             meta = self._meta
             self._rec.send_recording_name(meta.experiment or "oatrace")

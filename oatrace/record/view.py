@@ -7,11 +7,13 @@ so what the viewer shows is exactly what ``oatrace check`` certified.
 
 from __future__ import annotations
 
-import time
+import signal
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from urllib.parse import quote
 
 from oatrace.core import RecordingError
+from oatrace.record._webserve import WebViewer
 from oatrace.record.reader import iter_messages
 from oatrace.record.rerun_sink import RerunRecorder
 from oatrace.trace import Event, Message, RunMeta, replay
@@ -56,44 +58,73 @@ def view(
     rrd_out: str | None = None,
     spawn: bool = False,
     web: bool = False,
+    host: str = "127.0.0.1",
+    port: int | None = None,
     damaged: bool = True,
+    say: Callable[[str], None] = print,
 ) -> str | None:
     """Replay ``mcap_path`` into rerun; return the .rrd path written, or None.
 
     By default writes ``<mcap stem>.rrd`` beside the MCAP file (or at ``rrd_out``, whose
     folder is created; `oatrace view` passes ``runs/<stem>.rrd``). ``spawn`` opens the
-    native viewer (and writes no file unless ``rrd_out`` is given). ``web`` serves the
-    web viewer and blocks until Ctrl-C (likewise). ``damaged=False`` refuses a truncated
-    or corrupt recording with a one-line `RecordingError` before anything is written;
-    by default it is shown with warning events saying what is missing.
+    native viewer (and writes no file unless ``rrd_out`` is given). ``web`` writes the .rrd
+    (at ``rrd_out``, else in a temporary folder removed afterwards), serves it with the web
+    viewer on ``host:port`` (loopback by default; see `WebViewer` for the port rules),
+    tells ``say`` the URL, and blocks until Ctrl-C, after which it stops the servers and
+    returns. ``damaged=False`` refuses a truncated or corrupt recording with a one-line
+    `RecordingError` before anything is written or served; by default it is shown with
+    warning events saying what is missing.
     """
     src = Path(mcap_path)
-    if rrd_out is not None:
-        out: str | None = str(rrd_out)
-    elif spawn or web:
-        out = None
-    else:
-        out = str(src.with_suffix(".rrd"))
     meta, messages = _read(str(src), damaged=damaged)
-    if out is not None:
-        Path(out).parent.mkdir(parents=True, exist_ok=True)
-    sink = RerunRecorder(out, spawn=spawn, serve_web=web)
-    if not web:
-        replay(messages, meta, sink)
-        return out
-    with sink:  # the gRPC server lives as long as the recording: block before close
-        sink.open(meta)
-        for msg in messages:
-            sink.write(msg)
-        sink.flush()
-        url = f"http://127.0.0.1:9090/?url={quote(sink.web_uri or '', safe=':/')}"
-        print(f"serving {src.name} in the rerun web viewer at {url} ; Ctrl-C to stop")
-        try:
-            while True:
-                time.sleep(1.0)
-        except KeyboardInterrupt:
-            pass
-    return out
+    if web:
+        with tempfile.TemporaryDirectory(prefix="oatrace-view-") as tmp:
+            out = str(rrd_out) if rrd_out is not None else str(Path(tmp) / f"{src.stem}.rrd")
+            _write(out, meta, messages)
+            _serve(out, src.name, host=host, port=port, say=say)
+        return None if rrd_out is None else out
+    if rrd_out is not None:
+        out_path: str | None = str(rrd_out)
+    elif spawn:
+        out_path = None
+    else:
+        out_path = str(src.with_suffix(".rrd"))
+    if out_path is not None:
+        Path(out_path).parent.mkdir(parents=True, exist_ok=True)
+    replay(messages, meta, RerunRecorder(out_path, spawn=spawn))
+    return out_path
+
+
+def _write(out: str, meta: RunMeta, messages: list[Message]) -> None:
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    replay(messages, meta, RerunRecorder(out))
+
+
+def _serve(rrd: str, name: str, *, host: str, port: int | None,
+           say: Callable[[str], None]) -> None:
+    """Serve ``rrd`` in the web viewer until Ctrl-C (SIGINT or SIGTERM)."""
+    viewer = WebViewer(rrd, host=host, port=port)
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
+    except ValueError:  # not the main thread: Ctrl-C only
+        previous = None
+    try:
+        with viewer:
+            say(f"serving {name} in the rerun web viewer at {viewer.url}")
+            if viewer.loopback_only:
+                say(f"listening on {host} only; {viewer.ssh_hint()}")
+            else:
+                say(f"listening on {host}:{viewer.port}: anyone who can reach this machine "
+                    "can open it")
+            say("Ctrl-C to stop")
+            try:
+                viewer.wait()
+            except KeyboardInterrupt:
+                say("stopped")
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 __all__ = ["view"]

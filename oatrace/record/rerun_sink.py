@@ -52,6 +52,7 @@ from oatrace.record.rerun_views import Canvas, FamilyView, view_class
 from oatrace.record.rerun_views._base import (
     BOUND_COLOR,
     DISC_COLOR,
+    DRAW_ORDER,
     ENVIRONMENT_COLOR,
     GOAL_COLOR,
     PREDICTION_COLOR,
@@ -441,7 +442,8 @@ class RerunRecorder(RecorderBase):
             box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
             rec.log(
                 "map/environment",
-                rr.LineStrips2D([closed(box)], colors=[ENVIRONMENT_COLOR], radii=ui(1.5)),
+                rr.LineStrips2D([closed(box)], colors=[ENVIRONMENT_COLOR], radii=ui(1.5),
+                                draw_order=DRAW_ORDER["environment"]),
                 static=True,
             )
         scenarios = list(msg.scenarios)
@@ -471,7 +473,8 @@ class RerunRecorder(RecorderBase):
             if p.size >= 2:
                 rec.log(
                     f"map/{name}",
-                    rr.Points2D([p[:2]], colors=[c], radii=ui(5.0), labels=[name]),
+                    rr.Points2D([p[:2]], colors=[c], radii=ui(5.0), labels=[name],
+                                draw_order=DRAW_ORDER["markers"]),
                     static=True,
                 )
 
@@ -556,11 +559,12 @@ class RerunRecorder(RecorderBase):
                         for o, (f, _) in zip(outlines, b.set_key, strict=True)],
                 labels=[[] if o is None else [f"{f} k={k}"]
                         for o, (f, k) in zip(outlines, b.set_key, strict=True)],
-                show_labels=False,
+                show_labels=False, layer="active_set",
             )
         if b.pred_t:
             entity = c.path("map/prediction", robot)
-            c.strips(entity, b.pred_t, b.pred_strips, color=PREDICTION_COLOR, width=1.5)
+            c.strips(entity, b.pred_t, b.pred_strips, color=PREDICTION_COLOR, width=1.5,
+                     layer="prediction")
         b.clear()
 
     def _flush_position(self, robot: str, b: _RobotBuffer, P: FloatArray) -> None:
@@ -570,7 +574,7 @@ class RerunRecorder(RecorderBase):
         radius = c.world.robot_radius if c.world is not None else 0.0
         c.once(entity, rr.Points2D.from_fields(
             colors=[ROBOT_COLOR], radii=[radius] if radius > 0 else ui(5.0),
-            labels=[robot] if c.multi else None))
+            labels=[robot] if c.multi else None, draw_order=DRAW_ORDER["robot"]))
         self._rec.send_columns(entity, indexes=[times(b.state_t)],
                                columns=rr.Points2D.columns(positions=P))
         b.trail.append(P)
@@ -578,7 +582,8 @@ class RerunRecorder(RecorderBase):
         b.trail = [history]
         rows = trail_rows(history, b.trail_n)
         b.trail_n = len(history)
-        c.strips(c.path("map/trail", robot), b.state_t, rows, color=TRAIL_COLOR, width=1.0)
+        c.strips(c.path("map/trail", robot), b.state_t, rows, color=TRAIL_COLOR, width=1.0,
+                 layer="trail")
 
     def _flush(self) -> None:
         self._buffered = 0
@@ -605,11 +610,12 @@ class RerunRecorder(RecorderBase):
                 "map/obstacles", self._active_obs_t, [o.strips for o in drawn],
                 color=pal.rgba255(pal.OBSTACLE_COLOR), width=2.0,
                 colors=[o.colors for o in drawn], labels=[o.labels for o in drawn],
-                show_labels=True,
+                show_labels=True, layer="obstacles",
             )
             if any(o.safety for o in self._obstacles.values()):
                 self._canvas.strips("map/safety", self._active_obs_t,
-                                    [o.safety for o in drawn], color=SAFETY_COLOR, width=1.5)
+                                    [o.safety for o in drawn], color=SAFETY_COLOR, width=1.5,
+                                    layer="safety")
         if self._event_t:
             self._rec.send_columns(
                 "events",

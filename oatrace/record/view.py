@@ -104,11 +104,13 @@ def _serve(rrd: str, name: str, *, host: str, port: int | None,
            say: Callable[[str], None]) -> None:
     """Serve ``rrd`` in the web viewer until Ctrl-C (SIGINT or SIGTERM)."""
     viewer = WebViewer(rrd, host=host, port=port)
-    previous = signal.getsignal(signal.SIGTERM)
-    try:
-        signal.signal(signal.SIGTERM, signal.default_int_handler)
-    except ValueError:  # not the main thread: Ctrl-C only
-        previous = None
+    # Ctrl-C and `kill` stop it, also when started in the background (SIGINT ignored there)
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, signal.default_int_handler)
+        except ValueError:  # not the main thread: the caller's handlers stay
+            break
     try:
         with viewer:
             say(f"serving {name} in the rerun web viewer at {viewer.url}")
@@ -123,8 +125,8 @@ def _serve(rrd: str, name: str, *, host: str, port: int | None,
             except KeyboardInterrupt:
                 say("stopped")
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 __all__ = ["view"]

@@ -217,31 +217,39 @@ def test_foxglove_channels(run_file) -> None:
         assert summary is not None
         chans = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
         assert chans["/scene/world"].name == "foxglove.SceneUpdate"
-        assert chans["/scene/sets"].name == "foxglove.SceneUpdate"
+        assert chans["/scene/obstacles"].name == "foxglove.SceneUpdate"
+        assert chans["/scene/sets/s0"].name == "foxglove.SceneUpdate"  # one topic per family
         assert chans["/robot/r0/pose"].name == "foxglove.PoseInFrame"
         assert chans["/log"].name == "foxglove.Log"
         fds = descriptor_pb2.FileDescriptorSet.FromString(chans["/scene/world"].data)
         files = [fd.name for fd in fds.file]
         assert files[-1] == "foxglove/SceneUpdate.proto"
         assert "google/protobuf/timestamp.proto" in files  # dependencies included
-        world = [SceneUpdate.FromString(m.data)
-                 for _s, _c, m in reader.iter_messages(topics=["/scene/world"])]
-        sets = [SceneUpdate.FromString(m.data)
-                for _s, _c, m in reader.iter_messages(topics=["/scene/sets"])]
+
+        def decoded(t: str) -> list:
+            return [SceneUpdate.FromString(m.data) for _s, _c, m in reader.iter_messages(
+                topics=[t])]
+
+        world, obstacles, sets = (decoded(t) for t in ("/scene/world", "/scene/obstacles",
+                                                        "/scene/sets/s0"))
         poses = [PoseInFrame.FromString(m.data)
                  for _s, _c, m in reader.iter_messages(topics=["/robot/r0/pose"])]
-    ents = {e.id: e for e in world[0].entities}
-    assert set(ents) == {"environment", "obstacle/scenario0/box"}
-    box = ents["obstacle/scenario0/box"]
+    assert len(world) == 1
+    assert {e.id for e in world[0].entities} == {"environment", "start", "goal"}
+    [box] = obstacles[0].entities
+    assert box.id == "obstacles"
     assert {kv.key: kv.value for kv in box.metadata}["scenario"] == "0"
     pts = sorted((p.x, p.y) for p in box.lines[0].points)
     assert pts == [(1.0, -1.0), (1.0, 1.0), (2.0, -1.0), (2.0, 1.0)]
     assert box.lines[0].type == box.lines[0].LINE_LOOP
-    assert len(sets) == 4
-    ell = sets[0].entities[0]
-    assert ell.id == "set/s0/3" and len(ell.lines[0].points) == 64
+    assert len(sets) == 1  # the family's sets in one message, ordered by index
+    [fam] = sets[0].entities
+    assert fam.id == "sets/s0" and len(fam.lines) == 4
+    assert {kv.key: kv.value for kv in fam.metadata}["indices"] == "0,1,2,3"
+    ell = fam.lines[3]  # index 3
+    assert len(ell.points) == 64
     # first point: c + chol(P_pp) [1, 0] = (0 + 2, 0)
-    assert (ell.lines[0].points[0].x, ell.lines[0].points[0].y) == pytest.approx((2.0, 0.0))
+    assert (ell.points[0].x, ell.points[0].y) == pytest.approx((2.0, 0.0))
     states = [m for m in msgs if isinstance(m, State)]
     assert len(poses) == len(states)
     assert poses[0].frame_id == "world"

@@ -22,12 +22,14 @@ Rules of a view (the generic sink follows them too; a new family's view must):
    units. Time-series panels show the whole run (`time_series`).
 5. **No panel that means nothing for the family**: a family whose steps claim no set
    index sets ``membership = False`` (no ``plots/membership``, no k panel).
-6. **Maps are y-up, in metres** (the sink logs ``ViewCoordinates.RUB`` at ``map``, rulers
+6. **Layers**: pass the `DRAW_ORDER` layer of what you draw on a map (``layer=``), so the
+   trail and the robot stay visible over hundreds of translucent sets.
+7. **Maps are y-up, in metres** (the sink logs ``ViewCoordinates.RUB`` at ``map``, rulers
    and a white background); a family's 2-D panel of another space (the image plane) logs
    its own ``ViewCoordinates`` and names its axes with rulers (`plane_view`).
-7. **Per-robot entities** use `Canvas.path` (a ``/<robot>`` suffix with several robots);
+8. **Per-robot entities** use `Canvas.path` (a ``/<robot>`` suffix with several robots);
    a family with several robots draws each one's entities under its own path.
-8. A view is one module of ``rerun_views`` and one line in `FAMILY_VIEWS`; it adds panels
+9. A view is one module of ``rerun_views`` and one line in `FAMILY_VIEWS`; it adds panels
    through `Panels` only, and never imports another family's view unless it extends it
    (the switching view extends the LTI one).
 """
@@ -63,6 +65,11 @@ DISC_COLOR = pal.rgba255(pal.DISC_COLOR)
 SAFETY_COLOR = pal.rgba255(pal.SAFETY_COLOR)
 BOUND_COLOR = (150, 150, 150, 255)
 SERIES_COLORS = tuple(pal.rgba255(c) for c in pal.SERIES_COLORS)
+DRAW_ORDER = {"environment": 0.0, "sets": 10.0, "safety": 19.0, "obstacles": 20.0,
+              "active_set": 30.0, "prediction": 35.0, "trail": 40.0, "robot": 50.0,
+              "markers": 60.0}
+"""Which map layer is drawn over which (higher on top): the trail over the sets, the robot
+and the markers over everything."""
 MAP_BACKGROUND = (255, 255, 255, 255)
 """Maps and planes are drawn on white in both viewer themes (the report's background)."""
 
@@ -255,13 +262,15 @@ class Canvas:
         width: float,
         labels: Sequence[str] | None = None,
         show_labels: bool = False,
+        layer: str = "sets",
     ) -> None:
-        """A static batch of (n_i, 2) strips at ``entity``, one colour (and label) per strip."""
+        """A static batch of (n_i, 2) strips at ``entity``, one colour (and label) per strip,
+        drawn at the `DRAW_ORDER` of ``layer``."""
         self.static(
             entity,
             rr.LineStrips2D(list(strips), colors=list(colors), radii=ui(width),
                             labels=None if labels is None else list(labels),
-                            show_labels=show_labels),
+                            show_labels=show_labels, draw_order=DRAW_ORDER[layer]),
         )
 
     def scalars(
@@ -293,16 +302,19 @@ class Canvas:
         labels: Sequence[Sequence[str]] | None = None,
         colors: Sequence[Sequence[Sequence[int]]] | None = None,
         show_labels: bool | None = None,
+        layer: str | None = None,
     ) -> None:
         """One row per time: a batch of (n, 2) strips (possibly empty: nothing drawn then).
 
         color: the entity's colour; colors: one colour per strip of each row instead (then
         ``color`` is not used).
         labels: one label per strip of each row; show_labels: draw them (None: rerun's rule).
+        layer: a key of `DRAW_ORDER` (None: rerun's default order).
         """
         # static components shadow temporal ones: per-strip colours leave the colour unset
-        self.once(entity, rr.LineStrips2D.from_fields(colors=None if colors else [color],
-                                                      radii=ui(width), show_labels=show_labels))
+        self.once(entity, rr.LineStrips2D.from_fields(
+            colors=None if colors else [color], radii=ui(width), show_labels=show_labels,
+            draw_order=None if layer is None else DRAW_ORDER[layer]))
         flat = [s for row in rows for s in row]
         lengths = [len(row) for row in rows]
         kw: dict[str, object] = {}
@@ -364,6 +376,7 @@ class FamilyView:
 
 
 __all__ = [
+    "DRAW_ORDER",
     "TIMELINE",
     "TRAIL_POINTS",
     "UNITS",

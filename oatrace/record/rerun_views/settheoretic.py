@@ -16,7 +16,7 @@ from oatrace.record.rerun_views._base import Canvas, FamilyView, Panels, esc, me
 from oatrace.sets.geometry import ellipse_2d
 from oatrace.trace import EllipsoidSet, Message, ModelInfo, SetTheoreticParams
 
-SET_ALPHA = (0.55, 0.15)
+SET_ALPHA = (0.4, 0.08)
 """Opacity of the sets of a family: of its smallest and of its largest index."""
 
 
@@ -56,7 +56,7 @@ class SetTheoreticView(FamilyView):
                 f"map/sets/{esc(family)}",
                 [sets[k] for k in ks],
                 colors=[c.family_color(family, hi + (lo - hi) * k / top) for k in ks],
-                width=0.75,
+                width=0.5,
                 labels=[f"{family} k={k}" for k in ks],
             )
         self._dirty.clear()

@@ -26,6 +26,7 @@ import rerun.blueprint as rrb
 
 from oatrace.core import FloatArray
 from oatrace.record.rerun_views._base import (
+    DRAW_ORDER,
     GOAL_COLOR,
     PREDICTION_COLOR,
     SERIES_COLORS,
@@ -97,12 +98,14 @@ class VpcView(FamilyView):
         c = self.canvas
         L = np.asarray(p.landmark, dtype=np.float64).reshape(-1, 3)
         c.static("map/landmark", rr.Points2D(L[:, :2], colors=[LANDMARK_COLOR], radii=ui(4.0),
-                                             labels=["landmark"] * len(L), show_labels=False))
+                                             labels=["landmark"] * len(L), show_labels=False,
+                                             draw_order=DRAW_ORDER["markers"]))
         g = np.asarray(p.goal_camera, dtype=np.float64).ravel()
         c.static(
             "map/goal_camera",
             rr.Arrows2D(origins=[g[:2]], vectors=[0.5 * np.array([np.cos(g[2]), np.sin(g[2])])],
-                        colors=[GOAL_COLOR], labels=["goal camera pose"], show_labels=False),
+                        colors=[GOAL_COLOR], labels=["goal camera pose"], show_labels=False,
+                        draw_order=DRAW_ORDER["markers"]),
         )
         c.static("image", rr.ViewCoordinates.RUB)  # Y right, X up
 
@@ -121,7 +124,7 @@ class VpcView(FamilyView):
     def features(self, t: int, msg: Features) -> None:
         c = self.canvas
         b = self._buf(msg.robot)
-        if not b.feat_seen:  # initial and desired features: static, once
+        if not b.feat_seen:  # initial and desired features: static, once, under the current
             b.feat_seen = True
             for kind, S in (("initial", msg.current), ("desired", msg.desired)):
                 c.static(
@@ -129,7 +132,7 @@ class VpcView(FamilyView):
                     rr.Points2D(_image_points(S), colors=[FEATURE_COLORS[kind]],
                                 radii=ui(6.0 if kind == "desired" else 4.0),
                                 labels=[f"{kind} {j + 1}" for j in range(len(S) // 2)],
-                                show_labels=False),
+                                show_labels=False, draw_order=DRAW_ORDER["active_set"]),
                 )
         b.feat_t.append(t)
         now = _image_points(msg.current)
@@ -149,7 +152,8 @@ class VpcView(FamilyView):
             if b.feat_t:
                 entity = c.path("image/current", robot)
                 c.once(entity, rr.Points2D.from_fields(colors=[FEATURE_COLORS["current"]],
-                                                       radii=ui(4.0)))
+                                                       radii=ui(4.0),
+                                                       draw_order=DRAW_ORDER["robot"]))
                 c.rec.send_columns(
                     entity, indexes=[times(b.feat_t)],
                     columns=rr.Points2D.columns(positions=np.vstack(b.feat_now)).partition(
@@ -160,9 +164,9 @@ class VpcView(FamilyView):
                 rows = [[r[0] for r in row if r] for row in zip(*per_feature, strict=True)]
                 b.sent = len(H)
                 c.strips(c.path("image/trajectory", robot), b.feat_t, rows,
-                         color=FEATURE_TRAJECTORY_COLOR, width=1.0)
+                         color=FEATURE_TRAJECTORY_COLOR, width=1.0, layer="trail")
                 c.strips(c.path("image/predicted", robot), b.feat_t, b.feat_pred,
-                         color=PREDICTION_COLOR, width=1.0)
+                         color=PREDICTION_COLOR, width=1.0, layer="prediction")
             if b.dec_t:
                 for i, (n, vals) in enumerate(b.dec.items()):
                     c.scalars(c.path(f"plots/vpc/{n}", robot), b.dec_t, np.asarray(vals),

@@ -80,8 +80,8 @@ def view(
     if web:
         with tempfile.TemporaryDirectory(prefix="oatrace-view-") as tmp:
             out = str(rrd_out) if rrd_out is not None else str(Path(tmp) / f"{src.stem}.rrd")
-            _write(out, meta, messages)
-            _serve(out, src.name, host=host, port=port, say=say)
+            _serve(out, src.name, lambda: _write(out, meta, messages), host=host, port=port,
+                   say=say)
         return None if rrd_out is None else out
     if rrd_out is not None:
         out_path: str | None = str(rrd_out)
@@ -100,9 +100,10 @@ def _write(out: str, meta: RunMeta, messages: list[Message]) -> None:
     replay(messages, meta, RerunRecorder(out))
 
 
-def _serve(rrd: str, name: str, *, host: str, port: int | None,
+def _serve(rrd: str, name: str, write: Callable[[], None], *, host: str, port: int | None,
            say: Callable[[str], None]) -> None:
-    """Serve ``rrd`` in the web viewer until Ctrl-C (SIGINT or SIGTERM)."""
+    """Serve ``rrd`` (made by ``write`` once the port is bound: a taken port fails before
+    any work) in the web viewer until Ctrl-C (SIGINT or SIGTERM)."""
     viewer = WebViewer(rrd, host=host, port=port)
     # Ctrl-C and `kill` stop it, also when started in the background (SIGINT ignored there)
     previous = {}
@@ -113,6 +114,7 @@ def _serve(rrd: str, name: str, *, host: str, port: int | None,
             break
     try:
         with viewer:
+            write()
             say(f"serving {name} in the rerun web viewer at {viewer.url}")
             if viewer.loopback_only:
                 say(f"listening on {host} only; {viewer.ssh_hint()}")

@@ -37,7 +37,13 @@ from mcap.writer import CompressionType, Writer
 
 import oatrace
 from oatrace.core import FloatArray
-from oatrace.record._layout import CHANNEL_METADATA, CONFIG_ATTACHMENT, ENCODING, RUN_METADATA
+from oatrace.record._layout import (
+    CHANNEL_METADATA,
+    CONFIG_ATTACHMENT,
+    ENCODING,
+    RUN_METADATA,
+    channel_metadata_name,
+)
 from oatrace.record._provenance import provenance
 from oatrace.sets.geometry import ELLIPSE_POINTS, ellipse_2d, polygon_2d
 from oatrace.trace import (
@@ -214,7 +220,7 @@ class McapRecorder(RecorderBase):
             topic=topic_name, message_encoding=ENCODING, schema_id=sid
         )
         self._writer.add_metadata(
-            CHANNEL_METADATA,
+            channel_metadata_name(cid),
             {"id": str(cid), "topic": topic_name, "schema": schema, "encoding": ENCODING},
         )
         return cid

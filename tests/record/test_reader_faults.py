@@ -171,7 +171,9 @@ def test_broken_chunk_length_without_summary_resyncs(run, tmp_path) -> None:
     i = len(lay.chunks) // 3
     ci = lay.chunks[i]
     b = bytearray(lay.data)
-    b[ci.chunk_start_offset + 1 : ci.chunk_start_offset + 9] = struct.pack("<Q", 12345)
+    # a wrong length that still lands inside the chunk (a fixed one depends on the layout)
+    b[ci.chunk_start_offset + 1 : ci.chunk_start_offset + 9] = struct.pack(
+        "<Q", ci.chunk_length // 2)
     cut = int(len(b) * 0.7)
     k = lay.whole_before(cut)
     rec = load(_write(tmp_path, "hdr_trunc.mcap", bytes(b[:cut])))

@@ -12,6 +12,7 @@ the prediction, and poses whose heading is the model's heading state.
 from __future__ import annotations
 
 import math
+import subprocess
 from collections import defaultdict
 from pathlib import Path
 
@@ -203,3 +204,19 @@ def test_vpc_pose_uses_theta_r_and_the_prediction_is_drawn(vpc):
     steps = [m for m in iter_messages(str(ROOT / "recordings" / "vpc2020-omega1.mcap")).messages
              if isinstance(m, ControllerStep)]
     assert steps and f"/scene/robot/{robot}/active_set" not in scene  # the VPC claims no set
+
+
+def test_metadata_records_have_unique_names_and_still_map_the_channels(franze, tmp_path):
+    path, _, _ = franze
+    with open(path, "rb") as f:
+        names = [m.name for m in make_reader(f).iter_metadata()]
+    assert len(names) == len(set(names)) and "oatrace" in names
+    assert sum(n.startswith("oatrace.channel/") for n in names) > 5
+    rerun = pytest.importorskip("rerun_cli", reason="the rerun CLI (the `viewer` extra)")
+    from oatrace.record._webserve import rerun_cli
+
+    assert rerun
+    res = subprocess.run([rerun_cli(), "mcap", "convert", str(path), "-d", "metadata",
+                          "-o", str(tmp_path / "meta.rrd")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "appears in multiple" not in res.stdout + res.stderr  # rerun's duplicate-key warning

@@ -35,7 +35,12 @@ from mcap.records import Attachment, Channel, ChunkIndex, Metadata, Schema
 from mcap.stream_reader import CRCValidationError
 
 from oatrace.core import NS_PER_S, RecordingError
-from oatrace.record._layout import CHANNEL_METADATA, CONFIG_ATTACHMENT, ENCODING, RUN_METADATA
+from oatrace.record._layout import (
+    CONFIG_ATTACHMENT,
+    ENCODING,
+    RUN_METADATA,
+    is_channel_metadata,
+)
 from oatrace.trace import SUPPORTED_MAJORS
 
 __all__ = ["Handler", "ProblemKind", "ReadProblem", "Scan", "scan_file"]
@@ -492,7 +497,7 @@ class Scanner:
             self.problem(ProblemKind.CORRUPT_RECORD, f"metadata record at byte offset {pos} "
                          f"is unreadable ({e}); skipped")
             return
-        if m.name == CHANNEL_METADATA:
+        if is_channel_metadata(m.name):
             d = m.metadata
             try:
                 self.add_channel(int(d["id"]), d["topic"], d["schema"], d["encoding"])

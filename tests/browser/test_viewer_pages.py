@@ -65,9 +65,10 @@ def _save(name: str, png: bytes, load_s: float) -> None:
     small = V.rgb(png)
     from PIL import Image
 
+    # the README's screenshots (docs/viewer/): half size, 128 colours, a few tens of kB
     im = Image.fromarray(small).resize((960, 600), Image.Resampling.LANCZOS)
-    im.quantize(colors=96, method=Image.Quantize.MEDIANCUT).save(OUT / f"{name}-small.png",
-                                                                 optimize=True)
+    im.quantize(colors=128, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(
+        OUT / f"{name}-small.png", optimize=True)
     times = OUT / "load_times.json"
     data = json.loads(times.read_text()) if times.exists() else {}
     data[name] = round(load_s, 1)

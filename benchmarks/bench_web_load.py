@@ -1,0 +1,84 @@
+"""rerun web viewer: seconds until a view is fully loaded in headless Chromium, with the sets
+drawn as one entity per family (what `RerunRecorder` writes) vs one entity per set (the
+layout before), measured in the same run on the same recording.
+
+Both .rrd files come from the same replay; the second one only logs each set of a family
+at its own entity path. Each is served by `oatrace.record._webserve.WebViewer` (as
+``oatrace view --web`` does) and loaded in a fresh Chromium context until the viewer lists
+the recording and no source is loading (`tests/browser/_viewer.py`).
+
+Usage: ``python benchmarks/bench_web_load.py [--recording recordings/franze2015-lti.mcap]``
+(needs the ``browser`` extra and Debian's chromium; run from the repository root).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from oatrace.record._webserve import WebViewer  # noqa: E402
+from oatrace.record.rerun_views import _base  # noqa: E402
+from oatrace.record.view import view  # noqa: E402
+from tests.browser import _viewer as V  # noqa: E402
+
+
+def _per_set(path: Path, rec: str) -> None:
+    """The view of ``rec`` with each set of a family at ``map/sets/<family>/<i>``."""
+    batched = _base.Canvas.static_strips
+
+    def one_each(self, entity, strips, *, colors, width, labels=None, show_labels=False,
+                 layer="sets"):
+        for i, (s, c) in enumerate(zip(strips, colors, strict=True)):
+            batched(self, f"{entity}/{i}", [s], colors=[c], width=width,
+                    labels=None if labels is None else [labels[i]], show_labels=show_labels,
+                    layer=layer)
+
+    _base.Canvas.static_strips = one_each
+    try:
+        view(rec, rrd_out=str(path))
+    finally:
+        _base.Canvas.static_strips = batched
+
+
+def _load_s(browser, rrd: Path) -> float:
+    with WebViewer(rrd, port=0) as server:
+        context = browser.new_context(viewport=V.VIEWPORT)
+        try:
+            return V.load(context.new_page(), server.url, timeout=900.0)
+        finally:
+            context.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--recording", default=str(ROOT / "recordings" / "franze2015-lti.mcap"))
+    args = ap.parse_args()
+    from playwright.sync_api import sync_playwright
+
+    exe = V.chromium_path()
+    if exe is None:
+        sys.exit("no chromium (apt-get install chromium, or set OATRACE_CHROMIUM)")
+    with tempfile.TemporaryDirectory() as tmp:
+        family, each = Path(tmp) / "per_family.rrd", Path(tmp) / "per_set.rrd"
+        view(args.recording, rrd_out=str(family))
+        _per_set(each, args.recording)
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=exe, headless=True,
+                                        args=V.CHROMIUM_ARGS)
+            try:
+                t_family = _load_s(browser, family)
+                t_each = _load_s(browser, each)
+            finally:
+                browser.close()
+    name = Path(args.recording).name
+    print(f"{name}: fully loaded after {t_family:.1f} s (one entity per family) vs "
+          f"{t_each:.1f} s (one entity per set): {t_each / t_family:.1f}x")
+
+
+if __name__ == "__main__":
+    main()

@@ -2,7 +2,8 @@
 
 The families of every scenario and of every switch are ellipsoid families like the
 LTI controller's, drawn the same way (`SetTheoreticView`); the scenario in force and
-its obstacles are generic (the sink's ``plots/scenario``, ``map/active_obstacles``).
+its obstacles are generic (the sink's ``plots/scenario``, ``map/obstacles``); the sets of
+every family are coloured by the family's kind (scenario, obstacle, switch).
 """
 
 from __future__ import annotations

@@ -113,7 +113,8 @@ def test_the_active_set_is_drawn_in_its_family_kind_colour(rrds):
         seen.add(kinds[fam])
         assert _rgb(col[0]) == pal.rgba255(pal.FAMILY_KIND_COLORS[kinds[fam]])[:3]
         assert col[0] & 0xFF == 255  # opaque: only the active set is emphasised
-    assert seen == {"scenario", "obstacle"}  # the run claims no switch family's set
+    steps = load(str(ROOT / "recordings" / "franze2015-lti.mcap")).steps("robot0")
+    assert seen == {kinds[f] for f in set(steps["family"])} and len(seen) >= 2
 
 
 def test_obstacles_appear_and_disappear_with_their_scenario(rrds):

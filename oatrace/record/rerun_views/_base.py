@@ -56,6 +56,9 @@ RGBA = tuple[int, int, int, int]
 
 # Colours (RGBA 0-255), from the shared palette.
 ENVIRONMENT_COLOR = pal.rgba255(pal.ENVIRONMENT_COLOR)
+OBSTACLE_COLOR = pal.rgba255(pal.OBSTACLE_COLOR)
+INACTIVE_OBSTACLE_COLOR = pal.rgba255(pal.OBSTACLE_COLOR, 0.3)
+ACTIVE_SET_COLOR = pal.rgba255(pal.SET_COLOR)
 TRAIL_COLOR = pal.rgba255(pal.TRAJECTORY_COLOR)
 ROBOT_COLOR = pal.rgba255(pal.ROBOT_COLOR)
 PREDICTION_COLOR = pal.rgba255(pal.PREDICTION_COLOR)

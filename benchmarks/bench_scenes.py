@@ -41,6 +41,12 @@ class Outcome:
     kind: str
     detail: str
     seconds: float
+    solves: int = 0
+    """Controller steps that called a solver."""
+    failed: int = 0
+    """Steps whose solve failed (status neither optimal nor not_solved, or a fallback)."""
+    rescued: int = 0
+    """Steps whose first solve failed and a fallback solve (restart) was applied instead."""
 
 
 def scene_job(job: tuple[str, int]) -> Outcome:
@@ -62,6 +68,7 @@ def scene_job(job: tuple[str, int]) -> Outcome:
             with McapRecorder(str(out)) as rec:
                 run(prep, rec)
             results = check_paths([out])
+            solves, failed, rescued = _solve_counts(out)
     except OatraceError as e:
         return Outcome(seed, "refused", " ".join(str(e).split()), time.perf_counter() - t0)
     except Exception:
@@ -71,8 +78,23 @@ def scene_job(job: tuple[str, int]) -> Outcome:
            if c.verdict is not Verdict.HOLDS]
     problems = [p for r in results for p in r.problems]
     if bad or problems or not any(r.certificates for r in results):
-        return Outcome(seed, "not_holding", ", ".join(bad + problems) or "no certificates", dt)
-    return Outcome(seed, "certified", "", dt)
+        return Outcome(seed, "not_holding", ", ".join(bad + problems) or "no certificates", dt,
+                       solves, failed, rescued)
+    return Outcome(seed, "certified", "", dt, solves, failed, rescued)
+
+
+def _solve_counts(path: Path) -> tuple[int, int, int]:
+    """(solver steps, failed steps, rescued steps) of a recording: a step failed if its
+    status is not optimal / not_solved or it fell back; rescued: a ``solver_recovered`` event."""
+    from oatrace.record.reader import load
+
+    rec = load(path)
+    steps = rec.steps()
+    called = steps["status"] != "not_solved"
+    bad = called & ((steps["status"] != "optimal") | steps["fallback"].astype(bool))
+    ev = rec.events()
+    rescued = int((ev["kind"] == "solver_recovered").sum()) if len(ev) else 0
+    return int(called.sum()), int(bad.sum()), rescued
 
 
 def _reason(msg: str) -> str:
@@ -91,20 +113,27 @@ def main() -> None:
     ex = SerialExecutor() if a.engine == "serial" else ProcessExecutor(a.workers)
     jobs = [(a.family, s) for s in range(a.first, a.first + a.n)]
     t0 = time.perf_counter()
-    outcomes = list(ex.map(scene_job, jobs))
-    wall = time.perf_counter() - t0
-
     print(f"{a.family}: {a.n} scenes (seeds {a.first}..{a.first + a.n - 1}), engine "
-          f"{a.engine}, {wall:.0f} s wall")
-    print(f"{'seed':>5} {'outcome':<12} {'s':>6}  detail")
-    for o in outcomes:
+          f"{a.engine}")
+    print(f"{'seed':>5} {'outcome':<12} {'s':>6}  detail", flush=True)
+    outcomes = []
+    for o in ex.map(scene_job, jobs):  # in seed order, printed as they arrive
+        outcomes.append(o)
         first = o.detail.strip().splitlines()[-1] if o.kind == "crashed" else o.detail
-        print(f"{o.seed:>5} {o.kind:<12} {o.seconds:>6.1f}  {first}")
+        fails = f" [{o.failed}/{o.solves} solves failed]" if o.failed else ""
+        print(f"{o.seed:>5} {o.kind:<12} {o.seconds:>6.1f}  {first}{fails}", flush=True)
+    print(f"\n{time.perf_counter() - t0:.0f} s wall")
     counts = Counter(o.kind for o in outcomes)
     print()
     print(f"{'outcome':<12} {'scenes':>6} {'share':>6}")
     for kind in ("certified", "refused", "not_holding", "crashed"):
         print(f"{kind:<12} {counts[kind]:>6} {counts[kind] / max(a.n, 1):>6.0%}")
+    solves = sum(o.solves for o in outcomes)
+    failed = sum(o.failed for o in outcomes)
+    rescued = sum(o.rescued for o in outcomes)
+    with_fail = sum(1 for o in outcomes if o.failed)
+    print(f"\nonline solves {solves}: {failed} failed ({failed / max(solves, 1):.2%}) in "
+          f"{with_fail} scenes; {rescued} rescued by a fallback solve")
     reasons = Counter(_reason(o.detail) for o in outcomes if o.kind == "refused")
     if reasons:
         print("\nrefusal reasons:")

@@ -34,19 +34,23 @@ def guide_path(
     """Shortest polyline start -> goal keeping ``clearance`` [m] (the robot radius) from the
     obstacles and inside the environment box [env_lo, env_hi] (2,) shrunk by it.
 
-    First the corner graph: a visibility graph over the vertices of the obstacles inflated
-    (face by face) by clearance + margin. When that graph does not connect start and goal (a
-    narrow corridor), the corridor graph: a visibility graph of the obstacles inflated exactly
-    (Minkowski sum with a disc) by clearance + m, for the largest m of margin, margin/2,
-    margin/4, margin/10, 0 that connects (see :func:`corridor_path`). start, goal: (2,);
+    The widest route is preferred: first the corner graph, a visibility graph over the
+    vertices of the obstacles inflated (face by face) by clearance + margin, whose path is
+    taken when every edge keeps clearance + margin from every obstacle (`path_clearance`).
+    Otherwise (an edge hugs another obstacle, or the graph does not connect start and goal:
+    a narrow corridor) the corridor graph: a visibility graph of the obstacles inflated
+    exactly (Minkowski sum with a disc) by clearance + m, for the largest m of margin,
+    margin/2, margin/4, margin/10, 0 that connects (see :func:`corridor_path`), unless the
+    corner path keeps at least as much clearance. start, goal: (2,);
     names: the obstacles' names in the refusal ("0", "1", ... if None). Returns (N, 2), start
     first; raises DesignError naming the obstacles that close every corridor, or the obstacle
     or wall nearer to start or goal than ``clearance``.
     """
     start, goal = np.asarray(start, dtype=np.float64), np.asarray(goal, dtype=np.float64)
-    path = _corner_path(start, goal, obstacles, env_lo, env_hi, clearance, margin)
-    if path is not None:
-        return path
+    corner = _corner_path(start, goal, obstacles, env_lo, env_hi, clearance, margin)
+    wide = margin * (1 - 1e-9)
+    if corner is not None and path_clearance(corner, obstacles, env_lo, env_hi) >= clearance + wide:
+        return corner
     names = list(names) if names is not None else [str(i) for i in range(len(obstacles))]
     for what, p in (("start", start), ("goal", goal)):
         near, dist = nearest_obstacle(p, obstacles, names, env_lo, env_hi)
@@ -60,8 +64,14 @@ def guide_path(
             raise DesignError(f"the {what} {_pt(p)} {where}")
     for m in dict.fromkeys((margin, margin / 2, margin / 4, margin / 10, 0.0)):
         path = corridor_path(start, goal, obstacles, env_lo, env_hi, clearance, m)
-        if path is not None:
-            return path
+        if path is None:
+            continue
+        if corner is not None and (path_clearance(corner, obstacles, env_lo, env_hi)
+                                   >= path_clearance(path, obstacles, env_lo, env_hi)):
+            return corner  # the corner path is as wide: keep the shorter-to-compute one
+        return path
+    if corner is not None:
+        return corner
     blockers = blocking_obstacles(start, goal, obstacles, env_lo, env_hi, clearance)
     what = ", ".join(names[i] for i in blockers) if blockers else "the obstacles together"
     raise DesignError(
@@ -286,6 +296,16 @@ def _vertex_normals(V: FloatArray) -> tuple[FloatArray, FloatArray]:
     return np.roll(n, 1, axis=0), n
 
 
+def path_clearance(
+    path: FloatArray, obstacles: Sequence[Polytope], env_lo: FloatArray, env_hi: FloatArray
+) -> float:
+    """Least distance [m] between the polyline path (N, 2) and any obstacle (inf if none)."""
+    A, B = path[:-1], path[1:]
+    d = [_segment_polygon_distance(A, B, V).min() for _, V in _polygons(obstacles, env_lo,
+                                                                       env_hi, 1.0)]
+    return float(min(d, default=np.inf))
+
+
 def path_length(path: FloatArray) -> float:
     """Arc length [m] of the polyline path (N, 2)."""
     return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
@@ -370,5 +390,6 @@ __all__ = [
     "furthest_on_path",
     "guide_path",
     "nearest_obstacle",
+    "path_clearance",
     "path_length",
 ]

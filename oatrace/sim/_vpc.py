@@ -337,12 +337,20 @@ class VpcFamily:
             Features(t_ns=t_ns, robot=r, current=S, desired=desired, depth=depth,
                      camera=model.camera(z), predicted=ctrl.predicted_features(z, U)),
         ]
+        cause = ctrl.last_cause or f"status {res.stats.status.value}"
         if res.fallback:
+            did = "followed the previous plan" if step.i else "stopped (no previous plan)"
+            n = ctrl.last_restarts
+            tried = f"; {n} cold restarts gave no usable plan either" if n else ""
             msgs.append(Event(
                 t_ns=t_ns, level="error", kind="solver_failure",
-                text=f"{res.stats.solver} returned {res.stats.status.value}; following the "
-                     "previous plan" if step.i else f"{res.stats.solver} returned "
-                     f"{res.stats.status.value} at the first step; stop",
+                text=f"{res.stats.solver} gave no usable plan: {cause}{tried}; fallback: {did}",
+            ))
+        elif ctrl.last_recovery:
+            msgs.append(Event(
+                t_ns=t_ns, level="warning", kind="solver_recovered",
+                text=f"{res.stats.solver} gave no usable plan: {cause}; applied the "
+                     f"{ctrl.last_recovery}, optimal and re-checked",
             ))
         err = float(np.linalg.norm(S - desired))
         tol = prep.cfg.spec.check.converge_tol

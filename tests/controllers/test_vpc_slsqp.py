@@ -117,7 +117,8 @@ def test_retry_cold_recovers_a_failed_warm_started_ipopt_solve():
 
     def controller(retry: bool) -> VpcController:
         c = VpcController(model, VpcConfig.from_dict(dict(cfg.controller_params,
-                                                          retry_cold=retry)),
+                                                          retry_cold=retry,
+                                                          restarts=False)),
                           obstacles, desired)
         nlp = c.nlp
         real = nlp._nlpsol

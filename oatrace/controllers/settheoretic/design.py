@@ -327,6 +327,31 @@ class _Designer:
             f"{self.place(index, c)}: {why}"
         )
 
+    def covered(self, sets: Sequence[DesignedSet]) -> float:
+        """Arc length [m] of the guide path, from the goal, up to the furthest point inside
+        any of ``sets`` (0 if none meets the path)."""
+        best = 0.0
+        for s in sets:
+            Pinv = np.asarray(np.linalg.inv(s.P)[np.ix_(self.pi, self.pi)], dtype=np.float64)
+            try:
+                best = max(best, furthest_on_path(self.path_from_goal, s.center[self.pi], Pinv,
+                                                  1.0)[1])
+            except DesignError:
+                continue
+        return best
+
+    def exhausted(self, sets: Sequence[DesignedSet]) -> DesignError:
+        """The refusal when max_sets is reached before a set covers the start: how long the
+        guide path is and how much of it the sets cover."""
+        head = f"family {self.opts.family}: the design used its {self.cfg.max_sets} sets (max_sets)"
+        hint = "raise max_sets, or a larger saturation_tol for fewer sets per segment"
+        if self.opts.loop:
+            return DesignError(f"{head} before closing the {self.path_len:.1f} m loop ({hint})")
+        return DesignError(
+            f"{head} before reaching the start: the guide path is {self.path_len:.1f} m, the "
+            f"sets cover {self.covered(sets):.1f} m of it from the goal ({hint})"
+        )
+
     def covers_start(self, s: DesignedSet) -> bool:
         return Ellipsoid(s.center, s.P).level(self.start) <= 1.0
 
@@ -489,9 +514,7 @@ class _Designer:
         grown = 0
         while True:
             if len(sets) >= cfg.max_sets:
-                raise DesignError(
-                    f"max_sets={cfg.max_sets} reached without covering the start state"
-                )
+                raise self.exhausted(sets)
             k = len(sets)
             Q_prev = sets[-1].P
             W, lam_k, dt, nested = self.solve_one_step(problems, Q_prev, h_rows, r, um, c, hs, k)

@@ -45,12 +45,40 @@ _IPOPT_STATUS = {
 }
 
 
+_IPOPT_CAUSE = {
+    "Infeasible_Problem_Detected": "local infeasibility (IPOPT found no feasible plan from its "
+                                   "initial guess)",
+    "Maximum_Iterations_Exceeded": "iteration limit",
+    "Maximum_CpuTime_Exceeded": "time limit",
+    "Maximum_WallTime_Exceeded": "time limit",
+    "Solved_To_Acceptable_Level": "stopped at the acceptable (not the optimal) tolerance",
+}
+"""Cause of a non-optimal IPOPT return status; every other status is a numerical failure."""
+
+
+def failure_cause(solver: str, raw_status: str, max_iter: int) -> str:
+    """One phrase for why ``solver`` did not return an optimal plan, from its return status
+    (IPOPT's ``return_status`` or NLopt's result code name): local infeasibility, iteration
+    limit (naming ``max_iter``), or numerical failure (naming the status)."""
+    cause = _IPOPT_CAUSE.get(raw_status)
+    if raw_status in ("MAXEVAL_REACHED", "MAXTIME_REACHED"):
+        cause = "evaluation limit" if raw_status == "MAXEVAL_REACHED" else "time limit"
+    if cause is None:
+        return f"numerical failure ({solver} {raw_status or 'raised'})"
+    if cause in ("iteration limit", "evaluation limit"):
+        return f"{cause} ({max_iter})"
+    return cause
+
+
 @dataclass(frozen=True)
 class NlpResult:
     U: FloatArray  # (N_c, 3)
     stats: SolverStats
     lam_x: FloatArray
     lam_g: FloatArray
+    raw_status: str = ""
+    """The solver's own return status (IPOPT's ``return_status``, NLopt's result code name);
+    `failure_cause` turns it into a cause."""
 
 
 class CasadiVpc:
@@ -169,7 +197,8 @@ class CasadiVpc:
         if self.slsqp is not None:
             r = self.slsqp.solve(x0, p)
             return NlpResult(U=r.x.reshape(self.cfg.N_c, 3), stats=r.stats,
-                             lam_x=np.zeros(self.lbx.size), lam_g=np.zeros(self.lbg.size))
+                             lam_x=np.zeros(self.lbx.size), lam_g=np.zeros(self.lbg.size),
+                             raw_status=r.code_name)
         args = {"x0": x0, "p": p, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg,
                 "ubg": self.ubg}
         if lam_x0 is None or lam_g0 is None or self.warm is None:
@@ -193,9 +222,8 @@ class CasadiVpc:
             stats = SolverStats(solver=f"casadi-{self.cfg.solver}", status=SolveStatus.ERROR,
                                 solve_time_s=dt)
             nx, ng = self.lbx.size, self.lbg.size
-            _ = e
             return NlpResult(U=x0.reshape(self.cfg.N_c, 3), stats=stats, lam_x=np.zeros(nx),
-                             lam_g=np.zeros(ng))
+                             lam_g=np.zeros(ng), raw_status=type(e).__name__)
         dt = time.perf_counter() - t0
         ret = str(st.get("return_status", ""))
         if self.cfg.solver == "ipopt":
@@ -217,4 +245,6 @@ class CasadiVpc:
             stats=stats,
             lam_x=np.asarray(sol["lam_x"], float).ravel(),
             lam_g=np.asarray(sol["lam_g"], float).ravel(),
+            raw_status=ret or ("success" if st.get("success", False) else "failed"),
         )
+

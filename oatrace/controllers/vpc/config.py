@@ -54,6 +54,12 @@ class VpcConfig:
     warm start can move a relaxed move into a tight slot, where it is clipped; the previous
     multipliers then misguide IPOPT (vpc2020-omega2/3: 4 failed solves, none with this).
     Off by default: the committed recordings were made without it."""
+    restarts: bool = True
+    """When the solve from the shifted previous plan gives no usable plan (not optimal /
+    inaccurate, or the plan fails the exact re-check), solve again cold from the fixed
+    initial guesses of `restart_guesses` (straight ahead, detours left and right) and apply
+    the first usable plan; only when none is usable does the step fall back. The cause of
+    the first failure is logged either way. Steps whose first solve succeeds are unchanged."""
     backoff_tc: float = 1e-3
     """Relative back-off of the terminal threshold inside the NLP (absorbs solver tolerances;
     the validation and the checker use delta_tc itself)."""
@@ -80,7 +86,8 @@ class VpcConfig:
             raise ConfigError(f"controller.relax must be >= 1, got {self.relax!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"controller.solver must be one of {SOLVERS}, got {self.solver!r}")
-        for name in ("terminal", "obstacle", "improve", "dual_warm_start", "retry_cold"):
+        for name in ("terminal", "obstacle", "improve", "dual_warm_start", "retry_cold",
+                     "restarts"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"controller.{name} must be true or false")
         if not 0 <= self.backoff_tc < 0.5 or not 0 <= self.backoff_c < 0.1:

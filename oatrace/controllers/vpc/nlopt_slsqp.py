@@ -41,6 +41,16 @@ class SlsqpResult:
     stats: SolverStats
     code: int  # NLopt's result code (nlopt.SUCCESS ..., negative: failure)
 
+    @property
+    def code_name(self) -> str:
+        """NLopt's name of the result code (``XTOL_REACHED``, ``ROUNDOFF_LIMITED``, ...)."""
+        for name in ("SUCCESS", "STOPVAL_REACHED", "FTOL_REACHED", "XTOL_REACHED",
+                     "MAXEVAL_REACHED", "MAXTIME_REACHED", "FAILURE", "INVALID_ARGS",
+                     "OUT_OF_MEMORY", "ROUNDOFF_LIMITED", "FORCED_STOP"):
+            if getattr(nlopt, name, None) == self.code:
+                return name
+        return f"code {self.code}"
+
 
 def status_of(code: int, violation: float, tol: float) -> SolveStatus:
     """SolveStatus of an NLopt result code and the returned point's constraint violation.

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from oatrace.controllers.vpc.config import VpcConfig
-from oatrace.controllers.vpc.plan import Margins, evaluate, improve, slot_bounds
+from oatrace.controllers.vpc.plan import Margins, evaluate, improve, restart_guesses, slot_bounds
 from oatrace.core import FloatArray, Mode, SolverStats, SolveStatus, StepResult
 from oatrace.models import PanCameraRobot
 
@@ -22,8 +23,11 @@ class VpcController:
     (zero at the first step), re-checks the returned plan with the exact numpy model, and,
     if configured, improves it (section IV). The logged plan (decision ``U``) is the one whose
     first move is applied. A failed or infeasible solve falls back to the shifted previous
-    plan (a stop at the first step), flagged ``fallback``; the applied move is always clipped
-    to the tight bounds.
+    plan (a stop at the first step), flagged ``fallback``, unless ``cfg.restarts`` and a cold
+    solve from one of `restart_guesses` gives a usable plan first; the applied move is always
+    clipped to the tight bounds. After each step, ``last_cause`` names why the first solve
+    gave no usable plan ("" when it did) and ``last_recovery`` which restart was applied
+    ("" when none), ``last_restarts`` how many restarts were solved.
 
     decision values: U (N_c, 3) logged plan; U_solver (N_c, 3) the solver's plan; lower /
     upper (N_c, 3) bounds per move; terminal_margin = delta_tc - ||S^(k+N_p) - S*||;
@@ -48,6 +52,8 @@ class VpcController:
         self._prev: FloatArray | None = None
         self._lam: tuple[FloatArray, FloatArray] | None = None
         self._k = 0
+        self.last_cause = self.last_recovery = ""
+        self.last_restarts = 0
 
     def _shifted(self) -> FloatArray:
         if self._prev is None:
@@ -76,6 +82,27 @@ class VpcController:
         m_sol = evaluate(model, cfg, z, U_sol, self.obstacles, self.desired)
         usable = (not forced and stats.status in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE)
                   and m_sol.feasible(cfg))
+        self.last_cause = self.last_recovery = ""
+        self.last_restarts = 0
+        if not usable:
+            self.last_cause = self._cause(forced, stats, res.raw_status, m_sol, guess, z)
+        if not usable and not forced and cfg.restarts:
+            iters, secs = stats.iterations, stats.solve_time_s
+            for name, U0 in restart_guesses(self.lower, self.upper):
+                r2 = self.nlp.solve(S, depth, float(z[3]), obs_local, self.desired, U0)
+                self.last_restarts += 1
+                iters, secs = iters + r2.stats.iterations, secs + r2.stats.solve_time_s
+                U2 = np.clip(r2.U, self.lower, self.upper)
+                m2 = evaluate(model, cfg, z, U2, self.obstacles, self.desired)
+                if r2.stats.status in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE) and \
+                        m2.feasible(cfg):
+                    res, U_sol, m_sol, usable = r2, U2, m2, True
+                    self.last_recovery = f"restart from the {name} guess"
+                    stats = r2.stats
+                    break
+            # the step's statistics count every call; its status is the applied solve's
+            # (the first solve's when none was usable)
+            stats = replace(stats, iterations=iters, solve_time_s=secs)
         fallback = False
         U, n_m, merges = U_sol, 1, 0
         self.improve_time_s = 0.0
@@ -112,6 +139,23 @@ class VpcController:
         }
         return StepResult(u=u, mode=Mode.FALLBACK if fallback else Mode.NMPC, stats=stats,
                           decision=decision, fallback=fallback)
+
+    def _cause(self, forced: bool, stats: SolverStats, raw: str, m: Margins, guess: FloatArray,
+               z: FloatArray) -> str:
+        """Why the first solve of this step gave no usable plan, in one phrase."""
+        from oatrace.controllers.vpc.casadi_nlp import failure_cause
+
+        if forced:
+            return "failure forced by fail_at_steps"
+        if stats.status in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE):
+            what = [n for n, bad in (("the terminal constraint (8)", m.terminal < 0),
+                                     ("the clearance (10)", m.clearance < 0),
+                                     ("the input bounds", m.bounds < -1e-9)) if bad]
+            return f"the returned plan fails the exact re-check of {', '.join(what)}"
+        cause = failure_cause(stats.solver, raw, self.cfg.max_iter)
+        g = evaluate(self.model, self.cfg, z, guess, self.obstacles, self.desired)
+        start = "a feasible" if g.feasible(self.cfg) else "an infeasible"
+        return f"{cause}, from {start} initial guess"
 
     def predicted_features(self, z: FloatArray, U: FloatArray) -> FloatArray:
         """(N_p, 2 N_v) features along plan U from z (for the recording)."""

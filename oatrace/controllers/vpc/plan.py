@@ -27,6 +27,25 @@ def slot_bounds(model: PanCameraRobot, cfg: VpcConfig) -> tuple[FloatArray, Floa
     return lo, hi
 
 
+def restart_guesses(lower: FloatArray, upper: FloatArray) -> list[tuple[str, FloatArray]]:
+    """Fixed cold-start plans (N_c, 3), in the robot frame of the step, for the restarts of a
+    failed solve (`VpcConfig.restarts`): straight ahead at half the speed bound of each move
+    with the pan fixed, then detours: the first third of the moves turning left (right) at
+    half the turn bound, the rest turning back at a quarter of it. lower, upper: the slot
+    bounds (N_c, 3) of `slot_bounds`; every guess lies inside them."""
+    N = upper.shape[0]
+    third = max(1, N // 3)
+    straight = np.zeros_like(upper)
+    straight[:, 0] = 0.5 * upper[:, 0]
+    out = [("straight", straight)]
+    for name, sign in (("left", 1.0), ("right", -1.0)):
+        U = straight.copy()
+        U[:third, 1] = sign * 0.5 * upper[:third, 1]
+        U[third:, 1] = -sign * 0.25 * upper[third:, 1]
+        out.append((f"{name} detour", np.clip(U, lower, upper)))
+    return out
+
+
 def horizon_inputs(U: FloatArray, N_p: int) -> FloatArray:
     """(N_p, 3): the N_c moves, then the last one repeated."""
     U = np.atleast_2d(np.asarray(U, float))

@@ -118,21 +118,47 @@ def _recheck_margin(rec: Recording, policy: StatusPolicy, ev: pd.DataFrame) -> n
     return out
 
 
-def _failure_events(rec: Recording) -> tuple[int, float | None, set[int]]:
-    """(count, first time [s], times [ns]) of the failure events."""
+RECOVERED_EVENT = "solver_recovered"
+"""Event kind of a step whose first solve failed and whose applied plan came from a
+fallback solve (the VPC's restarts); counted in the reason, not a failure: the applied
+solve's status and plan are checked like any other."""
+
+
+def _events(rec: Recording) -> pd.DataFrame | None:
     try:
         evs = rec.events()
     except (KeyError, AttributeError):
-        return 0, None, set()
-    if evs is None or not len(evs):
-        return 0, None, set()
+        return None
+    return evs if evs is not None and len(evs) else None
+
+
+def _failure_events(rec: Recording) -> tuple[int, float | None, set[int], str]:
+    """(count, first time [s], times [ns], text of the first) of the failure events."""
+    evs = _events(rec)
+    if evs is None:
+        return 0, None, set(), ""
     kinds = evs["kind"].astype(str).to_numpy(dtype=object)
     fe = np.isin(kinds, list(FAILURE_EVENTS))
     n = int(fe.sum())
     if not n:
-        return 0, None, set()
-    return (n, float(evs["t"].to_numpy()[fe].min()),
-            set(evs["t_ns"].to_numpy(dtype=np.int64)[fe].tolist()))
+        return 0, None, set(), ""
+    t = evs["t"].to_numpy()
+    first = int(np.flatnonzero(fe)[np.argmin(t[fe])])
+    return (n, float(t[first]), set(evs["t_ns"].to_numpy(dtype=np.int64)[fe].tolist()),
+            str(evs["text"].iloc[first]))
+
+
+def _recovered(rec: Recording) -> str:
+    """"; N steps recovered by a fallback solve (first at t: text)" or ""."""
+    evs = _events(rec)
+    if evs is None:
+        return ""
+    hit = evs["kind"].astype(str).to_numpy(dtype=object) == RECOVERED_EVENT
+    if not hit.any():
+        return ""
+    i = int(np.flatnonzero(hit)[0])
+    return (f"; {int(hit.sum())} steps recovered by a fallback solve (first at "
+            f"{fmt_t(float(evs['t'].iloc[i]))}: {evs['text'].iloc[i]})")
 
 
 def check_solver_status(rec: Recording, policy: StatusPolicy) -> Certificate:
@@ -169,7 +195,7 @@ def check_solver_status(rec: Recording, policy: StatusPolicy) -> Certificate:
     reason[needs_recheck & ~recheck_ok] = "status not optimal and the re-check fails"
     reason[mode == FALLBACK] = "fallback mode"
     reason[ev["fallback"].to_numpy(dtype=bool)] = "fallback flag"
-    n_events, first_event, ev_t = _failure_events(rec)
+    n_events, first_event, ev_t, first_text = _failure_events(rec)
     if n_events:
         hit = np.isin(ev["t_ns"].to_numpy(dtype=np.int64), list(ev_t))
         reason[hit & (reason == "")] = "a solver_failure event at this step"
@@ -184,7 +210,8 @@ def check_solver_status(rec: Recording, policy: StatusPolicy) -> Certificate:
         extra = (f"; {n_inacc} inaccurate/unsolved online steps accepted after re-check"
                  if n_inacc else "")
         return Certificate(name, Verdict.HOLDS, margin, None,
-                           f"{len(ev)} steps: every status optimal or no solve needed{extra}",
+                           f"{len(ev)} steps: every status optimal or no solve needed{extra}"
+                           f"{_recovered(rec)}",
                            ev, {"failures": 0.0})
     if n_bad:
         w = ev.iloc[int(np.flatnonzero(bad)[0])]
@@ -199,7 +226,8 @@ def check_solver_status(rec: Recording, policy: StatusPolicy) -> Certificate:
     return Certificate(
         name, Verdict.VIOLATED, -float(max(n_bad, n_events)), where,
         f"{n_bad} of {len(ev)} steps failed or fell back ({n_fb} fallbacks, {n_events} failure "
-        f"events); first at {fmt_t(first)}", ev,
+        f"events); first at {fmt_t(first)}"
+        + (f" ({first_text})" if first_text else "") + _recovered(rec), ev,
         {"failures": float(max(n_bad, n_events)), "first_failure_s": first},
     )
 

@@ -1,0 +1,125 @@
+"""A failed VPC solve is explained and, with ``restarts``, rescued by a cold restart (issue 16)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("casadi")
+
+from oatrace.core import SolveStatus
+
+EXPERIMENTS = Path(__file__).parents[2] / "experiments"
+
+
+def _controller(fail_first: int, **overrides):
+    """An Omega_2 controller whose first ``fail_first`` NLP calls of every step are forced
+    to report IPOPT's Infeasible_Problem_Detected; records the calls' initial guesses."""
+    from oatrace.controllers.vpc import VpcConfig, VpcController
+    from oatrace.sim import load_experiment
+    from oatrace.sim._vpc import build_model_from
+
+    cfg = load_experiment("vpc2020-omega2", search=EXPERIMENTS)
+    model, w = build_model_from(cfg.spec.model, cfg.spec.world), cfg.world
+    desired = model.features_at_camera(w.goal_camera)
+    c = VpcController(model, VpcConfig.from_dict(dict(cfg.controller_params, **overrides)),
+                      np.array([o.center for o in w.obstacles]), desired)
+    real = c.nlp.solve
+    guesses: list[np.ndarray] = []
+
+    def solve(*args, **kw):
+        r = real(*args, **kw)
+        guesses.append(np.asarray(args[5], float).copy())
+        if len(guesses) <= fail_first:
+            return replace(r, stats=replace(r.stats, status=SolveStatus.INFEASIBLE),
+                           raw_status="Infeasible_Problem_Detected")
+        return r
+
+    c.nlp.solve = solve
+    c.guesses = guesses
+    return c, np.array(w.start, float)
+
+
+def test_a_failed_first_solve_is_rescued_by_the_straight_restart():
+    from oatrace.controllers.vpc.plan import restart_guesses
+
+    c, z = _controller(fail_first=1)
+    r = c.step(0.0, z, 0)
+    assert r.stats.status is SolveStatus.OPTIMAL and not r.fallback
+    assert c.last_recovery == "restart from the straight guess"
+    assert c.last_cause.startswith("local infeasibility")
+    assert "initial guess" in c.last_cause
+    straight = restart_guesses(c.lower, c.upper)[0][1]
+    assert len(c.guesses) == 2 and np.array_equal(c.guesses[1], straight)
+    assert np.all(c.guesses[0] == 0)  # the first call started from the zero plan
+
+
+def test_when_every_restart_fails_the_step_falls_back_and_names_the_cause():
+    c, z = _controller(fail_first=10)
+    r = c.step(0.0, z, 0)
+    assert r.fallback and r.stats.status is SolveStatus.INFEASIBLE
+    assert len(c.guesses) == 4  # the first solve and the three restarts
+    assert c.last_recovery == ""
+    assert c.last_cause == ("local infeasibility (IPOPT found no feasible plan from its "
+                            "initial guess), from an infeasible initial guess")
+    assert np.all(r.u == 0)  # first step, no previous plan: stop
+
+
+def test_restarts_off_keeps_the_single_solve():
+    c, z = _controller(fail_first=1, restarts=False)
+    r = c.step(0.0, z, 0)
+    assert r.fallback and len(c.guesses) == 1 and c.last_cause
+
+
+def test_restart_guesses_lie_in_the_slot_bounds_and_differ():
+    from oatrace.controllers.vpc.plan import restart_guesses
+
+    c, _ = _controller(fail_first=0)
+    gs = restart_guesses(c.lower, c.upper)
+    assert [n for n, _ in gs] == ["straight", "left detour", "right detour"]
+    for _, U in gs:
+        assert U.shape == c.lower.shape
+        assert np.all(U >= c.lower) and np.all(U <= c.upper)
+    assert not np.array_equal(gs[1][1], gs[2][1])
+
+
+@pytest.mark.parametrize(("raw", "cause"), [
+    ("Maximum_Iterations_Exceeded", "iteration limit (300)"),
+    ("Infeasible_Problem_Detected", "local infeasibility"),
+    ("Restoration_Failed", "numerical failure (casadi-ipopt Restoration_Failed)"),
+    ("Invalid_Number_Detected", "numerical failure (casadi-ipopt Invalid_Number_Detected)"),
+    ("MAXEVAL_REACHED", "evaluation limit (300)"),
+    ("ROUNDOFF_LIMITED", "numerical failure (casadi-ipopt ROUNDOFF_LIMITED)"),
+    ("", "numerical failure (casadi-ipopt raised)"),
+])
+def test_failure_cause_from_the_return_status(raw, cause):
+    from oatrace.controllers.vpc.casadi_nlp import failure_cause
+
+    assert failure_cause("casadi-ipopt", raw, 300).startswith(cause)
+
+
+def test_the_recording_names_the_cause_and_what_the_fallback_did(tmp_path):
+    """A forced failure at step 3 of a short Omega_2 run: the solver_failure event and the
+    vpc_solver_status reason say why and that the previous plan was followed."""
+    from oatrace.analysis.check import check_paths
+    from oatrace.record import McapRecorder
+    from oatrace.record.reader import load
+    from oatrace.sim import load_experiment, prepare, run
+
+    cfg = load_experiment("vpc2020-omega2", search=EXPERIMENTS)
+    cfg = replace(cfg, sim=replace(cfg.sim, duration_s=3.0))
+    out = tmp_path / "o2.mcap"
+    with McapRecorder(str(out)) as rec:
+        run(prepare(cfg), rec, fail_at_steps=frozenset({3}))
+    ev = load(out).events()
+    fail = ev[ev["kind"] == "solver_failure"]
+    assert len(fail) == 1
+    assert fail["text"].iloc[0] == ("casadi-ipopt gave no usable plan: failure forced by "
+                                    "fail_at_steps; fallback: followed the previous plan")
+    (res,) = check_paths([out])
+    cert = next(c for c in res.certificates if c.name == "vpc_solver_status")
+    assert cert.verdict.value == "violated"
+    assert "fallback: followed the previous plan" in cert.reason

@@ -120,6 +120,9 @@ class Design:
     timings: dict[str, float] = field(default_factory=dict)
     unnested: tuple[int, ...] = ()
     """Indices k of the one-step sets designed WITHOUT T_{k-1} in T_k (nesting infeasible)."""
+    ended_early: tuple[int, ...] = ()
+    """Indices of the last sets of segments ended before saturation because the next
+    one-step set could not be designed (the next equilibrium lies inside them)."""
 
 
 @dataclass(frozen=True)
@@ -225,6 +228,7 @@ def design(
         n_unnested=len(d.unnested),
         timings=timings,
         unnested=tuple(d.unnested),
+        ended_early=tuple(d.early),
     )
 
 
@@ -286,6 +290,8 @@ class _Designer:
         self._problems: dict[tuple[bytes, bool], OneStepProblem] = {}
         self.n_hs = 0
         self.unnested: list[int] = []
+        self.early: list[int] = []
+        """Last sets of the segments ended before saturation (a one-step set failed)."""
         self.lam_grid = [cfg.lam] + [v for v in (0.95, 0.9, 0.8, 0.7, 0.5) if v < cfg.lam]
 
     # ------------------------------------------------------------------ small helpers
@@ -501,7 +507,9 @@ class _Designer:
     # ------------------------------------------------------------------ one-step sets
     def grow_segment(self, sets: list[DesignedSet], segment: int) -> tuple[bool, int]:
         """Append one-step sets T_k around the last set's equilibrium until growth saturates
-        (N_m) or a set covers the start. Returns (covered, number of sets appended)."""
+        (N_m) or a set covers the start; when T_k cannot be designed after at least one set
+        of the segment, the segment ends at T_{k-1} (recorded in ``early``). Returns
+        (covered, number of sets appended)."""
         cfg, n, tol = self.cfg, self.n, self.tol
         base = sets[-1]
         c, u_eq, hs = base.center, base.u_eq, base.halfspaces
@@ -517,7 +525,16 @@ class _Designer:
                 raise self.exhausted(sets)
             k = len(sets)
             Q_prev = sets[-1].P
-            W, lam_k, dt, nested = self.solve_one_step(problems, Q_prev, h_rows, r, um, c, hs, k)
+            try:
+                W, lam_k, dt, nested = self.solve_one_step(problems, Q_prev, h_rows, r, um, c,
+                                                           hs, k)
+            except DesignError:
+                if grown == 0:
+                    raise
+                # a smaller growth target: the segment ends at the last set that was designed
+                # (T_{k-1} is valid), and the next equilibrium is chosen inside it
+                self.early.append(k - 1)
+                return False, grown
             if not nested:
                 self.unnested.append(k)
             self.t_solve += dt

@@ -1,0 +1,92 @@
+"""The design's fallbacks before a refusal, and the max_sets refusal in the scene's terms
+(issue 16)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cvxpy")
+
+from oatrace.controllers.settheoretic import Scene, SetTheoreticConfig, design
+from oatrace.controllers.settheoretic.design import _Designer
+from oatrace.core import DesignError
+from oatrace.models import double_integrator
+from oatrace.sets import Ellipsoid, Polytope
+from oatrace.sets.conditions import containment_lmi, one_step_lmi, rpi_lmi
+
+CFG = SetTheoreticConfig(
+    lam=0.99, terminal_lam=0.95, saturation_tol=1e-2, position_weight=10.0, shrink=0.8
+)
+MODEL = double_integrator(dt=0.5, a_max=0.5, v_max=0.4, w_bound=0.005)
+SCENE = Scene(goal=np.array([2.0, 6.0, 0.0, 0.0]), start=np.array([6.0, 2.0, 0.0, 0.0]),
+              obstacles=[Polytope.box([3.0, 3.0], [5.0, 5.0])], env_lo=np.zeros(2),
+              env_hi=np.array([8.0, 8.0]), robot_radius=0.3, obstacle_names=["box"])
+
+
+def _recheck(D):
+    for s in D.sets:
+        for c in s.certificates:
+            d = c.data
+            if c.kind == "rpi":
+                X = rpi_lmi(d["Q"], d["K"], d["lam"][0], d["A"], d["B"], d["G"])
+            elif c.kind == "one_step":
+                X = one_step_lmi(d["W"], d["lam"][0], d["M"], d["G"], d["Q_prev"])
+            else:
+                X = containment_lmi(d["c_inner"], d["Q_inner"], d["c_outer"], d["Q_outer"],
+                                    d["tau"][0])  # fmt: skip
+            assert np.linalg.eigvalsh(0.5 * (X + X.T))[0] >= -c.tolerance, (s.index, c.kind)
+
+
+def test_a_one_step_set_that_cannot_be_designed_ends_its_segment_early(monkeypatch):
+    """The first one-step set T_K that follows another one-step set is refused (forced): the
+    segment ends at T_{K-1}, the next equilibrium is chosen inside it (T_K is its RPI set);
+    the design still reaches the start and every certificate re-checks."""
+    free = design(MODEL, SCENE, CFG)
+    assert free.ended_early == ()
+    K = next(s.index for s, p in zip(free.sets[1:], free.sets, strict=False)
+             if not s.local_gain and not p.local_gain)
+    real = _Designer.solve_one_step
+
+    def refuse_k(self, problems, Q_prev, h_rows, r, um, c, hs, k):
+        if k == K:
+            raise DesignError(f"one-step set T_{K} refused (forced)")
+        return real(self, problems, Q_prev, h_rows, r, um, c, hs, k)
+
+    monkeypatch.setattr(_Designer, "solve_one_step", refuse_k)
+    D = design(MODEL, SCENE, CFG)
+    assert D.ended_early == (K - 1,)
+    assert D.sets[K].local_gain and K in D.ir  # the next equilibrium's RPI set
+    assert not np.allclose(D.sets[K].center, D.sets[K - 1].center)
+    assert Ellipsoid(D.sets[-1].center, D.sets[-1].P).level(SCENE.start) <= 1.0
+    _recheck(D)
+
+
+def test_a_one_step_failure_right_after_an_equilibrium_is_still_refused(monkeypatch):
+    """With no set of the segment designed there is nothing to end the segment at."""
+    def refuse(self, problems, Q_prev, h_rows, r, um, c, hs, k):
+        raise DesignError("one-step set T_1 refused (forced)")
+
+    monkeypatch.setattr(_Designer, "solve_one_step", refuse)
+    with pytest.raises(DesignError, match="forced"):
+        design(MODEL, SCENE, CFG)
+
+
+def test_max_sets_is_refused_with_the_path_length_and_the_covered_part():
+    cfg = SetTheoreticConfig(lam=0.99, terminal_lam=0.95, saturation_tol=1e-2,
+                             position_weight=10.0, shrink=0.8, max_sets=6)
+    with pytest.raises(DesignError) as e:
+        design(MODEL, SCENE, cfg)
+    msg = str(e.value)
+    m = re.fullmatch(r"family scenario0: the design used its 6 sets \(max_sets\) before "
+                     r"reaching the start: the guide path is ([0-9.]+) m, the sets cover "
+                     r"([0-9.]+) m of it from the goal \(raise max_sets, or a larger "
+                     r"saturation_tol for fewer sets per segment\)", msg)
+    assert m, msg
+    total, covered = float(m[1]), float(m[2])
+    assert 0 < covered < total
+    full = design(MODEL, SCENE, CFG)
+    assert total == pytest.approx(float(np.sum(np.linalg.norm(np.diff(full.guide_path, axis=0),
+                                                              axis=1))), abs=0.06)

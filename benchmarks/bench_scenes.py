@@ -12,6 +12,10 @@ offline design runs serially inside its job. Every outcome is counted as one of
 - not holding: ran, but some certificate is violated or inconclusive (named);
 - crashed: any other exception (its traceback is printed).
 
+It also counts the online solves that failed (status not optimal, or a fallback), the steps a
+fallback solve rescued (``solver_recovered`` events), and refusals that quote a solver's own
+message (must be 0). Results are printed per scene as they arrive (seed order).
+
 No timing is asserted; the wall time per scene is printed for information.
 """
 
@@ -31,6 +35,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from oatrace.sim.parallel import ProcessExecutor, SerialExecutor
 from oatrace.sim.scenes import FAMILY_NAMES
+
+SOLVER_TEXT = ("Try another solver", "verbose=True", "Solver '", "Traceback")
+"""Fragments of a solver's own error text; a refusal must never contain them."""
 
 
 @dataclass(frozen=True)
@@ -134,6 +141,9 @@ def main() -> None:
     with_fail = sum(1 for o in outcomes if o.failed)
     print(f"\nonline solves {solves}: {failed} failed ({failed / max(solves, 1):.2%}) in "
           f"{with_fail} scenes; {rescued} rescued by a fallback solve")
+    passed = [o.seed for o in outcomes if o.kind == "refused"
+              and any(t in o.detail for t in SOLVER_TEXT)]
+    print(f"refusals quoting a solver's own message: {len(passed)} {passed or ''}")
     reasons = Counter(_reason(o.detail) for o in outcomes if o.kind == "refused")
     if reasons:
         print("\nrefusal reasons:")

@@ -280,6 +280,8 @@ def switching_scene(
     radius: float = 0.3,
     ring_offset: float = 0.8,
     min_distance: float | None = None,
+    max_sets: int = 600,
+    saturation_tol: float = 3e-2,
     duration_s: float = 200.0,
     hold_s: float = 20.0,
     max_attempts: int = 400,
@@ -292,7 +294,7 @@ def switching_scene(
     ring_offset: the obstacle families' loop distance [m]; boxes of one scenario keep
     2 (ring_offset + 2 radius) m from each other and ring_offset + 2 radius m from the walls
     so the rings fit; min_distance: least start-goal distance [m] (None: half the diagonal);
-    duration_s, hold_s: ``[sim]`` [s]; the schedule O1 -> O2 -> O1 switches at times uniform
+    max_sets, saturation_tol: the scenario families' `SetTheoreticConfig` values; duration_s, hold_s: ``[sim]`` [s]; the schedule O1 -> O2 -> O1 switches at times uniform
     in [0.1, 0.3] and [0.4, 0.6] x duration_s; max_attempts: draws before ConfigError.
 
     Each scenario gets the LTI guarantees (clearances, flood-filled corridor); start and goal
@@ -347,7 +349,7 @@ robot_radius = {_fmt(radius)}
 scenarios = [1, 2]
 
 {obstacles}
-{_LTI_CONTROLLER.format(saturation_tol=3e-2, max_sets=600)}
+{_LTI_CONTROLLER.format(saturation_tol=saturation_tol, max_sets=max_sets)}
 [families]
 ring_offset = {_fmt(ring_offset)}
 workers = 1

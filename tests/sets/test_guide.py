@@ -124,3 +124,35 @@ def test_points_on_path_inside_a_disc():
         advance_on_path(path, 0.0, np.array([4.0, 2.0]), np.eye(2), 1.0)
     with pytest.raises(DesignError):
         furthest_on_path(path, np.array([9.0, 9.0]), np.eye(2), 1.0)
+
+
+def test_the_widest_route_is_preferred_to_a_corner_path_that_hugs_a_box():
+    """Generated scene settheoretic-lti seed 8: the corner path's middle edge passes 0.02 m
+    beyond the radius from box1 (its RPI set there was infeasible); the guide path is the
+    corridor path that keeps radius + 1 m from every box (the margin)."""
+    from oatrace.sets.guide import _corner_path, path_clearance
+
+    boxes = [Polytope.box([9.01, 19.12], [12.26, 21.05]),
+             Polytope.box([10.05, 14.38], [12.4, 16.21]),
+             Polytope.box([4.7, 17.36], [7.39, 20.47])]
+    lo, hi = np.zeros(2), np.array([25.0, 30.0])
+    start, goal = np.array([17.56, 28.69]), np.array([3.73, 11.5])
+    corner = _corner_path(start, goal, boxes, lo, hi, 0.3, 1.0)
+    assert corner is not None and path_clearance(corner, boxes, lo, hi) < 0.35
+    path = guide_path(start, goal, boxes, lo, hi, clearance=0.3, margin=1.0)
+    assert path_clearance(path, boxes, lo, hi) >= 1.3 - 1e-9
+    assert np.array_equal(path[0], start) and np.array_equal(path[-1], goal)
+
+
+def test_a_corner_path_that_keeps_the_margin_is_kept():
+    """One box across the line, far from the walls: the corner path keeps radius + margin, so
+    it is the guide path (the committed lti-single design rests on this)."""
+    from oatrace.sets.guide import _corner_path, path_clearance
+
+    box = [Polytope.box([3.0, 3.0], [5.0, 5.0])]
+    start, goal = np.array([7.0, 1.0]), np.array([1.0, 7.0])
+    lo, hi = np.zeros(2), np.array([10.0, 10.0])
+    corner = _corner_path(start, goal, box, lo, hi, 0.3, 1.0)
+    assert corner is not None and path_clearance(corner, box, lo, hi) >= 1.3
+    assert np.array_equal(guide_path(start, goal, box, lo, hi, clearance=0.3, margin=1.0),
+                          corner)

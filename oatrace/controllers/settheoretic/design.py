@@ -624,8 +624,13 @@ class _Designer:
             else:
                 p_new, arc = furthest_on_path(self.path_from_goal, sat.center[pi], Pinv_pos, rho)
             if arc <= arc_prev + 1e-6 or grown == 0:
+                name, dist = nearest_obstacle(sat.center[pi], self.obstacles, self.names,
+                                              self.env_lo, self.env_hi)  # fmt: skip
                 raise DesignError(
-                    f"segment {segment} made no progress along the guide path (arc {arc:.3f} m)"
+                    f"family {self.opts.family} stalled at {self.place(k, sat.center)}: "
+                    f"segment {segment}'s sets reach no further along the guide path "
+                    f"({arc_prev:.2f} m of {self.path_len:.2f} m from the goal); it is "
+                    f"{dist:.2f} m from {name}, the nearest obstacle or wall"
                 )
             c_new = np.zeros(n)
             c_new[pi] = p_new

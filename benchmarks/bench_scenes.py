@@ -127,7 +127,8 @@ def main() -> None:
     for o in ex.map(scene_job, jobs):  # in seed order, printed as they arrive
         outcomes.append(o)
         first = o.detail.strip().splitlines()[-1] if o.kind == "crashed" else o.detail
-        fails = f" [{o.failed}/{o.solves} solves failed]" if o.failed else ""
+        fails = (f" [{o.failed}/{o.solves} solves failed, {o.rescued} rescued]"
+                 if o.failed or o.rescued else "")
         print(f"{o.seed:>5} {o.kind:<12} {o.seconds:>6.1f}  {first}{fails}", flush=True)
     print(f"\n{time.perf_counter() - t0:.0f} s wall")
     counts = Counter(o.kind for o in outcomes)

@@ -90,3 +90,27 @@ def test_max_sets_is_refused_with_the_path_length_and_the_covered_part():
     full = design(MODEL, SCENE, CFG)
     assert total == pytest.approx(float(np.sum(np.linalg.norm(np.diff(full.guide_path, axis=0),
                                                               axis=1))), abs=0.06)
+
+
+def test_a_new_equilibrium_whose_first_one_step_set_fails_is_placed_deeper(monkeypatch):
+    """The first one-step set around the first new equilibrium T_J is refused once (forced):
+    T_J is designed again deeper inside the saturated set (the next RHO_LEVELS level), the
+    design still reaches the start, and every certificate re-checks."""
+    free = design(MODEL, SCENE, CFG)
+    J = free.ir[1]
+    real = _Designer.solve_one_step
+    refused: list[int] = []
+
+    def refuse_once(self, problems, Q_prev, h_rows, r, um, c, hs, k):
+        if k == J + 1 and not refused:
+            refused.append(k)
+            raise DesignError(f"one-step set T_{k} refused (forced)")
+        return real(self, problems, Q_prev, h_rows, r, um, c, hs, k)
+
+    monkeypatch.setattr(_Designer, "solve_one_step", refuse_once)
+    D = design(MODEL, SCENE, CFG)
+    assert refused == [J + 1] and D.backed_off == (J,) and D.ir[1] == J
+    sat = Ellipsoid(D.sets[J - 1].center, D.sets[J - 1].P)
+    assert sat.level(D.sets[J].center) < sat.level(free.sets[J].center)  # deeper inside
+    assert Ellipsoid(D.sets[-1].center, D.sets[-1].P).level(SCENE.start) <= 1.0
+    _recheck(D)

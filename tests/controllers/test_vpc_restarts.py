@@ -29,39 +29,53 @@ def _controller(fail_first: int, **overrides):
                       np.array([o.center for o in w.obstacles]), desired)
     real = c.nlp.solve
     guesses: list[np.ndarray] = []
+    scales: list[float] = []
 
     def solve(*args, **kw):
         r = real(*args, **kw)
         guesses.append(np.asarray(args[5], float).copy())
+        scales.append(kw.get("terminal_scale", 1.0))
         if len(guesses) <= fail_first:
             return replace(r, stats=replace(r.stats, status=SolveStatus.INFEASIBLE),
                            raw_status="Infeasible_Problem_Detected")
         return r
 
     c.nlp.solve = solve
-    c.guesses = guesses
+    c.guesses, c.scales = guesses, scales
     return c, np.array(w.start, float)
 
 
-def test_a_failed_first_solve_is_rescued_by_the_straight_restart():
-    from oatrace.controllers.vpc.plan import restart_guesses
+def test_a_failed_first_solve_is_rescued_through_the_relaxed_terminal_constraint():
+    """The first restart solves the shifted plan (zero at the first step) with delta_tc x 10,
+    then the exact problem from that plan."""
+    from oatrace.controllers.vpc.online import RELAXED_TERMINAL
 
     c, z = _controller(fail_first=1)
     r = c.step(0.0, z, 0)
     assert r.stats.status is SolveStatus.OPTIMAL and not r.fallback
-    assert c.last_recovery == "restart from the straight guess"
-    assert c.last_cause.startswith("local infeasibility")
-    assert "initial guess" in c.last_cause
+    assert c.last_recovery.startswith("restart from the shifted plan through the relaxed")
+    assert c.last_cause.startswith("local infeasibility") and "initial guess" in c.last_cause
+    assert c.scales == [1.0, RELAXED_TERMINAL, 1.0]
+    assert np.all(c.guesses[0] == 0) and np.all(c.guesses[1] == 0)  # the zero plan
+    assert not np.all(c.guesses[2] == 0)  # the exact problem starts from the relaxed plan
+
+
+def test_when_the_relaxed_restart_fails_the_fixed_guesses_follow():
+    from oatrace.controllers.vpc.plan import restart_guesses
+
+    c, z = _controller(fail_first=2)
+    r = c.step(0.0, z, 0)
+    assert not r.fallback and c.last_recovery == "restart from the straight guess"
     straight = restart_guesses(c.lower, c.upper)[0][1]
-    assert len(c.guesses) == 2 and np.array_equal(c.guesses[1], straight)
-    assert np.all(c.guesses[0] == 0)  # the first call started from the zero plan
+    assert len(c.guesses) == 3 and np.array_equal(c.guesses[2], straight)
 
 
 def test_when_every_restart_fails_the_step_falls_back_and_names_the_cause():
     c, z = _controller(fail_first=10)
     r = c.step(0.0, z, 0)
     assert r.fallback and r.stats.status is SolveStatus.INFEASIBLE
-    assert len(c.guesses) == 4  # the first solve and the three restarts
+    # the first solve, the relaxed one (failed: no exact solve after it), three fixed guesses
+    assert len(c.guesses) == 5 and c.last_restarts == 4
     assert c.last_recovery == ""
     assert c.last_cause == ("local infeasibility (IPOPT found no feasible plan from its "
                             "initial guess), from an infeasible initial guess")

@@ -57,6 +57,10 @@ if TYPE_CHECKING:
 
 Progress = Callable[[int, int, str], None]
 
+RHO_LEVELS = (1.0, 0.8, 0.6)
+"""A new equilibrium is sought in rho * shrink * T_{N_m} for these rho, deepest last: when its
+RPI set, or the first one-step set around it, cannot be designed, the next level is tried."""
+
 ROOMY = 0.5
 """Room [m] beyond the robot radius from which a refused set is blamed on the input, speed and
 disturbance bounds instead of the obstacles' clearance."""
@@ -123,6 +127,9 @@ class Design:
     ended_early: tuple[int, ...] = ()
     """Indices of the last sets of segments ended before saturation because the next
     one-step set could not be designed (the next equilibrium lies inside them)."""
+    backed_off: tuple[int, ...] = ()
+    """Indices of new equilibria placed again deeper inside the saturated set because the
+    first one-step set around the shallower one could not be designed (`RHO_LEVELS`)."""
 
 
 @dataclass(frozen=True)
@@ -206,11 +213,27 @@ def design(
     d.report(sets, "terminal RPI set T_0")
     arc = 0.0
     covered = (not options.loop) and d.covers_start(sets[0])
+    seg_arc, seg_grown = 0.0, 0
+    backoff = 0  # how many shrink levels the current equilibrium was moved deeper inside
     while not covered:
-        covered, grown = d.grow_segment(sets, len(ir))
-        if covered:
-            break
-        new = d.next_equilibrium(sets, arc, grown, len(ir))
+        try:
+            covered, grown = d.grow_segment(sets, len(ir))
+        except DesignError:
+            # the first one-step set around a new equilibrium failed: place that equilibrium
+            # deeper inside the saturated set (next shrink level) and grow again
+            if len(ir) < 2 or sets[-1].index != ir[-1] or len(sets) >= cfg.max_sets or \
+                    backoff + 1 >= len(RHO_LEVELS):
+                raise
+            backoff += 1
+            sets.pop()
+            ir.pop()
+            d.backed_off.append(len(sets))
+            arc, grown = seg_arc, seg_grown
+        else:
+            if covered:
+                break
+            backoff, seg_arc, seg_grown = 0, arc, grown
+        new = d.next_equilibrium(sets, seg_arc, seg_grown, len(ir), first_level=backoff)
         if new is None:  # the ring closed
             break
         s, arc = new
@@ -229,6 +252,7 @@ def design(
         timings=timings,
         unnested=tuple(d.unnested),
         ended_early=tuple(d.early),
+        backed_off=tuple(d.backed_off),
     )
 
 
@@ -291,6 +315,9 @@ class _Designer:
         self.n_hs = 0
         self.unnested: list[int] = []
         self.early: list[int] = []
+        self.backed_off: list[int] = []
+        """Indices of new equilibria placed again deeper inside (their first one-step set
+        failed at the shallower level)."""
         """Last sets of the segments ended before saturation (a one-step set failed)."""
         self.lam_grid = [cfg.lam] + [v for v in (0.95, 0.9, 0.8, 0.7, 0.5) if v < cfg.lam]
 
@@ -604,7 +631,8 @@ class _Designer:
 
     # ------------------------------------------------------------------ new equilibria
     def next_equilibrium(
-        self, sets: list[DesignedSet], arc_prev: float, grown: int, segment: int
+        self, sets: list[DesignedSet], arc_prev: float, grown: int, segment: int,
+        first_level: int = 0,
     ) -> tuple[DesignedSet, float] | None:
         """At saturation (N_m = last set): the new equilibrium on the guide path inside
         shrink * T_{N_m} (velocity 0) with its RPI set contained in T_{N_m}, retried deeper
@@ -615,7 +643,7 @@ class _Designer:
         Pinv_pos = np.asarray(np.linalg.inv(sat.P)[np.ix_(pi, pi)], dtype=np.float64)
         err: DesignError | None = None
         k = len(sets)
-        for rho in (shrink, 0.8 * shrink, 0.6 * shrink):
+        for rho in [lv * shrink for lv in RHO_LEVELS[first_level:]]:
             if self.opts.loop:
                 p_new, arc = advance_on_path(self.path_from_goal, arc_prev, sat.center[pi],
                                              Pinv_pos, rho)  # fmt: skip

@@ -190,17 +190,26 @@ class CasadiVpc:
 
     def solve(self, S: FloatArray, depth: FloatArray, theta_p: float, obs_local: FloatArray,
               desired: FloatArray, U0: FloatArray, lam_x0: FloatArray | None = None,
-              lam_g0: FloatArray | None = None) -> NlpResult:
-        """Solve from the initial guess U0 (N_c, 3); multipliers warm-started when given."""
+              lam_g0: FloatArray | None = None, terminal_scale: float = 1.0) -> NlpResult:
+        """Solve from the initial guess U0 (N_c, 3); multipliers warm-started when given.
+
+        terminal_scale: solve with the terminal threshold (8) delta_tc multiplied by this
+        (> 1: a relaxed problem whose plan is an initial guess for the exact one)."""
         p = np.concatenate([S, depth, [theta_p], np.asarray(obs_local, float).ravel(), desired])
         x0 = np.clip(np.asarray(U0, float).ravel(), self.lbx, self.ubx)
+        ubg = self.ubg
+        if terminal_scale != 1.0:
+            if not self.cfg.terminal or self.slsqp is not None:
+                raise ValueError("terminal_scale needs the terminal constraint and nlpsol")
+            ubg = ubg.copy()
+            ubg[-1] *= terminal_scale**2
         if self.slsqp is not None:
             r = self.slsqp.solve(x0, p)
             return NlpResult(U=r.x.reshape(self.cfg.N_c, 3), stats=r.stats,
                              lam_x=np.zeros(self.lbx.size), lam_g=np.zeros(self.lbg.size),
                              raw_status=r.code_name)
         args = {"x0": x0, "p": p, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg,
-                "ubg": self.ubg}
+                "ubg": ubg}
         if lam_x0 is None or lam_g0 is None or self.warm is None:
             return self._nlpsol(self.cold, args, x0)
         res = self._nlpsol(self.warm, {**args, "lam_x0": lam_x0, "lam_g0": lam_g0}, x0)
@@ -231,7 +240,8 @@ class CasadiVpc:
         else:
             status = SolveStatus.OPTIMAL if st.get("success", False) else SolveStatus.ERROR
         g = np.asarray(sol["g"], float).ravel()
-        viol = float(max(np.max(self.lbg - g, initial=0.0), np.max(g - self.ubg, initial=0.0)))
+        ubg = np.asarray(args["ubg"], float)
+        viol = float(max(np.max(self.lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
         stats = SolverStats(
             solver=f"casadi-{self.cfg.solver}",
             status=status,

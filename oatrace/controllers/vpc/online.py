@@ -13,6 +13,11 @@ from oatrace.core import FloatArray, Mode, SolverStats, SolveStatus, StepResult
 from oatrace.models import PanCameraRobot
 
 
+RELAXED_TERMINAL = 10.0
+"""Factor on delta_tc of the relaxed problem whose plan restarts a failed step (a homotopy:
+the relaxed terminal constraint (8) is met from guesses the exact one is not)."""
+
+
 class VpcController:
     """Visual predictive control of seed 001 (the `Controller` protocol).
 
@@ -24,7 +29,8 @@ class VpcController:
     if configured, improves it (section IV). The logged plan (decision ``U``) is the one whose
     first move is applied. A failed or infeasible solve falls back to the shifted previous
     plan (a stop at the first step), flagged ``fallback``, unless ``cfg.restarts`` and a cold
-    solve from one of `restart_guesses` gives a usable plan first; the applied move is always
+    restart (`_restarts`: through a relaxed terminal constraint, from the unshifted previous
+    plan, from the fixed `restart_guesses`) gives a usable plan first; the applied move is always
     clipped to the tight bounds. After each step, ``last_cause`` names why the first solve
     gave no usable plan ("" when it did) and ``last_recovery`` which restart was applied
     ("" when none), ``last_restarts`` how many restarts were solved.
@@ -88,16 +94,22 @@ class VpcController:
             self.last_cause = self._cause(forced, stats, res.raw_status, m_sol, guess, z)
         if not usable and not forced and cfg.restarts:
             iters, secs = stats.iterations, stats.solve_time_s
-            for name, U0 in restart_guesses(self.lower, self.upper):
-                r2 = self.nlp.solve(S, depth, float(z[3]), obs_local, self.desired, U0)
+            for name, U0, scale in self._restarts(guess):
+                r2 = self.nlp.solve(S, depth, float(z[3]), obs_local, self.desired, U0,
+                                    terminal_scale=scale)
                 self.last_restarts += 1
                 iters, secs = iters + r2.stats.iterations, secs + r2.stats.solve_time_s
+                if scale != 1.0:  # the relaxed plan is the initial guess of the exact problem
+                    if r2.stats.status not in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE):
+                        continue
+                    r2 = self.nlp.solve(S, depth, float(z[3]), obs_local, self.desired, r2.U)
+                    iters, secs = iters + r2.stats.iterations, secs + r2.stats.solve_time_s
                 U2 = np.clip(r2.U, self.lower, self.upper)
                 m2 = evaluate(model, cfg, z, U2, self.obstacles, self.desired)
                 if r2.stats.status in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE) and \
                         m2.feasible(cfg):
                     res, U_sol, m_sol, usable = r2, U2, m2, True
-                    self.last_recovery = f"restart from the {name} guess"
+                    self.last_recovery = f"restart {name}"
                     stats = r2.stats
                     break
             # the step's statistics count every call; its status is the applied solve's
@@ -139,6 +151,21 @@ class VpcController:
         }
         return StepResult(u=u, mode=Mode.FALLBACK if fallback else Mode.NMPC, stats=stats,
                           decision=decision, fallback=fallback)
+
+    def _restarts(self, guess: FloatArray) -> list[tuple[str, FloatArray, float]]:
+        """(name, initial guess (N_c, 3), terminal_scale) of the restarts of a failed step, in
+        order: the shifted plan on the problem with delta_tc x RELAXED_TERMINAL (then the
+        exact problem from its plan; IPOPT/sqpmethod with the terminal constraint only), the
+        previous plan unshifted, then the fixed `restart_guesses`."""
+        out: list[tuple[str, FloatArray, float]] = []
+        if self.cfg.terminal and self.nlp.slsqp is None:
+            out.append((f"from the shifted plan through the relaxed terminal constraint "
+                        f"({RELAXED_TERMINAL:g} delta_tc)", guess, RELAXED_TERMINAL))
+        if self._prev is not None:
+            out.append(("from the previous plan unshifted", self._prev, 1.0))
+        out += [(f"from the {name} guess", U, 1.0)
+                for name, U in restart_guesses(self.lower, self.upper)]
+        return out
 
     def _cause(self, forced: bool, stats: SolverStats, raw: str, m: Margins, guess: FloatArray,
                z: FloatArray) -> str:

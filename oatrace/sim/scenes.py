@@ -294,7 +294,8 @@ def switching_scene(
     ring_offset: the obstacle families' loop distance [m]; boxes of one scenario keep
     2 (ring_offset + 2 radius) m from each other and ring_offset + 2 radius m from the walls
     so the rings fit; min_distance: least start-goal distance [m] (None: half the diagonal);
-    max_sets, saturation_tol: the scenario families' `SetTheoreticConfig` values; duration_s, hold_s: ``[sim]`` [s]; the schedule O1 -> O2 -> O1 switches at times uniform
+    max_sets, saturation_tol: the scenario families' `SetTheoreticConfig` values;
+    duration_s, hold_s: ``[sim]`` [s]; the schedule O1 -> O2 -> O1 switches at times uniform
     in [0.1, 0.3] and [0.4, 0.6] x duration_s; max_attempts: draws before ConfigError.
 
     Each scenario gets the LTI guarantees (clearances, flood-filled corridor); start and goal

@@ -59,8 +59,9 @@ class VpcConfig:
     inaccurate, or the plan fails the exact re-check), solve again cold: the shifted plan
     through a relaxed terminal constraint (10 delta_tc, then the exact problem from its
     plan), the previous plan unshifted, the fixed guesses of `restart_guesses` (straight
-    ahead, detours left and right); apply the first usable plan; only when none is usable does the step fall back. The cause of
-    the first failure is logged either way. Steps whose first solve succeeds are unchanged."""
+    ahead, detours left and right); apply the first usable plan; only when none is usable
+    does the step fall back. The cause of the first failure is logged either way. Steps whose
+    first solve succeeds are unchanged."""
     backoff_tc: float = 1e-3
     """Relative back-off of the terminal threshold inside the NLP (absorbs solver tolerances;
     the validation and the checker use delta_tc itself)."""

@@ -12,7 +12,6 @@ from oatrace.controllers.vpc.plan import Margins, evaluate, improve, restart_gue
 from oatrace.core import FloatArray, Mode, SolverStats, SolveStatus, StepResult
 from oatrace.models import PanCameraRobot
 
-
 RELAXED_TERMINAL = 10.0
 """Factor on delta_tc of the relaxed problem whose plan restarts a failed step (a homotopy:
 the relaxed terminal constraint (8) is met from guesses the exact one is not)."""

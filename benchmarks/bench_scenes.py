@@ -17,6 +17,13 @@ fallback solve rescued (``solver_recovered`` events), and refusals that quote a 
 message (must be 0). Results are printed per scene as they arrive (seed order).
 
 No timing is asserted; the wall time per scene is printed for information.
+
+Measured (shared 2-core machine, load 8-20, process executor x 2; README "Your own scene"):
+settheoretic-lti seeds 0-58: 51 certified, 8 refused (max_sets used up, 84-100 % of the path
+covered), 0 crashed; vpc seeds 0-39 with restarts: 35 certified, 5 with one failed solve each
+(4 of them certified on the final commit, seed 19 stuck), 0 crashed; before the restarts
+(seeds 0-12): 7 certified, 6 with 701 failed solves; settheoretic-switching seeds 0-8
+(serial): 7 with only family_sets inconclusive, 2 refused, 0 crashed.
 """
 
 from __future__ import annotations

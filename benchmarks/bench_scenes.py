@@ -12,7 +12,18 @@ offline design runs serially inside its job. Every outcome is counted as one of
 - not holding: ran, but some certificate is violated or inconclusive (named);
 - crashed: any other exception (its traceback is printed).
 
+It also counts the online solves that failed (status not optimal, or a fallback), the steps a
+fallback solve rescued (``solver_recovered`` events), and refusals that quote a solver's own
+message (must be 0). Results are printed per scene as they arrive (seed order).
+
 No timing is asserted; the wall time per scene is printed for information.
+
+Measured (shared 2-core machine, load 8-20, process executor x 2; README "Your own scene"):
+settheoretic-lti seeds 0-58: 51 certified, 8 refused (max_sets used up, 84-100 % of the path
+covered), 0 crashed; vpc seeds 0-39 with restarts: 35 certified, 5 with one failed solve each
+(4 of them certified on the final commit, seed 19 stuck), 0 crashed; before the restarts
+(seeds 0-12): 7 certified, 6 with 701 failed solves; settheoretic-switching seeds 0-8
+(serial): 7 with only family_sets inconclusive, 2 refused, 0 crashed.
 """
 
 from __future__ import annotations
@@ -32,6 +43,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from oatrace.sim.parallel import ProcessExecutor, SerialExecutor
 from oatrace.sim.scenes import FAMILY_NAMES
 
+SOLVER_TEXT = ("Try another solver", "verbose=True", "Solver '", "Traceback")
+"""Fragments of a solver's own error text; a refusal must never contain them."""
+
 
 @dataclass(frozen=True)
 class Outcome:
@@ -41,6 +55,12 @@ class Outcome:
     kind: str
     detail: str
     seconds: float
+    solves: int = 0
+    """Controller steps that called a solver."""
+    failed: int = 0
+    """Steps whose solve failed (status neither optimal nor not_solved, or a fallback)."""
+    rescued: int = 0
+    """Steps whose first solve failed and a fallback solve (restart) was applied instead."""
 
 
 def scene_job(job: tuple[str, int]) -> Outcome:
@@ -62,6 +82,7 @@ def scene_job(job: tuple[str, int]) -> Outcome:
             with McapRecorder(str(out)) as rec:
                 run(prep, rec)
             results = check_paths([out])
+            solves, failed, rescued = _solve_counts(out)
     except OatraceError as e:
         return Outcome(seed, "refused", " ".join(str(e).split()), time.perf_counter() - t0)
     except Exception:
@@ -71,8 +92,23 @@ def scene_job(job: tuple[str, int]) -> Outcome:
            if c.verdict is not Verdict.HOLDS]
     problems = [p for r in results for p in r.problems]
     if bad or problems or not any(r.certificates for r in results):
-        return Outcome(seed, "not_holding", ", ".join(bad + problems) or "no certificates", dt)
-    return Outcome(seed, "certified", "", dt)
+        return Outcome(seed, "not_holding", ", ".join(bad + problems) or "no certificates", dt,
+                       solves, failed, rescued)
+    return Outcome(seed, "certified", "", dt, solves, failed, rescued)
+
+
+def _solve_counts(path: Path) -> tuple[int, int, int]:
+    """(solver steps, failed steps, rescued steps) of a recording: a step failed if its
+    status is not optimal / not_solved or it fell back; rescued: a ``solver_recovered`` event."""
+    from oatrace.record.reader import load
+
+    rec = load(path)
+    steps = rec.steps()
+    called = steps["status"] != "not_solved"
+    bad = called & ((steps["status"] != "optimal") | steps["fallback"].astype(bool))
+    ev = rec.events()
+    rescued = int((ev["kind"] == "solver_recovered").sum()) if len(ev) else 0
+    return int(called.sum()), int(bad.sum()), rescued
 
 
 def _reason(msg: str) -> str:
@@ -91,20 +127,31 @@ def main() -> None:
     ex = SerialExecutor() if a.engine == "serial" else ProcessExecutor(a.workers)
     jobs = [(a.family, s) for s in range(a.first, a.first + a.n)]
     t0 = time.perf_counter()
-    outcomes = list(ex.map(scene_job, jobs))
-    wall = time.perf_counter() - t0
-
     print(f"{a.family}: {a.n} scenes (seeds {a.first}..{a.first + a.n - 1}), engine "
-          f"{a.engine}, {wall:.0f} s wall")
-    print(f"{'seed':>5} {'outcome':<12} {'s':>6}  detail")
-    for o in outcomes:
+          f"{a.engine}")
+    print(f"{'seed':>5} {'outcome':<12} {'s':>6}  detail", flush=True)
+    outcomes = []
+    for o in ex.map(scene_job, jobs):  # in seed order, printed as they arrive
+        outcomes.append(o)
         first = o.detail.strip().splitlines()[-1] if o.kind == "crashed" else o.detail
-        print(f"{o.seed:>5} {o.kind:<12} {o.seconds:>6.1f}  {first}")
+        fails = (f" [{o.failed}/{o.solves} solves failed, {o.rescued} rescued]"
+                 if o.failed or o.rescued else "")
+        print(f"{o.seed:>5} {o.kind:<12} {o.seconds:>6.1f}  {first}{fails}", flush=True)
+    print(f"\n{time.perf_counter() - t0:.0f} s wall")
     counts = Counter(o.kind for o in outcomes)
     print()
     print(f"{'outcome':<12} {'scenes':>6} {'share':>6}")
     for kind in ("certified", "refused", "not_holding", "crashed"):
         print(f"{kind:<12} {counts[kind]:>6} {counts[kind] / max(a.n, 1):>6.0%}")
+    solves = sum(o.solves for o in outcomes)
+    failed = sum(o.failed for o in outcomes)
+    rescued = sum(o.rescued for o in outcomes)
+    with_fail = sum(1 for o in outcomes if o.failed)
+    print(f"\nonline solves {solves}: {failed} failed ({failed / max(solves, 1):.2%}) in "
+          f"{with_fail} scenes; {rescued} rescued by a fallback solve")
+    passed = [o.seed for o in outcomes if o.kind == "refused"
+              and any(t in o.detail for t in SOLVER_TEXT)]
+    print(f"refusals quoting a solver's own message: {len(passed)} {passed or ''}")
     reasons = Counter(_reason(o.detail) for o in outcomes if o.kind == "refused")
     if reasons:
         print("\nrefusal reasons:")

@@ -57,6 +57,10 @@ if TYPE_CHECKING:
 
 Progress = Callable[[int, int, str], None]
 
+RHO_LEVELS = (1.0, 0.8, 0.6)
+"""A new equilibrium is sought in rho * shrink * T_{N_m} for these rho, deepest last: when its
+RPI set, or the first one-step set around it, cannot be designed, the next level is tried."""
+
 ROOMY = 0.5
 """Room [m] beyond the robot radius from which a refused set is blamed on the input, speed and
 disturbance bounds instead of the obstacles' clearance."""
@@ -120,6 +124,12 @@ class Design:
     timings: dict[str, float] = field(default_factory=dict)
     unnested: tuple[int, ...] = ()
     """Indices k of the one-step sets designed WITHOUT T_{k-1} in T_k (nesting infeasible)."""
+    ended_early: tuple[int, ...] = ()
+    """Indices of the last sets of segments ended before saturation because the next
+    one-step set could not be designed (the next equilibrium lies inside them)."""
+    backed_off: tuple[int, ...] = ()
+    """Indices of new equilibria placed again deeper inside the saturated set because the
+    first one-step set around the shallower one could not be designed (`RHO_LEVELS`)."""
 
 
 @dataclass(frozen=True)
@@ -203,11 +213,27 @@ def design(
     d.report(sets, "terminal RPI set T_0")
     arc = 0.0
     covered = (not options.loop) and d.covers_start(sets[0])
+    seg_arc, seg_grown = 0.0, 0
+    backoff = 0  # how many shrink levels the current equilibrium was moved deeper inside
     while not covered:
-        covered, grown = d.grow_segment(sets, len(ir))
-        if covered:
-            break
-        new = d.next_equilibrium(sets, arc, grown, len(ir))
+        try:
+            covered, grown = d.grow_segment(sets, len(ir))
+        except DesignError:
+            # the first one-step set around a new equilibrium failed: place that equilibrium
+            # deeper inside the saturated set (next shrink level) and grow again
+            if len(ir) < 2 or sets[-1].index != ir[-1] or len(sets) >= cfg.max_sets or \
+                    backoff + 1 >= len(RHO_LEVELS):
+                raise
+            backoff += 1
+            sets.pop()
+            ir.pop()
+            d.backed_off.append(len(sets))
+            arc, grown = seg_arc, seg_grown
+        else:
+            if covered:
+                break
+            backoff, seg_arc, seg_grown = 0, arc, grown
+        new = d.next_equilibrium(sets, seg_arc, seg_grown, len(ir), first_level=backoff)
         if new is None:  # the ring closed
             break
         s, arc = new
@@ -225,6 +251,8 @@ def design(
         n_unnested=len(d.unnested),
         timings=timings,
         unnested=tuple(d.unnested),
+        ended_early=tuple(d.early),
+        backed_off=tuple(d.backed_off),
     )
 
 
@@ -286,6 +314,11 @@ class _Designer:
         self._problems: dict[tuple[bytes, bool], OneStepProblem] = {}
         self.n_hs = 0
         self.unnested: list[int] = []
+        self.early: list[int] = []
+        self.backed_off: list[int] = []
+        """Indices of new equilibria placed again deeper inside (their first one-step set
+        failed at the shallower level)."""
+        """Last sets of the segments ended before saturation (a one-step set failed)."""
         self.lam_grid = [cfg.lam] + [v for v in (0.95, 0.9, 0.8, 0.7, 0.5) if v < cfg.lam]
 
     # ------------------------------------------------------------------ small helpers
@@ -325,6 +358,31 @@ class _Designer:
         return DesignError(
             f"{what} T_{index} of family {self.opts.family} infeasible at "
             f"{self.place(index, c)}: {why}"
+        )
+
+    def covered(self, sets: Sequence[DesignedSet]) -> float:
+        """Arc length [m] of the guide path, from the goal, up to the furthest point inside
+        any of ``sets`` (0 if none meets the path)."""
+        best = 0.0
+        for s in sets:
+            Pinv = np.asarray(np.linalg.inv(s.P)[np.ix_(self.pi, self.pi)], dtype=np.float64)
+            try:
+                best = max(best, furthest_on_path(self.path_from_goal, s.center[self.pi], Pinv,
+                                                  1.0)[1])
+            except DesignError:
+                continue
+        return best
+
+    def exhausted(self, sets: Sequence[DesignedSet]) -> DesignError:
+        """The refusal when max_sets is reached before a set covers the start: how long the
+        guide path is and how much of it the sets cover."""
+        head = f"family {self.opts.family}: the design used its {self.cfg.max_sets} sets (max_sets)"
+        hint = "raise max_sets, or a larger saturation_tol for fewer sets per segment"
+        if self.opts.loop:
+            return DesignError(f"{head} before closing the {self.path_len:.1f} m loop ({hint})")
+        return DesignError(
+            f"{head} before reaching the start: the guide path is {self.path_len:.1f} m, the "
+            f"sets cover {self.covered(sets):.1f} m of it from the goal ({hint})"
         )
 
     def covers_start(self, s: DesignedSet) -> bool:
@@ -476,7 +534,9 @@ class _Designer:
     # ------------------------------------------------------------------ one-step sets
     def grow_segment(self, sets: list[DesignedSet], segment: int) -> tuple[bool, int]:
         """Append one-step sets T_k around the last set's equilibrium until growth saturates
-        (N_m) or a set covers the start. Returns (covered, number of sets appended)."""
+        (N_m) or a set covers the start; when T_k cannot be designed after at least one set
+        of the segment, the segment ends at T_{k-1} (recorded in ``early``). Returns
+        (covered, number of sets appended)."""
         cfg, n, tol = self.cfg, self.n, self.tol
         base = sets[-1]
         c, u_eq, hs = base.center, base.u_eq, base.halfspaces
@@ -489,12 +549,19 @@ class _Designer:
         grown = 0
         while True:
             if len(sets) >= cfg.max_sets:
-                raise DesignError(
-                    f"max_sets={cfg.max_sets} reached without covering the start state"
-                )
+                raise self.exhausted(sets)
             k = len(sets)
             Q_prev = sets[-1].P
-            W, lam_k, dt, nested = self.solve_one_step(problems, Q_prev, h_rows, r, um, c, hs, k)
+            try:
+                W, lam_k, dt, nested = self.solve_one_step(problems, Q_prev, h_rows, r, um, c,
+                                                           hs, k)
+            except DesignError:
+                if grown == 0:
+                    raise
+                # a smaller growth target: the segment ends at the last set that was designed
+                # (T_{k-1} is valid), and the next equilibrium is chosen inside it
+                self.early.append(k - 1)
+                return False, grown
             if not nested:
                 self.unnested.append(k)
             self.t_solve += dt
@@ -564,7 +631,8 @@ class _Designer:
 
     # ------------------------------------------------------------------ new equilibria
     def next_equilibrium(
-        self, sets: list[DesignedSet], arc_prev: float, grown: int, segment: int
+        self, sets: list[DesignedSet], arc_prev: float, grown: int, segment: int,
+        first_level: int = 0,
     ) -> tuple[DesignedSet, float] | None:
         """At saturation (N_m = last set): the new equilibrium on the guide path inside
         shrink * T_{N_m} (velocity 0) with its RPI set contained in T_{N_m}, retried deeper
@@ -575,7 +643,7 @@ class _Designer:
         Pinv_pos = np.asarray(np.linalg.inv(sat.P)[np.ix_(pi, pi)], dtype=np.float64)
         err: DesignError | None = None
         k = len(sets)
-        for rho in (shrink, 0.8 * shrink, 0.6 * shrink):
+        for rho in [lv * shrink for lv in RHO_LEVELS[first_level:]]:
             if self.opts.loop:
                 p_new, arc = advance_on_path(self.path_from_goal, arc_prev, sat.center[pi],
                                              Pinv_pos, rho)  # fmt: skip
@@ -584,8 +652,13 @@ class _Designer:
             else:
                 p_new, arc = furthest_on_path(self.path_from_goal, sat.center[pi], Pinv_pos, rho)
             if arc <= arc_prev + 1e-6 or grown == 0:
+                name, dist = nearest_obstacle(sat.center[pi], self.obstacles, self.names,
+                                              self.env_lo, self.env_hi)  # fmt: skip
                 raise DesignError(
-                    f"segment {segment} made no progress along the guide path (arc {arc:.3f} m)"
+                    f"family {self.opts.family} stalled at {self.place(k, sat.center)}: "
+                    f"segment {segment}'s sets reach no further along the guide path "
+                    f"({arc_prev:.2f} m of {self.path_len:.2f} m from the goal); it is "
+                    f"{dist:.2f} m from {name}, the nearest obstacle or wall"
                 )
             c_new = np.zeros(n)
             c_new[pi] = p_new

@@ -28,6 +28,21 @@ pytestmark = pytest.mark.browser
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORDINGS = sorted(p.stem for p in (ROOT / "recordings").glob("*.mcap"))
+# The families whose views follow the rules of rerun_views/_base.py (a 2-D y-up map of the
+# environment, obstacles per scenario, sets or image features) get the pixel checks; the
+# views of the later families (defoort, li2005: 3-D) are checked for a full load without a
+# panic only, until they follow the same rules (issue 15, item 1).
+PIXEL_FAMILIES = ("settheoretic-lti", "settheoretic-switching", "vpc")
+
+
+def _family(name: str) -> str:
+    from oatrace.record.reader import load
+
+    return str(load(str(ROOT / "recordings" / f"{name}.mcap")).meta.get("controller"))
+
+
+PIXEL_CHECKED = [r for r in RECORDINGS if _family(r) in PIXEL_FAMILIES]
+pixels = pytest.mark.parametrize("shot", PIXEL_CHECKED, indirect=True)
 
 
 def _pal() -> Any:
@@ -128,6 +143,7 @@ def _along(px: np.ndarray, step: float) -> np.ndarray:
     return np.asarray(kept)
 
 
+@pixels
 def test_the_map_is_not_blank_and_is_read_y_up_in_metres(shot):
     pal = _pal()
     to_px = _map(shot)
@@ -155,6 +171,7 @@ def test_the_map_is_not_blank_and_is_read_y_up_in_metres(shot):
         assert not V.hits(goal, to_px(mirrored), radius=4).any(), "the map is mirrored"
 
 
+@pixels
 def test_obstacles_of_the_scenario_in_force_in_their_colours(shot):
     pal = _pal()
     world = shot.rec.world
@@ -176,6 +193,7 @@ def test_obstacles_of_the_scenario_in_force_in_their_colours(shot):
             assert n < 40, f"obstacles of scenario {s} drawn while {in_force} is in force: {n}"
 
 
+@pixels
 def test_sets_and_features_in_their_palette_colours(shot):
     pal = _pal()
     model = next(iter(shot.rec.models.values()))
@@ -200,6 +218,7 @@ def test_sets_and_features_in_their_palette_colours(shot):
     assert shot.count(V.near(shot.img, color, 25), region) > 40, "the active set is not drawn"
 
 
+@pixels
 def test_time_series_panels_have_curves(shot):
     pal = _pal()
     region = shot.right_region()

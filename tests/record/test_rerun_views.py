@@ -148,3 +148,11 @@ def test_a_new_family_is_one_view_and_one_table_entry(small_run, tmp_path, monke
     assert "/map/marker" in ents and not any(e.startswith("/map/sets/") for e in ents)
     assert "Marker log @ /events" in panels(out)
     assert not any("no rerun view" in e for e in events(out))
+
+
+@pytest.mark.parametrize("name", ["defoort-five-robots", "li2005-manipulator"])
+def test_multi_robot_and_manipulator_views_name_units_and_have_no_k_panel(name):
+    titles = [p.split(" @ ")[0] for p in GOLDEN[name]["panels"]]
+    assert all("[" in t and t.rstrip().endswith("]") for t in titles if t != "Events"), titles
+    assert SET_THEORETIC_PANEL not in GOLDEN[name]["panels"]
+    assert not any(e.startswith("/plots/membership") for e in GOLDEN[name]["entities"])

@@ -82,7 +82,11 @@ UNITS: dict[str, str] = {
     "v_x": "m/s", "v_y": "m/s", "xdot": "m/s", "ydot": "m/s", "dx": "m/s", "dy": "m/s",
     "ax": "m/s²", "ay": "m/s²", "az": "m/s²",
     "theta": "rad", "theta_r": "rad", "theta_p": "rad", "psi": "rad", "phi": "rad",
-    "omega": "rad/s", "omega_r": "rad/s", "omega_p": "rad/s",
+    "omega": "rad/s", "omega_r": "rad/s", "omega_p": "rad/s", "w": "rad/s",
+    # the mobile manipulator (li2005): platform pose, wheel angles and rates, torques
+    "x_m": "m", "y_m": "m", "phi_m": "rad", "phi_r": "rad", "beta_r": "rad",
+    "phi_L": "rad", "phi_R": "rad", "dphi_L": "rad/s", "dphi_R": "rad/s",
+    "tau_L": "N m", "tau_R": "N m", **{f"tau_{i}": "N m" for i in range(1, 10)},
 }
 """Units of the usual state and input names (SI; what the models record)."""
 

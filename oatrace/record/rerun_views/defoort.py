@@ -1,14 +1,20 @@
 """The rerun view of the decentralized robust RHC (``defoort``, seed 002).
 
-Entities (the generic sink draws the robots, trails, plans and discs):
+Entities (the generic sink draws the robots, trails, plans and discs on the y-up map):
 
-- ``map/targets`` (static): every robot's target p_fin;
+- ``map/targets`` (static): every robot's target p_fin, in the robot's colour;
+- ``map/robots``: every robot over time, a disc in its own colour (`robot_color`) over the
+  sink's robot marker, so the five robots are told apart on the map and in the plots;
 - ``map/safety`` and ``map/comm``: around every robot over time, the circle of radius
-  d_safe / 2 (two robots collide when theirs overlap) and of radius d_com around robot 1
-  ... every robot with an edge (a neighbour inside it is in range);
+  d_safe / 2 (two robots collide when theirs overlap) and of radius d_com around every
+  robot with an edge (a neighbour inside it is in range), in the robot's colour;
 - ``map/links``: the communication edges, green when within d_com, red when broken;
-- ``plots/defoort/<name>/<robot>``: the tracking error ||(e1, e2)||, the ISM surface
-  ||s||, the sizes of the conflict sets.
+- ``plots/defoort/<name>/<robot>``: the tracking error ||(e1, e2)|| [m], the ISM surface
+  ||s|| [-], the sizes of the conflict sets [-], one panel per quantity, one curve per
+  robot in its colour.
+
+The decentralized RHC claims no set index (``ControllerStep.k`` means nothing): no
+membership panel.
 
 A robot's position at a step is recovered from its recorded reference and robot-frame
 error (p = p_ref - R(theta)^T (e1, e2), theta = theta_ref - e3).
@@ -25,25 +31,32 @@ import rerun.blueprint as rrb
 
 from oatrace.core import FloatArray
 from oatrace.record.rerun_views._base import (
-    GOAL_COLOR,
-    SERIES_COLORS,
+    DRAW_ORDER,
+    RGBA,
     Canvas,
     FamilyView,
     Panels,
+    circle,
+    time_series,
+    times,
     ui,
 )
 from oatrace.trace import ControllerStep, Message, ModelInfo
+from oatrace.trace import palette as pal
 from oatrace.trace._params import DefoortParams
 
-LINK_OK = (40, 160, 60, 255)
-LINK_BROKEN = (220, 30, 30, 255)
-SAFETY = (255, 140, 0, 120)
-COMM = (30, 90, 220, 60)
-_CIRCLE = np.linspace(0.0, 2 * np.pi, 41)
+LINK_OK = pal.rgba255(pal.SERIES_COLORS[2])  # tab:green
+LINK_BROKEN = pal.rgba255(pal.SERIES_COLORS[3])  # tab:red
+ROBOT_COLORS: tuple[str, ...] = tuple(pal.SERIES_COLORS[i] for i in (0, 1, 4, 5, 6, 7))
+"""The i-th robot's colour (tab10 without the links' green and red)."""
+SERIES = {"tracking": "Tracking error ||(e1, e2)|| [m]", "ism": "ISM surface ||s|| [-]",
+          "coll": "Collision conflict set size [-]", "com": "Communication conflict set size [-]"}
+"""Key of ``plots/defoort/<key>`` -> the panel's title (with its unit)."""
 
 
-def _circle(c: FloatArray, r: float) -> FloatArray:
-    return np.column_stack([c[0] + r * np.cos(_CIRCLE), c[1] + r * np.sin(_CIRCLE)])
+def robot_color(i: int, alpha: float = 1.0) -> RGBA:
+    """The colour of the i-th robot of ``DefoortParams.robots`` (0-255 RGBA)."""
+    return pal.rgba255(ROBOT_COLORS[i % len(ROBOT_COLORS)], alpha)
 
 
 @dataclass
@@ -54,6 +67,8 @@ class _Buf:
 
 class DefoortView(FamilyView):
     """Targets, safety and communication circles, links in range, tracking and ISM plots."""
+
+    membership = False
 
     def __init__(self, canvas: Canvas) -> None:
         super().__init__(canvas)
@@ -66,8 +81,11 @@ class DefoortView(FamilyView):
         if self.params is None:
             self.params = msg.params
             g = np.asarray(msg.params.goals, float).reshape(-1, 2)
+            n = len(g)
             self.canvas.static("map/targets", rr.Points2D(
-                g, colors=[GOAL_COLOR], radii=ui(4.0), labels=list(msg.params.robots)))
+                g, colors=[robot_color(i) for i in range(n)], radii=ui(5.0),
+                labels=[f"target {r}" for r in msg.params.robots][:n], show_labels=False,
+                draw_order=DRAW_ORDER["markers"]))
 
     def step(self, t: int, msg: ControllerStep) -> None:
         d = msg.decision
@@ -77,12 +95,13 @@ class DefoortView(FamilyView):
         th = q[2] - e[2]
         c, s = np.cos(th), np.sin(th)
         self.buf.pos[t][msg.robot] = q[:2] - np.array([c * e[0] - s * e[1], s * e[0] + c * e[1]])
-        vals = {"tracking error [m]": float(np.hypot(e[0], e[1]))}
+        vals = {"tracking": float(np.hypot(e[0], e[1]))}
         if "s" in d:
-            vals["ISM |s|"] = float(np.linalg.norm(d["s"]))
+            vals["ism"] = float(np.linalg.norm(d["s"]))
         if "coll" in d:
-            vals["|collision set|"] = float(np.sum(d["coll"]))
-            vals["|link set|"] = float(np.sum(d["com"]))
+            vals["coll"] = float(np.sum(d["coll"]))
+        if "com" in d:
+            vals["com"] = float(np.sum(d["com"]))
         for name, v in vals.items():
             ts, vs = self.buf.series.setdefault((name, msg.robot), ([], []))
             ts.append(t)
@@ -90,19 +109,30 @@ class DefoortView(FamilyView):
 
     def flush(self) -> None:
         c, p = self.canvas, self.params
+        ids = list(p.robots) if p is not None else sorted({r for _, r in self.buf.series})
         if p is not None and self.buf.pos:
-            ids = list(p.robots)
             edges = np.asarray(p.edges, dtype=np.int64).reshape(-1, 2)
             ts = sorted(self.buf.pos)
+            hubs = sorted({int(x) for x in edges.ravel()})
+            pos: list[FloatArray] = []
+            pos_colors: list[RGBA] = []
+            lengths: list[int] = []
             safety: list[list[FloatArray]] = []
+            safety_c: list[list[RGBA]] = []
             comm: list[list[FloatArray]] = []
+            comm_c: list[list[RGBA]] = []
             ok: list[list[FloatArray]] = []
             broken: list[list[FloatArray]] = []
-            hubs = sorted({int(x) for x in edges.ravel()})
             for t in ts:
                 P = self.buf.pos[t]
-                safety.append([_circle(P[r], 0.5 * p.d_safe) for r in ids if r in P])
-                comm.append([_circle(P[ids[h]], p.d_com) for h in hubs if ids[h] in P])
+                here = [i for i, r in enumerate(ids) if r in P]
+                pos += [P[ids[i]] for i in here]
+                pos_colors += [robot_color(i) for i in here]
+                lengths.append(len(here))
+                safety.append([circle(P[ids[i]], 0.5 * p.d_safe) for i in here])
+                safety_c.append([robot_color(i, 0.8) for i in here])
+                comm.append([circle(P[ids[h]], p.d_com) for h in hubs if ids[h] in P])
+                comm_c.append([robot_color(h, 0.3) for h in hubs if ids[h] in P])
                 good: list[FloatArray] = []
                 bad: list[FloatArray] = []
                 for a, b in edges:
@@ -112,19 +142,26 @@ class DefoortView(FamilyView):
                         (good if np.hypot(*(P[ra] - P[rb])) <= p.d_com else bad).append(seg)
                 ok.append(good)
                 broken.append(bad)
-            c.strips("map/safety", ts, safety, color=SAFETY, width=1.0)
-            c.strips("map/comm", ts, comm, color=COMM, width=0.5)
-            c.strips("map/links", ts, ok, color=LINK_OK, width=1.5)
-            c.strips("map/links_broken", ts, broken, color=LINK_BROKEN, width=2.0)
-        for i, ((name, robot), (tt, vv)) in enumerate(sorted(self.buf.series.items())):
-            key = name.split(" [")[0].replace(" ", "_").replace("|", "")
-            c.scalars(f"plots/defoort/{key}/{robot}", tt, np.asarray(vv), name=f"{name} {robot}",
-                      color=SERIES_COLORS[i % len(SERIES_COLORS)])
+            c.once("map/robots", rr.Points2D.from_fields(radii=ui(5.0),
+                                                         draw_order=DRAW_ORDER["markers"]))
+            c.rec.send_columns("map/robots", indexes=[times(ts)], columns=rr.Points2D.columns(
+                positions=np.asarray(pos), colors=pos_colors).partition(lengths))
+            c.strips("map/safety", ts, safety, color=LINK_OK, colors=safety_c, width=1.0,
+                     layer="safety")
+            c.strips("map/comm", ts, comm, color=LINK_OK, colors=comm_c, width=0.5,
+                     layer="sets")
+            c.strips("map/links", ts, ok, color=LINK_OK, width=1.5, layer="active_set")
+            c.strips("map/links_broken", ts, broken, color=LINK_BROKEN, width=2.0,
+                     layer="active_set")
+        for (key, robot), (tt, vv) in sorted(self.buf.series.items()):
+            i = ids.index(robot) if robot in ids else 0
+            c.scalars(f"plots/defoort/{key}/{robot}", tt, np.asarray(vv),
+                      name=robot, color=robot_color(i))
         self.buf = _Buf()
 
     def panels(self) -> Panels:
-        return Panels(middle=(rrb.TimeSeriesView(name="Tracking error, ISM, conflict sets",
-                                                 origin="/plots/defoort"),))
+        return Panels(middle=(rrb.Tabs(*(time_series(title, f"/plots/defoort/{key}")
+                                         for key, title in SERIES.items())),))
 
 
-__all__ = ["DefoortView"]
+__all__ = ["ROBOT_COLORS", "SERIES", "DefoortView", "robot_color"]

@@ -1,17 +1,22 @@
 """The rerun view of the mobile modular manipulator (``li2005``, seed 003).
 
-Entities (3-D, under ``world3d``):
+Entities (3-D, under ``world3d``, z up (``ViewCoordinates.RFU``), in metres):
 
-- ``world3d/obstacles`` (the balls, `Ellipsoids3D`) and ``world3d/cutoff`` (the balls grown
-  by the cut-off distance d_c: where a point becomes critical), static;
-- ``world3d/desired`` (the desired end-effector path x_d so far, static),
-  ``world3d/end_effector`` (x at each step; the viewer's time range draws its trail);
+- ``world3d/obstacles`` (the balls, `Ellipsoids3D`, in the obstacle colour) and
+  ``world3d/cutoff`` (the balls grown by the cut-off distance d_c: where a point becomes
+  critical, translucent), static;
+- ``world3d/desired`` (the desired end-effector path x_d, in the goal colour, static: it
+  is given before the run), ``world3d/end_effector`` (x at each step, in the robot colour)
+  and ``world3d/trail`` (the path x travelled so far, growing with time, `trail_rows`);
 - ``world3d/arm`` (the arm's frame origins as one strip per step, decision ``frames``) and
   ``world3d/platform`` (the platform box outline at its pose, decision ``platform``), when
   a recording carries them (the family view sees controller steps, not states; the
   committed run leaves them out to stay under 3 MB);
-- ``plots/li2005/clearance/<ball>`` (the closest candidate point's distance to each ball)
-  and ``plots/li2005/sigma_min``.
+- ``plots/li2005/clearance/<ball>`` (the closest candidate point's distance to each ball
+  [m]) and ``plots/li2005/sigma_min`` (the least singular value of the Jacobian [-]), one
+  panel per unit.
+
+The controller claims no set index: no membership panel.
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ import rerun.blueprint as rrb
 
 from oatrace.core import FloatArray
 from oatrace.record.rerun_views._base import (
+    GOAL_COLOR,
+    MAP_BACKGROUND,
     OBSTACLE_COLOR,
     ROBOT_COLOR,
     SERIES_COLORS,
@@ -31,14 +38,17 @@ from oatrace.record.rerun_views._base import (
     Canvas,
     FamilyView,
     Panels,
+    time_series,
     times,
+    trail_rows,
     ui,
 )
 from oatrace.trace import ControllerStep, Message, ModelInfo
+from oatrace.trace import palette as pal
 from oatrace.trace._params import Li2005Params
 
-CUTOFF_COLOR = (210, 40, 40, 40)
-DESIRED_COLOR = (30, 160, 60, 255)
+CUTOFF_COLOR = pal.rgba255(pal.OBSTACLE_COLOR, 0.15)
+DESIRED_COLOR = GOAL_COLOR
 
 
 def _box_outline(lo: FloatArray, hi: FloatArray, pose: FloatArray) -> list[FloatArray]:
@@ -67,6 +77,7 @@ class _Buffer:
     clearance: list[FloatArray] = field(default_factory=list)
     sigma: list[float] = field(default_factory=list)
     all_desired: list[FloatArray] = field(default_factory=list)
+    history: list[FloatArray] = field(default_factory=list)
 
     def clear(self) -> None:
         for lst in (self.t, self.ee, self.desired, self.arm, self.platform, self.clearance,
@@ -76,6 +87,8 @@ class _Buffer:
 
 class Li2005View(FamilyView):
     """Balls, cut-off spheres, arm, platform and end-effector trail in 3-D; clearances."""
+
+    membership = False
 
     def __init__(self, canvas: Canvas) -> None:
         super().__init__(canvas)
@@ -93,13 +106,15 @@ class Li2005View(FamilyView):
         radii = np.array([b.radius for b in p.obstacles])
         names = [b.name for b in p.obstacles]
         c = self.canvas
+        c.static("world3d", rr.ViewCoordinates.RFU)
         c.static("world3d/obstacles", rr.Ellipsoids3D(
             centers=centers, half_sizes=np.repeat(radii[:, None], 3, axis=1),
-            colors=[OBSTACLE_COLOR], labels=names, fill_mode="solid"))
+            colors=[OBSTACLE_COLOR], labels=names, show_labels=False,
+            fill_mode="solid"))
         grown = radii + float(p.controller.d_c)
         c.static("world3d/cutoff", rr.Ellipsoids3D(
             centers=centers, half_sizes=np.repeat(grown[:, None], 3, axis=1),
-            colors=[CUTOFF_COLOR], labels=[f"{n} + d_c" for n in names]))
+            colors=[CUTOFF_COLOR], labels=[f"{n} + d_c" for n in names], show_labels=False))
 
     def step(self, t: int, msg: ControllerStep) -> None:
         p = self._params.get(msg.robot)
@@ -134,9 +149,18 @@ class Li2005View(FamilyView):
             b.all_desired.extend(b.desired)
             c.static(c.path("world3d/desired", robot), rr.LineStrips3D(
                 [np.array(b.all_desired)], colors=[DESIRED_COLOR], radii=ui(1.0),
-                labels=["desired x_d"]))
+                labels=["desired x_d"], show_labels=False))
+            n0 = len(b.history)
+            b.history.extend(b.ee)
+            c.once(c.path("world3d/trail", robot),
+                   rr.LineStrips3D.from_fields(colors=[TRAIL_COLOR], radii=ui(1.5)))
+            rows = trail_rows(np.array(b.history), n0)
+            c.rec.send_columns(c.path("world3d/trail", robot), indexes=idx,
+                               columns=rr.LineStrips3D.columns(
+                                   strips=[s for r in rows for s in r]).partition(
+                                       [len(r) for r in rows]))
             c.once(c.path("world3d/end_effector", robot),
-                   rr.Points3D.from_fields(colors=[TRAIL_COLOR], radii=ui(4.0)))
+                   rr.Points3D.from_fields(colors=[ROBOT_COLOR], radii=ui(5.0)))
             c.rec.send_columns(c.path("world3d/end_effector", robot), indexes=idx,
                                columns=rr.Points3D.columns(positions=np.array(b.ee)))
             if any(len(a) for a in b.arm):
@@ -158,14 +182,17 @@ class Li2005View(FamilyView):
                           name=f"closest point to {ball.name} [m]",
                           color=SERIES_COLORS[j % len(SERIES_COLORS)])
             c.scalars(c.path("plots/li2005/sigma_min", robot), b.t, np.array(b.sigma),
-                      name="sigma_min(J)", color=SERIES_COLORS[-1])
+                      name="sigma_min(J)", color=SERIES_COLORS[0])
             b.clear()
 
     def panels(self) -> Panels:
         return Panels(
-            top=(rrb.Spatial3DView(name="Robot, balls and path (3-D)", origin="/world3d"),),
-            middle=(rrb.TimeSeriesView(name="Clearance and sigma_min(J)",
-                                       origin="/plots/li2005"),),
+            top=(rrb.Spatial3DView(name="Robot, balls and path (3-D, z up) [m]",
+                                   origin="/world3d", background=MAP_BACKGROUND,
+                                   line_grid=rrb.LineGrid3D(visible=True, spacing=0.5)),),
+            middle=(time_series("Clearance of the closest point to each ball [m]",
+                                "/plots/li2005/clearance"),
+                    time_series("sigma_min(J) [-]", "/plots/li2005/sigma_min", legend=False)),
         )
 
 

@@ -6,7 +6,11 @@ the time cursor at the end of the run, take a screenshot (``build/browser/<name>
 and look at its pixels: the map is not blank; the environment box is found and, read as a
 y-up map in metres, the recorded trajectory, start and goal lie under drawn pixels; the
 obstacles of the scenario in force (not the others) and the sets are drawn in their
-palette colours; the time-series panels have curves. The seconds each page took to load
+palette colours; the time-series panels have curves. Five unicycles (defoort): every
+robot's trajectory under drawn pixels of the y-up map, the discs in their colour (not
+mirrored), each robot in its own colour on the map and in the plots. The manipulator
+(li2005): the 3-D view shows the balls, the desired path, the end effector and its trail
+in their colours, the clearance and sigma_min panels have curves. The seconds each page took to load
 are written to ``build/browser/load_times.json`` (measured, never asserted).
 """
 
@@ -28,10 +32,9 @@ pytestmark = pytest.mark.browser
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORDINGS = sorted(p.stem for p in (ROOT / "recordings").glob("*.mcap"))
-# The families whose views follow the rules of rerun_views/_base.py (a 2-D y-up map of the
-# environment, obstacles per scenario, sets or image features) get the pixel checks; the
-# views of the later families (defoort, li2005: 3-D) are checked for a full load without a
-# panic only, until they follow the same rules (issue 15, item 1).
+# The families with a single robot on a 2-D y-up map of the environment (obstacles per
+# scenario, sets or image features) get the map checks below; the multi-robot view
+# (defoort) and the 3-D manipulator view (li2005) get their own checks at the end.
 PIXEL_FAMILIES = ("settheoretic-lti", "settheoretic-switching", "vpc")
 
 
@@ -224,4 +227,105 @@ def test_time_series_panels_have_curves(shot):
     region = shot.right_region()
     for color, least in ((pal.SERIES_COLORS[0], 300), (pal.SERIES_COLORS[1], 150)):
         n = shot.count(V.near(shot.img, pal.rgba255(color), 30), region)
+        assert n > least, f"no curve of {color} in the time-series panels: {n} px"
+
+
+# -- the multi-robot view (defoort) and the 3-D manipulator view (li2005) ---------------------
+
+DEFOORT = [r for r in RECORDINGS if _family(r) == "defoort"]
+LI2005 = [r for r in RECORDINGS if _family(r) == "li2005"]
+defoort = pytest.mark.parametrize("shot", DEFOORT, indirect=True)
+li2005 = pytest.mark.parametrize("shot", LI2005, indirect=True)
+
+
+def _until_now(shot: Shot, robot: str) -> np.ndarray:
+    """(n, 2) positions [m] of ``robot`` up to the time cursor."""
+    st = shot.rec.states(robot)
+    return st[st["t_ns"] <= shot.state.t_now_ns][["x", "y"]].to_numpy()
+
+
+@defoort
+def test_defoort_map_is_y_up_with_every_robots_trajectory_drawn(shot):
+    pal = _pal()
+    to_px = _map(shot)
+    mx, mn = shot.img.max(axis=-1).astype(int), shot.img.min(axis=-1).astype(int)
+    dark = (mx < 90) & (mx - mn < 40)
+    ends = np.vstack([to_px(_until_now(shot, r)[-1]) for r in shot.rec.models])
+    for robot in shot.rec.models:
+        px = _along(to_px(_until_now(shot, robot)), step=8.0)
+        # the robots' discs, circles and links cover the trails near where they are now
+        seen = np.min(np.linalg.norm(px[:, None] - ends[None], axis=-1), axis=1) > 60
+        on = V.hits(dark, px[seen], radius=4)
+        assert seen.sum() >= 10 and on.mean() >= 0.9, \
+            f"{robot}: {(~on).sum()} of {len(on)} trajectory samples are not drawn"
+    # disc obstacles in their palette colour where a y-up map puts them, not mirrored
+    world = shot.rec.world
+    disc = V.near(shot.img, pal.rgba255(pal.DISC_COLOR), 35)
+    t = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+    ring = np.column_stack([np.cos(t), np.sin(t)])
+    centers = np.array([d.center[:2] for d in world.discs])
+    mirrored_free = 0
+    for d in world.discs:
+        c = np.asarray(d.center[:2], float)
+        on = V.hits(disc, to_px(c + d.radius * ring), radius=3)
+        assert on.mean() >= 0.8, f"disc {d.name} not drawn in {pal.DISC_COLOR}: {on.mean():.2f}"
+        m = np.array([c[0], world.lower[1] + world.upper[1] - c[1]])
+        if np.min(np.linalg.norm(centers - m, axis=1)) > 3 * d.radius:
+            mirrored_free += 1
+            assert not V.hits(disc, to_px(m), radius=4).any() and \
+                V.hits(disc, to_px(m + d.radius * ring), radius=3).mean() < 0.3, \
+                f"disc {d.name} is drawn mirrored (y down)"
+    assert mirrored_free >= 1, "no disc whose mirror image is free: y-up not checked"
+
+
+@defoort
+def test_defoort_robots_have_distinct_colours_on_the_map_and_in_the_plots(shot):
+    from oatrace.record.rerun_views.defoort import robot_color
+
+    to_px = _map(shot)
+    robots = list(shot.rec.models)
+    colors = [robot_color(i) for i in range(len(robots))]
+    assert len(set(colors)) == len(robots)
+    for i, robot in enumerate(robots):
+        mask = V.near(shot.img, colors[i], 30)
+        own = V.hits(mask, to_px(_until_now(shot, robot)[-1]), radius=8)
+        assert own.all(), f"{robot} is not drawn in its colour {colors[i]} where it is"
+        n = shot.count(mask, shot.right_region())
+        assert n > 100, f"no curve of {robot} in its colour in the time-series panels: {n} px"
+
+
+def _panel_3d(shot: Shot) -> tuple[slice, slice]:
+    """The 3-D panel, top of the right column, below its title bar."""
+    h = shot.img.shape[0]
+    return slice(70, int(0.21 * h)), shot.right_region()[1]
+
+
+@li2005
+def test_li2005_3d_view_shows_balls_desired_path_and_trail(shot):
+    pal = _pal()
+    region = _panel_3d(shot)
+    inside = shot.img[region]
+    assert (inside.min(axis=-1) < 200).mean() > 0.02, "the 3-D view is blank"
+    # the solid balls are shaded: their colour's hue, darker or lighter
+    balls = shot.count(V.hue_like(shot.img, pal.rgba255(pal.OBSTACLE_COLOR)), region)
+    assert balls > 300, f"balls not drawn in {pal.OBSTACLE_COLOR} in the 3-D view: {balls} px"
+    for name, color, tol, least in (
+        ("desired path", pal.GOAL_COLOR, 45, 20),
+        ("end effector", pal.ROBOT_COLOR, 40, 10),
+    ):
+        n = shot.count(V.near(shot.img, pal.rgba255(color), tol), region)
+        assert n > least, f"{name} not drawn in {color} in the 3-D view: {n} px"
+    mx, mn = shot.img.max(axis=-1).astype(int), shot.img.min(axis=-1).astype(int)
+    dark = (mx < 70) & (mx - mn < 30)
+    assert shot.count(dark, region) > 20, "no end-effector trail (black) in the 3-D view"
+
+
+@li2005
+def test_li2005_time_series_panels_have_curves(shot):
+    pal = _pal()
+    h = shot.img.shape[0]
+    # the clearance and sigma_min panels, below the 3-D view and the inputs
+    below = (slice(int(0.41 * h), int(0.78 * h)), shot.right_region()[1])
+    for color, least in ((pal.SERIES_COLORS[0], 300), (pal.SERIES_COLORS[1], 150)):
+        n = shot.count(V.near(shot.img, pal.rgba255(color), 30), below)
         assert n > least, f"no curve of {color} in the time-series panels: {n} px"

@@ -160,7 +160,7 @@ class Li2005View(FamilyView):
                                    strips=[s for r in rows for s in r]).partition(
                                        [len(r) for r in rows]))
             c.once(c.path("world3d/end_effector", robot),
-                   rr.Points3D.from_fields(colors=[ROBOT_COLOR], radii=ui(5.0)))
+                   rr.Points3D.from_fields(colors=[ROBOT_COLOR], radii=ui(7.0)))
             c.rec.send_columns(c.path("world3d/end_effector", robot), indexes=idx,
                                columns=rr.Points3D.columns(positions=np.array(b.ee)))
             if any(len(a) for a in b.arm):

@@ -31,7 +31,7 @@ which is how protobuf omits defaults; a submessage absent or empty gives its def
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -281,6 +281,14 @@ def _same_text(M64: np.ndarray, off: int, nb: int) -> bool:
     return not ((W ^ W[0]) & m).any()
 
 
+_BLOCK = 4096  # rows per block of a whole-array test: its temporaries stay in cache
+
+
+def _all_rows(A: np.ndarray, test: Callable[[np.ndarray], np.ndarray]) -> bool:
+    """Whether ``test`` (rows -> bool array) holds everywhere, block by block of rows."""
+    return all(test(A[i : i + _BLOCK]).all() for i in range(0, len(A), _BLOCK))
+
+
 def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndarray]:
     """Values of m messages of one layout (M: (m, length) bytes, C order) and which are
     valid (a string that is not UTF-8, a 10-byte varint beyond 64 bits)."""
@@ -289,8 +297,9 @@ def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndar
     leaves: dict[Path, Any] = {}
     same = False  # every string field holds one text in all rows (one pass over them)
     if lay.text_words is not None:
-        T = M.view("<u8")[:, lay.text_words]
-        same = not ((T ^ T[0]) & lay.text_mask).any()
+        tw, M64 = lay.text_words, M.view("<u8")
+        t0 = M64[0, tw]
+        same = _all_rows(M64, lambda B: ((B[:, tw] ^ t0) & lay.text_mask) == 0)
     for path, kind, off, nb in lay.leaves:
         G = M[:, off : off + nb]
         if kind == "fixed64":
@@ -408,9 +417,12 @@ def _groups(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, spec: dict[in
                 rest = rest[1:]
                 continue
             S = M64 if rest.size == len(M) else M64[rest]
-            same = ((S & lay.mask) == lay.val).all(axis=1)
-            sel = rest[same]
-            rest = rest[~same]
+            if _all_rows(S, lambda B: (B & lay.mask) == lay.val):  # the usual case
+                sel, rest = rest, rest[:0]
+            else:
+                same = ((S & lay.mask) == lay.val).all(axis=1)
+                sel = rest[same]
+                rest = rest[~same]
             leaves, ok = _decode_group(M if sel.size == len(M) else M[sel], lay)
             if not ok.all():
                 left.append(members[sel[~ok]])

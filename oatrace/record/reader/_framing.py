@@ -163,7 +163,7 @@ class _Decompressor:
             return data
         raise ValueError(f"unsupported compression {compression!r}")
 
-    def into(self, data: bytes, out: memoryview) -> bool:
+    def into(self, data: bytes | memoryview, out: memoryview) -> bool:
         """Decompress one zstd frame into ``out``; True iff it fills ``out`` exactly."""
         try:
             r = self.dctx.stream_reader(data)
@@ -183,8 +183,10 @@ class _Decompressor:
         return data if compression == "" else b""
 
 
-def _parse_chunk(body: bytes) -> tuple[int, int, int, int, str, bytes]:
-    """Chunk record body -> (start, end, uncompressed size, crc, compression, data)."""
+def _parse_chunk(body: bytes, view: bool = False
+                 ) -> tuple[int, int, int, int, str, bytes | memoryview]:
+    """Chunk record body -> (start, end, uncompressed size, crc, compression, data);
+    ``view``: data as a view of body (no copy)."""
     start, end, usize, crc, clen = _CHUNK_HEAD.unpack_from(body, 0)
     pos = _CHUNK_HEAD.size
     compression = body[pos : pos + clen].decode("utf-8")
@@ -193,6 +195,8 @@ def _parse_chunk(body: bytes) -> tuple[int, int, int, int, str, bytes]:
     pos += 8
     if pos + dlen > len(body):
         raise ValueError(f"chunk data length {dlen} exceeds its record")
+    if view:
+        return start, end, usize, crc, compression, memoryview(body)[pos : pos + dlen]
     return start, end, usize, crc, compression, body[pos : pos + dlen]
 
 
@@ -570,7 +574,8 @@ class Scanner:
         self.visited.add(pos)
         t = ""
         try:
-            parsed: tuple[int, int, int, int, str, bytes] | None = _parse_chunk(body)
+            parsed: tuple[int, int, int, int, str, bytes | memoryview] | None = (
+                _parse_chunk(body, view=True))
         except Exception:  # named below
             parsed = None
         if parsed is not None and self.into_arena(pos, body, i, *parsed):
@@ -580,7 +585,7 @@ class Scanner:
                 start, end = struct.unpack_from("<QQ", body, 0)
                 t = f" (t={_fmt_s(start)}..{_fmt_s(end)} s)"
             start, end, usize, crc, comp, data = _parse_chunk(body)
-            raw = self.decompress(comp, data, usize)
+            raw = self.decompress(comp, bytes(data), usize)
             if crc != 0:
                 actual = zlib.crc32(raw)
                 if actual != crc:
@@ -603,7 +608,7 @@ class Scanner:
         return True
 
     def into_arena(self, pos: int, body: bytes, i: int, start: int, end: int, usize: int,
-                   crc: int, compression: str, data: bytes) -> bool:
+                   crc: int, compression: str, data: bytes | memoryview) -> bool:
         """Decompress a zstd chunk with a CRC into the arena and queue it (False: not such
         a chunk, or not whole; the caller then reads it the usual way, for the error)."""
         if crc == 0 or compression != "zstd" or usize > _BLOCK_MAX:

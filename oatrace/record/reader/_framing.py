@@ -292,9 +292,9 @@ def _split(pending: list[_Pending], listed: list[np.ndarray | None]
     last = np.cumsum(counts) - 1
     first = last - counts + 1
     room = (sizes - 31)[chunk]  # a message record has 9 + 22 header bytes
-    fits = rel.astype(np.int64) <= room  # (u64 garbage is huge, or negative as int64)
-    fits &= rel.astype(np.int64) >= 0
-    at = np.where(fits, rel.astype(np.int64), 0).astype(np.intp) + base[chunk]
+    rel64 = rel.astype(np.int64)  # (u64 garbage is huge, or negative as int64)
+    fits = (rel64 <= room) & (rel64 >= 0)
+    at = np.where(fits, rel64, 0).astype(np.intp, copy=False) + base[chunk]
     lens = _u64(a, at + 1)
     ok = fits & (a[at] == _OP_MESSAGE) & (lens - np.uint64(22) <= np.uint64(1 << 40))
     ends = at + 9 + np.where(ok, lens, 0).astype(np.intp)
@@ -304,7 +304,7 @@ def _split(pending: list[_Pending], listed: list[np.ndarray | None]
     ok &= ends == nxt
     has = counts > 0
     ok[first[has]] &= at[first[has]] == base[has]
-    bad = np.bincount(chunk, weights=~ok, minlength=len(pending)) > 0
+    bad = np.bincount(chunk[~ok], minlength=len(pending)) > 0
     good &= ~bad
     return a, at, ends, chunk, good
 

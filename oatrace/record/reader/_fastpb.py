@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -289,6 +290,10 @@ def _all_rows(A: np.ndarray, test: Callable[[np.ndarray], np.ndarray]) -> bool:
     return all(test(A[i : i + _BLOCK]).all() for i in range(0, len(A), _BLOCK))
 
 
+def _matches(B: np.ndarray, mask: np.ndarray, val: np.ndarray) -> np.ndarray:
+    return (B & mask) == val
+
+
 def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndarray]:
     """Values of m messages of one layout (M: (m, length) bytes, C order) and which are
     valid (a string that is not UTF-8, a 10-byte varint beyond 64 bits)."""
@@ -417,7 +422,7 @@ def _groups(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, spec: dict[in
                 rest = rest[1:]
                 continue
             S = M64 if rest.size == len(M) else M64[rest]
-            if _all_rows(S, lambda B: (B & lay.mask) == lay.val):  # the usual case
+            if _all_rows(S, partial(_matches, mask=lay.mask, val=lay.val)):  # the usual case
                 sel, rest = rest, rest[:0]
             else:
                 same = ((S & lay.mask) == lay.val).all(axis=1)

@@ -32,8 +32,9 @@ def test_the_li2005_view_draws_the_3d_scene(tmp_path):
         assert e in ents, e
     assert "Ellipsoids3D:half_sizes" in ents["/world3d/obstacles"]
     ps = panels(out)
-    assert "Robot, balls and path (3-D) @ /world3d" in ps
-    assert "Clearance and sigma_min(J) @ /plots/li2005" in ps
+    assert "Robot, balls and path (3-D, z up) [m] @ /world3d" in ps
+    assert "Clearance of the closest point to each ball [m] @ /plots/li2005/clearance" in ps
+    assert any(p.startswith("sigma_min(J) [-] @ /plots/li2005") for p in ps), ps
 
 
 def test_arm_and_platform_are_drawn_when_recorded(tmp_path):

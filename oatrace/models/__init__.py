@@ -1,5 +1,17 @@
 """Robot models: dynamics, state/input names, constraints."""
 
+from oatrace.models._dynamic_unicycle import (
+    DynamicUnicycle,
+    PolyMap,
+    manifold_residuals,
+    nonholonomic_residual,
+    plant_to_recast,
+    plant_to_vform,
+    recast_to_plant,
+    recast_to_vform,
+    vform_to_plant,
+    vform_to_recast,
+)
 from oatrace.models._linear import LinearModel, Model, double_integrator
 from oatrace.models._pan_camera import (
     NUMPY_OPS,
@@ -20,9 +32,11 @@ from oatrace.models._unicycle import Unicycle, applied_velocity, unicycle_step
 
 __all__ = [
     "NUMPY_OPS",
+    "DynamicUnicycle",
     "LinearModel",
     "Model",
     "PanCameraRobot",
+    "PolyMap",
     "Unicycle",
     "arc_distance",
     "applied_velocity",
@@ -31,11 +45,19 @@ __all__ = [
     "double_integrator",
     "equivalent_control",
     "integrate",
+    "manifold_residuals",
+    "nonholonomic_residual",
+    "plant_to_recast",
+    "plant_to_vform",
     "pan_camera_robot",
     "points_from_features",
     "predict_features",
     "project_local",
     "project_points",
+    "recast_to_plant",
+    "recast_to_vform",
     "sinc",
     "unicycle_step",
+    "vform_to_plant",
+    "vform_to_recast",
 ]

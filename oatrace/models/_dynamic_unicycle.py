@@ -121,17 +121,18 @@ def _polymap(variables: tuple[str, ...], rows: dict[str, list[Term]]) -> PolyMap
     for out, terms in rows.items():
         d = acc.setdefault(out, {})
         for coef, powers in terms:
-            e = [0] * len(variables)
+            exps = [0] * len(variables)
             for v, p in powers.items():
-                e[index[v]] += p
-            d[tuple(e)] = d.get(tuple(e), 0.0) + float(coef)
+                exps[index[v]] += p
+            key = tuple(exps)
+            d[key] = d.get(key, 0.0) + float(coef)
     monos = sorted({e for d in acc.values() for e, c in d.items() if c != 0.0})
     col = {e: t for t, e in enumerate(monos)}
     C = np.zeros((len(rows), len(monos)))
     for j, out in enumerate(rows):
-        for e, c in acc[out].items():
+        for key, c in acc[out].items():
             if c != 0.0:
-                C[j, col[e]] = c
+                C[j, col[key]] = c
     E = np.array(monos, dtype=np.int64).reshape(len(monos), len(variables))
     return PolyMap(variables, E, tuple(rows), C)
 

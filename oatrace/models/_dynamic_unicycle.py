@@ -47,8 +47,10 @@ act on the circle as F(e^{i theta}) = f_k e^{i k theta} with |f_k| = 1 (a Lauren
 polynomial of unit modulus on the circle is a monomial); for the heading to follow
 theta' this is k = 1 and f_1 = e^{i phi(theta', ...)}, and a polynomial f_1 with |f_1| = 1
 for all real arguments is constant. So a polynomial re-discretisation on the manifold
-exists only for a fixed rotation per step; this module gives Euler and measures its drift
-(`manifold_residuals`).
+exists only for a fixed rotation per step. This module gives Euler (the paper's, degree 2)
+and a degree-3 rotation step of the v-form (`DynamicUnicycle.vform_rotation`) whose circle
+drift per step is phi^4/4 instead of T^2 theta'^2, phi the heading increment;
+`manifold_residuals` measures both.
 
 Polynomial maps are returned as `PolyMap`: exponents (T, n) over named variables and one
 coefficient row per output, so an SOS design can compose them. Variables of the discrete
@@ -111,6 +113,22 @@ class PolyMap:
 
 
 Term = tuple[float, dict[str, int]]
+
+
+def _mul(a: list[Term], b: list[Term]) -> list[Term]:
+    """Product of two polynomials given as term lists."""
+    out: list[Term] = []
+    for ca, pa in a:
+        for cb, pb in b:
+            powers = dict(pa)
+            for v, k in pb.items():
+                powers[v] = powers.get(v, 0) + k
+            out.append((ca * cb, powers))
+    return out
+
+
+def _scale(a: list[Term], k: float) -> list[Term]:
+    return [(k * c, p) for c, p in a]
 
 
 def _polymap(variables: tuple[str, ...], rows: dict[str, list[Term]]) -> PolyMap:
@@ -262,6 +280,37 @@ class DynamicUnicycle:
     def vform_euler(self) -> PolyMap:
         """Forward Euler of the v-form, xi+ = xi + T g(xi, tau): (xi, tau) -> xi+."""
         return _polymap((*VFORM_STATE, *INPUTS), self._euler(VFORM_STATE, self._vform_rates()))
+
+    def vform_rotation(self) -> PolyMap:
+        """A polynomial rotation step of the v-form, closer to the plant than Euler, degree 3.
+
+        With the exact heading increment phi = T theta' + T^2 alpha / 2 and the mean speed
+        vbar = v + T a / 2 (both linear in (xi, tau)):
+
+            s+ = p s + q c,  c+ = p c - q s,  p = 1 - phi^2/2,  q = phi,
+            x+ = x + T vbar (c - s phi/2),  y+ = y + T vbar (s + c phi/2),
+            v+ = v + T a,  theta'+ = theta' + T alpha   (exact).
+
+        (p, q) is e^{i phi} to second order, so s^2 + c^2 is multiplied by
+        p^2 + q^2 = 1 + phi^4/4 per step (Euler: 1 + T^2 theta'^2); the chord direction is
+        cos/sin(theta + phi/2) to first order in phi. Polynomial, hence not exactly on the
+        circle (module docstring)."""
+        T, kv, kw = self.dt, self.k_v, self.k_w
+        phi: list[Term] = [(T, {"thetadot": 1}), (0.5 * T * T * kw, {"tau1": 1}),
+                           (-0.5 * T * T * kw, {"tau2": 1})]
+        vbar: list[Term] = [(1.0, {"v": 1}), (0.5 * T * kv, {"tau1": 1}),
+                            (0.5 * T * kv, {"tau2": 1})]
+        s_, c_ = [(1.0, {"sin_theta": 1})], [(1.0, {"cos_theta": 1})]
+        p = [(1.0, {}), *_scale(_mul(phi, phi), -0.5)]
+        rows = {
+            "x": [(1.0, {"x": 1}), *_scale(_mul(vbar, [*c_, *_scale(_mul(s_, phi), -0.5)]), T)],
+            "y": [(1.0, {"y": 1}), *_scale(_mul(vbar, [*s_, *_scale(_mul(c_, phi), 0.5)]), T)],
+            "sin_theta": [*_mul(p, s_), *_mul(phi, c_)],
+            "cos_theta": [*_mul(p, c_), *_scale(_mul(phi, s_), -1.0)],
+            "v": [(1.0, {"v": 1}), (T * kv, {"tau1": 1}), (T * kv, {"tau2": 1})],
+            "thetadot": [(1.0, {"thetadot": 1}), (T * kw, {"tau1": 1}), (-T * kw, {"tau2": 1})],
+        }
+        return _polymap((*VFORM_STATE, *INPUTS), rows)
 
     def _recast_rates(self) -> dict[str, list[Term]]:
         kv, kw = self.k_v, self.k_w

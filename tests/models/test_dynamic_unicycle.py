@@ -8,7 +8,10 @@ up to 0.34 m/s, |theta'| up to 0.43 rad/s, default parameters):
   residual up to 0.0076 m/s, position 0.039 m, heading 0.018 rad off the exact successor;
 - Euler open loop over the run's torques: s^2 + c^2 - 1 = 0.050 / 1.47 / 4.67 / 101.4 after
   10 / 50 / 100 / 240 steps (= prod (1 + T^2 theta'_k^2) - 1 to rounding), positions
-  0.097 / 1.23 / 2.83 / 32.7 m off; the v-form's Euler: the same circle drift, 32.8 m.
+  0.097 / 1.23 / 2.83 / 32.7 m off; the v-form's Euler: the same circle drift, 32.8 m;
+- the v-form rotation step (degree 3): one step 0.0012 m, circle 4.9e-4; open loop
+  s^2 + c^2 - 1 = 1.7e-4 / 0.0067 / 0.012 / 0.035 and positions 0.0025 / 0.042 / 0.063 /
+  0.125 m off after 10 / 50 / 100 / 240 steps.
 """
 
 from __future__ import annotations
@@ -272,3 +275,38 @@ def test_polymap_shapes_and_degree():
     assert M.vform_euler().degree == 2 and M.vform_euler().coefficients.shape[0] == 6
     with pytest.raises(ConfigError, match="PolyMap shapes"):
         PolyMap(("a",), np.zeros((2, 1), np.int64), ("o",), np.zeros((1, 3)))
+
+
+def test_rotation_step_drifts_by_phi4_over_4_and_tracks_the_plant(run):
+    """The v-form rotation step: v and theta' exact, s^2 + c^2 multiplied by 1 + phi^4/4 per
+    step (phi = the plant's heading increment), positions within millimetres per step and
+    0.13 m after 240 steps open loop, where Euler is 0.039 m per step and 32 m off."""
+    Q, U = run
+    FR, FE = M.vform_rotation(), M.vform_euler()
+    assert FR.degree == 3
+    X, X1 = plant_to_vform(Q[:-1]), plant_to_vform(Q[1:])
+    one, euler = FR(np.c_[X, U]), FE(np.c_[X, U])
+    np.testing.assert_allclose(one[:, 4:], X1[:, 4:], atol=1e-15, rtol=0)
+    phi = np.diff(Q[:, 2])
+    np.testing.assert_allclose(one[:, 2] ** 2 + one[:, 3] ** 2, 1 + phi**4 / 4, atol=1e-14, rtol=0)
+    err_r = np.hypot(*(one[:, :2] - X1[:, :2]).T).max()
+    err_e = np.hypot(*(euler[:, :2] - X1[:, :2]).T).max()
+    assert err_r < 2e-3 and err_e > 0.03
+    xi = X[0]
+    for u in U:
+        xi = FR(np.r_[xi, u])
+    assert xi[2] ** 2 + xi[3] ** 2 - 1 == pytest.approx(np.prod(1 + phi**4 / 4) - 1, rel=1e-9)
+    assert np.hypot(*(xi[:2] - Q[-1, :2])) < 0.2
+
+
+def test_rotation_step_matches_its_formula_off_the_run():
+    """Random (xi, tau): the PolyMap is the documented formula (no sign or factor slipped)."""
+    rng = np.random.default_rng(10)
+    X, U = plant_to_vform(_on_manifold(rng, 30)), _torques(rng, 30)
+    x, y, s, c, v, w = X.T
+    a, alpha = M.k_v * U.sum(axis=1), M.k_w * (U[:, 0] - U[:, 1])
+    phi, vbar = T * w + 0.5 * T**2 * alpha, v + 0.5 * T * a
+    p = 1 - phi**2 / 2
+    ref = np.c_[x + T * vbar * (c - s * phi / 2), y + T * vbar * (s + c * phi / 2),
+                p * s + phi * c, p * c - phi * s, v + T * a, w + T * alpha]
+    np.testing.assert_allclose(M.vform_rotation()(np.c_[X, U]), ref, atol=1e-14, rtol=0)

@@ -310,3 +310,18 @@ def test_rotation_step_matches_its_formula_off_the_run():
     ref = np.c_[x + T * vbar * (c - s * phi / 2), y + T * vbar * (s + c * phi / 2),
                 p * s + phi * c, p * c - phi * s, v + T * a, w + T * alpha]
     np.testing.assert_allclose(M.vform_rotation()(np.c_[X, U]), ref, atol=1e-14, rtol=0)
+
+
+def test_model_fills_a_recorded_model_info():
+    """The fields a recording needs, through the protobuf codec (no linear state rows)."""
+    from oatrace.trace import ModelInfo, decode, encode, schema_name
+
+    info = ModelInfo(robot="r0", name=M.name, state_names=M.state_names,
+                     input_names=M.input_names, dt=M.dt, u_lower=M.u_lower, u_upper=M.u_upper,
+                     state_H=M.state_H, state_g=M.state_g, position_index=M.position_index,
+                     radius=M.radius)
+    back = decode(schema_name(info), encode(info).SerializeToString())
+    assert isinstance(back, ModelInfo)
+    assert back.state_names == ("x", "y", "theta", "xdot", "ydot", "thetadot")
+    assert back.dt == 0.5 and back.u_upper.tolist() == [0.45, 0.45]
+    assert back.state_H.shape == (0, 6) and back.state_g.shape == (0,)

@@ -259,10 +259,12 @@ class Poly:
         if not self.n_terms:
             vals = np.zeros(X.shape[0])
         else:
-            d = int(self._e.max())
-            powers = X[:, :, None] ** np.arange(d + 1)  # (N, n, d+1)
-            cols = np.arange(self.n_vars)
-            monos = np.prod(powers[:, cols[None, :], self._e], axis=2)  # (N, T)
+            monos = np.ones((X.shape[0], self.n_terms))
+            for i in range(self.n_vars):
+                d = int(self._e[:, i].max())
+                if d:
+                    powers = X[:, i : i + 1] ** np.arange(d + 1)  # (N, d+1)
+                    monos *= powers[:, self._e[:, i]]
             vals = monos @ self._c
         return float(vals[0]) if single else vals
 

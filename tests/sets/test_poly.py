@@ -205,3 +205,17 @@ def test_diagonal_prune_by_hand():
     B2 = np.array([[0, 0], [1, 0], [2, 0]])
     assert diagonal_prune(p, B2).tolist() == [[0, 0]]  # x^4 absent: x^2 goes, then x
     assert diagonal_prune(p + x**4, B2).tolist() == [[0, 0], [1, 0], [2, 0]]
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(0, 19), min_size=1, max_size=8, unique=True), st.integers(0, 2**32 - 1))
+def test_pruning_keeps_every_monomial_of_a_positive_definite_gram_form(rows, seed):
+    # p = m_B^T G m_B with G > 0: the vertices of conv(2B) cannot cancel, so N(p) = conv(2B)
+    # and pruning the full basis must keep all of B
+    full = monomials(3, 3)
+    B = full[sorted(rows)]
+    L = np.random.default_rng(seed).normal(size=(len(B), len(B)))
+    p = gram_map(B).poly(L @ L.T + np.eye(len(B)))
+    kept = diagonal_prune(p, newton_prune(p, full))
+    assert np.all(index_of(B, kept) >= 0)
+    assert len(kept) <= len(full)

@@ -278,31 +278,80 @@ class Poly:
     def compose(self, subs: Sequence[Poly | float]) -> Poly:
         """p(f_0(z), ..., f_{n-1}(z)): substitute x_i by the polynomial f_i (all in the same m
         variables z; a float is a constant). E.g. V(F(z, u)) for a one-step map F."""
-        if len(subs) != self.n_vars:
-            raise ValueError(f"{len(subs)} substitutes for {self.n_vars} variables")
-        polys = [s for s in subs if isinstance(s, Poly)]
-        if not polys:
-            raise ValueError("compose needs at least one polynomial substitute (to know m)")
-        m = polys[0].n_vars
-        fs = [s if isinstance(s, Poly) else Poly.constant(float(s), m) for s in subs]
-        if any(f.n_vars != m for f in fs):
-            raise ValueError("all substitutes must be polynomials in the same variables")
-        powers: list[list[Poly]] = []
-        for i, f in enumerate(fs):
-            pw = [Poly.constant(1.0, m)]
-            for _ in range(int(self._e[:, i].max()) if self.n_terms else 0):
-                pw.append(pw[-1] * f)
-            powers.append(pw)
-        Es: list[IntArray] = [np.zeros((0, m), dtype=np.int64)]
-        cs: list[FloatArray] = [np.zeros(0)]
-        for e, c in zip(self._e, self._c, strict=True):
-            term = Poly.constant(float(c), m)
-            for i, k in enumerate(e):
-                if k:
-                    term = term * powers[i][k]
-            Es.append(term._e)
-            cs.append(term._c)
-        return Poly(np.vstack(Es), np.concatenate(cs), n_vars=m)
+        U, M = compose_map(self._e, subs)
+        return Poly(U, M @ self._c)
+
+
+def compose_map(exponents: IntArray, subs: Sequence[Poly | float]) -> tuple[IntArray, Any]:
+    """The linear map of substitution x_i -> f_i(z) on polynomials with support exponents
+    (T, n): sum_t c_t x^{e_t} -> sum_k (M c)_k z^{U_k}; returns U (K, m) and M scipy.sparse
+    (K, T). Each f_i is a Poly in the same m variables (a float is a constant)."""
+    E = _as_exponents(exponents)
+    n = E.shape[1]
+    if len(subs) != n:
+        raise ValueError(f"{len(subs)} substitutes for {n} variables")
+    polys = [f for f in subs if isinstance(f, Poly)]
+    if not polys:
+        raise ValueError("compose needs at least one polynomial substitute (to know m)")
+    m = polys[0].n_vars
+    fs = [f if isinstance(f, Poly) else Poly.constant(float(f), m) for f in subs]
+    if any(f.n_vars != m for f in fs):
+        raise ValueError("all substitutes must be polynomials in the same variables")
+    one = Poly.constant(1.0, m)
+    powers: list[list[Poly]] = []
+    for i, f in enumerate(fs):
+        pw = [one]
+        for _ in range(int(E[:, i].max()) if E.shape[0] else 0):
+            pw.append(pw[-1] * f)
+        powers.append(pw)
+    Es: list[IntArray] = [np.zeros((0, m), dtype=np.int64)]
+    ws: list[FloatArray] = [np.zeros(0)]
+    src: list[IntArray] = [np.zeros(0, dtype=np.int64)]
+    for t, e in enumerate(E):
+        term = one
+        for i, k in enumerate(e):
+            if k:
+                term = term * powers[i][k]
+        Es.append(term.exponents)
+        ws.append(term.coefficients)
+        src.append(np.full(term.n_terms, t, dtype=np.int64))
+    U, inv = canonical_exponents(np.vstack(Es))
+    M = sparse.csr_array((np.concatenate(ws), (inv, np.concatenate(src))),
+                         shape=(U.shape[0], E.shape[0]))
+    return U, M
+
+
+def quadratic_form_map(
+    n_vars: int, variables: Sequence[int] | None = None, center: Any = None
+) -> tuple[IntArray, Any]:
+    """The linear map P -> (xi - c)^T P (xi - c), xi = x[variables] (k,), c (k,) (default 0):
+    coefficients = M @ vec(P) (vec column-major) on exponents U; returns U (K, n_vars) and
+    M scipy.sparse (K, k*k)."""
+    idx = list(range(n_vars)) if variables is None else list(variables)
+    k = len(idx)
+    c = np.zeros(k) if center is None else np.asarray(center, dtype=np.float64).reshape(k)
+    xs = Poly.variables(n_vars)
+    shifted = [xs[v] - float(ci) for v, ci in zip(idx, c, strict=True)]
+    Es, ws, cols = [], [], []
+    for j in range(k):
+        for i in range(k):
+            term = shifted[i] * shifted[j]
+            Es.append(term.exponents)
+            ws.append(term.coefficients)
+            cols.append(np.full(term.n_terms, j * k + i, dtype=np.int64))
+    U, inv = canonical_exponents(np.vstack(Es))
+    M = sparse.csr_array((np.concatenate(ws), (inv, np.concatenate(cols))),
+                         shape=(U.shape[0], k * k))
+    return U, M
+
+
+def quadratic_form(
+    P: Any, n_vars: int, *, variables: Sequence[int] | None = None, center: Any = None
+) -> Poly:
+    """(xi - c)^T P (xi - c) as a polynomial in n_vars variables, xi = x[variables];
+    P (k, k) numeric (see :func:`quadratic_form_map`)."""
+    U, M = quadratic_form_map(n_vars, variables, center)
+    return Poly(U, M @ np.asarray(P, dtype=np.float64).ravel(order="F"))
 
 
 def monomials(
@@ -453,6 +502,7 @@ __all__ = [
     "IntArray",
     "Poly",
     "canonical_exponents",
+    "compose_map",
     "diagonal_prune",
     "gram_map",
     "gram_residual",
@@ -460,4 +510,6 @@ __all__ = [
     "index_of",
     "monomials",
     "newton_prune",
+    "quadratic_form",
+    "quadratic_form_map",
 ]

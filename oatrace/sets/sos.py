@@ -36,11 +36,13 @@ from oatrace.sets.poly import (
     IntArray,
     Poly,
     canonical_exponents,
+    compose_map,
     diagonal_prune,
     gram_map,
     half_degree_basis,
     monomials,
     newton_prune,
+    quadratic_form_map,
 )
 
 
@@ -135,6 +137,10 @@ class PolyExpr:
             raise TypeError("product of two decision-dependent polynomials is not affine")
         if isinstance(other, int | float | np.integer | np.floating):
             return PolyExpr(self.exponents, float(other) * self.coefficients)
+        if isinstance(other, cp.Expression) and other.size == 1:
+            if not (other.is_constant() or self.coefficients.is_constant()):
+                raise TypeError("product of two decision-dependent factors is not affine")
+            return PolyExpr(self.exponents, self.coefficients * cp.reshape(other, (), order="F"))
         if not isinstance(other, Poly):
             return NotImplemented
         if other.n_vars != self.n_vars:
@@ -151,12 +157,34 @@ class PolyExpr:
 
     __rmul__ = __mul__
 
+    def compose(self, subs: Sequence[Poly | float]) -> PolyExpr:
+        """p(f_0(z), ..., f_{n-1}(z)) for numeric polynomials f_i in m variables (linear in
+        p's coefficients: :func:`~oatrace.sets.poly.compose_map`)."""
+        U, M = compose_map(self.exponents, subs)
+        return PolyExpr(U, M @ self.coefficients)
+
     def value(self) -> Poly:
         """The polynomial at the current values of the decision variables (after a solve)."""
         v = self.coefficients.value
         if v is None:
             raise ValueError("PolyExpr.value(): the decision variables have no value yet")
         return Poly(self.exponents, np.asarray(v, dtype=np.float64).reshape(-1))
+
+
+def scaled(p: Poly, s: cp.Expression) -> PolyExpr:
+    """s p(x) for a numeric polynomial p and a scalar cvxpy expression s (e.g. the level
+    s of seed 000's (46)); ``s * p`` itself would be taken over by cvxpy."""
+    return PolyExpr.from_poly(p) * s
+
+
+def quadratic_form(
+    P: cp.Expression, n_vars: int, *, variables: Sequence[int] | None = None,
+    center: Any = None,
+) -> PolyExpr:
+    """(xi - c)^T P (xi - c), xi = x[variables] (k,), for a (k, k) cvxpy expression P (e.g.
+    the shape matrix of an ellipsoid being designed); affine in P."""
+    U, M = quadratic_form_map(n_vars, variables, center)
+    return PolyExpr(U, M @ cp.vec(P, order="F"))
 
 
 def poly_variable(
@@ -451,6 +479,8 @@ __all__ = [
     "SosProgram",
     "SosResult",
     "poly_variable",
+    "quadratic_form",
+    "scaled",
     "sos_constraint",
     "sos_multiplier",
 ]

@@ -219,3 +219,26 @@ def test_pruning_keeps_every_monomial_of_a_positive_definite_gram_form(rows, see
     kept = diagonal_prune(p, newton_prune(p, full))
     assert np.all(index_of(B, kept) >= 0)
     assert len(kept) <= len(full)
+
+
+def test_quadratic_form_with_a_center_evaluates():
+    from oatrace.sets.poly import quadratic_form
+
+    rng = np.random.default_rng(5)
+    P = rng.normal(size=(2, 2))
+    c = np.array([0.5, -1.0])
+    q = quadratic_form(P, 3, variables=[0, 2], center=c)
+    X = rng.normal(size=(10, 3))
+    D = X[:, [0, 2]] - c
+    assert np.allclose(q(X), np.einsum("ni,ij,nj->n", D, P, D))
+    assert q.degree_in(1) == 0 and q.degree == 2
+
+
+def test_compose_map_is_the_linear_map_of_substitution():
+    from oatrace.sets.poly import compose_map
+
+    x, y = Poly.variables(2)
+    p = 2 * x**2 * y - y + 3
+    U, M = compose_map(p.exponents, [x + y, x * y])
+    assert M.shape == (U.shape[0], p.n_terms)
+    assert Poly(U, M @ p.coefficients) == p.compose([x + y, x * y])

@@ -207,3 +207,62 @@ def test_the_recheck_rejects_a_tampered_certificate():
     bad = np.array([[1, 0, a], [0, 2 - 2 * a, 0], [a, 0, 1]])
     assert gram_residual(p, cert.basis, bad) < 1e-12
     assert np.linalg.eigvalsh(bad)[0] < -0.4
+
+
+def test_quadratic_form_and_compose_of_expressions_match_numeric_ones():
+    from oatrace.sets.poly import quadratic_form as qf
+
+    rng = np.random.default_rng(6)
+    P = cp.Variable((2, 2), symmetric=True)
+    Pv = rng.normal(size=(2, 2))
+    P.value = Pv + Pv.T
+    c = np.array([1.0, -2.0])
+    e = sos.quadratic_form(P, 2, center=c)
+    assert e.value().allclose(qf(P.value, 2, center=c), atol=1e-12)
+    F = [X + Y**2, 0.5 * X * Y]
+    assert e.compose(F).value().allclose(qf(P.value, 2, center=c).compose(F), atol=1e-12)
+    s = cp.Variable()
+    s.value = 1.5
+    assert sos.scaled(MOTZKIN, s).value().allclose(1.5 * MOTZKIN, atol=1e-12)
+    with pytest.raises(TypeError, match="not affine"):
+        e * s
+
+
+def test_lyapunov_function_of_a_linear_map_by_sos():
+    # V(x) = x^T P x, P >= I, V(x) - V(A x) - |x|^2 SOS  <=>  P - A^T P A >= I (exact: both
+    # sides are quadratic forms, and a quadratic form is SOS iff its matrix is PSD)
+    A = np.array([[0.9, 0.4], [-0.2, 0.7]])
+    P = cp.Variable((2, 2), symmetric=True)
+    V = sos.quadratic_form(P, 2)
+    prog = sos.SosProgram()
+    prog.add_sos(V - V.compose([0.9 * X + 0.4 * Y, -0.2 * X + 0.7 * Y]) - X**2 - Y**2,
+                 name="decrease")
+    prog.add_sos(V - X**2 - Y**2, name="positive")
+    res = prog.solve(cp.trace(P))
+    assert res.status is SolveStatus.OPTIMAL
+    Pv = P.value
+    assert np.linalg.eigvalsh(Pv - A.T @ Pv @ A)[0] >= 1 - 1e-6
+    assert np.linalg.eigvalsh(Pv)[0] >= 1 - 1e-6
+    # the same with a map that is not contractive (spectral radius 1.1) is infeasible
+    V = sos.quadratic_form(P, 2)
+    prog = sos.SosProgram()
+    prog.add_sos(V - V.compose([1.1 * X, 0.5 * Y]) - X**2 - Y**2, name="decrease")
+    prog.add_sos(V - X**2 - Y**2, name="positive")
+    assert prog.solve(cp.trace(P)).status is SolveStatus.INFEASIBLE
+
+
+def test_ellipsoid_in_a_polynomial_sublevel_set_jointly_linear():
+    # the probe's form (SPEC 4.1): s (1 - q) - (1 + rho |xi|^2)(1 - xi^T P xi) SOS, linear in
+    # (s, P) with rho fixed. q = x^4 + y^4: max of q on the circle of radius r is r^4, so the
+    # largest disc {p |xi|^2 <= 1} inside {q <= 1} has p = 1, certified by s = 1 (the
+    # remainder is 2 x^2 y^2); p < 1 is not contained, so no certificate exists.
+    q = X**4 + Y**4
+    s, p = cp.Variable(), cp.Variable()
+    prog = sos.SosProgram()
+    ball = sos.quadratic_form(p * np.eye(2), 2)
+    prog.add_sos(sos.scaled(1 - q, s) - (1 - ball) * (1 + X**2 + Y**2), name="contain")
+    res = prog.solve(p)
+    assert res.status is SolveStatus.OPTIMAL
+    assert float(p.value) == pytest.approx(1.0, abs=1e-5)
+    prog.add_constraints([p <= 0.99])
+    assert prog.solve(p).status is SolveStatus.INFEASIBLE

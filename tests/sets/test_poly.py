@@ -1,11 +1,14 @@
 """oatrace.sets.poly: canonical form, algebra laws, evaluation, substitution, Gram maps and
 basis pruning, against hand computations and random evaluations."""
 
+import doctest
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from oatrace.sets import poly
 from oatrace.sets.poly import (
     Poly,
     diagonal_prune,
@@ -18,6 +21,11 @@ from oatrace.sets.poly import (
 )
 
 N_VARS = 3
+
+
+def test_doctests():
+    result = doctest.testmod(poly)
+    assert result.attempted >= 4 and result.failed == 0
 
 
 @st.composite

@@ -2,6 +2,8 @@
 (PSD, coefficients matched, by numpy alone), known non-SOS ones are infeasible, pruning keeps
 feasibility, multipliers and objectives behave as hand computations say."""
 
+import doctest
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,11 @@ sos = pytest.importorskip("oatrace.sets.sos")
 X, Y = Poly.variables(2)
 MOTZKIN = X**4 * Y**2 + X**2 * Y**4 - 3 * X**2 * Y**2 + 1
 TOL = 1e-7
+
+
+def test_doctests():
+    result = doctest.testmod(sos)
+    assert result.attempted >= 2 and result.failed == 0
 
 
 def _prove(p, **kw):

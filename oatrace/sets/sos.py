@@ -444,7 +444,8 @@ def _solve(prob: cp.Problem, solver: str, options: dict[str, Any]) -> tuple[Solv
     try:
         prob.solve(solver=solver, **options)
     except cp.error.SolverError as e:
-        return SolverStats(solver=solver, status=SolveStatus.ERROR), str(e).strip()[:200]
+        first = (str(e).strip().splitlines() or ["solver error"])[0]
+        return SolverStats(solver=solver, status=SolveStatus.ERROR), first[:200]
     st = prob.solver_stats
     status = _STATUS.get(prob.status, SolveStatus.ERROR)
     stats = SolverStats(

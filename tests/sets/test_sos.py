@@ -273,3 +273,11 @@ def test_ellipsoid_in_a_polynomial_sublevel_set_jointly_linear():
     assert float(p.value) == pytest.approx(1.0, abs=1e-5)
     prog.add_constraints([p <= 0.99])
     assert prog.solve(p).status is SolveStatus.INFEASIBLE
+
+
+def test_a_solver_failure_is_a_status_not_a_traceback():
+    prog = sos.SosProgram()
+    prog.add_sos(X**2 + 1, name="p")
+    res = prog.solve(solver="NO_SUCH_SOLVER")
+    assert res.status is SolveStatus.ERROR and res.certificates == ()
+    assert "NO_SUCH_SOLVER" in res.message and "\n" not in res.message

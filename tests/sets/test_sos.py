@@ -281,3 +281,24 @@ def test_a_solver_failure_is_a_status_not_a_traceback():
     res = prog.solve(solver="NO_SUCH_SOLVER")
     assert res.status is SolveStatus.ERROR and res.certificates == ()
     assert "NO_SUCH_SOLVER" in res.message and "\n" not in res.message
+
+
+def test_pruning_is_exact_for_an_optimum():
+    # max g s.t. p - g SOS: the same optimum over the full degree-3 basis (10 monomials) and
+    # over half the Newton polytope conv{0, x, y, x y, x^2 y, x y^2} (6)
+    p = X**4 * Y**2 + X**2 * Y**4 + X**2 + Y**2 - X * Y + 1
+    opts, sizes = [], []
+    for prune in (False, True):
+        g = cp.Variable()
+        prog = sos.SosProgram()
+        sc = prog.add_sos(sos.PolyExpr.from_poly(p) - g, monomials(2, 3), name="p", prune=prune)
+        res = prog.solve(g, maximize=True)
+        assert res.status is SolveStatus.OPTIMAL
+        opts.append(float(g.value))
+        sizes.append(len(sc.basis))
+    assert sizes == [10, 6]
+    assert opts[0] == pytest.approx(opts[1], abs=1e-6)
+    # by hand: p - 1 = (x^2 y)^2 + (x y^2)^2 + (x - y/2)^2 + 3 y^2 / 4 is SOS and p(0) = 1
+    assert opts[0] == pytest.approx(1.0, abs=1e-6)
+    pts = np.random.default_rng(0).uniform(-1.5, 1.5, size=(20000, 2))
+    assert opts[0] <= p(pts).min() + 1e-7

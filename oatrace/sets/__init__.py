@@ -5,8 +5,11 @@
 - :mod:`oatrace.sets.guide`: guide paths and where an ellipsoid meets them.
 - :mod:`oatrace.sets.conditions`: RPI / one-step / containment / displacement LMIs as numeric
   matrices, for re-checks.
-- :mod:`oatrace.sets.lmi`: the same conditions as cvxpy constraints (the solver adapter; the
-  only module here importing cvxpy, not imported by this package).
+- :mod:`oatrace.sets.poly`: polynomials, monomial bases, Gram coefficient maps, Newton and
+  diagonal basis pruning (numpy/scipy).
+- :mod:`oatrace.sets.lmi`, :mod:`oatrace.sets.sos`: the LMI conditions and SOS (Gram)
+  constraints as cvxpy constraints (the solver adapters; the only modules here importing
+  cvxpy, not imported by this package).
 """
 
 from oatrace.sets.geometry import ELLIPSE_POINTS, Ellipsoid, Polytope, ellipse_2d, polygon_2d

@@ -237,7 +237,7 @@ class _StateSeries(_Spans):
         Z = _matrix(flat, lens, width)
         for j, name in enumerate(_names(names, width, "z")):
             cols[name] = Z[:, j]
-        return pd.DataFrame(cols)
+        return pd.DataFrame(cols, copy=False)
 
 
 class _InputSeries(_Spans):
@@ -278,7 +278,7 @@ class _InputSeries(_Spans):
         for j, name in enumerate(names):
             cols[f"{name}_lo"] = L[:, j]
             cols[f"{name}_hi"] = H[:, j]
-        return pd.DataFrame(cols)
+        return pd.DataFrame(cols, copy=False)
 
     def _ragged(self) -> tuple[tuple, tuple]:
         if self.table is None:
@@ -415,7 +415,7 @@ class _StepSeries(_Spans):
         for name, col in dec.items():
             if name not in out:
                 out[name] = col
-        return pd.DataFrame(out)
+        return pd.DataFrame(out, copy=False)
 
     def plan_frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame | None:
         """The decision values with more than one row, long format (None when there are none).
@@ -450,7 +450,7 @@ class _StepSeries(_Spans):
                 if col is None:
                     col = out[col_name] = np.full(total, np.nan)
                 col[pos] = vals[:, j]
-        return pd.DataFrame(out)
+        return pd.DataFrame(out, copy=False)
 
 
 def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
@@ -521,7 +521,7 @@ def prediction_frame(msgs: tuple[Prediction, ...], model: ModelInfo | None) -> p
                 Z[s : s + len(b), :w] = b[:, :w]
         for j, name in enumerate(names):
             out[name] = Z[:, j]
-    return pd.DataFrame(out)
+    return pd.DataFrame(out, copy=False)
 
 
 class _FeatureSeries(_Spans):
@@ -567,7 +567,7 @@ class _FeatureSeries(_Spans):
             M = _matrix(f, n, len(nm))
             for j, c in enumerate(nm):
                 cols[c] = M[:, j]
-        return pd.DataFrame(cols)
+        return pd.DataFrame(cols, copy=False)
 
 
 class _RowSeries:
@@ -603,7 +603,7 @@ class _RowSeries:
                 out[name] = pd.array(vals, dtype="str") if vals else np.array([], dtype=object)
             else:
                 out[name] = np.asarray(vals, dtype=np.int64)
-        return pd.DataFrame(out)
+        return pd.DataFrame(out, copy=False)
 
 
 _Series = _StateSeries | _InputSeries | _StepSeries | _FeatureSeries

@@ -270,43 +270,56 @@ class _Pending(NamedTuple):
     start_ns: int  # message start time of the chunk
 
 
-def _split(pending: list[_Pending], listed: list[np.ndarray | None]
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+class _Split(NamedTuple):
+    """The records of the pending chunks of one arena block (see `_split`)."""
+
+    block: np.ndarray  # the arena block, the chunks back to back
+    at: np.ndarray  # (m,) record offsets in the block, chunk by chunk
+    ends: np.ndarray  # (m,) record ends (meaningful in good chunks only)
+    head: np.ndarray  # (m, 16) uint8: the first 16 bytes of each record
+    first: np.ndarray  # (chunks + 1,) chunk k's records are [first[k], first[k + 1])
+    good: np.ndarray  # (chunks,) bool: the chunk split as listed
+
+
+def _split(pending: list[_Pending], listed: list[np.ndarray | None]) -> _Split:
     """Chunks of one arena block split at their ``listed`` message offsets.
 
-    Returns (the block, record offsets in it, record ends, chunk of each
-    record, whether each chunk split as listed). A chunk splits as listed when its
-    records are exactly message records at those offsets, each one's length leading to
-    the next and the last to the chunk's end: the split a record-by-record walk gives.
+    A chunk splits as listed when its records are exactly message records at those
+    offsets, each one's length leading to the next and the last to the chunk's end: the
+    split a record-by-record walk gives. The record headers are gathered once (16 bytes
+    each: opcode, length, channel id) and every test runs over all records at once.
     """
     a = pending[0].block  # one block, the chunks back to back
-    sizes = np.array([p.size for p in pending], dtype=np.intp)
-    base = np.array([p.at for p in pending], dtype=np.intp)
-    good = np.array([x is not None and x.size > 0 for x in listed], dtype=bool)
-    counts = np.array([x.size if x is not None else 0 for x in listed], dtype=np.intp)
+    n = len(pending)
+    sizes = np.fromiter((p.size for p in pending), dtype=np.int64, count=n)
+    base = np.fromiter((p.at for p in pending), dtype=np.int64, count=n)
+    counts = np.fromiter((0 if x is None else x.size for x in listed), dtype=np.int64, count=n)
+    first = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=first[1:])
+    good = (counts > 0) & (sizes >= 31)  # a message record has 9 + 22 header bytes
     if not good.any():
-        z = np.zeros(0, dtype=np.intp)
-        return a, z, z, z, good
-    rel = np.concatenate([x for x in listed if x is not None])
-    chunk = np.repeat(np.arange(len(pending)), counts)
-    last = np.cumsum(counts) - 1
-    first = last - counts + 1
-    room = (sizes - 31)[chunk]  # a message record has 9 + 22 header bytes
-    rel64 = rel.astype(np.int64)  # (u64 garbage is huge, or negative as int64)
-    fits = (rel64 <= room) & (rel64 >= 0)
-    at = np.where(fits, rel64, 0).astype(np.intp, copy=False) + base[chunk]
-    lens = _u64(a, at + 1)
-    ok = fits & (a[at] == _OP_MESSAGE) & (lens - np.uint64(22) <= np.uint64(1 << 40))
-    ends = at + 9 + np.where(ok, lens, 0).astype(np.intp)
+        z = np.zeros(0, dtype=np.int64)
+        return _Split(a, z, z, np.zeros((0, 16), np.uint8), first, good)
+    rel = np.concatenate([x for x in listed if x is not None])  # u64, sorted per chunk
+    fits = rel <= np.repeat(np.maximum(sizes - 31, 0).astype(np.uint64), counts)
+    at = rel.view(np.int64) + np.repeat(base, counts)
+    if not fits.all():  # (u64 garbage): read a harmless place, the chunk is not good
+        at[~fits] = 0
+    head = np.ndarray((len(a) - 15,), dtype="V16", buffer=a, strides=(1,))[at]
+    head = head.view(np.uint8).reshape(len(at), 16)
+    lens = np.ndarray((len(at),), dtype="<u8", buffer=head, offset=1, strides=(16,))
+    ok = fits & (head[:, 0] == _OP_MESSAGE) & (lens - np.uint64(22) <= np.uint64(1 << 40))
+    ends = at + 9 + lens.view(np.int64)
+    has = counts > 0
     nxt = np.empty_like(at)
     nxt[:-1] = at[1:]
-    nxt[last[counts > 0]] = (base + sizes)[counts > 0]
+    nxt[first[1:][has] - 1] = (base + sizes)[has]
     ok &= ends == nxt
-    has = counts > 0
-    ok[first[has]] &= at[first[has]] == base[has]
-    bad = np.bincount(chunk[~ok], minlength=len(pending)) > 0
-    good &= ~bad
-    return a, at, ends, chunk, good
+    ok[first[:-1][has]] &= at[first[:-1][has]] == base[has]
+    if not ok.all():
+        chunk = np.repeat(np.arange(n), counts)
+        good &= np.bincount(chunk[~ok], minlength=n) == 0
+    return _Split(a, at, ends, head, first, good)
 
 
 def _count_messages(raw: bytes) -> int:
@@ -689,7 +702,8 @@ class Scanner:
             return
         pending, self.pending = self.pending, []
         listed = [_message_index(self.mm, p.index_at, self.size) for p in pending]
-        a, at, ends, chunk, good = _split(pending, listed)
+        sp = _split(pending, listed)
+        good = sp.good
         last_ok = self.last_before_pending
         k, n = 0, len(pending)
         while k < n:
@@ -697,8 +711,8 @@ class Scanner:
                 j = k
                 while j < n and good[j]:
                     j += 1
-                lo, hi = np.searchsorted(chunk, [k, j])
-                self._bulk(a, at[lo:hi], ends[lo:hi])
+                lo, hi = int(sp.first[k]), int(sp.first[j])
+                self._bulk(sp.block, sp.at[lo:hi], sp.ends[lo:hi], sp.head[lo:hi])
                 self.whole_messages += int(hi - lo)
                 last_ok = (pending[j - 1].number, pending[j - 1].end_ns)
                 k = j
@@ -718,10 +732,11 @@ class Scanner:
             k += 1
         self.last_whole = last_ok
 
-    def _bulk(self, a: np.ndarray, at: np.ndarray, ends: np.ndarray) -> None:
-        """Message records [at, ends) of a: to ``add_batch`` handlers per channel, the
-        others one by one in file order."""
-        cid = _at(a, at + 9, "<u2")
+    def _bulk(self, a: np.ndarray, at: np.ndarray, ends: np.ndarray, head: np.ndarray
+              ) -> None:
+        """Message records [at, ends) of a (``head``: their first 16 bytes): to
+        ``add_batch`` handlers per channel, the others one by one in file order."""
+        cid = np.ndarray((len(at),), dtype="<u2", buffer=head, offset=9, strides=(16,))
         starts = at + 31
         handlers = self.handlers
         bulk: dict[int, tuple[Callable[..., None], list[np.ndarray]]] = {}

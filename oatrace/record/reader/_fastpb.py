@@ -99,8 +99,7 @@ class _Layout:
     counts: dict[Path, int]  # repeated message path -> occurrences
     mask: np.ndarray  # (words,) u64: the structural bits of each byte of the message,
     val: np.ndarray  # 0xFF (tags, lengths) or 0x80 (varints' continuation, strings' high bit)
-    text_words: np.ndarray | None = None  # words holding string bytes, and those bytes
-    text_mask: np.ndarray | None = None
+    text: np.ndarray | None = None  # (words,) u64: 0xFF on the string bytes (None: none)
 
 
 class _Reject(Exception):
@@ -195,8 +194,7 @@ def layout_of(payload: bytes, spec: dict[int, _Field]) -> _Layout | None:
             text[off : off + nb] = 0xFF
     t64 = text.view("<u8")
     if t64.any():
-        out.text_words = np.flatnonzero(t64)
-        out.text_mask = t64[out.text_words]
+        out.text = t64
     return out
 
 
@@ -294,17 +292,25 @@ def _matches(B: np.ndarray, mask: np.ndarray, val: np.ndarray) -> np.ndarray:
     return (B & mask) == val
 
 
-def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndarray]:
+def _same_as(B: np.ndarray, row: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    return ((B ^ row) & mask) == 0
+
+
+def _decode_group(M: np.ndarray, lay: _Layout, same: bool | None = None
+                  ) -> tuple[dict[Path, Any], np.ndarray]:
     """Values of m messages of one layout (M: (m, length) bytes, C order) and which are
-    valid (a string that is not UTF-8, a 10-byte varint beyond 64 bits)."""
+    valid (a string that is not UTF-8, a 10-byte varint beyond 64 bits).
+
+    same: whether every string field holds one text in all rows (None: find out).
+    A one-byte varint (< 128) is left as a uint8 view: its value in every integer kind,
+    cast where the table is asked for it (`Table.scalar`).
+    """
     m = M.shape[0]
     ok = np.ones(m, dtype=bool)
     leaves: dict[Path, Any] = {}
-    same = False  # every string field holds one text in all rows (one pass over them)
-    if lay.text_words is not None:
-        tw, M64 = lay.text_words, M.view("<u8")
-        t0 = M64[0, tw]
-        same = _all_rows(M64, lambda B: ((B[:, tw] ^ t0) & lay.text_mask) == 0)
+    if same is None:
+        same = lay.text is not None and _all_rows(
+            M.view("<u8"), partial(_same_as, row=M.view("<u8")[0], mask=lay.text))
     for path, kind, off, nb in lay.leaves:
         G = M[:, off : off + nb]
         if kind == "fixed64":
@@ -321,7 +327,7 @@ def _decode_group(M: np.ndarray, lay: _Layout) -> tuple[dict[Path, Any], np.ndar
                 if same:
                     r._same = True
         elif nb == 1:  # < 128: the same value for every varint kind
-            leaves[path] = G[:, 0] != 0 if kind == "bool" else G[:, 0].astype(np.int64)
+            leaves[path] = G[:, 0]
         else:
             if nb == 10:
                 ok &= G[:, 9] <= 1
@@ -398,13 +404,15 @@ def _groups(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, spec: dict[in
     """Layout groups of the messages [starts, ends) of buf, and the messages left over
     (outside the subset or with an invalid value). None: more than MAX_LAYOUTS layouts."""
     lengths = ends - starts
-    order = np.argsort(lengths, kind="stable")
-    ls = lengths[order]
-    cuts = np.flatnonzero(np.diff(ls)) + 1
+    if len(lengths) and lengths.min() == lengths.max():  # one length: no sort
+        parts = [np.arange(len(lengths))]
+    else:
+        order = np.argsort(lengths, kind="stable")
+        parts = np.split(order, np.flatnonzero(np.diff(lengths[order])) + 1)
     groups: list[_Group] = []
     left: list[np.ndarray] = []
     tries = 0
-    for members in np.split(order, cuts):
+    for members in parts:
         if not members.size:
             continue
         L = int(lengths[members[0]])
@@ -422,13 +430,17 @@ def _groups(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, spec: dict[in
                 rest = rest[1:]
                 continue
             S = M64 if rest.size == len(M) else M64[rest]
-            if _all_rows(S, partial(_matches, mask=lay.mask, val=lay.val)):  # the usual case
+            same: bool | None = None  # every string field one text in all rows
+            if _all_rows(S, partial(_same_as, row=M64[r],  # the usual case: one pass
+                                    mask=lay.mask if lay.text is None else lay.mask | lay.text)):
+                sel, rest, same = rest, rest[:0], lay.text is not None
+            elif _all_rows(S, partial(_matches, mask=lay.mask, val=lay.val)):
                 sel, rest = rest, rest[:0]
             else:
-                same = ((S & lay.mask) == lay.val).all(axis=1)
-                sel = rest[same]
-                rest = rest[~same]
-            leaves, ok = _decode_group(M if sel.size == len(M) else M[sel], lay)
+                match = ((S & lay.mask) == lay.val).all(axis=1)
+                sel = rest[match]
+                rest = rest[~match]
+            leaves, ok = _decode_group(M if sel.size == len(M) else M[sel], lay, same)
             if not ok.all():
                 left.append(members[sel[~ok]])
                 leaves = {p: v[ok] for p, v in leaves.items()}

@@ -231,14 +231,10 @@ class _StateSeries(_Spans):
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         model = models.get(self.robot)
         names = tuple(model.state_names) if model is not None else ()
-        Z = None if self.table is None else self.table.uniform(("z",))
-        if Z is not None and Z.shape[1] >= len(names):
-            width = Z.shape[1]
-        else:
-            lens, flat = (self.lens, self.z) if self.table is None else self.table.ragged(("z",))
-            width = _max(lens, len(names))
-            Z = _matrix(flat, lens, width)
+        lens, flat = (self.lens, self.z) if self.table is None else self.table.ragged(("z",))
+        width = _max(lens, len(names))
         cols: dict[str, np.ndarray] = _time_cols(self.t)
+        Z = _matrix(flat, lens, width)
         for j, name in enumerate(_names(names, width, "z")):
             cols[name] = Z[:, j]
         return pd.DataFrame(cols, copy=False)
@@ -272,14 +268,9 @@ class _InputSeries(_Spans):
     def frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame:
         model = models.get(self.robot)
         known = tuple(model.input_names) if model is not None else ()
-        mats = self._uniform(len(known))
-        if mats is not None:  # one view per field, nothing to pad
-            U, L, H = mats
-            width = U.shape[1]
-        else:
-            lens, flat = self._ragged()
-            width = _max(lens[0], len(known))
-            U, L, H = (_matrix(f, n, width) for f, n in zip(flat, lens, strict=True))
+        lens, flat = self._ragged()
+        width = _max(lens[0], len(known))
+        U, L, H = (_matrix(f, n, width) for f, n in zip(flat, lens, strict=True))
         cols: dict[str, np.ndarray] = _time_cols(self.t)
         names = _names(known, width, "u")
         for j, name in enumerate(names):
@@ -288,17 +279,6 @@ class _InputSeries(_Spans):
             cols[f"{name}_lo"] = L[:, j]
             cols[f"{name}_hi"] = H[:, j]
         return pd.DataFrame(cols, copy=False)
-
-    def _uniform(self, least: int) -> list[np.ndarray] | None:
-        """u, lower, upper as (n, k) views when each is one layout group of the same width
-        k >= least (so `_matrix` would neither pad nor cut); None otherwise."""
-        if self.table is None:
-            return None
-        mats = [self.table.uniform((f,)) for f in ("u", "lower", "upper")]
-        widths = {-1 if m is None else m.shape[1] for m in mats}
-        if len(widths) == 1 and widths.pop() >= least:
-            return mats  # type: ignore[return-value]
-        return None
 
     def _ragged(self) -> tuple[tuple, tuple]:
         if self.table is None:

@@ -472,19 +472,8 @@ class Table:
             if a is not None:
                 yield g, a
 
-    def _whole(self, path: Path) -> np.ndarray | None:
-        """The values of ``path`` when one layout group holds every row (else None)."""
-        found = list(self._with(path))
-        if len(found) == 1 and len(found[0][0].idx) == self.n:  # idx: ascending, unique
-            return found[0][1]
-        return None
-
     def scalar(self, path: Path, dtype: Any) -> np.ndarray:
-        """(n,) values of a varint, fixed64 or double field (0 where absent); may be a
-        read-only-by-convention view of the decoded bytes (no copy when the dtype is)."""
-        a = self._whole(path)
-        if a is not None and not isinstance(a, _Raw):
-            return a if a.dtype == dtype else a.astype(dtype)
+        """(n,) values of a varint, fixed64 or double field (0 where absent)."""
         out = np.zeros(self.n, dtype=dtype)
         for g, a in self._with(path):
             out[g.rows] = a
@@ -514,12 +503,6 @@ class Table:
         out = np.empty(len(known), dtype=object)
         out[:] = list(known)
         return codes, out
-
-    def uniform(self, path: Path) -> np.ndarray | None:
-        """A packed repeated double as (n, k) values when one layout group holds every row
-        (a view, no copy); None otherwise (then `ragged`)."""
-        a = self._whole(path)
-        return a if a is not None and a.ndim == 2 else None
 
     def ragged(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
         """A packed repeated double: (n,) lengths and the values concatenated in row order."""

@@ -566,16 +566,21 @@ class Table:
                 subs.append((g.idx, j, leaves, counts))
         if not subs:
             return Table(0, [])
-        parent = np.concatenate([s[0] for s in subs]).astype(np.int64)
-        pos = np.concatenate([np.full(len(s[0]), s[1], dtype=np.int64) for s in subs])
-        order = np.lexsort((pos, parent))
-        rank = np.empty(len(order), dtype=np.intp)
-        rank[order] = np.arange(len(order))
-        groups, at = [], 0
-        for idx, _j, leaves, counts in subs:
-            groups.append(_Group(rank[at : at + len(idx)], leaves, counts))
-            at += len(idx)
-        return Table(len(order), groups, 0, parent[order], pos[order])
+        # occurrence j of message p is row start[p] + j: (message, place) order, no sort
+        cnt = np.zeros(self.n, dtype=np.int64)
+        for g in self.groups:
+            cnt[g.idx] = g.counts.get(path, 0)
+        start = np.cumsum(cnt) - cnt
+        total = int(cnt.sum())
+        parent = np.empty(total, dtype=np.int64)
+        pos = np.empty(total, dtype=np.int64)
+        groups = []
+        for idx, j, leaves, counts in subs:
+            rank = start[idx] + j
+            parent[rank] = idx
+            pos[rank] = j
+            groups.append(_Group(rank, leaves, counts))
+        return Table(total, groups, 0, parent, pos)
 
 
 def parse(pb_class: Any, buf: np.ndarray, starts: np.ndarray, ends: np.ndarray

@@ -189,7 +189,7 @@ def _parse_chunk(body: bytes, view: bool = False
     ``view``: data as a view of body (no copy)."""
     start, end, usize, crc, clen = _CHUNK_HEAD.unpack_from(body, 0)
     pos = _CHUNK_HEAD.size
-    compression = body[pos : pos + clen].decode("utf-8")
+    compression = bytes(body[pos : pos + clen]).decode("utf-8")
     pos += clen
     (dlen,) = struct.unpack_from("<Q", body, pos)
     pos += 8
@@ -483,7 +483,9 @@ class Scanner:
                 pos = nxt
                 continue
             if op == _OP_CHUNK:
-                if not self.chunk(pos, mm[pos + 9 : end]):
+                with memoryview(mm)[pos + 9 : end] as body:  # no copy; released here
+                    whole = self.chunk(pos, body)
+                if not whole:
                     # its length field may be the damage: go on at the next chunk found
                     nxt = self.resync_target(pos)
                     if nxt is not None and nxt != end:
@@ -580,8 +582,9 @@ class Scanner:
                      f"records lost in the cut record at byte offset {pos} (the file ends at "
                      f"{self.size} bytes)")
 
-    def chunk(self, pos: int, body: bytes) -> bool:
-        """Read one chunk record; False if it is corrupt (then resynchronise after it)."""
+    def chunk(self, pos: int, body: memoryview) -> bool:
+        """Read one chunk record (``body``: a view of the file, kept by nothing after the
+        call); False if it is corrupt (then resynchronise after it)."""
         i = self.chunk_no.get(pos, self.n_chunks)
         self.n_chunks = i + 1
         self.visited.add(pos)

@@ -455,7 +455,9 @@ class _StepSeries(_Spans):
 
 def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
     """The ``decision`` occurrences of a table -> (name, rows, cols) -> (step rows, values
-    concatenated), keys in order of first occurrence; as `_StepSeries.add` builds it."""
+    concatenated), keys in order of first occurrence; as `_StepSeries.add` builds it, but
+    a key's rows are in order only within each layout group (the frames scatter by row,
+    and a step's later occurrence of a key still comes after its earlier one)."""
     if not d.n:
         return {}
     blocks = d.blocks(("name",), (("value", "rows"), ("value", "cols")), ("value", "data"))
@@ -472,9 +474,6 @@ def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
                 continue
             idx = np.concatenate([e[0] for e in entries])
             vals = np.concatenate([e[1] for e in entries])
-            if len(entries) > 1:
-                order = np.argsort(idx, kind="stable")
-                idx, vals = idx[order], vals[order]
             out[key] = (d.parent[idx], vals.ravel())
         return out
     code, names = d.categories(("name",))

@@ -183,7 +183,7 @@ class _Decompressor:
         return data if compression == "" else b""
 
 
-def _parse_chunk(body: bytes, view: bool = False
+def _parse_chunk(body: bytes | memoryview, view: bool = False
                  ) -> tuple[int, int, int, int, str, bytes | memoryview]:
     """Chunk record body -> (start, end, uncompressed size, crc, compression, data);
     ``view``: data as a view of body (no copy)."""
@@ -623,8 +623,8 @@ class Scanner:
         self.whole_bytes += usize
         return True
 
-    def into_arena(self, pos: int, body: bytes, i: int, start: int, end: int, usize: int,
-                   crc: int, compression: str, data: bytes | memoryview) -> bool:
+    def into_arena(self, pos: int, body: bytes | memoryview, i: int, start: int, end: int,
+                   usize: int, crc: int, compression: str, data: bytes | memoryview) -> bool:
         """Decompress a zstd chunk with a CRC into the arena and queue it (False: not such
         a chunk, or not whole; the caller then reads it the usual way, for the error)."""
         if crc == 0 or compression != "zstd" or usize > _BLOCK_MAX:

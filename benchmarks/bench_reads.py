@@ -3,8 +3,9 @@
 Builds the synthetic recording of ``bench_check.py`` (N samples, default 100 000: one
 State, ControllerStep and Input per sample, written by the real MCAP sink), checks that
 the fast `load` and the per-message decoder give identical frames, then times, each in
-a fresh interpreter (imports and one warm-up load excluded), interleaved, best of
-``--repeat``:
+a fresh interpreter (imports and one warm-up load excluded; the best of ``--inner``
+loads), interleaved, best of ``--repeat`` interpreters; CPU time is the process's, wall
+time is noisier on a shared machine:
 
 1. ``load`` of the reader *before* the fast path: the oatrace tree of ``--before``
    (default: the parent of the commit that added ``_fastpb.py``), from ``git archive``;
@@ -16,7 +17,8 @@ a fresh interpreter (imports and one warm-up load excluded), interleaved, best o
 
 and prints messages/s and the ratios.
 
-    python benchmarks/bench_reads.py [--samples 100000] [--repeat 3] [--keep out.mcap]
+    python benchmarks/bench_reads.py [--samples 100000] [--repeat 3] [--inner 3]
+                                     [--keep out.mcap]
 """
 
 from __future__ import annotations
@@ -43,9 +45,12 @@ import sys, time
 from oatrace.record.reader import {fn} as load
 p = sys.argv[1]
 load(p)
-t0, c0 = time.perf_counter(), time.process_time()
-load(p)
-print(time.perf_counter() - t0, time.process_time() - c0)
+wall = cpu = float("inf")
+for _ in range(int(sys.argv[2])):
+    t0, c0 = time.perf_counter(), time.process_time()
+    load(p)
+    wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+print(wall, cpu)
 """
 _PER_MESSAGE = _LOAD.replace("from oatrace.record.reader import {fn} as load",
                              "from oatrace.record.reader._recording import {fn} as load")
@@ -82,10 +87,10 @@ def before_tree(rev: str | None, into: str) -> str:
     return sha
 
 
-def timed(code: str, tree: str, path: str) -> list[str]:
+def timed(code: str, tree: str, path: str, *args: str) -> list[str]:
     env = dict(os.environ, PYTHONPATH=tree, OPENBLAS_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, "-c", code, path], env=env, capture_output=True,
-                         text=True, check=True, cwd=tree).stdout.split()
+    out = subprocess.run([sys.executable, "-c", code, path, *args], env=env,
+                         capture_output=True, text=True, check=True, cwd=tree).stdout.split()
     return out
 
 
@@ -133,7 +138,9 @@ def same(a: Any, b: Any) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=100_000)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=3, help="fresh interpreters per reader")
+    ap.add_argument("--inner", type=int, default=3,
+                    help="timed loads per interpreter (after the warm-up; the best is kept)")
     ap.add_argument("--before", default=None, help="git revision of the 'before' reader")
     ap.add_argument("--keep", default=None, help="keep the recording at this path")
     args = ap.parse_args()
@@ -157,6 +164,7 @@ def main() -> None:
     same(load_per_message(path), load(path))
     print("fast load == per-message decoder (assert_frame_equal, check_exact)")
 
+    load0 = os.getloadavg()[0]
     wall: dict[str, float] = {}
     cpu: dict[str, float] = {}
     codes: set[str] = set()
@@ -166,9 +174,11 @@ def main() -> None:
         cpu[name] = min(cpu.get(name, float("inf")), float(out[1]))
 
     for _ in range(args.repeat):
-        keep("before", timed(_LOAD.format(fn="load"), old_tree, path))
-        keep("fast", timed(_LOAD.format(fn="load"), str(ROOT), path))
-        keep("per-message", timed(_PER_MESSAGE.format(fn="load_per_message"), str(ROOT), path))
+        inner = str(args.inner)
+        keep("before", timed(_LOAD.format(fn="load"), old_tree, path, inner))
+        keep("fast", timed(_LOAD.format(fn="load"), str(ROOT), path, inner))
+        keep("per-message", timed(_PER_MESSAGE.format(fn="load_per_message"), str(ROOT), path,
+                                  inner))
         t = decompress_only(path)
         keep("decompress", [str(t), str(t)])
     for _ in range(max(1, args.repeat - 1)):
@@ -192,6 +202,8 @@ def main() -> None:
     line("oatrace check, fast path:", "check fast")
     print(f"oatrace check speed-up: wall {wall['check before'] / wall['check fast']:.1f}x, "
           f"cpu {cpu['check before'] / cpu['check fast']:.1f}x ({', '.join(sorted(codes))})")
+    print(f"machine load average (1 min): {load0:.1f} at the start, "
+          f"{os.getloadavg()[0]:.1f} at the end ({os.cpu_count()} cores)")
     tmp.cleanup()
 
 

@@ -237,7 +237,7 @@ class _StateSeries(_Spans):
         Z = _matrix(flat, lens, width)
         for j, name in enumerate(_names(names, width, "z")):
             cols[name] = Z[:, j]
-        return pd.DataFrame(cols)
+        return pd.DataFrame(cols, copy=False)
 
 
 class _InputSeries(_Spans):
@@ -278,7 +278,7 @@ class _InputSeries(_Spans):
         for j, name in enumerate(names):
             cols[f"{name}_lo"] = L[:, j]
             cols[f"{name}_hi"] = H[:, j]
-        return pd.DataFrame(cols)
+        return pd.DataFrame(cols, copy=False)
 
     def _ragged(self) -> tuple[tuple, tuple]:
         if self.table is None:
@@ -415,7 +415,7 @@ class _StepSeries(_Spans):
         for name, col in dec.items():
             if name not in out:
                 out[name] = col
-        return pd.DataFrame(out)
+        return pd.DataFrame(out, copy=False)
 
     def plan_frame(self, models: dict[str, ModelInfo]) -> pd.DataFrame | None:
         """The decision values with more than one row, long format (None when there are none).
@@ -450,12 +450,14 @@ class _StepSeries(_Spans):
                 if col is None:
                     col = out[col_name] = np.full(total, np.nan)
                 col[pos] = vals[:, j]
-        return pd.DataFrame(out)
+        return pd.DataFrame(out, copy=False)
 
 
 def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
     """The ``decision`` occurrences of a table -> (name, rows, cols) -> (step rows, values
-    concatenated), keys in order of first occurrence; as `_StepSeries.add` builds it."""
+    concatenated), keys in order of first occurrence; as `_StepSeries.add` builds it, but
+    a key's rows are in order only within each layout group (the frames scatter by row,
+    and a step's later occurrence of a key still comes after its earlier one)."""
     if not d.n:
         return {}
     blocks = d.blocks(("name",), (("value", "rows"), ("value", "cols")), ("value", "data"))
@@ -472,9 +474,6 @@ def _decisions(d: Table) -> dict[tuple[str, int, int], tuple[Any, Any]]:
                 continue
             idx = np.concatenate([e[0] for e in entries])
             vals = np.concatenate([e[1] for e in entries])
-            if len(entries) > 1:
-                order = np.argsort(idx, kind="stable")
-                idx, vals = idx[order], vals[order]
             out[key] = (d.parent[idx], vals.ravel())
         return out
     code, names = d.categories(("name",))
@@ -521,7 +520,7 @@ def prediction_frame(msgs: tuple[Prediction, ...], model: ModelInfo | None) -> p
                 Z[s : s + len(b), :w] = b[:, :w]
         for j, name in enumerate(names):
             out[name] = Z[:, j]
-    return pd.DataFrame(out)
+    return pd.DataFrame(out, copy=False)
 
 
 class _FeatureSeries(_Spans):
@@ -567,7 +566,7 @@ class _FeatureSeries(_Spans):
             M = _matrix(f, n, len(nm))
             for j, c in enumerate(nm):
                 cols[c] = M[:, j]
-        return pd.DataFrame(cols)
+        return pd.DataFrame(cols, copy=False)
 
 
 class _RowSeries:
@@ -603,7 +602,7 @@ class _RowSeries:
                 out[name] = pd.array(vals, dtype="str") if vals else np.array([], dtype=object)
             else:
                 out[name] = np.asarray(vals, dtype=np.int64)
-        return pd.DataFrame(out)
+        return pd.DataFrame(out, copy=False)
 
 
 _Series = _StateSeries | _InputSeries | _StepSeries | _FeatureSeries

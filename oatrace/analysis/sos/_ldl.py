@@ -1,0 +1,110 @@
+"""Exact LDL^T of a symmetric rational matrix: a proof of PD / PSD, or a witness against."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+from oatrace.analysis.sos._rational import Rat
+
+
+class Definiteness(Enum):
+    """What the exact LDL^T proved."""
+
+    PD = "positive definite"  # every pivot > 0
+    PSD = "positive semidefinite"  # pivots >= 0, each zero pivot with a zero column
+    NOT_PSD = "not positive semidefinite"  # a witness v with v^T A v < 0
+
+
+@dataclass(frozen=True)
+class LdlResult:
+    """definiteness; pivots: the diagonal of D computed before stopping (rationals);
+    witness: v with v^T A v < 0 (NOT_PSD only), value: v^T A v recomputed from A."""
+
+    definiteness: Definiteness
+    pivots: list[Rat]
+    witness: list[Rat] | None = None
+    value: Rat | None = None
+
+
+def ldl_psd(A: list[list[Rat]]) -> LdlResult:
+    """Decide whether the symmetric rational matrix ``A`` (n, n) is PD, PSD or neither.
+
+    Symmetric Gaussian elimination without pivoting, ``A = L diag(D, S) L^T`` with ``L``
+    unit lower triangular and ``S`` the Schur complement still to reduce. At step ``k``:
+
+    - ``S_kk > 0``: a pivot, eliminate column k;
+    - ``S_kk < 0``: not PSD, ``w = e_k`` gives ``w^T S w = S_kk < 0``;
+    - ``S_kk = 0`` and some ``S_jk != 0``: not PSD, ``w = t e_k + e_j`` with
+      ``t = -(S_jj + 1) / (2 S_jk)`` gives ``w^T S w = -1``;
+    - ``S_kk = 0`` and the rest of column k zero: nothing to eliminate (PSD at best).
+
+    A witness ``w`` of ``S`` maps back to ``v = L^{-T} w`` with ``v^T A v = w^T S w``,
+    and ``v^T A v`` is recomputed from ``A`` itself before it is returned. Only the lower
+    triangle of ``A`` is read; cost ~n^3/6 multiply-adds.
+    """
+    n = len(A)
+    S = [list(A[i][: i + 1]) for i in range(n)]  # lower triangle, S[i][j] for j <= i
+    L: list[dict[int, Rat]] = [{} for _ in range(n)]  # L[j][k], j > k, nonzero only
+    pivots: list[Rat] = []
+    for k in range(n):
+        d = S[k][k]
+        if d < 0:
+            return _witness(A, L, pivots + [d], {k: 1})
+        col = [S[j][k] for j in range(k + 1, n)]
+        if d == 0:
+            for off, s_jk in enumerate(col):
+                if s_jk != 0:
+                    j = k + 1 + off
+                    t = -(S[j][j] + 1) / (2 * s_jk)
+                    return _witness(A, L, pivots + [d], {k: t, j: 1})
+            pivots.append(d)
+            continue
+        pivots.append(d)
+        for off, s_jk in enumerate(col):
+            if s_jk == 0:
+                continue
+            j = k + 1 + off
+            l_jk = s_jk / d
+            L[j][k] = l_jk
+            row = S[j]
+            for i in range(k + 1, j + 1):  # S_ji -= S_jk S_ik / S_kk
+                s_ik = col[i - k - 1]
+                if s_ik != 0:
+                    row[i] = row[i] - l_jk * s_ik
+    definiteness = Definiteness.PD if all(p > 0 for p in pivots) else Definiteness.PSD
+    return LdlResult(definiteness, pivots)
+
+
+def _witness(A: list[list[Rat]], L: list[dict[int, Rat]], pivots: list[Rat],
+             w: dict[int, Rat]) -> LdlResult:
+    """``v = L^{-T} w`` by back substitution, and ``v^T A v`` recomputed from ``A``."""
+    n = len(A)
+    zero = A[0][0] * 0
+    v = [zero + w.get(i, 0) for i in range(n)]
+    for i in range(n - 1, -1, -1):  # (L^T v)_i = v_i + sum_{j > i} L_ji v_j = w_i
+        acc = v[i]
+        for j in range(i + 1, n):
+            l_ji = L[j].get(i)
+            if l_ji is not None and v[j] != 0:
+                acc = acc - l_ji * v[j]
+        v[i] = acc
+    value = quadratic_form(A, v)
+    if not value < 0:
+        raise ArithmeticError("internal error: the LDL^T witness is not negative")
+    return LdlResult(Definiteness.NOT_PSD, pivots, v, value)
+
+
+def quadratic_form(A: list[list[Rat]], v: list[Rat]) -> Rat:
+    """``v^T A v`` (exact in the rationals' field), reading the full matrix ``A``."""
+    total = A[0][0] * 0 if A else 0
+    for i, vi in enumerate(v):
+        if vi == 0:
+            continue
+        row = A[i]
+        acc = row[0] * 0
+        for j, vj in enumerate(v):
+            if vj != 0:
+                acc = acc + row[j] * vj
+        total = total + vi * acc
+    return total

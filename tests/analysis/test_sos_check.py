@@ -216,6 +216,30 @@ def test_ldl_zero_pivot_cases() -> None:
     assert ldl_psd([[F(0)] * 3 for _ in range(3)]).definiteness is Definiteness.PSD
 
 
+def test_flint_pd_path_agrees_with_python_ldl() -> None:
+    """`ldl_pd_flint` (Bareiss in C, leading principal minors) gives the very pivots of
+    `ldl_psd`, and declines everything that is not PD."""
+    import flint
+
+    from oatrace.analysis.sos._ldl import ldl_pd_flint
+
+    rng = np.random.default_rng(9)
+    n = 12
+    L = rng.normal(size=(n, n))
+    for G, expect in [(L @ L.T + 0.01 * np.eye(n), Definiteness.PD),
+                      (integer_gram(rng, n, rank=n - 2), Definiteness.PSD),
+                      (L @ L.T - 3 * np.eye(n), Definiteness.NOT_PSD)]:
+        G = 0.5 * (G + G.T)
+        A = [[flint.fmpq(*x.as_integer_ratio()) for x in row] for row in G.tolist()]
+        slow = ldl_psd(A)
+        fast = ldl_pd_flint(A)
+        assert slow.definiteness is expect
+        if expect is Definiteness.PD:
+            assert fast is not None and fast.pivots == slow.pivots
+        else:
+            assert fast is None
+
+
 # --- the Motzkin polynomial: nonnegative, not SOS ------------------------------------------
 
 MOTZKIN = Polynomial(2, {(4, 2): 1.0, (2, 4): 1.0, (2, 2): -3.0, (0, 0): 1.0})

@@ -22,7 +22,7 @@ from fractions import Fraction
 import numpy as np
 import numpy.typing as npt
 
-from oatrace.analysis.sos._ldl import Definiteness, ldl_psd, quadratic_form
+from oatrace.analysis.sos._ldl import Definiteness, ldl_pd_flint, ldl_psd, quadratic_form
 from oatrace.analysis.sos._poly import (
     FloatArray,
     IntArray,
@@ -284,8 +284,9 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
        exactly one equation): ``G'_ij = G_s,ij + (p_a - s_a) / n_a``, with ``s_a`` the
        current sum and ``n_a`` the number of ordered pairs of ``a``. ``G'`` is symmetric
        and matches the target exactly.
-    3. `ldl_psd` on ``G'``: all pivots > 0, proved PD; pivots >= 0 with zero columns
-       under each zero pivot, proved PSD (both hold); otherwise not PSD, with a rational
+    3. `ldl_psd` on ``G'`` (with flint, `ldl_pd_flint` first: the PD case in C): all
+       pivots > 0, proved PD; pivots >= 0 with zero columns under each zero pivot, proved
+       PSD (both hold); otherwise not PSD, with a rational
        witness ``v``, ``v^T G' v < 0`` (violated: the certificate, so rounded and
        projected, proves nothing).
 
@@ -320,7 +321,7 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
                          margin=-worst, max_residual=max_res, unreachable=outside)
 
     Gp, moved = _project(p, pairs, Gs)
-    res = ldl_psd(Gp)
+    res = (ldl_pd_flint(Gp) if R.name == "flint" else None) or ldl_psd(Gp)
     pivots = tuple(to_fraction(d) for d in res.pivots)
     common = replace(common, max_residual=max_res, projection=moved, pivots=pivots)
     if res.definiteness is Definiteness.NOT_PSD:

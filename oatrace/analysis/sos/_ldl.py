@@ -76,6 +76,34 @@ def ldl_psd(A: list[list[Rat]]) -> LdlResult:
     return LdlResult(definiteness, pivots)
 
 
+def ldl_pd_flint(A: list[list[Rat]]) -> LdlResult | None:
+    """The PD case of `ldl_psd` in C (python-flint), or None when it does not apply.
+
+    ``A`` (n, n) of ``flint.fmpq``, symmetric. ``A = N / q`` with ``N`` an integer matrix
+    (``fmpq_mat.numer_denom``); the fraction-free LU of ``N`` (``fmpz_mat.fflu``, Bareiss)
+    without a row exchange has ``U_kk = det N[:k+1, :k+1]``, the leading principal minors.
+    All of them > 0 proves ``N`` (and ``A``) PD (Sylvester's criterion), and the LDL^T
+    pivots are ``d_k = U_kk / (q U_{k-1,k-1})``, the same numbers `ldl_psd` computes.
+    Anything else (a row exchange, a minor <= 0): None, and `ldl_psd` decides PSD / not PSD
+    with its witness.
+    """
+    import flint
+
+    n = len(A)
+    if n == 0:
+        return None
+    N, q = flint.fmpq_mat(n, n, [x for row in A for x in row]).numer_denom()
+    P, _, _, U = N.fflu()
+    if not P.is_one():
+        return None
+    minors = [U[k, k] for k in range(n)]
+    if not all(m > 0 for m in minors):
+        return None
+    pivots = [flint.fmpq(minors[0], q)]
+    pivots += [flint.fmpq(minors[k], q * minors[k - 1]) for k in range(1, n)]
+    return LdlResult(Definiteness.PD, pivots)
+
+
 def _witness(A: list[list[Rat]], L: list[dict[int, Rat]], pivots: list[Rat],
              w: dict[int, Rat]) -> LdlResult:
     """``v = L^{-T} w`` by back substitution, and ``v^T A v`` recomputed from ``A``."""

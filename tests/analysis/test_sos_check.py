@@ -288,6 +288,11 @@ def test_target_monomial_outside_reach() -> None:
     e = check_gram_exact(target, B, G)
     assert e.verdict is GramVerdict.VIOLATED and e.status is GramStatus.UNREACHABLE
     assert e.unreachable == ((3, 0),) and e.margin == -0.5
+    # x*y is reachable (x * y) though m^T G m has no x*y term: a residual, not unreachable
+    with_xy = gram_form(B, G) + Polynomial(2, {(1, 1): 0.5})
+    assert check_gram(with_xy, B, G, TOL).status is GramStatus.RESIDUAL
+    e = check_gram_exact(with_xy, B, G)  # G' = I + 1/4 at (x, y) and (y, x)
+    assert e.status is GramStatus.PD and e.pivots == (1, 1, Fraction(15, 16))
     # a coefficient below tol outside the reach: float absorbs it in the residual, the
     # exact mode does not (a target with noise outside the basis is not exactly SOS on it)
     noisy = gram_form(B, G) + Polynomial(2, {(3, 0): 1e-15})

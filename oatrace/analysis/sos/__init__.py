@@ -30,6 +30,7 @@ from oatrace.analysis.sos._poly import (
     gram_form,
     gram_form_exact,
     products,
+    reach,
 )
 from oatrace.analysis.sos._rational import BACKENDS, Backend, backend, to_fraction
 
@@ -53,5 +54,6 @@ __all__ = [
     "products",
     "project_gram",
     "quadratic_form",
+    "reach",
     "to_fraction",
 ]

@@ -30,6 +30,7 @@ from oatrace.analysis.sos._poly import (
     Polynomial,
     gram_form,
     products,
+    reach,
 )
 from oatrace.analysis.sos._rational import Rat, backend, to_fraction
 
@@ -188,7 +189,8 @@ def check_gram(target: Polynomial[float], basis: npt.ArrayLike, gram: npt.ArrayL
     q = gram_form(data.basis, Gs)
     resid = target - q
     max_res = max((abs(c) for _, c in resid), default=0.0)
-    outside = tuple(sorted(a for a, c in target if a not in q.terms and abs(c) > tol))
+    reachable = reach(data.basis)
+    outside = tuple(sorted(a for a, c in target if a not in reachable and abs(c) > tol))
     common = GramCheck(GramStatus.PD, "", math.nan, max_res, lam, n, False, "float", tol)
     if outside:
         worst = max(abs(target.terms[a]) for a in outside)

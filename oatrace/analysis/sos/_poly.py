@@ -144,6 +144,14 @@ def gram_form(basis: npt.ArrayLike, gram: npt.ArrayLike) -> Polynomial[float]:
     basis: (n_basis, n_vars) exponents; gram: (n_basis, n_basis). Only the symmetric part
     of ``G`` matters: ``(m^T G m)_a = sum_{(i, j): b_i + b_j = a} G_ij`` over ordered pairs.
     """
+    reach, coeffs = _gram_coefficients(basis, gram)
+    return Polynomial(reach.shape[1], {tuple(a): float(c) for a, c in
+                                       zip(reach.tolist(), coeffs.tolist(), strict=True)})
+
+
+def _gram_coefficients(basis: npt.ArrayLike, gram: npt.ArrayLike) -> tuple[IntArray, FloatArray]:
+    """``(reach, c)``: the distinct monomials ``b_i + b_j`` (n_reach, n_vars) and the
+    coefficient of each in ``m^T G m`` (n_reach,), zeros included."""
     B = np.asarray(basis, dtype=np.int64)
     G = np.asarray(gram, dtype=np.float64)
     n, nv = B.shape
@@ -152,8 +160,15 @@ def gram_form(basis: npt.ArrayLike, gram: npt.ArrayLike) -> Polynomial[float]:
     pairs = (B[:, None, :] + B[None, :, :]).reshape(n * n, nv)
     uniq, inv = np.unique(pairs, axis=0, return_inverse=True)
     coeffs = np.bincount(inv.reshape(-1), weights=G.reshape(-1), minlength=len(uniq))
-    return Polynomial(nv, {tuple(a): float(c) for a, c in zip(uniq.tolist(), coeffs.tolist(),
-                                                               strict=True)})
+    return uniq.astype(np.int64), coeffs.astype(np.float64)
+
+
+def reach(basis: npt.ArrayLike) -> set[Monomial]:
+    """The monomials ``{b_i + b_j}`` a Gram form on ``basis`` (n_basis, n_vars) can carry."""
+    B = np.asarray(basis, dtype=np.int64)
+    n, nv = B.shape
+    pairs = (B[:, None, :] + B[None, :, :]).reshape(n * n, nv)
+    return {tuple(a) for a in np.unique(pairs, axis=0).tolist()}
 
 
 def gram_form_exact(basis: npt.ArrayLike, gram: list[list[Fraction]]) -> Polynomial[Fraction]:

@@ -1,0 +1,107 @@
+"""Exact vs float re-check of one SOS Gram certificate (issue 11 item 7/8).
+
+For Gram sizes n (default 10, 30, 60, 100): a basis of the first n monomials in 4
+variables (graded order), ``G = L L^T / n + 0.1 I`` with L standard normal (full 53-bit
+mantissas, as a solver's output), the target ``m^T G m`` and G then perturbed by 1e-12 (so
+the exact projection has work to do). Timed side by side, best of ``--repeat``:
+
+1. ``check_gram`` (float: residuals + eigvalsh);
+2. ``check_gram_exact`` with python-flint (the PD case in C, ``fmpz_mat.fflu``);
+3. ``check_gram_exact`` with `fractions` (the pure-Python fallback, dense LDL^T);
+4. the dense rational LDL^T alone on the projected G': flint's C path, the Python LDL^T
+   on ``fmpq``, and on `fractions.Fraction`;
+
+and prints the ratios. ``--max-fractions N`` skips the slow fallback above size N.
+
+    python benchmarks/bench_sos_check.py [--sizes 10 30 60 100] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import sys
+import time
+from collections.abc import Callable
+from fractions import Fraction
+from pathlib import Path
+from typing import TypeVar
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+T = TypeVar("T")
+
+
+def best(fn: Callable[[], T], repeat: int) -> tuple[float, T]:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def main() -> None:
+    import flint
+
+    from oatrace.analysis.sos import (
+        GramStatus,
+        check_gram,
+        check_gram_exact,
+        gram_form,
+        ldl_psd,
+        project_gram,
+    )
+    from oatrace.analysis.sos._ldl import ldl_pd_flint
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 30, 60, 100])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--max-fractions", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+
+    rows = [a for a in itertools.product(range(8), repeat=4) if sum(a) <= 7]
+    monos = np.array(sorted(rows, key=lambda a: (sum(a), a)), dtype=np.int64)
+    rng = np.random.default_rng(args.seed)
+    print(f"{'n':>4} {'float':>9} {'flint':>9} {'fractions':>10} | LDL^T: {'flint C':>9} "
+          f"{'fmpq py':>9} {'Fraction':>9} | flint/float fractions/flint fmpq-py/C")
+    for n in args.sizes:
+        B = monos[:n]
+        L = rng.normal(size=(n, n))
+        G = L @ L.T / n + 0.1 * np.eye(n)
+        target = gram_form(B, G)
+        G = G + 1e-12 * rng.normal(size=G.shape)
+        r = max(1, args.repeat if n <= 60 else 1)
+        t_float, f = best(lambda: check_gram(target, B, G, 1e-9), args.repeat)  # noqa: B023
+        t_flint, e = best(lambda: check_gram_exact(target, B, G, rational="flint"), r)  # noqa: B023
+        assert f.status is GramStatus.PD and e.status is GramStatus.PD
+        Gp = project_gram(target, B, G)
+        A_q = [[flint.fmpq(x.numerator, x.denominator) for x in row] for row in Gp]
+        t_c, _ = best(lambda: ldl_pd_flint(A_q), r)  # noqa: B023
+        t_py, _ = best(lambda: ldl_psd(A_q), 1)  # noqa: B023
+        if n <= args.max_fractions:
+            t_frac, e2 = best(
+                lambda: check_gram_exact(target, B, G, rational="fractions"), 1)  # noqa: B023
+            assert e2.status is GramStatus.PD
+            A_f: list[list[Fraction]] = Gp
+            t_fl, _ = best(lambda: ldl_psd(A_f), 1)  # noqa: B023
+            frac = f"{t_frac:10.3f}"
+            ldl_f = f"{t_fl:9.3f}"
+            ratio_f = f"{t_frac / t_flint:15.1f}"
+        else:
+            frac, ldl_f, ratio_f = f"{'skipped':>10}", f"{'skipped':>9}", f"{'-':>15}"
+        print(f"{n:4d} {t_float:9.4f} {t_flint:9.3f} {frac} |        {t_c:9.3f} {t_py:9.3f} "
+              f"{ldl_f} | {t_flint / t_float:11.0f} {ratio_f} {t_py / t_c:10.1f}", flush=True)
+    print("times in seconds (best of --repeat for float, flint at n <= 60; one run otherwise)")
+
+
+if __name__ == "__main__":
+    main()

@@ -185,58 +185,58 @@ def check_gram(target: Polynomial[float], basis: npt.ArrayLike, gram: npt.ArrayL
         return _fail(GramStatus.NONFINITE, bad, n, exact=False, name="float", tol=tol)
     target = Polynomial(target.n_vars, {a: float(c) for a, c in target})
     Gs = 0.5 * (data.gram + data.gram.T)
-    lam = float(np.linalg.eigvalsh(Gs)[0])
-    q = gram_form(data.basis, Gs)
-    resid = target - q
-    max_res = max((abs(c) for _, c in resid), default=0.0)
+    eig, V = np.linalg.eigh(Gs)
+    lam = float(eig[0])
+    max_res = max((abs(c) for _, c in target - gram_form(data.basis, Gs)), default=0.0)
     reachable = reach(data.basis)
     outside = tuple(sorted(a for a, c in target if a not in reachable and abs(c) > tol))
-    common = GramCheck(GramStatus.PD, "", math.nan, max_res, lam, n, False, "float", tol)
+    base = GramCheck(GramStatus.PD, "", math.nan, max_res, lam, n, False, "float", tol)
     if outside:
         worst = max(abs(target.terms[a]) for a in outside)
-        return replace(common, status=GramStatus.UNREACHABLE,
-                         reason=f"{len(outside)} target monomial(s) outside the basis' reach, e.g. "
-                         f"x^{outside[0]} (largest |c| {worst:.3g} > tol {tol:.3g}): no Gram "
-                         "matrix on this basis matches the target",
-                         margin=tol - max_res, unreachable=outside)
+        return replace(
+            base, status=GramStatus.UNREACHABLE, margin=tol - max_res, unreachable=outside,
+            reason=f"{len(outside)} target monomial(s) outside the basis' reach, e.g. "
+            f"x^{outside[0]} (largest |c| {worst:.3g} > tol {tol:.3g}): no Gram matrix on "
+            "this basis matches the target")
     if max_res > tol:
-        return replace(common, status=GramStatus.RESIDUAL,
-                         reason=f"largest coefficient residual {max_res:.3g} > tol {tol:.3g}",
-                         margin=tol - max_res)
+        return replace(
+            base, status=GramStatus.RESIDUAL, margin=tol - max_res,
+            reason=f"largest coefficient residual {max_res:.3g} > tol {tol:.3g}")
+    margin = lam - n * max_res
     if lam < -tol:
-        w, V = np.linalg.eigh(Gs)
         v = tuple(Fraction(float(x)) for x in V[:, 0])
         value = _exact_form(data.gram, v)
-        if value < 0:
-            return replace(common, status=GramStatus.NOT_PSD,
-                             reason=f"smallest eigenvalue {lam:.3g} < -tol {tol:.3g}; its "
-                             f"eigenvector v gives v^T G v = {float(value):.3g} < 0 exactly",
-                             margin=lam - n * max_res, witness=v, witness_value=value)
-    margin = lam - n * max_res
+        if value < 0:  # else (rounding of v): near singular, below
+            return replace(
+                base, status=GramStatus.NOT_PSD, margin=margin, witness=v, witness_value=value,
+                reason=f"smallest eigenvalue {lam:.3g} < -tol {tol:.3g}; its eigenvector v "
+                f"gives v^T G v = {float(value):.3g} < 0 exactly")
     if margin > tol:
-        return replace(common, status=GramStatus.PD,
-                         reason=f"residual {max_res:.3g} <= tol and lambda_min {lam:.3g} > "
-                         f"tol + {n} * residual", margin=margin)
-    return replace(common, status=GramStatus.NEAR_SINGULAR,
-                     reason=f"lambda_min {lam:.3g} within tol {tol:.3g} (+ {n} * residual "
-                     f"{max_res:.3g}) of 0: float cannot decide, the exact mode may",
-                     margin=margin)
+        return replace(
+            base, status=GramStatus.PD, margin=margin,
+            reason=f"residual {max_res:.3g} <= tol and lambda_min {lam:.3g} > tol + {n} * "
+            "residual")
+    return replace(
+        base, status=GramStatus.NEAR_SINGULAR, margin=margin,
+        reason=f"lambda_min {lam:.3g} within tol {tol:.3g} (+ {n} * residual {max_res:.3g}) "
+        "of 0: float cannot decide, the exact mode may")
 
 
 def _project(p: dict[Monomial, Rat], pairs: dict[Monomial, list[tuple[int, int]]],
-             Gs: list[list[Rat]]) -> tuple[list[list[Rat]], float]:
-    """``G'_ij = G_s,ij + (p_a - s_a) / n_a`` (step 2 of `check_gram_exact`), and the
-    largest change as a float."""
+             Gs: list[list[Rat]]) -> tuple[list[list[Rat]], float, float]:
+    """``G'_ij = G_s,ij + (p_a - s_a) / n_a`` (step 2 of `check_gram_exact`), with the
+    largest residual ``max_a |p_a - s_a|`` and the largest change, as floats."""
     Gp = [row[:] for row in Gs]
-    moved = 0.0
+    max_res = moved = 0.0
     for a, ij in pairs.items():
         r = p.get(a, 0) - sum(Gs[i][j] for i, j in ij)
         if r != 0:
             step = r / len(ij)
+            max_res = max(max_res, abs(float(to_fraction(r))))
             moved = max(moved, abs(float(to_fraction(step))))
             for i, j in ij:
                 Gp[i][j] = Gs[i][j] + step
-    return Gp, moved
+    return Gp, max_res, moved
 
 
 def project_gram(target: Polynomial[float] | Polynomial[Fraction], basis: npt.ArrayLike,
@@ -257,7 +257,7 @@ def project_gram(target: Polynomial[float] | Polynomial[Fraction], basis: npt.Ar
     n = data.gram.shape[0]
     Gq = [[Fraction(x) for x in row] for row in data.gram.tolist()]
     Gs = [[(Gq[i][j] + Gq[j][i]) / 2 for j in range(n)] for i in range(n)]
-    Gp, _ = _project({a: R.exact(c) for a, c in target}, products(data.basis), Gs)
+    Gp, _, _ = _project({a: R.exact(c) for a, c in target}, products(data.basis), Gs)
     return Gp
 
 
@@ -308,44 +308,43 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
     half = R.ratio(1, 2)
     Gs = [[(Gq[i][j] + Gq[j][i]) * half for j in range(n)] for i in range(n)]
     pairs = products(data.basis)
-    max_res = 0.0
-    for a, ij in pairs.items():
-        max_res = max(max_res, abs(float(to_fraction(p.get(a, 0) - sum(Gs[i][j] for i, j in ij)))))
     outside = tuple(sorted(a for a in p if a not in pairs))
-    common = GramCheck(GramStatus.PD, "", math.nan, max_res, math.nan, n, True, R.name)
+    base = GramCheck(GramStatus.PD, "", math.nan, math.nan, math.nan, n, True, R.name)
     if outside:
         worst = max(abs(float(to_fraction(p[a]))) for a in outside)
-        max_res = max(max_res, worst)
-        return replace(common, status=GramStatus.UNREACHABLE,
-                         reason=f"coefficient equations unsatisfiable: {len(outside)} target "
-                         f"monomial(s) outside the basis' reach, e.g. x^{outside[0]} "
-                         f"(largest |c| {worst:.3g})",
-                         margin=-worst, max_residual=max_res, unreachable=outside)
+        return replace(
+            base, status=GramStatus.UNREACHABLE, margin=-worst, max_residual=worst,
+            unreachable=outside,
+            reason=f"coefficient equations unsatisfiable: {len(outside)} target monomial(s) "
+            f"outside the basis' reach, e.g. x^{outside[0]} (largest |c| {worst:.3g})")
 
-    Gp, moved = _project(p, pairs, Gs)
+    Gp, max_res, moved = _project(p, pairs, Gs)
     res = (ldl_pd_flint(Gp) if R.name == "flint" else None) or ldl_psd(Gp)
     pivots = tuple(to_fraction(d) for d in res.pivots)
-    common = replace(common, max_residual=max_res, projection=moved, pivots=pivots)
+    base = replace(base, max_residual=max_res, projection=moved, pivots=pivots)
     if res.definiteness is Definiteness.NOT_PSD:
         assert res.witness is not None and res.value is not None
         v = tuple(to_fraction(x) for x in res.witness)
         value = to_fraction(res.value)
-        rayleigh = float(value / sum(x * x for x in v))
-        return replace(common, status=GramStatus.NOT_PSD,
-                         reason=f"the projected Gram matrix is not PSD: pivot {len(pivots)} is "
-                         f"{float(pivots[-1]):.3g}; witness v with v^T G' v = "
-                         f"{float(value):.3g} < 0 exactly", margin=rayleigh,
-                         witness=v, witness_value=value)
+        k = len(pivots)
+        why = (f"pivot {k} is {float(pivots[-1]):.3g}" if pivots[-1] < 0
+               else f"pivot {k} is 0 with a nonzero column below it")
+        return replace(
+            base, status=GramStatus.NOT_PSD, margin=float(value / sum(x * x for x in v)),
+            witness=v, witness_value=value,
+            reason=f"the projected Gram matrix is not PSD: {why}; witness v with v^T G' v = "
+            f"{float(value):.3g} < 0 exactly")
     if res.definiteness is Definiteness.PD:
         dmin = min(pivots)
-        return replace(common, status=GramStatus.PD,
-                         reason=f"projected by at most {moved:.3g} onto the coefficient equations, "
-                         f"all {n} LDL^T pivots > 0 (smallest {float(dmin):.3g}): proved PD",
-                         margin=float(dmin))
+        return replace(
+            base, status=GramStatus.PD, margin=float(dmin),
+            reason=f"projected by at most {moved:.3g} onto the coefficient equations, all {n} "
+            f"LDL^T pivots > 0 (smallest {float(dmin):.3g}): proved PD")
     zeros = sum(1 for d in pivots if d == 0)
-    return replace(common, status=GramStatus.PSD,
-                     reason=f"projected by at most {moved:.3g}; LDL^T pivots >= 0 with "
-                     f"{zeros} zero pivot(s), each with a zero column: proved PSD", margin=0.0)
+    return replace(
+        base, status=GramStatus.PSD, margin=0.0,
+        reason=f"projected by at most {moved:.3g}; LDL^T pivots >= 0 with {zeros} zero "
+        "pivot(s), each with a zero column: proved PSD")
 
 
 __all__ = ["GramCheck", "GramStatus", "GramVerdict", "Rat", "check_gram", "check_gram_exact",

@@ -6,9 +6,11 @@ mantissas, as a solver's output), the target ``m^T G m`` and G then perturbed by
 the exact projection has work to do). Timed side by side, best of ``--repeat``:
 
 1. ``check_gram`` (float: residuals + eigvalsh);
-2. ``check_gram_exact`` with python-flint (the PD case in C, ``fmpz_mat.fflu``);
+2. ``check_gram_exact`` with python-flint, default (the PD proof by exact congruence,
+   ``pd_by_congruence``) and ``method="ldl"`` (the dense rational LDL^T, its PD case in C,
+   ``fmpz_mat.fflu``);
 3. ``check_gram_exact`` with `fractions` (the pure-Python fallback, dense LDL^T);
-4. the dense rational LDL^T alone on the projected G': flint's C path, the Python LDL^T
+4. the PD proof alone on the projected G': congruence, flint's fflu, the Python LDL^T
    on ``fmpq``, and on `fractions.Fraction`;
 
 and prints the ratios. ``--max-fractions N`` skips the slow fallback above size N.
@@ -56,10 +58,11 @@ def main() -> None:
         check_gram,
         check_gram_exact,
         gram_form,
+        ldl_pd_flint,
         ldl_psd,
+        pd_by_congruence,
         project_gram,
     )
-    from oatrace.analysis.sos._ldl import ldl_pd_flint
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 30, 60, 100])
@@ -71,20 +74,23 @@ def main() -> None:
     rows = [a for a in itertools.product(range(8), repeat=4) if sum(a) <= 7]
     monos = np.array(sorted(rows, key=lambda a: (sum(a), a)), dtype=np.int64)
     rng = np.random.default_rng(args.seed)
-    print(f"{'n':>4} {'float':>9} {'flint':>9} {'fractions':>10} | LDL^T: {'flint C':>9} "
-          f"{'fmpq py':>9} {'Fraction':>9} | flint/float fractions/flint fmpq-py/C")
+    print(f"{'n':>4} | check_gram: {'float':>8} {'flint':>8} {'flint-ldl':>9} {'fractions':>9} "
+          f"| PD proof of G': {'congr.':>7} {'fflu C':>7} {'fmpq py':>8} {'Fraction':>8} "
+          "| flint/float ldl/flint fractions/flint")
     for n in args.sizes:
         B = monos[:n]
         L = rng.normal(size=(n, n))
         G = L @ L.T / n + 0.1 * np.eye(n)
         target = gram_form(B, G)
         G = G + 1e-12 * rng.normal(size=G.shape)
-        r = max(1, args.repeat if n <= 60 else 1)
+        r = args.repeat if n <= 60 else 1
         t_float, f = best(lambda: check_gram(target, B, G, 1e-9), args.repeat)  # noqa: B023
-        t_flint, e = best(lambda: check_gram_exact(target, B, G, rational="flint"), r)  # noqa: B023
-        assert f.status is GramStatus.PD and e.status is GramStatus.PD
+        t_flint, e = best(lambda: check_gram_exact(target, B, G), r)  # noqa: B023
+        t_ldl, e1 = best(lambda: check_gram_exact(target, B, G, method="ldl"), r)  # noqa: B023
+        assert f.status is e.status is e1.status is GramStatus.PD
         Gp = project_gram(target, B, G)
         A_q = [[flint.fmpq(x.numerator, x.denominator) for x in row] for row in Gp]
+        t_cg, _ = best(lambda: pd_by_congruence(A_q), r)  # noqa: B023
         t_c, _ = best(lambda: ldl_pd_flint(A_q), r)  # noqa: B023
         t_py, _ = best(lambda: ldl_psd(A_q), 1)  # noqa: B023
         if n <= args.max_fractions:
@@ -93,14 +99,15 @@ def main() -> None:
             assert e2.status is GramStatus.PD
             A_f: list[list[Fraction]] = Gp
             t_fl, _ = best(lambda: ldl_psd(A_f), 1)  # noqa: B023
-            frac = f"{t_frac:10.3f}"
-            ldl_f = f"{t_fl:9.3f}"
-            ratio_f = f"{t_frac / t_flint:15.1f}"
+            frac, ldl_f = f"{t_frac:9.3f}", f"{t_fl:8.3f}"
+            ratio_f = f"{t_frac / t_flint:15.0f}"
         else:
-            frac, ldl_f, ratio_f = f"{'skipped':>10}", f"{'skipped':>9}", f"{'-':>15}"
-        print(f"{n:4d} {t_float:9.4f} {t_flint:9.3f} {frac} |        {t_c:9.3f} {t_py:9.3f} "
-              f"{ldl_f} | {t_flint / t_float:11.0f} {ratio_f} {t_py / t_c:10.1f}", flush=True)
-    print("times in seconds (best of --repeat for float, flint at n <= 60; one run otherwise)")
+            frac, ldl_f, ratio_f = f"{'skipped':>9}", f"{'skipped':>8}", f"{'-':>15}"
+        print(f"{n:4d} |             {t_float:8.4f} {t_flint:8.3f} {t_ldl:9.3f} {frac} "
+              f"|                 {t_cg:7.3f} {t_c:7.3f} {t_py:8.3f} {ldl_f} "
+              f"| {t_flint / t_float:11.1f} {t_ldl / t_flint:10.1f} {ratio_f}", flush=True)
+    print("seconds; best of --repeat at n <= 60, one run above. flint = check_gram_exact's "
+          "default (congruence proof, LDL^T fallback); flint-ldl = method='ldl' (fflu in C)")
 
 
 if __name__ == "__main__":

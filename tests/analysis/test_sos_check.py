@@ -105,6 +105,11 @@ def test_integer_LLT_proved(n_vars: int, degree: int) -> None:
         e = check_gram_exact(target, B, G, rational=rational)
         assert e.verdict is GramVerdict.HOLDS and e.status is GramStatus.PD, e.reason
         assert e.backend == rational and e.projection == 0.0
+        assert 0 < e.margin
+        if rational == "flint":  # the congruence proof: a lower bound on lambda_min
+            assert e.pivots == () and e.margin <= np.linalg.eigvalsh(G)[0] * (1 + 1e-9)
+        e = check_gram_exact(target, B, G, rational=rational, method="ldl")
+        assert e.status is GramStatus.PD and len(e.pivots) == len(B)
         # independent check: the product of the LDL^T pivots is det(G)
         import flint
         det = flint.fmpq_mat(len(B), len(B), [int(x) for x in G.ravel()]).det()
@@ -240,6 +245,40 @@ def test_flint_pd_path_agrees_with_python_ldl() -> None:
             assert fast is None
 
 
+def test_congruence_proof_and_its_fallback() -> None:
+    """`pd_by_congruence` proves well-conditioned PD matrices with a valid lower bound on
+    lambda_min, declines PSD / indefinite / badly conditioned ones; the exact check then
+    falls back to the LDL^T, which still proves the Hilbert matrix PD exactly."""
+    import flint
+
+    from oatrace.analysis.sos import pd_by_congruence
+
+    rng = np.random.default_rng(11)
+    n = 15
+    L = rng.normal(size=(n, n))
+    G = L @ L.T / n + 0.05 * np.eye(n)
+    G = 0.5 * (G + G.T)
+    A = [[flint.fmpq(*x.as_integer_ratio()) for x in row] for row in G.tolist()]
+    bound = pd_by_congruence(A)
+    lam = np.linalg.eigvalsh(G)[0]
+    assert bound is not None and 0 < bound <= lam * (1 + 1e-9)
+    assert bound > lam / 100  # not a vacuous bound either
+    assert pd_by_congruence([[flint.fmpq(x) for x in row]
+                             for row in integer_gram(rng, 6, rank=4).astype(int).tolist()]) is None
+    A[0][0] = -A[0][0]
+    assert pd_by_congruence(A) is None
+    # Hilbert matrix, n = 14: PD, condition number ~1e19, beyond float Cholesky
+    H = flint.fmpq_mat.hilbert(14, 14)
+    Hq = [[H[i, j] for j in range(14)] for i in range(14)]
+    assert pd_by_congruence(Hq) is None
+    assert ldl_psd(Hq).definiteness is Definiteness.PD
+    B = monomials(1, 13)  # 1, x, ..., x^13: the Hankel structure of the Hilbert matrix
+    Hf = np.array([[float(x) for x in row] for row in Hq])
+    target = gram_form_exact(B, [[Fraction(int(x.p), int(x.q)) for x in row] for row in Hq])
+    e = check_gram_exact(target, B, Hf)
+    assert e.status is GramStatus.PD and len(e.pivots) == 14, e.reason
+
+
 # --- the Motzkin polynomial: nonnegative, not SOS ------------------------------------------
 
 MOTZKIN = Polynomial(2, {(4, 2): 1.0, (2, 4): 1.0, (2, 2): -3.0, (0, 0): 1.0})
@@ -291,7 +330,7 @@ def test_target_monomial_outside_reach() -> None:
     # x*y is reachable (x * y) though m^T G m has no x*y term: a residual, not unreachable
     with_xy = gram_form(B, G) + Polynomial(2, {(1, 1): 0.5})
     assert check_gram(with_xy, B, G, TOL).status is GramStatus.RESIDUAL
-    e = check_gram_exact(with_xy, B, G)  # G' = I + 1/4 at (x, y) and (y, x)
+    e = check_gram_exact(with_xy, B, G, method="ldl")  # G' = I + 1/4 at (x,y), (y,x)
     assert e.status is GramStatus.PD and e.pivots == (1, 1, Fraction(15, 16))
     # a coefficient below tol outside the reach: float absorbs it in the residual, the
     # exact mode does not (a target with noise outside the basis is not exactly SOS on it)
@@ -353,9 +392,10 @@ def test_random_sizes(n_vars: int, degree: int, seed: int, defect: int, negative
         i = int(rng.integers(0, n))
         G[i, i] -= float(np.abs(G).sum() + 1)  # e_i^T G e_i < 0
     target = gram_form(B, G)
-    results = [check_gram_exact(target, B, G, rational=r) for r in RATIONALS]
-    flint_r, frac_r = results
+    flint_r, frac_r = [check_gram_exact(target, B, G, rational=r, method="ldl")
+                       for r in RATIONALS]
     assert flint_r.status is frac_r.status and flint_r.pivots == frac_r.pivots
+    assert check_gram_exact(target, B, G).status is flint_r.status
     assert flint_r.witness == frac_r.witness
     f = check_gram(target, B, G, TOL)
     if negative:
@@ -383,6 +423,7 @@ def test_fractions_fallback_same_verdicts(monkeypatch: pytest.MonkeyPatch) -> No
     cases.append((MOTZKIN, np.array([[0, 0], [1, 1], [2, 1], [1, 2]]), np.eye(4)))
     cases.append((gram_form(B, G_pd) + Polynomial(2, {(5, 0): 1.0}), B, G_pd))
     with_flint = [check_gram_exact(*c) for c in cases]
+    flint_ldl = [check_gram_exact(*c, method="ldl") for c in cases]
     assert {r.backend for r in with_flint} == {"flint"}
     monkeypatch.setitem(sys.modules, "flint", None)  # import flint now raises ImportError
     assert backend().name == "fractions"
@@ -393,6 +434,7 @@ def test_fractions_fallback_same_verdicts(monkeypatch: pytest.MonkeyPatch) -> No
     assert [r.status for r in without] == [r.status for r in with_flint] == [
         GramStatus.PD, GramStatus.PSD, GramStatus.NOT_PSD, GramStatus.NOT_PSD,
         GramStatus.UNREACHABLE]
-    for a, b in zip(with_flint, without, strict=True):
+    assert [r.status for r in flint_ldl] == [r.status for r in with_flint]
+    for a, b in zip(flint_ldl, without, strict=True):
         assert a.pivots == b.pivots and a.witness == b.witness
         assert a.witness_value == b.witness_value

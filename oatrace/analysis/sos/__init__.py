@@ -22,7 +22,14 @@ from oatrace.analysis.sos._check import (
     check_gram_exact,
     project_gram,
 )
-from oatrace.analysis.sos._ldl import Definiteness, LdlResult, ldl_psd, quadratic_form
+from oatrace.analysis.sos._ldl import (
+    Definiteness,
+    LdlResult,
+    ldl_pd_flint,
+    ldl_psd,
+    pd_by_congruence,
+    quadratic_form,
+)
 from oatrace.analysis.sos._poly import (
     Monomial,
     Polynomial,
@@ -50,7 +57,9 @@ __all__ = [
     "constant",
     "gram_form",
     "gram_form_exact",
+    "ldl_pd_flint",
     "ldl_psd",
+    "pd_by_congruence",
     "products",
     "project_gram",
     "quadratic_form",

@@ -18,11 +18,18 @@ import math
 from dataclasses import dataclass, replace
 from enum import Enum
 from fractions import Fraction
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from oatrace.analysis.sos._ldl import Definiteness, ldl_pd_flint, ldl_psd, quadratic_form
+from oatrace.analysis.sos._ldl import (
+    Definiteness,
+    ldl_pd_flint,
+    ldl_psd,
+    pd_by_congruence,
+    quadratic_form,
+)
 from oatrace.analysis.sos._poly import (
     FloatArray,
     IntArray,
@@ -77,7 +84,8 @@ class GramCheck:
     ``lambda_min - n_basis * max_residual`` (a lower bound on the smallest eigenvalue of
     the exactly matching Gram matrix ``G + R``, ``R`` the residual spread over its entries,
     ``||R||_2 <= n_basis * max_residual``), or ``tol - max_residual`` when the residual
-    fails. Exact mode: the smallest pivot (PD), 0 (PSD), the Rayleigh quotient
+    fails. Exact mode: the smallest pivot (PD by LDL^T) or the lower bound on
+    ``lambda_min(G')`` (PD by congruence), 0 (PSD), the Rayleigh quotient
     ``v^T G' v / v^T v`` of the witness (NOT_PSD), ``-max |c_a|`` over unreachable target
     monomials (UNREACHABLE). nan when nothing could be computed.
     max_residual: ``max_a |target_a - (m^T G m)_a|`` of the recorded (symmetrised) G.
@@ -268,7 +276,8 @@ def _exact_form(G: FloatArray, v: tuple[Fraction, ...]) -> Fraction:
 
 
 def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: npt.ArrayLike,
-                     gram: npt.ArrayLike, *, rational: str | None = None) -> GramCheck:
+                     gram: npt.ArrayLike, *, rational: str | None = None,
+                     method: Literal["auto", "ldl"] = "auto") -> GramCheck:
     """Exact re-check: prove ``target = m^T G' m`` with ``G'`` PSD, in rational arithmetic.
 
     target: float coefficients are read as the rationals they are (a float is a dyadic
@@ -276,7 +285,10 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
     recomputed exactly from recorded floats by the family) is used as is. basis:
     (n_basis, n_vars) exponents. gram: (n_basis, n_basis) floats, read exactly, then
     symmetrised exactly, ``G_s = (G + G^T) / 2``. rational: ``"flint"`` (python-flint),
-    ``"fractions"``, or None (flint when installed).
+    ``"fractions"``, or None (flint when installed). method: ``"auto"`` tries, with
+    flint, the congruence proof of PD first (`pd_by_congruence`: no pivots reported, the
+    margin is its rigorous lower bound on ``lambda_min(G')``); ``"ldl"`` always runs the
+    LDL^T (its pivots reported).
 
     1. Coefficient equations: for each monomial ``a`` of ``{b_i + b_j}``,
        ``sum_{(i,j): b_i + b_j = a} G_ij = p_a`` (``p_a = 0`` when ``a`` is not in the
@@ -319,9 +331,20 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
             f"outside the basis' reach, e.g. x^{outside[0]} (largest |c| {worst:.3g})")
 
     Gp, max_res, moved = _project(p, pairs, Gs)
+    base = replace(base, max_residual=max_res, projection=moved)
+    if method not in ("auto", "ldl"):
+        raise ValueError(f"method must be 'auto' or 'ldl', got {method!r}")
+    if method == "auto" and R.name == "flint":
+        bound = pd_by_congruence(Gp)
+        if bound is not None:
+            return replace(
+                base, status=GramStatus.PD, margin=float(bound),
+                reason=f"projected by at most {moved:.3g} onto the coefficient equations; "
+                f"W G' W^T strictly diagonally dominant (exact): proved PD, lambda_min >= "
+                f"{float(bound):.3g}")
     res = (ldl_pd_flint(Gp) if R.name == "flint" else None) or ldl_psd(Gp)
     pivots = tuple(to_fraction(d) for d in res.pivots)
-    base = replace(base, max_residual=max_res, projection=moved, pivots=pivots)
+    base = replace(base, pivots=pivots)
     if res.definiteness is Definiteness.NOT_PSD:
         assert res.witness is not None and res.value is not None
         v = tuple(to_fraction(x) for x in res.witness)

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+from fractions import Fraction
 
-from oatrace.analysis.sos._rational import Rat
+import numpy as np
+
+from oatrace.analysis.sos._rational import Rat, to_fraction
 
 
 class Definiteness(Enum):
@@ -102,6 +105,49 @@ def ldl_pd_flint(A: list[list[Rat]]) -> LdlResult | None:
     pivots = [flint.fmpq(minors[0], q)]
     pivots += [flint.fmpq(minors[k], q * minors[k - 1]) for k in range(1, n)]
     return LdlResult(Definiteness.PD, pivots)
+
+
+def pd_by_congruence(A: list[list[Rat]], bits: int = 40) -> Fraction | None:
+    """Prove the symmetric ``A`` (n, n) of ``flint.fmpq`` PD by an exact congruence, or None.
+
+    ``A = N / q`` with ``N`` an integer matrix. ``W`` is the float inverse of the Cholesky
+    factor of ``float(A)``, rounded to integers on a grid of 2^-``bits`` of its largest
+    entry: lower triangular with a nonzero diagonal, hence invertible, whatever its
+    rounding. ``M = W N W^T`` is computed exactly (integer products in C, no growth of the
+    numbers as in an elimination); when every row is strictly diagonally dominant,
+    ``M_ii - sum_{j != i} |M_ij| >= g > 0``, ``M`` is PD (Gershgorin) and so is ``A``,
+    congruent to it. The proof is exact; the floats only choose ``W``. Returned: the
+    rigorous lower bound ``lambda_min(A) >= g / (q ||W||_F^2)`` (from
+    ``x^T N x = y^T M y >= g ||y||^2``, ``x = W^T y``). None when the float Cholesky
+    fails or the dominance does not hold (ill conditioned): `ldl_psd` decides then.
+    """
+    import flint
+
+    n = len(A)
+    if n == 0:
+        return None
+    Af = np.array([[float(x) for x in row] for row in A])
+    try:
+        C = np.linalg.cholesky(Af)
+    except np.linalg.LinAlgError:
+        return None
+    W = np.tril(np.linalg.inv(C))
+    scale = float(np.max(np.abs(W)))
+    if not (np.isfinite(scale) and scale > 0):
+        return None
+    Wi = np.rint(W * (2.0**bits / scale))
+    if np.any(np.diag(Wi) == 0):
+        return None
+    W_int = flint.fmpz_mat(n, n, [int(x) for x in Wi.ravel()])
+    N, q = flint.fmpq_mat(n, n, [x for row in A for x in row]).numer_denom()
+    M = W_int * N * W_int.transpose()
+    slacks = [M[i, i] - sum((abs(M[i, j]) for j in range(n) if j != i), flint.fmpz(0))
+              for i in range(n)]
+    g = min(slacks)
+    if not g > 0:
+        return None
+    frob = sum((W_int[i, j] ** 2 for i in range(n) for j in range(i + 1)), flint.fmpz(0))
+    return to_fraction(flint.fmpq(g, q * frob))
 
 
 def _witness(A: list[list[Rat]], L: list[dict[int, Rat]], pivots: list[Rat],

@@ -7,6 +7,7 @@ never with the checker's helpers.
 
 from __future__ import annotations
 
+import doctest
 import itertools
 import sys
 from fractions import Fraction
@@ -54,6 +55,13 @@ def integer_gram(rng: np.random.Generator, n: int, rank: int | None = None) -> n
 
 
 # --- the polynomial arithmetic ------------------------------------------------------------
+
+
+def test_doctests() -> None:
+    import oatrace.analysis.sos as sos
+
+    result = doctest.testmod(sos)
+    assert result.failed == 0 and result.attempted >= 5
 
 
 def test_polynomial_arithmetic() -> None:

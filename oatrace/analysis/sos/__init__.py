@@ -9,9 +9,22 @@ proves; this package checks the claim:
   (float or `fractions.Fraction` coefficients), sharing nothing with ``oatrace.sets``;
 - `check_gram`: float residuals and smallest eigenvalue, with a tolerance;
 - `check_gram_exact`: exact rationals (python-flint, or `fractions`), exact projection onto
-  the coefficient equations, exact LDL^T (`ldl_psd`): proved PD / PSD, or a witness.
+  the coefficient equations (`project_gram`), then an exact proof: a congruence to a
+  diagonally dominant matrix (`pd_by_congruence`, flint), or the exact LDL^T (`ldl_psd`,
+  its PD case in C by `ldl_pd_flint`): proved PD / PSD, or a witness ``v^T G' v < 0``.
 
-numpy only, plus python-flint (extra ``exact``) when installed; no solver.
+Verdicts are `GramVerdict` (the values of the checker's ``Verdict``; this package is a leaf
+and does not import the certificates that use it). numpy only, plus python-flint (extra
+``exact``) when installed; no solver.
+
+    >>> import numpy as np
+    >>> B = np.array([[0], [1]])                  # m(x) = (1, x)
+    >>> p = Polynomial(1, {(0,): 1.0, (1,): 2.0, (2,): 2.0})  # 1 + 2x + 2x^2
+    >>> check_gram(p, B, np.array([[1.0, 1.0], [1.0, 2.0]]), 1e-9).status.value
+    'proved positive definite'
+    >>> r = check_gram_exact(p, B, np.array([[1.0, 1.0], [1.0, 1.0]]))  # 2x^2 != 1x^2
+    >>> r.projection, r.status.value
+    (1.0, 'proved positive definite')
 """
 
 from oatrace.analysis.sos._check import (

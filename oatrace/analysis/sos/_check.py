@@ -298,11 +298,12 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
        exactly one equation): ``G'_ij = G_s,ij + (p_a - s_a) / n_a``, with ``s_a`` the
        current sum and ``n_a`` the number of ordered pairs of ``a``. ``G'`` is symmetric
        and matches the target exactly.
-    3. `ldl_psd` on ``G'`` (with flint, `ldl_pd_flint` first: the PD case in C): all
-       pivots > 0, proved PD; pivots >= 0 with zero columns under each zero pivot, proved
-       PSD (both hold); otherwise not PSD, with a rational
-       witness ``v``, ``v^T G' v < 0`` (violated: the certificate, so rounded and
-       projected, proves nothing).
+    3. PD / PSD of ``G'``: with flint and ``method="auto"``, `pd_by_congruence` first
+       (an exact congruence to a diagonally dominant matrix: proved PD); then `ldl_psd`
+       (with flint, `ldl_pd_flint` first: its PD case in C): all pivots > 0, proved PD;
+       pivots >= 0 with a zero column under each zero pivot, proved PSD (both hold);
+       otherwise not PSD, with a rational witness ``v``, ``v^T G' v < 0`` (violated: the
+       certificate, so rounded and projected, proves nothing).
 
     Non-finite or malformed data: inconclusive.
     """

@@ -9,9 +9,10 @@ the exact projection has work to do). Timed side by side, best of ``--repeat``:
 2. ``check_gram_exact`` with python-flint, default (the PD proof by exact congruence,
    ``pd_by_congruence``) and ``method="ldl"`` (the dense rational LDL^T, its PD case in C,
    ``fmpz_mat.fflu``);
-3. ``check_gram_exact`` with `fractions` (the pure-Python fallback, dense LDL^T);
-4. the PD proof alone on the projected G': congruence, flint's fflu, the Python LDL^T
-   on ``fmpq``, and on `fractions.Fraction`;
+3. ``check_gram_exact`` with `fractions` (the pure-Python fallback: the congruence in
+   Python integers);
+4. the PD proof alone on the projected G': congruence (flint, Python ints), flint's fflu,
+   the dense rational LDL^T in Python on ``fmpq`` and on `fractions.Fraction`;
 
 and prints the ratios. ``--max-fractions N`` skips the slow fallback above size N.
 
@@ -75,7 +76,8 @@ def main() -> None:
     monos = np.array(sorted(rows, key=lambda a: (sum(a), a)), dtype=np.int64)
     rng = np.random.default_rng(args.seed)
     print(f"{'n':>4} | check_gram: {'float':>8} {'flint':>8} {'flint-ldl':>9} {'fractions':>9} "
-          f"| PD proof of G': {'congr.':>7} {'fflu C':>7} {'fmpq py':>8} {'Fraction':>8} "
+          f"| PD proof of G': {'cg flint':>8} {'cg int':>7} {'fflu C':>7} {'fmpq py':>8} "
+          f"{'Fraction':>8} "
           "| flint/float ldl/flint fractions/flint")
     for n in args.sizes:
         B = monos[:n]
@@ -91,6 +93,7 @@ def main() -> None:
         Gp = project_gram(target, B, G)
         A_q = [[flint.fmpq(x.numerator, x.denominator) for x in row] for row in Gp]
         t_cg, _ = best(lambda: pd_by_congruence(A_q), r)  # noqa: B023
+        t_cgi, _ = best(lambda: pd_by_congruence(Gp), r)  # noqa: B023
         t_c, _ = best(lambda: ldl_pd_flint(A_q), r)  # noqa: B023
         t_py, _ = best(lambda: ldl_psd(A_q), 1)  # noqa: B023
         if n <= args.max_fractions:
@@ -104,10 +107,12 @@ def main() -> None:
         else:
             frac, ldl_f, ratio_f = f"{'skipped':>9}", f"{'skipped':>8}", f"{'-':>15}"
         print(f"{n:4d} |             {t_float:8.4f} {t_flint:8.3f} {t_ldl:9.3f} {frac} "
-              f"|                 {t_cg:7.3f} {t_c:7.3f} {t_py:8.3f} {ldl_f} "
+              f"|                 {t_cg:8.3f} {t_cgi:7.3f} {t_c:7.3f} {t_py:8.3f} {ldl_f} "
               f"| {t_flint / t_float:11.1f} {t_ldl / t_flint:10.1f} {ratio_f}", flush=True)
-    print("seconds; best of --repeat at n <= 60, one run above. flint = check_gram_exact's "
-          "default (congruence proof, LDL^T fallback); flint-ldl = method='ldl' (fflu in C)")
+    print("seconds; best of --repeat at n <= 60, one run above. flint, fractions = "
+          "check_gram_exact's default (congruence proof, LDL^T fallback); flint-ldl = "
+          "method='ldl' (fflu in C). PD proof alone: cg = congruence (fmpz_mat / Python "
+          "ints), fflu, dense LDL^T in Python on fmpq / Fraction")
 
 
 if __name__ == "__main__":

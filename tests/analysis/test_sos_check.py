@@ -114,8 +114,8 @@ def test_integer_LLT_proved(n_vars: int, degree: int) -> None:
         assert e.verdict is GramVerdict.HOLDS and e.status is GramStatus.PD, e.reason
         assert e.backend == rational and e.projection == 0.0
         assert 0 < e.margin
-        if rational == "flint":  # the congruence proof: a lower bound on lambda_min
-            assert e.pivots == () and e.margin <= np.linalg.eigvalsh(G)[0] * (1 + 1e-9)
+        # the congruence proof: no pivots, a lower bound on lambda_min
+        assert e.pivots == () and e.margin <= np.linalg.eigvalsh(G)[0] * (1 + 1e-9)
         e = check_gram_exact(target, B, G, rational=rational, method="ldl")
         assert e.status is GramStatus.PD and len(e.pivots) == len(B)
         # independent check: the product of the LDL^T pivots is det(G)
@@ -271,6 +271,8 @@ def test_congruence_proof_and_its_fallback() -> None:
     lam = np.linalg.eigvalsh(G)[0]
     assert bound is not None and 0 < bound <= lam * (1 + 1e-9)
     assert bound > lam / 100  # not a vacuous bound either
+    # the same proof in Python integers (the fractions backend): the same bound, exactly
+    assert pd_by_congruence([[Fraction(x) for x in row] for row in G.tolist()]) == bound
     assert pd_by_congruence([[flint.fmpq(x) for x in row]
                              for row in integer_gram(rng, 6, rank=4).astype(int).tolist()]) is None
     A[0][0] = -A[0][0]
@@ -438,11 +440,14 @@ def test_fractions_fallback_same_verdicts(monkeypatch: pytest.MonkeyPatch) -> No
     with pytest.raises(ImportError, match="python-flint"):
         backend("flint")
     without = [check_gram_exact(*c) for c in cases]
+    without_ldl = [check_gram_exact(*c, method="ldl") for c in cases]
     assert {r.backend for r in without} == {"fractions"}
     assert [r.status for r in without] == [r.status for r in with_flint] == [
         GramStatus.PD, GramStatus.PSD, GramStatus.NOT_PSD, GramStatus.NOT_PSD,
         GramStatus.UNREACHABLE]
     assert [r.status for r in flint_ldl] == [r.status for r in with_flint]
-    for a, b in zip(flint_ldl, without, strict=True):
+    assert [r.status for r in without_ldl] == [r.status for r in with_flint]
+    assert [r.margin for r in without] == [r.margin for r in with_flint]
+    for a, b in zip(flint_ldl, without_ldl, strict=True):
         assert a.pivots == b.pivots and a.witness == b.witness
         assert a.witness_value == b.witness_value

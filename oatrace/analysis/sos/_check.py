@@ -285,8 +285,8 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
     recomputed exactly from recorded floats by the family) is used as is. basis:
     (n_basis, n_vars) exponents. gram: (n_basis, n_basis) floats, read exactly, then
     symmetrised exactly, ``G_s = (G + G^T) / 2``. rational: ``"flint"`` (python-flint),
-    ``"fractions"``, or None (flint when installed). method: ``"auto"`` tries, with
-    flint, the congruence proof of PD first (`pd_by_congruence`: no pivots reported, the
+    ``"fractions"``, or None (flint when installed). method: ``"auto"`` tries the
+    congruence proof of PD first (`pd_by_congruence`: no pivots reported, the
     margin is its rigorous lower bound on ``lambda_min(G')``); ``"ldl"`` always runs the
     LDL^T (its pivots reported).
 
@@ -298,7 +298,7 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
        exactly one equation): ``G'_ij = G_s,ij + (p_a - s_a) / n_a``, with ``s_a`` the
        current sum and ``n_a`` the number of ordered pairs of ``a``. ``G'`` is symmetric
        and matches the target exactly.
-    3. PD / PSD of ``G'``: with flint and ``method="auto"``, `pd_by_congruence` first
+    3. PD / PSD of ``G'``: with ``method="auto"``, `pd_by_congruence` first
        (an exact congruence to a diagonally dominant matrix: proved PD); then `ldl_psd`
        (with flint, `ldl_pd_flint` first: its PD case in C): all pivots > 0, proved PD;
        pivots >= 0 with a zero column under each zero pivot, proved PSD (both hold);
@@ -335,7 +335,7 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
     base = replace(base, max_residual=max_res, projection=moved)
     if method not in ("auto", "ldl"):
         raise ValueError(f"method must be 'auto' or 'ldl', got {method!r}")
-    if method == "auto" and R.name == "flint":
+    if method == "auto":
         bound = pd_by_congruence(Gp)
         if bound is not None:
             return replace(

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 from fractions import Fraction
 
 import numpy as np
+import numpy.typing as npt
 
-from oatrace.analysis.sos._rational import Rat, to_fraction
+from oatrace.analysis.sos._rational import Rat
+
+FloatArray = npt.NDArray[np.float64]
 
 
 class Definiteness(Enum):
@@ -108,21 +112,20 @@ def ldl_pd_flint(A: list[list[Rat]]) -> LdlResult | None:
 
 
 def pd_by_congruence(A: list[list[Rat]], bits: int = 40) -> Fraction | None:
-    """Prove the symmetric ``A`` (n, n) of ``flint.fmpq`` PD by an exact congruence, or None.
+    """Prove the symmetric rational ``A`` (n, n) PD by an exact congruence, or None.
 
-    ``A = N / q`` with ``N`` an integer matrix. ``W`` is the float inverse of the Cholesky
-    factor of ``float(A)``, rounded to integers on a grid of 2^-``bits`` of its largest
-    entry: lower triangular with a nonzero diagonal, hence invertible, whatever its
-    rounding. ``M = W N W^T`` is computed exactly (integer products in C, no growth of the
-    numbers as in an elimination); when every row is strictly diagonally dominant,
-    ``M_ii - sum_{j != i} |M_ij| >= g > 0``, ``M`` is PD (Gershgorin) and so is ``A``,
-    congruent to it. The proof is exact; the floats only choose ``W``. Returned: the
+    ``A = N / q`` with ``N`` an integer matrix, ``q > 0``. ``W`` is the float inverse of
+    the Cholesky factor of ``float(A)``, rounded to integers on a grid of 2^-``bits`` of
+    its largest entry: lower triangular with a nonzero diagonal, hence invertible, whatever
+    its rounding. ``M = W N W^T`` is computed exactly in integers (no growth of the numbers
+    as in an elimination; ``fmpz_mat`` products in C for ``flint.fmpq`` entries, numpy
+    object arrays of Python ints for Fractions); when every row is strictly diagonally
+    dominant, ``M_ii - sum_{j != i} |M_ij| >= g > 0``, ``M`` is PD (Gershgorin) and so is
+    ``A``, congruent to it. The proof is exact; the floats only choose ``W``. Returned: the
     rigorous lower bound ``lambda_min(A) >= g / (q ||W||_F^2)`` (from
     ``x^T N x = y^T M y >= g ||y||^2``, ``x = W^T y``). None when the float Cholesky
     fails or the dominance does not hold (ill conditioned): `ldl_psd` decides then.
     """
-    import flint
-
     n = len(A)
     if n == 0:
         return None
@@ -138,16 +141,41 @@ def pd_by_congruence(A: list[list[Rat]], bits: int = 40) -> Fraction | None:
     Wi = np.rint(W * (2.0**bits / scale))
     if np.any(np.diag(Wi) == 0):
         return None
+    frob = sum(int(x) ** 2 for x in Wi.ravel())
+    if isinstance(A[0][0], Fraction):
+        slack, q = _congruence_slack_python(A, Wi)
+    else:
+        slack, q = _congruence_slack_flint(A, Wi)
+    g = min(slack)
+    if not g > 0:
+        return None
+    return Fraction(g, q * frob)
+
+
+def _congruence_slack_flint(A: list[list[Rat]], Wi: FloatArray) -> tuple[list[int], int]:
+    """Row slacks ``M_ii - sum_{j != i} |M_ij|`` of ``M = W N W^T`` and ``q`` (flint)."""
+    import flint
+
+    n = len(A)
     W_int = flint.fmpz_mat(n, n, [int(x) for x in Wi.ravel()])
     N, q = flint.fmpq_mat(n, n, [x for row in A for x in row]).numer_denom()
     M = W_int * N * W_int.transpose()
-    slacks = [M[i, i] - sum((abs(M[i, j]) for j in range(n) if j != i), flint.fmpz(0))
-              for i in range(n)]
-    g = min(slacks)
-    if not g > 0:
-        return None
-    frob = sum((W_int[i, j] ** 2 for i in range(n) for j in range(i + 1)), flint.fmpz(0))
-    return to_fraction(flint.fmpq(g, q * frob))
+    rows = M.tolist()
+    slack = [int(rows[i][i]) - sum(abs(int(x)) for j, x in enumerate(rows[i]) if j != i)
+             for i in range(n)]
+    return slack, int(q)
+
+
+def _congruence_slack_python(A: list[list[Rat]], Wi: FloatArray) -> tuple[list[int], int]:
+    """The same with Python integers (object arrays), for Fraction entries."""
+    q = math.lcm(*(x.denominator for row in A for x in row))
+    N = np.array([[x.numerator * (q // x.denominator) for x in row] for row in A],
+                 dtype=object)
+    Wo = np.array([[int(x) for x in row] for row in Wi.tolist()], dtype=object)
+    M = Wo @ N @ Wo.T
+    absM = np.abs(M)
+    slack = [int(M[i, i]) - (int(absM[i].sum()) - int(absM[i, i])) for i in range(len(A))]
+    return slack, int(q)
 
 
 def _witness(A: list[list[Rat]], L: list[dict[int, Rat]], pivots: list[Rat],

@@ -14,7 +14,9 @@ the exact projection has work to do). Timed side by side, best of ``--repeat``:
 4. the PD proof alone on the projected G': congruence (flint, Python ints), flint's fflu,
    the dense rational LDL^T in Python on ``fmpq`` and on `fractions.Fraction`;
 
-and prints the ratios. ``--max-fractions N`` skips the slow fallback above size N.
+and prints the ratios; then the same sizes with a Gram matrix that is not PSD (the
+refutation: float-guided witness vs the LDL^T's). ``--max-fractions N`` skips the
+Fraction LDL^T above size N.
 
     python benchmarks/bench_sos_check.py [--sizes 10 30 60 100] [--repeat 3]
 """
@@ -113,6 +115,26 @@ def main() -> None:
           "check_gram_exact's default (congruence proof, LDL^T fallback); flint-ldl = "
           "method='ldl' (fflu in C). PD proof alone: cg = congruence (fmpz_mat / Python "
           "ints), fflu, dense LDL^T in Python on fmpq / Fraction")
+    print("\nnot PSD (smallest eigenvalue of G set to -0.05): the refutation with its witness")
+    print(f"{'n':>4} | {'float':>8} {'flint':>8} {'flint-ldl':>9} {'fractions':>9} "
+          "| ldl/flint fractions/flint")
+    for n in args.sizes:
+        B = monos[:n]
+        L = rng.normal(size=(n, n))
+        G = L @ L.T / n + 0.1 * np.eye(n)
+        w, V = np.linalg.eigh(G)
+        G = G - (w[0] + 0.05) * np.outer(V[:, 0], V[:, 0])
+        G = 0.5 * (G + G.T)
+        target = gram_form(B, G)
+        r = args.repeat if n <= 60 else 1
+        t_float, f = best(lambda: check_gram(target, B, G, 1e-9), args.repeat)  # noqa: B023
+        t_flint, e = best(lambda: check_gram_exact(target, B, G), r)  # noqa: B023
+        t_ldl, e1 = best(lambda: check_gram_exact(target, B, G, method="ldl"), 1)  # noqa: B023
+        t_frac, e2 = best(
+            lambda: check_gram_exact(target, B, G, rational="fractions"), 1)  # noqa: B023
+        assert f.status is e.status is e1.status is e2.status is GramStatus.NOT_PSD
+        print(f"{n:4d} | {t_float:8.4f} {t_flint:8.3f} {t_ldl:9.3f} {t_frac:9.3f} "
+              f"| {t_ldl / t_flint:9.1f} {t_frac / t_flint:15.1f}", flush=True)
 
 
 if __name__ == "__main__":

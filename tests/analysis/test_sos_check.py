@@ -202,8 +202,8 @@ def test_negative_eigenvalue_violated_with_exact_witness() -> None:
     # exact: target recomputed exactly from the recorded floats, so nothing moves
     Gq = [[Fraction(x) for x in row] for row in G.tolist()]
     exact_target = gram_form_exact(B, Gq)
-    for rational in RATIONALS:
-        e = check_gram_exact(exact_target, B, G, rational=rational)
+    for rational, method in itertools.product(RATIONALS, ["auto", "ldl"]):
+        e = check_gram_exact(exact_target, B, G, rational=rational, method=method)
         assert e.verdict is GramVerdict.VIOLATED and e.status is GramStatus.NOT_PSD
         assert e.projection == 0.0
         assert e.witness is not None and exact_form(Gq, e.witness) == e.witness_value < 0
@@ -303,9 +303,10 @@ def test_motzkin_newton_basis_forces_negative_diagonal() -> None:
     for _ in range(5):
         G = integer_gram(rng, 4) + rng.normal(size=(4, 4))
         assert project_gram(MOTZKIN, B, G)[1][1] == -3
-        e = check_gram_exact(MOTZKIN, B, G)
-        assert e.status is GramStatus.NOT_PSD and e.witness is not None
-        assert exact_form(project_gram(MOTZKIN, B, G), e.witness) == e.witness_value < 0
+        for method in ["auto", "ldl"]:
+            e = check_gram_exact(MOTZKIN, B, G, method=method)
+            assert e.status is GramStatus.NOT_PSD and e.witness is not None
+            assert exact_form(project_gram(MOTZKIN, B, G), e.witness) == e.witness_value < 0
         assert check_gram(MOTZKIN, B, G, TOL).verdict is GramVerdict.VIOLATED
 
 

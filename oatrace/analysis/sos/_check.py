@@ -15,6 +15,7 @@ not import the certificates it serves, the family maps it) and `GramStatus` says
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from enum import Enum
 from fractions import Fraction
@@ -247,6 +248,20 @@ def _project(p: dict[Monomial, Rat], pairs: dict[Monomial, list[tuple[int, int]]
     return Gp, max_res, moved
 
 
+def _float_witness(Gp: list[list[Rat]], exact: Callable[[float], Rat],
+                   ) -> tuple[tuple[Fraction, ...], Fraction] | None:
+    """``(v, v^T G' v)`` when the float eigenvector of the smallest eigenvalue of
+    ``float(G')``, read as exact rationals, has ``v^T G' v < 0`` exactly; else None."""
+    eig, V = np.linalg.eigh(np.array([[float(x) for x in row] for row in Gp]))
+    if not eig[0] < 0:
+        return None
+    v = [exact(float(x)) for x in V[:, 0]]
+    value = quadratic_form(Gp, v)
+    if not value < 0:
+        return None
+    return tuple(to_fraction(x) for x in v), to_fraction(value)
+
+
 def project_gram(target: Polynomial[float] | Polynomial[Fraction], basis: npt.ArrayLike,
                  gram: npt.ArrayLike) -> list[list[Fraction]]:
     """The exact projection ``G'`` of `check_gram_exact` (rows of Fractions), to inspect.
@@ -285,10 +300,11 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
     recomputed exactly from recorded floats by the family) is used as is. basis:
     (n_basis, n_vars) exponents. gram: (n_basis, n_basis) floats, read exactly, then
     symmetrised exactly, ``G_s = (G + G^T) / 2``. rational: ``"flint"`` (python-flint),
-    ``"fractions"``, or None (flint when installed). method: ``"auto"`` tries the
-    congruence proof of PD first (`pd_by_congruence`: no pivots reported, the
-    margin is its rigorous lower bound on ``lambda_min(G')``); ``"ldl"`` always runs the
-    LDL^T (its pivots reported).
+    ``"fractions"``, or None (flint when installed). method: ``"auto"`` first lets floats
+    guide two exact shortcuts: a witness from the eigenvector of ``float(G')``'s smallest
+    eigenvalue, ``v^T G' v < 0`` verified exactly, or the congruence proof of PD
+    (`pd_by_congruence`: no pivots reported, the margin is its rigorous lower bound on
+    ``lambda_min(G')``); ``"ldl"`` always runs the LDL^T (its pivots reported).
 
     1. Coefficient equations: for each monomial ``a`` of ``{b_i + b_j}``,
        ``sum_{(i,j): b_i + b_j = a} G_ij = p_a`` (``p_a = 0`` when ``a`` is not in the
@@ -298,8 +314,9 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
        exactly one equation): ``G'_ij = G_s,ij + (p_a - s_a) / n_a``, with ``s_a`` the
        current sum and ``n_a`` the number of ordered pairs of ``a``. ``G'`` is symmetric
        and matches the target exactly.
-    3. PD / PSD of ``G'``: with ``method="auto"``, `pd_by_congruence` first
-       (an exact congruence to a diagonally dominant matrix: proved PD); then `ldl_psd`
+    3. PD / PSD of ``G'``: with ``method="auto"``, the float-guided witness (not PSD) or
+       `pd_by_congruence` (an exact congruence to a diagonally dominant matrix: proved
+       PD) first; then `ldl_psd`
        (with flint, `ldl_pd_flint` first: its PD case in C): all pivots > 0, proved PD;
        pivots >= 0 with a zero column under each zero pivot, proved PSD (both hold);
        otherwise not PSD, with a rational witness ``v``, ``v^T G' v < 0`` (violated: the
@@ -336,6 +353,15 @@ def check_gram_exact(target: Polynomial[float] | Polynomial[Fraction], basis: np
     if method not in ("auto", "ldl"):
         raise ValueError(f"method must be 'auto' or 'ldl', got {method!r}")
     if method == "auto":
+        refuted = _float_witness(Gp, R.exact)
+        if refuted is not None:
+            v, value = refuted
+            return replace(
+                base, status=GramStatus.NOT_PSD, margin=float(value / sum(x * x for x in v)),
+                witness=v, witness_value=value,
+                reason=f"the projected Gram matrix is not PSD: the eigenvector v of the "
+                f"smallest eigenvalue of float(G') gives v^T G' v = {float(value):.3g} < 0 "
+                "exactly")
         bound = pd_by_congruence(Gp)
         if bound is not None:
             return replace(

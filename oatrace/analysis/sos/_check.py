@@ -5,8 +5,9 @@ Two modes on the same inputs (target polynomial, basis exponents, Gram matrix):
 - `check_gram` (float): the largest coefficient residual of ``target - m^T G m`` and the
   smallest eigenvalue of ``(G + G^T) / 2``, judged with a tolerance;
 - `check_gram_exact`: the data rationalised exactly, ``G`` projected exactly onto the
-  coefficient equations, and ``G'`` proved PD / PSD (or refuted with a witness) by an
-  exact LDL^T.
+  coefficient equations, and ``G'`` proved PD / PSD (or refuted with a witness) exactly:
+  an exact congruence or float-guided witness when they succeed, the exact LDL^T
+  otherwise.
 
 The verdict is a `GramVerdict` (same values as the checker's ``Verdict``; this module does
 not import the certificates it serves, the family maps it) and `GramStatus` says why.

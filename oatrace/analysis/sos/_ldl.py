@@ -1,4 +1,9 @@
-"""Exact LDL^T of a symmetric rational matrix: a proof of PD / PSD, or a witness against."""
+"""Exact proofs that a symmetric rational matrix is PD / PSD, or a witness against.
+
+`ldl_psd`: the exact LDL^T (any backend), the reference, decides all three cases;
+`ldl_pd_flint`: its PD case in C (Bareiss); `pd_by_congruence`: a float-guided exact
+congruence to a diagonally dominant matrix, fast for well-conditioned PD matrices.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +13,9 @@ from enum import Enum
 from fractions import Fraction
 
 import numpy as np
-import numpy.typing as npt
 
+from oatrace.analysis.sos._poly import FloatArray
 from oatrace.analysis.sos._rational import Rat
-
-FloatArray = npt.NDArray[np.float64]
 
 
 class Definiteness(Enum):
@@ -47,8 +50,8 @@ def ldl_psd(A: list[list[Rat]]) -> LdlResult:
     - ``S_kk = 0`` and the rest of column k zero: nothing to eliminate (PSD at best).
 
     A witness ``w`` of ``S`` maps back to ``v = L^{-T} w`` with ``v^T A v = w^T S w``,
-    and ``v^T A v`` is recomputed from ``A`` itself before it is returned. Only the lower
-    triangle of ``A`` is read; cost ~n^3/6 multiply-adds.
+    and ``v^T A v`` is recomputed from all of ``A`` before it is returned. The
+    elimination reads the lower triangle; cost ~n^3/6 multiply-adds.
     """
     n = len(A)
     S = [list(A[i][: i + 1]) for i in range(n)]  # lower triangle, S[i][j] for j <= i

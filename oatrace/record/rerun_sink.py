@@ -27,9 +27,10 @@ follows are in `rerun_views._base`):
 
 With several robots the per-robot entities get a ``/<robot>`` suffix
 (``map/robot/<robot>``, ``plots/input/<robot>/<name>``, ...). The layout (blueprint):
-the map on the left, on the right one panel per unit of the inputs, the family's panels
-and tabs of the states (one per unit), speed, solver time, scenario and events; side
-panels collapsed; every time series over the whole run.
+the map on the left (or the family's main panel, the map then heading the right column),
+on the right one panel per unit of the inputs, the family's panels and tabs of the states
+(one per unit, the family's view naming the units), speed, solver time, scenario and
+events; side panels collapsed; every time series over the whole run.
 
 Time-series messages are buffered in Python lists and sent with ``send_columns``
 (one call per entity and flush) — two orders of magnitude faster than one
@@ -265,6 +266,7 @@ class RerunRecorder(RecorderBase):
         b = self._buf(msg.robot)
         b.state_t.append(t)
         b.state_z.append(msg.z)
+        self._view.state(t, msg)
 
     def _on_input(self, t: int, msg: Input) -> None:
         b = self._buf(msg.robot)
@@ -634,7 +636,7 @@ class RerunRecorder(RecorderBase):
             for n in (m.state_names if kind == "state" else m.input_names):
                 names.setdefault(n, []).append(robot)
         out: list[rrb.View] = []
-        for unit, group in by_unit(list(names)):
+        for unit, group in by_unit(list(names), self._view.unit_of):
             contents = []
             for n in group:
                 for robot in names[n]:
@@ -647,8 +649,10 @@ class RerunRecorder(RecorderBase):
     def blueprint(self) -> rrb.Blueprint:
         """The layout saved into the file: the map on the left, time series on the right.
 
-        The family's view adds its panels (`Panels`) around the generic ones; the side
-        panels (sources, blueprint, selection, streams) start collapsed.
+        The family's view adds its panels (`Panels`) around the generic ones, and may name
+        another main panel for the left column (`Panels.main`: the map then heads the right
+        column) and the columns' widths (`Panels.column_shares`); the side panels
+        (sources, blueprint, selection, streams) start collapsed.
         """
         world = self._canvas.world or next(
             (m for m in self._pending_static if isinstance(m, World)), None
@@ -671,7 +675,9 @@ class RerunRecorder(RecorderBase):
               if world is None or len(world.scenarios) > 1 else []),
             rrb.TextLogView(name="Events", origin="/events"),
         ]
+        the_map = plane_view("Map [m]", "/map", x="x [m]", y="y [m]", bounds=bounds)
         right: list[rrb.View | rrb.Container] = [
+            *([] if own.main is None else [the_map]),
             *own.top,
             *(inputs if len(inputs) <= 1 else [rrb.Tabs(*inputs)]),
             *own.middle,
@@ -679,9 +685,9 @@ class RerunRecorder(RecorderBase):
         ]
         return rrb.Blueprint(
             rrb.Horizontal(
-                plane_view("Map [m]", "/map", x="x [m]", y="y [m]", bounds=bounds),
+                the_map if own.main is None else own.main,
                 rrb.Vertical(*right),
-                column_shares=[3, 2],
+                column_shares=list(own.column_shares),
             ),
             rrb.BlueprintPanel(state="collapsed"),
             rrb.SelectionPanel(state="collapsed"),

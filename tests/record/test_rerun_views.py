@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -57,6 +58,43 @@ def panels(path: Path) -> list[str]:
     return sorted(out)
 
 
+_KINDS = {1: "Tabs", 2: "Horizontal", 3: "Vertical", 4: "Grid"}
+
+
+def layout(path: Path) -> str:
+    """The blueprint's tree of containers and views, e.g. ``Horizontal[3:2](Map [m], ...)``:
+    container kind, its column or row shares, its contents in order (views by name)."""
+    reader = rr.chunk.RrdReader(str(path))
+    views: dict[str, str] = {}
+    containers: dict[str, tuple[str, list[float], list[str]]] = {}
+
+    def first(b: Any, col: str) -> list:
+        return b.column(col).to_pylist()[0] if col in b.schema.names else []
+
+    for c in reader.stream(store=reader.blueprints()[0]):
+        b = c.to_record_batch()
+        cols = set(b.schema.names)
+        ent = c.entity_path.lstrip("/")
+        if "ViewBlueprint:display_name" in cols:
+            views[ent] = first(b, "ViewBlueprint:display_name")[0]
+        if "ContainerBlueprint:container_kind" in cols:
+            shares = first(b, "ContainerBlueprint:col_shares") or first(
+                b, "ContainerBlueprint:row_shares")
+            containers[ent] = (_KINDS[first(b, "ContainerBlueprint:container_kind")[0]],
+                               shares, first(b, "ContainerBlueprint:contents"))
+    inner = {x for _, _, contents in containers.values() for x in contents}
+
+    def show(ent: str) -> str:
+        if ent in views:
+            return views[ent]
+        kind, shares, contents = containers[ent]
+        ratio = f"[{':'.join(f'{x:g}' for x in shares)}]" if shares else ""
+        return f"{kind}{ratio}({', '.join(show(x) for x in contents)})"
+
+    (root,) = [e for e in containers if e not in inner]
+    return show(root)
+
+
 def events(path: Path) -> list[str]:
     return [
         x
@@ -90,6 +128,7 @@ def test_committed_recordings_keep_their_entities_and_panels(name, tmp_path):
     out = Path(view(str(ROOT / "recordings" / f"{name}.mcap"), rrd_out=str(tmp_path / "v.rrd")))
     assert entities(out) == GOLDEN[name]["entities"]
     assert panels(out) == GOLDEN[name]["panels"]
+    assert layout(out) == GOLDEN[name]["layout"]
     assert not any("no rerun view" in e for e in events(out))
 
 

@@ -37,7 +37,7 @@ Rules of a view (the generic sink follows them too; a new family's view must):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,7 +46,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from oatrace.core import FloatArray
-from oatrace.trace import ControllerStep, Features, Message, ModelInfo, World
+from oatrace.trace import ControllerStep, Features, Message, ModelInfo, State, World
 from oatrace.trace import palette as pal
 
 TIMELINE = "sim_time"
@@ -100,15 +100,17 @@ def unit_of(name: str) -> str:
     return UNITS.get(name, "-")
 
 
-def by_unit(names: Sequence[str]) -> list[tuple[str, list[str]]]:
-    """``names`` grouped by unit, in the order each unit first appears.
+def by_unit(
+    names: Sequence[str], unit: Callable[[str], str] = unit_of
+) -> list[tuple[str, list[str]]]:
+    """``names`` grouped by ``unit(name)``, in the order each unit first appears.
 
     >>> by_unit(["x", "y", "theta_r", "theta_p"])
     [('m', ['x', 'y']), ('rad', ['theta_r', 'theta_p'])]
     """
     groups: dict[str, list[str]] = {}
     for n in names:
-        groups.setdefault(unit_of(n), []).append(n)
+        groups.setdefault(unit(n), []).append(n)
     return list(groups.items())
 
 
@@ -335,25 +337,30 @@ class Canvas:
 
 @dataclass(frozen=True)
 class Panels:
-    """A view's panels in the right column of the layout.
+    """A view's panels, and which panel is the main one (the left, large column).
 
-    ``top``: above the generic input panels; ``middle``: between them and the tabs;
-    ``tabs``: extra tabs beside the generic state / solver / scenario / events tabs. The
-    map (left) and the generic panels are the sink's.
+    ``top``: above the generic input panels of the right column; ``middle``: between them
+    and the tabs; ``tabs``: extra tabs beside the generic state / solver / scenario /
+    events tabs. ``main``: the panel of the left column instead of the 2-D map (None: the
+    map); the map then heads the right column. ``column_shares``: the widths of the left
+    and right columns (relative). The map and the generic panels are the sink's.
     """
 
     top: tuple[rrb.View | rrb.Container, ...] = ()
     middle: tuple[rrb.View | rrb.Container, ...] = ()
     tabs: tuple[rrb.View, ...] = ()
+    main: rrb.View | None = None
+    column_shares: tuple[float, float] = (3.0, 2.0)
 
 
 class FamilyView:
     """The part of the rerun view that belongs to one controller family.
 
     The generic sink calls, in this order: `static` for every static message (ModelInfo,
-    World, EllipsoidSet; after its own drawing of it), `step` and `features` for every
-    `ControllerStep` / `Features` (times in ns), `flush` when it sends its buffers, and
-    `panels` once, for the layout. This base class is the generic view: it adds nothing.
+    World, EllipsoidSet; after its own drawing of it), `state`, `step` and `features` for
+    every `State` / `ControllerStep` / `Features` (times in ns), `flush` when it sends its
+    buffers, and `panels` and `unit_of` once, for the layout. This base class is the
+    generic view: it adds nothing.
 
     ``membership``: the family's steps claim a set index k (the sink then plots
     ``plots/membership`` and the view may show `membership_panel`); False for a family
@@ -368,6 +375,9 @@ class FamilyView:
     def static(self, msg: Message) -> None:
         """Draw what the family reads from a static message (ModelInfo, World, EllipsoidSet)."""
 
+    def state(self, t: int, msg: State) -> None:
+        """Buffer what the family draws from a robot's state at time ``t`` [ns]."""
+
     def step(self, t: int, msg: ControllerStep) -> None:
         """Buffer the family's part of a controller step at time ``t`` [ns]."""
 
@@ -380,6 +390,11 @@ class FamilyView:
     def panels(self) -> Panels:
         """The family's panels of the layout."""
         return Panels()
+
+    def unit_of(self, name: str) -> str:
+        """The unit of the family's state or input ``name`` (the panel titles' units);
+        the usual names' `unit_of` unless the family knows better."""
+        return unit_of(name)
 
 
 __all__ = [

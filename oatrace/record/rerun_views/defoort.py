@@ -9,9 +9,10 @@ Entities (the generic sink draws the robots, trails, plans and discs on the y-up
   d_safe / 2 (two robots collide when theirs overlap) and of radius d_com around every
   robot with an edge (a neighbour inside it is in range), in the robot's colour;
 - ``map/links``: the communication edges, green when within d_com, red when broken;
-- ``plots/defoort/<name>/<robot>``: the tracking error ||(e1, e2)|| [m], the ISM surface
-  ||s|| [-], the sizes of the conflict sets [-], one panel per quantity, one curve per
-  robot in its colour.
+- ``plots/defoort/<name>/<robot>``: the tracking error ||(e1, e2)|| [m], the two
+  components of the ISM surface s = sum_j (a_j - u_n,j) dt of (22) (s_v [m] of the speed
+  channel, s_w [rad] of the turn rate: a norm of both would mix units), the sizes of the
+  conflict sets [-], one panel per quantity, one curve per robot in its colour.
 
 The decentralized RHC claims no set index (``ControllerStep.k`` means nothing): no
 membership panel.
@@ -49,7 +50,9 @@ LINK_OK = pal.rgba255(pal.SERIES_COLORS[2])  # tab:green
 LINK_BROKEN = pal.rgba255(pal.SERIES_COLORS[3])  # tab:red
 ROBOT_COLORS: tuple[str, ...] = tuple(pal.SERIES_COLORS[i] for i in (0, 1, 4, 5, 6, 7))
 """The i-th robot's colour (tab10 without the links' green and red)."""
-SERIES = {"tracking": "Tracking error ||(e1, e2)|| [m]", "ism": "ISM surface ||s|| [-]",
+SERIES = {"tracking": "Tracking error ||(e1, e2)|| [m]",
+          "ism_v": "ISM surface s_v (speed channel) [m]",
+          "ism_w": "ISM surface s_w (turn-rate channel) [rad]",
           "coll": "Collision conflict set size [-]", "com": "Communication conflict set size [-]"}
 """Key of ``plots/defoort/<key>`` -> the panel's title (with its unit)."""
 
@@ -96,8 +99,9 @@ class DefoortView(FamilyView):
         c, s = np.cos(th), np.sin(th)
         self.buf.pos[t][msg.robot] = q[:2] - np.array([c * e[0] - s * e[1], s * e[0] + c * e[1]])
         vals = {"tracking": float(np.hypot(e[0], e[1]))}
-        if "s" in d:
-            vals["ism"] = float(np.linalg.norm(d["s"]))
+        if "s" in d:  # s = sum (a_j - u_n,j) dt of (v [m/s], w [rad/s]): [m] and [rad]
+            sv = np.asarray(d["s"], float).ravel()
+            vals["ism_v"], vals["ism_w"] = float(sv[0]), float(sv[1])
         if "coll" in d:
             vals["coll"] = float(np.sum(d["coll"]))
         if "com" in d:

@@ -9,8 +9,10 @@ obstacles of the scenario in force (not the others) and the sets are drawn in th
 palette colours; the time-series panels have curves. Five unicycles (defoort): every
 robot's trajectory under drawn pixels of the y-up map, the discs in their colour (not
 mirrored), each robot in its own colour on the map and in the plots. The manipulator
-(li2005): the 3-D view shows the balls, the desired path, the end effector and its trail
-in their colours, the clearance and sigma_min panels have curves. The seconds each page took to load
+(li2005): the 3-D view is the main panel (the wide left column, the 2-D map of the
+platform's path heading the narrow right one) and shows the balls, the desired path, the
+arm, platform and end effector and the paths in their colours; the clearance and
+sigma_min panels have curves. The seconds each page took to load
 are written to ``build/browser/load_times.json`` (measured, never asserted).
 """
 
@@ -295,37 +297,52 @@ def test_defoort_robots_have_distinct_colours_on_the_map_and_in_the_plots(shot):
 
 
 def _panel_3d(shot: Shot) -> tuple[slice, slice]:
-    """The 3-D panel, top of the right column, below its title bar."""
-    h = shot.img.shape[0]
-    return slice(70, int(0.21 * h)), shot.right_region()[1]
+    """The 3-D panel: the main panel, the left column (2/3 of the width), below its title."""
+    h, w = shot.img.shape[:2]
+    return slice(70, h - 40), slice(0, int(0.64 * w))
+
+
+def _li2005_right(shot: Shot) -> tuple[slice, slice]:
+    """The right column of the li2005 layout (1/3 of the width)."""
+    h, w = shot.img.shape[:2]
+    return slice(45, h - 40), slice(int(0.68 * w), w)
 
 
 @li2005
-def test_li2005_3d_view_shows_balls_desired_path_and_trail(shot):
+def test_li2005_3d_view_is_the_main_panel_with_balls_arm_and_paths(shot):
     pal = _pal()
     region = _panel_3d(shot)
     inside = shot.img[region]
     assert (inside.min(axis=-1) < 200).mean() > 0.02, "the 3-D view is blank"
-    # the solid balls are shaded: their colour's hue, darker or lighter
+    # the solid balls are shaded: their colour's hue, darker or lighter; a large panel
+    # draws them large (as the small top-right panel of before, they covered < 1,000 px)
     balls = shot.count(V.hue_like(shot.img, pal.rgba255(pal.OBSTACLE_COLOR)), region)
-    assert balls > 300, f"balls not drawn in {pal.OBSTACLE_COLOR} in the 3-D view: {balls} px"
+    assert balls > 8000, f"balls not drawn large in {pal.OBSTACLE_COLOR} in the 3-D view: " \
+        f"{balls} px"
     for name, color, tol, least in (
-        ("desired path", pal.GOAL_COLOR, 45, 20),
-        ("end effector", pal.ROBOT_COLOR, 40, 10),
+        ("desired path", pal.GOAL_COLOR, 45, 150),
+        ("arm, platform and end effector", pal.ROBOT_COLOR, 40, 1500),
     ):
         n = shot.count(V.near(shot.img, pal.rgba255(color), tol), region)
         assert n > least, f"{name} not drawn in {color} in the 3-D view: {n} px"
     mx, mn = shot.img.max(axis=-1).astype(int), shot.img.min(axis=-1).astype(int)
     dark = (mx < 70) & (mx - mn < 30)
-    assert shot.count(dark, region) > 20, "no end-effector trail (black) in the 3-D view"
+    assert shot.count(dark, region) > 400, \
+        "no end-effector or platform path (black) in the 3-D view"
+    # the 2-D map of the platform's path heads the narrow right column
+    h, w = shot.img.shape[:2]
+    left, top, right, bottom = V.frame(shot.img, pal.rgba255(pal.ENVIRONMENT_COLOR),
+                                       (slice(45, int(0.25 * h)), _li2005_right(shot)[1]),
+                                       run=60)
+    assert left > 0.66 * w and bottom < 0.25 * h, (left, top, right, bottom)
 
 
 @li2005
 def test_li2005_time_series_panels_have_curves(shot):
     pal = _pal()
     h = shot.img.shape[0]
-    # the clearance and sigma_min panels, below the 3-D view and the inputs
-    below = (slice(int(0.41 * h), int(0.78 * h)), shot.right_region()[1])
+    # the clearance and sigma_min panels, below the map and the inputs
+    below = (slice(int(0.41 * h), int(0.78 * h)), _li2005_right(shot)[1])
     for color, least in ((pal.SERIES_COLORS[0], 300), (pal.SERIES_COLORS[1], 150)):
         n = shot.count(V.near(shot.img, pal.rgba255(color), 30), below)
         assert n > least, f"no curve of {color} in the time-series panels: {n} px"

@@ -12,10 +12,11 @@ Entities (3-D, under ``world3d``, z up (``ViewCoordinates.RFU``), in metres):
 - ``world3d/desired`` (the desired end-effector path x_d, in the goal colour, static: it
   is given before the run), ``world3d/end_effector`` (x at each step, in the robot colour)
   and ``world3d/trail`` (the path x travelled so far, growing with time, `trail_rows`);
-- ``world3d/arm`` (the arm's frame origins, mount .. end effector, as one strip per state),
+- ``world3d/arm`` (the arm's frame origins, mount .. end effector, as one strip),
   ``world3d/platform`` (the platform box outline at its pose (x_m, y_m, phi_m)) and
   ``world3d/base_trail`` (the path of O_m on the floor so far), from the recorded states
-  and the recorded geometry (standard DH, `arm_points`);
+  and the recorded geometry (standard DH, `arm_points`); the trails and these are drawn
+  every `FRAME_PERIOD_NS`, the end effector at every step;
 - ``plots/li2005/clearance/<ball>`` (the closest candidate point's distance to each ball
   [m]) and ``plots/li2005/sigma_min`` (the least singular value of J = dx/dq [m/rad]),
   one panel per unit.
@@ -61,6 +62,9 @@ BASE_TRAIL_COLOR = pal.rgba255(pal.TRAJECTORY_COLOR, 0.6)
 N_XI = 7
 """Size of the platform coordinates xi = (x_m, y_m, phi_m, phi_r, beta_r, phi_L, phi_R)
 at the head of the state; the arm's q_1 .. q_n follow."""
+FRAME_PERIOD_NS = 20_000_000
+"""The arm, the platform and the paths are drawn at most once per 20 ms of simulated time
+(50 Hz; the recording's 200 Hz quadrupled the viewer's data for no visible change)."""
 JOINT_UNITS = {"revolute": ("rad", "rad/s"), "prismatic": ("m", "m/s")}
 """Kind of an arm joint -> the units of its coordinate q_i and its rate dq_i."""
 
@@ -123,14 +127,23 @@ class _Buffer:
     sigma: list[float] = field(default_factory=list)
     state_t: list[int] = field(default_factory=list)
     zeta: list[FloatArray] = field(default_factory=list)
+    trail_t: list[int] = field(default_factory=list)
+    trail_n: list[int] = field(default_factory=list)  # samples of `history` in that row
     all_desired: list[FloatArray] = field(default_factory=list)
     history: list[FloatArray] = field(default_factory=list)
     base_history: list[FloatArray] = field(default_factory=list)
+    last_state_t: int | None = None
+    last_trail_t: int | None = None
 
     def clear(self) -> None:
         for lst in (self.t, self.ee, self.desired, self.clearance, self.sigma, self.state_t,
-                    self.zeta):
+                    self.zeta, self.trail_t, self.trail_n):
             lst.clear()
+
+
+def _due(last: int | None, t: int) -> bool:
+    """A new frame of the 3-D drawing at time ``t`` [ns] (`FRAME_PERIOD_NS` after ``last``)."""
+    return last is None or t - last >= FRAME_PERIOD_NS
 
 
 class Li2005View(FamilyView):
@@ -170,8 +183,9 @@ class Li2005View(FamilyView):
             return
         n = N_XI + len(joint_kinds(p))
         z = np.asarray(msg.z, float).ravel()
-        if z.size >= n:
-            b = self._robots.setdefault(msg.robot, _Buffer())
+        b = self._robots.setdefault(msg.robot, _Buffer())
+        if z.size >= n and _due(b.last_state_t, t):
+            b.last_state_t = t
             b.state_t.append(t)
             b.zeta.append(z[:n])
 
@@ -183,6 +197,10 @@ class Li2005View(FamilyView):
         b = self._robots.setdefault(msg.robot, _Buffer())
         b.t.append(t)
         b.ee.append(np.asarray(d["x"], float).ravel())
+        if _due(b.last_trail_t, t):
+            b.last_trail_t = t
+            b.trail_t.append(t)
+            b.trail_n.append(len(b.history) + len(b.ee))
         b.desired.append(np.asarray(d.get("x_d", d["x"]), float).ravel())
         n_o = len(p.obstacles)
         dist = np.asarray(d.get("distance", np.zeros(0)), float).ravel()
@@ -234,15 +252,17 @@ class Li2005View(FamilyView):
             c.static(c.path("world3d/desired", robot), rr.LineStrips3D(
                 [np.array(b.all_desired)], colors=[DESIRED_COLOR], radii=ui(1.0),
                 labels=["desired x_d"], show_labels=False))
-            n0 = len(b.history)
             b.history.extend(b.ee)
             c.once(c.path("world3d/trail", robot),
                    rr.LineStrips3D.from_fields(colors=[TRAIL_COLOR], radii=ui(1.5)))
-            rows = trail_rows(np.array(b.history), n0)
-            c.rec.send_columns(c.path("world3d/trail", robot), indexes=idx,
-                               columns=rr.LineStrips3D.columns(
-                                   strips=[s for r in rows for s in r]).partition(
-                                       [len(r) for r in rows]))
+            H = np.array(b.history)
+            rows = [trail_rows(H[:n], n - 1)[0] for n in b.trail_n]
+            if rows:
+                c.rec.send_columns(c.path("world3d/trail", robot),
+                                   indexes=[times(b.trail_t)],
+                                   columns=rr.LineStrips3D.columns(
+                                       strips=[s for r in rows for s in r]).partition(
+                                           [len(r) for r in rows]))
             c.once(c.path("world3d/end_effector", robot),
                    rr.Points3D.from_fields(colors=[ROBOT_COLOR], radii=ui(7.0)))
             c.rec.send_columns(c.path("world3d/end_effector", robot), indexes=idx,

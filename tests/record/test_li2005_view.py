@@ -88,4 +88,5 @@ def test_a_prismatic_joint_would_be_in_metres(monkeypatch):
         ["rad", "rad/s", "N m", "m", "-"]
     monkeypatch.setattr(view, "joint_kinds", lambda p: ("revolute", "prismatic", "revolute",
                                                         "revolute"))
-    assert [v.unit_of(n) for n in ("q1", "q2", "dq2")] == ["rad", "m", "m/s"]
+    assert [v.unit_of(n) for n in ("q1", "q2", "dq2", "tau_2", "tau_3", "tau_L")] == \
+        ["rad", "m", "m/s", "N", "N m", "N m"]

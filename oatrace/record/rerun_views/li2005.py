@@ -21,10 +21,10 @@ Entities (3-D, under ``world3d``, z up (``ViewCoordinates.RFU``), in metres):
   [m]) and ``plots/li2005/sigma_min`` (the least singular value of J = dx/dq [m/rad]),
   one panel per unit.
 
-Units of the states: every arm joint of the model is revolute (the DH variable is theta_i
-= q_i + theta_offset_i; `MobileManipulator` builds them as RZ joints), so q_i is in rad,
-dq_i in rad/s and tau_i in N m (`JOINT_UNITS`). The controller claims no set index: no
-membership panel.
+Units: every arm joint of the model is revolute (the DH variable is theta_i = q_i +
+theta_offset_i; `MobileManipulator` builds them as RZ joints), so q_i is in rad, dq_i in
+rad/s and tau_i in N m (`JOINT_UNITS`, `Li2005View.unit_of`). The controller claims no set
+index: no membership panel.
 """
 
 from __future__ import annotations
@@ -65,8 +65,9 @@ at the head of the state; the arm's q_1 .. q_n follow."""
 FRAME_PERIOD_NS = 20_000_000
 """The arm, the platform and the paths are drawn at most once per 20 ms of simulated time
 (50 Hz; the recording's 200 Hz quadrupled the viewer's data for no visible change)."""
-JOINT_UNITS = {"revolute": ("rad", "rad/s"), "prismatic": ("m", "m/s")}
-"""Kind of an arm joint -> the units of its coordinate q_i and its rate dq_i."""
+JOINT_UNITS = {"revolute": ("rad", "rad/s", "N m"), "prismatic": ("m", "m/s", "N")}
+"""Kind of an arm joint -> the units of its coordinate q_i, its rate dq_i and its
+actuator's effort tau_i."""
 
 
 def joint_kinds(p: Li2005Params) -> tuple[str, ...]:
@@ -289,13 +290,15 @@ class Li2005View(FamilyView):
         )
 
     def unit_of(self, name: str) -> str:
-        """q_i and dq_i of the arm's joints by their kind (`joint_kinds`); else `unit_of`."""
+        """q_i, dq_i and tau_i of the arm's joints by their kind (`joint_kinds`); else
+        `unit_of`."""
         for m in self.canvas.models.values():
             if not isinstance(m.params, Li2005Params):
                 continue
             for i, kind in enumerate(joint_kinds(m.params)):
-                if name in (f"q{i + 1}", f"dq{i + 1}"):
-                    return JOINT_UNITS[kind][name.startswith("dq")]
+                names = (f"q{i + 1}", f"dq{i + 1}", f"tau_{i + 1}")
+                if name in names:
+                    return JOINT_UNITS[kind][names.index(name)]
         return unit_of(name)
 
 

@@ -5,9 +5,11 @@ Two measurements:
 - ``--all`` (issue 15 target: <= 30 s each on a 2-core machine): every committed recording
   is served by ``oatrace view PATH --web --port 0`` (the CLI in a subprocess: it replays
   the MCAP into a .rrd, then serves it) and opened in a fresh Chromium context; printed
-  per recording: the seconds until the CLI printed its URL (the replay) and the seconds
+  per recording: the seconds until the CLI printed its URL (the replay), the seconds
   from opening the page until the viewer lists the recording and no source is loading
-  (`tests/browser/_viewer.py`), with the load average of the machine before and after.
+  (`tests/browser/_viewer.py`) and the CPU seconds chromium's processes spent meanwhile
+  (from /proc: what the load costs whatever else runs), with the load average of the
+  machine before and after.
 - ``--recording PATH`` (default franze2015-lti): the sets drawn as one entity per family
   (what `RerunRecorder` writes) vs one entity per set (the layout before), measured in the
   same run on the same recording. Both .rrd files come from the same replay; the second
@@ -68,12 +70,30 @@ def _load_avg() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+def _chromium_cpu_s() -> float:
+    """CPU seconds (user + system) used so far by the chromium processes under this one."""
+    from tests.browser._served import children
+
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0
+    for pid in children(os.getpid()) - {os.getpid()}:
+        try:
+            if b"chrom" not in Path(f"/proc/{pid}/cmdline").read_bytes():
+                continue
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += int(fields[11]) + int(fields[12])
+    return total / tick
+
+
 def _all(browser, names: list[str]) -> None:
     """Every committed recording through ``oatrace view --web``: replay and load seconds."""
     from tests.browser._served import Served
 
     print(f"load average before: {_load_avg()} (1, 5, 15 min; {os.cpu_count()} cores)")
-    print(f"{'recording':<38} {'size MB':>8} {'replay s':>9} {'load s':>7}")
+    print(f"{'recording':<38} {'size MB':>8} {'replay s':>9} {'load s':>7} "
+          f"{'chromium CPU s':>15}")
     for name in names:
         mcap = ROOT / "recordings" / f"{name}.mcap"
         t0 = time.monotonic()
@@ -81,13 +101,16 @@ def _all(browser, names: list[str]) -> None:
         replay_s = time.monotonic() - t0
         context = browser.new_context(viewport=V.VIEWPORT)
         try:
+            cpu0 = _chromium_cpu_s()
             load_s = V.load(context.new_page(), served.url, timeout=900.0)
+            cpu_s = _chromium_cpu_s() - cpu0
         finally:
             context.close()
             served.stop()
             served.kill()
         size = mcap.stat().st_size / 1e6
-        print(f"{name:<38} {size:>8.1f} {replay_s:>9.1f} {load_s:>7.1f}", flush=True)
+        print(f"{name:<38} {size:>8.1f} {replay_s:>9.1f} {load_s:>7.1f} {cpu_s:>15.1f}",
+              flush=True)
     print(f"load average after: {_load_avg()}")
 
 

@@ -1,0 +1,19 @@
+"""SOS (polynomial) set-theoretic design of seed 000, section 5, on the dynamic unicycle."""
+
+from oatrace.controllers.sos.design import (
+    ChainOptions,
+    SosSet,
+    extent_along_heading,
+    one_step_chain,
+    projected_shape,
+    terminal_set,
+)
+
+__all__ = [
+    "ChainOptions",
+    "SosSet",
+    "extent_along_heading",
+    "one_step_chain",
+    "projected_shape",
+    "terminal_set",
+]

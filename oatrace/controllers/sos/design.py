@@ -32,19 +32,24 @@ Basis: {1, d_i, d_p d_j : p in supp R}, then Newton-polytope and diagonal prunin
 (:func:`oatrace.sets.sos.sos_constraint`). Input and speed limits are exact LMIs on P_k:
 |tau_i| <= tau_max and |v| <= v_max on E_k iff e^T P_k^{-1} e <= bound^2, i.e.
 [[bound^2, e^T], [e, P_k]] >= 0; the heading and yaw-rate ranges are capped the same way
-(``ChainOptions.caps``). Nesting E_{k-1} in E_k (k >= 2, same centre) is P_k <= P_{k-1};
-T_0 is not nested in T_1 (SPEC 4.1: at rest the linearisation has uncontrollable modes,
-T_0 is a target region, not an invariant set). Nesting is off by default: measured
-infeasible at k = 2 (``ChainOptions.nest``), see the report in the benchmark.
+(``ChainOptions.caps``). T_0 is not nested in T_1 (SPEC 4.1: at rest the linearisation
+has uncontrollable modes, T_0 is a target region, not an invariant set). Nesting is optional
+(``ChainOptions.nest``, k >= ``nest_from``, same centre) and off by default: through the
+lifted feedback graph, the graph {(xi, K_{k-1} xi) : xi in T_{k-1}} of E_{k-1}'s slice
+centres (:func:`selector`) lies in E_k iff L^T P_k L <= Q_{k-1}, L = [I; K_{k-1}] (linear in
+P_k), which gives T_{k-1} in T_k. It and the stronger P_k <= P_{k-1} (E_{k-1} in E_k) were
+measured infeasible at k = 2: either needs F(graph of T_1) in T_1, a controlled invariance
+of T_1 that the neutral lateral modes (y+ = y + T v s) do not allow strictly. Without it
+the chain is nearly nested (``benchmarks/bench_sos_chain.py`` prints by how much).
 Objective (SPEC second probe, made linear): the extent of rest states along the heading,
 minimising q^T P_k q for the targets q (default the rest point 1 m behind, e_x: x0 - d e_x
 is in E_k iff d^2 q^T P q <= 1), each normalised by its value at P_{k-1}, blended
 (``w_extent``) with the mean of P_ii / P_{k-1, ii} (every direction kept relative to the
 previous set). log det is not usable (not concave in P, and the identity is linear in
 P, not in P^{-1}); a trace weighted by physical ranges let x dominate and collapsed every
-other width within 5 sets (measured). The Gram
-matrices are made strictly feasible (a second phase maximising their least eigenvalue up
-to ``margin_cap``) so that an exact rational re-check can prove them.
+other width within 5 sets (measured). The Gram matrices are made strictly feasible (a
+second phase maximising their least eigenvalue up to ``margin_cap``) so that an exact
+rational re-check can prove them.
 
 The certificates are not re-checked here (controllers do not import analysis); the tests
 and ``benchmarks/bench_sos_chain.py`` re-check every one with ``oatrace.analysis.sos``.

@@ -108,11 +108,12 @@ def test_sampled_successors_land_in_the_previous_set() -> None:
         assert np.einsum("ni,ij,nj->n", e, prev.Q, e).max() <= 1.0
 
 
-def test_one_set_is_proved_exactly() -> None:
-    S = _chain()[2]
-    (cert,) = S.certificates
-    r = check_gram_exact(identity_target(S, DynamicUnicycle(), exact=True), cert.basis, cert.gram)
-    assert r.verdict is GramVerdict.HOLDS, r.reason
+def test_every_set_is_proved_exactly() -> None:
+    for S in _chain()[1:]:  # ~10 ms each with python-flint
+        (cert,) = S.certificates
+        target = identity_target(S, DynamicUnicycle(), exact=True)
+        r = check_gram_exact(target, cert.basis, cert.gram)
+        assert r.verdict is GramVerdict.HOLDS, (S.k, r.reason)
 
 
 def test_tampered_gram_or_multiplier_fails() -> None:

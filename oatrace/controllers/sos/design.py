@@ -8,14 +8,18 @@ deviation d = w - w_c. The step is the v-form Euler map F(w) = xi + T g(xi, tau)
 (``DynamicUnicycle.vform_euler``, degree 2).
 
 Sets. E_k = {w : d^T P_k d <= 1} (8 x 8 P_k, tilted: full), and T_k = its projection on
-xi, {xi : (xi - xi_c)^T Q_k (xi - xi_c) <= 1} with Q_k = ((P_k^{-1})_{xi xi})^{-1}
-(:func:`projected_shape`). T_0 is a given ellipsoid (:func:`terminal_set`). Proposition 2
+xi, {xi : (xi - xi_c)^T Q_k (xi - xi_c) <= 1}, taken as Q_k = L_k^T P_k L_k with
+L_k = [I; K_k] and K_k the selector (:func:`selector`): equal to ((P_k^{-1})_{xi xi})^{-1}
+(:func:`projected_shape`) up to rounding, and xi in T_k puts (xi, K_k xi) in E_k with no
+inverse, so the containment is exactly checkable from (P_k, K_k). T_0 is a given ellipsoid
+(:func:`terminal_set`). Proposition 2
 (46)-(47) for E_k -> T_{k-1}: every w in E_k has F(w) in T_{k-1}, certified by
 
     s (1 - Psi_{k-1}(F(w))) - (1 + d^T R d) (1 - d^T P_k d) = m(d)^T G m(d),  G >= 0,
 
 Psi_{k-1}(xi) = (1 + shrink) (xi - xi_c)^T Q_{k-1} (xi - xi_c) (the factor makes
-{Psi <= 1} lie inside the projection despite the rounding of the inverses). Reading it:
+psi_{k-1} - L^T P_{k-1} L strictly PD in exact arithmetic despite the rounding of Q_{k-1},
+so {Psi_{k-1} <= 1} lies in T_{k-1}). Reading it:
 the right side is >= 0 and, where d^T P d <= 1, (1 + d^T R d)(1 - d^T P d) >= 0, so
 s (1 - Psi(F)) >= 0 there, with s >= 1 (the constant term of the identity). It is the
 S-procedure with the polynomial multiplier (1 + d^T R d)/s of SPEC 4.1's probe.
@@ -106,7 +110,9 @@ class SosSet:
     """One set of the chain.
 
     k: index (0 = terminal). centre: xi_c (6,). P: (8, 8) shape of E_k in the deviation of
-    w = (xi, tau) (None for T_0). Q: (6, 6) shape of T_k = projection of E_k on xi.
+    w = (xi, tau) (None for T_0). K: (2, 6) the selector of E_k (:func:`selector`).
+    Q: (6, 6) shape of T_k, L^T P L with L = [I; K] (the projection of E_k on xi up to
+    rounding: xi in T_k puts (xi, K xi) in E_k exactly, no inverse involved).
     psi_prev: (6, 6), the shape of Psi_{k-1} used in the identity ((1 + shrink) Q_{k-1}).
     s: the successor scale of the identity; R: (8, 8) multiplier shape (diagonal).
     certificates: the Gram certificates (name "step", basis exponents over d (N, 8), Gram).
@@ -118,6 +124,7 @@ class SosSet:
     centre: FloatArray
     Q: FloatArray
     P: FloatArray | None = None
+    K: FloatArray | None = None
     psi_prev: FloatArray | None = None
     s: float = math.nan
     R: FloatArray | None = None
@@ -230,7 +237,8 @@ def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
     cons.append(_limit_lmi(P, IV, model.v_max))
     cons += [_limit_lmi(P, i, b) for i, b in options.caps]
     if options.nest and prev.P is not None and k >= options.nest_from:
-        L = np.vstack([np.eye(N_STATE), selector(prev.P)])
+        assert prev.K is not None
+        L = np.vstack([np.eye(N_STATE), prev.K])
         M = L.T @ P @ L
         cons.append(prev.Q - 0.5 * (M + M.T) >> 0)
     prog.add_constraints(cons)
@@ -260,8 +268,11 @@ def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
     Pv = 0.5 * (np.asarray(P.value) + np.asarray(P.value).T)
     if np.linalg.eigvalsh(Pv)[0] <= 0:
         raise DesignError(f"set {k}: the solved P is not positive definite")
+    K = selector(Pv)
+    L = np.vstack([np.eye(N_STATE), K])
+    Q = L.T @ Pv @ L
     return SosSet(
-        k=k, centre=centre, Q=projected_shape(Pv), P=Pv, psi_prev=psi, s=float(s_value), R=R,
+        k=k, centre=centre, Q=0.5 * (Q + Q.T), P=Pv, K=K, psi_prev=psi, s=float(s_value), R=R,
         certificates=res.certificates, basis_size=int(sc.basis.shape[0]),
         compile_s=res.compile_time_s, solve_s=res.stats.solve_time_s,
         wall_s=time.perf_counter() - t0, status=res.status.value, margin=res.margin,

@@ -14,7 +14,14 @@ from functools import cache
 import numpy as np
 import pytest
 
-from oatrace.analysis.sos import GramVerdict, Polynomial, check_gram, check_gram_exact
+from oatrace.analysis.sos import (
+    Definiteness,
+    GramVerdict,
+    Polynomial,
+    check_gram,
+    check_gram_exact,
+    ldl_psd,
+)
 from oatrace.controllers.sos import (
     ChainOptions,
     SosSet,
@@ -114,6 +121,24 @@ def test_every_set_is_proved_exactly() -> None:
         target = identity_target(S, DynamicUnicycle(), exact=True)
         r = check_gram_exact(target, cert.basis, cert.gram)
         assert r.verdict is GramVerdict.HOLDS, (S.k, r.reason)
+
+
+def test_each_target_lies_in_the_previous_set_exactly() -> None:
+    """{Psi_{k-1} <= 1} in E_{k-1}'s projection: psi_{k-1} - L^T P_{k-1} L PD, L = [I; K],
+    in rationals from the recorded floats (xi in it puts (xi, K xi) in E_{k-1})."""
+    chain = _chain()
+    for prev, S in zip(chain[1:-1], chain[2:], strict=True):
+        assert prev.P is not None and prev.K is not None and S.psi_prev is not None
+        P = [[Fraction(float(v)) for v in row] for row in prev.P]
+        K = [[Fraction(float(v)) for v in row] for row in prev.K]
+        L = [[Fraction(int(i == j)) for j in range(6)] for i in range(6)] + K
+        LtPL = [[sum((L[a][i] * P[a][b] * L[b][j] for a in range(8) for b in range(8)),
+                     Fraction(0)) for j in range(6)] for i in range(6)]
+        A = [[Fraction(float(S.psi_prev[i, j])) - LtPL[i][j] for j in range(6)]
+             for i in range(6)]
+        assert ldl_psd(A).definiteness is Definiteness.PD, S.k
+        A[0][0] -= Fraction(1, 10**3) * (1 + abs(A[0][0]))  # a tampered psi is refused
+        assert ldl_psd(A).definiteness is Definiteness.NOT_PSD, S.k
 
 
 def test_tampered_gram_or_multiplier_fails() -> None:

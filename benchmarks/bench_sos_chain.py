@@ -1,6 +1,6 @@
 """SOS one-step chain on the unicycle's v-form: cost and coverage per set.
 
-Run: python benchmarks/bench_sos_chain.py [--n 25 50] [--w-extent 0.5]
+Run: python benchmarks/bench_sos_chain.py [--n 25 50] [--w-extent 0.5] [--target-v 0.3]
 (~0.6 s per set on this machine: n = 25 and 50 together take about a minute).
 
 Per set k: the pruned basis size N, cvxpy's compile time and Clarabel's solve time (both
@@ -46,18 +46,23 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, nargs="+", default=[25, 50])
     ap.add_argument("--w-extent", type=float, default=0.5)
+    ap.add_argument("--target-v", type=float, default=0.0,
+                    help="speed [m/s] of the target point 1 m behind (0: the rest point)")
     args = ap.parse_args()
     model = DynamicUnicycle()
     floor = model.v_max * model.dt
     for n in args.n:
         t = time.perf_counter()
         try:
-            chain = one_step_chain(model, terminal_set(), n, ChainOptions(w_extent=args.w_extent))
+            target = ((-1.0, 0.0, 0.0, 0.0, args.target_v, 0.0, 0.0, 0.0),)
+            opts = ChainOptions(w_extent=args.w_extent, targets=target)
+            chain = one_step_chain(model, terminal_set(), n, opts)
         except DesignError as e:
             print(f"n = {n}: {e}")
             continue
         total = time.perf_counter() - t
-        print(f"\nchain of {n} sets (+ T_0), w_extent {args.w_extent}: {total:.1f} s")
+        print(f"\nchain of {n} sets (+ T_0), w_extent {args.w_extent}, target speed "
+              f"{args.target_v} m/s: {total:.1f} s")
         print(f"{'k':>3} {'N':>3} {'compile s':>9} {'solve s':>8} {'wall s':>7} {'margin':>8} "
               f"{'extent m':>8} {'growth m':>8} {'/floor':>6} {'recheck':>8} {'nested':>7}")
         ext = [extent_along_heading(S.Q) for S in chain]

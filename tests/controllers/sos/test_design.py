@@ -27,6 +27,7 @@ from oatrace.controllers.sos import (
     SosSet,
     extent_along_heading,
     one_step_chain,
+    projected_shape,
     terminal_set,
 )
 from oatrace.core import DesignError
@@ -93,8 +94,8 @@ def test_five_set_chain_certifies_and_grows() -> None:
         (cert,) = S.certificates
         r = check_gram(identity_target(S, model), cert.basis, cert.gram, TOL)
         assert r.verdict is GramVerdict.HOLDS, (S.k, r.reason)
-        # the set the next step aims at is inside this set's projection
-        assert np.all(np.linalg.eigvalsh(S.Q) > 0)
+        # T_k = L^T P L is the projection of E_k on xi (up to rounding)
+        np.testing.assert_allclose(S.Q, projected_shape(S.P), rtol=1e-6, atol=1e-9)
         # limits are LMIs on P: |tau_i| <= tau_max, |v| <= v_max on E_k
         W = np.linalg.inv(S.P)
         assert np.sqrt(W[6, 6]) <= model.tau_max * (1 + 1e-6)

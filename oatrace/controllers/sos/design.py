@@ -12,8 +12,8 @@ xi, {xi : (xi - xi_c)^T Q_k (xi - xi_c) <= 1}, taken as Q_k = L_k^T P_k L_k with
 L_k = [I; K_k] and K_k the selector (:func:`selector`): equal to ((P_k^{-1})_{xi xi})^{-1}
 (:func:`projected_shape`) up to rounding, and xi in T_k puts (xi, K_k xi) in E_k with no
 inverse, so the containment is exactly checkable from (P_k, K_k). T_0 is a given ellipsoid
-(:func:`terminal_set`). Proposition 2
-(46)-(47) for E_k -> T_{k-1}: every w in E_k has F(w) in T_{k-1}, certified by
+(:func:`terminal_set`). Proposition 2 (46)-(47) for E_k -> T_{k-1}: every w in E_k has
+F(w) in T_{k-1}, certified by
 
     s (1 - Psi_{k-1}(F(w))) - (1 + d^T R d) (1 - d^T P_k d) = m(d)^T G m(d),  G >= 0,
 
@@ -23,6 +23,11 @@ so {Psi_{k-1} <= 1} lies in T_{k-1}). Reading it:
 the right side is >= 0 and, where d^T P d <= 1, (1 + d^T R d)(1 - d^T P d) >= 0, so
 s (1 - Psi(F)) >= 0 there, with s >= 1 (the constant term of the identity). It is the
 S-procedure with the polynomial multiplier (1 + d^T R d)/s of SPEC 4.1's probe.
+
+What is proven, exactly: for the Euler v-form map F and every w in E_k, including points
+off the manifold s^2 + c^2 = 1 (no equality multiplier is used, since Euler leaves the
+manifold), F(w) lies in T_{k-1}. Nothing here bounds the gap between this design model and
+the simulated plant (the exact flow of (18)): that is for the closed loop to handle.
 
 Bilinearity: the multiplier times P_k is bilinear in general. It is removed by fixing the
 shape R of the multiplier (a diagonal, supported on the variables that enter every
@@ -64,7 +69,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cvxpy as cp
 import numpy as np
@@ -135,7 +140,6 @@ class SosSet:
     wall_s: float = 0.0
     status: str = ""
     margin: float = math.nan
-    extra: dict[str, float] = field(default_factory=dict)
 
 
 def rest_centre(x0: float = 0.0, y0: float = 0.0, heading: float = 0.0) -> FloatArray:

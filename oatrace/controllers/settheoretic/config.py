@@ -59,6 +59,10 @@ class SetTheoreticConfig:
     """Extra weight w >= 0 of the position volume: the one-step sets maximise
     log det W_xx + w log det W_pp (pp = position block); 0 is the SPEC's W-form objective."""
 
+    terminal_radius: float | None = None
+    """Ultimate bound [m] T_0 is designed for: every position in T_0 lies within this distance
+    of the goal (T_0's position semi-axes <= terminal_radius); None: the largest RPI set."""
+
     solver: str = "fast"
     """Online solver: "fast" (exact closed-form QP, qp_fast) or "cvxpy" (LMI (56)-(57))."""
 
@@ -106,6 +110,10 @@ class SetTheoreticConfig:
         if not self.position_weight >= 0.0:
             raise ConfigError(
                 f"controller.position_weight must be >= 0, got {self.position_weight}"
+            )
+        if self.terminal_radius is not None and not self.terminal_radius > 0.0:
+            raise ConfigError(
+                f"controller.terminal_radius must be > 0, got {self.terminal_radius}"
             )
         if self.solver not in _SOLVERS:
             raise ConfigError(f"controller.solver must be one of {_SOLVERS}, got {self.solver!r}")

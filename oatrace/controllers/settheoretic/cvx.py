@@ -124,6 +124,7 @@ def solve_rpi(
     margin: float = 0.0,
     disp: tuple[FloatArray, float] | None = None,
     solver: str = "CLARABEL",
+    radius: tuple[list[int], float] | None = None,
 ) -> tuple[FloatArray, FloatArray, float]:
     """RPI pair in shifted coordinates: returns (Q (n,n), K (m,n), solve time [s]); raises
     SolverFailure when ``solver`` (one of :func:`design_solvers`) gives no usable solution.
@@ -133,6 +134,8 @@ def solve_rpi(
     margin: the LMIs are imposed as ``>= margin * I`` so the re-check has slack.
     disp: (E, eps) with E = [E_x E_u] (2, n+m): impose the displacement bound (37)
     ||E [x; K x]|| <= eps on E(0, Q) as ``[[eps^2 I, E_x Q + E_u Y], [., Q]] >= 0``.
+    radius: (index, rho): every point of E(0, Q) has ||x[index]|| <= rho [m] (the ultimate
+    bound a terminal set certifies), imposed as ``Q[index, index] <= rho^2 (1 - BACKOFF) I``.
     """
     cp = _cp()
     from oatrace.sets import lmi
@@ -149,6 +152,10 @@ def solve_rpi(
         cons.append(lmi.shape_inside(Q, Q_outer))
     if disp is not None:
         cons.append(lmi.gain_displacement(Q, Y, *disp, margin))
+    if radius is not None:
+        idx, rho = radius
+        Qpp = Q[idx, :][:, idx]
+        cons.append(lmi.psd(rho**2 * (1 - BACKOFF) * np.eye(len(idx)) - Qpp))
     prob = cp.Problem(cp.Maximize(cp.log_det(Q)), cons)
     t0 = time.perf_counter()
     _solve(prob, solver, "RPI problem")

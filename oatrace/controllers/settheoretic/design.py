@@ -111,7 +111,7 @@ class DesignedSet:
 class Design:
     """A designed family: sets ordered by index, IR indices, the guide path (N, 2), start -> goal.
 
-    n_unnested: sets whose nesting constraint W_xx >= Q_prev had to be dropped (see design).
+    n_unnested: sets not nested in their predecessor (only without ``cfg.nested``).
     timings: wall-clock seconds, keys "total_s", "solve_s", "verify_s", "guide_s".
     """
 
@@ -123,7 +123,8 @@ class Design:
     n_unnested: int = 0
     timings: dict[str, float] = field(default_factory=dict)
     unnested: tuple[int, ...] = ()
-    """Indices k of the one-step sets designed WITHOUT T_{k-1} in T_k (nesting infeasible)."""
+    """Indices k of the one-step sets WITHOUT T_{k-1} in T_k (only without ``cfg.nested``:
+    with it, a segment ends where no nested T_k exists, recorded in ``ended_early``)."""
     ended_early: tuple[int, ...] = ()
     """Indices of the last sets of segments ended before saturation because the next
     one-step set could not be designed (the next equilibrium lies inside them)."""
@@ -453,8 +454,10 @@ class _Designer:
         return np.array(rows), tuple(labels)
 
     # ------------------------------------------------------------------ RPI sets
-    def rpi_set(self, index: int, c: FloatArray, Q_outer: FloatArray | None) -> DesignedSet:
-        """RPI pair (K, T = E(c, Q)) at the equilibrium c, inside E(c, Q_outer) if given."""
+    def rpi_set(self, index: int, c: FloatArray, Q_outer: FloatArray | None,
+                radius: float | None = None) -> DesignedSet:
+        """RPI pair (K, T = E(c, Q)) at the equilibrium c, inside E(c, Q_outer) if given, and
+        with every position in it within ``radius`` [m] of c's if given."""
         A, B, G, tol, cfg = self.A, self.B, self.G, self.tol, self.cfg
         u_eq = self.model.equilibrium_input(c)
         hs, labels = self.halfspaces(c, index)
@@ -468,6 +471,7 @@ class _Designer:
                 Q, K, dt = self.cvx.solve_rpi(
                     A, B, G, lam_t, um, hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c, Q_outer,
                     margin=self.margin, disp=self.disp, solver=solver,
+                    radius=None if radius is None else (self.pi, radius),
                 )  # fmt: skip
             except DesignError as e:
                 err = e
@@ -519,10 +523,11 @@ class _Designer:
         return dataclasses.replace(new, certificates=(*new.certificates, cont))
 
     def terminal_set(self) -> DesignedSet:
-        """T_0 at the goal (inside ``options.terminal_outer`` if given)."""
+        """T_0 at the goal: inside ``options.terminal_outer`` if given, else with its positions
+    within ``cfg.terminal_radius`` of the goal's (the ultimate bound it certifies)."""
         outer = self.opts.terminal_outer
         if outer is None:
-            t0 = self.rpi_set(0, self.goal, None)
+            t0 = self.rpi_set(0, self.goal, None, self.cfg.terminal_radius)
         else:
             if Ellipsoid(outer.center, outer.P).level(self.goal) >= 1.0:
                 raise DesignError(f"equilibrium {self.goal.tolist()} is not inside "
@@ -541,9 +546,7 @@ class _Designer:
         base = sets[-1]
         c, u_eq, hs = base.center, base.u_eq, base.halfspaces
         um = self.u_max_at(u_eq)
-        problems = [self.one_step_problem(um, cfg.nested)]
-        if cfg.nested:  # nesting can be infeasible; the guarantee does not need it
-            problems.append(self.one_step_problem(um, False))
+        problem = self.one_step_problem(um, cfg.nested)
         h_rows, r = hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c
         logdet_prev = np.linalg.slogdet(base.P)[1]
         grown = 0
@@ -553,16 +556,17 @@ class _Designer:
             k = len(sets)
             Q_prev = sets[-1].P
             try:
-                W, lam_k, dt, nested = self.solve_one_step(problems, Q_prev, h_rows, r, um, c,
-                                                           hs, k)
+                W, lam_k, dt, nested = self.solve_one_step(problem, Q_prev, h_rows, r, um, c,
+                                                           hs, k, fallback=grown == 0)
             except DesignError:
                 if grown == 0:
                     raise
-                # a smaller growth target: the segment ends at the last set that was designed
-                # (T_{k-1} is valid), and the next equilibrium is chosen inside it
+                # no T_k contains T_{k-1} (with any multiplier): T_{k-1} is saturated for the
+                # nested recursion, so the segment ends there (a smaller growth target) and
+                # the next equilibrium is chosen inside it -- nesting is never dropped
                 self.early.append(k - 1)
                 return False, grown
-            if not nested:
+            if not nested:  # only without cfg.nested: declared, never claimed
                 self.unnested.append(k)
             self.t_solve += dt
             tv = time.perf_counter()
@@ -595,7 +599,7 @@ class _Designer:
 
     def solve_one_step(
         self,
-        problems: Sequence[OneStepProblem],
+        problem: OneStepProblem,
         Q_prev: FloatArray,
         h_rows: FloatArray,
         r: FloatArray,
@@ -603,30 +607,34 @@ class _Designer:
         c: FloatArray,
         hs: FloatArray,
         k: int,
+        *,
+        fallback: bool = True,
     ) -> tuple[FloatArray, float, float, bool]:
-        """W of T_k that re-checks: cfg.lam first, smaller multipliers when a solve fails; per
-        multiplier the nested problem, then the free one; all of it with CLARABEL, then with
-        the fallback solvers. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds to
-        the tolerance); raises the refusal in the scene's terms when nothing re-checks."""
+        """W of T_k that re-checks: cfg.lam first, smaller multipliers when a solve fails or
+        its result does not re-check (with cfg.nested, a W_xx that misses Q_prev by more than
+        the tolerance counts as not re-checking); all with CLARABEL, then (``fallback``) with
+        the fallback solvers. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds
+        to the tolerance); raises the refusal in the scene's terms when nothing re-checks."""
         errors: list[DesignError] = []
-        for solver, lam_k in self.attempts(self.lam_grid):
-            for prob in problems:
-                try:
-                    W, dt = prob.solve(Q_prev, h_rows, r, lam_k, solver=solver)
-                except DesignError as exc:
-                    errors.append(exc)
-                    continue
-                bad = _recheck_one_step(W, lam_k, self.M, self.G, Q_prev, um, c, hs,
-                                        self.disp, self.tol, self.n, k)  # fmt: skip
-                if bad is not None:  # an inaccurate solve: try the next multiplier
-                    errors.append(bad)
-                    continue
-                scale = max(1.0, float(np.max(np.abs(Q_prev))))
-                nested = not self.cfg.nested or (
-                    prob is problems[0]
-                    and lambda_min(W[: self.n, : self.n] - Q_prev) >= -self.tol * scale
-                )  # nesting dropped, or not met to the tolerance: declared, not claimed
-                return W, lam_k, dt, nested
+        scale = max(1.0, float(np.max(np.abs(Q_prev))))
+        attempts = self.attempts(self.lam_grid)
+        if not fallback:
+            attempts = [a for a in attempts if a[0] == self.solvers[0]]
+        for solver, lam_k in attempts:
+            try:
+                W, dt = problem.solve(Q_prev, h_rows, r, lam_k, solver=solver)
+            except DesignError as exc:
+                errors.append(exc)
+                continue
+            bad = _recheck_one_step(W, lam_k, self.M, self.G, Q_prev, um, c, hs,
+                                    self.disp, self.tol, self.n, k)  # fmt: skip
+            nested = lambda_min(W[: self.n, : self.n] - Q_prev) >= -self.tol * scale
+            if bad is None and self.cfg.nested and not nested:
+                bad = DesignError(f"one-step set {k} does not contain set {k - 1}")
+            if bad is not None:  # an inaccurate solve: try the next multiplier
+                errors.append(bad)
+                continue
+            return W, lam_k, dt, nested
         raise self.refusal("one-step set", k, c, errors) from errors[-1]
 
     # ------------------------------------------------------------------ new equilibria

@@ -45,19 +45,20 @@ def test_a_one_step_set_that_cannot_be_designed_ends_its_segment_early(monkeypat
     segment ends at T_{K-1}, the next equilibrium is chosen inside it (T_K is its RPI set);
     the design still reaches the start and every certificate re-checks."""
     free = design(MODEL, SCENE, CFG)
-    assert free.ended_early == ()
     K = next(s.index for s, p in zip(free.sets[1:], free.sets, strict=False)
              if not s.local_gain and not p.local_gain)
+    assert K - 1 not in free.ended_early
     real = _Designer.solve_one_step
 
-    def refuse_k(self, problems, Q_prev, h_rows, r, um, c, hs, k):
+    def refuse_k(self, problem, Q_prev, h_rows, r, um, c, hs, k, **kw):
         if k == K:
             raise DesignError(f"one-step set T_{K} refused (forced)")
-        return real(self, problems, Q_prev, h_rows, r, um, c, hs, k)
+        return real(self, problem, Q_prev, h_rows, r, um, c, hs, k, **kw)
 
     monkeypatch.setattr(_Designer, "solve_one_step", refuse_k)
     D = design(MODEL, SCENE, CFG)
-    assert D.ended_early == (K - 1,)
+    assert K - 1 in D.ended_early
+    assert [i for i in D.ended_early if i < K - 1] == [i for i in free.ended_early if i < K - 1]
     assert D.sets[K].local_gain and K in D.ir  # the next equilibrium's RPI set
     assert not np.allclose(D.sets[K].center, D.sets[K - 1].center)
     assert Ellipsoid(D.sets[-1].center, D.sets[-1].P).level(SCENE.start) <= 1.0
@@ -66,7 +67,7 @@ def test_a_one_step_set_that_cannot_be_designed_ends_its_segment_early(monkeypat
 
 def test_a_one_step_failure_right_after_an_equilibrium_is_still_refused(monkeypatch):
     """With no set of the segment designed there is nothing to end the segment at."""
-    def refuse(self, problems, Q_prev, h_rows, r, um, c, hs, k):
+    def refuse(self, problem, Q_prev, h_rows, r, um, c, hs, k, **kw):
         raise DesignError("one-step set T_1 refused (forced)")
 
     monkeypatch.setattr(_Designer, "solve_one_step", refuse)
@@ -97,19 +98,20 @@ def test_a_new_equilibrium_whose_first_one_step_set_fails_is_placed_deeper(monke
     T_J is designed again deeper inside the saturated set (the next RHO_LEVELS level), the
     design still reaches the start, and every certificate re-checks."""
     free = design(MODEL, SCENE, CFG)
-    J = free.ir[1]
+    J = next(j for j in free.ir[1:] if j not in free.backed_off)
     real = _Designer.solve_one_step
     refused: list[int] = []
 
-    def refuse_once(self, problems, Q_prev, h_rows, r, um, c, hs, k):
+    def refuse_once(self, problem, Q_prev, h_rows, r, um, c, hs, k, **kw):
         if k == J + 1 and not refused:
             refused.append(k)
             raise DesignError(f"one-step set T_{k} refused (forced)")
-        return real(self, problems, Q_prev, h_rows, r, um, c, hs, k)
+        return real(self, problem, Q_prev, h_rows, r, um, c, hs, k, **kw)
 
     monkeypatch.setattr(_Designer, "solve_one_step", refuse_once)
     D = design(MODEL, SCENE, CFG)
-    assert refused == [J + 1] and D.backed_off == (J,) and D.ir[1] == J
+    assert refused == [J + 1] and J in D.backed_off and J in D.ir
+    assert [b for b in D.backed_off if b < J] == [b for b in free.backed_off if b < J]
     sat = Ellipsoid(D.sets[J - 1].center, D.sets[J - 1].P)
     assert sat.level(D.sets[J].center) < sat.level(free.sets[J].center)  # deeper inside
     assert Ellipsoid(D.sets[-1].center, D.sets[-1].P).level(SCENE.start) <= 1.0

@@ -76,10 +76,8 @@ def test_small_run_certifies(small_prep):
                                   small_prep.cfg.source)
     for cert in SWITCHING_CERTIFICATES:
         c = cert(rec)
-        if c.name == "family_sets":
-            # the design drops nesting where infeasible: honestly not proven
-            assert c.verdict is Verdict.INCONCLUSIVE and c.values["unnested"] > 0
-            continue
+        if c.name == "family_sets":  # nested by construction: nothing declared unnested
+            assert c.values["unnested"] == 0 and c.values["declared_unnested"] == 0
         assert c.verdict is Verdict.HOLDS, (c.name, c.where, c.reason)
 
 

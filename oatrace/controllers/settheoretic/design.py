@@ -556,8 +556,10 @@ class _Designer:
             k = len(sets)
             Q_prev = sets[-1].P
             try:
-                W, lam_k, dt, nested = self.solve_one_step(problem, Q_prev, h_rows, r, um, c,
-                                                           hs, k, fallback=grown == 0)
+                W, lam_k, dt, nested = self.solve_one_step(
+                    problem, Q_prev, h_rows, r, um, c, hs, k, fallback=grown == 0,
+                    lam_prev=float(sets[-1].certificates[0].data["lam"][0]),
+                )
             except DesignError:
                 if grown == 0:
                     raise
@@ -609,17 +611,22 @@ class _Designer:
         k: int,
         *,
         fallback: bool = True,
+        lam_prev: float | None = None,
     ) -> tuple[FloatArray, float, float, bool]:
         """W of T_k that re-checks: cfg.lam first, smaller multipliers when a solve fails or
         its result does not re-check (with cfg.nested, a W_xx that misses Q_prev by more than
-        the tolerance counts as not re-checking); all with CLARABEL, then (``fallback``) with
-        the fallback solvers. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds
+        the tolerance counts as not re-checking); all with CLARABEL, then with the fallback
+        solvers. Without ``fallback``: CLARABEL with cfg.lam and ``lam_prev`` (T_{k-1}'s) only. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds
         to the tolerance); raises the refusal in the scene's terms when nothing re-checks."""
         errors: list[DesignError] = []
         scale = max(1.0, float(np.max(np.abs(Q_prev))))
-        attempts = self.attempts(self.lam_grid)
-        if not fallback:
-            attempts = [a for a in attempts if a[0] == self.solvers[0]]
+        if fallback:
+            attempts = self.attempts(self.lam_grid)
+        else:
+            # W_{k-1} itself meets the nested LMI with T_{k-1}'s own multiplier: cfg.lam, then
+            # that one; if neither gives a nested T_k, T_{k-1} has saturated
+            attempts = [(self.solvers[0], lam) for lam in dict.fromkeys((self.lam_grid[0],
+                                                                         lam_prev))]
         for solver, lam_k in attempts:
             try:
                 W, dt = problem.solve(Q_prev, h_rows, r, lam_k, solver=solver)

@@ -1,0 +1,64 @@
+"""Nested chains by construction and a tight terminal set (issue 9 items 1 and 3)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cvxpy")
+
+from oatrace.controllers.settheoretic import Scene, SetTheoreticConfig, design
+from oatrace.core import ConfigError
+from oatrace.models import double_integrator
+from oatrace.sets import Polytope
+
+CFG = SetTheoreticConfig(
+    lam=0.99, terminal_lam=0.95, saturation_tol=1e-2, position_weight=10.0, shrink=0.8
+)
+MODEL = double_integrator(dt=0.5, a_max=0.5, v_max=0.4, w_bound=0.005)
+SCENE = Scene(goal=np.array([2.0, 6.0, 0.0, 0.0]), start=np.array([6.0, 2.0, 0.0, 0.0]),
+              obstacles=[Polytope.box([3.0, 3.0], [5.0, 5.0])], env_lo=np.zeros(2),
+              env_hi=np.array([8.0, 8.0]), robot_radius=0.3, obstacle_names=["box"])
+
+
+def _radius(s):
+    """Largest distance [m] of a position in E(c, P) from c's position."""
+    return float(np.sqrt(np.linalg.eigvalsh(s.P[:2, :2])[-1]))
+
+
+@pytest.fixture(scope="module")
+def tight():
+    return design(MODEL, SCENE, dataclasses.replace(CFG, terminal_radius=0.5))
+
+
+def test_every_one_step_set_contains_its_predecessor(tight):
+    """No set is declared unnested, and each one-step T_k contains T_{k-1} (same centre,
+    P_k - P_{k-1} >= 0 to the design tolerance) -- as family_sets checks it."""
+    assert tight.unnested == () and tight.n_unnested == 0
+    n_one_step = 0
+    for a, b in zip(tight.sets[:-1], tight.sets[1:], strict=True):
+        if b.local_gain:
+            continue
+        n_one_step += 1
+        assert np.allclose(a.center, b.center)
+        scale = max(1.0, float(np.max(np.abs(b.P))))
+        assert np.linalg.eigvalsh(b.P - a.P)[0] / scale >= -CFG.design_tol, b.index
+    assert n_one_step > 10
+
+
+def test_the_terminal_set_certifies_the_requested_ultimate_bound(tight):
+    """T_0 = the largest RPI set whose positions lie within terminal_radius of the goal."""
+    free = design(MODEL, SCENE, CFG)
+    assert _radius(free.sets[0]) > 1.0  # without the bound T_0 is far larger
+    assert 0.45 < _radius(tight.sets[0]) <= 0.5
+    assert np.allclose(tight.sets[0].center, SCENE.goal)
+    s = tight.sets[-1]
+    x = SCENE.start - s.center
+    assert x @ np.linalg.solve(s.P, x) <= 1.0  # the chain still reaches the start
+
+
+def test_terminal_radius_must_be_positive():
+    with pytest.raises(ConfigError, match="terminal_radius"):
+        SetTheoreticConfig(terminal_radius=0.0)

@@ -616,7 +616,8 @@ class _Designer:
         """W of T_k that re-checks: cfg.lam first, smaller multipliers when a solve fails or
         its result does not re-check (with cfg.nested, a W_xx that misses Q_prev by more than
         the tolerance counts as not re-checking); all with CLARABEL, then with the fallback
-        solvers. Without ``fallback``: CLARABEL with cfg.lam and ``lam_prev`` (T_{k-1}'s) only. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds
+        solvers. Without ``fallback``: CLARABEL with cfg.lam and ``lam_prev`` (T_{k-1}'s)
+        only. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds
         to the tolerance); raises the refusal in the scene's terms when nothing re-checks."""
         errors: list[DesignError] = []
         scale = max(1.0, float(np.max(np.abs(Q_prev))))
@@ -625,8 +626,8 @@ class _Designer:
         else:
             # W_{k-1} itself meets the nested LMI with T_{k-1}'s own multiplier: cfg.lam, then
             # that one; if neither gives a nested T_k, T_{k-1} has saturated
-            attempts = [(self.solvers[0], lam) for lam in dict.fromkeys((self.lam_grid[0],
-                                                                         lam_prev))]
+            lams = (self.lam_grid[0],) if lam_prev is None else (self.lam_grid[0], lam_prev)
+            attempts = [(self.solvers[0], lam) for lam in dict.fromkeys(lams)]
         for solver, lam_k in attempts:
             try:
                 W, dt = problem.solve(Q_prev, h_rows, r, lam_k, solver=solver)

@@ -26,6 +26,7 @@ import numpy as np
 
 
 def main() -> None:
+    from oatrace.sets.guide import path_length
     from oatrace.sim import ProcessExecutor, SerialExecutor, load_experiment, prepare, run
     from oatrace.trace import MemoryRecorder, ScenarioChange, State
 
@@ -51,6 +52,12 @@ def main() -> None:
     )
     sizes = ", ".join(f"{f} {len(d.sets)}" for f, d in F.designs.items())
     print(f"families: {F.n_sets} sets ({sizes})")
+    print("family          sets  guide [m]  sets/m  T_0 bound [m]  unnested  ended early")
+    for f, dz in F.designs.items():
+        length = path_length(dz.guide_path)
+        bound = float(np.sqrt(np.linalg.eigvalsh(dz.sets[0].P[:2, :2])[-1]))
+        print(f"{f:14s} {len(dz.sets):5d} {length:10.2f} {len(dz.sets) / length:7.2f} "
+              f"{bound:14.3f} {len(dz.unnested):9d} {len(dz.ended_early):12d}")
     print(f"eps = {F.eps:.4g} m, d = {F.d:.4g} m, D = {F.D:.4g} m; (37) binding: {F.eps_binding}")
     st = {k: round(v, 2) for k, v in ser.design.timings.items()}
     sp = {k: round(v, 2) for k, v in par.design.timings.items()}

@@ -3,10 +3,15 @@
 Sets are ellipsoids T = E(c, P) = {z : (z - c)^T P^{-1} (z - c) <= 1}. Each set is designed in
 shifted coordinates x = z - c, v = u - u_eq around an equilibrium (A c + B u_eq = c).
 
-* T_0: robust positively invariant (RPI) set of u = u_eq + K_0 (z - c) at the goal.
+* T_0: robust positively invariant (RPI) set of u = u_eq + K_0 (z - c) at the goal; with
+  ``cfg.terminal_radius`` the largest one whose positions lie within that distance [m] of
+  the goal (the ultimate bound it certifies).
 * T_k, k >= 1: one-step controllable sets (W-form, SPEC 4.1 numerical notes): a W over (x, v)
   such that every (x, v) in E(0, W) and every ||w|| <= w_bound give a successor in T_{k-1};
-  P_k = W_xx, the selector u = u_eq + W_ux W_xx^{-1} x.
+  P_k = W_xx, the selector u = u_eq + W_ux W_xx^{-1} x. With ``cfg.nested`` (the default)
+  every T_k contains T_{k-1} (W_xx >= Q_prev, T_k subset of T_{k+1} as in the paper's
+  sequences): where no nested T_k exists the segment ends at T_{k-1} (``ended_early``) and a
+  new equilibrium is chosen inside it; nesting is never dropped.
 * OCSP with saturation (§4.2): when log det P_k stops growing, a new equilibrium c' is chosen
   in shrink * T_{N_m} and a new RPI pair there, contained in T_{N_m}, restarts the recursion.
 
@@ -126,8 +131,9 @@ class Design:
     """Indices k of the one-step sets WITHOUT T_{k-1} in T_k (only without ``cfg.nested``:
     with it, a segment ends where no nested T_k exists, recorded in ``ended_early``)."""
     ended_early: tuple[int, ...] = ()
-    """Indices of the last sets of segments ended before saturation because the next
-    one-step set could not be designed (the next equilibrium lies inside them)."""
+    """Indices of the last sets of segments ended before log det saturation because no next
+    one-step set (nested, with cfg.nested) could be designed (the next equilibrium lies
+    inside them)."""
     backed_off: tuple[int, ...] = ()
     """Indices of new equilibria placed again deeper inside the saturated set because the
     first one-step set around the shallower one could not be designed (`RHO_LEVELS`)."""

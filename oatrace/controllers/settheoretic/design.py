@@ -66,6 +66,10 @@ RHO_LEVELS = (1.0, 0.8, 0.6)
 """A new equilibrium is sought in rho * shrink * T_{N_m} for these rho, deepest last: when its
 RPI set, or the first one-step set around it, cannot be designed, the next level is tried."""
 
+RPI_ROOM = 1e-3
+"""Relative room an RPI set leaves below the input bounds and the displacement bound (37), so
+that the first one-step set around it can contain it (nesting) with the LMI margin."""
+
 ROOMY = 0.5
 """Room [m] beyond the robot radius from which a refused set is blamed on the input, speed and
 disturbance bounds instead of the obstacles' clearance."""
@@ -468,6 +472,10 @@ class _Designer:
         u_eq = self.model.equilibrium_input(c)
         hs, labels = self.halfspaces(c, index)
         um = self.u_max_at(u_eq)
+        # room for the first nested one-step set around it: W = W_rpi + delta [[0, 0], [0, I]]
+        # needs input and (37) slack beyond the one-step problem's
+        um_rpi = um * (1.0 - RPI_ROOM)
+        disp = None if self.disp is None else (self.disp[0], self.disp[1] * (1.0 - RPI_ROOM))
         err: DesignError | None = None
         errors: list[DesignError] = []
         for solver, lam_t in self.attempts((cfg.terminal_lam, 0.9, 0.8, 0.97)):
@@ -475,8 +483,8 @@ class _Designer:
             # the solve fails or its result does not re-check
             try:
                 Q, K, dt = self.cvx.solve_rpi(
-                    A, B, G, lam_t, um, hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c, Q_outer,
-                    margin=self.margin, disp=self.disp, solver=solver,
+                    A, B, G, lam_t, um_rpi, hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c, Q_outer,
+                    margin=self.margin, disp=disp, solver=solver,
                     radius=None if radius is None else (self.pi, radius),
                 )  # fmt: skip
             except DesignError as e:
@@ -533,7 +541,9 @@ class _Designer:
     within ``cfg.terminal_radius`` of the goal's (the ultimate bound it certifies)."""
         outer = self.opts.terminal_outer
         if outer is None:
-            t0 = self.rpi_set(0, self.goal, None, self.cfg.terminal_radius)
+            # a ring's T_0 is where its loop starts and ends, not a goal with a bound claim
+            radius = None if self.opts.loop else self.cfg.terminal_radius
+            t0 = self.rpi_set(0, self.goal, None, radius)
         else:
             if Ellipsoid(outer.center, outer.P).level(self.goal) >= 1.0:
                 raise DesignError(f"equilibrium {self.goal.tolist()} is not inside "

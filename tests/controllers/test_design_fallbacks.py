@@ -103,14 +103,14 @@ def test_a_new_equilibrium_whose_first_one_step_set_fails_is_placed_deeper(monke
     refused: list[int] = []
 
     def refuse_once(self, problem, Q_prev, h_rows, r, um, c, hs, k, **kw):
-        if k == J + 1 and not refused:
+        if k == J + 1 and len(refused) < 2:  # the full-margin and the low-margin attempt
             refused.append(k)
             raise DesignError(f"one-step set T_{k} refused (forced)")
         return real(self, problem, Q_prev, h_rows, r, um, c, hs, k, **kw)
 
     monkeypatch.setattr(_Designer, "solve_one_step", refuse_once)
     D = design(MODEL, SCENE, CFG)
-    assert refused == [J + 1] and J in D.backed_off and J in D.ir
+    assert refused == [J + 1, J + 1] and J in D.backed_off and J in D.ir
     assert [b for b in D.backed_off if b < J] == [b for b in free.backed_off if b < J]
     sat = Ellipsoid(D.sets[J - 1].center, D.sets[J - 1].P)
     assert sat.level(D.sets[J].center) < sat.level(free.sets[J].center)  # deeper inside

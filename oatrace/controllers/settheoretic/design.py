@@ -67,8 +67,13 @@ RHO_LEVELS = (1.0, 0.8, 0.6)
 RPI set, or the first one-step set around it, cannot be designed, the next level is tried."""
 
 RPI_ROOM = 1e-3
-"""Relative room an RPI set leaves below the input bounds and the displacement bound (37), so
-that the first one-step set around it can contain it (nesting) with the LMI margin."""
+"""Relative room an RPI set leaves below the input bounds, its half-spaces and the displacement
+bound (37), so that the first one-step set around it can contain it (nesting) with the LMI
+margin."""
+
+LOW_MARGIN = 0.1
+"""Fraction of the LMI margin imposed on the first one-step set around an RPI set when the
+full margin admits no nested one (see grow_segment)."""
 
 ROOMY = 0.5
 """Room [m] beyond the robot radius from which a refused set is blamed on the input, speed and
@@ -141,6 +146,9 @@ class Design:
     backed_off: tuple[int, ...] = ()
     """Indices of new equilibria placed again deeper inside the saturated set because the
     first one-step set around the shallower one could not be designed (`RHO_LEVELS`)."""
+    low_margin: tuple[int, ...] = ()
+    """Indices of first one-step sets of segments designed with LOW_MARGIN * the LMI margin
+    (recorded in their certificates' ``lmi_margin``)."""
 
 
 @dataclass(frozen=True)
@@ -264,6 +272,7 @@ def design(
         unnested=tuple(d.unnested),
         ended_early=tuple(d.early),
         backed_off=tuple(d.backed_off),
+        low_margin=tuple(d.low_margin),
     )
 
 
@@ -322,11 +331,13 @@ class _Designer:
             Bp = np.zeros((len(self.pi), n))
             Bp[np.arange(len(self.pi)), self.pi] = 1.0
             self.disp = (Bp @ np.hstack([self.A - np.eye(n), self.B]), float(options.eps))
-        self._problems: dict[tuple[bytes, bool], OneStepProblem] = {}
+        self._problems: dict[tuple[bytes, bool, float], OneStepProblem] = {}
         self.n_hs = 0
         self.unnested: list[int] = []
         self.early: list[int] = []
         self.backed_off: list[int] = []
+        self.low_margin: list[int] = []
+        """First one-step sets of segments designed with the LMI margin LOW_MARGIN * margin."""
         """Indices of new equilibria placed again deeper inside (their first one-step set
         failed at the shallower level)."""
         """Last sets of the segments ended before saturation (a one-step set failed)."""
@@ -411,13 +422,16 @@ class _Designer:
         CLARABEL, then every multiplier with each fallback solver."""
         return [(sv, lam) for sv in self.solvers for lam in dict.fromkeys(lams)]
 
-    def one_step_problem(self, u_max: FloatArray, nested: bool) -> OneStepProblem:
-        """The parameterised one-step problem for these input bounds (built once, reused)."""
-        key = (u_max.tobytes(), nested)
+    def one_step_problem(self, u_max: FloatArray, nested: bool,
+                         margin: float | None = None) -> OneStepProblem:
+        """The parameterised one-step problem for these input bounds and LMI margin (default
+        ``self.margin``), built once and reused."""
+        margin = self.margin if margin is None else margin
+        key = (u_max.tobytes(), nested, margin)
         if key not in self._problems:
             cfg = self.cfg
             self._problems[key] = self.cvx.OneStepProblem(
-                self.A, self.B, self.G, cfg.lam, u_max, self.n_hs, nested, margin=self.margin,
+                self.A, self.B, self.G, cfg.lam, u_max, self.n_hs, nested, margin=margin,
                 position_index=self.model.position_index, position_weight=cfg.position_weight,
                 disp=self.disp,
             )  # fmt: skip
@@ -473,8 +487,9 @@ class _Designer:
         hs, labels = self.halfspaces(c, index)
         um = self.u_max_at(u_eq)
         # room for the first nested one-step set around it: W = W_rpi + delta [[0, 0], [0, I]]
-        # needs input and (37) slack beyond the one-step problem's
+        # needs input, half-space and (37) slack beyond the one-step problem's
         um_rpi = um * (1.0 - RPI_ROOM)
+        r_rpi = (hs[:, -1] - hs[:, :-1] @ c) * (1.0 - RPI_ROOM)
         disp = None if self.disp is None else (self.disp[0], self.disp[1] * (1.0 - RPI_ROOM))
         err: DesignError | None = None
         errors: list[DesignError] = []
@@ -483,7 +498,7 @@ class _Designer:
             # the solve fails or its result does not re-check
             try:
                 Q, K, dt = self.cvx.solve_rpi(
-                    A, B, G, lam_t, um_rpi, hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c, Q_outer,
+                    A, B, G, lam_t, um_rpi, hs[:, :-1], r_rpi, Q_outer,
                     margin=self.margin, disp=disp, solver=solver,
                     radius=None if radius is None else (self.pi, radius),
                 )  # fmt: skip
@@ -571,19 +586,30 @@ class _Designer:
                 raise self.exhausted(sets)
             k = len(sets)
             Q_prev = sets[-1].P
+            margins = self.margins
             try:
                 W, lam_k, dt, nested = self.solve_one_step(
                     problem, Q_prev, h_rows, r, um, c, hs, k, fallback=grown == 0,
                     lam_prev=float(sets[-1].certificates[0].data["lam"][0]),
                 )
             except DesignError:
-                if grown == 0:
+                if grown > 0:
+                    # no T_k contains T_{k-1} (with either multiplier): T_{k-1} is saturated
+                    # for the nested recursion, so the segment ends there (a smaller growth
+                    # target) and the next equilibrium is chosen inside it; nesting is never
+                    # dropped
+                    self.early.append(k - 1)
+                    return False, grown
+                if not cfg.nested:
                     raise
-                # no T_k contains T_{k-1} (with any multiplier): T_{k-1} is saturated for the
-                # nested recursion, so the segment ends there (a smaller growth target) and
-                # the next equilibrium is chosen inside it -- nesting is never dropped
-                self.early.append(k - 1)
-                return False, grown
+                # around an RPI set (K, Q), W = W_rpi + delta [[0, 0], [0, I]] meets the
+                # nested LMI only to lambda_min ~ 1e-5 (the RPI multiplier, delta ~ 1e-4): the
+                # LMI is imposed >= LOW_MARGIN * margin I instead (still far above design_tol)
+                low = LOW_MARGIN * self.margin
+                W, lam_k, dt, nested = self.solve_one_step(
+                    self.one_step_problem(um, True, low), Q_prev, h_rows, r, um, c, hs, k)
+                margins = {**margins, "lmi_margin": np.array([low])}
+                self.low_margin.append(k)
             if not nested:  # only without cfg.nested: declared, never claimed
                 self.unnested.append(k)
             self.t_solve += dt
@@ -599,7 +625,7 @@ class _Designer:
             self.t_verify += time.perf_counter() - tv
             data = {
                 "W": W, "lam": np.array([lam_k]), "M": self.M, "G": self.G, "Q_prev": Q_prev,
-                "center_prev": sets[-1].center.copy(), "u_eq": u_eq.copy(), **self.margins,
+                "center_prev": sets[-1].center.copy(), "u_eq": u_eq.copy(), **margins,
             }  # fmt: skip
             sets.append(DesignedSet(
                 self.opts.family, k, self.scenario, c.copy(), P, u_eq.copy(), False, None, W,

@@ -62,7 +62,7 @@ if TYPE_CHECKING:
 
 Progress = Callable[[int, int, str], None]
 
-RHO_LEVELS = (1.0, 0.8, 0.6)
+RHO_LEVELS = (1.0, 0.8, 0.6, 0.4, 0.2)
 """A new equilibrium is sought in rho * shrink * T_{N_m} for these rho, deepest last: when its
 RPI set, or the first one-step set around it, cannot be designed, the next level is tried."""
 

@@ -3,10 +3,15 @@
 Sets are ellipsoids T = E(c, P) = {z : (z - c)^T P^{-1} (z - c) <= 1}. Each set is designed in
 shifted coordinates x = z - c, v = u - u_eq around an equilibrium (A c + B u_eq = c).
 
-* T_0: robust positively invariant (RPI) set of u = u_eq + K_0 (z - c) at the goal.
+* T_0: robust positively invariant (RPI) set of u = u_eq + K_0 (z - c) at the goal; with
+  ``cfg.terminal_radius`` the largest one whose positions lie within that distance [m] of
+  the goal (the ultimate bound it certifies).
 * T_k, k >= 1: one-step controllable sets (W-form, SPEC 4.1 numerical notes): a W over (x, v)
   such that every (x, v) in E(0, W) and every ||w|| <= w_bound give a successor in T_{k-1};
-  P_k = W_xx, the selector u = u_eq + W_ux W_xx^{-1} x.
+  P_k = W_xx, the selector u = u_eq + W_ux W_xx^{-1} x. With ``cfg.nested`` (the default)
+  every T_k contains T_{k-1} (W_xx >= Q_prev, T_k subset of T_{k+1} as in the paper's
+  sequences): where no nested T_k exists the segment ends at T_{k-1} (``ended_early``) and a
+  new equilibrium is chosen inside it; nesting is never dropped.
 * OCSP with saturation (§4.2): when log det P_k stops growing, a new equilibrium c' is chosen
   in shrink * T_{N_m} and a new RPI pair there, contained in T_{N_m}, restarts the recursion.
 
@@ -57,9 +62,18 @@ if TYPE_CHECKING:
 
 Progress = Callable[[int, int, str], None]
 
-RHO_LEVELS = (1.0, 0.8, 0.6)
+RHO_LEVELS = (1.0, 0.8, 0.6, 0.4, 0.2)
 """A new equilibrium is sought in rho * shrink * T_{N_m} for these rho, deepest last: when its
 RPI set, or the first one-step set around it, cannot be designed, the next level is tried."""
+
+RPI_ROOM = 1e-3
+"""Relative room an RPI set leaves below the input bounds, its half-spaces and the displacement
+bound (37), so that the first one-step set around it can contain it (nesting) with the LMI
+margin."""
+
+LOW_MARGIN = 0.1
+"""Fraction of the LMI margin imposed on the first one-step set around an RPI set when the
+full margin admits no nested one (see grow_segment)."""
 
 ROOMY = 0.5
 """Room [m] beyond the robot radius from which a refused set is blamed on the input, speed and
@@ -111,7 +125,7 @@ class DesignedSet:
 class Design:
     """A designed family: sets ordered by index, IR indices, the guide path (N, 2), start -> goal.
 
-    n_unnested: sets whose nesting constraint W_xx >= Q_prev had to be dropped (see design).
+    n_unnested: sets not nested in their predecessor (only without ``cfg.nested``).
     timings: wall-clock seconds, keys "total_s", "solve_s", "verify_s", "guide_s".
     """
 
@@ -123,13 +137,18 @@ class Design:
     n_unnested: int = 0
     timings: dict[str, float] = field(default_factory=dict)
     unnested: tuple[int, ...] = ()
-    """Indices k of the one-step sets designed WITHOUT T_{k-1} in T_k (nesting infeasible)."""
+    """Indices k of the one-step sets WITHOUT T_{k-1} in T_k (only without ``cfg.nested``:
+    with it, a segment ends where no nested T_k exists, recorded in ``ended_early``)."""
     ended_early: tuple[int, ...] = ()
-    """Indices of the last sets of segments ended before saturation because the next
-    one-step set could not be designed (the next equilibrium lies inside them)."""
+    """Indices of the last sets of segments ended before log det saturation because no next
+    one-step set (nested, with cfg.nested) could be designed (the next equilibrium lies
+    inside them)."""
     backed_off: tuple[int, ...] = ()
     """Indices of new equilibria placed again deeper inside the saturated set because the
     first one-step set around the shallower one could not be designed (`RHO_LEVELS`)."""
+    low_margin: tuple[int, ...] = ()
+    """Indices of first one-step sets of segments designed with LOW_MARGIN * the LMI margin
+    (recorded in their certificates' ``lmi_margin``)."""
 
 
 @dataclass(frozen=True)
@@ -253,6 +272,7 @@ def design(
         unnested=tuple(d.unnested),
         ended_early=tuple(d.early),
         backed_off=tuple(d.backed_off),
+        low_margin=tuple(d.low_margin),
     )
 
 
@@ -311,11 +331,13 @@ class _Designer:
             Bp = np.zeros((len(self.pi), n))
             Bp[np.arange(len(self.pi)), self.pi] = 1.0
             self.disp = (Bp @ np.hstack([self.A - np.eye(n), self.B]), float(options.eps))
-        self._problems: dict[tuple[bytes, bool], OneStepProblem] = {}
+        self._problems: dict[tuple[bytes, bool, float], OneStepProblem] = {}
         self.n_hs = 0
         self.unnested: list[int] = []
         self.early: list[int] = []
         self.backed_off: list[int] = []
+        self.low_margin: list[int] = []
+        """First one-step sets of segments designed with the LMI margin LOW_MARGIN * margin."""
         """Indices of new equilibria placed again deeper inside (their first one-step set
         failed at the shallower level)."""
         """Last sets of the segments ended before saturation (a one-step set failed)."""
@@ -400,13 +422,16 @@ class _Designer:
         CLARABEL, then every multiplier with each fallback solver."""
         return [(sv, lam) for sv in self.solvers for lam in dict.fromkeys(lams)]
 
-    def one_step_problem(self, u_max: FloatArray, nested: bool) -> OneStepProblem:
-        """The parameterised one-step problem for these input bounds (built once, reused)."""
-        key = (u_max.tobytes(), nested)
+    def one_step_problem(self, u_max: FloatArray, nested: bool,
+                         margin: float | None = None) -> OneStepProblem:
+        """The parameterised one-step problem for these input bounds and LMI margin (default
+        ``self.margin``), built once and reused."""
+        margin = self.margin if margin is None else margin
+        key = (u_max.tobytes(), nested, margin)
         if key not in self._problems:
             cfg = self.cfg
             self._problems[key] = self.cvx.OneStepProblem(
-                self.A, self.B, self.G, cfg.lam, u_max, self.n_hs, nested, margin=self.margin,
+                self.A, self.B, self.G, cfg.lam, u_max, self.n_hs, nested, margin=margin,
                 position_index=self.model.position_index, position_weight=cfg.position_weight,
                 disp=self.disp,
             )  # fmt: skip
@@ -453,12 +478,19 @@ class _Designer:
         return np.array(rows), tuple(labels)
 
     # ------------------------------------------------------------------ RPI sets
-    def rpi_set(self, index: int, c: FloatArray, Q_outer: FloatArray | None) -> DesignedSet:
-        """RPI pair (K, T = E(c, Q)) at the equilibrium c, inside E(c, Q_outer) if given."""
+    def rpi_set(self, index: int, c: FloatArray, Q_outer: FloatArray | None,
+                radius: float | None = None) -> DesignedSet:
+        """RPI pair (K, T = E(c, Q)) at the equilibrium c, inside E(c, Q_outer) if given, and
+        with every position in it within ``radius`` [m] of c's if given."""
         A, B, G, tol, cfg = self.A, self.B, self.G, self.tol, self.cfg
         u_eq = self.model.equilibrium_input(c)
         hs, labels = self.halfspaces(c, index)
         um = self.u_max_at(u_eq)
+        # room for the first nested one-step set around it: W = W_rpi + delta [[0, 0], [0, I]]
+        # needs input, half-space and (37) slack beyond the one-step problem's
+        um_rpi = um * (1.0 - RPI_ROOM)
+        r_rpi = (hs[:, -1] - hs[:, :-1] @ c) * (1.0 - RPI_ROOM)
+        disp = None if self.disp is None else (self.disp[0], self.disp[1] * (1.0 - RPI_ROOM))
         err: DesignError | None = None
         errors: list[DesignError] = []
         for solver, lam_t in self.attempts((cfg.terminal_lam, 0.9, 0.8, 0.97)):
@@ -466,8 +498,9 @@ class _Designer:
             # the solve fails or its result does not re-check
             try:
                 Q, K, dt = self.cvx.solve_rpi(
-                    A, B, G, lam_t, um, hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c, Q_outer,
-                    margin=self.margin, disp=self.disp, solver=solver,
+                    A, B, G, lam_t, um_rpi, hs[:, :-1], r_rpi, Q_outer,
+                    margin=self.margin, disp=disp, solver=solver,
+                    radius=None if radius is None else (self.pi, radius),
                 )  # fmt: skip
             except DesignError as e:
                 err = e
@@ -519,10 +552,13 @@ class _Designer:
         return dataclasses.replace(new, certificates=(*new.certificates, cont))
 
     def terminal_set(self) -> DesignedSet:
-        """T_0 at the goal (inside ``options.terminal_outer`` if given)."""
+        """T_0 at the goal: inside ``options.terminal_outer`` if given, else with its positions
+    within ``cfg.terminal_radius`` of the goal's (the ultimate bound it certifies)."""
         outer = self.opts.terminal_outer
         if outer is None:
-            t0 = self.rpi_set(0, self.goal, None)
+            # a ring's T_0 is where its loop starts and ends, not a goal with a bound claim
+            radius = None if self.opts.loop else self.cfg.terminal_radius
+            t0 = self.rpi_set(0, self.goal, None, radius)
         else:
             if Ellipsoid(outer.center, outer.P).level(self.goal) >= 1.0:
                 raise DesignError(f"equilibrium {self.goal.tolist()} is not inside "
@@ -541,9 +577,7 @@ class _Designer:
         base = sets[-1]
         c, u_eq, hs = base.center, base.u_eq, base.halfspaces
         um = self.u_max_at(u_eq)
-        problems = [self.one_step_problem(um, cfg.nested)]
-        if cfg.nested:  # nesting can be infeasible; the guarantee does not need it
-            problems.append(self.one_step_problem(um, False))
+        problem = self.one_step_problem(um, cfg.nested)
         h_rows, r = hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c
         logdet_prev = np.linalg.slogdet(base.P)[1]
         grown = 0
@@ -552,17 +586,31 @@ class _Designer:
                 raise self.exhausted(sets)
             k = len(sets)
             Q_prev = sets[-1].P
+            margins = self.margins
             try:
-                W, lam_k, dt, nested = self.solve_one_step(problems, Q_prev, h_rows, r, um, c,
-                                                           hs, k)
+                W, lam_k, dt, nested = self.solve_one_step(
+                    problem, Q_prev, h_rows, r, um, c, hs, k, fallback=grown == 0,
+                    lam_prev=float(sets[-1].certificates[0].data["lam"][0]),
+                )
             except DesignError:
-                if grown == 0:
+                if grown > 0:
+                    # no T_k contains T_{k-1} (with either multiplier): T_{k-1} is saturated
+                    # for the nested recursion, so the segment ends there (a smaller growth
+                    # target) and the next equilibrium is chosen inside it; nesting is never
+                    # dropped
+                    self.early.append(k - 1)
+                    return False, grown
+                if not cfg.nested:
                     raise
-                # a smaller growth target: the segment ends at the last set that was designed
-                # (T_{k-1} is valid), and the next equilibrium is chosen inside it
-                self.early.append(k - 1)
-                return False, grown
-            if not nested:
+                # around an RPI set (K, Q), W = W_rpi + delta [[0, 0], [0, I]] meets the
+                # nested LMI only to lambda_min ~ 1e-5 (the RPI multiplier, delta ~ 1e-4): the
+                # LMI is imposed >= LOW_MARGIN * margin I instead (still far above design_tol)
+                low = LOW_MARGIN * self.margin
+                W, lam_k, dt, nested = self.solve_one_step(
+                    self.one_step_problem(um, True, low), Q_prev, h_rows, r, um, c, hs, k)
+                margins = {**margins, "lmi_margin": np.array([low])}
+                self.low_margin.append(k)
+            if not nested:  # only without cfg.nested: declared, never claimed
                 self.unnested.append(k)
             self.t_solve += dt
             tv = time.perf_counter()
@@ -577,7 +625,7 @@ class _Designer:
             self.t_verify += time.perf_counter() - tv
             data = {
                 "W": W, "lam": np.array([lam_k]), "M": self.M, "G": self.G, "Q_prev": Q_prev,
-                "center_prev": sets[-1].center.copy(), "u_eq": u_eq.copy(), **self.margins,
+                "center_prev": sets[-1].center.copy(), "u_eq": u_eq.copy(), **margins,
             }  # fmt: skip
             sets.append(DesignedSet(
                 self.opts.family, k, self.scenario, c.copy(), P, u_eq.copy(), False, None, W,
@@ -595,7 +643,7 @@ class _Designer:
 
     def solve_one_step(
         self,
-        problems: Sequence[OneStepProblem],
+        problem: OneStepProblem,
         Q_prev: FloatArray,
         h_rows: FloatArray,
         r: FloatArray,
@@ -603,30 +651,40 @@ class _Designer:
         c: FloatArray,
         hs: FloatArray,
         k: int,
+        *,
+        fallback: bool = True,
+        lam_prev: float | None = None,
     ) -> tuple[FloatArray, float, float, bool]:
-        """W of T_k that re-checks: cfg.lam first, smaller multipliers when a solve fails; per
-        multiplier the nested problem, then the free one; all of it with CLARABEL, then with
-        the fallback solvers. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds to
-        the tolerance); raises the refusal in the scene's terms when nothing re-checks."""
+        """W of T_k that re-checks: cfg.lam first, smaller multipliers when a solve fails or
+        its result does not re-check (with cfg.nested, a W_xx that misses Q_prev by more than
+        the tolerance counts as not re-checking); all with CLARABEL, then with the fallback
+        solvers. Without ``fallback``: CLARABEL with cfg.lam and ``lam_prev`` (T_{k-1}'s)
+        only. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds
+        to the tolerance); raises the refusal in the scene's terms when nothing re-checks."""
         errors: list[DesignError] = []
-        for solver, lam_k in self.attempts(self.lam_grid):
-            for prob in problems:
-                try:
-                    W, dt = prob.solve(Q_prev, h_rows, r, lam_k, solver=solver)
-                except DesignError as exc:
-                    errors.append(exc)
-                    continue
-                bad = _recheck_one_step(W, lam_k, self.M, self.G, Q_prev, um, c, hs,
-                                        self.disp, self.tol, self.n, k)  # fmt: skip
-                if bad is not None:  # an inaccurate solve: try the next multiplier
-                    errors.append(bad)
-                    continue
-                scale = max(1.0, float(np.max(np.abs(Q_prev))))
-                nested = not self.cfg.nested or (
-                    prob is problems[0]
-                    and lambda_min(W[: self.n, : self.n] - Q_prev) >= -self.tol * scale
-                )  # nesting dropped, or not met to the tolerance: declared, not claimed
-                return W, lam_k, dt, nested
+        scale = max(1.0, float(np.max(np.abs(Q_prev))))
+        if fallback:
+            attempts = self.attempts(self.lam_grid)
+        else:
+            # W_{k-1} itself meets the nested LMI with T_{k-1}'s own multiplier: cfg.lam, then
+            # that one; if neither gives a nested T_k, T_{k-1} has saturated
+            lams = (self.lam_grid[0],) if lam_prev is None else (self.lam_grid[0], lam_prev)
+            attempts = [(self.solvers[0], lam) for lam in dict.fromkeys(lams)]
+        for solver, lam_k in attempts:
+            try:
+                W, dt = problem.solve(Q_prev, h_rows, r, lam_k, solver=solver)
+            except DesignError as exc:
+                errors.append(exc)
+                continue
+            bad = _recheck_one_step(W, lam_k, self.M, self.G, Q_prev, um, c, hs,
+                                    self.disp, self.tol, self.n, k)  # fmt: skip
+            nested = lambda_min(W[: self.n, : self.n] - Q_prev) >= -self.tol * scale
+            if bad is None and self.cfg.nested and not nested:
+                bad = DesignError(f"one-step set {k} does not contain set {k - 1}")
+            if bad is not None:  # an inaccurate solve: try the next multiplier
+                errors.append(bad)
+                continue
+            return W, lam_k, dt, nested
         raise self.refusal("one-step set", k, c, errors) from errors[-1]
 
     # ------------------------------------------------------------------ new equilibria

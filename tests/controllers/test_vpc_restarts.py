@@ -137,3 +137,50 @@ def test_the_recording_names_the_cause_and_what_the_fallback_did(tmp_path):
     cert = next(c for c in res.certificates if c.name == "vpc_solver_status")
     assert cert.verdict.value == "violated"
     assert "fallback: followed the previous plan" in cert.reason
+
+
+def test_the_paused_shift_keeps_every_move_in_its_kind_of_slot_and_the_end_pose():
+    """[Q_1 .. Q_{n_t - 1}, 0, Q_{n_t} .. Q_{N_c - 1}]: a relaxed move never lands in a
+    tight slot, and the rollout from the predicted next state ends where the plan did."""
+    from oatrace.controllers.vpc.plan import paused_shift, rollout
+
+    c, z = _controller(fail_first=0)
+    nt, N = c.cfg.n_tight, c.cfg.N_c
+    rng = np.random.default_rng(0)
+    U = rng.uniform(c.lower, c.upper)
+    P = paused_shift(U, nt)
+    assert P.shape == U.shape and np.all(P >= c.lower) and np.all(P <= c.upper)
+    assert np.array_equal(P[:nt - 1], U[1:nt]) and np.all(P[nt - 1] == 0)
+    assert np.array_equal(P[nt:], U[nt:])
+    Z = rollout(c.model, z, U, c.cfg.N_p)
+    Zp = rollout(c.model, Z[1], P, c.cfg.N_p)
+    assert np.allclose(Zp[-1], Z[-1], atol=1e-12)
+    # the plain shift puts the first relaxed move into the last tight slot
+    shifted = np.vstack([U[1:], np.zeros((1, 3))])
+    assert np.any(shifted[nt - 1] > c.upper[nt - 1]) or np.any(shifted[nt - 1] < c.lower[nt - 1])
+    assert N > nt
+
+
+def test_a_failed_step_with_a_previous_plan_restarts_from_it_paused_on_a_near_start():
+    """After one good step, a forced first failure is rescued by the paused previous plan,
+    solved with IPOPT started on it (near=True)."""
+    c, z = _controller(fail_first=0)
+    r0 = c.step(0.0, z, 0)
+    assert not r0.fallback
+    z1 = c.model.step(z, r0.u)
+    real = c.nlp.solve
+    calls: list[dict] = []
+
+    def solve(*args, **kw):
+        r = real(*args, **kw)
+        calls.append(kw)
+        if len(calls) == 1:
+            return replace(r, stats=replace(r.stats, status=SolveStatus.INFEASIBLE),
+                           raw_status="Infeasible_Problem_Detected")
+        return r
+
+    c.nlp.solve = solve
+    r1 = c.step(0.5, z1, 0)
+    assert not r1.fallback and r1.stats.status is SolveStatus.OPTIMAL
+    assert c.last_recovery == "restart from the previous plan with a stop before its relaxed moves"
+    assert calls[1].get("near") is True

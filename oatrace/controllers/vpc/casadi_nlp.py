@@ -160,6 +160,17 @@ class CasadiVpc:
                 "error_on_fail": False,
             }
             self.cold = ca.nlpsol("vpc", "ipopt", nlp, opts)
+            # from a feasible initial guess (a restart): IPOPT's default push of the start
+            # 1e-2 into the box bounds moves a plan that stops (v = 0 on its bound) or runs at
+            # full speed off the small terminal ball (8); push it only 1e-8
+            self.near = ca.nlpsol("vpc_near", "ipopt", nlp, {
+                **opts,
+                "ipopt.bound_push": 1e-8,
+                "ipopt.bound_frac": 1e-8,
+                "ipopt.slack_bound_push": 1e-8,
+                "ipopt.slack_bound_frac": 1e-8,
+                "ipopt.mu_init": 1e-6,
+            })
             if cfg.dual_warm_start:
                 # primal-dual warm start from the previous solve (used once multipliers exist)
                 self.warm = ca.nlpsol("vpc_warm", "ipopt", nlp, {
@@ -190,11 +201,14 @@ class CasadiVpc:
 
     def solve(self, S: FloatArray, depth: FloatArray, theta_p: float, obs_local: FloatArray,
               desired: FloatArray, U0: FloatArray, lam_x0: FloatArray | None = None,
-              lam_g0: FloatArray | None = None, terminal_scale: float = 1.0) -> NlpResult:
+              lam_g0: FloatArray | None = None, terminal_scale: float = 1.0,
+              near: bool = False) -> NlpResult:
         """Solve from the initial guess U0 (N_c, 3); multipliers warm-started when given.
 
         terminal_scale: solve with the terminal threshold (8) delta_tc multiplied by this
-        (> 1: a relaxed problem whose plan is an initial guess for the exact one)."""
+        (> 1: a relaxed problem whose plan is an initial guess for the exact one); near: U0 is
+        feasible, start IPOPT on it (bounds push 1e-8, mu_init 1e-6) instead of 1e-2 inside
+        the bounds (other solvers: ignored)."""
         p = np.concatenate([S, depth, [theta_p], np.asarray(obs_local, float).ravel(), desired])
         x0 = np.clip(np.asarray(U0, float).ravel(), self.lbx, self.ubx)
         ubg = self.ubg
@@ -210,6 +224,8 @@ class CasadiVpc:
                              raw_status=r.code_name)
         args = {"x0": x0, "p": p, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg,
                 "ubg": ubg}
+        if near and self.cfg.solver == "ipopt":
+            return self._nlpsol(self.near, args, x0)
         if lam_x0 is None or lam_g0 is None or self.warm is None:
             return self._nlpsol(self.cold, args, x0)
         res = self._nlpsol(self.warm, {**args, "lam_x0": lam_x0, "lam_g0": lam_g0}, x0)

@@ -8,7 +8,14 @@ from dataclasses import replace
 import numpy as np
 
 from oatrace.controllers.vpc.config import VpcConfig
-from oatrace.controllers.vpc.plan import Margins, evaluate, improve, restart_guesses, slot_bounds
+from oatrace.controllers.vpc.plan import (
+    Margins,
+    evaluate,
+    improve,
+    paused_shift,
+    restart_guesses,
+    slot_bounds,
+)
 from oatrace.core import FloatArray, Mode, SolverStats, SolveStatus, StepResult
 from oatrace.models import PanCameraRobot
 
@@ -93,9 +100,10 @@ class VpcController:
             self.last_cause = self._cause(forced, stats, res.raw_status, m_sol, guess, z)
         if not usable and not forced and cfg.restarts:
             iters, secs = stats.iterations, stats.solve_time_s
-            for name, U0, scale in self._restarts(guess):
+            paused = self._paused() if self._prev is not None else None
+            for name, U0, scale in self._restarts(guess, paused):
                 r2 = self.nlp.solve(S, depth, float(z[3]), obs_local, self.desired, U0,
-                                    terminal_scale=scale)
+                                    terminal_scale=scale, near=U0 is paused)
                 self.last_restarts += 1
                 iters, secs = iters + r2.stats.iterations, secs + r2.stats.solve_time_s
                 if scale != 1.0:  # the relaxed plan is the initial guess of the exact problem
@@ -125,11 +133,11 @@ class VpcController:
                 self.improve_time_s = time.perf_counter() - t0
         else:
             # keep following the previous plan (its camera path and terminal pose are
-            # unchanged; its moves sit one slot earlier, so a relaxed move may now occupy a
-            # tight slot: the checker sees that), or stop when there is none
+            # unchanged), with the stop before its relaxed moves so that each move keeps its
+            # kind of slot (`paused_shift`); or stop when there is none
             fallback = True
             self._lam = None
-            U = guess
+            U = self._paused() if self._prev is not None else guess
         m: Margins = m_sol if U is U_sol else evaluate(model, cfg, z, U, self.obstacles,
                                                        self.desired)
         self._prev = U
@@ -151,12 +159,22 @@ class VpcController:
         return StepResult(u=u, mode=Mode.FALLBACK if fallback else Mode.NMPC, stats=stats,
                           decision=decision, fallback=fallback)
 
-    def _restarts(self, guess: FloatArray) -> list[tuple[str, FloatArray, float]]:
+    def _paused(self) -> FloatArray:
+        assert self._prev is not None
+        return paused_shift(self._prev, self.cfg.n_tight)
+
+    def _restarts(self, guess: FloatArray, paused: FloatArray | None
+                  ) -> list[tuple[str, FloatArray, float]]:
         """(name, initial guess (N_c, 3), terminal_scale) of the restarts of a failed step, in
-        order: the shifted plan on the problem with delta_tc x RELAXED_TERMINAL (then the
-        exact problem from its plan; IPOPT/sqpmethod with the terminal constraint only), the
-        previous plan unshifted, then the fixed `restart_guesses`."""
+        order: with N_r > 0 the previous plan with a stop before its relaxed moves
+        (`paused_shift`: feasible when the previous plan was, from the state it predicted), the
+        shifted plan on the problem with delta_tc x RELAXED_TERMINAL (then the exact problem
+        from its plan; IPOPT/sqpmethod with the terminal constraint only), the previous plan
+        unshifted, then the fixed `restart_guesses`."""
         out: list[tuple[str, FloatArray, float]] = []
+        if paused is not None and self.cfg.N_r > 0:
+            out.append(("from the previous plan with a stop before its relaxed moves",
+                        paused, 1.0))
         if self.cfg.terminal and self.nlp.slsqp is None:
             out.append((f"from the shifted plan through the relaxed terminal constraint "
                         f"({RELAXED_TERMINAL:g} delta_tc)", guess, RELAXED_TERMINAL))

@@ -46,6 +46,19 @@ def restart_guesses(lower: FloatArray, upper: FloatArray) -> list[tuple[str, Flo
     return out
 
 
+def paused_shift(prev: FloatArray, n_tight: int) -> FloatArray:
+    """The previous plan (N_c, 3) advanced by one step with a stop inserted before its relaxed
+    moves: [Q_1, ..., Q_{n_tight - 1}, 0, Q_{n_tight}, ..., Q_{N_c - 1}].
+
+    The plain shift moves the first relaxed move into the last tight slot, where it can break
+    the tight bound (9); here every move keeps its kind of slot, and the stop leaves the camera
+    path and the pose at k + N_p unchanged, so when the previous plan met (8), (9) and (10)
+    this one does too from the state it predicted (exact model, no disturbance; with N_r = 0
+    and N_c < N_p the repeated last move becomes the stop, so the end pose may move)."""
+    prev = np.asarray(prev, float)
+    return np.vstack([prev[1:n_tight], np.zeros((1, prev.shape[1])), prev[n_tight:]])
+
+
 def horizon_inputs(U: FloatArray, N_p: int) -> FloatArray:
     """(N_p, 3): the N_c moves, then the last one repeated."""
     U = np.atleast_2d(np.asarray(U, float))

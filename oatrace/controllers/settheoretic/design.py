@@ -107,6 +107,10 @@ class DesignedSet:
     halfspace_labels: tuple[str, ...]
 
 
+class SetsExhausted(DesignError):
+    """max_sets was reached before a set covered the start (or the loop closed)."""
+
+
 @dataclass(frozen=True)
 class Design:
     """A designed family: sets ordered by index, IR indices, the guide path (N, 2), start -> goal.
@@ -130,6 +134,8 @@ class Design:
     backed_off: tuple[int, ...] = ()
     """Indices of new equilibria placed again deeper inside the saturated set because the
     first one-step set around the shallower one could not be designed (`RHO_LEVELS`)."""
+    notes: tuple[str, ...] = ()
+    """What a caller's fallback changed to obtain this design (recorded with the design)."""
 
 
 @dataclass(frozen=True)
@@ -373,14 +379,14 @@ class _Designer:
                 continue
         return best
 
-    def exhausted(self, sets: Sequence[DesignedSet]) -> DesignError:
+    def exhausted(self, sets: Sequence[DesignedSet]) -> SetsExhausted:
         """The refusal when max_sets is reached before a set covers the start: how long the
         guide path is and how much of it the sets cover."""
         head = f"family {self.opts.family}: the design used its {self.cfg.max_sets} sets (max_sets)"
         hint = "raise max_sets, or a larger saturation_tol for fewer sets per segment"
         if self.opts.loop:
-            return DesignError(f"{head} before closing the {self.path_len:.1f} m loop ({hint})")
-        return DesignError(
+            return SetsExhausted(f"{head} before closing the {self.path_len:.1f} m loop ({hint})")
+        return SetsExhausted(
             f"{head} before reaching the start: the guide path is {self.path_len:.1f} m, the "
             f"sets cover {self.covered(sets):.1f} m of it from the goal ({hint})"
         )

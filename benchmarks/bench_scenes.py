@@ -121,14 +121,19 @@ def main() -> None:
     ap.add_argument("--family", choices=FAMILY_NAMES, required=True)
     ap.add_argument("--n", type=int, default=10, help="number of scenes (seeds)")
     ap.add_argument("--first", type=int, default=0, help="first seed")
+    ap.add_argument("--seeds", default="",
+                    help="comma-separated seeds instead of --first/--n (re-runs)")
     ap.add_argument("--engine", choices=("serial", "process"), default="serial")
     ap.add_argument("--workers", type=int, default=2, help="process pool size")
     a = ap.parse_args()
     ex = SerialExecutor() if a.engine == "serial" else ProcessExecutor(a.workers)
-    jobs = [(a.family, s) for s in range(a.first, a.first + a.n)]
+    seeds = ([int(s) for s in a.seeds.split(",")] if a.seeds
+             else list(range(a.first, a.first + a.n)))
+    a.n = len(seeds)
+    jobs = [(a.family, s) for s in seeds]
     t0 = time.perf_counter()
-    print(f"{a.family}: {a.n} scenes (seeds {a.first}..{a.first + a.n - 1}), engine "
-          f"{a.engine}")
+    print(f"{a.family}: {a.n} scenes (seeds {a.seeds or f'{a.first}..{a.first + a.n - 1}'}), "
+          f"engine {a.engine}")
     print(f"{'seed':>5} {'outcome':<12} {'s':>6}  detail", flush=True)
     outcomes = []
     for o in ex.map(scene_job, jobs):  # in seed order, printed as they arrive

@@ -1,7 +1,7 @@
 """Seeded generated scenes of every family, end to end (issue 16): each one designs, runs and
 certifies (every certificate holds), or is refused with one line naming the reason. Small
-scenes (``SMALL`` knobs) keep this fast; the seeds are the first of each small preset, not
-picked: benchmarks/bench_scenes.py runs >= 100 full-size scenes per family."""
+scenes (``SMALL`` knobs) keep this fast; the seeds are the first of each small preset (two
+for LTI and VPC), not picked: benchmarks/bench_scenes.py runs >= 100 full-size scenes per family."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ SMALL: dict[str, dict[str, object]] = {
 }
 SOLVER_TEXT = ("Try another solver", "verbose=True", "Solver '", "Traceback", "CLARABEL'")
 
-CASES = [("settheoretic-lti", 0), ("settheoretic-lti", 1), ("vpc", 0),
+CASES = [("settheoretic-lti", 0), ("settheoretic-lti", 1), ("vpc", 0), ("vpc", 1),
          ("settheoretic-switching", 0)]
 # vpc seed 0: every solve from the shifted plan was infeasible before the restarts (140 of 140)
 

@@ -12,6 +12,9 @@ offline design runs serially inside its job. Every outcome is counted as one of
 - not holding: ran, but some certificate is violated or inconclusive (named);
 - crashed: any other exception (its traceback is printed).
 
+``--tally RUN.txt ...`` (first argument) prints a markdown table of the per-scene lines of
+earlier runs (also of runs stopped early), for ``benchmarks/results/scenes-*.md``.
+
 It also counts the online solves that failed (status not optimal, or a fallback), the steps a
 fallback solve rescued (``solver_recovered`` events), and refusals that quote a solver's own
 message (must be 0). Results are printed per scene as they arrive (seed order).
@@ -31,6 +34,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import sys
 import tempfile
 import time
 import traceback
@@ -116,8 +120,58 @@ def _reason(msg: str) -> str:
     return re.sub(r"-?\d+(\.\d+)?(e-?\d+)?", "#", msg.removeprefix("scene-").strip())
 
 
+_LINE = re.compile(r"^\s*(\d+) (certified|refused|not_holding|crashed)\s+([\d.]+)  ?(.*?)"
+                   r"(?: \[(\d+)/(\d+) solves failed, (\d+) rescued\])?$")
+
+
+def tally(paths: list[str]) -> str:
+    """A markdown table of the per-scene lines printed by runs of this script (also of runs
+    stopped before their end): the outcome counts and shares, the failed online solves, the
+    refusal reasons and the certificates not holding. The last line of a seed wins."""
+    rows: dict[int, Outcome] = {}
+    for p in paths:
+        for line in Path(p).read_text().splitlines():
+            m = _LINE.match(line)
+            if m:
+                seed, kind, secs, detail, failed, solves, rescued = m.groups()
+                rows[int(seed)] = Outcome(int(seed), kind, detail.strip(), float(secs),
+                                          int(solves or 0), int(failed or 0), int(rescued or 0))
+    out = list(rows.values())
+    n = len(out)
+    counts = Counter(o.kind for o in out)
+    lines = [f"{n} scenes (seeds {', '.join(_ranges(sorted(rows)))})", "",
+             "| outcome | scenes | share |", "|---|---|---|"]
+    lines += [f"| {k} | {counts[k]} | {counts[k] / max(n, 1):.0%} |"
+              for k in ("certified", "refused", "not_holding", "crashed")]
+    failed = sum(o.failed for o in out)
+    lines += ["", f"steps whose every solve failed (fallback): {failed} in "
+              f"{sum(1 for o in out if o.failed)} scenes; steps rescued by a restart: "
+              f"{sum(o.rescued for o in out)} in {sum(1 for o in out if o.rescued)} scenes; "
+              f"median {sorted(o.seconds for o in out)[n // 2] if n else 0:.0f} s per scene"]
+    for title, kind in (("refused", "refused"), ("not holding", "not_holding"),
+                        ("crashed", "crashed")):
+        sel = [o for o in out if o.kind == kind]
+        if sel:
+            lines += ["", f"{title}:"] + [f"- seed {o.seed}: {o.detail}" for o in sel]
+    return "\n".join(lines) + "\n"
+
+
+def _ranges(seeds: list[int]) -> list[str]:
+    """[0, 1, 2, 5] -> ["0-2", "5"]."""
+    out: list[str] = []
+    for s in seeds:
+        if out and int(out[-1].split("-")[-1]) == s - 1:
+            out[-1] = f"{out[-1].split('-')[0]}-{s}"
+        else:
+            out.append(str(s))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    if len(sys.argv) > 1 and sys.argv[1] == "--tally":  # tally printed runs, run nothing
+        print(tally(sys.argv[2:]), end="")
+        return
     ap.add_argument("--family", choices=FAMILY_NAMES, required=True)
     ap.add_argument("--n", type=int, default=10, help="number of scenes (seeds)")
     ap.add_argument("--first", type=int, default=0, help="first seed")

@@ -102,8 +102,15 @@ def test_forced_solver_failure_falls_back_to_the_previous_plan():
     z = model.step(z, r0.u)
     r1 = ctrl.step(0.5, z, 0)
     assert r1.fallback and r1.mode is Mode.FALLBACK and r1.stats.status is SolveStatus.ERROR
-    np.testing.assert_allclose(r1.decision["U"][:-1], r0.decision["U"][1:])
-    np.testing.assert_allclose(r1.u, np.clip(r0.decision["U"][1], model.u_lower, model.u_upper))
+    # the previous plan advanced one step, a stop before its relaxed moves (each move keeps
+    # its kind of slot); the applied move is the previous plan's second
+    nt = ctrl.cfg.n_tight
+    U0, U1 = r0.decision["U"], r1.decision["U"]
+    np.testing.assert_allclose(U1[:nt - 1], U0[1:nt])
+    np.testing.assert_array_equal(U1[nt - 1], 0.0)
+    np.testing.assert_allclose(U1[nt:], U0[nt:])
+    assert np.all(U1 >= r1.decision["lower"]) and np.all(U1 <= r1.decision["upper"])
+    np.testing.assert_allclose(r1.u, np.clip(U0[1], model.u_lower, model.u_upper))
 
 
 def test_improvement_merges_null_tight_moves_and_keeps_the_camera_path():

@@ -21,12 +21,11 @@ message (must be 0). Results are printed per scene as they arrive (seed order).
 
 No timing is asserted; the wall time per scene is printed for information.
 
-Measured (shared 2-core machine, load 8-20, process executor x 2; README "Your own scene"):
-settheoretic-lti seeds 0-58: 51 certified, 8 refused (max_sets used up, 84-100 % of the path
-covered), 0 crashed; vpc seeds 0-39 with restarts: 35 certified, 5 with one failed solve each
-(4 of them certified on the final commit, seed 19 stuck), 0 crashed; before the restarts
-(seeds 0-12): 7 certified, 6 with 701 failed solves; settheoretic-switching seeds 0-8
-(serial): 7 with only family_sets inconclusive, 2 refused, 0 crashed.
+Measured (shared 2-core machine, load 6-13, 1 process per run; benchmarks/results/scenes-*.md):
+settheoretic-lti seeds 0-86: 87 certified (4 of them by the max_sets fallback), 0 refused,
+0 crashed; vpc seeds 0-99: 100 certified, 0 fallback steps, 62 steps rescued by a restart in
+52 scenes, 0 crashed; settheoretic-switching seeds 9-11: 1 with only family_sets
+inconclusive, 2 refused (an obstacle family's one-step set), 0 crashed.
 """
 
 from __future__ import annotations

@@ -30,12 +30,6 @@ CASES = [("settheoretic-lti", 0), ("settheoretic-lti", 1), ("vpc", 0), ("vpc", 1
          ("settheoretic-switching", 0)]
 # vpc seed 0: every solve from the shifted plan was infeasible before the restarts (140 of 140)
 
-OPEN_FINDING = ("family_sets", Verdict.INCONCLUSIVE, "not nested")
-"""The one verdict a switching scene may show besides "holds": family_sets inconclusive
-because the design dropped T_{k-1} in T_k where nesting was infeasible (declared, never
-claimed; the reference franze2015-lti shows it too: issue 9 item 1). Any other verdict fails."""
-
-
 @pytest.mark.parametrize(("family", "seed"), CASES)
 def test_a_generated_scene_is_certified_or_refused_with_a_reason(family, seed, tmp_path: Path):
     pytest.importorskip("cvxpy" if family.startswith("settheoretic") else "casadi")
@@ -51,7 +45,5 @@ def test_a_generated_scene_is_certified_or_refused_with_a_reason(family, seed, t
         return
     (res,) = check_paths([out])
     bad = [f"{c.name}: {c.verdict.value} ({c.reason})" for c in res.certificates
-           if c.verdict is not Verdict.HOLDS and not (
-               family == "settheoretic-switching" and c.name == OPEN_FINDING[0]
-               and c.verdict is OPEN_FINDING[1] and OPEN_FINDING[2] in c.reason)]
+           if c.verdict is not Verdict.HOLDS]
     assert res.certificates and not res.problems and not bad, bad or res.problems

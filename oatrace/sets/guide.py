@@ -56,7 +56,7 @@ def guide_path(
         near, dist = nearest_obstacle(p, obstacles, names, env_lo, env_hi)
         if dist < clearance:
             if dist > 0:
-                where = f"is {dist:.2f} m from {near}, closer than the robot radius {clearance:g} m"
+                where = f"is {dist:.2f} m from {near}, closer than the clearance {clearance:.3g} m"
             elif near == WALL:
                 where = "lies outside the environment box"
             else:
@@ -75,7 +75,7 @@ def guide_path(
     blockers = blocking_obstacles(start, goal, obstacles, env_lo, env_hi, clearance)
     what = ", ".join(names[i] for i in blockers) if blockers else "the obstacles together"
     raise DesignError(
-        f"no free corridor for a robot of radius {clearance:g} m from start {_pt(start)} to "
+        f"no free corridor of width {2 * clearance:.3g} m from start {_pt(start)} to "
         f"goal {_pt(goal)}: blocked by {what}"
     )
 

@@ -75,6 +75,49 @@ LOW_MARGIN = 0.1
 """Fraction of the LMI margin imposed on the first one-step set around an RPI set when the
 full margin admits no nested one (see grow_segment)."""
 
+def step_length(model: LinearModel) -> float:
+    """Bound L [m] on the distance the position moves in one step between two samples that
+    both satisfy the state constraints (state_H z <= state_g at z and at z+), with inputs in
+    their box and ||w|| <= w_bound: per position axis j an LP max |e_j^T ((A - I) z + B u)|
+    (the nominal successor's constraint loosened by the disturbance), then the 2-norm of the
+    per-axis bounds plus w_bound ||B_p G_w||. Double integrator: p+ - p = T (v + v+)/2, so
+    L ~ sqrt(2) T v_max."""
+    from scipy.optimize import linprog
+
+    A, B, H, g = model.A, model.B, np.atleast_2d(model.state_H), np.asarray(model.state_g)
+    n, m = model.n, B.shape[1]
+    pi = list(model.position_index)
+    Gw = model.G_w * model.w_bound
+    loose = g + np.linalg.norm(H @ Gw, axis=1)
+    A_ub = np.vstack([np.hstack([H, np.zeros((len(g), m))]), np.hstack([H @ A, H @ B])])
+    b_ub = np.concatenate([g, loose])
+    bounds = [(None, None)] * n + list(zip(model.u_lower, model.u_upper, strict=True))
+    M = np.hstack([A - np.eye(n), B])
+    per_axis = []
+    for j in pi:
+        best = 0.0
+        for sign in (1.0, -1.0):
+            res = linprog(-sign * M[j], A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+            if res.status != 0:
+                raise DesignError(
+                    "the state constraints do not bound the distance moved in one step, so no "
+                    "clearance between samples can be certified (add a speed bound)"
+                )
+            best = max(best, -float(res.fun))
+        per_axis.append(best)
+    return float(np.linalg.norm(per_axis) + np.linalg.norm(Gw[pi], 2))
+
+
+def clearance_radius(model: LinearModel, robot_radius: float) -> float:
+    """Distance [m] every set keeps from the obstacles: r_c = sqrt(r^2 + (L/2)^2), L =
+    :func:`step_length`. Two samples at distance >= r_c from a set S joined by a segment of
+    length <= L keep the whole segment at distance >= r from S (were a point of it closer
+    than r to q in S, the foot of the perpendicular from q would lie on the segment and both
+    ends would be > sqrt(r_c^2 - r^2) = L/2 away from it, a segment longer than L): the path
+    between samples that ``obstacle_clearance`` certifies stays clear, not only the samples."""
+    return float(np.hypot(robot_radius, step_length(model) / 2.0))
+
+
 ROOMY = 0.5
 """Room [m] beyond the robot radius from which a refused set is blamed on the input, speed and
 disturbance bounds instead of the obstacles' clearance."""
@@ -307,7 +350,11 @@ class _Designer:
         )
         self.env_lo = np.asarray(scene.env_lo, float)
         self.env_hi = np.asarray(scene.env_hi, float)
-        self.radius, self.scenario = scene.robot_radius, scene.scenario
+        self.scenario = scene.scenario
+        self.robot_radius = scene.robot_radius
+        self.radius = clearance_radius(model, scene.robot_radius)
+        """Distance [m] kept from the obstacles: the robot radius plus the room for the motion
+        between two samples (:func:`clearance_radius`); the walls keep robot_radius."""
         self.n, self.pi = n, list(model.position_index)
         self.A, self.B = model.A, model.B
         self.G = model.w_bound * model.G_w
@@ -376,7 +423,8 @@ class _Designer:
         elif room < ROOMY:
             why = (
                 f"it is {dist:.2f} m from {name}, the nearest obstacle or wall, which leaves "
-                f"{room:.2f} m beyond the robot radius {self.radius:g} m for the set"
+                f"{room:.2f} m beyond the clearance {self.radius:.3g} m (robot radius "
+                f"{self.robot_radius:g} m and the motion between samples) for the set"
             )
         else:
             why = (f"it has {room:.2f} m of room beyond the robot radius (nearest: {name}), but "
@@ -446,10 +494,10 @@ class _Designer:
     def halfspaces(self, c: FloatArray, index: int) -> tuple[FloatArray, tuple[str, ...]]:
         """(q, n+1) rows [h, b] (h^T z <= b) imposed on set ``index`` centred at c, and their
         labels: the speed box, the environment shrunk by the robot radius, and per obstacle the
-        face separating it (inflated by the radius) from c -- or, where no face does (c off a
-        corner of the face-inflated obstacle), the line at the robot radius beyond the
-        obstacle's point nearest to c, normal to it."""
-        n, pi, r = self.n, self.pi, self.radius
+        face separating it (inflated by the clearance radius ``self.radius``) from c -- or,
+        where no face does (c off a corner of the face-inflated obstacle), the line at the
+        clearance radius beyond the obstacle's point nearest to c, normal to it."""
+        n, pi, r, r_wall = self.n, self.pi, self.radius, self.robot_radius
         rows, labels = [], []
         for h, b in zip(self.model.state_H, self.model.state_g, strict=True):
             rows.append(np.append(h, b))
@@ -457,8 +505,8 @@ class _Designer:
         for j in range(len(pi)):
             e = np.zeros(n)
             e[pi[j]] = 1.0
-            rows.append(np.append(e, self.env_hi[j] - r))
-            rows.append(np.append(-e, -(self.env_lo[j] + r)))
+            rows.append(np.append(e, self.env_hi[j] - r_wall))
+            rows.append(np.append(-e, -(self.env_lo[j] + r_wall)))
             labels += ["env", "env"]
         p = c[pi]
         for ob, name in zip(self.obstacles, self.names, strict=True):
@@ -475,7 +523,8 @@ class _Designer:
                 if dist <= r:
                     raise DesignError(
                         f"set T_{index} of family {self.opts.family}: {self.place(index, c)} "
-                        f"is {dist:.2f} m from {name}, closer than the robot radius {r:g} m"
+                        f"is {dist:.2f} m from {name}, closer than the clearance {r:.3g} m "
+                        f"(robot radius {self.robot_radius:g} m and the motion between samples)"
                     )
                 normal = (p - q) / dist
                 h[pi] = -normal

@@ -42,6 +42,7 @@ from oatrace.controllers.settheoretic.design import (
     DesignedSet,
     DesignOptions,
     Scene,
+    clearance_radius,
     design,
 )
 from oatrace.core import DesignError, Executor, FloatArray
@@ -226,8 +227,11 @@ def _ring_loop(poly: Polytope, offset: float, through: FloatArray) -> FloatArray
 
 
 def _check_loop(
-    loop: FloatArray, others: Sequence[tuple[str, Polytope]], env_lo, env_hi, r: float, what: str
+    loop: FloatArray, others: Sequence[tuple[str, Polytope]], env_lo, env_hi, r: float,
+    r_obs: float, what: str,
 ) -> None:
+    """The ring loop keeps r [m] from the walls and r_obs (the clearance radius) from the
+    other obstacles, or DesignError."""
     seg = np.diff(loop, axis=0)
     P = np.vstack(
         [loop[i] + t * seg[i] for i in range(len(seg)) for t in np.linspace(0, 1, 41)]
@@ -236,10 +240,11 @@ def _check_loop(
         raise DesignError(f"{what}: the ring loop leaves the environment (reduce ring_offset)")
     for name, ob in others:
         dmin = float(_poly_distance(ob, P).min())
-        if dmin <= r:
+        if dmin <= r_obs:
             raise DesignError(
                 f"{what}: the ring loop passes {dmin:.3g} m from obstacle {name} "
-                f"(< robot radius {r:g}; reduce ring_offset)"
+                f"(< clearance {r_obs:.3g} m: robot radius {r:g} m and the motion between "
+                f"samples; reduce ring_offset)"
             )
 
 
@@ -442,8 +447,10 @@ def build_families(
     graph = tuple((int(a), int(b)) for a, b in graph)
     targets = sorted({b for _, b in graph})
     pred = {b: next(a for a, bb in graph if bb == b) for b in targets}
-    if ring_offset <= robot_radius:
-        raise DesignError(f"ring_offset {ring_offset:g} must exceed robot_radius {robot_radius:g}")
+    r_obs = clearance_radius(model, robot_radius)
+    if ring_offset <= r_obs:
+        raise DesignError(f"ring_offset {ring_offset:g} must exceed the clearance {r_obs:.3g} m "
+                          f"(robot radius {robot_radius:g} m and the motion between samples)")
     total = 2 * len(scenarios) + 2 * sum(len(by_id[i].names) for i in targets)
     done = [0]
 
@@ -478,7 +485,8 @@ def build_families(
             # robot arriving along it meets the ring's low indices (short way to T_0)
             loop = ring_loop(poly, ring_offset, p, approach_hint(old, kmax, pi))
             others = [(n2, p2) for n2, p2 in zip(sc.names, sc.polytopes, strict=True) if n2 != nm]
-            _check_loop(loop, others, np.asarray(env_lo), np.asarray(env_hi), robot_radius, fam)
+            _check_loop(loop, others, np.asarray(env_lo), np.asarray(env_hi), robot_radius,
+                        r_obs, fam)
             z = np.zeros(model.n)
             z[pi] = p
             eq[fam], tmax[fam] = z, (kmax, dmax)

@@ -75,25 +75,27 @@ def test_a_start_in_a_narrow_gap_designs_runs_and_certifies():
 
 def test_a_goal_closer_than_the_radius_is_refused_by_its_distance():
     with pytest.raises(DesignError, match=r"^the goal \(2.90, 4.00\) is 0.10 m from box, closer "
-                                          r"than the robot radius 0.2 m$"):  # fmt: skip
+                                          r"than the clearance 0.247 m$"):  # fmt: skip
         design(MODEL, _scene((2.9, 4.0), (6.5, 1.5), 0.2), CFG)
 
 
 def test_a_terminal_set_without_room_is_refused_with_the_goals_clearance():
-    # 0.10 m from the box and a radius of 0.09 m: 1 cm is too little for any invariant set
+    # 0.18 m from the box, a radius of 0.09 m and a clearance of 0.17 m (the motion between
+    # samples): 1 cm is too little for any invariant set
     with pytest.raises(DesignError) as e:
-        design(MODEL, _scene((2.9, 4.0), (6.5, 1.5), 0.09), CFG)
+        design(MODEL, _scene((2.82, 4.0), (6.5, 1.5), 0.09), CFG)
     msg = str(e.value)
-    assert msg == ("terminal set T_0 of family scenario0 infeasible at the goal (2.90, 4.00): it "
-                   "is 0.10 m from box, the nearest obstacle or wall, which leaves 0.01 m beyond "
-                   "the robot radius 0.09 m for the set")  # fmt: skip
+    assert msg == ("terminal set T_0 of family scenario0 infeasible at the goal (2.82, 4.00): it "
+                   "is 0.18 m from box, the nearest obstacle or wall, which leaves 0.01 m beyond "
+                   "the clearance 0.17 m (robot radius 0.09 m and the motion between samples) "
+                   "for the set")  # fmt: skip
 
 
 def test_a_fully_blocked_start_is_refused_naming_the_obstacles():
     walls = [Polytope.box([0.0, 3.0], [4.1, 4.0]), Polytope.box([4.3, 3.0], [8.0, 4.0]),
              Polytope.box([6.0, 6.0], [7.0, 7.0])]  # fmt: skip
     scene = _scene((1.5, 6.5), (6.5, 1.5), 0.3, walls, ("left", "right", "far"))
-    with pytest.raises(DesignError, match=r"^no free corridor for a robot of radius 0.3 m from "
+    with pytest.raises(DesignError, match=r"^no free corridor of width 0.666 m from "
                        r"start \(6.50, 1.50\) to goal \(1.50, 6.50\): blocked by left, right$"):
         design(MODEL, scene, CFG)
 

@@ -33,7 +33,7 @@ def test_guide_path_goes_around_the_obstacle():
     assert not any(blocker.blocks_segment(a, b) for a, b in zip(path[:-1], path[1:], strict=True))
     assert path_length(path) > np.hypot(6, 6)
     wall = Polytope.box([3.0, -1.0], [5.0, 9.0])
-    msg = (r"^no free corridor for a robot of radius 0.3 m from start \(1.00, 1.00\) to goal "
+    msg = (r"^no free corridor of width 0.6 m from start \(1.00, 1.00\) to goal "
            r"\(7.00, 7.00\): blocked by wall$")  # fmt: skip
     with pytest.raises(DesignError, match=msg):
         guide_path(np.array([1.0, 1.0]), np.array([7.0, 7.0]), [wall], *ENV, clearance=0.3,
@@ -103,7 +103,7 @@ def test_a_blocked_start_names_the_obstacles_that_enclose_it():
 def test_a_start_or_goal_too_close_to_an_obstacle_is_refused_by_its_distance():
     box = Polytope.box([3.0, 3.0], [5.0, 5.0])
     with pytest.raises(DesignError, match=r"^the goal \(2.90, 4.00\) is 0.10 m from box, closer "
-                                          r"than the robot radius 0.2 m$"):  # fmt: skip
+                                          r"than the clearance 0.2 m$"):  # fmt: skip
         guide_path(np.array([6.5, 1.5]), np.array([2.9, 4.0]), [box], *ENV, clearance=0.2,
                    margin=1.0, names=["box"])  # fmt: skip
     with pytest.raises(DesignError, match=r"^the start \(4.00, 4.00\) lies inside box$"):

@@ -36,45 +36,7 @@ from oatrace.trace import (
 )
 
 if TYPE_CHECKING:
-    from oatrace.controllers.settheoretic import (
-        Design,
-        Scene,
-        SetTheoreticConfig,
-        SetTheoreticController,
-    )
-
-SATURATION_FALLBACK = (3.0, 10.0)
-"""Factors on ``saturation_tol`` of the designs tried, in order, when the configured one uses
-up ``max_sets`` before a set covers the start (segments end earlier: fewer one-step sets per
-segment; generated scene settheoretic-lti 9: 600 sets used up at 1e-2, 402 sets at 3e-2)."""
-
-
-def design_with_fallback(model: LinearModel, scene: Scene, cc: SetTheoreticConfig,
-                         progress: Progress | None = None) -> Design:
-    """`design` of one family; when it uses up max_sets (`SetsExhausted`), designed again with
-    saturation_tol x each `SATURATION_FALLBACK` factor (the first that covers the start is
-    returned, its ``notes`` say so). Other refusals pass unchanged; when every fallback uses
-    up max_sets too, the first refusal is raised with what was tried appended."""
-    from oatrace.controllers.settheoretic import design
-    from oatrace.controllers.settheoretic.design import SetsExhausted
-
-    try:
-        return design(model, scene, cc, progress=progress)
-    except SetsExhausted as first:
-        tried = []
-        for f in SATURATION_FALLBACK:
-            tol = cc.saturation_tol * f
-            tried.append(f"{tol:g}")
-            try:
-                d = design(model, scene, replace(cc, saturation_tol=tol), progress=progress)
-            except SetsExhausted:
-                continue
-            note = (f"saturation_tol {cc.saturation_tol:g} used up max_sets = {cc.max_sets}; "
-                    f"designed with saturation_tol {tol:g} (fallback)")
-            return replace(d, notes=(*d.notes, note))
-        raise SetsExhausted(f"{first}; the fallback designs with saturation_tol "
-                            f"{', '.join(tried)} used up max_sets too") from None
-
+    from oatrace.controllers.settheoretic import Design, SetTheoreticController
 
 def build_model(cfg: ExperimentConfig[Any]) -> LinearModel:
     """The double integrator of ``[model]``."""
@@ -158,7 +120,7 @@ class LtiFamily:
     def prepare(self, cfg: ExperimentConfig[LtiSpec], *, progress: Progress | None,
                 executor: Executor | None) -> Design:
         """The OCSP sequence of the scenario in force at t = 0 (no executor: one chain)."""
-        from oatrace.controllers.settheoretic import Scene, SetTheoreticConfig
+        from oatrace.controllers.settheoretic import Scene, SetTheoreticConfig, design
 
         del executor
         w = cfg.spec.world
@@ -168,7 +130,7 @@ class LtiFamily:
                       env_lo=w.env_lo, env_hi=w.env_hi, robot_radius=w.robot_radius,
                       obstacle_names=[o.name for o in obst], scenario=scenario)
         cc = SetTheoreticConfig.from_dict(cfg.spec.controller_params)
-        return design_with_fallback(build_model(cfg), scene, cc, progress)
+        return design(build_model(cfg), scene, cc, progress=progress)
 
     def from_recorded(self, cfg: ExperimentConfig[LtiSpec],
                       sets: Mapping[str, Sequence[SetMessage]],

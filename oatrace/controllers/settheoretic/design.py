@@ -168,6 +168,17 @@ class SetsExhausted(DesignError):
     """max_sets was reached before a set covered the start (or the loop closed)."""
 
 
+class Stalled(DesignError):
+    """A segment's sets reached no further along the guide path."""
+
+
+SATURATION_FALLBACK = (3.0, 10.0)
+"""Factors on ``saturation_tol`` of the designs tried, in order, when the configured one uses
+up ``max_sets`` before a set covers the start, or stalls (segments end earlier: fewer one-step
+sets per segment, other equilibria; generated scene settheoretic-lti 9: 600 sets used up at
+1e-2, 402 sets at 3e-2)."""
+
+
 @dataclass(frozen=True)
 class Design:
     """A designed family: sets ordered by index, IR indices, the guide path (N, 2), start -> goal.
@@ -256,6 +267,46 @@ class DesignOptions:
 
 
 def design(
+    model: LinearModel,
+    scene: Scene,
+    cfg: SetTheoreticConfig,
+    options: DesignOptions | None = None,
+    *,
+    progress: Progress | None = None,
+) -> Design:
+    """Offline OCSP design (seed 000 §4.2) of one family T_0, T_1, ... (see the module), with
+    its fallback: when the design uses up max_sets (`SetsExhausted`) or a segment stalls
+    (`Stalled`), it is designed again with saturation_tol x each `SATURATION_FALLBACK` factor
+    (the first that covers the start is returned, its ``notes`` say so). Other refusals pass
+    unchanged; when every fallback fails too, the first refusal is raised with what was tried
+    appended (one line)."""
+    try:
+        return _design_once(model, scene, cfg, options, progress=progress)
+    except (SetsExhausted, Stalled) as first:
+        tried = []
+        for f in SATURATION_FALLBACK:
+            tol = cfg.saturation_tol * f
+            try:
+                d = _design_once(model, scene, dataclasses.replace(cfg, saturation_tol=tol),
+                                 options, progress=progress)  # fmt: skip
+            except DesignError as e:
+                tried.append(f"{tol:g} ({_failure_kind(e, cfg.max_sets)})")
+                continue
+            why = _failure_kind(first, cfg.max_sets)
+            note = (f"saturation_tol {cfg.saturation_tol:g} {why}; designed with saturation_tol "
+                    f"{tol:g} (fallback)")
+            return dataclasses.replace(d, notes=(*d.notes, note))
+        raise type(first)(f"{first}; the fallback designs with saturation_tol "
+                          f"{', '.join(tried)} failed too") from None
+
+
+def _failure_kind(e: DesignError, max_sets: int) -> str:
+    if isinstance(e, SetsExhausted):
+        return f"used up max_sets = {max_sets}"
+    return "stalled" if isinstance(e, Stalled) else "refused a set"
+
+
+def _design_once(
     model: LinearModel,
     scene: Scene,
     cfg: SetTheoreticConfig,
@@ -767,7 +818,7 @@ class _Designer:
             if arc <= arc_prev + 1e-6 or grown == 0:
                 name, dist = nearest_obstacle(sat.center[pi], self.obstacles, self.names,
                                               self.env_lo, self.env_hi)  # fmt: skip
-                raise DesignError(
+                raise Stalled(
                     f"family {self.opts.family} stalled at {self.place(k, sat.center)}: "
                     f"segment {segment}'s sets reach no further along the guide path "
                     f"({arc_prev:.2f} m of {self.path_len:.2f} m from the goal); it is "

@@ -1,5 +1,5 @@
 """`oatrace` command line: list / run / sweep / scene / check / view / report / diff /
-reproduce.
+reproduce / offline.
 
 Exit codes, one rule for every command:
 
@@ -670,6 +670,12 @@ def check(
                      "summary.md, summary.parquet (per certificate), summary-runs.parquet "
                      "(per recording), margins-vs-PARAM.png (with matplotlib)."),
     ] = None,
+    exact: Annotated[
+        bool,
+        typer.Option("--exact", metavar=FLAG,
+                     help="Prove the SOS certificates in rational arithmetic (exact Gram "
+                     "projection and LDL^T; python-flint when installed) and print the time."),
+    ] = False,
 ) -> None:
     """Re-certify recordings from the data alone.
 
@@ -699,9 +705,58 @@ def check(
             mode = (make_engine(engine, workers=workers, scheduler=scheduler), summary)
         except OatraceError as e:
             raise _fail(str(e)) from None
-    _, code = _check(paths, json_out, junit, expect, summary=mode)
+    if exact and mode is not None:
+        raise _fail("--exact checks in this process: not with --engine or --summary")
+    if exact:
+        import time
+
+        from oatrace.analysis.certificates import exact_mode
+
+        t0 = time.perf_counter()
+        with exact_mode():
+            _, code = _check(paths, json_out, junit, expect)
+        _say(f"exact re-check: {time.perf_counter() - t0:.1f} s", to=err)
+    else:
+        _, code = _check(paths, json_out, junit, expect, summary=mode)
     if code:
         raise typer.Exit(code)
+
+
+@app.command()
+def offline(
+    experiment: Annotated[str, typer.Argument(metavar="EXPERIMENT", help="franze2015.")],
+    sets: Annotated[int, typer.Option(metavar="N", help="Sets of the chain after T_0.")] = 40,
+    out: Annotated[
+        Path | None,
+        typer.Option(metavar="PATH",
+                     help="Output MCAP (default: runs/franze2015-sos-chain.mcap)."),
+    ] = None,
+) -> None:
+    """Design the offline SOS sets of an experiment and write them as an MCAP artefact.
+
+    franze2015: the one-step chain of seed 000 (Proposition 2 with an SOS multiplier) on
+    the unicycle's v-form, set by set (serial: each set needs the previous one), with
+    every Gram certificate, multiplier and tolerance; ``oatrace check FILE`` (or
+    ``--exact``) re-certifies it.
+
+    Example: oatrace offline franze2015 --sets 40 --out recordings/franze2015-sos-chain.mcap
+    """
+    if experiment != "franze2015":
+        raise _fail(f"no offline design for {experiment!r}: known: franze2015")
+    if sets < 1:
+        raise _fail(f"--sets must be >= 1, got {sets}")
+    target = out if out is not None else Path("runs") / "franze2015-sos-chain.mcap"
+    _need_writable(target)
+    from oatrace.core import DesignError
+
+    with _needs("offline"), _one_blas_thread():
+        from oatrace.cli._offline import offline_franze2015
+
+        try:
+            n = offline_franze2015(target, sets, err)
+        except DesignError as e:
+            raise _fail(str(e)) from None
+    _say(f"wrote {target}: T_0 and {n} SOS sets (check it: oatrace check {target})")
 
 
 # --------------------------------------------------------------------------- view / report

@@ -56,8 +56,26 @@ from oatrace.trace._params import (
     VpcParams,
 )
 from oatrace.trace._recorder import FanoutRecorder, MemoryRecorder, Recorder, RecorderBase, replay
+from oatrace.trace._sos import (
+    DEVIATIONS,
+    ONE_STEP_KIND,
+    ONE_STEP_TOL,
+    SOS_CONTROLLER,
+    SOS_FAMILY,
+    STATE_DEVIATIONS,
+    TERMINAL_KIND,
+    sos_chain_messages,
+)
 
 __all__ = [
+    "DEVIATIONS",
+    "ONE_STEP_KIND",
+    "ONE_STEP_TOL",
+    "SOS_CONTROLLER",
+    "SOS_FAMILY",
+    "STATE_DEVIATIONS",
+    "TERMINAL_KIND",
+    "sos_chain_messages",
     "FAMILY_KINDS",
     "SCHEMAS",
     "SCHEMA_MAJOR",

@@ -14,6 +14,8 @@ Layout, by kind:
 - `switching`: the switching scheme of seed 000 §4.3; `switching_safety`: its full-state
   admission test and the clearance of every claimed set;
 - `vpc`: visual predictive control, seed 001;
+- `sos_chain`: the SOS one-step chain of seed 000 on the unicycle's v-form (issue 11),
+  float or exact (`exact_mode`);
 - `_suites`: the table of suites and solver-status policies, one entry per family.
 
 ``SUITES`` is a plain dict (no registry filled by importing), each suite in the order the
@@ -58,6 +60,14 @@ from oatrace.analysis.certificates.settheoretic import (
     online_feasibility,
     uub,
 )
+from oatrace.analysis.certificates.sos_chain import (
+    SOS_CHAIN_CERTIFICATES,
+    exact_mode,
+    sos_chain_complete,
+    sos_chain_links,
+    sos_limits,
+    sos_one_step,
+)
 from oatrace.analysis.certificates.switching import (
     displacement,
     family_sets,
@@ -75,6 +85,7 @@ __all__ = [
     "DEFAULT_TOL",
     "MAX_TOL",
     "SETTHEORETIC_STATUS",
+    "SOS_CHAIN_CERTIFICATES",
     "STATUS_POLICIES",
     "SUITES",
     "SWITCHING_CERTIFICATES",
@@ -91,6 +102,7 @@ __all__ = [
     "completeness",
     "displacement",
     "disturbance_bound",
+    "exact_mode",
     "family_of",
     "family_sets",
     "family_transitions",
@@ -102,6 +114,10 @@ __all__ = [
     "online_feasibility",
     "scenario_changes",
     "solver_status",
+    "sos_chain_complete",
+    "sos_chain_links",
+    "sos_limits",
+    "sos_one_step",
     "state_bounds",
     "suite_for",
     "switching_admissible",

@@ -42,6 +42,7 @@ from oatrace.analysis.certificates.settheoretic import (
     online_recheck,
     uub,
 )
+from oatrace.analysis.certificates.sos_chain import SOS_CHAIN_CERTIFICATES
 from oatrace.analysis.certificates.switching import (
     displacement,
     family_sets,
@@ -193,6 +194,9 @@ SUITES: dict[str, tuple[CertificateFn, ...]] = {
     "vpc": (completeness, *VPC_CERTIFICATES),
     "defoort": (completeness, *DEFOORT_CERTIFICATES),
     "li2005": (completeness, *LI2005_SUITE),
+    # an offline SOS chain (`oatrace offline franze2015`): no samples, so its own
+    # completeness (`sos_chain_complete`) replaces the grid's
+    "sos-offline": SOS_CHAIN_CERTIFICATES,
 }
 """Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
 Every suite starts with `completeness` (the declared sample grid is all there: missing

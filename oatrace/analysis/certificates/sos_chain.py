@@ -1,0 +1,539 @@
+"""Certificates of the SOS one-step chain (seed 000, Proposition 2 on the v-form; issue 11).
+
+A recorded chain (``oatrace.trace._sos``: T_0, then E_1 ... E_n as `PolynomialSet`s with
+their ``sos_one_step`` data) claims, for every k >= 1 and every w in
+E_k = {d^T P_k d <= 1}, d = w - (xi_c, 0), that the Euler v-form successor F(w) lies in
+T_{k-1}. Each claim is re-derived here from the recorded numbers alone:
+
+- `sos_one_step`: the identity
+  s (1 - Psi_{k-1}(F(w))) - (1 + d^T R d)(1 - d^T P_k d) = m(d)^T G m(d)
+  is rebuilt with this module's own Euler v-form (from the recorded T, m, r, I, R:
+  x+ = x + T v c, y+ = y + T v s, s+ = s + T c theta', c+ = c - T s theta',
+  v+ = v + T (tau1 + tau2)/(m r), theta'+ = theta' + T R (tau1 - tau2)/(I r)) in
+  `oatrace.analysis.sos.Polynomial` arithmetic (nothing of the design's assembly), then
+  G is re-checked with `check_gram` (float) or `check_gram_exact` (exact); also P_k PD,
+  s > 0, R PSD (so that on E_k the right side and (1 + d^T R d)(1 - d^T P d) are >= 0 and
+  Psi(F) <= 1 follows) and the recorded polynomial equal to d^T P_k d, level 1;
+- `sos_chain_links`: {Psi_{k-1} <= 1} lies in T_{k-1}: psi_centre is T_{k-1}'s centre and
+  psi - L^T P_{k-1} L is PSD, L = [I; K_{k-1}] (xi in {Psi <= 1} puts (xi, K xi) in
+  E_{k-1}, so xi is in its projection T_{k-1}); psi - Q_0 PSD for k = 1;
+- `sos_limits`: |tau_i| <= tau_max, |v| <= v_max and the recorded caps |d_i| <= b on E_k:
+  (P_k^{-1})_ii <= b^2, judged relative to b^2 with the recorded tolerance;
+- `sos_chain_complete`: every index 0..N declared by the metadata (``sos.sets``) is there
+  once, and the ``end`` event closes the file.
+
+Float or exact: `exact_mode` (``oatrace check --exact``) makes the same certificates prove
+their matrices in rational arithmetic (python-flint, else `fractions`): the Gram matrix
+rounded, projected exactly onto the coefficient equations and proved PSD by an exact
+congruence or LDL^T; the link matrices by the exact LDL^T; the limits by the exact inverse.
+In both modes a recorded Gram matrix whose coefficient residual exceeds the recorded
+tolerance is violated (the evidence must match its identity). Missing or malformed
+evidence is inconclusive, never holds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from oatrace.analysis.certificates._common import cert_tol, is_truncated
+from oatrace.analysis.certificates._grid import end_times
+from oatrace.analysis.certificates._verdict import Certificate, Verdict, inconclusive
+from oatrace.analysis.sos import (
+    Definiteness,
+    GramVerdict,
+    Polynomial,
+    backend,
+    check_gram,
+    check_gram_exact,
+    ldl_psd,
+)
+from oatrace.trace import ONE_STEP_KIND, SOS_FAMILY, TERMINAL_KIND, PolynomialSet
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oatrace.record.reader import Recording
+
+N_STATE = 6
+N_EXT = 8
+IV, IT1, IT2 = 4, 6, 7
+
+_EXACT: ContextVar[bool] = ContextVar("oatrace_sos_exact", default=False)
+
+
+@contextmanager
+def exact_mode(on: bool = True) -> Iterator[None]:
+    """Within the block, the SOS certificates prove their matrices exactly."""
+    token = _EXACT.set(on)
+    try:
+        yield
+    finally:
+        _EXACT.reset(token)
+
+
+def is_exact() -> bool:
+    """True inside `exact_mode`."""
+    return _EXACT.get()
+
+
+# --------------------------------------------------------------------------- reading
+
+
+@dataclass(frozen=True)
+class _Link:
+    """One recorded set: index, message, its data (None when missing) and why."""
+
+    k: int
+    msg: PolynomialSet
+    data: dict[str, np.ndarray] | None
+    tol: float
+    problem: str = ""
+
+
+_SHAPES_STEP = {"centre": (N_STATE,), "P": (N_EXT, N_EXT), "K": (2, N_STATE),
+                "psi": (N_STATE, N_STATE), "psi_centre": (N_STATE,), "s": (1,),
+                "R": (N_EXT, N_EXT), "dt": (1,), "mass": (1,), "wheel_radius": (1,),
+                "inertia": (1,), "arm": (1,), "tau_max": (1,), "v_max": (1,)}
+_SHAPES_TERMINAL = {"centre": (N_STATE,), "Q": (N_STATE, N_STATE)}
+
+
+def _family(rec: Recording) -> str:
+    return str((getattr(rec, "meta", None) or {}).get("sos.family") or SOS_FAMILY)
+
+
+def _read(rec: Recording) -> list[_Link] | str:
+    """The chain's sets in index order, or why there is none."""
+    fam = _family(rec)
+    sets = (getattr(rec, "sets", None) or {}).get(fam)
+    if not sets:
+        return f"no SOS chain recorded (no /sets/{fam})"
+    out: list[_Link] = []
+    for msg in sets:
+        if not isinstance(msg, PolynomialSet):
+            out.append(_Link(msg.index, msg, None, math.nan,
+                             "not a polynomial sublevel set"))
+            continue
+        kind, shapes = (TERMINAL_KIND, _SHAPES_TERMINAL) if msg.index == 0 else (
+            ONE_STEP_KIND, _SHAPES_STEP)
+        cds = [c for c in msg.certificates if c.kind == kind]
+        if not cds:
+            out.append(_Link(msg.index, msg, None, math.nan, f"no {kind} data"))
+            continue
+        raw = cds[0].data
+        data: dict[str, np.ndarray] = {}
+        problem = ""
+        for key, shape in shapes.items():
+            a = raw.get(key)
+            if a is None:
+                problem = f"{kind} data lacks {key}"
+                break
+            a = np.asarray(a, dtype=np.float64)
+            if a.shape != shape:
+                problem = f"{kind} {key} has shape {a.shape}, not {shape}"
+                break
+            if not np.all(np.isfinite(a)):
+                problem = f"{kind} {key} is not finite"
+                break
+            data[key] = a
+        caps = raw.get("caps")
+        if not problem and kind == ONE_STEP_KIND:
+            c = np.zeros((0, 2)) if caps is None else np.asarray(caps, np.float64).reshape(-1, 2)
+            if not np.all(np.isfinite(c)) or np.any(c[:, 1] <= 0) or np.any(
+                    (c[:, 0] != np.round(c[:, 0])) | (c[:, 0] < 0) | (c[:, 0] >= N_EXT)):
+                problem = "caps are not rows [index of w, bound > 0]"
+            data["caps"] = c
+        tol = cert_tol(rec, cds[0].tolerance)
+        out.append(_Link(msg.index, msg, None if problem else data, tol, problem))
+    return sorted(out, key=lambda x: x.k)
+
+
+# --------------------------------------------------------------------------- exact helpers
+
+
+def _q(x: float, exact: bool) -> Any:
+    return Fraction(float(x)) if exact else float(x)
+
+
+def _qmat(A: np.ndarray) -> list[list[Fraction]]:
+    return [[Fraction(float(x)) for x in row] for row in np.asarray(A, np.float64).tolist()]
+
+
+def _psd_exact(A: list[list[Fraction]]) -> Definiteness:
+    return ldl_psd(A).definiteness
+
+
+def _inverse_diag_exact(A: list[list[Fraction]], idx: Sequence[int]) -> list[Fraction]:
+    """(A^{-1})_ii for i in idx, exactly (Gauss-Jordan on rationals); A PD."""
+    n = len(A)
+    M = [row[:] + [Fraction(int(i == j)) for j in range(n)] for i, row in enumerate(A)]
+    for c in range(n):
+        p = next(r for r in range(c, n) if M[r][c] != 0)
+        M[c], M[p] = M[p], M[c]
+        inv = 1 / M[c][c]
+        M[c] = [x * inv for x in M[c]]
+        for r in range(n):
+            if r != c and M[r][c] != 0:
+                f = M[r][c]
+                M[r] = [x - f * y for x, y in zip(M[r], M[c], strict=True)]
+    return [M[i][n + i] for i in idx]
+
+
+# --------------------------------------------------------------------------- the identity
+
+
+def identity_target(data: dict[str, np.ndarray], *, exact: bool) -> Polynomial[Any]:
+    """s (1 - Psi(F(w_c + d))) - (1 + d^T R d)(1 - d^T P d) in the 8 deviations d, from the
+    recorded numbers (module docstring), float or exact (Fraction) coefficients."""
+    n = N_EXT
+    zero, one = _q(0.0, exact), _q(1.0, exact)
+
+    def const(c: Any) -> Polynomial[Any]:
+        return Polynomial(n, {(0,) * n: c})
+
+    def var(i: int) -> Polynomial[Any]:
+        e = [0] * n
+        e[i] = 1
+        return Polynomial(n, {tuple(e): one})
+
+    T = _q(data["dt"][0], exact)
+    m, r = _q(data["mass"][0], exact), _q(data["wheel_radius"][0], exact)
+    inertia, arm = _q(data["inertia"][0], exact), _q(data["arm"][0], exact)
+    kv, kw = one / (m * r), arm / (inertia * r)
+    wc = [_q(c, exact) for c in data["centre"]] + [zero, zero]
+    w = [var(i) + const(wc[i]) for i in range(n)]
+    x, y, s, c, v, th, t1, t2 = w
+    F = [x + (v * c).scale(T), y + (v * s).scale(T), s + (c * th).scale(T),
+         c - (s * th).scale(T), v + (t1 + t2).scale(T * kv), th + (t1 - t2).scale(T * kw)]
+    e = [F[a] - const(_q(data["psi_centre"][a], exact)) for a in range(N_STATE)]
+    psi = data["psi"]
+    quad = const(zero)
+    for a in range(N_STATE):
+        for b in range(N_STATE):
+            if psi[a, b] != 0.0:
+                quad = quad + (e[a] * e[b]).scale(_q(psi[a, b], exact))
+    d = [var(i) for i in range(n)]
+    P, R = data["P"], data["R"]
+    vq, rq = const(zero), const(one)
+    for i in range(n):
+        for j in range(n):
+            if P[i, j] != 0.0:
+                vq = vq + (d[i] * d[j]).scale(_q(P[i, j], exact))
+            if R[i, j] != 0.0:
+                rq = rq + (d[i] * d[j]).scale(_q(R[i, j], exact))
+    return (const(one) - quad).scale(_q(data["s"][0], exact)) - rq * (const(one) - vq)
+
+
+def _shape_matches(msg: PolynomialSet, M: np.ndarray) -> str:
+    """'' when the recorded polynomial is x^T M x exactly at level 1, else why not."""
+    n = M.shape[0]
+    if len(msg.variables) != n or msg.level != 1.0:
+        return f"the recorded shape is not a quadratic in {n} deviations at level 1"
+    want: dict[tuple[int, ...], float] = {}
+    for i in range(n):
+        for j in range(i, n):
+            a = [0] * n
+            a[i] += 1
+            a[j] += 1
+            val = float(M[i, i]) if i == j else float(M[i, j]) + float(M[j, i])
+            if val != 0.0:
+                want[tuple(a)] = val
+    got: dict[tuple[int, ...], float] = {}
+    E = np.asarray(msg.exponents)
+    if E.ndim != 2 or E.shape[0] != len(msg.coefficients) or (E.size and E.shape[1] != n):
+        return "the recorded polynomial's exponents and coefficients do not fit"
+    for row, cf in zip(E.tolist(), np.asarray(msg.coefficients).tolist(), strict=True):
+        key = tuple(int(x) for x in row)
+        got[key] = got.get(key, 0.0) + float(cf)
+    got = {k: v for k, v in got.items() if v != 0.0}
+    if got != want:
+        return "the recorded polynomial is not d^T P d of the recorded P"
+    return ""
+
+
+# --------------------------------------------------------------------------- certificates
+
+
+def _verdict(rows: list[dict[str, Any]]) -> Verdict:
+    vs = {r["verdict"] for r in rows}
+    if "violated" in vs:
+        return Verdict.VIOLATED
+    if "inconclusive" in vs or not rows:
+        return Verdict.INCONCLUSIVE
+    return Verdict.HOLDS
+
+
+def _finish(name: str, rows: list[dict[str, Any]], what: str, t0: float,
+            tol: float | None, rational: str = "fractions") -> Certificate:
+    exact = is_exact()
+    mode = f"exact ({rational})" if exact else "float"
+    ev = pd.DataFrame(rows)
+    verdict = _verdict(rows)
+    margins = [r["margin"] for r in rows if math.isfinite(r["margin"])]
+    margin = min(margins) if margins else math.nan
+    elapsed = time.perf_counter() - t0
+    values = {"sets": float(len(rows)), "seconds": elapsed, "exact": float(exact)}
+    if verdict is Verdict.HOLDS:
+        reason = (f"{what} for all {len(rows)} sets ({mode}; worst margin {margin:.3g}, "
+                  f"{elapsed:.2f} s)")
+        where = None
+    else:
+        bad = next(r for r in rows if r["verdict"] == verdict.value)
+        n_bad = sum(1 for r in rows if r["verdict"] == verdict.value)
+        reason = (f"{n_bad} of {len(rows)} sets {verdict.value} ({mode}); first, set "
+                  f"{bad['k']}: {bad['reason']}")
+        where = f"set {bad['k']}"
+    return Certificate(name, verdict, margin, where, reason, ev, values, tol)
+
+
+def _row(k: int, verdict: str, margin: float, reason: str, **extra: Any) -> dict[str, Any]:
+    return {"k": k, "verdict": verdict, "margin": float(margin), "reason": reason, **extra}
+
+
+def sos_one_step(rec: Recording) -> Certificate:
+    """Every E_k's identity (Proposition 2 with the multiplier (1 + d^T R d)/s) re-proven
+    from the recorded numbers (module docstring)."""
+    name = "sos_one_step"
+    t0 = time.perf_counter()
+    links = _read(rec)
+    if isinstance(links, str):
+        return inconclusive(name, links)
+    exact = is_exact()
+    rows: list[dict[str, Any]] = []
+    tols: list[float] = []
+    for ln in links:
+        if ln.k == 0:
+            continue
+        if ln.data is None:
+            rows.append(_row(ln.k, "inconclusive", math.nan, ln.problem))
+            continue
+        tols.append(ln.tol)
+        d = ln.data
+        grams = [g for g in ln.msg.sos if g.name == "step"]
+        if len(grams) != 1:
+            rows.append(_row(ln.k, "inconclusive", math.nan,
+                             f"{len(grams)} Gram certificates named 'step' (one expected)"))
+            continue
+        bad = _shape_matches(ln.msg, d["P"])
+        if bad:
+            rows.append(_row(ln.k, "violated", -1.0, bad))
+            continue
+        if not d["s"][0] > 0:
+            rows.append(_row(ln.k, "violated", float(d["s"][0]),
+                             f"successor scale s = {d['s'][0]:.3g} is not > 0"))
+            continue
+        if exact:
+            p_ok = _psd_exact(_qmat(d["P"])) is Definiteness.PD
+            r_ok = _psd_exact(_qmat(0.5 * (d["R"] + d["R"].T))) is not Definiteness.NOT_PSD
+            r_ok = r_ok and bool(np.array_equal(d["R"], d["R"].T))
+        else:
+            p_ok = bool(np.linalg.eigvalsh(0.5 * (d["P"] + d["P"].T))[0] > 0)
+            r_ok = bool(np.linalg.eigvalsh(0.5 * (d["R"] + d["R"].T))[0] >= -ln.tol)
+        if not p_ok:
+            rows.append(_row(ln.k, "violated", -1.0, "P is not positive definite"))
+            continue
+        if not r_ok:
+            rows.append(_row(ln.k, "violated", -1.0, "the multiplier shape R is not PSD"))
+            continue
+        g = grams[0]
+        try:
+            target = identity_target(d, exact=exact)
+        except (ValueError, ZeroDivisionError, OverflowError) as e:
+            rows.append(_row(ln.k, "inconclusive", math.nan, f"identity not rebuilt: {e}"))
+            continue
+        if exact:
+            r = check_gram_exact(target, g.basis, g.gram)
+            verdict = r.verdict.value
+            reason = r.reason
+            if r.verdict is GramVerdict.HOLDS and not r.max_residual <= ln.tol:
+                verdict = "violated"
+                reason = (f"the recorded Gram matrix misses its identity by "
+                          f"{r.max_residual:.3g} > tol {ln.tol:.3g} (the projection would "
+                          "prove another matrix)")
+        else:
+            r = check_gram(target, g.basis, g.gram, ln.tol)
+            verdict, reason = r.verdict.value, r.reason
+        rows.append(_row(ln.k, verdict, r.margin, reason, status=r.status.value,
+                         max_residual=r.max_residual, lambda_min=r.lambda_min,
+                         n_basis=r.n_basis))
+    tol = max(tols) if tols else None
+    return _finish(name, rows, "s (1 - Psi_{k-1}(F(w))) - (1 + d^T R d)(1 - d^T P_k d) is "
+                   "SOS (Gram PSD, residual within tol), P_k PD, s > 0, R PSD", t0, tol,
+                   backend().name)
+
+
+def sos_chain_links(rec: Recording) -> Certificate:
+    """{Psi_{k-1} <= 1} in T_{k-1} for every k >= 1 (module docstring)."""
+    name = "sos_chain_links"
+    t0 = time.perf_counter()
+    links = _read(rec)
+    if isinstance(links, str):
+        return inconclusive(name, links)
+    exact = is_exact()
+    by_k = {ln.k: ln for ln in links}
+    rows: list[dict[str, Any]] = []
+    tols: list[float] = []
+    for ln in links:
+        if ln.k == 0:
+            continue
+        prev = by_k.get(ln.k - 1)
+        if ln.data is None or prev is None or prev.data is None:
+            why = ln.problem if ln.data is None else (
+                f"set {ln.k - 1} is missing" if prev is None else
+                f"set {ln.k - 1}: {prev.problem}")
+            rows.append(_row(ln.k, "inconclusive", math.nan, why))
+            continue
+        tols.append(ln.tol)
+        d, p = ln.data, prev.data
+        if not np.array_equal(d["psi_centre"], p["centre"]):
+            rows.append(_row(ln.k, "violated", -1.0, f"Psi_{ln.k - 1} is centred elsewhere "
+                             f"than T_{ln.k - 1}"))
+            continue
+        if ln.k == 1:
+            Q0 = p["Q"]
+            if exact:
+                M = _qmat(Q0)
+            else:
+                Mf = Q0
+        else:
+            K, P = p["K"], p["P"]
+            L = np.vstack([np.eye(N_STATE), K])
+            if exact:
+                Lq, Pq = _qmat(L), _qmat(P)
+                PL = [[sum((Pq[a][b] * Lq[b][j] for b in range(N_EXT)), Fraction(0))
+                       for j in range(N_STATE)] for a in range(N_EXT)]
+                M = [[sum((Lq[a][i] * PL[a][j] for a in range(N_EXT)), Fraction(0))
+                      for j in range(N_STATE)] for i in range(N_STATE)]
+            else:
+                Mf = L.T @ P @ L
+        if exact:
+            psi = _qmat(d["psi"])
+            D = [[psi[i][j] - M[i][j] for j in range(N_STATE)] for i in range(N_STATE)]
+            sym = all(D[i][j] == D[j][i] for i in range(N_STATE) for j in range(i))
+            res = ldl_psd(D)
+            lam = float(np.linalg.eigvalsh(np.array([[float(x) for x in r] for r in D]))[0])
+            if sym and res.definiteness is not Definiteness.NOT_PSD:
+                rows.append(_row(ln.k, "holds", lam, f"psi - L^T P L proved "
+                                 f"{res.definiteness.value} (exact LDL^T)"))
+            else:
+                why = "not symmetric" if not sym else "not PSD (exact LDL^T witness)"
+                rows.append(_row(ln.k, "violated", min(lam, -0.0), f"psi - L^T P L is {why}"))
+        else:
+            Df = d["psi"] - Mf
+            lam = float(np.linalg.eigvalsh(0.5 * (Df + Df.T))[0])
+            ok = lam >= -ln.tol
+            rows.append(_row(ln.k, "holds" if ok else "violated", lam,
+                             f"lambda_min(psi - L^T P L) = {lam:.3g}"
+                             + ("" if ok else f" < -tol {ln.tol:.3g}")))
+    tol = max(tols) if tols else None
+    return _finish(name, rows, "{Psi_{k-1} <= 1} lies in T_{k-1} (psi - L^T P_{k-1} L PSD, "
+                   "L = [I; K_{k-1}])", t0, tol)
+
+
+def sos_limits(rec: Recording) -> Certificate:
+    """|tau_i| <= tau_max, |v| <= v_max and the recorded caps on every E_k (module
+    docstring); the margin is the worst 1 - (P^{-1})_ii / b^2."""
+    name = "sos_limits"
+    t0 = time.perf_counter()
+    links = _read(rec)
+    if isinstance(links, str):
+        return inconclusive(name, links)
+    exact = is_exact()
+    rows: list[dict[str, Any]] = []
+    tols: list[float] = []
+    for ln in links:
+        if ln.k == 0:
+            continue
+        if ln.data is None:
+            rows.append(_row(ln.k, "inconclusive", math.nan, ln.problem))
+            continue
+        tols.append(ln.tol)
+        d = ln.data
+        limits = [(IT1, float(d["tau_max"][0]), "tau1"), (IT2, float(d["tau_max"][0]), "tau2"),
+                  (IV, float(d["v_max"][0]), "v")]
+        limits += [(int(i), float(b), f"cap d{int(i)}") for i, b in d["caps"]]
+        if any(not b > 0 for _, b, _ in limits):
+            rows.append(_row(ln.k, "inconclusive", math.nan, "a limit is not > 0"))
+            continue
+        P = 0.5 * (d["P"] + d["P"].T)
+        if np.linalg.eigvalsh(P)[0] <= 0:
+            rows.append(_row(ln.k, "violated", -1.0, "P is not positive definite"))
+            continue
+        idx = [i for i, _, _ in limits]
+        if exact:
+            Pq = _qmat(d["P"])
+            if ldl_psd(Pq).definiteness is not Definiteness.PD:
+                rows.append(_row(ln.k, "violated", -1.0, "P is not positive definite (exact)"))
+                continue
+            h = _inverse_diag_exact(Pq, idx)
+            slack = [float(1 - hi / Fraction(b) ** 2) for hi, (_, b, _) in
+                     zip(h, limits, strict=True)]
+        else:
+            W = np.linalg.inv(P)
+            slack = [1.0 - float(W[i, i]) / b**2 for i, b, _ in limits]
+        j = int(np.argmin(slack))
+        ok = slack[j] >= -ln.tol
+        lab = limits[j][2]
+        rows.append(_row(ln.k, "holds" if ok else "violated", slack[j],
+                         f"tightest {lab}: max |{lab}| on E_k = "
+                         f"{limits[j][1] * math.sqrt(max(1 - slack[j], 0.0)):.4g} against "
+                         f"{limits[j][1]:.4g}" + ("" if ok else " (beyond tol)")))
+    tol = max(tols) if tols else None
+    return _finish(name, rows, "|tau_i| <= tau_max, |v| <= v_max and the range caps hold on "
+                   "E_k", t0, tol)
+
+
+def sos_chain_complete(rec: Recording) -> Certificate:
+    """Every declared set 0..N of the chain is recorded once and an end event closes the
+    file; missing sets of a cut file are inconclusive, of a whole one violated."""
+    name = "sos_chain_complete"
+    meta = getattr(rec, "meta", None) or {}
+    try:
+        n = int(meta["sos.sets"])
+    except (KeyError, TypeError, ValueError):
+        return inconclusive(name, "the metadata declares no set count (sos.sets)")
+    fam = _family(rec)
+    sets = (getattr(rec, "sets", None) or {}).get(fam, ())
+    idx = [s.index for s in sets]
+    missing = sorted(set(range(n + 1)) - set(idx))
+    extra = sorted({i for i in idx if not 0 <= i <= n} | {i for i in idx if idx.count(i) > 1})
+    ended = len(end_times(rec)) == 1
+    if not missing and not extra and ended:
+        return Certificate(name, Verdict.HOLDS, 0.0, None,
+                           f"sets 0..{n} of /sets/{fam} each recorded once, end event present",
+                           None, {"sets": float(n + 1)})
+    what = []
+    if missing:
+        what.append(f"{len(missing)} set(s) missing (first {missing[0]})")
+    if extra:
+        what.append(f"unexpected or repeated index(es) {extra[:5]}")
+    if not ended:
+        what.append("no single end event")
+    if is_truncated(rec):
+        return inconclusive(name, "the file is cut short: " + "; ".join(what) + " (the sets "
+                            "that are whole are checked by the other certificates)",
+                            sets=float(len(idx)))
+    return Certificate(name, Verdict.VIOLATED, -float(len(missing) + len(extra)), None,
+                       "; ".join(what), None, {"sets": float(len(idx))})
+
+
+SOS_CHAIN_CERTIFICATES = (sos_chain_complete, sos_one_step, sos_chain_links, sos_limits)
+"""The certificates of a recorded SOS chain, in display order."""
+
+__all__ = [
+    "SOS_CHAIN_CERTIFICATES",
+    "exact_mode",
+    "identity_target",
+    "is_exact",
+    "sos_chain_complete",
+    "sos_chain_links",
+    "sos_limits",
+    "sos_one_step",
+]

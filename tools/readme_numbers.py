@@ -33,10 +33,14 @@ def rows() -> list[str]:
         rec = load(str(p))
         res = check_recording(rec, path=str(p))
         certs = {c.name: c for c in res.certificates}
-        first = rec.robots[0]  # several robots step together on one grid
-        steps = len(rec.steps(first))
-        states = rec.states(first)
-        t_end = float(states["t"].iloc[-1]) if len(states) else math.nan
+        if rec.robots:
+            first = rec.robots[0]  # several robots step together on one grid
+            steps = len(rec.steps(first))
+            states = rec.states(first)
+            t_end = float(states["t"].iloc[-1]) if len(states) else math.nan
+            run = f"{steps} steps, {t_end:g} s"
+        else:  # an offline artefact (oatrace offline): sets only
+            run = "offline sets, no samples"
         n_sets = sum(len(v) for v in rec.sets.values())
         sets = f"{n_sets} in {len(rec.sets)} " + ("family" if len(rec.sets) == 1 else
                                                   "families") if n_sets else "—"
@@ -67,13 +71,16 @@ def rows() -> list[str]:
             c = certs.get(name)
             if c is not None:
                 key.append(f"{name} {c.verdict.value}")
+        so = certs.get("sos_one_step")
+        if so is not None and so.verdict.value == "holds":
+            key.append(f"every SOS identity re-proven (Gram margin ≥ {fmt_lo(so.margin)})")
         ok = [c.name for c in res.certificates if c.verdict.value != "holds"]
         if ok:
             key.append("not holding: " + ", ".join(ok))
         commit = rec.meta.get("git_commit", "?")[:7]
         made = f"{commit}{' (dirty)' if rec.meta.get('git_dirty') == 'true' else ''}, " \
                f"{rec.meta.get('cpu', '?')}"
-        out.append(f"| `{p.name}` | {steps} steps, {t_end:g} s | {sets} | {verdicts} | "
+        out.append(f"| `{p.name}` | {run} | {sets} | {verdicts} | "
                    f"{'; '.join(key)} | {made} |")
     return out
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from oatrace.analysis.certificates import SUITES, Verdict, completeness
+from oatrace.analysis.certificates import SUITES, Verdict, completeness, sos_chain_complete
 from oatrace.trace import ControllerStep, Event, Input, State
 from tests.analysis._scene import of_type, rec, run
 
@@ -86,8 +86,10 @@ def test_no_end_event_is_a_violation_unless_truncated(msgs):
 
 
 def test_every_suite_starts_with_completeness():
-    for suite in SUITES.values():
-        assert suite[0] is completeness
+    """A run's suite starts with the grid's completeness; an offline artefact (no samples)
+    with its own count of the declared sets."""
+    for name, suite in SUITES.items():
+        assert suite[0] is (sos_chain_complete if name == "sos-offline" else completeness)
 
 
 def _committed():
@@ -96,7 +98,7 @@ def _committed():
     out = []
     for p in sorted((ROOT / "recordings").glob("*.mcap")):
         r = load(str(p))
-        if "grid.dt_ns" in r.meta and "tampered" not in p.name:
+        if "grid.dt_ns" in r.meta and "tampered" not in p.name and r.robots:
             out.append((p.name, r))
     return out
 

@@ -75,6 +75,9 @@ def fast_series(path: str) -> dict[str, bool]:
 def test_committed_recordings_equal_the_per_message_decoder(path: Path) -> None:
     got, want = load(path), load_per_message(path)
     assert_same(got, want)
+    if got.meta.get("controller") == "sos-offline":  # an offline artefact: sets, no series
+        assert got.sets and not got.robots
+        return
     decoded = fast_series(str(path))
     assert decoded and all(decoded.values()), decoded
     assert len(got.states(got.robots[0])) > 10

@@ -18,7 +18,14 @@ and prints the ratios; then the same sizes with a Gram matrix that is not PSD (t
 refutation: float-guided witness vs the LDL^T's). ``--max-fractions N`` skips the
 Fraction LDL^T above size N.
 
+Then the committed SOS chain artefact (``--artefact``, default
+``recordings/franze2015-sos-chain.mcap``): each certificate of its suite float vs exact
+(``exact_mode``, what ``oatrace check --exact`` runs), best of ``--repeat``, and per set the
+identity rebuilt (float vs Fraction) and its Gram check (``check_gram`` vs
+``check_gram_exact``). ``--artefact-only`` skips the synthetic sizes.
+
     python benchmarks/bench_sos_check.py [--sizes 10 30 60 100] [--repeat 3]
+    python benchmarks/bench_sos_check.py --artefact-only
 """
 
 from __future__ import annotations
@@ -54,6 +61,60 @@ def best(fn: Callable[[], T], repeat: int) -> tuple[float, T]:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 30, 60, 100])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--max-fractions", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--artefact", type=Path,
+                    default=ROOT / "recordings" / "franze2015-sos-chain.mcap")
+    ap.add_argument("--artefact-only", action="store_true")
+    args = ap.parse_args()
+    if not args.artefact_only:
+        synthetic(args)
+    artefact(args.artefact, args.repeat)
+
+
+def artefact(path: Path, repeat: int) -> None:
+    """Float vs exact re-check of the committed SOS chain (module docstring)."""
+    from oatrace.analysis.certificates import SOS_CHAIN_CERTIFICATES, exact_mode
+    from oatrace.analysis.certificates.sos_chain import identity_target
+    from oatrace.analysis.sos import backend, check_gram, check_gram_exact
+    from oatrace.record import load
+    from oatrace.trace import ONE_STEP_KIND
+
+    t_load, rec = best(lambda: load(str(path)), repeat)
+    sets = [s for v in rec.sets.values() for s in v if s.index > 0]
+    print(f"\n{path.name}: {len(sets)} one-step sets, Gram {sets[0].sos[0].gram.shape[0]}, "
+          f"read in {t_load:.3f} s; rational backend {backend().name}")
+    print(f"{'certificate':>20} | {'float s':>8} {'exact s':>8} | exact/float | verdicts")
+    tot_f = tot_e = 0.0
+    for fn in SOS_CHAIN_CERTIFICATES:
+        t_f, c_f = best(lambda: fn(rec), repeat)  # noqa: B023
+        with exact_mode():
+            t_e, c_e = best(lambda: fn(rec), repeat)  # noqa: B023
+        tot_f, tot_e = tot_f + t_f, tot_e + t_e
+        print(f"{fn.__name__:>20} | {t_f:8.3f} {t_e:8.3f} | {t_e / max(t_f, 1e-9):11.1f} | "
+              f"{c_f.verdict.value} / {c_e.verdict.value}", flush=True)
+    print(f"{'all four':>20} | {tot_f:8.3f} {tot_e:8.3f} | {tot_e / tot_f:11.1f} |")
+    build_f = build_e = gram_f = gram_e = 0.0
+    for s in sets:
+        (cd,) = [c for c in s.certificates if c.kind == ONE_STEP_KIND]
+        data = {k: v for k, v in cd.data.items()}
+        (g,) = s.sos
+        tf, pf = best(lambda: identity_target(data, exact=False), repeat)  # noqa: B023
+        te, pe = best(lambda: identity_target(data, exact=True), repeat)  # noqa: B023
+        cf, _ = best(lambda: check_gram(pf, g.basis, g.gram, cd.tolerance), repeat)  # noqa: B023
+        ce, _ = best(lambda: check_gram_exact(pe, g.basis, g.gram), repeat)  # noqa: B023
+        build_f, build_e, gram_f, gram_e = build_f + tf, build_e + te, gram_f + cf, gram_e + ce
+    n = len(sets)
+    print(f"per set (mean of {n}): identity rebuilt float {1e3 * build_f / n:.2f} ms, exact "
+          f"{1e3 * build_e / n:.2f} ms; Gram check float {1e3 * gram_f / n:.2f} ms, exact "
+          f"{1e3 * gram_e / n:.2f} ms (exact/float {gram_e / gram_f:.1f})")
+
+
+def synthetic(args: argparse.Namespace) -> None:
+    """The synthetic Gram sizes (module docstring, items 1-4)."""
     import flint
 
     from oatrace.analysis.sos import (
@@ -66,13 +127,6 @@ def main() -> None:
         pd_by_congruence,
         project_gram,
     )
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 30, 60, 100])
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--max-fractions", type=int, default=100)
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args()
 
     rows = [a for a in itertools.product(range(8), repeat=4) if sum(a) <= 7]
     monos = np.array(sorted(rows, key=lambda a: (sum(a), a)), dtype=np.int64)

@@ -82,6 +82,8 @@ from oatrace.trace import (
     Input,
     Message,
     ModelInfo,
+    PolynomialSet,
+    PolytopeSet,
     Prediction,
     RecorderBase,
     RunMeta,
@@ -231,6 +233,8 @@ class RerunRecorder(RecorderBase):
             else:
                 self._pending_static.append(msg)
             return
+        if isinstance(msg, PolytopeSet | PolynomialSet):
+            return  # not drawn yet (only ellipsoid sets are); the checker reads them
         if not isinstance(msg, _Timed):
             raise TypeError(f"RerunRecorder cannot record {type(msg).__name__}")
         if not self._committed:

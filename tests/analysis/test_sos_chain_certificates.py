@@ -196,3 +196,13 @@ def test_a_dropped_set_is_violated_and_no_chain_is_inconclusive() -> None:
     empty = _rec([m for m in _artefact()[2] if not isinstance(m, PolynomialSet)])
     for fn in (sos_one_step, sos_limits, sos_chain_links, sos_chain_complete):
         assert fn(empty).verdict is not Verdict.HOLDS, fn.__name__
+
+
+def test_a_terminal_shape_that_is_not_its_q_breaks_the_first_link() -> None:
+    T0 = _set(0)
+    coef = T0.coefficients.copy()
+    coef[0] *= 0.5  # T_0 drawn larger than the Q_0 the first identity was proved against
+    msgs = [dataclasses.replace(T0, coefficients=coef) if m is T0 else m
+            for m in _artefact()[2]]
+    c = sos_chain_links(_rec(msgs))
+    assert c.verdict is Verdict.VIOLATED and c.where == "set 1" and "T_0" in c.reason

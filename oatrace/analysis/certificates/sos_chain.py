@@ -398,6 +398,10 @@ def sos_chain_links(rec: Recording) -> Certificate:
             continue
         if ln.k == 1:
             Q0 = p["Q"]
+            bad = _shape_matches(prev.msg, Q0)
+            if bad:
+                rows.append(_row(ln.k, "violated", -1.0, f"T_0: {bad.replace('P', 'Q_0')}"))
+                continue
             if exact:
                 M = _qmat(Q0)
             else:

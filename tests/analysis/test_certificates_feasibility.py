@@ -248,8 +248,9 @@ def test_no_sets_is_inconclusive(base):
 
 def test_no_status_policy_is_looser_than_optimal_or_rechecked():
     from oatrace.analysis.certificates import STATUS_POLICIES, SUITES, ModeRule, StatusPolicy
+    from oatrace.analysis.certificates._suites import OFFLINE_SUITES
 
-    assert set(STATUS_POLICIES) == set(SUITES)
+    assert set(STATUS_POLICIES) == set(SUITES) - OFFLINE_SUITES
     for family, policy in STATUS_POLICIES.items():
         assert policy.name in {fn.__name__ for fn in SUITES[family]}  # the suite applies it
         for rule in policy.modes.values():

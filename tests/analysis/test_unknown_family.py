@@ -38,8 +38,9 @@ def test_every_listed_family_has_its_suite(base):
 
 def test_unknown_family_has_no_figures(base):
     pytest.importorskip("matplotlib")
+    from oatrace.analysis.certificates._suites import OFFLINE_SUITES
     from oatrace.analysis.report import FIGURES, build_figures
 
-    assert set(FIGURES) == set(SUITES)
+    assert set(FIGURES) == set(SUITES) - OFFLINE_SUITES  # an offline artefact: no run to draw
     with pytest.raises(RecordingError, match="unknown controller family 'nope'"):
         build_figures(S.rec(base, meta={"controller": "nope"}))

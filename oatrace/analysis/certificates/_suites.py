@@ -211,6 +211,11 @@ STATUS_POLICIES: dict[str, StatusPolicy] = {
 }
 """Controller name -> the solver-status policy its suite's status certificate applies."""
 
+OFFLINE_SUITES = frozenset({"sos-offline"})
+"""Suites of offline artefacts (designed sets, no samples): no online solver runs and no
+run to draw, so they have no status policy and no report figures; every other suite has
+both."""
+
 
 class UnknownFamilyError(RecordingError):
     """The recording names no controller family, or one that has no certificate suite."""

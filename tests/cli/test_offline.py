@@ -92,3 +92,11 @@ def test_the_committed_artefact_matches_its_expected_verdicts(tmp_path: Path) ->
     r = runner.invoke(app, ["check", str(ARTEFACT), "--json", str(js)])
     (doc,) = json.loads(js.read_text())["recordings"]
     assert {c["name"]: c["verdict"] for c in doc["certificates"]} == expected, r.output
+
+
+def test_view_writes_the_artefact_without_drawing_its_sets(small: Path, tmp_path: Path) -> None:
+    pytest.importorskip("rerun")
+    out = tmp_path / "chain.rrd"
+    r = runner.invoke(app, ["view", str(small), "--rrd-out", str(out)])
+    assert r.exit_code == 0 and "Traceback" not in r.output, r.output
+    assert out.exists()

@@ -42,6 +42,7 @@ from oatrace.analysis.certificates.settheoretic import (
     online_recheck,
     uub,
 )
+from oatrace.analysis.certificates.sos_chain import SOS_CHAIN_CERTIFICATES
 from oatrace.analysis.certificates.switching import (
     displacement,
     family_sets,
@@ -193,6 +194,9 @@ SUITES: dict[str, tuple[CertificateFn, ...]] = {
     "vpc": (completeness, *VPC_CERTIFICATES),
     "defoort": (completeness, *DEFOORT_CERTIFICATES),
     "li2005": (completeness, *LI2005_SUITE),
+    # an offline SOS chain (`oatrace offline franze2015`): no samples, so its own
+    # completeness (`sos_chain_complete`) replaces the grid's
+    "sos-offline": SOS_CHAIN_CERTIFICATES,
 }
 """Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
 Every suite starts with `completeness` (the declared sample grid is all there: missing
@@ -206,6 +210,11 @@ STATUS_POLICIES: dict[str, StatusPolicy] = {
     "li2005": LI2005_STATUS,
 }
 """Controller name -> the solver-status policy its suite's status certificate applies."""
+
+OFFLINE_SUITES = frozenset({"sos-offline"})
+"""Suites of offline artefacts (designed sets, no samples): no online solver runs and no
+run to draw, so they have no status policy and no report figures; every other suite has
+both."""
 
 
 class UnknownFamilyError(RecordingError):

@@ -1,0 +1,555 @@
+"""Online phase of the SOS set-theoretic MPC (seed 000, section 5.2-5.3: Steps 10-14, (55)-(57)).
+
+Coordinates are those of :mod:`oatrace.controllers.sos.design`: the v-form
+xi = (x, y, s, c, v, theta') (6,) [m, m, -, -, m/s, rad/s] (``VFORM_STATE``), the input
+tau = (tau1, tau2) (2,) [N m], a set's centre xi_c (a rest equilibrium, input 0), the
+deviation e = xi - xi_c and d = (e, tau) (8,). The plant state q = (x, y, theta, x', y',
+theta') is mapped to xi exactly by :func:`oatrace.models.plant_to_vform`.
+
+Step 10, k(t) = min {k : xi(t) in T_k}, T_k = {e^T Q_k e <= 1} (level tolerance
+``LEVEL_TOL``). The index is the paper's minimum over the whole family: nothing in Steps 1-15
+forbids it to grow (the design model never lets it, the plant may: :func:`closed_loop`
+counts it). A state in no set is refused (:class:`OutsideFamily`, one line). k = 0 is the
+terminal set: the design has no terminal controller (T_0 is a target region, design.py), so
+the step reports ``Active.TERMINAL`` with the rest input tau = 0 and solves nothing.
+
+Step 13, the online program (55)-(57). The seed's text is garbled; reconstructed (SPEC 4.1):
+the paper's P_{k(t)-1} is the inverse shape of T~_{k(t)-1}, the ellipsoid of (z, u) pairs
+whose successor lies in T_{k(t)-1}; in design.py's numbering that ellipsoid is
+E_k = {d^T P_k d <= 1} (E_k steers into T_{k-1}), so the paper's P_{k(t)-1} is P_k^{-1}:
+
+    minimise_{tau, gamma_z, gamma_u}  alpha gamma_z + beta gamma_u                  (55)
+    s.t.  [[gamma_z, d^T], [d, P_k^{-1}]] >= 0,   d = (xi - xi_c, tau)             (56)
+          [[gamma_u, tau^T], [tau, R_u^{-1}]] >= 0                                  (57)
+          gamma_z <= 1,  |tau_i| <= tau_max                       (proof of Prop. 3)
+
+By Schur complements (56) is d^T P_k d <= gamma_z and (57) tau^T R_u tau <= gamma_u; both
+are tight at the optimum, so (55)-(57) is the convex quadratic program in tau in R^2
+
+    minimise f(tau) = alpha q(tau) + beta tau^T R_u tau   s.t.  q(tau) <= 1, box,
+    q(tau) = d^T P_k d = c0 + 2 b^T tau + tau^T P_uu tau,  b = P_ux e,  c0 = e^T P_xx e.
+
+alpha, beta, R_u: the paper gives no values (alpha, beta in [0, 1]); :class:`OnlineWeights`
+defaults to the LTI controller's alpha = 1, beta = 0.01, R_u = I. alpha > 0 makes f strictly
+convex (P_uu > 0), so the optimum is unique. xi in T_k makes the program feasible: the
+slice centre tau_c = -P_uu^{-1} b = K_k e has q = e^T (P_xx - P_xu P_uu^{-1} P_ux) e, which is
+the level e^T Q_k e (Q_k = L^T P_k L, L = [I; K_k]) to rounding; a state accepted only by the
+tolerance (level in (1, 1 + LEVEL_TOL]) is given the bound gamma_z <= level instead of 1
+(both solvers), i.e. the slice shrinks to its centre.
+
+Reference solver (:class:`ReferenceLmi`): (55)-(57) literally, one cvxpy problem with
+Parameters (P_k^{-1}, e), DPP so it compiles once, solved by Clarabel at tolerance 1e-12.
+Measured: at 1e-10 Clarabel says "optimal" with torques off by up to 6e-7 N m; at 1e-12 it
+mostly says "almost solved" (kept as ``SolveStatus.INACCURATE``) with torques within 2e-8 N m
+of the exact optimum. Near the boundary of T_k (1 - level < 1e-6) the slice of E_k shrinks to
+a point, the program has no strictly feasible point there, and the interior-point solution
+is accurate only to ~5e-6 N m (measured) whatever the tolerance.
+
+Fast exact solver (:func:`solve_fast`), derived here. Per set (:class:`FastSet`), simultaneous
+diagonalisation: G (2, 2) with G^T P_uu G = I and G^T R_u G = diag(m) (Cholesky of P_uu, then
+the eigenvectors of C^{-1} R_u C^{-T}). With tau = G y and h = G^T b:
+
+    q = ||y + h||^2 + l,  l = c0 - ||h||^2  (the exact Schur level),
+    tau^T R_u tau = sum_i m_i y_i^2.
+
+1. Unconstrained minimiser of (55): y_i = -alpha h_i / (alpha + beta m_i); it solves the
+   program if q <= gamma_max (= 1), i.e. sum_i (a_i / (alpha + c_i))^2 <= r^2 with
+   a_i = beta m_i h_i, c_i = beta m_i, r^2 = gamma_max - l.
+2. Otherwise the ellipse (56) is active (KKT multiplier lambda > 0, t = alpha + lambda):
+   y_i(t) = -t h_i / (t + c_i), and t is the root in (alpha, inf) of the secular equation
+   p(t) = ||(a_i / (t + c_i))_i|| = r. 1/p(t) is concave and increasing in t (the classic
+   trust-region secular function), so Newton on phi(t) = 1/p(t) - 1/r from t = alpha
+   (phi < 0 there) increases monotonically to the root with quadratic convergence (at most
+   ``NEWTON_MAX`` iterations; in practice 3-6). r = 0 (the state on the boundary of T_k)
+   gives y = -h, tau = tau_c.
+3. The box |tau_i| <= tau_max is implied by gamma_z <= 1 for the designed sets (design.py
+   imposes it as an LMI on E_k) but is kept: if the solution of 1-2 leaves the box, the
+   optimum of the convex program is on a box face, and the best of the four 1-D problems
+   (tau_i fixed at +-tau_max, the other clipped to the face's interval inside the ellipse
+   and the box: f is a convex parabola there) is the exact optimum, since the optimum is
+   unique and every candidate is feasible. No feasible candidate: :class:`OnlineInfeasible`.
+
+Closed loops (:func:`closed_loop`): on the design model (the Euler v-form map
+``vform_euler``, the map the certificates prove) every step lands in T_{k-1}; on the plant
+(the exact flow of (18), ``DynamicUnicycle.step``) the successor's v-form is compared with the
+predicted set, which measures the design-model/plant gap the design docstring leaves open.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+import numpy.typing as npt
+
+from oatrace.controllers.sos.design import N_EXT, N_STATE, SosSet
+from oatrace.core import ConfigError, FloatArray, OatraceError, SolveStatus
+from oatrace.models import DynamicUnicycle, PolyMap, plant_to_vform
+
+LEVEL_TOL = 1e-9
+"""Membership tolerance: xi is in T_k when e^T Q_k e <= 1 + LEVEL_TOL."""
+
+NEWTON_MAX = 60
+"""Iteration cap of the secular-equation Newton method (it converges in a handful)."""
+
+_BOX_TOL = 1e-12
+
+
+class OutsideFamily(OatraceError):
+    """The state lies in no set T_k of the family (Step 10 has no k): the online step refuses."""
+
+    def __init__(self, min_level: float, nearest: int) -> None:
+        self.min_level, self.nearest = min_level, nearest
+        super().__init__(f"state outside every set of the family: smallest level "
+                         f"{min_level:.6g} > 1 (set {nearest})")
+
+
+class OnlineInfeasible(OatraceError):
+    """(55)-(57) has no solution (only possible when the box is tighter than the design's)."""
+
+
+class Active(Enum):
+    """Which constraint of (55)-(57) is active at the optimum."""
+
+    INTERIOR = "interior"  # none: the unconstrained minimiser of (55)
+    ELLIPSE = "ellipse"  # (56) with gamma_z = 1: the secular equation
+    BOX = "box"  # a torque bound |tau_i| = tau_max
+    TERMINAL = "terminal"  # k = 0: no program, rest input
+
+
+@dataclass(frozen=True)
+class OnlineWeights:
+    """Weights of (55)/(57): alpha > 0 on gamma_z, beta >= 0 on gamma_u, R_u (2, 2) SPD
+    [1/(N m)^2]. Not in the paper (alpha, beta in [0, 1]); the LTI controller's defaults."""
+
+    alpha: float = 1.0
+    beta: float = 0.01
+    R_u: FloatArray = field(default_factory=lambda: np.eye(2))
+
+    def __post_init__(self) -> None:
+        R = np.asarray(self.R_u, dtype=np.float64)
+        object.__setattr__(self, "R_u", R)
+        if not (math.isfinite(self.alpha) and self.alpha > 0):
+            raise ConfigError(f"online alpha must be > 0, got {self.alpha!r}")
+        if not (math.isfinite(self.beta) and self.beta >= 0):
+            raise ConfigError(f"online beta must be >= 0, got {self.beta!r}")
+        if R.shape != (2, 2) or not np.allclose(R, R.T) or np.linalg.eigvalsh(R)[0] <= 0:
+            raise ConfigError(f"online R_u must be a 2 x 2 symmetric positive definite matrix, "
+                              f"got {R.tolist()!r}")
+
+
+@dataclass(frozen=True)
+class OnlineStep:
+    """One online step: k = k(t); tau (2,) [N m]; gamma_z = d^T P_k d and
+    gamma_u = tau^T R_u tau at tau; level = e^T Q_k e of the state; objective
+    alpha gamma_z + beta gamma_u; active constraint; solver iterations and time [s]."""
+
+    k: int
+    tau: FloatArray
+    gamma_z: float
+    gamma_u: float
+    level: float
+    objective: float
+    active: Active
+    status: SolveStatus
+    iterations: int = 0
+    solve_s: float = 0.0
+
+
+class FastSet:
+    """Per-set constants of :func:`solve_fast` (module docstring, steps 1-3)."""
+
+    __slots__ = ("centre", "Px", "Puu", "G", "m", "alpha", "beta", "R", "tau_max")
+
+    def __init__(self, S: SosSet, weights: OnlineWeights, tau_max: float) -> None:
+        if S.P is None:
+            raise ConfigError(f"set {S.k} has no extended ellipsoid E_k (the terminal set)")
+        P = 0.5 * (S.P + S.P.T)
+        Puu = P[N_STATE:, N_STATE:]
+        C = np.linalg.cholesky(Puu)
+        Ci = np.linalg.inv(C)
+        M = Ci @ weights.R_u @ Ci.T
+        m, V = np.linalg.eigh(0.5 * (M + M.T))
+        self.centre = np.asarray(S.centre, dtype=np.float64)
+        self.Px = np.ascontiguousarray(P[:, :N_STATE])  # (8, 6): rows (P_xx; P_ux)
+        self.Puu = Puu
+        self.G = Ci.T @ V  # G^T Puu G = I, G^T R G = diag(m)
+        self.m = m
+        self.alpha, self.beta, self.R = weights.alpha, weights.beta, weights.R_u
+        self.tau_max = float(tau_max)
+
+
+def _secular(h0: float, h1: float, a0: float, a1: float, c0: float, c1: float,
+             alpha: float, r: float) -> tuple[float, float, int]:
+    """y(t) on the ellipse: Newton on 1/p(t) - 1/r from t = alpha (module docstring, step 2)."""
+    if r <= 0.0:
+        return -h0, -h1, 0
+    t, it = alpha, 0
+    while it < NEWTON_MAX:
+        it += 1
+        g0, g1 = a0 / (t + c0), a1 / (t + c1)
+        p2 = g0 * g0 + g1 * g1
+        p = math.sqrt(p2)
+        dp = -(g0 * g0 / (t + c0) + g1 * g1 / (t + c1)) / p  # p'(t)
+        step = (1.0 / p - 1.0 / r) * p2 / dp  # phi / phi', phi' = -p'/p^2
+        t_new = t + step
+        if not t_new > t or abs(step) <= 1e-15 * t:
+            t = max(t, t_new)
+            break
+        t = t_new
+    return -t * h0 / (t + c0), -t * h1 / (t + c1), it
+
+
+def solve_fast(fs: FastSet, xi: FloatArray, gamma_max: float = 1.0
+               ) -> tuple[FloatArray, Active, int]:
+    """The exact optimum tau (2,) of (55)-(57) on E_k for the v-form state xi (6,), with the
+    bound gamma_z <= gamma_max; returns (tau, active constraint, Newton iterations).
+    Raises OnlineInfeasible if the box and the slice do not meet."""
+    e = xi - fs.centre
+    v = fs.Px @ e
+    c0 = float(e @ v[:N_STATE])
+    b = v[N_STATE:]
+    G, m, alpha, beta = fs.G, fs.m, fs.alpha, fs.beta
+    h0 = float(G[0, 0] * b[0] + G[1, 0] * b[1])
+    h1 = float(G[0, 1] * b[0] + G[1, 1] * b[1])
+    level = c0 - h0 * h0 - h1 * h1
+    r2 = gamma_max - level
+    r = math.sqrt(r2) if r2 > 0.0 else 0.0
+    c_0, c_1 = beta * float(m[0]), beta * float(m[1])
+    a0, a1 = c_0 * h0, c_1 * h1
+    g0, g1 = a0 / (alpha + c_0), a1 / (alpha + c_1)
+    it = 0
+    if g0 * g0 + g1 * g1 <= r * r:
+        y0, y1 = -alpha * h0 / (alpha + c_0), -alpha * h1 / (alpha + c_1)
+        active = Active.INTERIOR
+    else:
+        y0, y1, it = _secular(h0, h1, a0, a1, c_0, c_1, alpha, r)
+        active = Active.ELLIPSE
+    tau = np.array([G[0, 0] * y0 + G[0, 1] * y1, G[1, 0] * y0 + G[1, 1] * y1])
+    tm = fs.tau_max + _BOX_TOL
+    if abs(tau[0]) <= tm and abs(tau[1]) <= tm:
+        return tau, active, it
+    return _box_faces(fs, c0, b, gamma_max), Active.BOX, it
+
+
+def _box_faces(fs: FastSet, c0: float, b: FloatArray, gamma_max: float) -> FloatArray:
+    """Best of the four 1-D problems on the faces tau_i = +-tau_max (step 3)."""
+    Puu, R, alpha, beta, tm = fs.Puu, fs.R, fs.alpha, fs.beta, fs.tau_max
+    best, best_f = None, math.inf
+    for i in (0, 1):
+        j = 1 - i
+        for fix in (-tm, tm):
+            # q(tau) on the face, as a parabola in tau_j: qa tj^2 + qb tj + qc
+            qa = float(Puu[j, j])
+            qb = 2.0 * (float(b[j]) + float(Puu[i, j]) * fix)
+            qc = c0 + 2.0 * float(b[i]) * fix + float(Puu[i, i]) * fix * fix
+            disc = qb * qb - 4.0 * qa * (qc - gamma_max)
+            if disc < 0.0:
+                continue
+            sq = math.sqrt(disc)
+            lo, hi = max(-tm, (-qb - sq) / (2 * qa)), min(tm, (-qb + sq) / (2 * qa))
+            if lo > hi:
+                continue
+            fa = alpha * qa + beta * float(R[j, j])
+            fb = alpha * qb + 2.0 * beta * float(R[i, j]) * fix
+            tj = min(max(-fb / (2.0 * fa), lo), hi)
+            tau = np.zeros(2)
+            tau[i], tau[j] = fix, tj
+            f = _objective(fs, c0, b, tau)
+            if f < best_f:
+                best, best_f = tau, f
+    if best is None:
+        raise OnlineInfeasible(f"(55)-(57) infeasible: the torque box |tau_i| <= {tm:g} misses "
+                               f"the slice of E_k at this state")
+    return best
+
+
+def _objective(fs: FastSet, c0: float, b: FloatArray, tau: FloatArray) -> float:
+    q = c0 + 2.0 * float(b @ tau) + float(tau @ fs.Puu @ tau)
+    return fs.alpha * q + fs.beta * float(tau @ fs.R @ tau)
+
+
+class ReferenceLmi:
+    """(55)-(57) literally: one cvxpy problem with Parameters P_k^{-1} (8, 8) and e (6,) (DPP,
+    compiled once for all sets), solved by Clarabel at tolerance ``tol``."""
+
+    def __init__(self, weights: OnlineWeights, tau_max: float, tol: float = 1e-12) -> None:
+        import cvxpy as cp
+
+        self._cp = cp
+        self.tau = cp.Variable(2, name="tau")
+        self.gz = cp.Variable(name="gamma_z")
+        self.gu = cp.Variable(name="gamma_u")
+        self.Pinv = cp.Parameter((N_EXT, N_EXT), symmetric=True, name="Pinv")
+        self.e = cp.Parameter(N_STATE, name="e")
+        self.gmax = cp.Parameter(name="gamma_max")
+        d = cp.reshape(cp.hstack([self.e, self.tau]), (N_EXT, 1), order="F")
+        t = cp.reshape(self.tau, (2, 1), order="F")
+        Rinv = np.linalg.inv(weights.R_u)
+        lmi_z = cp.bmat([[cp.reshape(self.gz, (1, 1), order="F"), d.T], [d, self.Pinv]])
+        lmi_u = cp.bmat([[cp.reshape(self.gu, (1, 1), order="F"), t.T],
+                         [t, 0.5 * (Rinv + Rinv.T)]])
+        cons = [lmi_z >> 0, lmi_u >> 0, self.gz <= self.gmax,
+                self.tau <= tau_max, self.tau >= -tau_max]
+        self.problem = cp.Problem(cp.Minimize(weights.alpha * self.gz + weights.beta * self.gu),
+                                  cons)
+        if not self.problem.is_dpp():  # pragma: no cover - construction invariant
+            raise ConfigError("the reference online problem is not DPP")
+        self.opts = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=tol,
+                         max_iter=200)
+
+    def solve(self, Pinv: FloatArray, e: FloatArray, gamma_max: float = 1.0
+              ) -> tuple[FloatArray | None, SolveStatus, int]:
+        """(tau or None, status, iterations) for the deviation e (6,) and E_k given by Pinv =
+        P_k^{-1} (8, 8)."""
+        cp = self._cp
+        self.Pinv.value = Pinv
+        self.e.value = e
+        self.gmax.value = gamma_max
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            try:
+                self.problem.solve(solver=cp.CLARABEL, **self.opts)
+            except cp.SolverError:
+                return None, SolveStatus.ERROR, 0
+        st = self.problem.status
+        iters = int(self.problem.solver_stats.num_iters or 0)
+        if st == cp.OPTIMAL:
+            status = SolveStatus.OPTIMAL
+        elif st == cp.OPTIMAL_INACCURATE:
+            status = SolveStatus.INACCURATE
+        elif st in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            return None, SolveStatus.INFEASIBLE, iters
+        else:
+            return None, SolveStatus.ERROR, iters
+        assert self.tau.value is not None
+        return np.array(self.tau.value, dtype=np.float64), status, iters
+
+
+class SosOnline:
+    """Steps 10-14 over one family [T_0, E_1/T_1, ..., E_n/T_n] (``one_step_chain``).
+
+    weights: (55)/(57); tau_max [N m]: the box of the program (default the model's, which
+    the design already implies). ``step`` uses the fast exact solver, ``step_reference`` the
+    cvxpy/Clarabel LMI; both take the v-form state xi (6,) (``step_plant``: a plant state).
+    """
+
+    def __init__(self, family: Sequence[SosSet], model: DynamicUnicycle,
+                 weights: OnlineWeights | None = None, tau_max: float | None = None) -> None:
+        if not family:
+            raise ConfigError("the online step needs a non-empty family of sets")
+        for i, S in enumerate(family):
+            if S.k != i:
+                raise ConfigError(f"family entry {i} is set k = {S.k}: the family must be "
+                                  f"[T_0, T_1, ...] in order")
+            if i > 0 and S.P is None:
+                raise ConfigError(f"set {i} has no extended ellipsoid E_{i}")
+        self.family = list(family)
+        self.model = model
+        self.weights = OnlineWeights() if weights is None else weights
+        self.tau_max = model.tau_max if tau_max is None else float(tau_max)
+        self._centres = np.array([S.centre for S in family])
+        self._Q = np.array([S.Q for S in family])
+        self._fast: list[FastSet | None] = [
+            None if S.P is None else FastSet(S, self.weights, self.tau_max) for S in family]
+        self._pinv: list[FloatArray | None] = [None if S.P is None else _sym_inv(S.P)
+                                               for S in family]
+        self._ref: ReferenceLmi | None = None
+        self._euler: PolyMap = model.vform_euler()
+
+    def levels(self, xi: npt.ArrayLike) -> FloatArray:
+        """(n + 1,) levels e^T Q_k e of xi (6,) in every T_k."""
+        d = np.asarray(xi, dtype=np.float64) - self._centres
+        return np.asarray(np.einsum("ij,ijk,ik->i", d, self._Q, d), dtype=np.float64)
+
+    def locate(self, xi: npt.ArrayLike) -> tuple[int, float]:
+        """Step 10: (k(t), level) with k(t) = min {k : level_k <= 1 + LEVEL_TOL}; raises
+        OutsideFamily if there is none."""
+        lv = self.levels(xi)
+        inside = lv <= 1.0 + LEVEL_TOL
+        if not inside.any():
+            j = int(np.argmin(lv))
+            raise OutsideFamily(float(lv[j]), j)
+        k = int(np.argmax(inside))
+        return k, float(lv[k])
+
+    def step(self, xi: npt.ArrayLike) -> OnlineStep:
+        """Steps 10-13 with the fast exact solver."""
+        x = np.asarray(xi, dtype=np.float64)
+        k, level = self.locate(x)
+        if k == 0:
+            return self._terminal(level)
+        fs = self._fast[k]
+        assert fs is not None
+        t0 = time.perf_counter()
+        tau, active, it = solve_fast(fs, x, max(1.0, level))
+        dt = time.perf_counter() - t0
+        return self._result(k, x, tau, level, active, SolveStatus.OPTIMAL, it, dt)
+
+    def step_reference(self, xi: npt.ArrayLike) -> OnlineStep:
+        """Steps 10-13 with the reference LMI (55)-(57) (cvxpy + Clarabel)."""
+        x = np.asarray(xi, dtype=np.float64)
+        k, level = self.locate(x)
+        if k == 0:
+            return self._terminal(level)
+        if self._ref is None:
+            self._ref = ReferenceLmi(self.weights, self.tau_max)
+        pinv = self._pinv[k]
+        assert pinv is not None
+        t0 = time.perf_counter()
+        gmax = max(1.0, level)
+        tau, status, it = self._ref.solve(pinv, x - self._centres[k], gmax)
+        dt = time.perf_counter() - t0
+        if tau is None:
+            raise OnlineInfeasible(f"reference (55)-(57) at set {k}: {status.value}")
+        return self._result(k, x, tau, level, _active(self, k, x, tau, gmax), status, it, dt)
+
+    def step_plant(self, q: npt.ArrayLike, reference: bool = False) -> OnlineStep:
+        """The step for a plant state q (6,) (x, y, theta, x', y', theta'), mapped exactly to
+        the v-form (``plant_to_vform``)."""
+        xi = plant_to_vform(q)
+        return self.step_reference(xi) if reference else self.step(xi)
+
+    def euler(self, xi: npt.ArrayLike, tau: npt.ArrayLike) -> FloatArray:
+        """The design model: the Euler v-form successor F(xi, tau) (6,)."""
+        w = np.concatenate([np.asarray(xi, np.float64), np.asarray(tau, np.float64)])
+        return self._euler(w)
+
+    def _terminal(self, level: float) -> OnlineStep:
+        return OnlineStep(k=0, tau=np.zeros(2), gamma_z=math.nan, gamma_u=0.0, level=level,
+                          objective=math.nan, active=Active.TERMINAL,
+                          status=SolveStatus.NOT_SOLVED)
+
+    def _result(self, k: int, xi: FloatArray, tau: FloatArray, level: float, active: Active,
+                status: SolveStatus, it: int, dt: float) -> OnlineStep:
+        S = self.family[k]
+        assert S.P is not None
+        d = np.concatenate([xi - S.centre, tau])
+        gz = float(d @ S.P @ d)
+        gu = float(tau @ self.weights.R_u @ tau)
+        return OnlineStep(k=k, tau=tau, gamma_z=gz, gamma_u=gu, level=level,
+                          objective=self.weights.alpha * gz + self.weights.beta * gu,
+                          active=active, status=status, iterations=it, solve_s=dt)
+
+
+def _sym_inv(P: FloatArray) -> FloatArray:
+    W = np.linalg.inv(0.5 * (P + P.T))
+    return np.asarray(0.5 * (W + W.T), dtype=np.float64)
+
+
+def _active(online: SosOnline, k: int, xi: FloatArray, tau: FloatArray,
+            gamma_max: float) -> Active:
+    """The constraint a reference solution makes active (tolerance 1e-7)."""
+    if np.max(np.abs(tau)) >= online.tau_max - 1e-7:
+        return Active.BOX
+    S = online.family[k]
+    assert S.P is not None
+    d = np.concatenate([xi - S.centre, tau])
+    return Active.ELLIPSE if float(d @ S.P @ d) >= gamma_max - 1e-7 else Active.INTERIOR
+
+
+class Model(Enum):
+    """The model a closed loop runs on."""
+
+    DESIGN = "design"  # the Euler v-form map the certificates prove
+    PLANT = "plant"  # the exact flow of (18) (DynamicUnicycle.step)
+
+
+@dataclass(frozen=True)
+class LoopRecord:
+    """A closed loop from xi_0 until k = 0, a refusal, or ``max_steps``.
+
+    ks (N,): k(t) at each step; xi (N + 1, 6): v-form states (plant loops: of the plant
+    state, exactly); tau (N, 2) [N m]; predicted (N,): level of the design-model successor
+    F(xi, tau) in T_{k-1}; landed (N,): level of the actual successor in T_{k-1} (equal to
+    predicted on the design model); increases: steps where k(t+1) > k(t) - 1 ... counted as
+    k(t+1) > k(t); stopped: "terminal", "outside" (OutsideFamily) or "max_steps".
+    """
+
+    model: Model
+    ks: npt.NDArray[np.int64]
+    xi: FloatArray
+    tau: FloatArray
+    predicted: FloatArray
+    landed: FloatArray
+    stopped: str
+    plant: FloatArray | None = None
+
+    @property
+    def left_predicted(self) -> npt.NDArray[np.bool_]:
+        """(N,) steps whose actual successor is outside T_{k-1} (level > 1 + LEVEL_TOL)."""
+        return np.asarray(self.landed > 1.0 + LEVEL_TOL)
+
+    @property
+    def index_increases(self) -> int:
+        """How often k(t+1) > k(t) (Step 10's minimum grew)."""
+        return int(np.sum(np.diff(self.ks) > 0))
+
+
+def closed_loop(online: SosOnline, start: npt.ArrayLike, model: Model = Model.DESIGN,
+                max_steps: int = 200, reference: bool = False) -> LoopRecord:
+    """Run Steps 10-15 from ``start``: a v-form state xi (6,) on the design model, a plant
+    state q (6,) on the plant. See :class:`LoopRecord`."""
+    plant = model is Model.PLANT
+    q = np.asarray(start, dtype=np.float64)
+    xi = plant_to_vform(q) if plant else q
+    zero_w = np.zeros(2)
+    ks: list[int] = []
+    xs, qs, taus, pred, landed = [xi], [q], [], [], []
+    stopped = "max_steps"
+    for _ in range(max_steps):
+        try:
+            st = online.step_reference(xi) if reference else online.step(xi)
+        except OutsideFamily:
+            stopped = "outside"
+            break
+        if st.k == 0:
+            stopped = "terminal"
+            ks.append(0)
+            break
+        ks.append(st.k)
+        nxt_model = online.euler(xi, st.tau)
+        if plant:
+            q = online.model.step(q, st.tau, zero_w)
+            nxt = plant_to_vform(q)
+            qs.append(q)
+        else:
+            nxt = nxt_model
+        prev = online.family[st.k - 1]
+        pred.append(_level(prev, nxt_model))
+        landed.append(_level(prev, nxt))
+        taus.append(st.tau)
+        xs.append(nxt)
+        xi = nxt
+    n = len(taus)
+    return LoopRecord(
+        model=model, ks=np.array(ks, dtype=np.int64), xi=np.array(xs).reshape(-1, N_STATE),
+        tau=np.array(taus).reshape(n, 2), predicted=np.array(pred), landed=np.array(landed),
+        stopped=stopped, plant=np.array(qs).reshape(-1, 6) if plant else None)
+
+
+def _level(S: SosSet, xi: FloatArray) -> float:
+    e = xi - S.centre
+    return float(e @ S.Q @ e)
+
+
+__all__ = [
+    "LEVEL_TOL",
+    "Active",
+    "FastSet",
+    "LoopRecord",
+    "Model",
+    "OnlineInfeasible",
+    "OnlineStep",
+    "OnlineWeights",
+    "OutsideFamily",
+    "ReferenceLmi",
+    "SosOnline",
+    "closed_loop",
+    "solve_fast",
+]

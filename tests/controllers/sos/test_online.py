@@ -1,0 +1,245 @@
+"""The SOS online step (seed 000 Steps 10-14, (55)-(57)): fast exact solver vs the cvxpy/Clarabel
+LMI, KKT of the fast solution, refusals, and the closed loop on the design model and the plant.
+
+The chain is designed once per module (12 sets, ~5 s). Tolerances: the fast and reference
+torques agree within 1e-6 max(1, |tau|) [N m] wherever the program is well posed (torques
+are below 0.45 N m, so this is 1e-6 N m; the measured worst case is 8.0e-7 N m, the
+reference's own accuracy: Clarabel on the literal LMI form, while the fast solution is a KKT
+point to 1e-9 and never has a worse objective); on the boundary of T_k the feasible slice is
+a single point, the interior-point reference has no strictly feasible point and is accurate
+only to ~sqrt(its tolerance) (measured ~5e-6 N m), so there the fast solution is held to the
+exact answer (the slice centre K_k e) and the reference to 2e-5.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from oatrace.controllers.sos import SosSet, one_step_chain, terminal_set
+from oatrace.controllers.sos.online import (
+    LEVEL_TOL,
+    Active,
+    Model,
+    OnlineInfeasible,
+    OnlineWeights,
+    OutsideFamily,
+    SosOnline,
+    closed_loop,
+)
+from oatrace.core import ConfigError
+from oatrace.models import DynamicUnicycle, nonholonomic_residual, plant_to_vform, vform_to_plant
+
+N_SETS = 12
+REL = 1e-6
+
+
+@cache
+def _chain() -> tuple[DynamicUnicycle, tuple[SosSet, ...]]:
+    model = DynamicUnicycle()
+    return model, tuple(one_step_chain(model, terminal_set(), N_SETS))
+
+
+@pytest.fixture(scope="module")
+def online() -> SosOnline:
+    model, chain = _chain()
+    return SosOnline(chain, model)
+
+
+def _in_set(S: SosSet, rng: np.random.Generator, level: float) -> np.ndarray:
+    """A state with e^T Q e = level in T_k (random direction)."""
+    v = rng.normal(size=6)
+    v /= np.linalg.norm(v)
+    L = np.linalg.cholesky(S.Q)
+    return np.asarray(S.centre + np.sqrt(level) * np.linalg.solve(L.T, v))
+
+
+def _samples(online: SosOnline, n: int, seed: int, lo: float, hi: float):
+    """n states with k(t) >= 1 and 1 - level of their own set in [lo, hi] (log-uniform)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        k = int(rng.integers(1, N_SETS + 1))
+        gap = 10.0 ** rng.uniform(np.log10(lo), np.log10(hi))
+        xi = _in_set(online.family[k], rng, 1.0 - gap)
+        kk, _ = online.locate(xi)
+        if kk >= 1:
+            out.append(xi)
+    return out
+
+
+def _kkt_residual(online: SosOnline, k: int, xi: np.ndarray, tau: np.ndarray) -> float:
+    """Stationarity of (55)-(57) reduced to tau: grad f + lam grad q = 0, lam >= 0, lam (q - 1)
+    = 0 (box inactive); the least-squares lam, and the relative residual."""
+    S = online.family[k]
+    P, w = S.P, online.weights
+    assert P is not None
+    e = xi - S.centre
+    b = P[6:, :6] @ e
+    gq = 2.0 * (P[6:, 6:] @ tau + b)
+    gf = w.alpha * gq + 2.0 * w.beta * w.R_u @ tau
+    d = np.concatenate([e, tau])
+    q = float(d @ P @ d)
+    lam = max(0.0, -float(gf @ gq) / float(gq @ gq)) if q >= 1.0 - 1e-9 else 0.0
+    return float(np.linalg.norm(gf + lam * gq) / max(np.linalg.norm(gq), 1.0))
+
+
+def test_weights_are_validated() -> None:
+    with pytest.raises(ConfigError, match="alpha"):
+        OnlineWeights(alpha=0.0)
+    with pytest.raises(ConfigError, match="R_u"):
+        OnlineWeights(R_u=np.array([[1.0, 0.0], [0.0, -1.0]]))
+
+
+def test_family_must_be_ordered() -> None:
+    model, chain = _chain()
+    with pytest.raises(ConfigError, match="in order"):
+        SosOnline([chain[0], chain[2]], model)
+
+
+HEAVY = OnlineWeights(alpha=0.2, beta=1.0, R_u=np.array([[1.0, 0.3], [0.3, 2.0]]))
+
+
+@pytest.mark.parametrize("weights", [None, HEAVY], ids=["default", "heavy_beta"])
+def test_fast_equals_reference_inside(weights: OnlineWeights | None) -> None:
+    """150 seeded states with 1 - level in [1e-6, 1]: same k, same tau within 1e-6 N m, and
+    the fast objective is never worse (it is the exact optimum) up to the reference's
+    infeasibility. With the default weights
+    (beta = 0.01) the ellipse (56) is active only within ~1e-6 of the boundary; the heavy
+    input weight makes it active inside, so both branches are cross-checked."""
+    model, chain = _chain()
+    online = SosOnline(chain, model, weights)
+    actives = []
+    for xi in _samples(online, 150, seed=1, lo=1e-6, hi=1.0):
+        a, b = online.step(xi), online.step_reference(xi)
+        assert a.k == b.k
+        assert np.max(np.abs(a.tau - b.tau)) <= REL * max(1.0, np.max(np.abs(b.tau))), (a, b)
+        # the reference may be infeasible by its tolerance (gamma_z = 1 + 1e-11 seen)
+        assert a.objective <= b.objective + 1e-9 * max(1.0, b.gamma_z - 1.0) + 1e-9
+        assert a.gamma_z <= 1.0 + 1e-12
+        assert a.active is b.active
+        actives.append(a.active)
+    assert Active.INTERIOR in actives
+    if weights is HEAVY:
+        assert actives.count(Active.ELLIPSE) >= 20
+
+
+@pytest.mark.parametrize("weights", [None, HEAVY], ids=["default", "heavy_beta"])
+def test_fast_solution_is_a_kkt_point(weights: OnlineWeights | None) -> None:
+    """Independent of any solver: the fast tau satisfies the KKT conditions of (55)-(57),
+    including right at the boundary where the reference is weak."""
+    model, chain = _chain()
+    online = SosOnline(chain, model, weights)
+    for xi in _samples(online, 200, seed=2, lo=1e-13, hi=1.0):
+        st = online.step(xi)
+        assert _kkt_residual(online, st.k, xi, st.tau) <= 1e-9
+
+
+def test_boundary_is_the_slice_centre(online: SosOnline) -> None:
+    """On the boundary of T_k (level = 1 to rounding) the slice of E_k is the point K_k e."""
+    rng = np.random.default_rng(3)
+    n = 0
+    while n < 40:
+        k = int(rng.integers(1, N_SETS + 1))
+        S = online.family[k]
+        xi = _in_set(S, rng, 1.0)
+        if online.locate(xi)[0] != k:
+            continue
+        n += 1
+        assert S.K is not None
+        a, b = online.step(xi), online.step_reference(xi)
+        assert np.max(np.abs(a.tau - S.K @ (xi - S.centre))) <= 1e-7
+        assert np.max(np.abs(a.tau - b.tau)) <= 2e-5
+        assert a.gamma_z <= 1.0 + 1e-9
+
+
+def test_near_boundary_agrees_within_reference_accuracy(online: SosOnline) -> None:
+    for xi in _samples(online, 40, seed=4, lo=1e-12, hi=1e-6):
+        a, b = online.step(xi), online.step_reference(xi)
+        assert a.k == b.k
+        assert np.max(np.abs(a.tau - b.tau)) <= 2e-5
+
+
+def test_outside_every_set_is_refused(online: SosOnline) -> None:
+    far = online.family[N_SETS].centre + np.array([5.0, 5.0, 0, 0, 0, 0])
+    for fn in (online.step, online.step_reference):
+        with pytest.raises(OutsideFamily, match="outside every set") as ei:
+            fn(far)
+        assert "\n" not in str(ei.value)
+    # just outside the largest set along a direction no other set covers
+    rng = np.random.default_rng(5)
+    refused = 0
+    for _ in range(50):
+        xi = _in_set(online.family[N_SETS], rng, 1.0 + 1e-6)
+        if np.all(online.levels(xi) > 1.0 + LEVEL_TOL):
+            with pytest.raises(OutsideFamily):
+                online.step(xi)
+            refused += 1
+    assert refused > 0
+
+
+def test_terminal_set_reports_terminal(online: SosOnline) -> None:
+    st = online.step(online.family[0].centre)
+    assert st.k == 0 and st.active is Active.TERMINAL
+    assert np.all(st.tau == 0.0)
+
+
+def test_box_branch_matches_reference() -> None:
+    """With a torque box tighter than the design's, the box becomes active; the fast face
+    search must still equal the reference, and both must refuse an empty program."""
+    model, chain = _chain()
+    tight = SosOnline(chain, model, tau_max=0.05)
+    got_box = got_infeasible = 0
+    for xi in _samples(tight, 200, seed=6, lo=1e-4, hi=1.0):
+        try:
+            a = tight.step(xi)
+        except OnlineInfeasible:
+            with pytest.raises(OnlineInfeasible):
+                tight.step_reference(xi)
+            got_infeasible += 1
+            continue
+        b = tight.step_reference(xi)
+        assert np.max(np.abs(a.tau - b.tau)) <= REL, (a, b)
+        assert np.max(np.abs(a.tau)) <= 0.05 + 1e-12
+        got_box += a.active is Active.BOX
+    assert got_box > 10 and got_infeasible > 0
+
+
+def test_closed_loop_design_model_lands_in_the_previous_set(online: SosOnline) -> None:
+    """From states in T_n (inside and on the boundary), on the Euler v-form: every step lands
+    in T_{k-1}, k drops every step, and T_0 is reached in at most n steps."""
+    rng = np.random.default_rng(7)
+    S = online.family[N_SETS]
+    starts = [_in_set(S, rng, lv) for lv in (1.0, 1.0, 0.999, 0.9, 0.5, 0.1)]
+    starts += [_in_set(S, rng, float(rng.uniform(0.0, 1.0))) for _ in range(14)]
+    for xi0 in starts:
+        rec = closed_loop(online, xi0, Model.DESIGN, max_steps=3 * N_SETS)
+        assert rec.stopped == "terminal"
+        assert np.all(rec.predicted <= 1.0 + LEVEL_TOL)
+        assert np.array_equal(rec.predicted, rec.landed)
+        assert np.all(np.diff(rec.ks) <= -1)
+        assert rec.ks[-1] == 0 and len(rec.ks) <= N_SETS + 1
+
+
+def test_closed_loop_on_the_plant_measures_the_gap(online: SosOnline) -> None:
+    """On the exact flow of (18): the loop runs on the plant's own states (nonholonomic
+    residual stays 0), the prediction is the design model's, and ``landed`` is the level of
+    the true successor; the two differ (the gap exists and is measured, not assumed)."""
+    rng = np.random.default_rng(8)
+    S = online.family[N_SETS]
+    gaps = []
+    for _ in range(10):
+        while True:
+            q0 = vform_to_plant(_in_set(S, rng, float(rng.uniform(0.0, 1.0))))
+            if online.locate(plant_to_vform(q0))[0] >= 1:
+                break
+        rec = closed_loop(online, q0, Model.PLANT, max_steps=3 * N_SETS)
+        assert rec.plant is not None
+        assert np.allclose(plant_to_vform(rec.plant), rec.xi, atol=0.0, rtol=0.0)
+        assert np.max(np.abs(nonholonomic_residual(rec.plant))) <= 1e-12
+        assert np.all(rec.predicted <= 1.0 + LEVEL_TOL)
+        assert rec.stopped in ("terminal", "outside", "max_steps")
+        gaps.append(np.max(np.abs(rec.landed - rec.predicted)))
+    assert max(gaps) > 1e-6

@@ -164,7 +164,7 @@ class OnlineStep:
 class FastSet:
     """Per-set constants of :func:`solve_fast` (module docstring, steps 1-3)."""
 
-    __slots__ = ("centre", "Px", "Puu", "G", "m", "alpha", "beta", "R", "tau_max")
+    __slots__ = ("centre", "Px", "Puu", "G", "g", "c", "alpha", "beta", "R", "tau_max")
 
     def __init__(self, S: SosSet, weights: OnlineWeights, tau_max: float) -> None:
         if S.P is None:
@@ -179,8 +179,9 @@ class FastSet:
         self.Px = np.ascontiguousarray(P[:, :N_STATE])  # (8, 6): rows (P_xx; P_ux)
         self.Puu = Puu
         self.G = Ci.T @ V  # G^T Puu G = I, G^T R G = diag(m)
-        self.m = m
-        self.alpha, self.beta, self.R = weights.alpha, weights.beta, weights.R_u
+        self.g = tuple(float(x) for x in self.G.ravel())  # (G00, G01, G10, G11), plain floats
+        self.c = (weights.beta * float(m[0]), weights.beta * float(m[1]))  # c_i = beta m_i
+        self.alpha, self.beta, self.R = float(weights.alpha), float(weights.beta), weights.R_u
         self.tau_max = float(tau_max)
 
 
@@ -206,21 +207,23 @@ def _secular(h0: float, h1: float, a0: float, a1: float, c0: float, c1: float,
 
 
 def solve_fast(fs: FastSet, xi: FloatArray, gamma_max: float = 1.0
-               ) -> tuple[FloatArray, Active, int]:
+               ) -> tuple[FloatArray, float, Active, int]:
     """The exact optimum tau (2,) of (55)-(57) on E_k for the v-form state xi (6,), with the
-    bound gamma_z <= gamma_max; returns (tau, active constraint, Newton iterations).
-    Raises OnlineInfeasible if the box and the slice do not meet."""
+    bound gamma_z <= gamma_max; returns (tau, gamma_z = d^T P_k d at tau, active constraint,
+    Newton iterations). Raises OnlineInfeasible if the box and the slice do not meet."""
     e = xi - fs.centre
     v = fs.Px @ e
     c0 = float(e @ v[:N_STATE])
     b = v[N_STATE:]
-    G, m, alpha, beta = fs.G, fs.m, fs.alpha, fs.beta
-    h0 = float(G[0, 0] * b[0] + G[1, 0] * b[1])
-    h1 = float(G[0, 1] * b[0] + G[1, 1] * b[1])
+    b0, b1 = b.tolist()
+    G00, G01, G10, G11 = fs.g
+    alpha = fs.alpha
+    h0 = G00 * b0 + G10 * b1
+    h1 = G01 * b0 + G11 * b1
     level = c0 - h0 * h0 - h1 * h1
     r2 = gamma_max - level
     r = math.sqrt(r2) if r2 > 0.0 else 0.0
-    c_0, c_1 = beta * float(m[0]), beta * float(m[1])
+    c_0, c_1 = fs.c
     a0, a1 = c_0 * h0, c_1 * h1
     g0, g1 = a0 / (alpha + c_0), a1 / (alpha + c_1)
     it = 0
@@ -230,11 +233,13 @@ def solve_fast(fs: FastSet, xi: FloatArray, gamma_max: float = 1.0
     else:
         y0, y1, it = _secular(h0, h1, a0, a1, c_0, c_1, alpha, r)
         active = Active.ELLIPSE
-    tau = np.array([G[0, 0] * y0 + G[0, 1] * y1, G[1, 0] * y0 + G[1, 1] * y1])
+    t0, t1 = G00 * y0 + G01 * y1, G10 * y0 + G11 * y1
     tm = fs.tau_max + _BOX_TOL
-    if abs(tau[0]) <= tm and abs(tau[1]) <= tm:
-        return tau, active, it
-    return _box_faces(fs, c0, b, gamma_max), Active.BOX, it
+    if abs(t0) <= tm and abs(t1) <= tm:
+        u0, u1 = y0 + h0, y1 + h1
+        return np.array([t0, t1]), level + u0 * u0 + u1 * u1, active, it
+    tau = _box_faces(fs, c0, b, gamma_max)
+    return tau, _q(fs, c0, b, tau), Active.BOX, it
 
 
 def _box_faces(fs: FastSet, c0: float, b: FloatArray, gamma_max: float) -> FloatArray:
@@ -269,9 +274,13 @@ def _box_faces(fs: FastSet, c0: float, b: FloatArray, gamma_max: float) -> Float
     return best
 
 
+def _q(fs: FastSet, c0: float, b: FloatArray, tau: FloatArray) -> float:
+    """q(tau) = d^T P_k d = c0 + 2 b^T tau + tau^T P_uu tau."""
+    return c0 + 2.0 * float(b @ tau) + float(tau @ fs.Puu @ tau)
+
+
 def _objective(fs: FastSet, c0: float, b: FloatArray, tau: FloatArray) -> float:
-    q = c0 + 2.0 * float(b @ tau) + float(tau @ fs.Puu @ tau)
-    return fs.alpha * q + fs.beta * float(tau @ fs.R @ tau)
+    return fs.alpha * _q(fs, c0, b, tau) + fs.beta * float(tau @ fs.R @ tau)
 
 
 class ReferenceLmi:
@@ -355,27 +364,44 @@ class SosOnline:
         self.tau_max = model.tau_max if tau_max is None else float(tau_max)
         self._centres = np.array([S.centre for S in family])
         self._Q = np.array([S.Q for S in family])
+        # sets sharing a centre (a whole one-step chain does): their levels are one
+        # matrix-vector product, Q_flat (n_g, 36) @ vec(e e^T), e the deviation from that centre
+        groups: dict[tuple[float, ...], list[int]] = {}
+        for i, S in enumerate(family):
+            groups.setdefault(tuple(float(c) for c in S.centre), []).append(i)
+        self._groups = [(np.array(c), np.array(ix), self._Q[ix].reshape(len(ix), -1))
+                        for c, ix in groups.items()]
         self._fast: list[FastSet | None] = [
             None if S.P is None else FastSet(S, self.weights, self.tau_max) for S in family]
         self._pinv: list[FloatArray | None] = [None if S.P is None else _sym_inv(S.P)
                                                for S in family]
         self._ref: ReferenceLmi | None = None
+        R = self.weights.R_u
+        self._r = (float(R[0, 0]), float(R[0, 1]), float(R[1, 1]))
         self._euler: PolyMap = model.vform_euler()
 
     def levels(self, xi: npt.ArrayLike) -> FloatArray:
         """(n + 1,) levels e^T Q_k e of xi (6,) in every T_k."""
-        d = np.asarray(xi, dtype=np.float64) - self._centres
-        return np.asarray(np.einsum("ij,ijk,ik->i", d, self._Q, d), dtype=np.float64)
+        x = np.asarray(xi, dtype=np.float64)
+        if len(self._groups) == 1:
+            c, _, Qf = self._groups[0]
+            e = x - c
+            return np.asarray(Qf @ (e[:, None] * e).ravel(), dtype=np.float64)
+        lv = np.empty(len(self.family))
+        for c, ix, Qf in self._groups:
+            e = x - c
+            lv[ix] = Qf @ (e[:, None] * e).ravel()
+        return lv
 
     def locate(self, xi: npt.ArrayLike) -> tuple[int, float]:
         """Step 10: (k(t), level) with k(t) = min {k : level_k <= 1 + LEVEL_TOL}; raises
         OutsideFamily if there is none."""
         lv = self.levels(xi)
-        inside = lv <= 1.0 + LEVEL_TOL
-        if not inside.any():
+        hit = lv <= 1.0 + LEVEL_TOL
+        k = int(hit.argmax())
+        if not hit[k]:
             j = int(np.argmin(lv))
             raise OutsideFamily(float(lv[j]), j)
-        k = int(np.argmax(inside))
         return k, float(lv[k])
 
     def step(self, xi: npt.ArrayLike) -> OnlineStep:
@@ -387,9 +413,14 @@ class SosOnline:
         fs = self._fast[k]
         assert fs is not None
         t0 = time.perf_counter()
-        tau, active, it = solve_fast(fs, x, max(1.0, level))
+        tau, gz, active, it = solve_fast(fs, x, max(1.0, level))
         dt = time.perf_counter() - t0
-        return self._result(k, x, tau, level, active, SolveStatus.OPTIMAL, it, dt)
+        r00, r01, r11 = self._r
+        t_0, t_1 = tau.tolist()
+        gu = r00 * t_0 * t_0 + 2.0 * r01 * t_0 * t_1 + r11 * t_1 * t_1
+        return OnlineStep(k=k, tau=tau, gamma_z=gz, gamma_u=gu, level=level,
+                          objective=fs.alpha * gz + fs.beta * gu, active=active,
+                          status=SolveStatus.OPTIMAL, iterations=it, solve_s=dt)
 
     def step_reference(self, xi: npt.ArrayLike) -> OnlineStep:
         """Steps 10-13 with the reference LMI (55)-(57) (cvxpy + Clarabel)."""
@@ -407,7 +438,16 @@ class SosOnline:
         dt = time.perf_counter() - t0
         if tau is None:
             raise OnlineInfeasible(f"reference (55)-(57) at set {k}: {status.value}")
-        return self._result(k, x, tau, level, _active(self, k, x, tau, gmax), status, it, dt)
+        S = self.family[k]
+        assert S.P is not None
+        d = np.concatenate([x - S.centre, tau])
+        gz = float(d @ S.P @ d)
+        gu = float(tau @ self.weights.R_u @ tau)
+        active = (Active.BOX if np.max(np.abs(tau)) >= self.tau_max - 1e-7 else
+                  Active.ELLIPSE if gz >= gmax - 1e-7 else Active.INTERIOR)
+        return OnlineStep(k=k, tau=tau, gamma_z=gz, gamma_u=gu, level=level,
+                          objective=self.weights.alpha * gz + self.weights.beta * gu,
+                          active=active, status=status, iterations=it, solve_s=dt)
 
     def step_plant(self, q: npt.ArrayLike, reference: bool = False) -> OnlineStep:
         """The step for a plant state q (6,) (x, y, theta, x', y', theta'), mapped exactly to
@@ -425,32 +465,10 @@ class SosOnline:
                           objective=math.nan, active=Active.TERMINAL,
                           status=SolveStatus.NOT_SOLVED)
 
-    def _result(self, k: int, xi: FloatArray, tau: FloatArray, level: float, active: Active,
-                status: SolveStatus, it: int, dt: float) -> OnlineStep:
-        S = self.family[k]
-        assert S.P is not None
-        d = np.concatenate([xi - S.centre, tau])
-        gz = float(d @ S.P @ d)
-        gu = float(tau @ self.weights.R_u @ tau)
-        return OnlineStep(k=k, tau=tau, gamma_z=gz, gamma_u=gu, level=level,
-                          objective=self.weights.alpha * gz + self.weights.beta * gu,
-                          active=active, status=status, iterations=it, solve_s=dt)
-
 
 def _sym_inv(P: FloatArray) -> FloatArray:
     W = np.linalg.inv(0.5 * (P + P.T))
     return np.asarray(0.5 * (W + W.T), dtype=np.float64)
-
-
-def _active(online: SosOnline, k: int, xi: FloatArray, tau: FloatArray,
-            gamma_max: float) -> Active:
-    """The constraint a reference solution makes active (tolerance 1e-7)."""
-    if np.max(np.abs(tau)) >= online.tau_max - 1e-7:
-        return Active.BOX
-    S = online.family[k]
-    assert S.P is not None
-    d = np.concatenate([xi - S.centre, tau])
-    return Active.ELLIPSE if float(d @ S.P @ d) >= gamma_max - 1e-7 else Active.INTERIOR
 
 
 class Model(Enum):
@@ -467,8 +485,8 @@ class LoopRecord:
     ks (N,): k(t) at each step; xi (N + 1, 6): v-form states (plant loops: of the plant
     state, exactly); tau (N, 2) [N m]; predicted (N,): level of the design-model successor
     F(xi, tau) in T_{k-1}; landed (N,): level of the actual successor in T_{k-1} (equal to
-    predicted on the design model); increases: steps where k(t+1) > k(t) - 1 ... counted as
-    k(t+1) > k(t); stopped: "terminal", "outside" (OutsideFamily) or "max_steps".
+    predicted on the design model); stopped: "terminal", "outside" (OutsideFamily) or
+    "max_steps"; plant (N + 1, 6): the plant states (plant loops only).
     """
 
     model: Model

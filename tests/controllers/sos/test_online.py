@@ -243,3 +243,31 @@ def test_closed_loop_on_the_plant_measures_the_gap(online: SosOnline) -> None:
         assert rec.stopped in ("terminal", "outside", "max_steps")
         gaps.append(np.max(np.abs(rec.landed - rec.predicted)))
     assert max(gaps) > 1e-6
+
+
+def test_levels_match_the_quadratic_form_with_several_centres() -> None:
+    """The grouped level computation (one product per shared centre) equals e^T Q_k e, also
+    for a family whose sets have different centres (geometry only: shifted sets)."""
+    import dataclasses
+
+    model, chain = _chain()
+    shifted = [chain[0], *(dataclasses.replace(S, centre=S.centre + np.array([0.1 * (k % 3), 0, 0,
+                                                                             0, 0, 0]))
+                           for k, S in enumerate(chain[1:], start=1))]
+    rng = np.random.default_rng(9)
+    for fam in (list(chain), shifted):
+        on = SosOnline(fam, model)
+        for _ in range(20):
+            xi = fam[5].centre + 0.2 * rng.normal(size=6)
+            want = [float((xi - S.centre) @ S.Q @ (xi - S.centre)) for S in fam]
+            np.testing.assert_allclose(on.levels(xi), want, rtol=1e-12, atol=1e-14)
+
+
+def test_closed_loop_with_the_reference_takes_the_same_path(online: SosOnline) -> None:
+    rng = np.random.default_rng(10)
+    for _ in range(3):
+        xi0 = _in_set(online.family[N_SETS], rng, 0.7)
+        a = closed_loop(online, xi0, Model.DESIGN)
+        b = closed_loop(online, xi0, Model.DESIGN, reference=True)
+        assert np.array_equal(a.ks, b.ks)
+        np.testing.assert_allclose(a.tau, b.tau, atol=1e-6)

@@ -112,6 +112,11 @@ def main() -> None:
         print(f"  |level(actual) - level(predicted)| in T_(k-1): median {np.median(gap):.3g}, "
               f"max {np.max(gap):.3g}")
         print(f"  index increases (k(t+1) > k(t)): {ups}")
+        dev = np.concatenate([np.abs(r.xi[1:] - np.array([online.euler(x, t) for x, t in
+                                                         zip(r.xi[:-1], r.tau, strict=True)]))
+                              for r in recs if r.tau.size])
+        print("  max |xi(t+1) - F(xi(t), tau(t))| per v-form state (x, y, s, c, v, theta'): "
+              + ", ".join(f"{v:.3g}" for v in dev.max(axis=0)))
         pmax = max((float(r.predicted.max()) for r in recs if r.predicted.size),
                    default=float("nan"))
         print(f"  max predicted level in T_(k-1): {pmax:.12f}")

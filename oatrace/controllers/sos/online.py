@@ -69,10 +69,18 @@ the eigenvectors of C^{-1} R_u C^{-T}). With tau = G y and h = G^T b:
    and the box: f is a convex parabola there) is the exact optimum, since the optimum is
    unique and every candidate is feasible. No feasible candidate: :class:`OnlineInfeasible`.
 
+Steps 1-9 (:func:`select_candidate`, :class:`SosOaMpc`): the scenario in force curr and the
+candidate family among the stored ones of each scenario (:class:`ScenarioFamilies`), as
+printed; where the text is silent (several obstacle or switching families containing the
+state) the one with the smallest k(t) is taken. IR is empty (no set carries a local gain).
+
 Closed loops (:func:`closed_loop`): on the design model (the Euler v-form map
 ``vform_euler``, the map the certificates prove) every step lands in T_{k-1}; on the plant
 (the exact flow of (18), ``DynamicUnicycle.step``) the successor's v-form is compared with the
-predicted set, which measures the design-model/plant gap the design docstring leaves open.
+predicted set, which measures the design-model/plant gap the design docstring leaves open
+(``benchmarks/bench_sos_online.py``; 15-set chain, 40 starts in T_15: 10 of 199 plant steps,
+5 %, left the predicted T_{k-1}, by a level excess of 0.10 median / 0.15 max, the Euler
+prediction being off by up to 0.045 m in x; every run still reached T_0).
 """
 
 from __future__ import annotations
@@ -213,9 +221,9 @@ def solve_fast(fs: FastSet, xi: FloatArray, gamma_max: float = 1.0
     Newton iterations). Raises OnlineInfeasible if the box and the slice do not meet."""
     e = xi - fs.centre
     v = fs.Px @ e
-    c0 = float(e @ v[:N_STATE])
+    c0 = float(v[:N_STATE] @ e)
     b = v[N_STATE:]
-    b0, b1 = b.tolist()
+    b0, b1 = float(v[6]), float(v[7])
     G00, G01, G10, G11 = fs.g
     alpha = fs.alpha
     h0 = G00 * b0 + G10 * b1
@@ -551,6 +559,100 @@ def closed_loop(online: SosOnline, start: npt.ArrayLike, model: Model = Model.DE
         stopped=stopped, plant=np.array(qs).reshape(-1, 6) if plant else None)
 
 
+class FamilyKind(Enum):
+    """The three kinds of stored families of one scenario (seed 000, Off-line step 2)."""
+
+    SEQUENCE = "sequence"  # {T^i_k}, the scenario's own sequence
+    SWITCHING = "switching"  # {T^{SW_ij}_k}, j = 1..n_i
+    OBSTACLE = "obstacle"  # {T^{Ob_ij}_k}, j = 1..n_i
+
+
+@dataclass(frozen=True)
+class ScenarioFamilies:
+    """The stored families of one obstacle scenario O_i, each an :class:`SosOnline`."""
+
+    sequence: SosOnline
+    switching: tuple[SosOnline, ...] = ()
+    obstacle: tuple[SosOnline, ...] = ()
+
+    def contains(self, xi: FloatArray) -> bool:
+        """xi in the union of every set of every family of the scenario (Step 1's test)."""
+        return any(_inside(f, xi) for f in (self.sequence, *self.switching, *self.obstacle))
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """Steps 1-9: the scenario in force for the controller (curr) and the candidate family."""
+
+    curr: int
+    kind: FamilyKind
+    j: int  # index among the scenario's families of that kind (0 for the sequence)
+    online: SosOnline
+
+
+def _inside(f: SosOnline, xi: FloatArray) -> bool:
+    return bool(np.min(f.levels(xi)) <= 1.0 + LEVEL_TOL)
+
+
+def _best(families: Sequence[SosOnline], xi: FloatArray) -> int | None:
+    """The family (index) with the smallest k(t) containing xi; ties: the first."""
+    best, best_k = None, -1
+    for j, f in enumerate(families):
+        try:
+            k, _ = f.locate(xi)
+        except OutsideFamily:
+            continue
+        if best is None or k < best_k:
+            best, best_k = j, k
+    return best
+
+
+def select_candidate(scenarios: dict[int, ScenarioFamilies], xi: npt.ArrayLike, sc: int,
+                     prec: int) -> Candidate:
+    """Steps 1-9 of the SOS-OA-MPC algorithm (seed 000, section 5.3) for the v-form state xi.
+
+    1-3: curr := sc(t) if xi lies in a set of scenario sc(t) (sequence, obstacle or
+    switching family), else curr := prec (the old scenario is kept until the state enters a
+    family of the new one). 4-6: the sequence of curr if it contains xi. 7-9: else a
+    switching family of curr containing xi, else an obstacle family of curr. The text does
+    not say which j when several families of one kind contain xi: here the one with the
+    smallest k(t), ties to the lowest j. No family of curr contains xi: OutsideFamily."""
+    x = np.asarray(xi, dtype=np.float64)
+    if sc not in scenarios or prec not in scenarios:
+        raise ConfigError(f"unknown scenario: sc = {sc}, prec = {prec}, known "
+                          f"{sorted(scenarios)}")
+    curr = sc if scenarios[sc].contains(x) else prec
+    fams = scenarios[curr]
+    if _inside(fams.sequence, x):
+        return Candidate(curr, FamilyKind.SEQUENCE, 0, fams.sequence)
+    for kind, group in ((FamilyKind.SWITCHING, fams.switching),
+                        (FamilyKind.OBSTACLE, fams.obstacle)):
+        j = _best(group, x)
+        if j is not None:
+            return Candidate(curr, kind, j, group[j])
+    lv = fams.sequence.levels(x)
+    raise OutsideFamily(float(np.min(lv)), int(np.argmin(lv)))
+
+
+class SosOaMpc:
+    """Steps 1-15 over several scenarios: ``step(xi, sc)`` selects the candidate family
+    (:func:`select_candidate`), solves Steps 10-13 on it (fast or reference) and sets
+    prec := curr (Step 15). The family sets carry no local gain (IR is empty: design.py has
+    no terminal controller), so Step 11 never applies."""
+
+    def __init__(self, scenarios: dict[int, ScenarioFamilies], sc0: int,
+                 reference: bool = False) -> None:
+        if sc0 not in scenarios:
+            raise ConfigError(f"unknown initial scenario {sc0}, known {sorted(scenarios)}")
+        self.scenarios, self.prec, self.reference = scenarios, sc0, reference
+
+    def step(self, xi: npt.ArrayLike, sc: int) -> tuple[Candidate, OnlineStep]:
+        cand = select_candidate(self.scenarios, xi, sc, self.prec)
+        st = cand.online.step_reference(xi) if self.reference else cand.online.step(xi)
+        self.prec = cand.curr
+        return cand, st
+
+
 def _level(S: SosSet, xi: FloatArray) -> float:
     e = xi - S.centre
     return float(e @ S.Q @ e)
@@ -559,6 +661,8 @@ def _level(S: SosSet, xi: FloatArray) -> float:
 __all__ = [
     "LEVEL_TOL",
     "Active",
+    "Candidate",
+    "FamilyKind",
     "FastSet",
     "LoopRecord",
     "Model",
@@ -567,7 +671,10 @@ __all__ = [
     "OnlineWeights",
     "OutsideFamily",
     "ReferenceLmi",
+    "ScenarioFamilies",
+    "SosOaMpc",
     "SosOnline",
     "closed_loop",
+    "select_candidate",
     "solve_fast",
 ]

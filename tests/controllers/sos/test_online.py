@@ -22,12 +22,16 @@ from oatrace.controllers.sos import SosSet, one_step_chain, terminal_set
 from oatrace.controllers.sos.online import (
     LEVEL_TOL,
     Active,
+    FamilyKind,
     Model,
     OnlineInfeasible,
     OnlineWeights,
     OutsideFamily,
+    ScenarioFamilies,
+    SosOaMpc,
     SosOnline,
     closed_loop,
+    select_candidate,
 )
 from oatrace.core import ConfigError
 from oatrace.models import DynamicUnicycle, nonholonomic_residual, plant_to_vform, vform_to_plant
@@ -271,3 +275,64 @@ def test_closed_loop_with_the_reference_takes_the_same_path(online: SosOnline) -
         b = closed_loop(online, xi0, Model.DESIGN, reference=True)
         assert np.array_equal(a.ks, b.ks)
         np.testing.assert_allclose(a.tau, b.tau, atol=1e-6)
+
+
+def _shifted(dx: float, dy: float) -> SosOnline:
+    """The chain translated in the plane: still certified (the v-form step is invariant
+    under translations of (x, y))."""
+    import dataclasses
+
+    model, chain = _chain()
+    t = np.array([dx, dy, 0, 0, 0, 0])
+    return SosOnline([dataclasses.replace(S, centre=S.centre + t) for S in chain], model)
+
+
+def _scenarios() -> dict[int, ScenarioFamilies]:
+    return {
+        0: ScenarioFamilies(sequence=_shifted(0, 0), switching=(_shifted(0, 3),),
+                            obstacle=(_shifted(3.05, 0), _shifted(3, 0))),
+        1: ScenarioFamilies(sequence=_shifted(10, 0)),
+    }
+
+
+def _at(dx: float, dy: float) -> np.ndarray:
+    _, chain = _chain()
+    return chain[N_SETS].centre + np.array([dx - 0.3, dy, 0, 0, 0, 0])
+
+
+def test_steps_1_to_9_choose_the_candidate_family() -> None:
+    sc = _scenarios()
+    c = select_candidate(sc, _at(0, 0), 0, 0)
+    assert (c.curr, c.kind) == (0, FamilyKind.SEQUENCE)
+    c = select_candidate(sc, _at(0, 3), 0, 0)
+    assert (c.curr, c.kind, c.j) == (0, FamilyKind.SWITCHING, 0)
+    # x = 2.8 m at rest lies in both obstacle families: the one with the smaller k(t) (the
+    # second, centred at 3.0 m) is chosen, not the first
+    c = select_candidate(sc, _at(3.1, 0), 0, 0)
+    assert (c.curr, c.kind) == (0, FamilyKind.OBSTACLE)
+    k0 = sc[0].obstacle[0].locate(_at(3.1, 0))[0]
+    k1 = sc[0].obstacle[1].locate(_at(3.1, 0))[0]
+    assert k1 < k0 and c.j == 1
+    # the scenario changes to 1 while the state is in no set of scenario 1: curr := prec
+    c = select_candidate(sc, _at(0, 0), 1, 0)
+    assert (c.curr, c.kind) == (0, FamilyKind.SEQUENCE)
+    c = select_candidate(sc, _at(10, 0), 1, 0)
+    assert (c.curr, c.kind) == (1, FamilyKind.SEQUENCE)
+    with pytest.raises(OutsideFamily):
+        select_candidate(sc, _at(20, 20), 0, 0)
+    with pytest.raises(ConfigError, match="unknown scenario"):
+        select_candidate(sc, _at(0, 0), 7, 0)
+
+
+def test_sos_oa_mpc_keeps_the_old_scenario_until_the_state_enters_the_new_one() -> None:
+    mpc = SosOaMpc(_scenarios(), sc0=0)
+    cand, st = mpc.step(_at(0, 0), 0)
+    assert cand.curr == 0 and st.k >= 1
+    cand, _ = mpc.step(_at(0, 0), 1)  # switch announced, state only in scenario 0's sets
+    assert cand.curr == 0 and mpc.prec == 0
+    cand, st = mpc.step(_at(10, 0), 1)
+    assert cand.curr == 1 and mpc.prec == 1 and cand.online is mpc.scenarios[1].sequence
+    ref = SosOaMpc(_scenarios(), sc0=0, reference=True)
+    _, st_ref = ref.step(_at(0, 0), 0)
+    _, st_fast = SosOaMpc(_scenarios(), sc0=0).step(_at(0, 0), 0)
+    assert np.max(np.abs(st_ref.tau - st_fast.tau)) <= REL

@@ -117,6 +117,14 @@ def main() -> None:
                               for r in recs if r.tau.size])
         print("  max |xi(t+1) - F(xi(t), tau(t))| per v-form state (x, y, s, c, v, theta'): "
               + ", ".join(f"{v:.3g}" for v in dev.max(axis=0)))
+        if model_kind is Model.PLANT:
+            rot = model.vform_rotation()
+            dev_r = np.concatenate([
+                np.abs(r.xi[1:] - rot(np.hstack([r.xi[:-1], r.tau]))) for r in recs if r.tau.size])
+            print("  same with the degree-3 rotation step (vform_rotation) as the prediction:  "
+                  + ", ".join(f"{v:.3g}" for v in dev_r.max(axis=0)))
+        same = sum(int(np.sum(np.diff(r.ks) >= 0)) for r in recs)
+        print(f"  steps where k did not drop (k(t+1) >= k(t)): {same}")
         pmax = max((float(r.predicted.max()) for r in recs if r.predicted.size),
                    default=float("nan"))
         print(f"  max predicted level in T_(k-1): {pmax:.12f}")

@@ -1,4 +1,4 @@
-"""Online phase of the SOS set-theoretic MPC (seed 000, section 5.2-5.3: Steps 10-14, (55)-(57)).
+"""Online phase of the SOS set-theoretic MPC (seed 000, sections 5.2-5.3: Steps 1-15, (55)-(57)).
 
 Coordinates are those of :mod:`oatrace.controllers.sos.design`: the v-form
 xi = (x, y, s, c, v, theta') (6,) [m, m, -, -, m/s, rad/s] (``VFORM_STATE``), the input
@@ -39,11 +39,14 @@ tolerance (level in (1, 1 + LEVEL_TOL]) is given the bound gamma_z <= level inst
 
 Reference solver (:class:`ReferenceLmi`): (55)-(57) literally, one cvxpy problem with
 Parameters (P_k^{-1}, e), DPP so it compiles once, solved by Clarabel at tolerance 1e-12.
-Measured: at 1e-10 Clarabel says "optimal" with torques off by up to 6e-7 N m; at 1e-12 it
-mostly says "almost solved" (kept as ``SolveStatus.INACCURATE``) with torques within 2e-8 N m
-of the exact optimum. Near the boundary of T_k (1 - level < 1e-6) the slice of E_k shrinks to
-a point, the program has no strictly feasible point there, and the interior-point solution
-is accurate only to ~5e-6 N m (measured) whatever the tolerance.
+Measured (tests/controllers/sos/test_online.py, 150 seeded states with 1 - level >= 1e-6):
+at 1e-10 Clarabel says "optimal" with torques off the exact optimum by up to 8e-7 N m; at
+1e-12 it mostly says "almost solved" (kept as ``SolveStatus.INACCURATE``), torques within
+1.8e-7 N m (default weights) and 8e-7 N m (beta = 1), its objective never below the fast
+one's except by its own infeasibility (gamma_z = 1 + 1e-11). Near the boundary of T_k
+(1 - level < 1e-6) the slice of E_k shrinks to a point, the program has no strictly feasible
+point there, and the interior-point solution is accurate only to ~5e-6 N m (measured)
+whatever the tolerance.
 
 Fast exact solver (:func:`solve_fast`), derived here. Per set (:class:`FastSet`), simultaneous
 diagonalisation: G (2, 2) with G^T P_uu G = I and G^T R_u G = diag(m) (Cholesky of P_uu, then

@@ -336,3 +336,15 @@ def test_sos_oa_mpc_keeps_the_old_scenario_until_the_state_enters_the_new_one() 
     _, st_ref = ref.step(_at(0, 0), 0)
     _, st_fast = SosOaMpc(_scenarios(), sc0=0).step(_at(0, 0), 0)
     assert np.max(np.abs(st_ref.tau - st_fast.tau)) <= REL
+
+
+def test_without_input_weight_the_optimum_is_the_slice_centre() -> None:
+    """beta = 0: (55) is alpha d^T P_k d, minimised by the slice centre K_k e (exact)."""
+    model, chain = _chain()
+    on = SosOnline(chain, model, OnlineWeights(alpha=1.0, beta=0.0))
+    for xi in _samples(on, 30, seed=11, lo=1e-6, hi=1.0):
+        st = on.step(xi)
+        S = on.family[st.k]
+        assert S.K is not None and st.active is Active.INTERIOR
+        np.testing.assert_allclose(st.tau, S.K @ (xi - S.centre), rtol=0, atol=1e-12)
+        assert st.gamma_z == pytest.approx(st.level, abs=1e-12)

@@ -8,9 +8,19 @@ from oatrace.controllers.sos.design import (
     projected_shape,
     terminal_set,
 )
+from oatrace.controllers.sos.family import (
+    FamilyOptions,
+    RigidMotion,
+    SosFamily,
+    family_along_path,
+)
 
 __all__ = [
     "ChainOptions",
+    "FamilyOptions",
+    "RigidMotion",
+    "SosFamily",
+    "family_along_path",
     "SosSet",
     "extent_along_heading",
     "one_step_chain",

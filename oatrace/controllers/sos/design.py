@@ -96,6 +96,9 @@ class ChainOptions:
     nest: impose T_{k-1} in T_k (graph form) for k >= nest_from.
     shrink: relative shrink of Psi_{k-1}. margin_cap: the Gram margin sought (second
     phase; 0 skips it); objective_slack: how far phase 2 may leave phase 1's optimum.
+    keep: points q (8,) of the deviation d that every E_k contains, q^T P_k q <= 1 (a
+    probe: a lateral rest offset wider than T_{k-1}'s is infeasible, measured in
+    ``benchmarks/bench_sos_family.py``).
     """
 
     r_scale: float = 10.0
@@ -108,6 +111,7 @@ class ChainOptions:
     shrink: float = 1e-6
     margin_cap: float = 1e-5
     objective_slack: float = 1e-3
+    keep: tuple[tuple[float, ...], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -122,7 +126,8 @@ class SosSet:
     s: the successor scale of the identity; R: (8, 8) multiplier shape (diagonal).
     certificates: the Gram certificates (name "step", basis exponents over d (N, 8), Gram).
     basis_size, compile_s, solve_s, wall_s: measured cost; status: solver status;
-    margin: the Gram margin reached.
+    margin: the Gram margin reached. prev_centre: the centre (6,) of Psi_{k-1} when it is
+    not this set's (a re-centred chain, :func:`design_step`); None: the same centre.
     """
 
     k: int
@@ -140,6 +145,7 @@ class SosSet:
     wall_s: float = 0.0
     status: str = ""
     margin: float = math.nan
+    prev_centre: FloatArray | None = None
 
 
 def rest_centre(x0: float = 0.0, y0: float = 0.0, heading: float = 0.0) -> FloatArray:
@@ -206,14 +212,18 @@ def _limit_lmi(P: cp.Variable, i: int, bound: float) -> cp.Constraint:
 
 
 def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
-                k: int) -> SosSet:
-    """E_k from T_{k-1} (see module); raises DesignError if the SOS problem fails."""
+                k: int, centre: FloatArray | None = None) -> SosSet:
+    """E_k from T_{k-1} (see module), centred on ``centre`` (6,), a rest equilibrium
+    (default T_{k-1}'s centre; another one re-centres the chain, OCSP's new equilibrium:
+    Psi_{k-1} stays centred on T_{k-1}'s centre, recorded as ``prev_centre``). Raises
+    DesignError if the SOS problem fails."""
     t0 = time.perf_counter()
-    centre = prev.centre
+    c_prev = prev.centre
+    centre = c_prev if centre is None else np.asarray(centre, dtype=np.float64)
     F = step_polys(model, centre)
     psi = (1.0 + options.shrink) * prev.Q
     psi_f = Poly.constant(0.0, N_EXT)
-    dev = [F[i] - float(centre[i]) for i in range(N_STATE)]
+    dev = [F[i] - float(c_prev[i]) for i in range(N_STATE)]
     for a in range(N_STATE):
         for b in range(N_STATE):
             if psi[a, b] != 0.0:
@@ -240,6 +250,9 @@ def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
         cons.append(_limit_lmi(P, i, model.tau_max))
     cons.append(_limit_lmi(P, IV, model.v_max))
     cons += [_limit_lmi(P, i, b) for i, b in options.caps]
+    for q in options.keep:
+        qv = np.asarray(q, dtype=np.float64)
+        cons.append(qv @ P @ qv <= 1.0)
     if options.nest and prev.P is not None and k >= options.nest_from:
         assert prev.K is not None
         L = np.vstack([np.eye(N_STATE), prev.K])
@@ -277,6 +290,7 @@ def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
     Q = L.T @ Pv @ L
     return SosSet(
         k=k, centre=centre, Q=0.5 * (Q + Q.T), P=Pv, K=K, psi_prev=psi, s=float(s_value), R=R,
+        prev_centre=None if centre is c_prev else c_prev,
         certificates=res.certificates, basis_size=int(sc.basis.shape[0]),
         compile_s=res.compile_time_s, solve_s=res.stats.solve_time_s,
         wall_s=time.perf_counter() - t0, status=res.status.value, margin=res.margin,

@@ -48,10 +48,12 @@ def _var(i: int, one: float | Fraction) -> Polynomial:
 
 
 def identity_target(S: SosSet, model: DynamicUnicycle, exact: bool = False) -> Polynomial:
-    """s (1 - Psi(F(w_c + d))) - (1 + d^T R d)(1 - d^T P d), in the deviation d (8 vars)."""
+    """s (1 - Psi(F(w_c + d))) - (1 + d^T R d)(1 - d^T P d), in the deviation d (8 vars);
+    Psi centred on S.prev_centre when the chain was re-centred (else S.centre)."""
     num = Fraction if exact else float
     one = num(1)
     pm = model.vform_euler()
+    prev_centre = S.centre if S.prev_centre is None else S.prev_centre
     wc = np.concatenate([S.centre, np.zeros(2)])
     shifted = [_var(i, one) + _const(num(float(wc[i]))) for i in range(N)]
     dev = []
@@ -65,7 +67,7 @@ def identity_target(S: SosSet, model: DynamicUnicycle, exact: bool = False) -> P
                 for _ in range(int(k)):
                     term = term * shifted[i]
             f = f + term
-        dev.append(f - _const(num(float(S.centre[j]))))
+        dev.append(f - _const(num(float(prev_centre[j]))))
     assert S.psi_prev is not None and S.P is not None and S.R is not None
     psi = _const(num(0.0))
     for a in range(6):
@@ -165,3 +167,21 @@ def test_constant_multiplier_is_refused_in_one_line() -> None:
         one_step_chain(DynamicUnicycle(), terminal_set(), 2, ChainOptions(r_scale=0.0))
     msg = str(err.value)
     assert "\n" not in msg and "set 1" in msg and "infeasible" in msg
+
+
+def test_recentred_set_certifies_and_a_wrong_centre_fails() -> None:
+    """OCSP's new equilibrium: E centred 0.3 m behind T_5's centre, its identity with Psi
+    centred on T_5's; the same numbers read as one centre do not prove it."""
+    from oatrace.controllers.sos.design import design_step
+
+    model, prev = DynamicUnicycle(), _chain()[5]
+    c = prev.centre.copy()
+    c[0] -= 0.3
+    S = design_step(model, prev, ChainOptions(), 6, centre=c)
+    assert S.prev_centre is not None and np.array_equal(S.prev_centre, prev.centre)
+    (cert,) = S.certificates
+    assert check_gram(identity_target(S, model), cert.basis, cert.gram, TOL).verdict is \
+        GramVerdict.HOLDS
+    bad = dataclasses.replace(S, prev_centre=None)
+    assert check_gram(identity_target(bad, model), cert.basis, cert.gram, TOL).verdict is \
+        GramVerdict.VIOLATED

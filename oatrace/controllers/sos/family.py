@@ -73,6 +73,7 @@ from oatrace.controllers.sos.design import (
     N_STATE,
     ChainOptions,
     SosSet,
+    extent_along_heading,
     one_step_chain,
     terminal_set,
 )
@@ -248,7 +249,8 @@ class FamilyOptions:
     turn_target [rad], turn_caps, n_turn: the turning chain (at rest, target the rest state
     at heading -turn_target; caps relaxed on s, c, theta'). handoff_margin: least accepted
     S-lemma margin. max_denominator: of the rational rotations. partial: return the family
-    built so far (complete False, ``stopped`` the reason) instead of raising.
+    built so far (complete False, ``stopped`` the reason; its last straight copy credited
+    with its own extent along its heading, capped by the leg left) instead of raising.
     """
 
     terminal: tuple[float, ...] = (0.1, 0.25, 0.05, 0.03, 0.05, 0.05)
@@ -451,9 +453,9 @@ class _Builder:
             self.hands.append(h)
         self.copies.append(c)
 
-    def credit(self, metres: float = 0.0, turned: float = 0.0) -> None:
-        c = self.copies[-1]
-        self.copies[-1] = replace(c, metres=c.metres + metres, turned=c.turned + turned)
+    def credit(self, metres: float = 0.0, turned: float = 0.0, index: int = -1) -> None:
+        c = self.copies[index]
+        self.copies[index] = replace(c, metres=c.metres + metres, turned=c.turned + turned)
 
 
 def family_along_path(model: DynamicUnicycle, path: FloatArray,
@@ -490,15 +492,15 @@ def family_along_path(model: DynamicUnicycle, path: FloatArray,
     def scaled(radii: tuple[float, ...]) -> tuple[float, ...]:
         return tuple(sig * v if i in (IY, IC) else v for i, v in enumerate(radii))
 
-    start_set, stopped = -1, ""
+    start_set, stopped, left = -1, "", 0.0
     try:
         for leg in range(len(legs) - 1, -1, -1):
             th, u, L = float(headings[leg]), legs[leg] / lengths[leg], float(lengths[leg])
-            end = P[leg + 1]
+            end, left = P[leg + 1], L
             b.add("straight", near(th, float(end[0]), float(end[1]), md), r, leg)
             covered = 0.0
             while True:
-                remaining = L - covered
+                remaining = left = L - covered
                 if leg == 0:
                     c = b.copies[-1]
                     inside = [S.k for S in c.sets[1:] if _level(S, start_state) <= 1 - 1e-6]
@@ -509,15 +511,15 @@ def family_along_path(model: DynamicUnicycle, path: FloatArray,
                         break
                 _, D = plan_straight(b.chain("straight", r), sig, opts.handoff_margin)
                 if leg > 0 and remaining <= D:  # a turning copy at the corner
-                    b.credit(remaining)
                     r = scaled(r)
                     b.add("turn", near(th, float(P[leg, 0]), float(P[leg, 1]), md), r, leg)
+                    b.credit(remaining, index=-2)
                     break
-                covered += D
-                b.credit(D)
                 r = scaled(r)
-                nxt = end - u * covered
+                nxt = end - u * (covered + D)
                 b.add("straight", near(th, float(nxt[0]), float(nxt[1]), md), r, leg)
+                b.credit(D, index=-2)
+                covered += D
             if leg > 0:  # turn at P[leg] from headings[leg] back to headings[leg - 1]
                 need, turned = turns[leg - 1], 0.0
                 while True:
@@ -530,17 +532,22 @@ def family_along_path(model: DynamicUnicycle, path: FloatArray,
                         b.credit(turned=need - turned)
                         break
                     step = 0.98 * reach
-                    turned += step
-                    b.credit(turned=step)
                     r = scaled(r)
-                    b.add("turn", near(th - turned, float(P[leg, 0]), float(P[leg, 1]), md),
-                          r, leg)
+                    b.add("turn", near(th - turned - step, float(P[leg, 0]),
+                                       float(P[leg, 1]), md), r, leg)
+                    b.credit(turned=step, index=-2)
+                    turned += step
                 r = scaled(r)
     except DesignError as e:
+        done = sum(c.metres for c in b.copies)
         if not opts.partial:
-            raise DesignError(f"after {len(b.copies)} copies, {sum(c.metres for c in b.copies):.2f}"
-                              f" m covered: {e}") from None
+            raise DesignError(f"after {len(b.copies)} copies, {done:.2f} m covered: {e}"
+                              ) from None
         stopped = str(e)
+        if b.copies and b.copies[-1].kind == "straight":  # its own reach along its heading
+            c = b.copies[-1]
+            reach_m = extent_along_heading(c.sets[-1].Q, c.motion.angle)
+            b.credit(min(reach_m, left))
     return SosFamily(path=P, copies=tuple(b.copies), handoffs=tuple(b.hands), base=b.base,
                      design_s=b.times, start_set=start_set, complete=not stopped,
                      stopped=stopped)

@@ -10,7 +10,8 @@ Run: nice -n 10 python benchmarks/bench_sos_family.py [--n 20] [--sigma 0.55]
    sets per metre k / D;
 3. the lateral probe: a rest state wider sideways than T_{k-1} (``ChainOptions.keep``) is
    infeasible;
-4. a re-centred continuation (OCSP's new equilibrium 0.7 of the extent back): the lateral width;
+4. a re-centred continuation (OCSP's new equilibrium 0.7 of the extent back): the lateral
+   width; 4b. the turning chain at rest: rest headings held, and how far a T_0 turns inside;
 5. ``family_along_path`` on the guide of experiments/franze2015-lti.toml ((20, 5) -> (18, 19)
    -> (5, 22), 27.5 m; the straight line is 22.7 m), partial: per copy and per segment sets,
    metres, sets/m, time; the total against the paper (~22 m with 114-167 sets, ~8 sets/m).
@@ -30,6 +31,7 @@ import time
 import numpy as np
 
 GUIDE = np.array([[20.0, 5.0], [18.0, 19.0], [5.0, 22.0]])
+GUIDE_TURN = math.atan2(3.0, -13.0) - math.atan2(14.0, -2.0)
 
 
 def main() -> None:
@@ -39,6 +41,7 @@ def main() -> None:
         FamilyOptions,
         family_along_path,
         shift_reach,
+        turn_reach,
     )
     from oatrace.core import DesignError
     from oatrace.models import DynamicUnicycle
@@ -93,6 +96,26 @@ def main() -> None:
               f"{extent_along_heading(S.Q):.2f} m")
     except DesignError as e:
         print(f"4. re-centred: lateral radius {np.round(widths, 3).tolist()}, then {e}")
+    t = time.perf_counter()
+    turn = tuple(one_step_chain(model, terminal_set(opts.terminal), opts.n_turn,
+                                opts.turn_options()))
+    wall = time.perf_counter() - t
+
+    def rest_heading(Q: np.ndarray) -> float:  # largest phi: rest at heading -phi inside
+        best = 0.0
+        for f in np.linspace(0.0, 1.5, 601):
+            d = np.array([0.0, 0.0, -math.sin(f), math.cos(f) - 1.0, 0.0, 0.0])
+            if float(d @ Q @ d) > 1.0:
+                break
+            best = float(f)
+        return best
+
+    print(f"4b. turning chain at rest (target heading -{opts.turn_target} rad, caps "
+          f"{opts.turn_caps}), {opts.n_turn} sets, {wall:.1f} s: rest headings held "
+          f"{[round(rest_heading(S.Q), 3) for S in turn[1:]]} rad; T_0 narrowed by "
+          f"{args.sigma} and turned inside T_{opts.n_turn} up to "
+          f"{turn_reach(turn, opts.n_turn, args.sigma, opts.handoff_margin):.3f} rad "
+          f"(the guide turns {GUIDE_TURN:.3f} rad)")
     t = time.perf_counter()
     fam = family_along_path(model, GUIDE, opts)
     wall = time.perf_counter() - t

@@ -50,6 +50,14 @@ next straight chain (the earlier leg of the path) hands off into it.
 
 What is proven is what :mod:`oatrace.controllers.sos.design` proves, for every mapped set,
 plus the containments; nothing about the plant beyond the Euler v-form.
+
+Measured (``benchmarks/results/sos-family.md``): this does NOT reach the paper's coverage.
+The unscaled T_0 lies in no later set at any shift (the lateral radius falls 0.25 -> 0.17 m
+over 20 sets, and a set holding a rest state 1.05 x its predecessor's lateral radius is
+infeasible), narrowed chains collapse (lateral 0.10-0.14 m: infeasible at set 7), the best
+hand-off costs 16 sets/m against 10 for one chain, and the turning chain holds 0.15 rad of
+heading against the guide's 1.2 rad turn. On the franze2015 guide a family stops after
+2.0 m of 27.5.
 """
 
 from __future__ import annotations
@@ -154,8 +162,9 @@ def basis_map(basis: IntArray, M: FloatArray) -> FloatArray:
 
 
 def map_set(S: SosSet, g: RigidMotion) -> SosSet:
-    """The set S moved by g (module docstring): centre g xi_c, M P M^T, M_6 Q M_6^T,
-    K M_6^T, M_6 psi M_6^T, R unchanged (checked), certificates with G' = A^T G A."""
+    """The set S moved by g (module docstring): centre g xi_c (and prev_centre), M P M^T,
+    M_6 Q M_6^T, K M_6^T, M_6 psi M_6^T, R unchanged (checked), certificates with
+    G' = A^T G A."""
     M = g.matrix()
     M6 = M[:N_STATE, :N_STATE]
 
@@ -188,6 +197,7 @@ def map_set(S: SosSet, g: RigidMotion) -> SosSet:
         K=None if S.K is None else np.asarray(S.K @ M6.T, dtype=np.float64),
         psi_prev=None if S.psi_prev is None else sym(M6 @ S.psi_prev @ M6.T),
         R=R, certificates=tuple(certs),
+        prev_centre=None if S.prev_centre is None else g.apply(S.prev_centre),
     )
 
 

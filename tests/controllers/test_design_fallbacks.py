@@ -10,20 +10,12 @@ import pytest
 
 pytest.importorskip("cvxpy")
 
-from oatrace.controllers.settheoretic import Scene, SetTheoreticConfig, design
+from oatrace.controllers.settheoretic import SetTheoreticConfig, design
 from oatrace.controllers.settheoretic.design import _Designer
 from oatrace.core import DesignError
-from oatrace.models import double_integrator
-from oatrace.sets import Ellipsoid, Polytope
+from oatrace.sets import Ellipsoid
 from oatrace.sets.conditions import containment_lmi, one_step_lmi, rpi_lmi
-
-CFG = SetTheoreticConfig(
-    lam=0.99, terminal_lam=0.95, saturation_tol=1e-2, position_weight=10.0, shrink=0.8
-)
-MODEL = double_integrator(dt=0.5, a_max=0.5, v_max=0.4, w_bound=0.005)
-SCENE = Scene(goal=np.array([2.0, 6.0, 0.0, 0.0]), start=np.array([6.0, 2.0, 0.0, 0.0]),
-              obstacles=[Polytope.box([3.0, 3.0], [5.0, 5.0])], env_lo=np.zeros(2),
-              env_hi=np.array([8.0, 8.0]), robot_radius=0.3, obstacle_names=["box"])
+from tests.controllers._box_scene import CFG, MODEL, SCENE
 
 
 def _recheck(D):
@@ -40,11 +32,12 @@ def _recheck(D):
             assert np.linalg.eigvalsh(0.5 * (X + X.T))[0] >= -c.tolerance, (s.index, c.kind)
 
 
-def test_a_one_step_set_that_cannot_be_designed_ends_its_segment_early(monkeypatch):
+def test_a_one_step_set_that_cannot_be_designed_ends_its_segment_early(monkeypatch,
+                                                                       box_free_design):
     """The first one-step set T_K that follows another one-step set is refused (forced): the
     segment ends at T_{K-1}, the next equilibrium is chosen inside it (T_K is its RPI set);
     the design still reaches the start and every certificate re-checks."""
-    free = design(MODEL, SCENE, CFG)
+    free = box_free_design
     K = next(s.index for s, p in zip(free.sets[1:], free.sets, strict=False)
              if not s.local_gain and not p.local_gain)
     assert K - 1 not in free.ended_early
@@ -75,7 +68,7 @@ def test_a_one_step_failure_right_after_an_equilibrium_is_still_refused(monkeypa
         design(MODEL, SCENE, CFG)
 
 
-def test_max_sets_is_refused_with_the_path_length_and_the_covered_part():
+def test_max_sets_is_refused_with_the_path_length_and_the_covered_part(box_free_design):
     cfg = SetTheoreticConfig(lam=0.99, terminal_lam=0.95, saturation_tol=1e-2,
                              position_weight=10.0, shrink=0.8, max_sets=6)
     with pytest.raises(DesignError) as e:
@@ -88,16 +81,17 @@ def test_max_sets_is_refused_with_the_path_length_and_the_covered_part():
     assert m, msg
     total, covered = float(m[1]), float(m[2])
     assert 0 < covered < total
-    full = design(MODEL, SCENE, CFG)
+    full = box_free_design
     assert total == pytest.approx(float(np.sum(np.linalg.norm(np.diff(full.guide_path, axis=0),
                                                               axis=1))), abs=0.06)
 
 
-def test_a_new_equilibrium_whose_first_one_step_set_fails_is_placed_deeper(monkeypatch):
+def test_a_new_equilibrium_whose_first_one_step_set_fails_is_placed_deeper(monkeypatch,
+                                                                           box_free_design):
     """The first one-step set around the first new equilibrium T_J is refused once (forced):
     T_J is designed again deeper inside the saturated set (the next RHO_LEVELS level), the
     design still reaches the start, and every certificate re-checks."""
-    free = design(MODEL, SCENE, CFG)
+    free = box_free_design
     J = next(j for j in free.ir[1:] if j not in free.backed_off)
     real = _Designer.solve_one_step
     refused: list[int] = []

@@ -9,18 +9,9 @@ import pytest
 
 pytest.importorskip("cvxpy")
 
-from oatrace.controllers.settheoretic import Scene, SetTheoreticConfig, design
+from oatrace.controllers.settheoretic import SetTheoreticConfig, design
 from oatrace.core import ConfigError
-from oatrace.models import double_integrator
-from oatrace.sets import Polytope
-
-CFG = SetTheoreticConfig(
-    lam=0.99, terminal_lam=0.95, saturation_tol=1e-2, position_weight=10.0, shrink=0.8
-)
-MODEL = double_integrator(dt=0.5, a_max=0.5, v_max=0.4, w_bound=0.005)
-SCENE = Scene(goal=np.array([2.0, 6.0, 0.0, 0.0]), start=np.array([6.0, 2.0, 0.0, 0.0]),
-              obstacles=[Polytope.box([3.0, 3.0], [5.0, 5.0])], env_lo=np.zeros(2),
-              env_hi=np.array([8.0, 8.0]), robot_radius=0.3, obstacle_names=["box"])
+from tests.controllers._box_scene import CFG, MODEL, SCENE
 
 
 def _radius(s):
@@ -48,9 +39,9 @@ def test_every_one_step_set_contains_its_predecessor(tight):
     assert n_one_step > 10
 
 
-def test_the_terminal_set_certifies_the_requested_ultimate_bound(tight):
+def test_the_terminal_set_certifies_the_requested_ultimate_bound(tight, box_free_design):
     """T_0 = the largest RPI set whose positions lie within terminal_radius of the goal."""
-    free = design(MODEL, SCENE, CFG)
+    free = box_free_design
     assert _radius(free.sets[0]) > 1.0  # without the bound T_0 is far larger
     assert 0.45 < _radius(tight.sets[0]) <= 0.5
     assert np.allclose(tight.sets[0].center, SCENE.goal)

@@ -15,22 +15,17 @@ import cvxpy
 
 from oatrace.analysis.certificates import Verdict
 from oatrace.analysis.check import check_recording
-from oatrace.controllers.settheoretic import Scene, SetTheoreticConfig, design
+from oatrace.controllers.settheoretic import Scene, design
 from oatrace.core import DesignError
-from oatrace.models import double_integrator
 from oatrace.record.reader import recording_from_messages
 from oatrace.sets import Ellipsoid, Polytope
 from oatrace.sets.conditions import containment_lmi, one_step_lmi, rpi_lmi
 from oatrace.sets.geometry import polygon_2d
 from oatrace.sim import load_experiment, run_experiment
 from oatrace.trace import MemoryRecorder
+from tests.controllers._box_scene import BOX, CFG, MODEL
 
 DATA = Path(__file__).resolve().parents[1] / "data"
-CFG = SetTheoreticConfig(
-    lam=0.99, terminal_lam=0.95, saturation_tol=1e-2, position_weight=10.0, shrink=0.8
-)
-MODEL = double_integrator(dt=0.5, a_max=0.5, v_max=0.4, w_bound=0.005)
-BOX = Polytope.box([3.0, 3.0], [5.0, 5.0])
 SOLVER_TEXT = ("Try another solver", "verbose", "Solver '")
 
 

@@ -2,10 +2,10 @@
 inadmissible one is flagged by `switching_admissible`.
 
 Run here: the tiny test scene (tests/data/switching_tiny.{toml,mcap}, a 31 s run on a
-486-set design) with one change at every 0.5 s sample in both directions and two changes on
-a 10 s grid (plus the back-to-back t2 = t1 + 0.5 s). The two-change sweep of that scene at
-every 1 s (t1 and t2) and the franze2015-lti sweep are made by ``tools/sweep_switching.py``;
-their
+486-set design) with one change at every odd 0.5 s sample (0.5, 1.5, ...: those the
+committed 1 s sweep below does not hold) in both directions and two changes on a 10 s grid
+of them (plus the back-to-back t2 = t1 + 0.5 s). The two-change sweep of that scene at every
+1 s (t1 and t2) and the franze2015-lti sweep are made by ``tools/sweep_switching.py``; their
 committed results (benchmarks/results/*-sweep.json) are re-checked here: internal
 consistency, the design they were made on, and a few of their runs repeated.
 """
@@ -68,8 +68,8 @@ def test_tiny_sweep_admitted_certify_inadmissible_flagged(tiny):
     from oatrace.analysis.inmemory import certify_messages
     from oatrace.sim.switching_sweep import sweep
 
-    times = [round(0.5 * i, 9) for i in range(1, 2 * int(tiny.cfg.sim.duration_s) + 1)]
-    coarse = [t for t in times if t % 10 == 0]
+    times = [i + 0.5 for i in range(int(tiny.cfg.sim.duration_s))]
+    coarse = [t for t in times if (t - 0.5) % 10 == 0]
 
     def second(t1: float) -> list[float]:
         return sorted({round(t1 + 0.5, 9), *(t for t in coarse if t > t1)}) \
@@ -79,7 +79,7 @@ def test_tiny_sweep_admitted_certify_inadmissible_flagged(tiny):
     one = [r for r in runs if len(r.schedule) == 1]
     two = [r for r in runs if len(r.schedule) == 2]
     assert {r.initial for r in one} == {1, 2}
-    assert len(one) >= 2 * 60 and len(two) >= 8  # every 0.5 s of a ~31 s run, both ways
+    assert len(one) >= 2 * 30 and len(two) >= 8  # each odd 0.5 s of a ~31 s run, both ways
     admitted = [r for r in runs if r.admitted]
     flagged = [r for r in runs if not r.admitted]
     bad = [(r.initial, r.schedule, {k: v for k, v in r.verdicts.items() if v != "holds"})

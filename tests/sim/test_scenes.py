@@ -109,7 +109,8 @@ def test_cli_prints_and_writes_the_scene(tmp_path: Path) -> None:
 
 def test_generated_lti_scene_runs_and_certifies_or_refuses(tmp_path: Path) -> None:
     """A small generated scene through ``oatrace run``: every certificate holds (and
-    ``oatrace check`` exits 0), or the run stops with one ``error:`` line (exit 2)."""
+    ``oatrace check`` exits 0), or the run stops with one ``error:`` line (exit 2). The
+    scene is test_scenes_ci's second LTI case (seed 1, its SMALL knobs), run only here."""
     pytest.importorskip("cvxpy")
     toml = tmp_path / "scene.toml"
     toml.write_text(generate("settheoretic-lti", 1, env=(12.0, 12.0), n_boxes=1,

@@ -1,7 +1,9 @@
 """Seeded generated scenes of every family, end to end (issue 16): each one designs, runs and
 certifies (every certificate holds), or is refused with one line naming the reason. Small
 scenes (``SMALL`` knobs) keep this fast; the seeds are the first of each small preset (two
-for LTI and VPC), not picked: benchmarks/bench_scenes.py runs >= 100 full-size scenes per family."""
+for LTI and VPC), not picked: benchmarks/bench_scenes.py runs >= 100 full-size scenes per family.
+The second LTI scene (seed 1, these knobs) is the one tests/sim/test_scenes.py runs through
+``oatrace run`` and ``oatrace check`` with the same outcome asserted; it is not designed twice."""
 
 from __future__ import annotations
 
@@ -26,8 +28,7 @@ SMALL: dict[str, dict[str, object]] = {
 }
 SOLVER_TEXT = ("Try another solver", "verbose=True", "Solver '", "Traceback", "CLARABEL'")
 
-CASES = [("settheoretic-lti", 0), ("settheoretic-lti", 1), ("vpc", 0), ("vpc", 1),
-         ("settheoretic-switching", 0)]
+CASES = [("settheoretic-lti", 0), ("vpc", 0), ("vpc", 1), ("settheoretic-switching", 0)]
 # vpc seed 0: every solve from the shifted plan was infeasible before the restarts (140 of 140)
 
 @pytest.mark.parametrize(("family", "seed"), CASES)

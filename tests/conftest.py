@@ -21,28 +21,36 @@ def small_cfg():
 
 
 @pytest.fixture(scope="session")
-def small_run(small_cfg):
-    """(meta, messages, summary) of a real run on tests/data/small.toml (needs cvxpy)."""
+def small_prep(small_cfg):
+    """The offline design of tests/data/small.toml (133 sets, ~3 s), made once: every run
+    below is a fresh closed loop on it (``run`` builds new controllers each time)."""
     pytest.importorskip("cvxpy")
-    from oatrace.sim import run_experiment
+    from oatrace.sim import prepare
+
+    return prepare(small_cfg)
+
+
+@pytest.fixture(scope="session")
+def small_run(small_prep):
+    """(meta, messages, summary) of a real run on tests/data/small.toml (needs cvxpy)."""
+    from oatrace.sim import run
     from oatrace.trace import MemoryRecorder
 
     rec = MemoryRecorder()
     with rec:
-        summary = run_experiment(small_cfg, rec)
+        summary = run(small_prep, rec)
     return rec.meta, list(rec.messages), summary
 
 
 @pytest.fixture(scope="session")
-def small_mcap(tmp_path_factory, small_cfg):
-    """Path of an MCAP recording of the small run."""
-    pytest.importorskip("cvxpy")
+def small_mcap(tmp_path_factory, small_prep):
+    """Path of an MCAP recording of the small run (its sets: a --design-from source)."""
     from oatrace.record import McapRecorder
-    from oatrace.sim import run_experiment
+    from oatrace.sim import run
 
     path = tmp_path_factory.mktemp("rec") / "small.mcap"
     with McapRecorder(str(path)) as rec:
-        run_experiment(small_cfg, rec)
+        run(small_prep, rec)
     return path
 
 

@@ -163,7 +163,7 @@ def test_engine_choice_and_the_fallback_without_dask(monkeypatch):
         make_engine("dask", workers=2)
 
 
-def test_cli_sweep_on_a_recorded_design(tmp_path, small_prep_mcap):
+def test_cli_sweep_on_a_recorded_design(tmp_path, small_mcap):
     """oatrace sweep with --design-from: nothing designed, every run recorded, exit 0; a bad
     --vary key is one error line, exit 2."""
     from typer.testing import CliRunner
@@ -172,15 +172,15 @@ def test_cli_sweep_on_a_recorded_design(tmp_path, small_prep_mcap):
 
     small = Path(__file__).resolve().parents[1] / "data" / "small.toml"
     r = CliRunner().invoke(app, ["sweep", str(small), "--vary", "seed=0:2", "--design-from",
-                                 str(small_prep_mcap), "--engine", "serial", "--out",
+                                 str(small_mcap), "--engine", "serial", "--out",
                                  str(tmp_path / "s")])
     assert r.exit_code == 0, r.output
-    assert f"design from {small_prep_mcap}" in r.output
+    assert f"design from {small_mcap}" in r.output
     assert "2 runs: 2 ran, 0 skipped (whole recordings), 0 failed" in r.output
     assert sorted(p.name for p in (tmp_path / "s").glob("*.mcap")) == ["seed=0.mcap",
                                                                        "seed=1.mcap"]
     bad = CliRunner().invoke(app, ["sweep", str(small), "--vary", "world.robot_radus=0.1",
-                                   "--design-from", str(small_prep_mcap)])
+                                   "--design-from", str(small_mcap)])
     assert bad.exit_code == 2
     assert bad.output.strip().splitlines() == [
         "error: --vary world.robot_radus=0.1: [world]: unknown key 'robot_radus' (did you "

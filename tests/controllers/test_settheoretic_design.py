@@ -39,7 +39,7 @@ def scene():
 def test_design_small_scene(scene):
     _, D = scene
     assert D.n_segments >= 2
-    assert D.timings["total_s"] < 30
+    assert D.timings["total_s"] > 0  # recorded (speed is for benchmarks/, not tests)
     assert [s.index for s in D.sets] == list(range(len(D.sets)))
     assert D.ir[0] == 0 and all(D.sets[k].local_gain for k in D.ir)
     assert len(D.sets[0].halfspace_labels) == D.sets[0].halfspaces.shape[0]

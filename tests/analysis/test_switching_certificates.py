@@ -83,13 +83,10 @@ def test_committed_recording_certifies_and_tells_the_story(committed):
     assert suite_for(committed) == (completeness, *SWITCHING_CERTIFICATES)
     for cert in SWITCHING_CERTIFICATES:
         c = cert(committed)
-        if cert is family_sets:
-            # the design dropped nesting for 340 of its 2178 sets where it was infeasible:
-            # the issue requires every set nested, so this is not a pass
-            assert c.verdict is Verdict.INCONCLUSIVE, (c.name, c.where, c.reason)
-            assert c.values["unnested"] == 326 and "dropped by the design" in c.reason
-            continue
         assert c.verdict is Verdict.HOLDS, (c.name, c.where, c.reason)
+        if cert is family_sets:
+            # nested by construction: no set declared or found unnested
+            assert c.values["unnested"] == 0 and c.values["declared_unnested"] == 0
     steps = committed.steps()
     sc = committed.scenarios()
     t_sw = float(sc["t"].iloc[1])
@@ -105,8 +102,8 @@ def test_committed_recording_certifies_and_tells_the_story(committed):
     assert int(at["scenario"]) == 2 and at["family"].startswith(("switch2_", "obstacle2_"))
     fams = steps[(steps["t"] >= t_sw) & (steps["t"] < float(sc["t"].iloc[2]))]["family"].tolist()
     runs = [f for i, f in enumerate(fams) if i == 0 or fams[i - 1] != f]
-    # (this design goes T^1 -> obstacle family of Ob2_1 -> T^2; see the README)
-    assert runs.index(at["family"]) < runs.index("scenario2"), runs
+    # the paper's Fig. 6: T^1 -> the switching family -> T^2 (see the README)
+    assert runs == ["switch2_1", "scenario2"], runs
 
 
 def test_run_of_the_committed_design_certifies(run_msgs):
@@ -210,23 +207,20 @@ def test_declared_unnested_sets_are_not_exempt(run_msgs):
     """A recording cannot switch the nesting check off by declaring its sets unnested."""
     src, msgs = run_msgs
     honest = family_sets(_rec(src, msgs))
-    assert honest.verdict is Verdict.INCONCLUSIVE and honest.values["unnested"] > 0
-    # declaring everything unnested changes nothing about the sets: still not HOLDS
+    assert honest.verdict is Verdict.HOLDS and honest.values["unnested"] == 0
+    # declaring everything unnested changes nothing about the sets: still every one nested
     c = family_sets(_rec(src, _declare_all_unnested(msgs)))
-    assert c.verdict is not Verdict.HOLDS
-    assert c.values["unnested"] == honest.values["unnested"]
-    # shrink a set whose nesting is claimed, then declare it (and all others) unnested: it
-    # used to be skipped (HOLDS); now it is counted and the verdict is not HOLDS
-    mi = next(m for m in msgs if isinstance(m, ModelInfo))
-    declared = _unnested(mi, "scenario2")
-    s = next(m for m in msgs if isinstance(m, EllipsoidSet) and m.family == "scenario2"
-             and not m.local_gain and m.index > 1 and m.index not in declared
-             and (m.index + 1) not in declared)
+    assert c.values["unnested"] == 0
+    # shrink a one-step set: it no longer contains its predecessor. Claimed nested ->
+    # violated; declared unnested -> counted, and not HOLDS (the design says it dropped it)
+    fam = {m.index: m for m in msgs if isinstance(m, EllipsoidSet) and m.family == "scenario2"}
+    s = next(m for i, m in sorted(fam.items()) if i > 1 and not m.local_gain
+             and i + 1 in fam and not fam[i + 1].local_gain)  # no containment rests on s
     shrunk = _replace(msgs, lambda m: m is s, P=0.5 * s.P, W=0.5 * s.W)
     assert family_sets(_rec(src, shrunk)).verdict is Verdict.VIOLATED  # claimed nested
     c = family_sets(_rec(src, _declare_all_unnested(shrunk)))
-    assert c.verdict is Verdict.INCONCLUSIVE
-    assert c.values["unnested"] == honest.values["unnested"] + 1
+    assert c.verdict is Verdict.INCONCLUSIVE, (c.where, c.reason)
+    assert c.values["unnested"] == 1
     assert "not nested" in c.reason and "dropped by the design" in c.reason
 
 

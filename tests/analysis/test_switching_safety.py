@@ -1,7 +1,9 @@
 """Full-state admission of a scenario change and the clearance of every claimed set (issue 9
-item 0): the paper's position-only Assumption 2 admits a change at 76.5 s after which the
-robot drives into Ob2_1; the full-state test refuses it, and both new certificates catch
-the run in which it is forced."""
+item 0): the paper's position-only Assumption 2 admits a change at T_FORCE after which the
+robot keeps T^1, whose sets overlap Ob2_1; the full-state test refuses it, and both new
+certificates catch the run in which it is forced. (On the design before nesting and the
+clearance radius, the change at 76.5 s drove the robot into the box; on the reference design
+76.5 s is admissible, the state is in the ring of Ob2_1.)"""
 
 from __future__ import annotations
 
@@ -26,6 +28,8 @@ from oatrace.trace import ControllerStep, Event, Obstacle, ScenarioChange
 
 ROOT = Path(__file__).resolve().parents[2]
 REC = ROOT / "recordings" / "franze2015-lti.mcap"
+T_FORCE = 72.0
+"""O1 -> O2 at 72 s: (58) admits it, z(t) is in no set of O2 (admissible from 73.5 s)."""
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +53,7 @@ def _run(prep, schedule, mode):
 
 @pytest.fixture(scope="module")
 def forced(prep):
-    return _run(prep, ((76.5, 2),), "force")
+    return _run(prep, ((T_FORCE, 2),), "force")
 
 
 def test_suite_has_both_certificates():
@@ -59,27 +63,27 @@ def test_suite_has_both_certificates():
 
 def test_position_only_assumption_admits_what_the_full_state_refuses(forced):
     rec, msgs = forced
-    # the paper's (58): the robot is farther than d from Ob2_1 at 76.5 s ...
+    # the paper's (58): the robot is farther than d from Ob2_1 at T_FORCE ...
     assert scenario_changes(rec).verdict is Verdict.HOLDS
     # ... but its state is in no set of O2's families: the change is inadmissible
     c = switching_admissible(rec)
-    assert c.verdict is Verdict.VIOLATED and "t=76.5 s" in c.where and c.margin < 0
-    # and the robot, keeping T^1 (Steps 1-2), drives into the box
-    assert obstacle_clearance(rec).verdict is Verdict.VIOLATED
+    assert c.verdict is Verdict.VIOLATED and "t=72 s" in c.where and c.margin < 0
+    # and the robot keeps T^1 (Steps 1-2), whose claimed sets overlap Ob2_1: safety is not
+    # certified (this run happens to stay clear: observed, which is not a certificate)
     c = claimed_set_clearance(rec)
     assert c.verdict is Verdict.VIOLATED and "Ob2_1" in c.where
     assert "old sequence kept" in c.reason and "d = " in c.reason
     # what the controller did is recorded, not silent
     kinds = [m.kind for m in msgs if isinstance(m, Event)]
     assert "scenario_inadmissible" in kinds and "old_scenario_kept" in kinds
-    kept = [m for m in msgs if isinstance(m, ControllerStep) and m.t_ns == 76_500_000_000]
+    kept = [m for m in msgs if isinstance(m, ControllerStep) and m.t_ns == int(T_FORCE * 1e9)]
     assert kept and kept[0].scenario == 1 and kept[0].family == "scenario1"
 
 
 def test_the_same_request_is_deferred_until_admissible(prep):
-    rec, msgs = _run(prep, ((76.5, 2),), "defer")
+    rec, msgs = _run(prep, ((T_FORCE, 2),), "defer")
     ch = [m for m in msgs if isinstance(m, ScenarioChange)]
-    assert len(ch) == 2 and ch[1].t_ns > 76_500_000_000
+    assert len(ch) == 2 and ch[1].t_ns > int(T_FORCE * 1e9)
     assert any(isinstance(m, Event) and m.kind == "scenario_deferred" for m in msgs)
     for cert in (switching_admissible, claimed_set_clearance, obstacle_clearance):
         assert cert(rec).verdict is Verdict.HOLDS, cert.__name__
@@ -89,7 +93,7 @@ def test_refuse_stops_with_one_line(prep):
     from oatrace.sim._switching import Assumption2Error
 
     with pytest.raises(Assumption2Error, match=r"level \d") as e:
-        _run(prep, ((76.5, 2),), "refuse")
+        _run(prep, ((T_FORCE, 2),), "refuse")
     assert "\n" not in str(e.value)
 
 
@@ -165,7 +169,7 @@ def test_the_schedule_and_the_checker_compute_the_same_level(prep):
         assert prep.design.cover(z, int(new))[0] == pytest.approx(lvl, rel=1e-9)
     z56 = st[st["t"] == 56.0][["x", "y", "vx", "vy"]].to_numpy()[0]
     level, fam, k = prep.design.cover(z56, 2)
-    assert level > 1 and (fam, k) == ("scenario2", 314)
+    assert level > 1 and (fam, k) == ("obstacle2_2", 2)
 
 
 def test_a_major1_recording_loads_and_checks():

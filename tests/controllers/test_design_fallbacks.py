@@ -77,7 +77,9 @@ def test_max_sets_is_refused_with_the_path_length_and_the_covered_part(box_free_
     m = re.fullmatch(r"family scenario0: the design used its 6 sets \(max_sets\) before "
                      r"reaching the start: the guide path is ([0-9.]+) m, the sets cover "
                      r"([0-9.]+) m of it from the goal \(raise max_sets, or a larger "
-                     r"saturation_tol for fewer sets per segment\)", msg)
+                     r"saturation_tol for fewer sets per segment\); the fallback designs with "
+                     r"saturation_tol 0.03 \(used up max_sets = 6\), 0.1 \(used up max_sets = 6\) "
+                     r"failed too", msg)
     assert m, msg
     total, covered = float(m[1]), float(m[2])
     assert 0 < covered < total

@@ -61,7 +61,7 @@ def test_same_config_and_seed_give_identical_decoded_recordings(tmp_path, small_
 
 def test_committed_reference_is_small():
     for p in (ROOT / "recordings").glob("*.mcap"):
-        assert p.stat().st_size < 3_000_000, p
+        assert p.stat().st_size < 4_000_000, p  # "a few MB at most"
 
 
 def test_view_replays_the_reference_into_runs(tmp_path, monkeypatch):

@@ -75,6 +75,7 @@ LOW_MARGIN = 0.1
 """Fraction of the LMI margin imposed on the first one-step set around an RPI set when the
 full margin admits no nested one (see grow_segment)."""
 
+
 def step_length(model: LinearModel) -> float:
     """Bound L [m] on the distance the position moves in one step between two samples that
     both satisfy the state constraints (state_H z <= state_g at z and at z+), with inputs in

@@ -90,7 +90,13 @@ def region(prep: Prepared[Any, Any, Any]) -> Region:
                  None)
     sets = [m for m in msgs if isinstance(m, EllipsoidSet)
             and (first is None or m.scenario == first)]
-    z0 = np.asarray(prep.cfg.world.start, float)
+    start = getattr(getattr(prep.cfg.spec, "world", None), "start", None)
+    if start is None:
+        raise ConfigError(
+            f"--vary-start draws one robot's world.start; {prep.cfg.controller} has none "
+            f"(its starts are other keys: vary them with --vary KEY=...)"
+        )
+    z0 = np.asarray(start, float)
     n = z0.size
     if sets:
         centers = np.array([np.asarray(s.center, float) for s in sets])

@@ -128,3 +128,17 @@ def test_every_family_gets_a_start_region_through_its_hooks():
         assert raw["families"]["guides"]["1"][0] == z[:2].tolist()
         levels = [float((z - s.center) @ np.linalg.solve(s.P, z - s.center)) for s in sets]
         assert min(levels) <= 1.0 + 1e-9
+
+
+@pytest.mark.parametrize("name", ["defoort-five-robots", "li2005-manipulator"])
+def test_vary_start_without_a_world_start_is_one_line(name):
+    """defoort (five robots) and li2005 (a platform and an arm) have no world.start to draw:
+    the sweep refuses in one line instead of a traceback."""
+    from typer.testing import CliRunner
+
+    from oatrace.cli import app
+
+    r = CliRunner().invoke(app, ["sweep", name, "--vary-start", "inside:2", "--out",
+                                 "/nonexistent/never-written"])
+    assert r.exit_code == 2, r.output
+    assert "--vary-start draws one robot's world.start" in r.output and "Traceback" not in r.output

@@ -125,6 +125,9 @@ def _states(rec: Any) -> Any:
 
 
 def test_the_recording_loads_fully_and_the_cursor_is_at_the_end(shot):
+    if not shot.rec.models:  # an offline artefact (sets, no samples): loaded, no time axis
+        assert shot.state.recordings == 1 and shot.state.loading == 0
+        return
     st = _states(shot.rec)
     assert shot.state.recordings == 1 and shot.state.loading == 0
     assert shot.state.t_max_ns == int(st["t_ns"].max())  # every sample arrived
@@ -189,9 +192,15 @@ def test_obstacles_of_the_scenario_in_force_in_their_colours(shot):
     now = shot.state.t_now_ns
     in_force = int(sc["scenario"][sc["t_ns"] <= now].iloc[-1]) if len(sc) else world.scenarios[0]
     order = list(world.scenarios)
+    # the goal marker and the robot on it blend into purples: not obstacles, left out
+    to_px = _map(shot)
+    yy, xx = np.mgrid[:shot.img.shape[0], :shot.img.shape[1]]
+    markers = np.zeros(shot.img.shape[:2], bool)
+    for c in (to_px(world.goal[:2])[0], to_px(_states(shot.rec)[["x", "y"]].to_numpy()[-1])[0]):
+        markers |= np.hypot(xx - c[0], yy - c[1]) <= 25
     for s in order:
         color = pal.rgba255(pal.SCENARIO_COLORS[order.index(s) % len(pal.SCENARIO_COLORS)])
-        n = shot.count(V.near(shot.img, color, 30), region)
+        n = shot.count(V.near(shot.img, color, 30) & ~markers, region)
         if s == in_force:
             assert n > 150, f"obstacles of scenario {s} (in force) not drawn: {n} px"
         else:

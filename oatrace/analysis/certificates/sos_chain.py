@@ -297,6 +297,20 @@ def _row(k: int, verdict: str, margin: float, reason: str, **extra: Any) -> dict
     return {"k": k, "verdict": verdict, "margin": float(margin), "reason": reason, **extra}
 
 
+def _checkable(links: list[_Link], rows: list[dict[str, Any]],
+               tols: list[float]) -> Iterator[tuple[_Link, dict[str, np.ndarray]]]:
+    """The sets k >= 1 whose data could be read, with it (their tolerance appended to
+    ``tols``); an unreadable one becomes an inconclusive row of ``rows``."""
+    for ln in links:
+        if ln.k == 0:
+            continue
+        if ln.data is None:
+            rows.append(_row(ln.k, "inconclusive", math.nan, ln.problem))
+            continue
+        tols.append(ln.tol)
+        yield ln, ln.data
+
+
 def sos_one_step(rec: Recording) -> Certificate:
     """Every E_k's identity (Proposition 2 with the multiplier (1 + d^T R d)/s) re-proven
     from the recorded numbers (module docstring)."""
@@ -308,14 +322,7 @@ def sos_one_step(rec: Recording) -> Certificate:
     exact = is_exact()
     rows: list[dict[str, Any]] = []
     tols: list[float] = []
-    for ln in links:
-        if ln.k == 0:
-            continue
-        if ln.data is None:
-            rows.append(_row(ln.k, "inconclusive", math.nan, ln.problem))
-            continue
-        tols.append(ln.tol)
-        d = ln.data
+    for ln, d in _checkable(links, rows, tols):
         grams = [g for g in ln.msg.sos if g.name == "step"]
         if len(grams) != 1:
             rows.append(_row(ln.k, "inconclusive", math.nan,
@@ -452,14 +459,7 @@ def sos_limits(rec: Recording) -> Certificate:
     exact = is_exact()
     rows: list[dict[str, Any]] = []
     tols: list[float] = []
-    for ln in links:
-        if ln.k == 0:
-            continue
-        if ln.data is None:
-            rows.append(_row(ln.k, "inconclusive", math.nan, ln.problem))
-            continue
-        tols.append(ln.tol)
-        d = ln.data
+    for ln, d in _checkable(links, rows, tols):
         limits = [(IT1, float(d["tau_max"][0]), "tau1"), (IT2, float(d["tau_max"][0]), "tau2"),
                   (IV, float(d["v_max"][0]), "v")]
         limits += [(int(i), float(b), f"cap d{int(i)}") for i, b in d["caps"]]

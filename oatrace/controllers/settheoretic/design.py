@@ -50,6 +50,7 @@ from oatrace.sets.conditions import (
 )
 from oatrace.sets.geometry import distance_to_polygon, polygon_2d
 from oatrace.sets.guide import (
+    WALL,
     advance_on_path,
     furthest_on_path,
     guide_path,
@@ -468,18 +469,22 @@ class _Designer:
         wall; never a solver's own message."""
         name, dist = nearest_obstacle(c[self.pi], self.obstacles, self.names, self.env_lo,
                                       self.env_hi)  # fmt: skip
-        room = dist - self.radius
+        if name == WALL:  # the walls keep the robot radius, the obstacles the clearance
+            room, kept = dist - self.robot_radius, f"the robot radius {self.robot_radius:g} m"
+        else:
+            room = dist - self.radius
+            kept = (f"the clearance {self.radius:.3g} m (robot radius {self.robot_radius:g} m "
+                    f"and the motion between samples)")
         if errors and all(isinstance(e, self.cvx.SolverFailure) and e.numerical for e in errors):
             why = (f"every solver ({', '.join(self.solvers)}) failed numerically on it; it is "
                    f"{dist:.2f} m from {name}, the nearest obstacle or wall")  # fmt: skip
         elif room < ROOMY:
             why = (
                 f"it is {dist:.2f} m from {name}, the nearest obstacle or wall, which leaves "
-                f"{room:.2f} m beyond the clearance {self.radius:.3g} m (robot radius "
-                f"{self.robot_radius:g} m and the motion between samples) for the set"
+                f"{room:.2f} m beyond {kept} for the set"
             )
         else:
-            why = (f"it has {room:.2f} m of room beyond the robot radius (nearest: {name}), but "
+            why = (f"it has {room:.2f} m of room beyond {kept} (nearest: {name}), but "
                    f"the input and speed bounds admit no such set against the disturbance "
                    f"bound {self.model.w_bound:g}")  # fmt: skip
         what = "terminal set" if index == 0 else kind

@@ -120,6 +120,25 @@ def test_scenario_change_sample_checked_against_both_scenarios():
     assert obstacle_clearance(r).verdict is Verdict.HOLDS
 
 
+@pytest.mark.parametrize(("t_change", "verdict"), [
+    (500_000_000, Verdict.HOLDS),  # at the end sample: "new" is in force from there on only
+    (250_000_000, Verdict.VIOLATED),  # inside the segment: where the robot is then is unknown
+    (0, Verdict.VIOLATED),  # at its start: in force along the whole segment
+])
+def test_segment_against_an_obstacle_that_appears_with_a_scenario_change(t_change, verdict):
+    """The scenario signal is right-continuous: an obstacle that appears at t_c applies to a
+    segment [t_i, t_{i+1}) only if t_c < t_{i+1}; both samples here are 1 m clear of it."""
+    obs = (S.box_obstacle("old", (1.0, 2.0, 1.0, 2.0), 0),
+           S.box_obstacle("new", (5.0, 6.0, 5.0, 6.0), 1))
+    changes = ((0, 0, -1), (t_change, 1, 0)) if t_change else ((0, 1, -1),)
+    c = obstacle_clearance(_two_point_run((4.0, 5.5), (7.0, 5.5), obstacles=obs,
+                                          changes=changes))
+    assert c.values["min_sample_clearance_m"] == pytest.approx(1.0 - S.R_ROBOT)
+    assert c.verdict is verdict, c
+    if verdict is Verdict.VIOLATED:
+        assert "new" in c.where and "segment" in c.where
+
+
 def test_segment_distance_is_exact_against_dense_sampling():
     rng = np.random.default_rng(3)
     poly = Polygon.of(S.box_obstacle("b", (0.0, 1.0, 0.0, 2.0)))

@@ -112,3 +112,33 @@ def test_a_new_equilibrium_whose_first_one_step_set_fails_is_placed_deeper(monke
     assert sat.level(D.sets[J].center) < sat.level(free.sets[J].center)  # deeper inside
     assert Ellipsoid(D.sets[-1].center, D.sets[-1].P).level(SCENE.start) <= 1.0
     _recheck(D)
+
+
+def test_a_solve_the_checker_would_pass_by_rounding_only_is_not_accepted():
+    """Acceptance keeps a whole design_tol inside the checker's tolerance: a one-step set
+    whose LMI re-checks at lambda_min in [-tol, 0) (holds for the checker on this machine,
+    by less than the rounding of another) is rejected like an inaccurate solve."""
+    from oatrace.controllers.settheoretic.design import ACCEPT_LMI, _recheck_one_step
+
+    A = np.array([[1.0, 0.5], [0.0, 1.0]])
+    B = np.array([[0.125], [0.5]])
+    M, G = np.hstack([A, B]), 0.01 * np.eye(2)
+    W = np.diag([0.2, 0.1, 0.05])
+    hs = np.array([[1.0, 0.0, 10.0], [-1.0, 0.0, 10.0]])
+    tol = 1e-7
+
+    def lmin(t):
+        return float(np.linalg.eigvalsh(one_step_lmi(W, 0.9, M, G, t * np.eye(2)))[0])
+
+    lo, hi = 0.0, 10.0  # lambda_min grows with the successor's size t: bisect its zero
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if lmin(mid) < 0 else (lo, mid)
+    t_in = hi + 5e-7
+    t_edge = lo - 1e-8
+    assert lmin(t_in) > 0 and -tol <= lmin(t_edge) < ACCEPT_LMI
+    args = (M, G)
+    rest = (np.ones(1), np.zeros(2), hs, None, tol, 2, 3)
+    assert _recheck_one_step(W, 0.9, *args, t_in * np.eye(2), *rest) is None
+    err = _recheck_one_step(W, 0.9, *args, t_edge * np.eye(2), *rest)
+    assert err is not None and "fails re-check" in str(err)

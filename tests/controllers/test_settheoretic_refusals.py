@@ -86,6 +86,20 @@ def test_a_terminal_set_without_room_is_refused_with_the_goals_clearance():
                    "for the set")  # fmt: skip
 
 
+@pytest.mark.parametrize(("y_goal", "why"), [
+    (7.7005, "it is 0.2995 m from the environment wall, closer than the robot radius 0.3 m"),
+    (7.69, "it is 0.31 m from the environment wall, the nearest obstacle or wall, which leaves "
+           "0.01 m beyond the robot radius 0.3 m for the set"),
+])
+def test_a_goal_at_a_wall_is_refused_with_its_distance_from_the_wall(y_goal, why):
+    """The walls keep the robot radius (not the clearance): a goal inside it, or with 1 cm of
+    room beyond it, is refused in the scene's terms, not by a violated half-space row."""
+    with pytest.raises(DesignError) as e:
+        design(MODEL, _scene((1.0, y_goal), (6.5, 1.5), 0.3), CFG)
+    assert str(e.value) == (f"terminal set T_0 of family scenario0 infeasible at the goal "
+                            f"(1.00, {y_goal:.2f}): {why}")
+
+
 def test_a_fully_blocked_start_is_refused_naming_the_obstacles():
     walls = [Polytope.box([0.0, 3.0], [4.1, 4.0]), Polytope.box([4.3, 3.0], [8.0, 4.0]),
              Polytope.box([6.0, 6.0], [7.0, 7.0])]  # fmt: skip

@@ -72,6 +72,13 @@ RPI_ROOM = 1e-3
 bound (37), so that the first one-step set around it can contain it (nesting) with the LMI
 margin."""
 
+ACCEPT_LMI = 0.0
+"""A solved set is accepted only when each of its LMI certificates re-checks with lambda_min
+>= ACCEPT_LMI, a whole design_tol inside what the checker accepts (>= -design_tol): an
+inaccurate solve that lands in between would hold on this machine and fail on another's
+rounding (generated switching scene 77: a one-step W at lambda_min -1.02e-7 against 1e-7).
+Such a solve is treated like a failed one (next multiplier, then the next solver)."""
+
 LOW_MARGIN = 0.1
 """Fraction of the LMI margin imposed on the first one-step set around an RPI set when the
 full margin admits no nested one (see grow_segment)."""
@@ -478,6 +485,8 @@ class _Designer:
         if errors and all(isinstance(e, self.cvx.SolverFailure) and e.numerical for e in errors):
             why = (f"every solver ({', '.join(self.solvers)}) failed numerically on it; it is "
                    f"{dist:.2f} m from {name}, the nearest obstacle or wall")  # fmt: skip
+        elif room < 0:
+            why = f"it is {dist:.4g} m from {name}, closer than {kept}"
         elif room < ROOMY:
             why = (
                 f"it is {dist:.2f} m from {name}, the nearest obstacle or wall, which leaves "
@@ -603,6 +612,8 @@ class _Designer:
         um_rpi = um * (1.0 - RPI_ROOM)
         r_rpi = (hs[:, -1] - hs[:, :-1] @ c) * (1.0 - RPI_ROOM)
         disp = None if self.disp is None else (self.disp[0], self.disp[1] * (1.0 - RPI_ROOM))
+        if np.any(hs[:, -1] - hs[:, :-1] @ c < 0):  # the centre itself is too close
+            raise self.refusal("RPI set", index, c, [])
         err: DesignError | None = None
         errors: list[DesignError] = []
         for solver, lam_t in self.attempts((cfg.terminal_lam, 0.9, 0.8, 0.97)):
@@ -618,27 +629,17 @@ class _Designer:
                 err = e
                 errors.append(e)
                 continue
-            if lambda_min(rpi_lmi(Q, K, lam_t, A, B, G)) >= -tol:
-                err = None
+            tv = time.perf_counter()
+            err = _recheck_rpi(Q, K, lam_t, A, B, G, um, c, hs, self.disp, tol, index)
+            self.t_verify += time.perf_counter() - tv
+            if err is None:
                 break
-            err = DesignError(f"RPI certificate of set {index} fails re-check")
             errors.append(err)
         if err is not None:
             raise self.refusal("RPI set", index, c, errors) from err
         self.t_solve += dt
-        tv = time.perf_counter()
-        lmin = lambda_min(rpi_lmi(Q, K, lam_t, A, B, G))
-        if lmin < -tol:
-            raise DesignError(
-                f"RPI certificate of set {index} fails re-check (lambda_min {lmin:.3g})"
-            )
         KQK = K @ Q @ K.T
-        if np.any(np.sqrt(np.diag(KQK)) > um * (1 + tol)):
-            raise DesignError(f"RPI set {index} violates the input bounds")
-        _check_rows(Q, c, hs, tol, f"RPI set {index}")
         W = np.block([[Q, Q @ K.T], [K @ Q, KQK]])
-        _check_disp(W, self.disp, tol, f"RPI set {index}")
-        self.t_verify += time.perf_counter() - tv
         data = {"Q": Q, "K": K, "lam": np.array([lam_t]), "A": A, "B": B, "G": G,
                 **self.margins}  # fmt: skip
         return DesignedSet(
@@ -653,7 +654,7 @@ class _Designer:
         s = (1.0 - np.sqrt(lvl)) * (1.0 - 1e-4)
         new = self.rpi_set(index, c, s**2 * outer.P)
         tau, lmin = best_containment_tau(new.center, new.P, outer.center, outer.P)
-        if lmin < -self.tol:
+        if lmin < ACCEPT_LMI:
             raise DesignError(f"containment of {what} fails ({lmin:.3g})")
         cont = SetCertificate(
             "containment",
@@ -727,7 +728,7 @@ class _Designer:
             self.t_solve += dt
             tv = time.perf_counter()
             lmin = lambda_min(one_step_lmi(W, lam_k, self.M, self.G, Q_prev))
-            if lmin < -tol:
+            if lmin < ACCEPT_LMI:
                 raise DesignError(f"one-step certificate of set {k} fails re-check ({lmin:.3g})")
             if np.any(np.diag(W)[n:] > um**2 * (1 + tol)):
                 raise DesignError(f"one-step set {k} violates the input bounds")
@@ -847,6 +848,36 @@ def _check_rows(P: FloatArray, c: FloatArray, hs: FloatArray, tol: float, what: 
         raise DesignError(f"{what}: a state half-space is violated by {float(np.max(bad)):.3g}")
 
 
+def _recheck_rpi(
+    Q: FloatArray,
+    K: FloatArray,
+    lam: float,
+    A: FloatArray,
+    B: FloatArray,
+    G: FloatArray,
+    um: FloatArray,
+    c: FloatArray,
+    hs: FloatArray,
+    disp: tuple[FloatArray, float] | None,
+    tol: float,
+    index: int,
+) -> DesignError | None:
+    """The re-checks of an RPI pair (K, E(c, Q)) (LMI, inputs, half-spaces, (37)); None if
+    all hold."""
+    lmin = lambda_min(rpi_lmi(Q, K, lam, A, B, G))
+    if lmin < ACCEPT_LMI:
+        return DesignError(f"RPI certificate of set {index} fails re-check ({lmin:.3g})")
+    KQK = K @ Q @ K.T
+    if np.any(np.sqrt(np.diag(KQK)) > um * (1 + tol)):
+        return DesignError(f"RPI set {index} violates the input bounds")
+    try:
+        _check_rows(Q, c, hs, tol, f"RPI set {index}")
+        _check_disp(np.block([[Q, Q @ K.T], [K @ Q, KQK]]), disp, tol, f"RPI set {index}")
+    except DesignError as e:
+        return e
+    return None
+
+
 def _recheck_one_step(
     W: FloatArray,
     lam_k: float,
@@ -863,7 +894,7 @@ def _recheck_one_step(
 ) -> DesignError | None:
     """The re-checks of a one-step set (LMI, inputs, half-spaces, (37)); None if all hold."""
     lm = lambda_min(one_step_lmi(W, lam_k, M, G, Q_prev))
-    if lm < -tol:
+    if lm < ACCEPT_LMI:
         return DesignError(f"one-step certificate of set {k} fails re-check ({lm:.3g})")
     if np.any(np.diag(W)[n:] > um**2 * (1 + tol)):
         return DesignError(f"one-step set {k} violates the input bounds")

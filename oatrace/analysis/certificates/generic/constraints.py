@@ -180,10 +180,17 @@ def obstacle_clearance(rec: Recording) -> Certificate:
 
     At sample i the scenarios in force at t_{i-1} and t_i apply (so the sample at which
     the scenario changes is checked against both); along the straight segment
-    p_i -> p_{i+1} every scenario in force during [t_i, t_{i+1}] applies. The segment
-    distance is exact (segment-convex-polygon) and negative when the segment enters the
-    obstacle: that catches a path that cuts a corner between two clear samples. (The
+    p_i -> p_{i+1} every scenario in force at some time of [t_i, t_{i+1}) applies. The
+    segment distance is exact (segment-convex-polygon) and negative when the segment enters
+    the obstacle: that catches a path that cuts a corner between two clear samples. (The
     straight segment is the path between samples that this certificate certifies.)
+
+    The scenario signal is right-continuous: a change recorded at t_c puts the new
+    obstacles in force from t_c on. A change strictly inside (t_i, t_{i+1}) applies to the
+    whole segment (where the robot is on it at t_c is not recorded); a change at the sample
+    t_{i+1} itself applies to that segment's end point only, p_{i+1}, which the sample
+    check tests against both scenarios; an obstacle that is not there before t_c cannot be
+    hit before t_c.
     """
     name = "obstacle_clearance"
     tol = check_tol(rec)
@@ -208,6 +215,7 @@ def obstacle_clearance(rec: Recording) -> Certificate:
         N = len(P)
         idx = period_index(starts, t_ns)
         lo_s = np.concatenate([idx[:1], idx[:-1]])
+        seg_hi = period_index(starts, t_ns[1:] - 1)  # the period in force just before t_{i+1}
         s_clr = np.full(N, np.inf)
         s_obs = np.full(N, "", dtype=object)
         g_clr = np.full(N, np.nan)
@@ -226,7 +234,7 @@ def obstacle_clearance(rec: Recording) -> Certificate:
                 o[better] = poly.name
                 s_obs[m] = o
             if N > 1:
-                mg = in_force_mask(scen, idx[:-1], idx[1:], poly.scenario)
+                mg = in_force_mask(scen, idx[:-1], seg_hi, poly.scenario)
                 if mg.any():
                     rows = np.flatnonzero(mg)
                     dist = poly.segment_signed_distance(P[rows], P[rows + 1]) - r

@@ -26,7 +26,11 @@ def tight():
 
 def test_every_one_step_set_contains_its_predecessor(tight):
     """No set is declared unnested, and each one-step T_k contains T_{k-1} (same centre,
-    P_k - P_{k-1} >= 0 to the design tolerance) -- as family_sets checks it."""
+    P_k - P_{k-1} >= 0 to the design tolerance) -- as family_sets checks it -- and to a tenth
+    of it, the design's own acceptance (NEST_ACCEPT), so another machine's solve still
+    lands inside the checker's tolerance; every LMI re-checks at lambda_min >= 0."""
+    from oatrace.controllers.settheoretic.design import ACCEPT_LMI, NEST_ACCEPT
+    from oatrace.sets.conditions import containment_lmi, one_step_lmi, rpi_lmi
     assert tight.unnested == () and tight.n_unnested == 0
     n_one_step = 0
     for a, b in zip(tight.sets[:-1], tight.sets[1:], strict=True):
@@ -35,8 +39,17 @@ def test_every_one_step_set_contains_its_predecessor(tight):
         n_one_step += 1
         assert np.allclose(a.center, b.center)
         scale = max(1.0, float(np.max(np.abs(b.P))))
-        assert np.linalg.eigvalsh(b.P - a.P)[0] / scale >= -CFG.design_tol, b.index
+        assert np.linalg.eigvalsh(b.P - a.P)[0] / scale >= -NEST_ACCEPT * CFG.design_tol
     assert n_one_step > 10
+    for s in tight.sets:
+        for c in s.certificates:
+            d = c.data
+            X = (rpi_lmi(d["Q"], d["K"], d["lam"][0], d["A"], d["B"], d["G"]) if c.kind == "rpi"
+                 else one_step_lmi(d["W"], d["lam"][0], d["M"], d["G"], d["Q_prev"])
+                 if c.kind == "one_step" else
+                 containment_lmi(d["c_inner"], d["Q_inner"], d["c_outer"], d["Q_outer"],
+                                 d["tau"][0]))  # fmt: skip
+            assert np.linalg.eigvalsh(0.5 * (X + X.T))[0] >= ACCEPT_LMI, (s.index, c.kind)
 
 
 def test_the_terminal_set_certifies_the_requested_ultimate_bound(tight, box_free_design):

@@ -79,6 +79,13 @@ inaccurate solve that lands in between would hold on this machine and fail on an
 rounding (generated switching scene 77: a one-step W at lambda_min -1.02e-7 against 1e-7).
 Such a solve is treated like a failed one (next multiplier, then the next solver)."""
 
+NEST_ACCEPT = 0.1
+"""Nesting T_{k-1} in T_k is imposed with no margin (W_xx >= Q_prev, a constraint that is
+active and met by the solver to ~1e-9), so it cannot be accepted at lambda_min >= 0 like the
+LMIs; it is accepted when lambda_min(W_xx - Q_prev) / max(1, max |W_xx|) (the checker's
+measure) >= -NEST_ACCEPT * design_tol, nine tenths of the checker's tolerance kept for
+another machine's solve (franze2015-lti had a set at -9.89e-8 against 1e-7)."""
+
 LOW_MARGIN = 0.1
 """Fraction of the LMI margin imposed on the first one-step set around an RPI set when the
 full margin admits no nested one (see grow_segment)."""
@@ -770,12 +777,11 @@ class _Designer:
     ) -> tuple[FloatArray, float, float, bool]:
         """W of T_k that re-checks: cfg.lam first, smaller multipliers when a solve fails or
         its result does not re-check (with cfg.nested, a W_xx that misses Q_prev by more than
-        the tolerance counts as not re-checking); all with CLARABEL, then with the fallback
-        solvers. Without ``fallback``: CLARABEL with cfg.lam and ``lam_prev`` (T_{k-1}'s)
-        only. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds
+        NEST_ACCEPT * the tolerance counts as not re-checking); all with CLARABEL, then with
+        the fallback solvers. Without ``fallback``: CLARABEL with cfg.lam and ``lam_prev``
+        (T_{k-1}'s) only. Returns (W, lam, solve time [s], nested: T_{k-1} in T_k holds
         to the tolerance); raises the refusal in the scene's terms when nothing re-checks."""
         errors: list[DesignError] = []
-        scale = max(1.0, float(np.max(np.abs(Q_prev))))
         if fallback:
             attempts = self.attempts(self.lam_grid)
         else:
@@ -791,7 +797,9 @@ class _Designer:
                 continue
             bad = _recheck_one_step(W, lam_k, self.M, self.G, Q_prev, um, c, hs,
                                     self.disp, self.tol, self.n, k)  # fmt: skip
-            nested = lambda_min(W[: self.n, : self.n] - Q_prev) >= -self.tol * scale
+            Wxx = W[: self.n, : self.n]
+            scale = max(1.0, float(np.max(np.abs(Wxx))))
+            nested = lambda_min(Wxx - Q_prev) >= -NEST_ACCEPT * self.tol * scale
             if bad is None and self.cfg.nested and not nested:
                 bad = DesignError(f"one-step set {k} does not contain set {k - 1}")
             if bad is not None:  # an inaccurate solve: try the next multiplier

@@ -117,9 +117,9 @@ def shape_inside(Q: cp.Expression, Q_outer: Expr) -> cp.Constraint:
     return psd(Q_outer - Q)
 
 
-def nested(Q_inner: Expr, Q: cp.Expression) -> cp.Constraint:
-    """E(0, Q_inner) inside E(0, Q) (same center): Q - Q_inner >= 0."""
-    return psd(Q - Q_inner)
+def nested(Q_inner: Expr, Q: cp.Expression, margin: float = 0.0) -> cp.Constraint:
+    """E(0, Q_inner) inside E(0, Q) (same center): Q - Q_inner >= margin I."""
+    return psd(Q - Q_inner, margin)
 
 
 def gain_displacement(

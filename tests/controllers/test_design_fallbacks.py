@@ -142,3 +142,51 @@ def test_a_solve_the_checker_would_pass_by_rounding_only_is_not_accepted():
     assert _recheck_one_step(W, 0.9, *args, t_in * np.eye(2), *rest) is None
     err = _recheck_one_step(W, 0.9, *args, t_edge * np.eye(2), *rest)
     assert err is not None and "fails re-check" in str(err)
+
+
+def _first_set_data():
+    """The RPI pair T_0 of generated switching scene 12's family switch2_1 (the first set
+    around which no solve passed the acceptance), its rows, model and input room."""
+    from pathlib import Path
+
+    z = np.load(Path(__file__).resolve().parents[1] / "data" / "first_set_scene12.npz",
+                allow_pickle=False)
+    return {k: z[k] for k in z.files}
+
+
+def test_a_first_set_that_misses_nesting_by_a_little_is_pulled_toward_its_rpi_set():
+    from oatrace.controllers.settheoretic import cvx
+    from oatrace.controllers.settheoretic.design import (
+        ACCEPT_LMI,
+        NEST_ACCEPT,
+        _recheck_one_step,
+        pull_to_rpi,
+    )
+
+    d = _first_set_data()
+    Q, W_rpi, M, G, um, c, hs = d["P"], d["W"], d["M"], d["G"], d["um"], d["c"], d["hs"]
+    lam, tol, n = float(d["lam"][0]), 1e-7, d["P"].shape[0]
+    disp = (d["disp_E"], float(d["disp_eps"]))
+    h_rows, r = hs[:, :-1], hs[:, -1] - hs[:, :-1] @ c
+    prob = cvx.OneStepProblem(M[:, :n], M[:, n:], G, lam, um, len(h_rows), True, margin=1e-5,
+                              position_index=(0, 1), position_weight=10.0, disp=disp)
+    W, _ = prob.solve(Q, h_rows, r, lam)
+    # whatever this machine's solve gave, make it miss the nesting by 5e-8 (scene 12's
+    # solve missed it by 5.7e-8): the acceptance refuses it, the checker would not
+    scale = max(1.0, float(np.max(np.abs(W[:n, :n]))))
+    shift = np.linalg.eigvalsh(W[:n, :n] - Q)[0] + 5e-8 * scale
+    W[:n, :n] -= shift * np.eye(n)
+
+    def nest(X):
+        return np.linalg.eigvalsh(X[:n, :n] - Q)[0] / max(1.0, float(np.max(np.abs(X[:n, :n]))))
+
+    assert -tol <= nest(W) < -NEST_ACCEPT * tol
+    assert np.linalg.eigvalsh(one_step_lmi(W, lam, M, G, Q))[0] >= ACCEPT_LMI
+    Wp = pull_to_rpi(W, lam, W_rpi, Q, M, G, tol)
+    assert Wp is not None
+    assert nest(Wp) >= -NEST_ACCEPT * tol
+    assert np.linalg.eigvalsh(one_step_lmi(Wp, lam, M, G, Q))[0] >= ACCEPT_LMI
+    assert _recheck_one_step(Wp, lam, M, G, Q, um, c, hs, disp, tol, n, 1) is None
+    assert np.linalg.slogdet(Wp[:n, :n])[1] > np.linalg.slogdet(Q)[1]  # still grows
+    # an RPI pair that is not invariant (its T_0 shrunk) gives no point to pull toward
+    assert pull_to_rpi(W, lam, 0.5 * W_rpi, 0.5 * Q, M, G, tol) is None

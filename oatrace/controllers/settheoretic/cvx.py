@@ -186,8 +186,10 @@ class OneStepProblem:
         position_index: tuple[int, ...] | None = None,
         position_weight: float = 0.0,
         disp: tuple[FloatArray, float] | None = None,
+        nest_margin: float = 0.0,
     ) -> None:
-        """disp: (E, eps), E (2, n+m): also impose E W E^T <= eps^2 I (seed 000 (37))."""
+        """disp: (E, eps), E (2, n+m): also impose E W E^T <= eps^2 I (seed 000 (37)).
+        nest_margin: with ``nested``, W_xx - Q_prev >= nest_margin I (default 0)."""
         cp = _cp()
         from oatrace.sets import lmi
 
@@ -207,7 +209,7 @@ class OneStepProblem:
             *lmi.in_halfspaces_dpp(Wxx, self.S, self.rhs),
         ]
         if nested:
-            cons.append(lmi.nested(Qp, Wxx))
+            cons.append(lmi.nested(Qp, Wxx, nest_margin))
         if disp is not None:
             cons.append(lmi.extended_displacement(W, *disp, margin))
         self.W, self.Q_prev = W, Qp

@@ -223,6 +223,9 @@ class Design:
     low_margin: tuple[int, ...] = ()
     """Indices of first one-step sets of segments designed with LOW_MARGIN * the LMI margin
     (recorded in their certificates' ``lmi_margin``)."""
+    pulled: tuple[int, ...] = ()
+    """Indices of first one-step sets of a family pulled toward its T_0 (:func:`pull_to_rpi`)
+    because no solve passed the acceptance (recorded ``lmi_margin`` 0)."""
     notes: tuple[str, ...] = ()
     """What a caller's fallback changed to obtain this design (recorded with the design)."""
 
@@ -389,6 +392,7 @@ def _design_once(
         ended_early=tuple(d.early),
         backed_off=tuple(d.backed_off),
         low_margin=tuple(d.low_margin),
+        pulled=tuple(d.pulled),
     )
 
 
@@ -457,6 +461,8 @@ class _Designer:
         self.early: list[int] = []
         self.backed_off: list[int] = []
         self.low_margin: list[int] = []
+        self.pulled: list[int] = []
+        """First one-step sets of a family pulled toward its T_0 (:func:`pull_to_rpi`)."""
         """First one-step sets of segments designed with the LMI margin LOW_MARGIN * margin."""
         """Indices of new equilibria placed again deeper inside (their first one-step set
         failed at the shallower level)."""
@@ -726,10 +732,20 @@ class _Designer:
                 # nested LMI only to lambda_min ~ 1e-5 (the RPI multiplier, delta ~ 1e-4): the
                 # LMI is imposed >= LOW_MARGIN * margin I instead (still far above design_tol)
                 low = LOW_MARGIN * self.margin
-                W, lam_k, dt, nested = self.solve_one_step(
-                    self.one_step_problem(um, True, low), Q_prev, h_rows, r, um, c, hs, k)
-                margins = {**margins, "lmi_margin": np.array([low])}
-                self.low_margin.append(k)
+                try:
+                    W, lam_k, dt, nested = self.solve_one_step(
+                        self.one_step_problem(um, True, low), Q_prev, h_rows, r, um, c, hs, k)
+                    margins = {**margins, "lmi_margin": np.array([low])}
+                    self.low_margin.append(k)
+                except DesignError as exc:
+                    if segment > 1:  # the caller places the equilibrium deeper
+                        raise
+                    # the family's first segment: no other equilibrium to try
+                    W, lam_k, dt = self.pulled_to_rpi(problem, sets[-1], h_rows, r, um, hs, k,
+                                                      exc)
+                    nested = True
+                    margins = {**margins, "lmi_margin": np.array([ACCEPT_LMI])}
+                    self.pulled.append(k)
             if not nested:  # only without cfg.nested: declared, never claimed
                 self.unnested.append(k)
             self.t_solve += dt
@@ -808,6 +824,32 @@ class _Designer:
             return W, lam_k, dt, nested
         raise self.refusal("one-step set", k, c, errors) from errors[-1]
 
+    def pulled_to_rpi(self, problem: OneStepProblem, base: DesignedSet, h_rows: FloatArray,
+                      r: FloatArray, um: FloatArray, hs: FloatArray, k: int,
+                      failure: DesignError) -> tuple[FloatArray, float, float]:
+        """T_1 around the family's RPI pair ``base`` when no solve re-checks: the full-margin
+        solve at the RPI multiplier, pulled toward the exactly nested W_rpi + delta
+        [[0, 0], [0, I]] (:func:`pull_to_rpi`). Returns (W, lam, solve time [s]); raises the
+        refusal (after ``failure``) when that does not re-check either."""
+        lam_t = float(base.certificates[0].data["lam"][0])
+        errors = [failure]
+        try:
+            W, dt = problem.solve(base.P, h_rows, r, lam_t, solver=self.solvers[0])
+        except DesignError as e:
+            raise self.refusal("one-step set", k, base.center, [*errors, e]) from e
+        Wp = pull_to_rpi(W, lam_t, base.W, base.P, self.M, self.G, self.tol)
+        if Wp is None:
+            bad: DesignError | None = DesignError(f"one-step set {k}: no pull toward T_0")
+        else:
+            bad = _recheck_one_step(Wp, lam_t, self.M, self.G, base.P, um, base.center, hs,
+                                    self.disp, self.tol, self.n, k)  # fmt: skip
+            scale = max(1.0, float(np.max(np.abs(Wp[: self.n, : self.n]))))
+            if lambda_min(Wp[: self.n, : self.n] - base.P) < -NEST_ACCEPT * self.tol * scale:
+                bad = bad or DesignError(f"one-step set {k} does not contain set {k - 1}")
+        if Wp is None or bad is not None:
+            raise self.refusal("one-step set", k, base.center, [*errors, *filter(None, [bad])])
+        return Wp, lam_t, dt
+
     # ------------------------------------------------------------------ new equilibria
     def next_equilibrium(
         self, sets: list[DesignedSet], arc_prev: float, grown: int, segment: int,
@@ -854,6 +896,39 @@ def _check_rows(P: FloatArray, c: FloatArray, hs: FloatArray, tol: float, what: 
     bad = -Ellipsoid(c, P).halfspace_slack(hs)
     if np.any(rhs < 0) or np.max(bad) > tol * max(1.0, float(np.max(np.abs(rhs)))):
         raise DesignError(f"{what}: a state half-space is violated by {float(np.max(bad)):.3g}")
+
+
+def pull_to_rpi(W: FloatArray, lam: float, W_rpi: FloatArray, Q: FloatArray, M: FloatArray,
+                G: FloatArray, tol: float) -> FloatArray | None:
+    """A first one-step set around an RPI pair (K, E(c, Q)), W_rpi = [I; K] Q [I; K]^T, made
+    to pass the design's acceptance: W (n+m, n+m), solved at the RPI multiplier ``lam`` with
+    its LMI margin, whose nesting misses Q by a little more than NEST_ACCEPT * tol (a
+    constraint imposed with no margin; generated switching scene 12: -5.7e-8), is replaced by
+
+        W' = (1 - beta) W + beta W_a,  W_a = W_rpi + delta [[0, 0], [0, I]],
+
+    W_a exactly nested (W_a,xx = Q) and meeting the one-step LMI at ``lam`` (as the RPI pair
+    does, with the room delta in the input; delta maximises its lambda_min). Both LMIs being
+    affine in W and lambda_min concave, W' meets the LMI to at least the beta-weighted mean
+    of the two, its nesting slack is exactly (1 - beta) times W's, and the input, row and (37)
+    constraints are convex. beta is the least that puts the nesting slack at half the
+    acceptance. None if W_a or the combination does not reach lambda_min >= ACCEPT_LMI."""
+    n = Q.shape[0]
+    E = np.zeros_like(W_rpi)
+    E[n:, n:] = np.eye(W_rpi.shape[0] - n)
+    l_a, delta = max((lambda_min(one_step_lmi(W_rpi + d * E, lam, M, G, Q)), float(d))
+                     for d in np.logspace(-8, -1, 36))
+    if l_a < ACCEPT_LMI:
+        return None
+    Wxx = W[:n, :n]
+    scale = max(1.0, float(np.max(np.abs(Wxx))))
+    slack = lambda_min(Wxx - Q) / scale
+    beta = 0.0 if slack >= 0 else max(0.0, 1.0 - 0.5 * NEST_ACCEPT * tol / -slack)
+    Wp = (1.0 - beta) * W + beta * (W_rpi + delta * E)
+    Wp = 0.5 * (Wp + Wp.T)
+    if lambda_min(one_step_lmi(Wp, lam, M, G, Q)) < ACCEPT_LMI:
+        return None
+    return np.asarray(Wp, dtype=np.float64)
 
 
 def _recheck_rpi(

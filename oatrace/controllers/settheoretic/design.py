@@ -180,6 +180,16 @@ up ``max_sets`` before a set covers the start, or stalls (segments end earlier: 
 sets per segment, other equilibria; generated scene settheoretic-lti 9: 600 sets used up at
 1e-2, 402 sets at 3e-2)."""
 
+SHRINK_FALLBACK = (0.8, 0.6)
+"""Factors on ``shrink`` of the designs tried last, in order, when a stall is left by every
+`SATURATION_FALLBACK` design: each new equilibrium deeper inside the saturated set, where the
+scaled copy of it that holds the new RPI set is larger. Where the guide path turns a corner of
+an obstacle, the point furthest along it inside shrink * T_{N_m} lies on the set's narrow side
+(its width there bounded by the face it kept from the obstacle), and the RPI set fitted there
+is too short along the path's next stretch for the one-step sets around it to grow (generated
+scene settheoretic-switching 91, obstacle1_1: RPI set 0.06 m along the path at shrink 0.9,
+two segments of one one-step set each, then stalled)."""
+
 
 @dataclass(frozen=True)
 class Design:
@@ -279,9 +289,10 @@ def design(
     """Offline OCSP design (seed 000 §4.2) of one family T_0, T_1, ... (see the module), with
     its fallback: when the design uses up max_sets (`SetsExhausted`) or a segment stalls
     (`Stalled`), it is designed again with saturation_tol x each `SATURATION_FALLBACK` factor
-    (the first that covers the start is returned, its ``notes`` say so). Other refusals pass
-    unchanged; when every fallback fails too, the first refusal is raised with what was tried
-    appended (one line)."""
+    (the first that covers the start is returned, its ``notes`` say so); a stall that none of
+    them removes is designed again, last, with shrink x each `SHRINK_FALLBACK` factor. Other
+    refusals pass unchanged; when every fallback fails too, the first refusal is raised with
+    what was tried appended (one line)."""
     try:
         return _design_once(model, scene, cfg, options, progress=progress)
     except (SetsExhausted, Stalled) as first:
@@ -298,8 +309,22 @@ def design(
             note = (f"saturation_tol {cfg.saturation_tol:g} {why}; designed with saturation_tol "
                     f"{tol:g} (fallback)")
             return dataclasses.replace(d, notes=(*d.notes, note))
-        raise type(first)(f"{first}; the fallback designs with saturation_tol "
-                          f"{', '.join(tried)} failed too") from None
+        refusal = f"{first}; the fallback designs with saturation_tol {', '.join(tried)}"
+        if isinstance(first, Stalled):
+            deeper = []
+            for f in SHRINK_FALLBACK:
+                shrink = cfg.shrink * f
+                try:
+                    d = _design_once(model, scene, dataclasses.replace(cfg, shrink=shrink),
+                                     options, progress=progress)  # fmt: skip
+                except DesignError as e:
+                    deeper.append(f"{shrink:g} ({_failure_kind(e, cfg.max_sets)})")
+                    continue
+                note = (f"saturation_tol {cfg.saturation_tol:g} stalled, and so did saturation_tol "
+                        f"{', '.join(tried)}; designed with shrink {shrink:g} (fallback)")
+                return dataclasses.replace(d, notes=(*d.notes, note))
+            refusal += f" and with shrink {', '.join(deeper)}"
+        raise type(first)(f"{refusal} failed too") from None
 
 
 def _failure_kind(e: DesignError, max_sets: int) -> str:

@@ -21,7 +21,7 @@ import pytest
 pytest.importorskip("cvxpy")
 
 from oatrace.analysis.certificates import Verdict, offline_sets
-from oatrace.controllers.settheoretic import DesignOptions, Scene, SetTheoreticConfig, design
+from oatrace.controllers.settheoretic import DesignOptions, Scene, SetTheoreticConfig, cvx, design
 from oatrace.controllers.settheoretic.design import Stalled
 from oatrace.controllers.settheoretic.families import ring_loop
 from oatrace.models import double_integrator
@@ -41,6 +41,14 @@ ENV_LO, ENV_HI = np.zeros(2), np.array([14.0, 14.0])
 SCENE = Scene(goal=GOAL, start=GOAL, obstacles=[BOX], env_lo=ENV_LO, env_hi=ENV_HI,
               robot_radius=0.3, obstacle_names=["box"])  # fmt: skip
 RING = DesignOptions(family="ring", path=ring_loop(BOX, 0.8, GOAL[:2]), loop=True)
+
+
+@pytest.fixture(autouse=True)
+def _clarabel_only(monkeypatch):
+    """CLARABEL alone: SCS, the fallback solver, fails on the same sets and takes most of the
+    time of a stalled design; with it the design below is bit-identical (measured: 120 sets,
+    220 s against 5.5 s on a loaded 2-core machine)."""
+    monkeypatch.setattr(cvx, "design_solvers", lambda: ("CLARABEL",))
 
 
 def _checked(d):

@@ -4,11 +4,11 @@ saturated sets (shrink x `SHRINK_FALLBACK`, issue 16, generated switching scene 
 
 The scene is the corner of generated switching scene 91's family obstacle1_1 on a smaller
 obstacle (a shorter ring, the same corner): the ring at 0.8 m around a box, from a goal on
-its left side 0.36 m below the top-left corner, up and then right along the top. The goal is
-that family's equilibrium to the last bit: the stall is a numerical event (the second
-one-step set around the thin RPI set past the corner fails in every solver), and the same
-goal one ulp lower (6.1106721673962605) designs at shrink 0.9 without stalling. The note
-asserted below says the stall happened, so the test cannot pass without the fallback.
+its left side 0.36 m below the top-left corner, up and then right along the top. The stall
+itself is a numerical event (on the design that found it, the second one-step set around the
+thin RPI set past the corner failed in every solver, and the same goal one ulp lower did not
+stall; on today's acceptance rules this scene no longer stalls): so the tests make every
+design at the configured shrink stall, and let the fallback design the real scene deeper.
 """
 
 from __future__ import annotations
@@ -60,7 +60,24 @@ def _checked(d):
     return offline_sets(recording_from_messages([info, world, *map(set_message, d.sets)], {}, None))
 
 
-def test_a_corner_stall_is_designed_with_the_equilibria_deeper():
+@pytest.fixture
+def stalls_at_the_configured_shrink(monkeypatch):
+    """Every design at CFG.shrink (the first and its saturation_tol fallbacks) stalls."""
+    import importlib
+
+    mod = importlib.import_module("oatrace.controllers.settheoretic.design")
+    real = mod._design_once
+
+    def once(model, scene, cfg, options=None, **kw):
+        if cfg.shrink == CFG.shrink:
+            raise Stalled("family ring stalled at the equilibrium (6.15, 6.47): segment 3's "
+                          "sets reach no further along the guide path")
+        return real(model, scene, cfg, options, **kw)
+
+    monkeypatch.setattr(mod, "_design_once", once)
+
+
+def test_a_corner_stall_is_designed_with_the_equilibria_deeper(stalls_at_the_configured_shrink):
     d = design(MODEL, SCENE, CFG, RING)
     assert d.notes == ("saturation_tol 0.1 stalled, and so did saturation_tol 0.3 (stalled), "
                        "1 (stalled); designed with shrink 0.72 (fallback)",)
@@ -80,7 +97,7 @@ def test_a_corner_stall_is_designed_with_the_equilibria_deeper():
     assert cert.verdict is Verdict.HOLDS, cert.reason
 
 
-def test_a_stall_no_fallback_removes_is_refused_in_one_line():
+def test_a_stall_no_fallback_removes_is_refused_in_one_line(stalls_at_the_configured_shrink):
     """With 20 sets the deeper designs cannot close the ring either: the first refusal, with
     every fallback tried, in one line."""
     with pytest.raises(Stalled) as e:
@@ -88,7 +105,7 @@ def test_a_stall_no_fallback_removes_is_refused_in_one_line():
     msg = str(e.value)
     assert "\n" not in msg
     assert msg.startswith("family ring stalled at the equilibrium (6.15, 6.47): segment 3's "
-                          "sets reach no further along the guide path (0.80 m of ")
+                          "sets reach no further along the guide path; ")
     assert msg.endswith("; the fallback designs with saturation_tol 0.3 (stalled), 1 (stalled) "
                         "and with shrink 0.72 (used up max_sets = 20), 0.54 (used up "
                         "max_sets = 20) failed too")

@@ -486,11 +486,11 @@ class _Designer:
         self.early: list[int] = []
         self.backed_off: list[int] = []
         self.low_margin: list[int] = []
-        self.pulled: list[int] = []
-        """First one-step sets of a family pulled toward its T_0 (:func:`pull_to_rpi`)."""
         """First one-step sets of segments designed with the LMI margin LOW_MARGIN * margin."""
         """Indices of new equilibria placed again deeper inside (their first one-step set
         failed at the shallower level)."""
+        self.pulled: list[int] = []
+        """First one-step sets of a family pulled toward its T_0 (:func:`pull_to_rpi`)."""
         """Last sets of the segments ended before saturation (a one-step set failed)."""
         self.lam_grid = [cfg.lam] + [v for v in (0.95, 0.9, 0.8, 0.7, 0.5) if v < cfg.lam]
 
@@ -838,9 +838,7 @@ class _Designer:
                 continue
             bad = _recheck_one_step(W, lam_k, self.M, self.G, Q_prev, um, c, hs,
                                     self.disp, self.tol, self.n, k)  # fmt: skip
-            Wxx = W[: self.n, : self.n]
-            scale = max(1.0, float(np.max(np.abs(Wxx))))
-            nested = lambda_min(Wxx - Q_prev) >= -NEST_ACCEPT * self.tol * scale
+            nested = _nest_accepted(W[: self.n, : self.n], Q_prev, self.tol)
             if bad is None and self.cfg.nested and not nested:
                 bad = DesignError(f"one-step set {k} does not contain set {k - 1}")
             if bad is not None:  # an inaccurate solve: try the next multiplier
@@ -868,8 +866,7 @@ class _Designer:
         else:
             bad = _recheck_one_step(Wp, lam_t, self.M, self.G, base.P, um, base.center, hs,
                                     self.disp, self.tol, self.n, k)  # fmt: skip
-            scale = max(1.0, float(np.max(np.abs(Wp[: self.n, : self.n]))))
-            if lambda_min(Wp[: self.n, : self.n] - base.P) < -NEST_ACCEPT * self.tol * scale:
+            if not _nest_accepted(Wp[: self.n, : self.n], base.P, self.tol):
                 bad = bad or DesignError(f"one-step set {k} does not contain set {k - 1}")
         if Wp is None or bad is not None:
             raise self.refusal("one-step set", k, base.center, [*errors, *filter(None, [bad])])
@@ -921,6 +918,12 @@ def _check_rows(P: FloatArray, c: FloatArray, hs: FloatArray, tol: float, what: 
     bad = -Ellipsoid(c, P).halfspace_slack(hs)
     if np.any(rhs < 0) or np.max(bad) > tol * max(1.0, float(np.max(np.abs(rhs)))):
         raise DesignError(f"{what}: a state half-space is violated by {float(np.max(bad)):.3g}")
+
+
+def _nest_accepted(Wxx: FloatArray, Q_prev: FloatArray, tol: float) -> bool:
+    """T_{k-1} = E(c, Q_prev) in T_k = E(c, Wxx) to the design's acceptance (NEST_ACCEPT)."""
+    scale = max(1.0, float(np.max(np.abs(Wxx))))
+    return lambda_min(Wxx - Q_prev) >= -NEST_ACCEPT * tol * scale
 
 
 def pull_to_rpi(W: FloatArray, lam: float, W_rpi: FloatArray, Q: FloatArray, M: FloatArray,

@@ -14,16 +14,32 @@ from oatrace.controllers.sos.family import (
     SosFamily,
     family_along_path,
 )
+from oatrace.controllers.sos.moving import (
+    MovingSet,
+    Trim,
+    design_trim_step,
+    moving_chain,
+    path_extents,
+    ramp_speeds,
+    trims,
+)
 
 __all__ = [
     "ChainOptions",
     "FamilyOptions",
+    "MovingSet",
     "RigidMotion",
     "SosFamily",
     "family_along_path",
     "SosSet",
+    "Trim",
+    "design_trim_step",
     "extent_along_heading",
+    "moving_chain",
     "one_step_chain",
+    "path_extents",
     "projected_shape",
+    "ramp_speeds",
     "terminal_set",
+    "trims",
 ]

@@ -1,0 +1,287 @@
+"""The SOS one-step chain with MOVING centres: every set centred on a trim state of a path.
+
+Why. :mod:`oatrace.controllers.sos.design` centres every set on a rest equilibrium, where
+the lateral mode y+ = y + T v s is neutral (v = 0): the sets only narrow sideways and the
+chain covers 10-12 sets/m (``benchmarks/results/sos-family.md``). Around a moving state the
+heading steers y (the linearisation is controllable laterally), and a chain whose set k is
+centred one Euler step further back along the path than set k - 1 advances T v_k per set:
+1 / (T v0) = 8 sets/m at T = 0.5 s, v0 = 0.25 m/s, the paper's density.
+
+Coordinates. As design.py: w = (xi, tau) (8,), xi = (x, y, s, c, v, theta') the v-form
+(``VFORM_STATE``), tau = (tau1, tau2) [N m]; set k lives in the deviation
+d = w - w_c(k) from its trim w_c(k) = (xi_c(k), tau_c(k)). The trims (:func:`trims`) are
+computed backwards from the goal's rest state xi_c(0) = (x_g, y_g, sin h, cos h, 0, 0) and
+given speeds v_k [m/s] and yaw rates theta'_k [rad/s] (v_0 = theta'_0 = 0), so that the
+Euler v-form map F (``DynamicUnicycle.vform_euler``; the model has no damping) sends the
+centre of set k EXACTLY (up to float rounding) onto the centre of set k - 1:
+
+    F(xi_c(k), tau_c(k)) = xi_c(k - 1):
+    tau_c1 + tau_c2 = (v_{k-1} - v_k) / (T k_v),  tau_c1 - tau_c2 = (th'_{k-1} - th'_k) / (T k_w),
+    (s, c)_k = [[1, -T th'_k], [T th'_k, 1]] (s, c)_{k-1} / (1 + T^2 th'_k^2),
+    (x, y)_k = (x, y)_{k-1} - T v_k (c, s)_k.
+
+A straight path (theta'_k = 0) keeps every centre on s^2 + c^2 = 1 and its trim input is
+zero while cruising (tau_c != 0 only where the speed changes: braking onto the rest goal).
+A turn (theta'_k != 0) needs centres off the circle: one Euler step multiplies s^2 + c^2 by
+1 + T^2 theta'^2, so going backwards it shrinks by that factor per step (reported, not
+hidden; the identity below does not need the centres on the circle).
+
+Sets and what is proven: exactly design.py's Proposition 2 (46)-(47) identity, with F
+composed with the shift w = w_c(k) + d (nonzero v_c and tau_c) and Psi_{k-1} centred on
+xi_c(k - 1):
+
+    s (1 - Psi_{k-1}(F(w_c(k) + d))) - (1 + d^T R d) (1 - d^T P_k d) = m(d)^T G m(d), G >= 0,
+
+Psi_{k-1}(xi) = (1 + shrink) (xi - xi_c(k-1))^T Q_{k-1} (xi - xi_c(k-1)): every w in
+E_k = {d^T P_k d <= 1} has F(w) in T_{k-1} (the Euler v-form, on or off the manifold; nothing
+about the plant's exact flow). The limits are no longer centred at 0: |tau_c,i + d_i| <=
+tau_max on E_k iff |tau_c,i| + sqrt((P_k^{-1})_ii) <= tau_max (E_k is symmetric about its
+centre, so the reduced bound tau_max - |tau_c,i| is exact, not conservative), the LMI
+[[b^2, e_i^T], [e_i, P_k]] >= 0 with b = tau_max - |tau_c,i|; likewise |v| <= v_max with
+b = v_max - |v_c|. A trim with |tau_c,i| >= tau_max or |v_c| >= v_max is refused in one line.
+
+Bilinearity: handled as in design.py. The multiplier shape R (diagonal over s and c, scale
+``r_scale``) is fixed and the free scale s is put on the successor term, so the identity is
+jointly linear in (s, P_k, G). Every bilinear term of F in d (d_v d_c, d_v d_s, d_c d_w,
+d_s d_w) still contains s or c, as at rest. Objective (linear in P_k): design.py's, the
+target extents (targets rotated to the centre's heading) blended with the mean of
+P_ii / P_{k-1, ii} (every direction kept relative to the previous set).
+
+The certificates are not re-checked here (controllers do not import analysis). Note for the
+recording's checker: ``oatrace.analysis.certificates.sos_chain`` assumes tau_c = 0 in its
+identity and centred limits |d_tau| <= tau_max, |d_v| <= v_max, i.e. a rest centre; the
+tests re-check these sets with a test-local assembly instead.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+
+from oatrace.controllers.sos.design import (
+    IC,
+    IS,
+    IT1,
+    IT2,
+    IV,
+    IW,
+    IX,
+    IY,
+    N_EXT,
+    N_STATE,
+    ChainOptions,
+    SosSet,
+    _limit_lmi,
+    rest_centre,
+    selector,
+    step_basis,
+)
+from oatrace.core import DesignError, FloatArray, SolveStatus
+from oatrace.models import DynamicUnicycle
+from oatrace.sets.poly import Poly
+from oatrace.sets.sos import PolyExpr, SosProgram, quadratic_form, scaled
+
+
+@dataclass(frozen=True)
+class Trim:
+    """One chain centre: xi_c (6,) [m, m, -, -, m/s, rad/s] and the trim input tau_c (2,)
+    [N m] with F(xi_c, tau_c) = the previous centre."""
+
+    centre: FloatArray
+    tau: FloatArray
+
+
+@dataclass(frozen=True)
+class MovingSet(SosSet):
+    """A set of the moving chain: :class:`SosSet` (``prev_centre`` always the centre of
+    Psi_{k-1}) plus its trim input tau_c (2,) [N m]; the deviation is d = w - (centre,
+    tau_c)."""
+
+    tau_c: FloatArray = field(default_factory=lambda: np.zeros(2))
+
+
+def ramp_speeds(n: int, v_cruise: float, dv: float) -> FloatArray:
+    """v_0..v_n (n + 1,) [m/s]: 0, then + dv [m/s] per set up to v_cruise (a braking ramp
+    onto the rest goal when read from k = n down to 0)."""
+    if n < 0 or not v_cruise > 0 or not dv > 0:
+        raise DesignError(f"ramp needs n >= 0, v_cruise > 0, dv > 0; got {n}, {v_cruise}, {dv}")
+    return np.minimum(np.arange(n + 1) * dv, v_cruise)
+
+
+def trims(model: DynamicUnicycle, speeds: FloatArray, yaw_rates: FloatArray | None = None,
+          goal: tuple[float, float] = (0.0, 0.0), heading: float = 0.0) -> list[Trim]:
+    """The centres w_c(0..n) backwards from the goal's rest state (module docstring):
+    speeds v_k (n + 1,) [m/s] and yaw rates theta'_k (n + 1,) [rad/s] (default 0: a straight
+    path), v_0 = theta'_0 = 0. Raises DesignError (one line) when a trim input or speed is
+    beyond the limits."""
+    v = np.asarray(speeds, dtype=np.float64)
+    w = np.zeros_like(v) if yaw_rates is None else np.asarray(yaw_rates, dtype=np.float64)
+    if v.ndim != 1 or w.shape != v.shape or v.size == 0:
+        raise DesignError(f"speeds and yaw rates must be two 1-D arrays of one length, "
+                          f"got {v.shape} and {w.shape}")
+    if v[0] != 0.0 or w[0] != 0.0:
+        raise DesignError("the goal's centre must be at rest (v_0 = theta'_0 = 0)")
+    T, kv, kw = model.dt, model.k_v, model.k_w
+    out = [Trim(rest_centre(goal[0], goal[1], heading), np.zeros(2))]
+    for k in range(1, v.size):
+        p = out[-1].centre
+        t_sum = (p[IV] - v[k]) / (T * kv)
+        t_dif = (p[IW] - w[k]) / (T * kw)
+        tau = np.array([0.5 * (t_sum + t_dif), 0.5 * (t_sum - t_dif)])
+        if np.abs(tau).max() >= model.tau_max or abs(v[k]) >= model.v_max:
+            raise DesignError(f"set {k}: trim input tau_c = ({tau[0]:.3g}, {tau[1]:.3g}) N m "
+                              f"at v = {v[k]:.3g} m/s is beyond |tau| < {model.tau_max} N m, "
+                              f"|v| < {model.v_max} m/s")
+        a = T * w[k]
+        s = (p[IS] - a * p[IC]) / (1.0 + a * a)
+        c = (p[IC] + a * p[IS]) / (1.0 + a * a)
+        x, y = p[IX] - T * v[k] * c, p[IY] - T * v[k] * s
+        out.append(Trim(np.array([x, y, s, c, v[k], w[k]]), tau))
+    return out
+
+
+def trim_polys(model: DynamicUnicycle, trim: Trim) -> list[Poly]:
+    """F(w_c + d) (6 outputs) as polynomials in the deviation d (8 vars)."""
+    pm = model.vform_euler()
+    wc = np.concatenate([trim.centre, trim.tau])
+    ds = Poly.variables(N_EXT)
+    shift = [ds[i] + float(wc[i]) for i in range(N_EXT)]
+    return [Poly(pm.exponents, pm.coefficients[j]).compose(shift) for j in range(N_STATE)]
+
+
+def _rotated(q: FloatArray, heading: float) -> FloatArray:
+    """A deviation q (8,) given for heading 0, turned to ``heading`` ((x, y) and (c, s))."""
+    r = q.copy()
+    ch, sh = math.cos(heading), math.sin(heading)
+    r[IX], r[IY] = ch * q[IX] - sh * q[IY], sh * q[IX] + ch * q[IY]
+    r[IC], r[IS] = ch * q[IC] - sh * q[IS], sh * q[IC] + ch * q[IS]
+    return r
+
+
+def design_trim_step(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: ChainOptions,
+                     k: int) -> MovingSet:
+    """E_k centred on ``trim``, mapping into T_{k-1} (``prev``, Psi centred on its centre):
+    see module. Raises DesignError (one line) on a trim beyond the limits or a failed
+    solve."""
+    t0 = time.perf_counter()
+    tau_c, v_c = trim.tau, float(trim.centre[IV])
+    bounds = [(IT1, model.tau_max - abs(float(tau_c[0]))),
+              (IT2, model.tau_max - abs(float(tau_c[1]))), (IV, model.v_max - abs(v_c))]
+    if min(b for _, b in bounds) <= 0:
+        raise DesignError(f"set {k}: trim input tau_c = ({tau_c[0]:.3g}, {tau_c[1]:.3g}) N m, "
+                          f"v_c = {v_c:.3g} m/s leaves no room inside |tau| <= "
+                          f"{model.tau_max} N m, |v| <= {model.v_max} m/s")
+    F = trim_polys(model, trim)
+    c_prev = prev.centre
+    psi = (1.0 + options.shrink) * prev.Q
+    dev = [F[i] - float(c_prev[i]) for i in range(N_STATE)]
+    psi_f = Poly.constant(0.0, N_EXT)
+    for a in range(N_STATE):
+        for b in range(N_STATE):
+            if psi[a, b] != 0.0:
+                psi_f = psi_f + dev[a] * dev[b] * float(psi[a, b])
+    R = np.zeros((N_EXT, N_EXT))
+    ds = Poly.variables(N_EXT)
+    mult = Poly.constant(1.0, N_EXT)
+    for p in options.r_support:
+        R[p, p] = options.r_scale
+        if options.r_scale:
+            mult = mult + ds[p] * ds[p] * options.r_scale
+    P = cp.Variable((N_EXT, N_EXT), symmetric=True, name="P")
+    s = cp.Variable(name="s")
+    one_minus_v = PolyExpr.from_poly(Poly.constant(1.0, N_EXT)) - quadratic_form(P, N_EXT)
+    target = scaled(1.0 - psi_f, s) - one_minus_v * mult
+    prog = SosProgram()
+    try:
+        sc = prog.add_sos(target, step_basis(options.r_support), name="step")
+    except ValueError as e:
+        raise DesignError(f"set {k}: SOS problem has no basis ({e})") from None
+    cons: list[cp.Constraint] = [P >> 0, s >= 0]
+    cons += [_limit_lmi(P, i, b) for i, b in bounds]
+    cons += [_limit_lmi(P, i, b) for i, b in options.caps]
+    heading = math.atan2(float(trim.centre[IS]), float(trim.centre[IC]))
+    for q in options.keep:
+        qv = _rotated(np.asarray(q, dtype=np.float64), heading)
+        cons.append(qv @ P @ qv <= 1.0)
+    prog.add_constraints(cons)
+    Qs = np.array([_rotated(np.asarray(q, dtype=np.float64), heading)
+                   for q in options.targets]).reshape(-1, N_EXT)
+    if prev.P is not None:
+        Pref = prev.P
+    else:
+        Pref = np.zeros((N_EXT, N_EXT))
+        Pref[:N_STATE, :N_STATE] = prev.Q
+        Pref[N_STATE:, N_STATE:] = np.eye(2) / model.tau_max**2
+    ref_q = np.einsum("ti,ij,tj->t", Qs, Pref, Qs)
+    extent = cp.sum(cp.hstack([q @ P @ q / r for q, r in zip(Qs, ref_q, strict=True)]))
+    spread = cp.sum(cp.multiply(cp.diag(P), 1.0 / np.diag(Pref)))
+    objective = (options.w_extent * extent / len(Qs)
+                 + (1.0 - options.w_extent) * spread / N_EXT)
+    with warnings.catch_warnings():  # an inaccurate solve is in res.status, kept per set
+        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+        res = prog.solve(objective, maximise_margin=options.margin_cap > 0,
+                         margin_cap=options.margin_cap, objective_slack=options.objective_slack)
+    if res.status not in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE) or P.value is None:
+        why = f": {res.message}" if res.message else ""
+        raise DesignError(f"set {k}: SOS problem {res.status.value}{why} (moving centre, "
+                          f"v_c {v_c:.3g} m/s, basis {sc.basis.shape[0]})")
+    s_value = s.value
+    if s_value is None:
+        raise DesignError(f"set {k}: the solver returned no multiplier scale")
+    Pv = 0.5 * (np.asarray(P.value) + np.asarray(P.value).T)
+    if np.linalg.eigvalsh(Pv)[0] <= 0:
+        raise DesignError(f"set {k}: the solved P is not positive definite")
+    K = selector(Pv)
+    L = np.vstack([np.eye(N_STATE), K])
+    Q = L.T @ Pv @ L
+    return MovingSet(
+        k=k, centre=trim.centre, Q=0.5 * (Q + Q.T), P=Pv, K=K, psi_prev=psi, s=float(s_value),
+        R=R, prev_centre=c_prev, certificates=res.certificates,
+        basis_size=int(sc.basis.shape[0]), compile_s=res.compile_time_s,
+        solve_s=res.stats.solve_time_s, wall_s=time.perf_counter() - t0,
+        status=res.status.value, margin=res.margin, tau_c=trim.tau,
+    )
+
+
+def moving_chain(model: DynamicUnicycle, terminal: SosSet, path: list[Trim],
+                 options: ChainOptions | None = None) -> list[SosSet]:
+    """[T_0, E_1/T_1, ..., E_n/T_n] on the trims path[0..n] (path[0] is T_0's centre, a rest
+    state). Raises DesignError (one line) on the first infeasible set."""
+    if not path or not np.allclose(path[0].centre, terminal.centre, rtol=0, atol=1e-12):
+        raise DesignError("the first trim must be the terminal set's centre")
+    opts = ChainOptions() if options is None else options
+    chain: list[SosSet] = [terminal]
+    for k, trim in enumerate(path[1:], start=1):
+        chain.append(design_trim_step(model, chain[-1], trim, opts, k))
+    return chain
+
+
+def path_extents(S: SosSet) -> tuple[float, float, float]:
+    """Half-widths of T_k's projection along its centre's heading, across it [m], and its
+    heading radius (the projection on the direction (c, -s) of (s, c)) [-, ~rad]."""
+    W = np.linalg.inv(S.Q)
+    h = math.atan2(float(S.centre[IS]), float(S.centre[IC]))
+    along = np.zeros(N_STATE)
+    along[IX], along[IY] = math.cos(h), math.sin(h)
+    across = np.zeros(N_STATE)
+    across[IX], across[IY] = -math.sin(h), math.cos(h)
+    turn = np.zeros(N_STATE)
+    turn[IS], turn[IC] = math.cos(h), -math.sin(h)
+    return tuple(float(math.sqrt(u @ W @ u)) for u in (along, across, turn))  # type: ignore[return-value]
+
+
+__all__ = [
+    "MovingSet",
+    "Trim",
+    "design_trim_step",
+    "moving_chain",
+    "path_extents",
+    "ramp_speeds",
+    "trim_polys",
+    "trims",
+]

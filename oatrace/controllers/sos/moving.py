@@ -45,7 +45,10 @@ Bilinearity: handled as in design.py. The multiplier shape R (diagonal over s an
 jointly linear in (s, P_k, G). Every bilinear term of F in d (d_v d_c, d_v d_s, d_c d_w,
 d_s d_w) still contains s or c, as at rest. Objective (linear in P_k): design.py's, the
 target extents (targets rotated to the centre's heading) blended with the mean of
-P_ii / P_{k-1, ii} (every direction kept relative to the previous set).
+P_ii / P_{k-1, ii} (every direction kept relative to the previous set). The range caps
+(``ChainOptions.caps``) and targets are given for heading 0 and turned with the centre's
+heading ((x, y) and (c, s) rotated): a cap on index i is |u^T d| <= b along the turned unit
+vector u, the LMI [[b^2, u^T], [u, P_k]] >= 0.
 
 The certificates are not re-checked here (controllers do not import analysis). Note for the
 recording's checker: ``oatrace.analysis.certificates.sos_chain`` assumes tau_c = 0 in its
@@ -105,20 +108,26 @@ class MovingSet(SosSet):
     tau_c: FloatArray = field(default_factory=lambda: np.zeros(2))
 
 
-def ramp_speeds(n: int, v_cruise: float, dv: float) -> FloatArray:
+def ramp_speeds(n: int, v_cruise: float, dv: float, rest_at_start: bool = False) -> FloatArray:
     """v_0..v_n (n + 1,) [m/s]: 0, then + dv [m/s] per set up to v_cruise (a braking ramp
-    onto the rest goal when read from k = n down to 0)."""
+    onto the rest goal when read from k = n down to 0); rest_at_start: also down to 0 at
+    k = n by dv per set (set n centred at rest: the robot starts from rest)."""
     if n < 0 or not v_cruise > 0 or not dv > 0:
         raise DesignError(f"ramp needs n >= 0, v_cruise > 0, dv > 0; got {n}, {v_cruise}, {dv}")
-    return np.minimum(np.arange(n + 1) * dv, v_cruise)
+    k = np.arange(n + 1)
+    v = np.minimum(k * dv, v_cruise)
+    return np.minimum(v, (n - k) * dv) if rest_at_start else v
 
 
 def trims(model: DynamicUnicycle, speeds: FloatArray, yaw_rates: FloatArray | None = None,
-          goal: tuple[float, float] = (0.0, 0.0), heading: float = 0.0) -> list[Trim]:
+          goal: tuple[float, float] = (0.0, 0.0), heading: float = 0.0,
+          on_circle: bool = False) -> list[Trim]:
     """The centres w_c(0..n) backwards from the goal's rest state (module docstring):
     speeds v_k (n + 1,) [m/s] and yaw rates theta'_k (n + 1,) [rad/s] (default 0: a straight
-    path), v_0 = theta'_0 = 0. Raises DesignError (one line) when a trim input or speed is
-    beyond the limits."""
+    path), v_0 = theta'_0 = 0. on_circle: put each turning centre's (s, c) back on the unit
+    circle (then F(w_c(k)) misses xi_c(k-1) by a factor 1 + T^2 theta'_k^2 in (s, c), which
+    the identity carries as a constant offset; positions and tau_c stay exact). Raises
+    DesignError (one line) when a trim input or speed is beyond the limits."""
     v = np.asarray(speeds, dtype=np.float64)
     w = np.zeros_like(v) if yaw_rates is None else np.asarray(yaw_rates, dtype=np.float64)
     if v.ndim != 1 or w.shape != v.shape or v.size == 0:
@@ -140,6 +149,9 @@ def trims(model: DynamicUnicycle, speeds: FloatArray, yaw_rates: FloatArray | No
         a = T * w[k]
         s = (p[IS] - a * p[IC]) / (1.0 + a * a)
         c = (p[IC] + a * p[IS]) / (1.0 + a * a)
+        if on_circle and a != 0.0:
+            r = math.hypot(s, c)
+            s, c = s / r, c / r
         x, y = p[IX] - T * v[k] * c, p[IY] - T * v[k] * s
         out.append(Trim(np.array([x, y, s, c, v[k], w[k]]), tau))
     return out
@@ -161,6 +173,13 @@ def _rotated(q: FloatArray, heading: float) -> FloatArray:
     r[IX], r[IY] = ch * q[IX] - sh * q[IY], sh * q[IX] + ch * q[IY]
     r[IC], r[IS] = ch * q[IC] - sh * q[IS], sh * q[IC] + ch * q[IS]
     return r
+
+
+def _direction_lmi(P: cp.Variable, u: FloatArray, bound: float) -> cp.Constraint:
+    """|u^T d| <= bound on {d^T P d <= 1}: [[bound^2, u^T], [u, P]] >= 0."""
+    col = u.reshape(N_EXT, 1)
+    c: cp.Constraint = cp.bmat([[np.array([[bound**2]]), col.T], [col, P]]) >> 0
+    return c
 
 
 def design_trim_step(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: ChainOptions,
@@ -203,8 +222,11 @@ def design_trim_step(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: 
         raise DesignError(f"set {k}: SOS problem has no basis ({e})") from None
     cons: list[cp.Constraint] = [P >> 0, s >= 0]
     cons += [_limit_lmi(P, i, b) for i, b in bounds]
-    cons += [_limit_lmi(P, i, b) for i, b in options.caps]
     heading = math.atan2(float(trim.centre[IS]), float(trim.centre[IC]))
+    for i, b in options.caps:
+        e = np.zeros(N_EXT)
+        e[i] = 1.0
+        cons.append(_direction_lmi(P, _rotated(e, heading), b))
     for q in options.keep:
         qv = _rotated(np.asarray(q, dtype=np.float64), heading)
         cons.append(qv @ P @ qv <= 1.0)

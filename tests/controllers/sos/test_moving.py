@@ -195,3 +195,24 @@ def test_trim_beyond_the_limits_is_refused_in_one_line() -> None:
         design_trim_step(model, terminal_set(RADII), bad, ChainOptions(), 1)
     msg = str(err.value)
     assert "\n" not in msg and "set 1" in msg and "no room" in msg
+
+
+def test_turning_and_rest_to_rest_trims_certify() -> None:
+    """A left turn (theta' = 0.125 rad/s from set 3, centres off the circle, mapped exactly)
+    and a chain ending at rest at its far end (the robot starts from rest: the last set
+    holds rest states)."""
+    model = DynamicUnicycle()
+    v = ramp_speeds(6, 0.25, 0.2, rest_at_start=True)
+    assert v.tolist() == pytest.approx([0, 0.2, 0.25, 0.25, 0.25, 0.2, 0])
+    w = np.r_[0.0, 0.0, 0.0, np.full(4, 0.125)] * (v > 0)
+    chain = moving_chain(model, terminal_set(RADII), trims(model, v, w))
+    assert math.hypot(chain[4].centre[2], chain[4].centre[3]) < 1 - 1e-3  # off the circle
+    for S in chain[1:]:
+        assert isinstance(S, MovingSet)
+        (cert,) = S.certificates
+        r = check_gram(identity_target(S, model), cert.basis, cert.gram, TOL)
+        assert r.verdict is GramVerdict.HOLDS, (S.k, r.reason)
+    last = chain[-1]
+    rest = np.r_[last.centre[:2], last.centre[2:4] / np.hypot(*last.centre[2:4]), 0, 0]
+    e = rest - last.centre
+    assert last.centre[4] == 0 and float(e @ last.Q @ e) < 1  # the start's rest state is held

@@ -1,0 +1,193 @@
+"""SOS chain with moving (trim) centres against today's rest chain, in one run: coverage.
+
+Run: python benchmarks/bench_sos_moving.py [--speeds 0.2 0.25 0.3] [--length 22]
+[--rest-n 40] [--dv 0.2] [--every 10] (~0.6 s per set; the defaults design about 560 sets,
+8-10 minutes on this machine).
+
+Both chains start from the same T_0 (radii (0.1, 0.25, 0.05, 0.03, 0.05, 0.05) about the rest
+goal at the origin, heading 0, path along -x), with design.py's default options (caps
+|d_s|, |d_c|, |d_theta'| <= 0.1, multiplier scale 10 on s, c). The rest chain
+(``one_step_chain``) has every set centred at the goal at rest, target the rest point 1 m
+behind moving at 0.3 m/s (as ``bench_sos_family.py``). The moving chains
+(``moving_chain``) have set k centred on the trim ``trims(model, ramp_speeds(n, v0, dv))``:
+braking onto the goal at dv per set, then cruising at v0; n is the smallest number of sets
+whose centres reach ``--length`` m back from the goal.
+
+Per set k (every ``--every``-th printed): the centre's distance behind the goal d_k [m],
+its speed, T_k's half-widths along and across the path and its heading radius
+(``path_extents``: projections of T_k, all velocities), the trim slice extent e_k
+(the largest |delta| with the centre moved by delta along the path inside T_k), the Gram
+margin and the step's wall time. Coverage, as the reach r of the union of intervals
+[d_k - e, d_k + e] contiguous from the goal (r = the largest r with [0, r] in the union):
+by the slices e_k, by the projections, and by REST states (heading along the path,
+v = theta' = 0: the interval of delta where the rest state at the goal moved back by delta
+lies in T_k, a quadratic in delta). Sets per metre = n / reach. Float re-check of every
+set: the cruise sets (tau_c = 0) with the recording checker's own assembly
+(``oatrace.analysis.certificates.sos_chain.identity_target``), the braking sets
+(tau_c != 0, which that assembly does not model) against the design's polynomial; the
+independent test-local assembly of every set is in tests/controllers/sos/test_moving.py.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+RADII = (0.1, 0.25, 0.05, 0.03, 0.05, 0.05)
+
+
+def reach(intervals: list[tuple[float, float]]) -> float:
+    """The largest r >= 0 with [0, r] inside the union of the intervals (0 if 0 is not)."""
+    r, covered = 0.0, False
+    for lo, hi in sorted(intervals):
+        if lo > r + 1e-12:
+            break
+        if hi >= r:
+            r, covered = hi, True
+    return r if covered else 0.0
+
+
+def rest_interval(S: Any) -> tuple[float, float] | None:
+    """{delta : the rest state (-delta, 0, 0, 1, 0, 0) in T_k}, heading 0, or None."""
+    a = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0]) - S.centre
+    b = np.array([-1.0, 0, 0, 0, 0, 0])
+    qa, qb, qc = float(b @ S.Q @ b), 2.0 * float(a @ S.Q @ b), float(a @ S.Q @ a) - 1.0
+    disc = qb * qb - 4 * qa * qc
+    if disc < 0:
+        return None
+    r = math.sqrt(disc)
+    return ((-qb - r) / (2 * qa), (-qb + r) / (2 * qa))
+
+
+def measure(name: str, chain: list[Any], model: Any, every: int, wall: float) -> dict[str, Any]:
+    from oatrace.analysis.certificates.sos_chain import identity_target
+    from oatrace.analysis.sos import Polynomial, check_gram
+    from oatrace.controllers.sos import path_extents
+
+    q = np.array([1.0, 0, 0, 0, 0, 0])
+    rows, slices, projs, rests = [], [], [], []
+    fails = checked_by_checker = 0
+    for S in chain:
+        d = -float(S.centre[0])
+        along, across, head = path_extents(S)
+        e = 1.0 / math.sqrt(float(q @ S.Q @ q))
+        slices.append((d - e, d + e))
+        projs.append((d - along, d + along))
+        ri = rest_interval(S)
+        if ri is not None:
+            rests.append(ri)
+        if S.k > 0:
+            (c,) = S.certificates
+            tau_c = getattr(S, "tau_c", np.zeros(2))
+            if np.all(tau_c == 0):
+                one = lambda x: np.array([float(x)])  # noqa: E731
+                data = {"centre": S.centre, "P": S.P, "psi": S.psi_prev,
+                        "psi_centre": S.centre if S.prev_centre is None else S.prev_centre,
+                        "s": one(S.s), "R": S.R, "dt": one(model.dt), "mass": one(model.m),
+                        "wheel_radius": one(model.r), "inertia": one(model.I),
+                        "arm": one(model.R)}
+                target = identity_target(data, exact=False)
+                checked_by_checker += 1
+            else:
+                target = Polynomial.from_arrays(c.poly.exponents, c.poly.coefficients)
+            fails += not check_gram(target, c.basis, c.gram, 1e-8).holds
+        rows.append((S.k, d, float(S.centre[4]), along, across, head, e, S.margin, S.wall_s))
+    n = len(chain) - 1
+    print(f"\n{name}: {n} sets, {wall:.1f} s ({wall / max(n, 1):.2f} s/set)")
+    print(f"{'k':>4} {'d_k m':>7} {'v_c':>5} {'along m':>8} {'across m':>8} {'heading':>7} "
+          f"{'slice m':>7} {'margin':>8} {'wall s':>6}")
+    for r in rows:
+        if r[0] % every == 0 or r[0] == n:
+            print(f"{r[0]:>4} {r[1]:>7.3f} {r[2]:>5.2f} {r[3]:>8.3f} {r[4]:>8.3f} {r[5]:>7.3f} "
+                  f"{r[6]:>7.3f} {r[7]:>8.1e} {r[8]:>6.2f}")
+    out = {"n": n, "slice": reach(slices), "proj": reach(projs), "rest": reach(rests),
+           "across": [r[4] for r in rows], "wall": wall, "fails": fails}
+    widths = out["across"]
+    print(f"reach (slices) {out['slice']:.2f} m: {n / out['slice']:.1f} sets/m; projections "
+          f"{out['proj']:.2f} m: {n / out['proj']:.1f} sets/m; rest states "
+          f"{out['rest']:.2f} m; lateral half-width {widths[0]:.3f} -> min "
+          f"{min(widths[1:]):.3f} / max {max(widths[1:]):.3f} -> {widths[-1]:.3f} m; "
+          f"float re-check {n - fails}/{n} hold ({checked_by_checker} by the checker's "
+          f"assembly)")
+    return out
+
+
+def main() -> None:
+    from oatrace.controllers.sos import (
+        ChainOptions,
+        design_trim_step,
+        one_step_chain,
+        ramp_speeds,
+        terminal_set,
+        trims,
+    )
+    from oatrace.core import DesignError
+    from oatrace.models import DynamicUnicycle
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--speeds", type=float, nargs="+", default=[0.2, 0.25, 0.3])
+    ap.add_argument("--length", type=float, default=22.0, help="path length [m] to design")
+    ap.add_argument("--rest-n", type=int, default=40)
+    ap.add_argument("--dv", type=float, default=0.2, help="speed change per braking set")
+    ap.add_argument("--every", type=int, default=10)
+    args = ap.parse_args()
+    model = DynamicUnicycle()
+    T0 = terminal_set(RADII)
+    summary = []
+
+    def grow(name: str, build: Any) -> None:
+        t = time.perf_counter()
+        chain, why = build()
+        out = measure(name, chain, model, args.every, time.perf_counter() - t)
+        if why:
+            print(f"stopped: {why}")
+        summary.append((name, out, why))
+
+    def rest() -> tuple[list[Any], str]:
+        opts = ChainOptions(targets=((-1.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0),))
+        chain = [T0]
+        try:
+            chain = one_step_chain(model, T0, args.rest_n, opts)
+        except DesignError as e:
+            return chain, str(e)
+        return chain, ""
+
+    grow(f"rest chain (today's design), {args.rest_n} sets", rest)
+    for v0 in args.speeds:
+        speeds = ramp_speeds(1, v0, args.dv)
+        n = 1
+        while float(np.sum(speeds)) * model.dt < args.length:
+            n += 1
+            speeds = ramp_speeds(n, v0, args.dv)
+        path = trims(model, speeds)
+
+        def moving(path: Any = path) -> tuple[list[Any], str]:
+            chain: list[Any] = [T0]
+            try:
+                for k, tr in enumerate(path[1:], start=1):
+                    chain.append(design_trim_step(model, chain[-1], tr, ChainOptions(), k))
+            except DesignError as e:
+                return chain, str(e)
+            return chain, ""
+
+        grow(f"moving chain, cruise {v0} m/s, {n} sets planned", moving)
+    print("\nsummary (reach from the goal, contiguous; sets/m = sets / reach)")
+    print(f"{'chain':<44} {'sets':>4} {'slice m':>7} {'sets/m':>6} {'proj m':>6} "
+          f"{'rest m':>6} {'lat k=1':>7} {'lat end':>7} {'s/set':>5} {'re-check':>8}")
+    for name, o, why in summary:
+        print(f"{name:<44} {o['n']:>4} {o['slice']:>7.2f} {o['n'] / o['slice']:>6.1f} "
+              f"{o['proj']:>6.2f} {o['rest']:>6.2f} {o['across'][1]:>7.3f} "
+              f"{o['across'][-1]:>7.3f} {o['wall'] / max(o['n'], 1):>5.2f} "
+              f"{o['n'] - o['fails']:>4}/{o['n']:<3}" + (" (stopped)" if why else ""))
+
+
+if __name__ == "__main__":
+    main()

@@ -223,10 +223,10 @@ def design_trim_step(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: 
     cons: list[cp.Constraint] = [P >> 0, s >= 0]
     cons += [_limit_lmi(P, i, b) for i, b in bounds]
     heading = math.atan2(float(trim.centre[IS]), float(trim.centre[IC]))
-    for i, b in options.caps:
-        e = np.zeros(N_EXT)
-        e[i] = 1.0
-        cons.append(_direction_lmi(P, _rotated(e, heading), b))
+    for i, cap in options.caps:
+        unit = np.zeros(N_EXT)
+        unit[i] = 1.0
+        cons.append(_direction_lmi(P, _rotated(unit, heading), cap))
     for q in options.keep:
         qv = _rotated(np.asarray(q, dtype=np.float64), heading)
         cons.append(qv @ P @ qv <= 1.0)

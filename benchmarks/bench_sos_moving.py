@@ -4,9 +4,13 @@ Run: python benchmarks/bench_sos_moving.py [--speeds 0.2 0.25 0.3] [--length 22]
 [--rest-n 40] [--dv 0.2] [--every 10] (~0.6 s per set; the defaults design about 560 sets,
 8-10 minutes on this machine).
 
-Both chains start from the same T_0 (radii (0.1, 0.25, 0.05, 0.03, 0.05, 0.05) about the rest
-goal at the origin, heading 0, path along -x), with design.py's default options (caps
-|d_s|, |d_c|, |d_theta'| <= 0.1, multiplier scale 10 on s, c). The rest chain
+Both chains start from the same T_0 (radii (0.1, 0.25, 0.1, 0.1, 0.1, 0.1) in
+(x, y, s, c, v, theta') about the rest goal at the origin, heading 0, path along -x; with
+bench_sos_family.py's c radius 0.03 the moving chain's c radius, which only shrinks (c is
+neutral and fed by T d_s d_theta'), ran out after ~147 sets), with design.py's default options (caps
+|d_s|, |d_c|, |d_theta'| <= 0.1, multiplier scale 10 on s, c); the moving chains with
+``--w-extent`` 0 (the spread term only: the centres move, so the extent along the path is
+not needed, and pushing it wore the yaw-rate and c radii down faster). The rest chain
 (``one_step_chain``) has every set centred at the goal at rest, target the rest point 1 m
 behind moving at 0.3 m/s (as ``bench_sos_family.py``). The moving chains
 (``moving_chain``) have set k centred on the trim ``trims(model, ramp_speeds(n, v0, dv))``:
@@ -41,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-RADII = (0.1, 0.25, 0.05, 0.03, 0.05, 0.05)
+RADII = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
 
 
 def reach(intervals: list[tuple[float, float]]) -> float:
@@ -110,6 +114,10 @@ def measure(name: str, chain: list[Any], model: Any, every: int, wall: float) ->
                   f"{r[6]:>7.3f} {r[7]:>8.1e} {r[8]:>6.2f}")
     out = {"n": n, "slice": reach(slices), "proj": reach(projs), "rest": reach(rests),
            "across": [r[4] for r in rows], "wall": wall, "fails": fails}
+    last = rest_interval(chain[-1])
+    if last is not None and n > 0:
+        print(f"rest states held by the last set (k = {n}, v_c = {chain[-1].centre[4]:.2f}): "
+              f"{last[0]:.2f} .. {last[1]:.2f} m behind the goal")
     widths = out["across"]
     print(f"reach (slices) {out['slice']:.2f} m: {n / out['slice']:.1f} sets/m; projections "
           f"{out['proj']:.2f} m: {n / out['proj']:.1f} sets/m; rest states "
@@ -118,6 +126,54 @@ def measure(name: str, chain: list[Any], model: Any, every: int, wall: float) ->
           f"float re-check {n - fails}/{n} hold ({checked_by_checker} by the checker's "
           f"assembly)")
     return out
+
+
+def turn(model: Any, T0: Any, angle: float, radius: float, dv: float, w_extent: float) -> None:
+    """A chain braking onto the goal, 10 sets straight, a left turn of ``angle`` at constant
+    yaw rate v0 / radius (v0 = 0.25 m/s; exact Euler trims, off the circle), 20 straight.
+    Per set: heading, |(s, c)| of the centre and Psi(n) = e^T Q e for e the centre pushed
+    back onto the circle (the robot's states are on it: > 1 means T_k holds no real state
+    at its centre's position, speed and heading)."""
+    from oatrace.controllers.sos import (
+        ChainOptions,
+        design_trim_step,
+        path_extents,
+        ramp_speeds,
+        trims,
+    )
+    from oatrace.core import DesignError
+
+    v0, n_in, n_out = 0.25, 10, 20
+    w0 = v0 / radius
+    n_turn = round(angle / (model.dt * w0))
+    n = n_in + n_turn + n_out
+    w = np.zeros(n + 1)
+    w[n_in + 1: n_in + 1 + n_turn] = w0
+    path = trims(model, ramp_speeds(n, v0, dv), w)
+    print(f"\nturning chain: radius {radius} m, yaw rate {w0:.4f} rad/s, {n_turn} turning sets "
+          f"({math.degrees(n_turn * model.dt * w0):.1f} deg), {n} sets")
+    print(f"{'k':>4} {'heading':>8} {'|(s,c)|':>8} {'across m':>8} {'Psi(on circle)':>14} "
+          f"{'wall s':>6}")
+    chain, t, last_held = [T0], time.perf_counter(), 0
+    try:
+        for k, tr in enumerate(path[1:], start=1):
+            S = design_trim_step(model, chain[-1], tr, ChainOptions(w_extent=w_extent), k)
+            chain.append(S)
+            r = math.hypot(S.centre[2], S.centre[3])
+            e = np.zeros(6)
+            e[2:4] = S.centre[2:4] / r - S.centre[2:4]
+            val = float(e @ S.Q @ e)
+            last_held = k if val <= 1 and last_held == k - 1 else last_held
+            if k % 3 == 0 or k == n:
+                head = math.degrees(math.atan2(S.centre[2], S.centre[3]))
+                print(f"{k:>4} {head:>8.1f} {r:>8.4f} {path_extents(S)[1]:>8.3f} {val:>14.3f} "
+                      f"{S.wall_s:>6.2f}")
+    except DesignError as err:
+        print(f"stopped: {err}")
+    k_end = len(chain) - 1
+    head = math.degrees(math.atan2(chain[last_held].centre[2], chain[last_held].centre[3]))
+    print(f"designed {k_end} of {n} sets in {time.perf_counter() - t:.1f} s; real (on-circle) "
+          f"states at the centres held up to set {last_held} (heading {head:.1f} deg)")
 
 
 def main() -> None:
@@ -138,9 +194,20 @@ def main() -> None:
     ap.add_argument("--rest-n", type=int, default=40)
     ap.add_argument("--dv", type=float, default=0.2, help="speed change per braking set")
     ap.add_argument("--every", type=int, default=10)
+    ap.add_argument("--rest-at-start", action="store_true",
+                    help="moving chains also ramp down to rest at their far end")
+    ap.add_argument("--radii", type=float, nargs=6, default=list(RADII),
+                    help="T_0 radii (x, y, s, c, v, theta') of both chains")
+    ap.add_argument("--w-extent", type=float, default=0.0,
+                    help="objective weight of the extent target in the moving chains (the "
+                         "rest chain keeps design.py's 0.5)")
+    ap.add_argument("--turn", type=float, default=1.202, help="turn angle [rad] (the guide's)")
+    ap.add_argument("--turn-radius", type=float, nargs="*", default=[2.0, 4.0],
+                    help="radii [m] of the turning chains (none: skip)")
     args = ap.parse_args()
     model = DynamicUnicycle()
-    T0 = terminal_set(RADII)
+    T0 = terminal_set(tuple(args.radii))
+    opts = ChainOptions(w_extent=args.w_extent)
     summary = []
 
     def grow(name: str, build: Any) -> None:
@@ -152,33 +219,35 @@ def main() -> None:
         summary.append((name, out, why))
 
     def rest() -> tuple[list[Any], str]:
-        opts = ChainOptions(targets=((-1.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0),))
+        rest_opts = ChainOptions(targets=((-1.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0),))
         chain = [T0]
         try:
-            chain = one_step_chain(model, T0, args.rest_n, opts)
+            chain = one_step_chain(model, T0, args.rest_n, rest_opts)
         except DesignError as e:
             return chain, str(e)
         return chain, ""
 
     grow(f"rest chain (today's design), {args.rest_n} sets", rest)
     for v0 in args.speeds:
-        speeds = ramp_speeds(1, v0, args.dv)
         n = 1
+        speeds = ramp_speeds(n, v0, args.dv, args.rest_at_start)
         while float(np.sum(speeds)) * model.dt < args.length:
             n += 1
-            speeds = ramp_speeds(n, v0, args.dv)
+            speeds = ramp_speeds(n, v0, args.dv, args.rest_at_start)
         path = trims(model, speeds)
 
         def moving(path: Any = path) -> tuple[list[Any], str]:
             chain: list[Any] = [T0]
             try:
                 for k, tr in enumerate(path[1:], start=1):
-                    chain.append(design_trim_step(model, chain[-1], tr, ChainOptions(), k))
+                    chain.append(design_trim_step(model, chain[-1], tr, opts, k))
             except DesignError as e:
                 return chain, str(e)
             return chain, ""
 
         grow(f"moving chain, cruise {v0} m/s, {n} sets planned", moving)
+    for radius in args.turn_radius:
+        turn(model, T0, args.turn, radius, args.dv, args.w_extent)
     print("\nsummary (reach from the goal, contiguous; sets/m = sets / reach)")
     print(f"{'chain':<44} {'sets':>4} {'slice m':>7} {'sets/m':>6} {'proj m':>6} "
           f"{'rest m':>6} {'lat k=1':>7} {'lat end':>7} {'s/set':>5} {'re-check':>8}")

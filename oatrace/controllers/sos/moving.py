@@ -50,10 +50,21 @@ P_ii / P_{k-1, ii} (every direction kept relative to the previous set). The rang
 heading ((x, y) and (c, s) rotated): a cap on index i is |u^T d| <= b along the turned unit
 vector u, the LMI [[b^2, u^T], [u, P_k]] >= 0.
 
+Measured (``benchmarks/results/sos-moving.md``, same T_0 for both): at 0.25 m/s, 177 sets
+cover 23.7 m (7.5 sets/m; the paper ~8 sets/m over ~22 m) and the lateral half-width grows
+0.25 -> 0.395 m, against today's rest chain 40 sets over 3.5 m (11.4 sets/m, lateral
+0.25 -> 0.006 m); 0.2 m/s: 9.0 sets/m over 24.4 m; 0.3 m/s: 6.4 sets/m over 22.8 m. Limits:
+the c radius only shrinks (neutral, fed by T d_s d_theta'), so T_0 needs a c radius of 0.1
+(with 0.03 the chain collapsed at set ~145); cruise sets hold no rest state (the speed
+radius is v_max - v_c), so a robot starting from rest needs ``ramp_speeds(...,
+rest_at_start=True)``; a turn's exact centres leave the circle (|(s, c)| 0.964 after
+1.19 rad at radius 2 m), yet the on-circle state at each centre stays inside T_k there.
+
 The certificates are not re-checked here (controllers do not import analysis). Note for the
 recording's checker: ``oatrace.analysis.certificates.sos_chain`` assumes tau_c = 0 in its
-identity and centred limits |d_tau| <= tau_max, |d_v| <= v_max, i.e. a rest centre; the
-tests re-check these sets with a test-local assembly instead.
+identity and centred limits |d_tau| <= tau_max, |d_v| <= v_max, i.e. a rest centre (for a
+moving centre that limit check is unsound: it would pass |v_c + d_v| > v_max); the tests
+re-check these sets with a test-local assembly instead.
 """
 
 from __future__ import annotations

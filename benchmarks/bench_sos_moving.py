@@ -176,6 +176,74 @@ def turn(model: Any, T0: Any, angle: float, radius: float, dv: float, w_extent: 
           f"states at the centres held up to set {last_held} (heading {head:.1f} deg)")
 
 
+def guide(model: Any, radii: tuple[float, ...], w_extent: float, dv: float) -> None:
+    """One moving chain along the franze2015 guide (20, 5) -> (18, 19) -> (5, 22) [m]
+    (experiments/franze2015-lti.toml), backwards from the goal (5, 22): braking, leg 2, the
+    1.202 rad corner as a radius-2 m arc (19 sets at 0.125 rad/s), leg 1, then down to rest
+    at the start (``rest_at_start``); 0.25 m/s. T_0 is the benchmark's, turned to the
+    goal's heading. Prints per set every 20 and where the chain ends against the start."""
+    from oatrace.controllers.sos import (
+        ChainOptions,
+        SosSet,
+        design_trim_step,
+        path_extents,
+        ramp_speeds,
+        trims,
+    )
+    from oatrace.core import DesignError
+
+    v0, radius = 0.25, 2.0
+    start, corner, goal = np.array([20.0, 5.0]), np.array([18.0, 19.0]), np.array([5.0, 22.0])
+    h2 = math.atan2(*(goal - corner)[::-1])
+    h1 = math.atan2(*(corner - start)[::-1])
+    turn_angle = h2 - h1
+    cut = radius * math.tan(turn_angle / 2)
+    leg2 = float(np.linalg.norm(goal - corner)) - cut
+    total = float(np.linalg.norm(goal - corner) + np.linalg.norm(corner - start))
+    w0 = v0 / radius
+    n_turn = round(turn_angle / (model.dt * w0))
+    n = int(total / (model.dt * v0)) + 8
+    v = ramp_speeds(n, v0, dv, rest_at_start=True)
+    d = np.cumsum(v) * model.dt
+    k_turn = int(np.searchsorted(d, leg2))
+    w = np.zeros(n + 1)
+    w[k_turn + 1: k_turn + 1 + n_turn] = w0
+    path = trims(model, v, w, goal=(float(goal[0]), float(goal[1])), heading=h2)
+    c, s_ = math.cos(h2), math.sin(h2)
+    M = np.eye(6)  # d' = M d: the rigid rotation by h2 of (x, y) and of (c, s) (family.py)
+    M[0:2, 0:2] = [[c, -s_], [s_, c]]
+    M[2:4, 2:4] = [[c, s_], [-s_, c]]
+    Qr = M @ np.diag(1.0 / np.asarray(radii) ** 2) @ M.T
+    T0 = SosSet(k=0, centre=path[0].centre, Q=Qr)
+    print(f"\nguide chain: legs {np.linalg.norm(goal - corner):.2f} + "
+          f"{np.linalg.norm(corner - start):.2f} m, corner {turn_angle:.3f} rad as a "
+          f"{radius} m arc ({n_turn} sets from set {k_turn + 1}), {n} sets")
+    print(f"{'k':>4} {'x m':>7} {'y m':>7} {'heading':>8} {'v_c':>5} {'across m':>8} "
+          f"{'Psi(circle)':>11} {'wall s':>6}")
+    chain, t, held = [T0], time.perf_counter(), True
+    opts = ChainOptions(w_extent=w_extent)
+    try:
+        for k, tr in enumerate(path[1:], start=1):
+            S = design_trim_step(model, chain[-1], tr, opts, k)
+            chain.append(S)
+            e = np.zeros(6)
+            e[2:4] = S.centre[2:4] / math.hypot(S.centre[2], S.centre[3]) - S.centre[2:4]
+            val = float(e @ S.Q @ e)
+            held = held and val <= 1
+            if k % 20 == 0 or k == n:
+                print(f"{k:>4} {S.centre[0]:>7.2f} {S.centre[1]:>7.2f} "
+                      f"{math.degrees(math.atan2(S.centre[2], S.centre[3])):>8.1f} "
+                      f"{S.centre[4]:>5.2f} {path_extents(S)[1]:>8.3f} {val:>11.3f} "
+                      f"{S.wall_s:>6.2f}")
+    except DesignError as err:
+        print(f"stopped: {err}")
+    last = chain[-1]
+    print(f"designed {len(chain) - 1} of {n} sets in {time.perf_counter() - t:.1f} s; last "
+          f"centre ({last.centre[0]:.2f}, {last.centre[1]:.2f}) v {last.centre[4]:.2f}, "
+          f"{np.linalg.norm(last.centre[:2] - start):.2f} m from the start; on-circle "
+          f"centre states held by every set: {held}")
+
+
 def main() -> None:
     from oatrace.controllers.sos import (
         ChainOptions,
@@ -204,8 +272,13 @@ def main() -> None:
     ap.add_argument("--turn", type=float, default=1.202, help="turn angle [rad] (the guide's)")
     ap.add_argument("--turn-radius", type=float, nargs="*", default=[2.0, 4.0],
                     help="radii [m] of the turning chains (none: skip)")
+    ap.add_argument("--guide", action="store_true",
+                    help="only the chain along the franze2015 guide (27.5 m, one corner)")
     args = ap.parse_args()
     model = DynamicUnicycle()
+    if args.guide:
+        guide(model, tuple(args.radii), args.w_extent, args.dv)
+        return
     T0 = terminal_set(tuple(args.radii))
     opts = ChainOptions(w_extent=args.w_extent)
     summary = []

@@ -58,7 +58,10 @@ the c radius only shrinks (neutral, fed by T d_s d_theta'), so T_0 needs a c rad
 (with 0.03 the chain collapsed at set ~145); cruise sets hold no rest state (the speed
 radius is v_max - v_c), so a robot starting from rest needs ``ramp_speeds(...,
 rest_at_start=True)``; a turn's exact centres leave the circle (|(s, c)| 0.964 after
-1.19 rad at radius 2 m), yet the on-circle state at each centre stays inside T_k there.
+1.19 rad at radius 2 m), yet the on-circle state at each centre stays inside T_k when the
+turn comes 10 sets after the goal; on the franze2015 guide, where it comes after 96 straight
+sets (the c radius already shrunk), it does not (Psi 1.3 just after the corner, 5.6 at the
+start): past the corner that chain is certified for Euler only, not for the robot's states.
 
 The certificates are not re-checked here (controllers do not import analysis). Note for the
 recording's checker: ``oatrace.analysis.certificates.sos_chain`` assumes tau_c = 0 in its

@@ -77,7 +77,14 @@ import numpy as np
 from oatrace.core import DesignError, FloatArray, SolveStatus
 from oatrace.models import DynamicUnicycle
 from oatrace.sets.poly import IntArray, Poly, monomials
-from oatrace.sets.sos import GramCertificate, PolyExpr, SosProgram, quadratic_form, scaled
+from oatrace.sets.sos import (
+    GramCertificate,
+    PolyExpr,
+    SosProgram,
+    SosResult,
+    quadratic_form,
+    scaled,
+)
 
 N_STATE = 6
 N_EXT = 8
@@ -260,6 +267,25 @@ def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
         cons.append(prev.Q - 0.5 * (M + M.T) >> 0)
     prog.add_constraints(cons)
     Qs = np.asarray(options.targets, dtype=np.float64).reshape(-1, N_EXT)
+    res, Pv, s_value, K, Q = solve_step(
+        prog, P, s, Qs, prev, options, model, k,
+        f"multiplier scale {options.r_scale}, basis {sc.basis.shape[0]}")
+    return SosSet(
+        k=k, centre=centre, Q=0.5 * (Q + Q.T), P=Pv, K=K, psi_prev=psi, s=s_value, R=R,
+        prev_centre=None if centre is c_prev else c_prev,
+        certificates=res.certificates, basis_size=int(sc.basis.shape[0]),
+        compile_s=res.compile_time_s, solve_s=res.stats.solve_time_s,
+        wall_s=time.perf_counter() - t0, status=res.status.value, margin=res.margin,
+    )
+
+
+def solve_step(prog: SosProgram, P: cp.Variable, s: cp.Variable, Qs: FloatArray,
+               prev: SosSet, options: ChainOptions, model: DynamicUnicycle, k: int,
+               what: str) -> tuple[SosResult, FloatArray, float, FloatArray, FloatArray]:
+    """Solve one set's SOS program ``prog`` (its constraints added) with the module's
+    objective, each term relative to ``prev``: the extents q^T P q of the targets Qs (t, 8)
+    blended (``w_extent``) with the spread of diag(P). Returns (result, P (8, 8), s, the
+    selector K (2, 6), Q = L^T P L (6, 6)); raises DesignError naming set k and ``what``."""
     if prev.P is not None:
         Pref = prev.P
     else:
@@ -277,8 +303,7 @@ def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
                          margin_cap=options.margin_cap, objective_slack=options.objective_slack)
     if res.status not in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE) or P.value is None:
         why = f": {res.message}" if res.message else ""
-        raise DesignError(f"set {k}: SOS problem {res.status.value}{why} (multiplier scale "
-                          f"{options.r_scale}, basis {sc.basis.shape[0]})")
+        raise DesignError(f"set {k}: SOS problem {res.status.value}{why} ({what})")
     s_value = s.value
     if s_value is None:
         raise DesignError(f"set {k}: the solver returned no multiplier scale")
@@ -288,13 +313,7 @@ def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
     K = selector(Pv)
     L = np.vstack([np.eye(N_STATE), K])
     Q = L.T @ Pv @ L
-    return SosSet(
-        k=k, centre=centre, Q=0.5 * (Q + Q.T), P=Pv, K=K, psi_prev=psi, s=float(s_value), R=R,
-        prev_centre=None if centre is c_prev else c_prev,
-        certificates=res.certificates, basis_size=int(sc.basis.shape[0]),
-        compile_s=res.compile_time_s, solve_s=res.stats.solve_time_s,
-        wall_s=time.perf_counter() - t0, status=res.status.value, margin=res.margin,
-    )
+    return res, Pv, float(s_value), K, Q
 
 
 def one_step_chain(model: DynamicUnicycle, terminal: SosSet, n_sets: int,

@@ -74,7 +74,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import cvxpy as cp
@@ -95,10 +94,10 @@ from oatrace.controllers.sos.design import (
     SosSet,
     _limit_lmi,
     rest_centre,
-    selector,
+    solve_step,
     step_basis,
 )
-from oatrace.core import DesignError, FloatArray, SolveStatus
+from oatrace.core import DesignError, FloatArray
 from oatrace.models import DynamicUnicycle
 from oatrace.sets.poly import Poly
 from oatrace.sets.sos import PolyExpr, SosProgram, quadratic_form, scaled
@@ -247,36 +246,11 @@ def design_trim_step(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: 
     prog.add_constraints(cons)
     Qs = np.array([_rotated(np.asarray(q, dtype=np.float64), heading)
                    for q in options.targets]).reshape(-1, N_EXT)
-    if prev.P is not None:
-        Pref = prev.P
-    else:
-        Pref = np.zeros((N_EXT, N_EXT))
-        Pref[:N_STATE, :N_STATE] = prev.Q
-        Pref[N_STATE:, N_STATE:] = np.eye(2) / model.tau_max**2
-    ref_q = np.einsum("ti,ij,tj->t", Qs, Pref, Qs)
-    extent = cp.sum(cp.hstack([q @ P @ q / r for q, r in zip(Qs, ref_q, strict=True)]))
-    spread = cp.sum(cp.multiply(cp.diag(P), 1.0 / np.diag(Pref)))
-    objective = (options.w_extent * extent / len(Qs)
-                 + (1.0 - options.w_extent) * spread / N_EXT)
-    with warnings.catch_warnings():  # an inaccurate solve is in res.status, kept per set
-        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-        res = prog.solve(objective, maximise_margin=options.margin_cap > 0,
-                         margin_cap=options.margin_cap, objective_slack=options.objective_slack)
-    if res.status not in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE) or P.value is None:
-        why = f": {res.message}" if res.message else ""
-        raise DesignError(f"set {k}: SOS problem {res.status.value}{why} (moving centre, "
-                          f"v_c {v_c:.3g} m/s, basis {sc.basis.shape[0]})")
-    s_value = s.value
-    if s_value is None:
-        raise DesignError(f"set {k}: the solver returned no multiplier scale")
-    Pv = 0.5 * (np.asarray(P.value) + np.asarray(P.value).T)
-    if np.linalg.eigvalsh(Pv)[0] <= 0:
-        raise DesignError(f"set {k}: the solved P is not positive definite")
-    K = selector(Pv)
-    L = np.vstack([np.eye(N_STATE), K])
-    Q = L.T @ Pv @ L
+    res, Pv, s_value, K, Q = solve_step(
+        prog, P, s, Qs, prev, options, model, k,
+        f"moving centre, v_c {v_c:.3g} m/s, basis {sc.basis.shape[0]}")
     return MovingSet(
-        k=k, centre=trim.centre, Q=0.5 * (Q + Q.T), P=Pv, K=K, psi_prev=psi, s=float(s_value),
+        k=k, centre=trim.centre, Q=0.5 * (Q + Q.T), P=Pv, K=K, psi_prev=psi, s=s_value,
         R=R, prev_centre=c_prev, certificates=res.certificates,
         basis_size=int(sc.basis.shape[0]), compile_s=res.compile_time_s,
         solve_s=res.stats.solve_time_s, wall_s=time.perf_counter() - t0,

@@ -102,8 +102,10 @@ def test_committed_recording_certifies_and_tells_the_story(committed):
     assert int(at["scenario"]) == 2 and at["family"].startswith(("switch2_", "obstacle2_"))
     fams = steps[(steps["t"] >= t_sw) & (steps["t"] < float(sc["t"].iloc[2]))]["family"].tolist()
     runs = [f for i, f in enumerate(fams) if i == 0 or fams[i - 1] != f]
-    # the paper's Fig. 6: T^1 -> the switching family -> T^2 (see the README)
-    assert runs == ["switch2_1", "scenario2"], runs
+    # the paper's Fig. 6: T^1 -> the switching family -> T^2 (see the README), after a few
+    # steps in the ring of Ob2_1 while z(t) is in no set of the switching family yet (Steps
+    # 1-10 take the obstacle family then; family_transitions replays that choice)
+    assert runs[-2:] == ["switch2_1", "scenario2"] and runs[:-2] in ([], ["obstacle2_1"]), runs
 
 
 def test_run_of_the_committed_design_certifies(run_msgs):

@@ -7,6 +7,13 @@ run's recorder and messages (`oatrace.trace.sos_chain_messages`), no samples: me
 the design options as the config attachment, and an ``end`` event. ``oatrace check FILE``
 re-certifies it (``--exact``: in rational arithmetic).
 
+``--moving`` (:func:`design_moving_chain`): the chain with MOVING centres
+(``oatrace.controllers.sos.moving``) along a straight line at heading 0 braking onto the
+goal's rest state at the origin: set k centred on the trim (xi_c(k), tau_c(k)) of
+``trims(model, ramp_speeds(N, v0, MOVING_DV))``, T_0 with radii ``MOVING_RADII``,
+``ChainOptions(w_extent=0)`` (the measured settings of ``benchmarks/bench_sos_moving.py``);
+each set records its tau_c, metadata ``sos.centres = moving`` and ``sos.v0``.
+
 Serial on purpose: set k is designed from T_{k-1}, so one chain has no parallelism to
 hand to the executor seam (``oatrace.sim.parallel``); several chains (other centres or
 terminal sets) would be, and are not offered yet.
@@ -24,11 +31,19 @@ from typing import Any
 N_SETS = 40
 """Default chain length of ``oatrace offline franze2015``."""
 EXPERIMENT = "franze2015"
+MOVING_RADII = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
+"""T_0 radii (x, y, s, c, v, theta') of the moving chain (a c radius of 0.03 collapses it)."""
+MOVING_DV = 0.2
+"""Speed change per braking set [m/s] of the moving chain."""
 
 
-def _toml(n_sets: int, model: Any, options: Any) -> str:
+def _toml(n_sets: int, model: Any, options: Any, v0: float | None = None) -> str:
     lines = ["# oatrace offline franze2015: the SOS one-step chain (seed 000, Proposition 2)",
-             "[offline]", f'experiment = "{EXPERIMENT}"', f"sets = {n_sets}", "", "[model]"]
+             "[offline]", f'experiment = "{EXPERIMENT}"', f"sets = {n_sets}"]
+    if v0 is not None:
+        lines += ['centres = "moving"', f"v0 = {v0!r}", f"dv = {MOVING_DV!r}",
+                  f"radii = {list(MOVING_RADII)!r}"]
+    lines += ["", "[model]"]
     for key in ("dt", "tau_max", "v_max", "m", "r", "I", "R"):
         lines.append(f"{key} = {getattr(model, key)!r}")
     lines += ["", "[chain]"]
@@ -60,21 +75,48 @@ def design_chain(n_sets: int, *, on_set: Callable[[int, int], None] | None = Non
     return chain, model, opts
 
 
-def chain_artefact(chain: list[Any], model: Any, options: Any) -> tuple[Any, list[Any]]:
-    """(RunMeta, messages) of the artefact of a chain (module docstring)."""
+def design_moving_chain(n_sets: int, v0: float, *,
+                        on_set: Callable[[int, int], None] | None = None,
+                        ) -> tuple[list[Any], Any, Any]:
+    """(chain, model, options): T_0 and E_1 ... E_N centred on the trims of a straight line
+    (module docstring), cruise speed v0 [m/s]. on_set(done, total) after each set. Raises
+    DesignError (one line) on a trim beyond the limits or the first set the solver refuses.
+    """
+    from oatrace.controllers.sos import ChainOptions, terminal_set
+    from oatrace.controllers.sos.moving import design_trim_step, ramp_speeds, trims
+    from oatrace.models import DynamicUnicycle
+
+    model, opts = DynamicUnicycle(), ChainOptions(w_extent=0.0)
+    path = trims(model, ramp_speeds(n_sets, v0, MOVING_DV))
+    chain = [terminal_set(MOVING_RADII)]
+    for k, trim in enumerate(path[1:], start=1):  # moving_chain's loop, with a progress callback
+        chain.append(design_trim_step(model, chain[-1], trim, opts, k))
+        if on_set is not None:
+            on_set(k, n_sets)
+    return chain, model, opts
+
+
+def chain_artefact(chain: list[Any], model: Any, options: Any,
+                   v0: float | None = None) -> tuple[Any, list[Any]]:
+    """(RunMeta, messages) of the artefact of a chain (module docstring); v0 [m/s]: a
+    moving chain's cruise speed (None: a rest chain)."""
     from oatrace.core import to_ns
     from oatrace.trace import SOS_CONTROLLER, SOS_FAMILY, Event, RunMeta, sos_chain_messages
 
     n = len(chain) - 1
-    toml = _toml(n, model, options)
+    toml = _toml(n, model, options, v0)
+    extra = {"controller": SOS_CONTROLLER, "sos.family": SOS_FAMILY, "sos.sets": str(n),
+             # no samples: an empty grid (the suite's sos_chain_complete counts sets)
+             "grid.dt_ns": str(to_ns(model.dt)), "grid.first_step": "0",
+             "grid.robots": "", "grid.per_step": ""}
+    what = "SOS one-step chain of seed 000 on the v-form"
+    if v0 is not None:
+        extra |= {"sos.centres": "moving", "sos.v0": repr(v0)}
+        what += f", moving centres on a straight line at {v0} m/s"
     meta = RunMeta(
-        experiment=f"{EXPERIMENT}-sos-chain", seed=0, config_toml=toml,
-        config_hash=hashlib.sha256(toml.encode()).hexdigest(),
-        description=f"SOS one-step chain of seed 000 on the v-form: T_0 and {n} sets",
-        extra={"controller": SOS_CONTROLLER, "sos.family": SOS_FAMILY, "sos.sets": str(n),
-               # no samples: an empty grid (the suite's sos_chain_complete counts sets)
-               "grid.dt_ns": str(to_ns(model.dt)), "grid.first_step": "0",
-               "grid.robots": "", "grid.per_step": ""},
+        experiment=f"{EXPERIMENT}-sos-{'moving' if v0 is not None else 'chain'}", seed=0,
+        config_toml=toml, config_hash=hashlib.sha256(toml.encode()).hexdigest(),
+        description=f"{what}: T_0 and {n} sets", extra=extra,
     )
     msgs: list[Any] = list(sos_chain_messages(chain, model, shrink=options.shrink,
                                               caps=options.caps, margin_cap=options.margin_cap))
@@ -83,30 +125,38 @@ def chain_artefact(chain: list[Any], model: Any, options: Any) -> tuple[Any, lis
 
 
 def write_chain(out: str | os.PathLike[str], chain: list[Any], model: Any, options: Any,
-                *, chunk_size: int = 64 * 1024) -> None:
-    """Write the chain as an MCAP artefact at ``out`` (module docstring)."""
+                *, chunk_size: int = 64 * 1024, v0: float | None = None) -> None:
+    """Write the chain as an MCAP artefact at ``out`` (module docstring; v0 as
+    :func:`chain_artefact`)."""
     from oatrace.record import McapRecorder
 
-    meta, msgs = chain_artefact(chain, model, options)
+    meta, msgs = chain_artefact(chain, model, options, v0)
     with McapRecorder(str(out), chunk_size=chunk_size) as rec:
         rec.open(meta)
         for m in msgs:
             rec.write(m)
 
 
-def offline_franze2015(out: Path, n_sets: int, console: Any) -> int:
-    """Design, write, and say what was written; the number of sets."""
+def offline_franze2015(out: Path, n_sets: int, console: Any, v0: float | None = None) -> int:
+    """Design, write, and say what was written; the number of sets. v0 [m/s]: the moving
+    chain at that cruise speed (None: the rest chain)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn("SOS sets"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=console, transient=True,
                   disable=not console.is_terminal) as bar:
         task = bar.add_task("sets", total=n_sets)
-        chain, model, opts = design_chain(
-            n_sets, on_set=lambda done, total: bar.update(task, completed=done, total=total))
+        def on_set(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        if v0 is None:
+            chain, model, opts = design_chain(n_sets, on_set=on_set)
+        else:
+            chain, model, opts = design_moving_chain(n_sets, v0, on_set=on_set)
     out.parent.mkdir(parents=True, exist_ok=True)
-    write_chain(out, chain, model, opts)
+    write_chain(out, chain, model, opts, v0=v0)
     return len(chain) - 1
 
 
-__all__ = ["N_SETS", "chain_artefact", "design_chain", "offline_franze2015", "write_chain"]
+__all__ = ["MOVING_DV", "MOVING_RADII", "N_SETS", "chain_artefact", "design_chain",
+           "design_moving_chain", "offline_franze2015", "write_chain"]

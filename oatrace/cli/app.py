@@ -15,6 +15,7 @@ Exit codes, one rule for every command:
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from collections.abc import Iterator
@@ -729,8 +730,15 @@ def offline(
     out: Annotated[
         Path | None,
         typer.Option(metavar="PATH",
-                     help="Output MCAP (default: runs/franze2015-sos-chain.mcap)."),
+                     help="Output MCAP (default: runs/franze2015-sos-chain.mcap, with "
+                          "--moving runs/franze2015-sos-moving.mcap)."),
     ] = None,
+    moving: Annotated[
+        bool, typer.Option(metavar=FLAG, help="Moving centres: the chain of a straight line "
+                           "braking onto the goal (each set on a trim state).")
+    ] = False,
+    v0: Annotated[float, typer.Option(metavar="M/S", help="With --moving: the cruise speed "
+                                      "(0 < v0 < v_max = 0.4 m/s).")] = 0.25,
 ) -> None:
     """Design the offline SOS sets of an experiment and write them as an MCAP artefact.
 
@@ -739,13 +747,19 @@ def offline(
     every Gram certificate, multiplier and tolerance; ``oatrace check FILE`` (or
     ``--exact``) re-certifies it.
 
+    --moving: the chain with moving centres (set k on a trim state one Euler step behind
+    set k - 1) along a straight line at --v0 m/s; each set records its trim input.
+
     Example: oatrace offline franze2015 --sets 40 --out recordings/franze2015-sos-chain.mcap
     """
     if experiment != "franze2015":
         raise _fail(f"no offline design for {experiment!r}: known: franze2015")
     if sets < 1:
         raise _fail(f"--sets must be >= 1, got {sets}")
-    target = out if out is not None else Path("runs") / "franze2015-sos-chain.mcap"
+    if moving and not (math.isfinite(v0) and v0 > 0):
+        raise _fail(f"--v0 must be a speed > 0 m/s, got {v0}")
+    name = "franze2015-sos-moving.mcap" if moving else "franze2015-sos-chain.mcap"
+    target = out if out is not None else Path("runs") / name
     _need_writable(target)
     from oatrace.core import DesignError
 
@@ -753,7 +767,7 @@ def offline(
         from oatrace.cli._offline import offline_franze2015
 
         try:
-            n = offline_franze2015(target, sets, err)
+            n = offline_franze2015(target, sets, err, v0 if moving else None)
         except DesignError as e:
             raise _fail(str(e)) from None
     _say(f"wrote {target}: T_0 and {n} SOS sets (check it: oatrace check {target})")

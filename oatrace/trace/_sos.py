@@ -110,7 +110,9 @@ def sos_chain_messages(chain: Sequence[_Set], model: object, *, shrink: float,
 
     chain: ``one_step_chain``'s output (set k at position k). model: the design model
     (``DynamicUnicycle``: ``dt, m, r, I, R, tau_max, v_max``). shrink, caps, margin_cap:
-    the ``ChainOptions`` the chain was designed with. Raises ValueError when a set lacks
+    the ``ChainOptions`` the chain was designed with. A set with a trim input ``tau_c`` (2,)
+    [N m] (``MovingSet``) records it as ``tau_c``; a rest set records none (read as 0).
+    Raises ValueError when a set lacks
     what its record needs (P, K, psi_prev, R or its Gram certificate).
     """
     out: list[PolynomialSet] = []
@@ -143,6 +145,9 @@ def sos_chain_messages(chain: Sequence[_Set], model: object, *, shrink: float,
             "R": np.asarray(S.R, np.float64), "shrink": _one(shrink), **physics,
             "caps": caps_a, "margin_cap": _one(margin_cap), "margin": _one(S.margin),
         }
+        tau_c = getattr(S, "tau_c", None)  # a moving centre's trim input; a rest set has none
+        if tau_c is not None:
+            data["tau_c"] = np.asarray(tau_c, np.float64)
         out.append(PolynomialSet(
             family=family, index=S.k, scenario=0, variables=DEVIATIONS, exponents=E,
             coefficients=c, level=1.0, sos=grams,

@@ -2,8 +2,11 @@
 
 A recorded chain (``oatrace.trace._sos``: T_0, then E_1 ... E_n as `PolynomialSet`s with
 their ``sos_one_step`` data) claims, for every k >= 1 and every w in
-E_k = {d^T P_k d <= 1}, d = w - (xi_c, 0), that the Euler v-form successor F(w) lies in
-T_{k-1}. Each claim is re-derived here from the recorded numbers alone:
+E_k = {d^T P_k d <= 1}, d = w - (xi_c, tau_c), that the Euler v-form successor F(w) lies in
+T_{k-1}. The trim (xi_c, tau_c) is the recorded ``centre`` and ``tau_c`` (2,) [N m]: a rest
+chain records no tau_c (read as 0, and its v_c is 0); a moving chain
+(``oatrace offline franze2015 --moving``) has v_c != 0 and tau_c != 0 where it brakes. Each
+claim is re-derived here from the recorded numbers alone:
 
 - `sos_one_step`: the identity
   s (1 - Psi_{k-1}(F(w))) - (1 + d^T R d)(1 - d^T P_k d) = m(d)^T G m(d)
@@ -17,8 +20,10 @@ T_{k-1}. Each claim is re-derived here from the recorded numbers alone:
 - `sos_chain_links`: {Psi_{k-1} <= 1} lies in T_{k-1}: psi_centre is T_{k-1}'s centre and
   psi - L^T P_{k-1} L is PSD, L = [I; K_{k-1}] (xi in {Psi <= 1} puts (xi, K xi) in
   E_{k-1}, so xi is in its projection T_{k-1}); psi - Q_0 PSD for k = 1;
-- `sos_limits`: |tau_i| <= tau_max, |v| <= v_max and the recorded caps |d_i| <= b on E_k:
-  (P_k^{-1})_ii <= b^2, judged relative to b^2 with the recorded tolerance;
+- `sos_limits`: |tau_c,i + d_tau_i| <= tau_max, |v_c + d_v| <= v_max and the recorded caps
+  |d_i| <= b on E_k: (P_k^{-1})_ii <= b^2 with the reduced bounds b = tau_max - |tau_c,i|,
+  v_max - |v_c| (exact, E_k being symmetric about its centre; a centre with b <= 0 is
+  violated), judged relative to b^2 with the recorded tolerance;
 - `sos_chain_complete`: every index 0..N declared by the metadata (``sos.sets``) is there
   once, and the ``end`` event closes the file.
 
@@ -143,6 +148,12 @@ def _read(rec: Recording) -> list[_Link] | str:
                 problem = f"{kind} {key} is not finite"
                 break
             data[key] = a
+        if not problem and kind == ONE_STEP_KIND:
+            tc = raw.get("tau_c")  # a moving centre's trim input; none recorded: a rest centre
+            tc_a = np.zeros(2) if tc is None else np.asarray(tc, np.float64)
+            if tc_a.shape != (2,) or not np.all(np.isfinite(tc_a)):
+                problem = f"{kind} tau_c is not 2 finite numbers"
+            data["tau_c"] = tc_a
         caps = raw.get("caps")
         if not problem and kind == ONE_STEP_KIND:
             c = np.zeros((0, 2)) if caps is None else np.asarray(caps, np.float64).reshape(-1, 2)
@@ -191,7 +202,8 @@ def _inverse_diag_exact(A: list[list[Fraction]], idx: Sequence[int]) -> list[Fra
 
 def identity_target(data: dict[str, np.ndarray], *, exact: bool) -> Polynomial[Any]:
     """s (1 - Psi(F(w_c + d))) - (1 + d^T R d)(1 - d^T P d) in the 8 deviations d, from the
-    recorded numbers (module docstring), float or exact (Fraction) coefficients."""
+    recorded numbers (module docstring), float or exact (Fraction) coefficients; the trim
+    w_c = (centre, tau_c) (tau_c = 0 when the data has none: a rest centre)."""
     n = N_EXT
     zero, one = _q(0.0, exact), _q(1.0, exact)
 
@@ -207,7 +219,8 @@ def identity_target(data: dict[str, np.ndarray], *, exact: bool) -> Polynomial[A
     m, r = _q(data["mass"][0], exact), _q(data["wheel_radius"][0], exact)
     inertia, arm = _q(data["inertia"][0], exact), _q(data["arm"][0], exact)
     kv, kw = one / (m * r), arm / (inertia * r)
-    wc = [_q(c, exact) for c in data["centre"]] + [zero, zero]
+    tau_c = data.get("tau_c", np.zeros(2))
+    wc = [_q(c, exact) for c in data["centre"]] + [_q(t, exact) for t in tau_c]
     w = [var(i) + const(wc[i]) for i in range(n)]
     x, y, s, c, v, th, t1, t2 = w
     F = [x + (v * c).scale(T), y + (v * s).scale(T), s + (c * th).scale(T),
@@ -449,8 +462,9 @@ def sos_chain_links(rec: Recording) -> Certificate:
 
 
 def sos_limits(rec: Recording) -> Certificate:
-    """|tau_i| <= tau_max, |v| <= v_max and the recorded caps on every E_k (module
-    docstring); the margin is the worst 1 - (P^{-1})_ii / b^2."""
+    """|tau_c,i + d_tau_i| <= tau_max, |v_c + d_v| <= v_max and the recorded caps |d_i| <= b
+    on every E_k (module docstring); the margin is the worst 1 - (P^{-1})_ii / b^2, b the
+    bound less the centre's |tau_c,i| or |v_c|."""
     name = "sos_limits"
     t0 = time.perf_counter()
     links = _read(rec)
@@ -460,12 +474,26 @@ def sos_limits(rec: Recording) -> Certificate:
     rows: list[dict[str, Any]] = []
     tols: list[float] = []
     for ln, d in _checkable(links, rows, tols):
-        limits = [(IT1, float(d["tau_max"][0]), "tau1"), (IT2, float(d["tau_max"][0]), "tau2"),
-                  (IV, float(d["v_max"][0]), "v")]
-        limits += [(int(i), float(b), f"cap d{int(i)}") for i, b in d["caps"]]
-        if any(not b > 0 for _, b, _ in limits):
+        tau_max, v_max = float(d["tau_max"][0]), float(d["v_max"][0])
+        if not (tau_max > 0 and v_max > 0 and np.all(d["caps"][:, 1] > 0)):
             rows.append(_row(ln.k, "inconclusive", math.nan, "a limit is not > 0"))
             continue
+        # about the trim w_c: |w_c,i + d_i| <= lim on the centred E_k iff |d_i| <= lim - |w_c,i|
+        trim = [(IT1, tau_max, float(d["tau_c"][0]), "tau1"),
+                (IT2, tau_max, float(d["tau_c"][1]), "tau2"),
+                (IV, v_max, float(d["centre"][IV]), "v")]
+        if exact:
+            room = [Fraction(lim) - abs(Fraction(c)) for _, lim, c, _ in trim]
+        else:
+            room = [lim - abs(c) for _, lim, c, _ in trim]
+        out = [lab for (_, _, _, lab), b in zip(trim, room, strict=True) if not b > 0]
+        if out:
+            rows.append(_row(ln.k, "violated", -1.0, f"the centre itself is at or beyond the "
+                             f"{out[0]} limit (|{out[0]}_c| >= its bound)"))
+            continue
+        limits = [(i, float(b), lab) for (i, _, _, lab), b in zip(trim, room, strict=True)]
+        limits += [(int(i), float(b), f"cap d{int(i)}") for i, b in d["caps"]]
+        bounds: list[Any] = list(room) + [_q(b, exact) for _, b in d["caps"]]
         P = 0.5 * (d["P"] + d["P"].T)
         if np.linalg.eigvalsh(P)[0] <= 0:
             rows.append(_row(ln.k, "violated", -1.0, "P is not positive definite"))
@@ -477,21 +505,23 @@ def sos_limits(rec: Recording) -> Certificate:
                 rows.append(_row(ln.k, "violated", -1.0, "P is not positive definite (exact)"))
                 continue
             h = _inverse_diag_exact(Pq, idx)
-            slack = [float(1 - hi / Fraction(b) ** 2) for hi, (_, b, _) in
-                     zip(h, limits, strict=True)]
+            slack = [float(1 - hi / Fraction(b) ** 2) for hi, b in zip(h, bounds, strict=True)]
         else:
             W = np.linalg.inv(P)
-            slack = [1.0 - float(W[i, i]) / b**2 for i, b, _ in limits]
+            slack = [1.0 - float(W[i, i]) / float(b) ** 2 for (i, _, _), b in
+                     zip(limits, bounds, strict=True)]
         j = int(np.argmin(slack))
         ok = slack[j] >= -ln.tol
         lab = limits[j][2]
+        moved = j < len(trim) and trim[j][2] != 0.0
+        about = f" (the bound less the centre's |{lab}_c|)" if moved else ""
         rows.append(_row(ln.k, "holds" if ok else "violated", slack[j],
                          f"tightest {lab}: max |{lab}| on E_k = "
                          f"{limits[j][1] * math.sqrt(max(1 - slack[j], 0.0)):.4g} against "
-                         f"{limits[j][1]:.4g}" + ("" if ok else " (beyond tol)")))
+                         f"{limits[j][1]:.4g}{about}" + ("" if ok else " (beyond tol)")))
     tol = max(tols) if tols else None
-    return _finish(name, rows, "|tau_i| <= tau_max, |v| <= v_max and the range caps hold on "
-                   "E_k", t0, tol)
+    return _finish(name, rows, "|tau_i| <= tau_max, |v| <= v_max (about each trim) and the "
+                   "range caps hold on E_k", t0, tol)
 
 
 def sos_chain_complete(rec: Recording) -> Certificate:

@@ -63,11 +63,10 @@ turn comes 10 sets after the goal; on the franze2015 guide, where it comes after
 sets (the c radius already shrunk), it does not (Psi 1.3 just after the corner, 5.6 at the
 start): past the corner that chain is certified for Euler only, not for the robot's states.
 
-The certificates are not re-checked here (controllers do not import analysis). Note for the
-recording's checker: ``oatrace.analysis.certificates.sos_chain`` assumes tau_c = 0 in its
-identity and centred limits |d_tau| <= tau_max, |d_v| <= v_max, i.e. a rest centre (for a
-moving centre that limit check is unsound: it would pass |v_c + d_v| > v_max); the tests
-re-check these sets with a test-local assembly instead.
+The certificates are not re-checked here (controllers do not import analysis). A recorded
+moving chain (``oatrace offline franze2015 --moving``: each set with its tau_c) is
+re-certified by ``oatrace.analysis.certificates.sos_chain``: the identity about
+(xi_c, tau_c) and the limits about the trim (the reduced bounds above).
 """
 
 from __future__ import annotations

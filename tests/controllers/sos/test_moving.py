@@ -1,13 +1,12 @@
 """The SOS chain with moving (trim) centres: certified sets, re-checked independently.
 
-The recording checker's assembly (``oatrace.analysis.certificates.sos_chain.identity_target``)
-centres the inputs at tau = 0 and its limits at the origin (a rest centre), so the identity
-each moving set claims is rebuilt here, test-locally, from the set's numbers (centre,
-tau_c, P, s, R, Psi_{k-1} and its centre) and the model's own polynomial map
+The identity each moving set claims is rebuilt here, test-locally, from the set's numbers
+(centre, tau_c, P, s, R, Psi_{k-1} and its centre) and the model's own polynomial map
 (``vform_euler``), with the re-checker's polynomial arithmetic
-(``oatrace.analysis.sos.Polynomial``), never with the design's assembly. The checker's own
-assembly is used where its assumption holds (tau_c = 0: the cruise sets) and shown to
-refuse a braking set (tau_c != 0)."""
+(``oatrace.analysis.sos.Polynomial``), never with the design's assembly. The recording
+checker's assembly (``oatrace.analysis.certificates.sos_chain.identity_target``) proves a
+braking set (tau_c != 0) only when given its tau_c; recorded chains are re-certified in
+tests/analysis/test_sos_moving_chain.py."""
 
 from __future__ import annotations
 
@@ -148,14 +147,17 @@ def test_sampled_successors_land_in_the_previous_set() -> None:
         assert np.abs(w[:, 6:]).max() <= model.tau_max * (1 + 1e-6)
 
 
-def test_checker_assembly_holds_for_cruise_sets_and_refuses_a_braking_set() -> None:
-    """The recording checker assumes tau_c = 0: right for cruise sets, wrong for braking."""
+def test_checker_assembly_needs_the_trim_input_of_a_braking_set() -> None:
+    """The recording checker reads tau_c = 0 when none is given: right for cruise sets,
+    wrong for braking; given tau_c, it proves both."""
     model = DynamicUnicycle()
     cruise, braking = _chain()[-1], _chain()[0]
     for S, want in ((cruise, GramVerdict.HOLDS), (braking, GramVerdict.VIOLATED)):
         (cert,) = S.certificates
         target = checker_identity(_checker_data(S, model), exact=False)
         assert check_gram(target, cert.basis, cert.gram, TOL).verdict is want, S.k
+        target = checker_identity({**_checker_data(S, model), "tau_c": S.tau_c}, exact=False)
+        assert check_gram(target, cert.basis, cert.gram, TOL).verdict is GramVerdict.HOLDS
 
 
 def test_some_sets_are_proved_exactly() -> None:

@@ -482,10 +482,7 @@ def sos_limits(rec: Recording) -> Certificate:
         trim = [(IT1, tau_max, float(d["tau_c"][0]), "tau1"),
                 (IT2, tau_max, float(d["tau_c"][1]), "tau2"),
                 (IV, v_max, float(d["centre"][IV]), "v")]
-        if exact:
-            room = [Fraction(lim) - abs(Fraction(c)) for _, lim, c, _ in trim]
-        else:
-            room = [lim - abs(c) for _, lim, c, _ in trim]
+        room: list[Any] = [_q(lim, exact) - abs(_q(c, exact)) for _, lim, c, _ in trim]
         out = [lab for (_, _, _, lab), b in zip(trim, room, strict=True) if not b > 0]
         if out:
             rows.append(_row(ln.k, "violated", -1.0, f"the centre itself is at or beyond the "

@@ -169,7 +169,8 @@ def test_the_schedule_and_the_checker_compute_the_same_level(prep):
         assert prep.design.cover(z, int(new))[0] == pytest.approx(lvl, rel=1e-9)
     z56 = st[st["t"] == 56.0][["x", "y", "vx", "vy"]].to_numpy()[0]
     level, fam, k = prep.design.cover(z56, 2)
-    assert level > 1 and (fam, k) == ("obstacle2_2", 2)
+    deferred = rec.events().query("kind == 'scenario_deferred'")["text"].iloc[0]
+    assert level > 1 and f"level {level:.4g} in T^{fam}_{k} " in deferred, deferred
 
 
 def test_a_major1_recording_loads_and_checks():

@@ -80,6 +80,7 @@ from oatrace.sets.poly import IntArray, Poly, monomials
 from oatrace.sets.sos import (
     GramCertificate,
     PolyExpr,
+    SosConstraint,
     SosProgram,
     SosResult,
     quadratic_form,
@@ -228,30 +229,7 @@ def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
     c_prev = prev.centre
     centre = c_prev if centre is None else np.asarray(centre, dtype=np.float64)
     F = step_polys(model, centre)
-    psi = (1.0 + options.shrink) * prev.Q
-    psi_f = Poly.constant(0.0, N_EXT)
-    dev = [F[i] - float(c_prev[i]) for i in range(N_STATE)]
-    for a in range(N_STATE):
-        for b in range(N_STATE):
-            if psi[a, b] != 0.0:
-                psi_f = psi_f + dev[a] * dev[b] * float(psi[a, b])
-    R = np.zeros((N_EXT, N_EXT))
-    for p in options.r_support:
-        R[p, p] = options.r_scale
-    ds = Poly.variables(N_EXT)
-    mult = Poly.constant(1.0, N_EXT)
-    for p in options.r_support:
-        if options.r_scale:
-            mult = mult + ds[p] * ds[p] * options.r_scale
-    P = cp.Variable((N_EXT, N_EXT), symmetric=True, name="P")
-    s = cp.Variable(name="s")
-    one_minus_v = PolyExpr.from_poly(Poly.constant(1.0, N_EXT)) - quadratic_form(P, N_EXT)
-    target = scaled(1.0 - psi_f, s) - one_minus_v * mult
-    prog = SosProgram()
-    try:
-        sc = prog.add_sos(target, step_basis(options.r_support), name="step")
-    except ValueError as e:
-        raise DesignError(f"set {k}: SOS problem has no basis ({e})") from None
+    prog, P, s, psi, R, sc = step_program(F, prev, options, k)
     cons: list[cp.Constraint] = [P >> 0, s >= 0]
     for i in (IT1, IT2):
         cons.append(_limit_lmi(P, i, model.tau_max))
@@ -277,6 +255,40 @@ def design_step(model: DynamicUnicycle, prev: SosSet, options: ChainOptions,
         compile_s=res.compile_time_s, solve_s=res.stats.solve_time_s,
         wall_s=time.perf_counter() - t0, status=res.status.value, margin=res.margin,
     )
+
+
+def step_program(F: list[Poly], prev: SosSet, options: ChainOptions, k: int
+                 ) -> tuple[SosProgram, cp.Variable, cp.Variable, FloatArray, FloatArray,
+                            SosConstraint]:
+    """The SOS program of set k's identity (module docstring) for the successor F (6 polys
+    in d): Psi_{k-1} = (1 + shrink) Q_{k-1} about T_{k-1}'s centre, the multiplier
+    (1 + d^T R d), R = r_scale on ``r_support``. Returns (program, P (8, 8) and s variables,
+    Psi's shape (6, 6), R (8, 8), the SOS constraint); raises DesignError without a basis."""
+    c_prev = prev.centre
+    psi = (1.0 + options.shrink) * prev.Q
+    dev = [F[i] - float(c_prev[i]) for i in range(N_STATE)]
+    psi_f = Poly.constant(0.0, N_EXT)
+    for a in range(N_STATE):
+        for b in range(N_STATE):
+            if psi[a, b] != 0.0:
+                psi_f = psi_f + dev[a] * dev[b] * float(psi[a, b])
+    R = np.zeros((N_EXT, N_EXT))
+    ds = Poly.variables(N_EXT)
+    mult = Poly.constant(1.0, N_EXT)
+    for p in options.r_support:
+        R[p, p] = options.r_scale
+        if options.r_scale:
+            mult = mult + ds[p] * ds[p] * options.r_scale
+    P = cp.Variable((N_EXT, N_EXT), symmetric=True, name="P")
+    s = cp.Variable(name="s")
+    one_minus_v = PolyExpr.from_poly(Poly.constant(1.0, N_EXT)) - quadratic_form(P, N_EXT)
+    target = scaled(1.0 - psi_f, s) - one_minus_v * mult
+    prog = SosProgram()
+    try:
+        sc = prog.add_sos(target, step_basis(options.r_support), name="step")
+    except ValueError as e:
+        raise DesignError(f"set {k}: SOS problem has no basis ({e})") from None
+    return prog, P, s, psi, R, sc
 
 
 def solve_step(prog: SosProgram, P: cp.Variable, s: cp.Variable, Qs: FloatArray,

@@ -94,12 +94,11 @@ from oatrace.controllers.sos.design import (
     _limit_lmi,
     rest_centre,
     solve_step,
-    step_basis,
+    step_program,
 )
 from oatrace.core import DesignError, FloatArray
 from oatrace.models import DynamicUnicycle
 from oatrace.sets.poly import Poly
-from oatrace.sets.sos import PolyExpr, SosProgram, quadratic_form, scaled
 
 
 @dataclass(frozen=True)
@@ -209,29 +208,7 @@ def design_trim_step(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: 
                           f"{model.tau_max} N m, |v| <= {model.v_max} m/s")
     F = trim_polys(model, trim)
     c_prev = prev.centre
-    psi = (1.0 + options.shrink) * prev.Q
-    dev = [F[i] - float(c_prev[i]) for i in range(N_STATE)]
-    psi_f = Poly.constant(0.0, N_EXT)
-    for a in range(N_STATE):
-        for b in range(N_STATE):
-            if psi[a, b] != 0.0:
-                psi_f = psi_f + dev[a] * dev[b] * float(psi[a, b])
-    R = np.zeros((N_EXT, N_EXT))
-    ds = Poly.variables(N_EXT)
-    mult = Poly.constant(1.0, N_EXT)
-    for p in options.r_support:
-        R[p, p] = options.r_scale
-        if options.r_scale:
-            mult = mult + ds[p] * ds[p] * options.r_scale
-    P = cp.Variable((N_EXT, N_EXT), symmetric=True, name="P")
-    s = cp.Variable(name="s")
-    one_minus_v = PolyExpr.from_poly(Poly.constant(1.0, N_EXT)) - quadratic_form(P, N_EXT)
-    target = scaled(1.0 - psi_f, s) - one_minus_v * mult
-    prog = SosProgram()
-    try:
-        sc = prog.add_sos(target, step_basis(options.r_support), name="step")
-    except ValueError as e:
-        raise DesignError(f"set {k}: SOS problem has no basis ({e})") from None
+    prog, P, s, psi, R, sc = step_program(F, prev, options, k)
     cons: list[cp.Constraint] = [P >> 0, s >= 0]
     cons += [_limit_lmi(P, i, b) for i, b in bounds]
     heading = math.atan2(float(trim.centre[IS]), float(trim.centre[IC]))

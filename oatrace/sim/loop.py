@@ -79,6 +79,7 @@ def run_meta(
     dt: float,
     robots: tuple[str, ...] = (ROBOT,),
     per_step: tuple[str, ...] = GRID_PER_STEP,
+    extra: Mapping[str, str] | None = None,
 ) -> RunMeta:
     """Run metadata with the declared sample grid (checked by ``completeness``).
 
@@ -86,6 +87,7 @@ def run_meta(
     ``grid.robots`` one message on each topic kind of ``grid.per_step`` (state on
     ``/robot/<id>/state``, input, controller ``step``); after the last step N - 1 the
     successor state at t = N dt and the ``end`` event, whose time closes the grid.
+    extra: the family's own metadata (its ``meta_extra(prep)`` hook, when it has one).
     """
     return RunMeta(
         experiment=cfg.name,
@@ -99,6 +101,7 @@ def run_meta(
             "grid.first_step": "0",
             "grid.robots": ",".join(robots),
             "grid.per_step": ",".join(per_step),
+            **(extra or {}),
         },
     )
 
@@ -211,8 +214,10 @@ def run(
     robots = tuple(cfg.spec.robots)
     plants = {r: fam.plant(prep, r) for r in robots}
     dt = plants[robots[0]].dt
+    meta_extra = getattr(fam, "meta_extra", None)  # optional hook: the family's metadata
     recorder.open(run_meta(cfg, seed, dt=dt, robots=robots,
-                           per_step=(*GRID_PER_STEP, *fam.per_step)))
+                           per_step=(*GRID_PER_STEP, *fam.per_step),
+                           extra=meta_extra(prep) if meta_extra is not None else None))
     for msg in fam.params(prep, robots):
         recorder.write(msg)
     ctrls = fam.controllers(prep, robots, fail_at_steps=fail_at_steps)

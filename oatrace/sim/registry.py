@@ -12,6 +12,7 @@ from typing import Any
 
 from oatrace.sim._defoort import DEFOORT
 from oatrace.sim._li2005 import LI2005
+from oatrace.sim._sos import SOS
 from oatrace.sim._lti import LTI
 from oatrace.sim._switching import SWITCHING
 from oatrace.sim._vpc import VPC
@@ -23,6 +24,7 @@ FAMILIES: Mapping[str, Family[Any, Any, Any]] = {
     SWITCHING.name: SWITCHING,
     DEFOORT.name: DEFOORT,
     LI2005.name: LI2005,
+    SOS.name: SOS,
 }
 """Controller name -> its `Family` (parse, design, controllers, plant, messages)."""
 

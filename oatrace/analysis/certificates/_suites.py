@@ -43,6 +43,7 @@ from oatrace.analysis.certificates.settheoretic import (
     uub,
 )
 from oatrace.analysis.certificates.sos_chain import SOS_CHAIN_CERTIFICATES
+from oatrace.analysis.certificates.sos_loop import SOS_LOOP_CERTIFICATES
 from oatrace.analysis.certificates.switching import (
     displacement,
     family_sets,
@@ -123,7 +124,21 @@ LI2005_STATUS = StatusPolicy(
 """Mobile manipulator (seed 003): no online solver; every step must be the closed-form law
 (any other mode, or a fallback, is a violation)."""
 
+SOS_STATUS = StatusPolicy(
+    name="sos_solver_status",
+    modes={
+        # (55)-(57) by the fast exact solver (closed form, Newton on the secular equation)
+        "online_qp": ModeRule(accept=frozenset({"optimal"})),
+        # k = 0: the rest law tau = K_0 xi in T_0, no solver (its set is sos_membership's)
+        "local_gain": ModeRule(accept=frozenset({"not_solved"})),
+    },
+    claims=True,
+)
+"""The closed-loop SOS controller (seed 000 section 5 on the unicycle): a state outside
+every set (the fallback rest law) is a violation."""
+
 solver_status = solver_status_certificate(SETTHEORETIC_STATUS)
+sos_solver_status = solver_status_certificate(SOS_STATUS)
 defoort_solver_status = solver_status_certificate(DEFOORT_STATUS)
 vpc_solver_status = solver_status_certificate(VPC_STATUS)
 li2005_solver_status = solver_status_certificate(LI2005_STATUS)
@@ -197,6 +212,9 @@ SUITES: dict[str, tuple[CertificateFn, ...]] = {
     # an offline SOS chain (`oatrace offline franze2015`): no samples, so its own
     # completeness (`sos_chain_complete`) replaces the grid's
     "sos-offline": SOS_CHAIN_CERTIFICATES,
+    # the closed loop on the unicycle (experiment franze2015): the run, then its chain
+    "sos": (completeness, input_bounds, state_bounds, obstacle_clearance,
+            *SOS_LOOP_CERTIFICATES, sos_solver_status, *SOS_CHAIN_CERTIFICATES),
 }
 """Controller name (metadata key ``controller``) -> the certificates that apply to its runs.
 Every suite starts with `completeness` (the declared sample grid is all there: missing
@@ -208,6 +226,7 @@ STATUS_POLICIES: dict[str, StatusPolicy] = {
     "vpc": VPC_STATUS,
     "defoort": DEFOORT_STATUS,
     "li2005": LI2005_STATUS,
+    "sos": SOS_STATUS,
 }
 """Controller name -> the solver-status policy its suite's status certificate applies."""
 

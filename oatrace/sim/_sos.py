@@ -1,0 +1,498 @@
+"""Family ``sos``: the SOS set-theoretic controller of seed 000 (section 5) on the dynamic
+unicycle (18), closed loop (`SosFamily`; experiment ``franze2015``).
+
+Plant: the exact flow of (18) under the torque held over T (``DynamicUnicycle.step``),
+recorded in the recast coordinates z = (x, y, theta, x', y', theta', sin theta, cos theta)
+(8,) of section 2.3 (`RECAST_STATE`); z7, z8 are recomputed from theta after every step
+(the plant has no such states; recording them lets the checker measure (62) and (17) on
+what the run carried). Controller: Steps 10-15 on ONE family [T_0, E_1/T_1, ..., E_n/T_n]
+(``oatrace.controllers.sos.experiment.design_family``; scenario O1 only), sets in the v-form
+xi = (x, y, s, c, v, theta'), mapped from z exactly (``recast_to_vform``).
+
+The online program. ``SosOnline`` (controllers/sos/online.py) solves (55)-(57) in the
+deviation d = (xi - xi_c, tau), i.e. for sets whose trim input is 0. The moving chain's set
+k is about (xi_c, tau_c) with tau_c != 0 on the ramps, so here SosOnline is run on
+u = tau - tau_c and tau = tau_c + u is applied. That is (55)-(57) exactly when beta = 0:
+the objective alpha gamma_z (gamma_z = d^T P_k d) is the same function of u, and the box
+|u_i| <= tau_max that SosOnline keeps is implied on E_k by the design's reduced bound
+|u_i| <= tau_max - |tau_c,i| (so the true box |tau_c + u| <= tau_max holds too). With
+beta > 0 the term beta tau^T R_u tau is not a function of u alone: the config refuses
+beta != 0 (one line) until SosOnline takes the trim input.
+
+k = 0 (T_0, no terminal controller in the design): the rest law tau = K_0 xi that stops
+the exact plant in one sample, tau1 + tau2 = -v / (T k_v), tau1 - tau2 = -theta' / (T k_w)
+((18): v and theta' are affine in t under a held torque, so both are 0 at t = T), clipped
+to the box; mode ``local_gain``, no solver. A state in no set (``OutsideFamily``): the same
+law as a fallback (mode ``fallback``), which the status certificate flags.
+
+Per step the ControllerStep carries k(t) (family ``sos_chain``), target_k = k - 1 (the set
+the DESIGN model's successor is certified into; 0 at k = 0), the solver stats of the fast
+exact solver, and decisions ``level`` (e^T Q_k e), ``gamma_z``, ``gamma_u``, ``predicted``
+(level of the Euler v-form successor in T_{k-1}); every ``reference_every``-th online step
+is also solved by the reference LMI (cvxpy + Clarabel) and records ``tau_reference`` (2,)
+and ``reference_gap`` = max_i |tau_i - tau_reference,i| [N m]. The sets are recorded by
+``oatrace.trace.sos_chain_messages`` as ``oatrace offline`` writes them (the chain's
+certificates re-check them); the heading-turned range caps are not recorded (that format
+states caps along the axes only), so the recorded limits are the torque and speed bounds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from oatrace.core import (
+    ConfigError,
+    Executor,
+    FloatArray,
+    Membership,
+    Mode,
+    OatraceError,
+    SolverStats,
+    SolveStatus,
+    StepResult,
+)
+from oatrace.models import DynamicUnicycle, plant_to_recast, recast_to_vform
+from oatrace.models._dynamic_unicycle import INPUTS, RECAST_STATE
+from oatrace.sim.experiment import (
+    ExperimentConfig,
+    ObstacleConfig,
+    check_keys,
+    check_tables,
+    obstacle,
+    positive,
+    vec,
+)
+from oatrace.sim.family import FixedScenario, Prepared, Progress, RobotStep, StepOutput
+from oatrace.sim.loop import ROBOT
+from oatrace.trace import (
+    ControllerStep,
+    Event,
+    Input,
+    Message,
+    ModelInfo,
+    Obstacle,
+    OnlineCost,
+    SetMessage,
+    SetTheoreticParams,
+    State,
+    World,
+)
+
+if TYPE_CHECKING:
+    from oatrace.controllers.sos import SosSet
+    from oatrace.controllers.sos.online import SosOnline
+
+NAME = "sos"
+SET_FAMILY = "sos_chain"
+"""The recorded family (topic ``/sets/sos_chain``, metadata ``sos.family``)."""
+TABLES = ("model", "world", "families", "controller", "check")
+MODEL_KEYS = ("dt", "tau_max", "v_max", "m", "r", "I", "R")
+WORLD_KEYS = ("env_lo", "env_hi", "start", "goal", "robot_radius", "scenarios", "obstacles")
+FAMILY_KEYS = ("waypoints", "v0", "dv", "turn_radius", "max_sets", "radii")
+CONTROLLER_KEYS = ("alpha", "beta", "reference_every")
+CHECK_KEYS = ("residual_tol", "reference_tol")
+
+
+@dataclass(frozen=True)
+class SosWorld:
+    """Environment box [m] (2,) each, start and goal positions (2,) [m], clearance radius
+    [m], obstacles (boxes or polygons) and the scenario ids (the first in force)."""
+
+    env_lo: FloatArray
+    env_hi: FloatArray
+    start: FloatArray
+    goal: FloatArray
+    robot_radius: float
+    obstacles: tuple[ObstacleConfig, ...]
+    scenarios: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class SosFamilies:
+    """``[families]``: the family's design inputs (`FamilySpec` of the seam)."""
+
+    waypoints: FloatArray
+    """(p, 2) [m], start first, goal last (the straight chain uses the two ends)."""
+    v0: float = 0.25
+    """Cruise speed of the chain's centres [m/s] (< v_max)."""
+    dv: float = 0.2
+    """Speed change per set on the start and goal ramps [m/s]."""
+    turn_radius: float = 2.0
+    """Radius of the guide's corners [m] (the guide chain's; unused by the straight one)."""
+    max_sets: int = 400
+    """Refuse a family longer than this."""
+    radii: tuple[float, ...] = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
+    """T_0's radii in (along, across, s, c, v, theta') [m, m, -, -, m/s, rad/s]."""
+
+
+@dataclass(frozen=True)
+class SosController:
+    """``[controller]``: (55) weights and the reference cross-check."""
+
+    alpha: float = 1.0
+    """Weight of gamma_z in (55) (> 0)."""
+    beta: float = 0.0
+    """Weight of gamma_u in (55); 0 (module docstring: exact for moving centres)."""
+    reference_every: int = 25
+    """Solve every n-th online step also with the reference LMI (0: never)."""
+
+
+@dataclass(frozen=True)
+class SosCheck:
+    """``[check]``: tolerances recorded for the checker."""
+
+    residual_tol: float = 1e-9
+    """|z7^2 + z8^2 - 1|, |z4 z7 - z5 z8| [m/s] and |z7 - sin z3|, |z8 - cos z3| allowed."""
+    reference_tol: float = 1e-5
+    """|tau - tau_reference| allowed [N m] (the interior-point solution is ~5e-6 accurate
+    near the boundary of T_k, controllers/sos/online.py)."""
+
+
+@dataclass(frozen=True)
+class SosSpec:
+    model: DynamicUnicycle
+    world: SosWorld
+    families: SosFamilies
+    controller: SosController
+    check: SosCheck
+    robots: tuple[str, ...] = (ROBOT,)
+
+    @property
+    def controller_params(self) -> dict[str, Any]:
+        c = self.controller
+        return {"alpha": c.alpha, "beta": c.beta, "reference_every": c.reference_every}
+
+
+def _int(where: str, x: Any, lo: int) -> int:
+    if not isinstance(x, int) or isinstance(x, bool) or x < lo:
+        raise ConfigError(f"{where} must be an integer >= {lo}, got {x!r}")
+    return int(x)
+
+
+def parse(raw: dict[str, Any], origin: str) -> SosSpec:
+    """The ``sos`` tables (module docstring); one ConfigError line on bad input."""
+    del origin
+    check_tables(raw, TABLES)
+    mraw = check_keys("[model]", raw.get("model", {}), MODEL_KEYS)
+    for k, v in mraw.items():
+        positive(f"model.{k}", v)
+    model = DynamicUnicycle(**{k: float(v) for k, v in mraw.items()})
+    w = raw.get("world")
+    if not isinstance(w, dict):
+        raise ConfigError("missing [world] table")
+    check_keys("[world]", w, WORLD_KEYS)
+    lo, hi = vec("world.env_lo", w.get("env_lo"), 2), vec("world.env_hi", w.get("env_hi"), 2)
+    if np.any(lo >= hi):
+        raise ConfigError("world.env_lo must be below world.env_hi")
+    start, goal = vec("world.start", w.get("start"), 2), vec("world.goal", w.get("goal"), 2)
+    radius = positive("world.robot_radius", w.get("robot_radius", 0.0), allow_zero=True)
+    if not isinstance(w.get("obstacles", []), list):
+        raise ConfigError("world.obstacles must be an array of tables [[world.obstacles]]")
+    obst = tuple(obstacle(f"world.obstacles[{i}]", o) for i, o in enumerate(w.get("obstacles", [])))
+    scen = w.get("scenarios", sorted({o.scenario for o in obst}) or [0])
+    if not isinstance(scen, list) or not scen or not all(
+            isinstance(s, int) and not isinstance(s, bool) for s in scen):
+        raise ConfigError(f"world.scenarios must be a non-empty list of integers, got {scen!r}")
+    if len(scen) != 1:
+        raise ConfigError(f"world.scenarios {scen}: the sos family runs one scenario (O1) for "
+                          "now; the switching O1 -> O2 -> O1 is to come")
+    unknown = sorted({o.scenario for o in obst} - set(scen))
+    if unknown:
+        raise ConfigError(f"world.scenarios {scen} does not list obstacle scenario(s) {unknown}")
+    for nm, p in (("start", start), ("goal", goal)):
+        if np.any(p < lo + radius) or np.any(p > hi - radius):
+            raise ConfigError(f"world.{nm} {p.tolist()} is outside the environment box")
+        for o in obst:
+            if o.polytope.contains(p, margin=radius):
+                raise ConfigError(f"world.{nm} {p.tolist()} is inside obstacle {o.name!r} "
+                                  f"inflated by robot_radius {radius}")
+    world = SosWorld(lo, hi, start, goal, radius, obst, tuple(int(s) for s in scen))
+
+    fraw = dict(check_keys("[families]", raw.get("families", {}), FAMILY_KEYS))
+    wp = np.asarray(fraw.pop("waypoints", [start.tolist(), goal.tolist()]), dtype=object)
+    try:
+        wpa = np.asarray(wp.tolist(), dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError("families.waypoints must be a list of [x, y] points") from None
+    if wpa.ndim != 2 or wpa.shape[1] != 2 or len(wpa) < 2 or not np.all(np.isfinite(wpa)):
+        raise ConfigError("families.waypoints must be at least two [x, y] points")
+    if not (np.allclose(wpa[0], start) and np.allclose(wpa[-1], goal)):
+        raise ConfigError("families.waypoints must start at world.start and end at world.goal")
+    for k in ("v0", "dv", "turn_radius"):
+        if k in fraw:
+            fraw[k] = positive(f"families.{k}", fraw[k])
+    if "max_sets" in fraw:
+        fraw["max_sets"] = _int("families.max_sets", fraw["max_sets"], 1)
+    if "radii" in fraw:
+        r = vec("families.radii", fraw["radii"], 6)
+        if np.any(r <= 0):
+            raise ConfigError("families.radii must be 6 numbers > 0")
+        fraw["radii"] = tuple(r.tolist())
+    fams = SosFamilies(waypoints=wpa, **fraw)
+    if fams.v0 >= model.v_max:
+        raise ConfigError(f"families.v0 {fams.v0} must be below model.v_max {model.v_max}")
+
+    craw = dict(check_keys("[controller]", raw.get("controller", {}), CONTROLLER_KEYS))
+    alpha = positive("controller.alpha", craw.get("alpha", 1.0))
+    beta = positive("controller.beta", craw.get("beta", 0.0), allow_zero=True)
+    if beta != 0.0:
+        raise ConfigError("controller.beta must be 0: the online step on moving centres is "
+                          "(55)-(57) exactly only with beta = 0 (oatrace/sim/_sos.py)")
+    every = _int("controller.reference_every", craw.get("reference_every", 25), 0)
+    kraw = check_keys("[check]", raw.get("check", {}), CHECK_KEYS)
+    check = SosCheck(**{k: positive(f"check.{k}", v) for k, v in kraw.items()})
+    sim = raw.get("sim", {})
+    if isinstance(sim, dict) and sim.get("disturbance", "none") != "none":
+        raise ConfigError('sim.disturbance must be "none" for the sos family (section 6 has '
+                          "no disturbance)")
+    return SosSpec(model, world, fams, SosController(alpha, beta, every), check)
+
+
+def family_spec(spec: SosSpec) -> Any:
+    """The seam's `FamilySpec` of ``[families]``."""
+    from oatrace.controllers.sos.experiment import FamilySpec
+
+    f = spec.families
+    return FamilySpec(waypoints=f.waypoints, v0=f.v0, dv=f.dv, turn_radius=f.turn_radius,
+                      max_sets=f.max_sets, radii=f.radii)
+
+
+@dataclass(frozen=True)
+class SosDesign:
+    """The family (set k at position k) and its design wall time [s]."""
+
+    family: tuple[SosSet, ...]
+    design_s: float = 0.0
+
+
+def rest_law(model: DynamicUnicycle, xi: FloatArray) -> FloatArray:
+    """tau (2,) [N m] that brings v and theta' of (18) to 0 in one sample (module
+    docstring), clipped to the box."""
+    s = -float(xi[4]) / (model.dt * model.k_v)
+    d = -float(xi[5]) / (model.dt * model.k_w)
+    return np.clip(np.array([0.5 * (s + d), 0.5 * (s - d)]), -model.tau_max, model.tau_max)
+
+
+@dataclass(frozen=True)
+class RecastPlant:
+    """The exact flow of (18) on the recast z (8,): the plant step on z[:6], then
+    z7 = sin z3, z8 = cos z3."""
+
+    model: DynamicUnicycle
+    z0: FloatArray
+
+    @property
+    def dt(self) -> float:
+        return self.model.dt
+
+    def step(self, z: FloatArray, u: FloatArray, rng: np.random.Generator) -> FloatArray:
+        del rng
+        return plant_to_recast(self.model.step(z[:6], u, np.zeros(2)))
+
+
+@dataclass
+class SosLoopController:
+    """Steps 10-15 on one family (module docstring); `Controller` protocol."""
+
+    family: Sequence[SosSet]
+    model: DynamicUnicycle
+    alpha: float
+    reference_every: int
+    fail_at_steps: frozenset[int] = frozenset()
+    _online: SosOnline | None = None
+    _tau_c: list[FloatArray] = field(default_factory=list)
+    _i: int = 0
+    _online_steps: int = 0
+
+    def __post_init__(self) -> None:
+        from oatrace.controllers.sos.online import OnlineWeights, SosOnline
+
+        self._online = SosOnline(self.family, self.model, OnlineWeights(alpha=self.alpha,
+                                                                        beta=0.0))
+        self._tau_c = [np.asarray(getattr(S, "tau_c", np.zeros(2)), np.float64)
+                       for S in self.family]
+
+    def reset(self, z0: FloatArray, *, seed: int | None = None) -> None:
+        del z0, seed
+        self._i = 0
+        self._online_steps = 0
+
+    def step(self, t: float, z: FloatArray, scenario: int) -> StepResult:
+        from oatrace.controllers.sos.online import OutsideFamily
+
+        del t, scenario
+        on = self._online
+        assert on is not None
+        i, self._i = self._i, self._i + 1
+        xi = recast_to_vform(z)
+        try:
+            if i in self.fail_at_steps:
+                raise OutsideFamily(math.inf, -1)
+            st = on.step(xi)
+        except OutsideFamily as e:
+            return StepResult(u=rest_law(self.model, xi), mode=Mode.FALLBACK,
+                              stats=SolverStats("sos-fast", SolveStatus.ERROR),
+                              decision={"level": np.array([e.min_level])}, fallback=True)
+        k = st.k
+        mem = Membership(SET_FAMILY, k, SET_FAMILY, max(k - 1, 0))
+        if k == 0:
+            return StepResult(u=rest_law(self.model, xi), mode=Mode.LOCAL_GAIN,
+                              stats=SolverStats.none(), membership=mem,
+                              decision={"level": np.array([st.level])})
+        tau = st.tau + self._tau_c[k]
+        pred = on.family[k - 1]
+        nxt = on.euler(xi, tau)
+        e = nxt - pred.centre
+        decision = {"level": np.array([st.level]), "gamma_z": np.array([st.gamma_z]),
+                    "gamma_u": np.array([st.gamma_u]),
+                    "predicted": np.array([float(e @ pred.Q @ e)])}
+        self._online_steps += 1
+        if self.reference_every and (self._online_steps - 1) % self.reference_every == 0:
+            ref = on.step_reference(xi)
+            tau_ref = ref.tau + self._tau_c[k]
+            decision["tau_reference"] = tau_ref
+            decision["reference_gap"] = np.array([float(np.max(np.abs(tau - tau_ref)))])
+        stats = SolverStats("sos-fast", st.status, st.iterations, st.solve_s, st.objective)
+        return StepResult(u=tau, mode=Mode.ONLINE_QP, stats=stats, membership=mem,
+                          decision=decision)
+
+
+SosPrepared = Prepared[SosSpec, SosDesign, SosLoopController]
+
+
+def start_state(prep: SosPrepared) -> FloatArray:
+    """z(0) (8,): at rest on world.start, heading that of the family's last set's centre."""
+    c = prep.design.family[-1].centre
+    th = math.atan2(float(c[2]), float(c[3]))
+    p = prep.cfg.spec.world.start
+    return plant_to_recast(np.array([p[0], p[1], th, 0.0, 0.0, 0.0]))
+
+
+@dataclass(frozen=True)
+class SosFamily:
+    """Hooks of ``sos`` (design: the seam's family)."""
+
+    name: str = NAME
+    per_step: tuple[str, ...] = ()
+
+    def parse(self, raw: dict[str, Any], origin: str) -> SosSpec:
+        return parse(raw, origin)
+
+    def prepare(self, cfg: ExperimentConfig[SosSpec], *, progress: Progress | None,
+                executor: Executor | None) -> SosDesign:
+        """``design_family(model, spec)``, serial (set k needs T_{k-1})."""
+        from oatrace.controllers.sos.experiment import design_family
+
+        del executor
+        t0 = time.perf_counter()
+
+        def on_set(done: int, total: int) -> None:
+            if progress is not None:
+                progress(done, total, "SOS sets")
+
+        fam = design_family(cfg.spec.model, family_spec(cfg.spec), on_set=on_set)
+        return SosDesign(tuple(fam), time.perf_counter() - t0)
+
+    def from_recorded(self, cfg: ExperimentConfig[SosSpec],
+                      sets: Mapping[str, Sequence[SetMessage]],
+                      models: Mapping[str, ModelInfo]) -> SosDesign:
+        del cfg, sets, models
+        raise OatraceError("oatrace reproduce is not available for the sos family yet (its "
+                           "sets are not rebuilt from the recording)")
+
+    def controllers(self, prep: SosPrepared, robots: Sequence[str], *,
+                    fail_at_steps: frozenset[int]) -> dict[str, SosLoopController]:
+        c = prep.cfg.spec.controller
+        return {r: SosLoopController(prep.design.family, prep.cfg.spec.model, c.alpha,
+                                     c.reference_every, fail_at_steps) for r in robots}
+
+    def plant(self, prep: SosPrepared, robot: str) -> RecastPlant:
+        del robot
+        return RecastPlant(prep.cfg.spec.model, start_state(prep))
+
+    def meta_extra(self, prep: SosPrepared) -> dict[str, str]:
+        """Metadata the sos certificates read (the family, its size, the tolerances)."""
+        ck = prep.cfg.spec.check
+        return {"sos.family": SET_FAMILY, "sos.sets": str(len(prep.design.family) - 1),
+                "sos.centres": "moving", "sos.residual_tol": repr(ck.residual_tol),
+                "sos.reference_tol": repr(ck.reference_tol)}
+
+    def params(self, prep: SosPrepared, robots: Sequence[str]) -> list[Message]:
+        """ModelInfo (recast state, torque box, online cost), World, the sets, the design
+        event."""
+        from oatrace.controllers.sos.design import ChainOptions
+        from oatrace.trace import sos_chain_messages
+
+        spec = prep.cfg.spec
+        m, w = spec.model, spec.world
+        opts = ChainOptions(w_extent=0.0)
+        info = ModelInfo(
+            robot=ROBOT, name="dynamic_unicycle", state_names=RECAST_STATE, input_names=INPUTS,
+            dt=m.dt, u_lower=m.u_lower, u_upper=m.u_upper, state_H=np.zeros((0, 8)),
+            state_g=np.zeros(0), position_index=(0, 1), radius=w.robot_radius,
+            params=SetTheoreticParams(cost=OnlineCost(R_u=np.eye(2), alpha=spec.controller.alpha,
+                                                      beta=spec.controller.beta)))
+        world = World(lower=w.env_lo, upper=w.env_hi,
+                      obstacles=tuple(Obstacle(scenario=o.scenario, name=o.name, H=o.H, g=o.g)
+                                      for o in w.obstacles),
+                      scenarios=w.scenarios, robot_radius=w.robot_radius,
+                      start=w.start, goal=w.goal)
+        fam = prep.design.family
+        sets = sos_chain_messages(fam, m, shrink=opts.shrink, caps=(),
+                                  margin_cap=opts.margin_cap, family=SET_FAMILY)
+        sets = [replace(s, scenario=w.scenarios[0]) for s in sets]
+        return [*(replace(info, robot=r) for r in robots), world, *sets,
+                Event(t_ns=0, level="info", kind="design",
+                      text=f"{len(fam)} SOS sets (T_0 .. T_{len(fam) - 1}) in "
+                           f"{prep.design.design_s:.1f} s")]
+
+    def schedule(self, prep: SosPrepared) -> FixedScenario:
+        return FixedScenario(prep.cfg.spec.world.scenarios[0])
+
+    def step_messages(self, prep: SosPrepared, step: RobotStep[SosLoopController]
+                      ) -> StepOutput:
+        res, r, t_ns = step.result, step.robot, step.t_ns
+        m = prep.cfg.spec.model
+        mem = res.membership
+        msgs: list[Message] = [
+            ControllerStep(t_ns=t_ns, robot=r, mode=res.mode,
+                           family=mem.family if mem else "", k=mem.k if mem else -1,
+                           target_family=mem.target_family if mem else "",
+                           target_k=mem.target_k if mem else -1, stats=res.stats,
+                           decision=res.decision, fallback=res.fallback,
+                           scenario=step.scenario),
+            Input(t_ns=t_ns, robot=r, u=res.u, lower=m.u_lower, upper=m.u_upper),
+        ]
+        if res.fallback:
+            msgs.append(Event(t_ns=t_ns, level="error", kind="fallback",
+                              text="state outside every set of the family; rest law applied"))
+        arrived = None
+        if mem is not None and mem.k == 0:
+            arrived = Event(t_ns=t_ns, level="info", kind="terminal_set",
+                            text=f"entered T^{SET_FAMILY}_0 at t={step.t:g} s")
+        return StepOutput(tuple(msgs), arrived)
+
+    def end_messages(self, prep: SosPrepared, robot: str, t_ns: int,
+                     z: FloatArray) -> list[Message]:
+        del prep
+        return [State(t_ns=t_ns, robot=robot, z=z.copy())]
+
+    def end_note(self, prep: SosPrepared, finals: Mapping[str, FloatArray]) -> str:
+        g = prep.cfg.spec.world.goal
+        d = max(float(np.hypot(*(z[:2] - g))) for z in finals.values())
+        return f"; final distance to the goal {d:.4g} m"
+
+    def design_summary(self, prep: SosPrepared) -> tuple[int, float]:
+        return len(prep.design.family), prep.design.design_s
+
+
+SOS = SosFamily()
+"""The ``sos`` family."""
+
+__all__ = ["SOS", "SosFamily", "SosSpec", "parse", "rest_law"]

@@ -28,6 +28,7 @@ from oatrace.analysis.certificates import family_of
 from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_defoort import defoort_figures
 from oatrace.analysis.report_li2005 import li2005_figures
+from oatrace.analysis.report_sos import sos_figures
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.sets.geometry import ellipse_2d, polygon_2d
@@ -443,3 +444,4 @@ FIGURES["settheoretic-switching"] = switching_figures
 FIGURES["vpc"] = vpc_figures
 FIGURES["defoort"] = defoort_figures
 FIGURES["li2005"] = li2005_figures
+FIGURES["sos"] = sos_figures

@@ -69,6 +69,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "SOS_LOOP_CERTIFICATES",
+    "recorded_sets",
     "sos_membership",
     "sos_recast",
     "sos_reference",
@@ -139,6 +140,12 @@ def _sets(rec: Recording) -> tuple[str, dict[int, _Set]]:
         out[msg.index] = _Set(msg.index, c, 0.5 * (S + S.T), P, tc,
                               {k: float(v[0]) for k, v in phys.items() if v is not None})
     return fam, out
+
+
+def recorded_sets(rec: Recording) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """index -> (centre (6,), Q (6, 6)) of every usable recorded T_k (the projection of
+    E_k for k >= 1, module docstring), for the report."""
+    return {k: (S.centre, S.Q) for k, S in _sets(rec)[1].items()}
 
 
 def vform(Z: np.ndarray) -> np.ndarray:

@@ -34,7 +34,8 @@ def path_figure(rec: Recording, name: str) -> Figure:
     robot, _model = fs.first_robot(rec)
     st, steps = rec.states(robot), rec.steps(robot)
     used = set(int(k) for k in steps["k"]) if len(steps) else set()
-    used_b, other_b = [], []
+    used_b: list[np.ndarray] = []
+    other_b: list[np.ndarray] = []
     for k, (c, Q) in sorted(recorded_sets(rec).items()):
         b = ellipse_2d(c, np.linalg.inv(Q), (0, 1), n=72)
         if b is not None:

@@ -180,9 +180,11 @@ def parse(raw: dict[str, Any], origin: str) -> SosSpec:
     del origin
     check_tables(raw, TABLES)
     mraw = check_keys("[model]", raw.get("model", {}), MODEL_KEYS)
-    for k, v in mraw.items():
-        positive(f"model.{k}", v)
-    model = DynamicUnicycle(**{k: float(v) for k, v in mraw.items()})
+    d = DynamicUnicycle()
+    mv = {k: positive(f"model.{k}", mraw[k]) if k in mraw else float(getattr(d, k))
+          for k in MODEL_KEYS}
+    model = DynamicUnicycle(dt=mv["dt"], tau_max=mv["tau_max"], v_max=mv["v_max"], m=mv["m"],
+                            r=mv["r"], I=mv["I"], R=mv["R"])
     w = raw.get("world")
     if not isinstance(w, dict):
         raise ConfigError("missing [world] table")
@@ -335,10 +337,10 @@ class SosLoopController:
             if i in self.fail_at_steps:
                 raise OutsideFamily(math.inf, -1)
             st = on.step(xi)
-        except OutsideFamily as e:
+        except OutsideFamily as exc:
             return StepResult(u=rest_law(self.model, xi), mode=Mode.FALLBACK,
                               stats=SolverStats("sos-fast", SolveStatus.ERROR),
-                              decision={"level": np.array([e.min_level])}, fallback=True)
+                              decision={"level": np.array([exc.min_level])}, fallback=True)
         k = st.k
         mem = Membership(SET_FAMILY, k, SET_FAMILY, max(k - 1, 0))
         if k == 0:
@@ -443,7 +445,7 @@ class SosFamily:
                                       for o in w.obstacles),
                       scenarios=w.scenarios, robot_radius=w.robot_radius,
                       start=w.start, goal=w.goal)
-        fam = prep.design.family
+        fam: list[Any] = list(prep.design.family)
         sets = sos_chain_messages(fam, m, shrink=opts.shrink, caps=(),
                                   margin_cap=opts.margin_cap, family=SET_FAMILY)
         sets = [replace(s, scenario=w.scenarios[0]) for s in sets]

@@ -12,8 +12,8 @@ from typing import Any
 
 from oatrace.sim._defoort import DEFOORT
 from oatrace.sim._li2005 import LI2005
-from oatrace.sim._sos import SOS
 from oatrace.sim._lti import LTI
+from oatrace.sim._sos import SOS
 from oatrace.sim._switching import SWITCHING
 from oatrace.sim._vpc import VPC
 from oatrace.sim.family import Family

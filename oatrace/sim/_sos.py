@@ -368,6 +368,44 @@ class SosLoopController:
 SosPrepared = Prepared[SosSpec, SosDesign, SosLoopController]
 
 
+def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
+    """The chain [T_0, ..., T_n] rebuilt from its recorded `PolynomialSet` messages (as
+    ``oatrace.trace.sos_chain_messages`` wrote them). Raises OatraceError (one line) on a
+    set of another kind, a missing index or missing data."""
+    from oatrace.controllers.sos.moving import MovingSet
+    from oatrace.trace import ONE_STEP_KIND, TERMINAL_KIND, PolynomialSet
+
+    by_k: dict[int, PolynomialSet] = {}
+    for msg in msgs:
+        if not isinstance(msg, PolynomialSet):
+            raise OatraceError(f"recorded set {msg.family}[{msg.index}] is a "
+                               f"{type(msg).__name__}: an SOS chain is made of PolynomialSets")
+        by_k[msg.index] = msg
+    if not by_k or sorted(by_k) != list(range(len(by_k))):
+        raise OatraceError(f"the recorded chain /sets/{SET_FAMILY} is not the sets 0..n once "
+                           f"each (indices {sorted(by_k)[:5]}...)")
+    out: list[Any] = []
+    for k in range(len(by_k)):
+        msg = by_k[k]
+        kind = TERMINAL_KIND if k == 0 else ONE_STEP_KIND
+        cd = next((c for c in msg.certificates if c.kind == kind), None)
+        if cd is None:
+            raise OatraceError(f"recorded set {SET_FAMILY}[{k}] has no {kind} data")
+        d = {key: np.asarray(v, np.float64) for key, v in cd.data.items()}
+        try:
+            if k == 0:
+                out.append(MovingSet(k=0, centre=d["centre"], Q=d["Q"]))
+                continue
+            out.append(MovingSet(
+                k=k, centre=d["centre"], Q=d["Q"], P=d["P"], K=d["K"], psi_prev=d["psi"],
+                s=float(d["s"][0]), R=d["R"], certificates=tuple(msg.sos),  # type: ignore[arg-type]
+                margin=float(d["margin"][0]), prev_centre=d["psi_centre"],
+                tau_c=d.get("tau_c", np.zeros(2))))
+        except KeyError as e:
+            raise OatraceError(f"recorded set {SET_FAMILY}[{k}] lacks {e.args[0]}") from None
+    return out
+
+
 def start_state(prep: SosPrepared) -> FloatArray:
     """z(0) (8,): at rest on world.start, heading that of the family's last set's centre."""
     c = prep.design.family[-1].centre
@@ -404,9 +442,10 @@ class SosFamily:
     def from_recorded(self, cfg: ExperimentConfig[SosSpec],
                       sets: Mapping[str, Sequence[SetMessage]],
                       models: Mapping[str, ModelInfo]) -> SosDesign:
-        del cfg, sets, models
-        raise OatraceError("oatrace reproduce is not available for the sos family yet (its "
-                           "sets are not rebuilt from the recording)")
+        """The recorded chain (``oatrace reproduce``), nothing redesigned: every set from
+        its ``sos_terminal`` / ``sos_one_step`` data and Gram certificates."""
+        del cfg, models
+        return SosDesign(tuple(recorded_family(sets.get(SET_FAMILY, ()))))
 
     def controllers(self, prep: SosPrepared, robots: Sequence[str], *,
                     fail_at_steps: frozenset[int]) -> dict[str, SosLoopController]:
@@ -451,8 +490,8 @@ class SosFamily:
         sets = [replace(s, scenario=w.scenarios[0]) for s in sets]
         return [*(replace(info, robot=r) for r in robots), world, *sets,
                 Event(t_ns=0, level="info", kind="design",
-                      text=f"{len(fam)} SOS sets (T_0 .. T_{len(fam) - 1}) in "
-                           f"{prep.design.design_s:.1f} s")]
+                      text=f"{len(fam)} SOS sets (T_0 .. T_{len(fam) - 1}), family "
+                           f"{SET_FAMILY}")]
 
     def schedule(self, prep: SosPrepared) -> FixedScenario:
         return FixedScenario(prep.cfg.spec.world.scenarios[0])

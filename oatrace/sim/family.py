@@ -15,7 +15,9 @@ A family is one object (listed in `oatrace.sim.registry.FAMILIES`) with
   step, input, predictions, features, events) and whether it has arrived;
 * ``end_messages(prep, robot, t_ns, z)`` / ``end_note(prep, finals)``: the last sample;
 * ``design_summary(prep) -> (n_sets, design_time_s)``; ``per_step``: the family's per-step
-  topic kinds beyond ``state``, ``input``, ``step`` (e.g. ``features``).
+  topic kinds beyond ``state``, ``input``, ``step`` (e.g. ``features``);
+* optional ``meta_extra(prep) -> {key: value}``: the family's own run metadata (e.g. the
+  ``sos`` family's ``sos.family``, ``sos.sets`` and tolerances), merged by ``run_meta``.
 
 Every hook gets the `Prepared` run (the parsed experiment and the design); none holds state
 between runs. The loop owns time, randomness, the robots' states and the recorder.

@@ -267,3 +267,30 @@ def test_the_mcap_file_checks_and_reports(tmp_path, prep):
               "fig_sos_membership.png"):
         assert (tmp_path / "rep" / f).stat().st_size > 10_000
     assert "sos_step_admissible" in Path(md).read_text()
+
+
+def test_reproduce_reruns_the_recorded_chain(short, prep):
+    """``oatrace reproduce``: the chain rebuilt from the recording gives the same run."""
+    from oatrace.sim import prepare_from_recorded
+
+    rec = _rec(short.messages, short)
+    again = prepare_from_recorded(prep.cfg, rec.sets, rec.models)
+    assert len(again.design.family) == len(prep.design.family)
+    mem = _record(again)
+    a = [m.z for m in short.messages if isinstance(m, State)]
+    b = [m.z for m in mem.messages if isinstance(m, State)]
+    assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    sa = [m for m in short.messages if isinstance(m, PolynomialSet)]
+    sb = [m for m in mem.messages if isinstance(m, PolynomialSet)]
+    assert [s.index for s in sa] == [s.index for s in sb]
+    assert all(np.array_equal(x.coefficients, y.coefficients) for x, y in zip(sa, sb, strict=True))
+
+
+def test_reproduce_refuses_a_chain_with_a_gap(short, prep):
+    from oatrace.core import OatraceError
+    from oatrace.sim import prepare_from_recorded
+
+    rec = _rec([m for m in short.messages
+                if not (isinstance(m, PolynomialSet) and m.index == 3)], short)
+    with pytest.raises(OatraceError, match="not the sets 0..n"):
+        prepare_from_recorded(prep.cfg, rec.sets, rec.models)

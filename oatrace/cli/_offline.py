@@ -14,9 +14,13 @@ goal's rest state at the origin: set k centred on the trim (xi_c(k), tau_c(k)) o
 ``ChainOptions(w_extent=0)`` (the measured settings of ``benchmarks/bench_sos_moving.py``);
 each set records its tau_c, metadata ``sos.centres = moving`` and ``sos.v0``.
 
-Serial on purpose: set k is designed from T_{k-1}, so one chain has no parallelism to
-hand to the executor seam (``oatrace.sim.parallel``); several chains (other centres or
-terminal sets) would be, and are not offered yet.
+One chain is serial: set k is designed from T_{k-1}. ``--families``
+(:func:`offline_families`): the experiment's families (``oatrace.sweep.sos_families``:
+today one straight moving chain per scenario guide), designed side by side on ``--workers``
+Dask processes (serial without ``distributed`` or with one worker), with a progress bar per
+family, written as one artefact carrying the hash of their inputs; an existing ``--out``
+whose hash matches is reused, one whose hash differs is designed again (one line says so),
+a corrupted one is one error line.
 """
 
 from __future__ import annotations
@@ -158,5 +162,27 @@ def offline_franze2015(out: Path, n_sets: int, console: Any, v0: float | None = 
     return len(chain) - 1
 
 
+def offline_families(out: Path, console: Any, *, workers: int, n_sets: int | None = None,
+                     redesign: bool = False) -> tuple[list[Any], bool]:
+    """(families, reused) of ``--families`` (module docstring): n_sets shortens every family
+    (None: the guides' lengths); redesign: ignore an existing artefact. Lines go to
+    ``console``; raises DesignError / OatraceError (one line)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from oatrace.sweep.sos_families import ensure_families, experiment_specs
+
+    specs = experiment_specs(n_sets)
+    with Progress(TextColumn("{task.description}"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                  console=console, transient=True, disable=not console.is_terminal) as bar:
+        tasks = {s.name: bar.add_task(s.name, total=None) for s in specs}
+
+        def progress(name: str, done: int, total: int) -> None:
+            bar.update(tasks[name], completed=done, total=total)
+
+        return ensure_families(out, specs, say=lambda t: console.print(t, highlight=False),
+                               redesign=redesign, workers=workers, progress=progress)
+
+
 __all__ = ["MOVING_DV", "MOVING_RADII", "N_SETS", "chain_artefact", "design_chain",
-           "design_moving_chain", "offline_franze2015", "write_chain"]
+           "design_moving_chain", "offline_families", "offline_franze2015", "write_chain"]

@@ -726,7 +726,9 @@ def check(
 @app.command()
 def offline(
     experiment: Annotated[str, typer.Argument(metavar="EXPERIMENT", help="franze2015.")],
-    sets: Annotated[int, typer.Option(metavar="N", help="Sets of the chain after T_0.")] = 40,
+    sets: Annotated[int | None, typer.Option(
+        metavar="N", help="Sets of the chain after T_0 (default 40; with --families: each "
+                          "family's, default its guide's length).")] = None,
     out: Annotated[
         Path | None,
         typer.Option(metavar="PATH",
@@ -739,6 +741,15 @@ def offline(
     ] = False,
     v0: Annotated[float, typer.Option(metavar="M/S", help="With --moving: the cruise speed "
                                       "(0 < v0 < v_max = 0.4 m/s).")] = 0.25,
+    families: Annotated[
+        bool, typer.Option(metavar=FLAG, help="All the experiment's families (one per "
+                           "scenario guide) in one artefact; an --out whose hash matches "
+                           "is reused.")
+    ] = False,
+    workers: Annotated[int, typer.Option(metavar="N", help="With --families: Dask worker "
+                                         "processes (1: serial).")] = 2,
+    redesign: Annotated[bool, typer.Option(metavar=FLAG, help="With --families: design "
+                                           "again even when --out matches.")] = False,
 ) -> None:
     """Design the offline SOS sets of an experiment and write them as an MCAP artefact.
 
@@ -750,19 +761,42 @@ def offline(
     --moving: the chain with moving centres (set k on a trim state one Euler step behind
     set k - 1) along a straight line at --v0 m/s; each set records its trim input.
 
+    --families: every family of the experiment (today a straight moving chain per scenario
+    guide, 0.25 m/s), designed in parallel on --workers Dask processes, in one artefact
+    with the hash of its inputs (an existing --out is reused when the hash matches).
+
     Example: oatrace offline franze2015 --sets 40 --out recordings/franze2015-sos-chain.mcap
     """
     if experiment != "franze2015":
         raise _fail(f"no offline design for {experiment!r}: known: franze2015")
-    if sets < 1:
+    if sets is not None and sets < 1:
         raise _fail(f"--sets must be >= 1, got {sets}")
     if moving and not (math.isfinite(v0) and v0 > 0):
         raise _fail(f"--v0 must be a speed > 0 m/s, got {v0}")
-    name = "franze2015-sos-moving.mcap" if moving else "franze2015-sos-chain.mcap"
+    if families and moving:
+        raise _fail("--families and --moving exclude each other (every family moves)")
+    if workers < 1:
+        raise _fail(f"--workers must be >= 1, got {workers}")
+    name = ("franze2015-sos-families.mcap" if families else
+            "franze2015-sos-moving.mcap" if moving else "franze2015-sos-chain.mcap")
     target = out if out is not None else Path("runs") / name
     _need_writable(target)
-    from oatrace.core import DesignError
+    from oatrace.core import DesignError, OatraceError
 
+    if families:
+        with _needs("offline"), _one_blas_thread():
+            from oatrace.cli._offline import offline_families
+
+            try:
+                fams, reused = offline_families(target, err, workers=workers, n_sets=sets,
+                                                redesign=redesign)
+            except (DesignError, OatraceError) as e:
+                raise _fail(str(e)) from None
+        sizes = ", ".join(f"{f.name} {f.n_sets}" for f in fams)
+        _say(f"{'reused' if reused else 'wrote'} {target}: {len(fams)} families, T_0 and "
+             f"{sizes} SOS sets (check it: oatrace check {target})")
+        return
+    sets = 40 if sets is None else sets
     with _needs("offline"), _one_blas_thread():
         from oatrace.cli._offline import offline_franze2015
 

@@ -555,6 +555,75 @@ def sos_chain_complete(rec: Recording) -> Certificate:
                        "; ".join(what), None, {"sets": float(len(idx))})
 
 
+# --------------------------------------------------------------------------- several families
+# An artefact of several families (``oatrace offline franze2015 --families``) names them in
+# ``sos.families`` (comma-separated) with ``sos.sets.<name>`` each; every certificate above
+# then runs once per family on a view of the recording whose ``sos.family`` / ``sos.sets``
+# are that family's, and the verdicts combine (any violated: violated; else any
+# inconclusive: inconclusive). A recording without ``sos.families`` is checked as before.
+
+
+class _FamilyView:
+    """The recording with its metadata replaced (everything else delegated)."""
+
+    def __init__(self, rec: Any, meta: dict[str, str]) -> None:
+        self._rec, self.meta = rec, meta
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._rec, name)
+
+
+def _combine(name: str, certs: list[tuple[str, Certificate]]) -> Certificate:
+    order = (Verdict.VIOLATED, Verdict.INCONCLUSIVE)
+    bad = next((v for v in order if any(c.verdict is v for _, c in certs)), None)
+    finite = [(c.margin, n, c) for n, c in certs if math.isfinite(c.margin)]
+    margin = min(m for m, _, _ in finite) if finite else math.nan
+    if bad is None:
+        verdict = Verdict.HOLDS
+        n_w, worst = (min(finite, key=lambda x: x[0])[1:] if finite else certs[0])
+        reason = (f"all {len(certs)} families hold ({', '.join(n for n, _ in certs)}); "
+                  f"worst, {n_w}: {worst.reason}")
+    else:
+        verdict = bad
+        n_w, worst = next((n, c) for n, c in certs if c.verdict is bad)
+        k = sum(c.verdict is bad for _, c in certs)
+        reason = f"{k} of {len(certs)} families {bad.value}; first, {n_w}: {worst.reason}"
+    where = f"{n_w}: {worst.where}" if worst.where else n_w
+    frames = [c.evidence.assign(family=n) for n, c in certs if c.evidence is not None]
+    values: dict[str, float] = {}
+    for _, c in certs:
+        for key, v in c.values.items():
+            values[key] = values.get(key, 0.0) + v if key in ("sets", "seconds") else \
+                values.get(key, v)
+    tols = [c.tol for _, c in certs if c.tol is not None]
+    return Certificate(name, verdict, margin, where, reason,
+                       pd.concat(frames, ignore_index=True) if frames else None, values,
+                       max(tols) if tols else None)
+
+
+def _per_family(fn: Any) -> Any:
+    """``fn`` run once per family of a several-family artefact (section comment)."""
+    import functools
+
+    @functools.wraps(fn)
+    def run(rec: Recording) -> Certificate:
+        meta = getattr(rec, "meta", None) or {}
+        names = [n for n in str(meta.get("sos.families", "")).split(",") if n]
+        if not names:
+            return fn(rec)  # type: ignore[no-any-return]
+        certs = [(n, fn(_FamilyView(rec, {**meta, "sos.family": n,
+                                          "sos.sets": meta.get(f"sos.sets.{n}", "")})))
+                 for n in names]
+        return _combine(fn.__name__, certs)
+
+    return run
+
+
+sos_one_step = _per_family(sos_one_step)
+sos_chain_links = _per_family(sos_chain_links)
+sos_limits = _per_family(sos_limits)
+sos_chain_complete = _per_family(sos_chain_complete)
+
 SOS_CHAIN_CERTIFICATES = (sos_chain_complete, sos_one_step, sos_chain_links, sos_limits)
 """The certificates of a recorded SOS chain, in display order."""
 

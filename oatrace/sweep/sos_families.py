@@ -42,6 +42,7 @@ import hashlib
 import json
 import math
 import os
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -91,13 +92,15 @@ class FamilySpec:
 @dataclass(frozen=True)
 class Family:
     """A designed family: ``sets`` = (T_0, E_1, ..., E_n) (`SosSet`, `MovingSet` for
-    k >= 1), the ``options`` it was designed with, the design's wall time [s] (summed over
-    its sets; 0 when loaded from an artefact)."""
+    k >= 1), the ``options`` it was designed with, the design's wall and CPU time [s]
+    (summed over its sets, each in the process that designed it; 0 when loaded from an
+    artefact)."""
 
     name: str
     sets: tuple[SosSet, ...]
     options: ChainOptions
     wall_s: float = 0.0
+    cpu_s: float = 0.0
 
     @property
     def n_sets(self) -> int:
@@ -206,25 +209,55 @@ def accept(S: SosSet, name: str) -> None:
                 "on another machine")
 
 
-def _design_set(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: ChainOptions,
-                k: int, name: str) -> MovingSet:
+@dataclass(frozen=True)
+class _Done:
+    """A task's result: the set and the CPU time [s] of its process spent on it, or the
+    one-line DesignError that stopped its family (returned, not raised: passed on by the
+    family's later tasks, and no worker logs a traceback)."""
+
+    set: MovingSet | None
+    cpu_s: float = 0.0
+    error: str = ""
+
+
+def _design_set(model: DynamicUnicycle, prev: SosSet | _Done, trim: Trim,
+                options: ChainOptions, k: int, name: str) -> _Done:
     """One task: E_k of family ``name`` from T_{k-1} = prev, accepted with the back-off."""
+    if isinstance(prev, _Done):
+        if prev.set is None:
+            return prev
+        prev = prev.set
     _one_blas_thread_once()
-    S = design_trim_step(model, prev, trim, options, k)
-    accept(S, name)
-    return S
+    c0 = time.process_time()
+    try:
+        S = design_trim_step(model, prev, trim, options, k)
+        accept(S, name)
+    except DesignError as e:
+        msg = str(e)
+        return _Done(None, error=msg if msg.startswith("family ") else f"family {name}, {msg}")
+    return _Done(S, time.process_time() - c0)
+
+
+def _family(f: _Resolved, t0: SosSet, done: Sequence[_Done]) -> Family:
+    sets = (t0, *(d.set for d in done if d.set is not None))
+    return Family(f.name, sets, f.options, sum(s.wall_s for s in sets),
+                  sum(d.cpu_s for d in done))
 
 
 def _serial(model: DynamicUnicycle, fams: list[_Resolved],
             progress: Progress | None) -> list[Family]:
     out = []
     for f in fams:
-        chain: list[SosSet] = [terminal_set(f.radii, f.trims[0].centre)]
+        t0 = terminal_set(f.radii, f.trims[0].centre)
+        done: list[_Done] = []
         for k, trim in enumerate(f.trims[1:], start=1):
-            chain.append(_design_set(model, chain[-1], trim, f.options, k, f.name))
+            done.append(_design_set(model, done[-1] if done else t0, trim, f.options, k,
+                                    f.name))
+            if done[-1].error:
+                raise DesignError(done[-1].error)
             if progress is not None:
                 progress(f.name, k, len(f.trims) - 1)
-        out.append(Family(f.name, tuple(chain), f.options, sum(s.wall_s for s in chain)))
+        out.append(_family(f, t0, done))
     return out
 
 
@@ -254,18 +287,16 @@ def _dask(model: DynamicUnicycle, fams: list[_Resolved], workers: int,
             i, _ = futs[fut]
             exc = fut.exception()
             if exc is not None:
-                if isinstance(exc, DesignError):
-                    raise DesignError(str(exc)) from None
                 raise OatraceError(f"family {fams[i].name}: a worker failed: "
                                    f"{type(exc).__name__}: {exc}".splitlines()[0]) from None
+            res = fut.result()
+            if res.error:
+                raise DesignError(res.error)
             done[i] += 1
             if progress is not None:
                 progress(fams[i].name, done[i], len(fams[i].trims) - 1)
-        out = []
-        for f, chain in zip(fams, chains, strict=True):
-            sets = [chain[0], *client.gather(chain[1:])]
-            out.append(Family(f.name, tuple(sets), f.options, sum(s.wall_s for s in sets)))
-        return out
+        return [_family(f, chain[0], client.gather(chain[1:]))
+                for f, chain in zip(fams, chains, strict=True)]
     finally:
         eng.close()
 

@@ -230,3 +230,16 @@ def test_the_back_off_rejects_a_set_without_room() -> None:
                 dataclasses.replace(g, min_eig=5e-8)):
         with pytest.raises(DesignError, match="family a, set 1: .*another machine"):
             sf.accept(dataclasses.replace(S, certificates=(bad,)), "a")
+
+
+@pytest.mark.parametrize("engine", ["serial", pytest.param("dask", marks=pytest.mark.skipif(
+    not dask_available(), reason="needs dask.distributed"))])
+def test_a_refused_set_stops_the_design_in_one_line(engine: str) -> None:
+    # E_1 must hold a rest state 3 m aside: wider than T_0 can reach in one step
+    wide = ChainOptions(w_extent=0.0, keep=((0, 3.0, 0, 0, 0, 0, 0, 0),))
+    specs = [sf.straight_spec("wide", ((0.0, 0.0), (2.0, 0.0)), n_sets=3, options=wide),
+             sf.straight_spec("ok", ((0.0, 0.0), (2.0, 0.0)), n_sets=2)]
+    with pytest.raises(DesignError) as e:
+        sf.design_families(specs, engine=engine, workers=2)
+    assert str(e.value).startswith("family wide, set 1: SOS problem infeasible")
+    assert "\n" not in str(e.value)

@@ -30,7 +30,8 @@ family and certifies it with the recording checker).
 Cache (item 4). `write_families` writes every family into one MCAP artefact (the format of
 ``oatrace offline franze2015``: one ``PolynomialSublevelSet`` per set, family = spec
 name) with `families_hash` of what made them (model numbers, every spec's radii, options
-and trims as exact float hex, package versions) in the metadata ``sos.hash``;
+and trims as exact float hex, package versions, the design modules' source bytes) in the
+metadata ``sos.hash`` (and the acceptance factor in ``sos.backoff``);
 `load_families` reads it back as `Family` objects, `ensure_families` reuses an artefact
 only when its hash matches the specs (else designs anew and says why in one line).
 """
@@ -72,6 +73,11 @@ SCENARIO_GUIDES: dict[str, tuple[tuple[float, float], ...]] = {
 """The franze2015 guides [m], start -> goal, one per scenario."""
 VERSIONED = ("oatrace", "numpy", "scipy", "cvxpy", "clarabel")
 """Packages whose versions enter `families_hash`."""
+HASHED_MODULES = ("oatrace.controllers.sos.design", "oatrace.controllers.sos.moving",
+                  "oatrace.sets.sos", "oatrace.sets.poly", "oatrace.models._dynamic_unicycle",
+                  "oatrace.trace._sos", "oatrace.sweep.sos_families")
+"""Modules whose source bytes enter `families_hash` (a design change with the same package
+version must not reuse an old artefact; a guide's trims enter as numbers)."""
 
 TrimSource = Sequence[Trim] | Callable[[DynamicUnicycle], Sequence[Trim]]
 Progress = Callable[[str, int, int], None]
@@ -345,9 +351,22 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def _sources() -> dict[str, str]:
+    import importlib.util
+
+    out = {}
+    for name in HASHED_MODULES:
+        spec = importlib.util.find_spec(name)
+        origin = spec.origin if spec is not None else None
+        out[name] = (hashlib.sha256(Path(origin).read_bytes()).hexdigest()
+                     if origin and Path(origin).is_file() else "absent")
+    return out
+
+
 def families_hash(specs: Sequence[FamilySpec], model: DynamicUnicycle | None = None) -> str:
     """sha256 (hex) of what makes the families: the model's numbers, every spec's name,
-    radii, options and trims (exact float hex) in order, and the versions of `VERSIONED`."""
+    radii, options and trims (exact float hex) in order, the versions of `VERSIONED` and the
+    source bytes of `HASHED_MODULES`."""
     m = DynamicUnicycle() if model is None else model
     doc = {
         "model": {k: float(getattr(m, k)).hex() for k in
@@ -358,6 +377,7 @@ def families_hash(specs: Sequence[FamilySpec], model: DynamicUnicycle | None = N
                      for f in _resolve(specs, m)],
         "backoff": float(BACKOFF).hex(),
         "versions": _versions(),
+        "sources": _sources(),
     }
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
@@ -384,7 +404,8 @@ def families_artefact(families: Sequence[Family], digest: str,
     """(RunMeta, messages) of the artefact: per family its sets as
     ``oatrace.trace.sos_chain_messages(family=name)``; metadata ``controller = sos-offline``,
     ``sos.families`` (names, comma-separated), ``sos.sets.<name>`` = n, ``sos.sets`` (all
-    sets after the T_0s), ``sos.centres = moving``, ``sos.hash``; one ``end`` event."""
+    sets after the T_0s), ``sos.centres = moving``, ``sos.hash``, ``sos.backoff``; one ``end``
+    event."""
     from oatrace.core import to_ns
     from oatrace.trace import SOS_CONTROLLER, Event, RunMeta, sos_chain_messages
 
@@ -392,7 +413,8 @@ def families_artefact(families: Sequence[Family], digest: str,
     toml = _toml(families, m, digest)
     extra = {"controller": SOS_CONTROLLER, "sos.families": ",".join(f.name for f in families),
              "sos.sets": str(sum(f.n_sets for f in families)), "sos.centres": "moving",
-             "sos.hash": digest, "grid.dt_ns": str(to_ns(m.dt)), "grid.first_step": "0",
+             "sos.hash": digest, "sos.backoff": repr(BACKOFF),
+             "grid.dt_ns": str(to_ns(m.dt)), "grid.first_step": "0",
              "grid.robots": "", "grid.per_step": ""}
     extra |= {f"sos.sets.{f.name}": str(f.n_sets) for f in families}
     meta = RunMeta(experiment="franze2015-sos-families", seed=0, config_toml=toml,

@@ -104,6 +104,18 @@ def test_the_hash_changes_with_every_input() -> None:
     assert sf.families_hash([sf.straight_spec("a", GUIDE, n_sets=3, dv=0.04), b]) != base
     assert sf.families_hash([b, a]) != base
     assert sf.families_hash([a, b], dataclasses.replace(sf.DynamicUnicycle(), m=2.0)) != base
+    assert all(v != "absent" for v in sf._sources().values())
+
+
+def test_the_hash_follows_the_design_source(tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    src = tmp_path / "fake_design_mod.py"
+    src.write_text("X = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(sf, "HASHED_MODULES", (*sf.HASHED_MODULES, "fake_design_mod"))
+    before = sf.families_hash(_specs())
+    src.write_text("X = 2\n")
+    assert sf.families_hash(_specs()) != before
 
 
 def test_several_families_in_one_artefact_certify_and_load_back(tmp_path: Path) -> None:

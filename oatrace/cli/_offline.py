@@ -169,6 +169,7 @@ def offline_families(out: Path, console: Any, *, workers: int, n_sets: int | Non
     ``console``; raises DesignError / OatraceError (one line)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from oatrace.core import DesignError, OatraceError
     from oatrace.sweep.sos_families import ensure_families, experiment_specs
 
     specs = experiment_specs(n_sets)
@@ -180,8 +181,13 @@ def offline_families(out: Path, console: Any, *, workers: int, n_sets: int | Non
         def progress(name: str, done: int, total: int) -> None:
             bar.update(tasks[name], completed=done, total=total)
 
-        return ensure_families(out, specs, say=lambda t: console.print(t, highlight=False),
-                               redesign=redesign, workers=workers, progress=progress)
+        try:
+            return ensure_families(out, specs, say=lambda t: console.print(t, highlight=False),
+                                   redesign=redesign, workers=workers, progress=progress)
+        except OatraceError as e:
+            if isinstance(e, DesignError) or not out.exists() or redesign:
+                raise
+            raise OatraceError(f"{e} (--redesign designs it again)") from None
 
 
 __all__ = ["MOVING_DV", "MOVING_RADII", "N_SETS", "chain_artefact", "design_chain",

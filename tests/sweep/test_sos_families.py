@@ -204,6 +204,11 @@ def test_a_cut_or_foreign_artefact_is_one_error_line(tmp_path: Path) -> None:
     assert r.exit_code == 2 and "Traceback" not in r.output, r.output
     errors = [ln for ln in r.output.strip().splitlines() if ln.startswith("error:")]
     assert len(errors) == 1 and "corrupted or truncated" in errors[0], r.output
+    assert "--redesign designs it again" in errors[0]
+    r = runner.invoke(app, ["offline", "franze2015", "--families", "--sets", "1",
+                            "--workers", "1", "--redesign", "--out", str(cut)])
+    assert r.exit_code == 0 and "wrote" in r.output, r.output
+    assert [f.n_sets for f in sf.load_families(cut)[1]] == [1, 1]
 
 
 def test_the_cli_designs_all_families_then_reuses_them(tmp_path: Path) -> None:

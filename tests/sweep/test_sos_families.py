@@ -260,3 +260,20 @@ def test_a_refused_set_stops_the_design_in_one_line(engine: str) -> None:
         sf.design_families(specs, engine=engine, workers=2)
     assert str(e.value).startswith("family wide, set 1: SOS problem infeasible")
     assert "\n" not in str(e.value)
+
+
+def test_trims_may_come_from_a_callable_resolved_before_any_task() -> None:
+    """How a guide's trims plug in (``functools.partial(guide_trims, waypoints=...)``)."""
+    made = sf.straight_spec("a", GUIDE, n_sets=3)
+    calls: list[object] = []
+
+    def source(model: sf.DynamicUnicycle) -> list[sf.Trim]:
+        calls.append(model)
+        return list(made.trims)
+
+    lazy = sf.FamilySpec("a", source)
+    assert sf.families_hash([lazy]) == sf.families_hash([made]) and len(calls) == 1
+    (fam,) = sf.design_families([lazy], engine="serial")
+    np.testing.assert_array_equal(fam.sets[-1].Q, _serial()[0].sets[-1].Q)
+    with pytest.raises(DesignError, match="rest state"):
+        sf.design_families([sf.FamilySpec("b", lambda m: list(made.trims)[1:])], engine="serial")

@@ -114,9 +114,10 @@ class Trim:
 class MovingSet(SosSet):
     """A set of the moving chain: :class:`SosSet` (``prev_centre`` always the centre of
     Psi_{k-1}) plus its trim input tau_c (2,) [N m]; the deviation is d = w - (centre,
-    tau_c)."""
+    tau_c). step_map: the map F the identity proves (``STEP_MAPS``)."""
 
     tau_c: FloatArray = field(default_factory=lambda: np.zeros(2))
+    step_map: str = "euler"
 
 
 def ramp_speeds(n: int, v_cruise: float, dv: float, rest_at_start: bool = False) -> FloatArray:
@@ -168,13 +169,56 @@ def trims(model: DynamicUnicycle, speeds: FloatArray, yaw_rates: FloatArray | No
     return out
 
 
-def trim_polys(model: DynamicUnicycle, trim: Trim) -> list[Poly]:
-    """F(w_c + d) (6 outputs) as polynomials in the deviation d (8 vars)."""
+STEP_MAPS = ("euler", "trim_rotation")
+"""The one-step maps a moving set can be designed with: the Euler v-form
+(``DynamicUnicycle.vform_euler``) and the trim rotation (:func:`trim_rotation_polys`)."""
+
+
+def trim_polys(model: DynamicUnicycle, trim: Trim, step_map: str = "euler") -> list[Poly]:
+    """F(w_c + d) (6 outputs) as polynomials in the deviation d (8 vars), F the named
+    ``step_map`` (``STEP_MAPS``). Raises DesignError on an unknown name."""
+    if step_map == "trim_rotation":
+        return trim_rotation_polys(model, trim)
+    if step_map != "euler":
+        raise DesignError(f"unknown step map {step_map!r}: one of {', '.join(STEP_MAPS)}")
     pm = model.vform_euler()
     wc = np.concatenate([trim.centre, trim.tau])
     ds = Poly.variables(N_EXT)
     shift = [ds[i] + float(wc[i]) for i in range(N_EXT)]
     return [Poly(pm.exponents, pm.coefficients[j]).compose(shift) for j in range(N_STATE)]
+
+
+def rotation_angle(model: DynamicUnicycle, yaw_rate: float) -> tuple[float, float, float, float]:
+    """(cos phi, sin phi, cos phi/2, sin phi/2) of the trim's heading step phi = T theta'_c
+    [rad], computed as the recording checker does (``math.cos(dt * theta'_c)``)."""
+    phi = float(model.dt) * float(yaw_rate)
+    return math.cos(phi), math.sin(phi), math.cos(0.5 * phi), math.sin(0.5 * phi)
+
+
+def trim_rotation_polys(model: DynamicUnicycle, trim: Trim) -> list[Poly]:
+    """The trim-rotation map F_phi(w) (6 outputs) as polynomials in d = w - w_c (8 vars),
+    degree 2, phi = T theta'_c the trim's own heading step (:mod:`oatrace.controllers.sos.guide`):
+
+        (s, c)+ = Rot(phi) (s, c) + T (theta' - theta'_c) Rot(phi) (c, -s),
+        (x, y)+ = (x, y) + T v Rot(phi / 2) (c, s),
+        v+ = v + T k_v (tau1 + tau2),  theta'+ = theta' + T k_w (tau1 - tau2),
+
+    Rot(a) (p, q) = (p cos a + q sin a, q cos a - p sin a) on (s, c) (the heading turned by
+    +a), i.e. s+ = cos(phi) s + sin(phi) c + ...; phi = 0 is exactly the Euler map."""
+    T, kv, kw = model.dt, model.k_v, model.k_w
+    cp_, sp_, ch, sh = rotation_angle(model, float(trim.centre[IW]))
+    wc = np.concatenate([trim.centre, trim.tau])
+    ds = Poly.variables(N_EXT)
+    x, y, s, c, v, th, t1, t2 = (ds[i] + float(wc[i]) for i in range(N_EXT))
+    dth = ds[IW]
+    return [
+        x + v * (c * ch - s * sh) * T,
+        y + v * (s * ch + c * sh) * T,
+        s * cp_ + c * sp_ + dth * (c * cp_ - s * sp_) * T,
+        c * cp_ - s * sp_ - dth * (s * cp_ + c * sp_) * T,
+        v + (t1 + t2) * (T * kv),
+        th + (t1 - t2) * (T * kw),
+    ]
 
 
 def _rotated(q: FloatArray, heading: float) -> FloatArray:
@@ -194,10 +238,10 @@ def _direction_lmi(P: cp.Variable, u: FloatArray, bound: float) -> cp.Constraint
 
 
 def design_trim_step(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: ChainOptions,
-                     k: int) -> MovingSet:
-    """E_k centred on ``trim``, mapping into T_{k-1} (``prev``, Psi centred on its centre):
-    see module. Raises DesignError (one line) on a trim beyond the limits or a failed
-    solve."""
+                     k: int, step_map: str = "euler") -> MovingSet:
+    """E_k centred on ``trim``, mapping into T_{k-1} (``prev``, Psi centred on its centre)
+    under the map ``step_map`` (``STEP_MAPS``): see module. Raises DesignError (one line) on
+    a trim beyond the limits or a failed solve."""
     t0 = time.perf_counter()
     tau_c, v_c = trim.tau, float(trim.centre[IV])
     bounds = [(IT1, model.tau_max - abs(float(tau_c[0]))),
@@ -206,7 +250,7 @@ def design_trim_step(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: 
         raise DesignError(f"set {k}: trim input tau_c = ({tau_c[0]:.3g}, {tau_c[1]:.3g}) N m, "
                           f"v_c = {v_c:.3g} m/s leaves no room inside |tau| <= "
                           f"{model.tau_max} N m, |v| <= {model.v_max} m/s")
-    F = trim_polys(model, trim)
+    F = trim_polys(model, trim, step_map)
     c_prev = prev.centre
     prog, P, s, psi, R, sc = step_program(F, prev, options, k)
     cons: list[cp.Constraint] = [P >> 0, s >= 0]
@@ -230,7 +274,7 @@ def design_trim_step(model: DynamicUnicycle, prev: SosSet, trim: Trim, options: 
         R=R, prev_centre=c_prev, certificates=res.certificates,
         basis_size=int(sc.basis.shape[0]), compile_s=res.compile_time_s,
         solve_s=res.stats.solve_time_s, wall_s=time.perf_counter() - t0,
-        status=res.status.value, margin=res.margin, tau_c=trim.tau,
+        status=res.status.value, margin=res.margin, tau_c=trim.tau, step_map=step_map,
     )
 
 
@@ -262,12 +306,15 @@ def path_extents(S: SosSet) -> tuple[float, float, float]:
 
 
 __all__ = [
+    "STEP_MAPS",
     "MovingSet",
     "Trim",
     "design_trim_step",
     "moving_chain",
     "path_extents",
     "ramp_speeds",
+    "rotation_angle",
     "trim_polys",
+    "trim_rotation_polys",
     "trims",
 ]

@@ -64,6 +64,46 @@ def clearance(S: Any, boxes: list[tuple[str, tuple[float, ...]]]) -> tuple[float
     return best
 
 
+def reprojected(model: Any, path: list[Any], yaw: np.ndarray) -> list[Any]:
+    """Euler trims with the first centre after each turn (yaw rate back to 0) put back on
+    s^2 + c^2 = 1 and the trims behind it recomputed from it (moving.trims' recursion):
+    that one set's F(w_c) misses the previous centre by the radial offset, which its
+    identity carries (Psi is about the previous centre)."""
+    from oatrace.controllers.sos.moving import Trim
+
+    T = model.dt
+    out = [path[0]]
+    for k in range(1, len(path)):
+        p, v, w = out[-1].centre, float(path[k].centre[4]), float(yaw[k])
+        a = T * w
+        s = (p[2] - a * p[3]) / (1.0 + a * a)
+        c = (p[3] + a * p[2]) / (1.0 + a * a)
+        if w == 0.0 and yaw[k - 1] != 0.0:
+            r = math.hypot(s, c)
+            s, c = s / r, c / r
+        out.append(Trim(np.array([p[0] - T * v * c, p[1] - T * v * s, s, c, v, w]),
+                        path[k].tau))
+    return out
+
+
+def recheck(chain: list[Any], model: Any, opts: Any) -> None:
+    """Record the chain as the offline artefact does and run the recording checker's four
+    SOS certificates on it (float)."""
+    from oatrace.analysis.certificates.sos_chain import SOS_CHAIN_CERTIFICATES
+    from oatrace.cli._offline import chain_artefact
+    from oatrace.record.reader import recording_from_messages
+
+    t = time.perf_counter()
+    meta, msgs = chain_artefact(chain, model, opts, 0.25)
+    rec = recording_from_messages(msgs, dict(meta.extra), meta.config_toml)
+    out = [(c.name, c.verdict.value, c.reason) for c in (f(rec) for f in SOS_CHAIN_CERTIFICATES)]
+    print(f"recording checker (float, {time.perf_counter() - t:.1f} s): "
+          + "; ".join(f"{a} {b}" for a, b, _ in out))
+    for a, b, r in out:
+        if b != "holds":
+            print(f"  {a}: {r}")
+
+
 def main() -> None:
     from oatrace.controllers.sos import ChainOptions
     from oatrace.controllers.sos.guide import (
@@ -88,6 +128,9 @@ def main() -> None:
     ap.add_argument("--w-extent", type=float, default=0.0)
     ap.add_argument("--keep-radial", type=float, default=0.0,
                     help="each E_k keeps the point this far along the centre's radial (s, c)")
+    ap.add_argument("--reproject", action="store_true",
+                    help="euler map: put the first centre after each turn back on the circle "
+                         "(one set with an offset), the trims after it from there (variant d)")
     ap.add_argument("--every", type=int, default=20)
     ap.add_argument("--max-sets", type=int, default=0, help="stop after this many (0: all)")
     args = ap.parse_args()
@@ -96,6 +139,10 @@ def main() -> None:
     boxes = BOXES[args.scenario]
     prof = guide_profile(model, W, args.v0, args.dv, args.turn_radius)
     path = guide_trims(model, W, args.v0, args.dv, args.turn_radius, args.step_map)
+    if args.reproject:
+        if args.step_map != "euler":
+            ap.error("--reproject is a variant of the euler map")
+        path = reprojected(model, path, prof.yaw_rates)
     T0 = turned_terminal(args.radii, path[0].centre)
     keep = ((0.0, 0.0, 0.0, args.keep_radial, 0, 0, 0, 0),) if args.keep_radial else ()
     opts = ChainOptions(w_extent=args.w_extent, keep=keep)
@@ -139,9 +186,14 @@ def main() -> None:
           f"on-circle centre {psi.max():.3g} (set {int(psi.argmax())}); worst clearance of "
           f"the (x, y) projections {worst[0]:.3f} m from {worst[1]} at set {k_worst} "
           f"(robot radius {ROBOT_RADIUS} m: {'clear' if worst[0] >= ROBOT_RADIUS else 'NOT clear'})")
+    recheck(chain, model, opts)
     h1 = math.atan2(W[1][1] - W[0][1], W[1][0] - W[0][0])
     q0 = np.array([W[0][0], W[0][1], h1, 0.0, 0.0, 0.0])
     if m == n:
+        from oatrace.models import plant_to_vform
+
+        e0 = plant_to_vform(q0) - chain[-1].centre
+        start_level = float(e0 @ chain[-1].Q @ e0)
         rec = guide_loop(chain, model, q0)
         left = int(rec.left_predicted.sum())
         pos = rec.plant[-1, :2] if rec.plant is not None else np.full(2, math.nan)
@@ -150,7 +202,7 @@ def main() -> None:
               f"steps at ({pos[0]:.2f}, {pos[1]:.2f}); {left} of {len(rec.tau)} steps left the "
               f"predicted T_(k-1); worst landed level {rec.landed.max(initial=0):.4g}, worst "
               f"predicted {rec.predicted.max(initial=0):.4g}; k(t) grew {rec.index_increases} "
-              f"times; start level in T_n {float(on_circle_levels(chain[-1:])[0]):.3g}; "
+              f"times; start level in T_n {start_level:.3g}; "
               f"max |tau| {np.abs(rec.tau).max(initial=0):.3f} N m")
         ks = rec.ks
         print(f"k(t) path: {ks[:3].tolist()} ... {ks[-3:].tolist()} ({len(ks)} entries)")

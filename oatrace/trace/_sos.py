@@ -98,6 +98,11 @@ def quadratic_terms(M: FloatArray) -> tuple[np.ndarray, FloatArray]:
     return np.array(rows, dtype=np.int64), np.array(coeffs, dtype=np.float64)
 
 
+def name_codes(name: str) -> FloatArray:
+    """A name as the float array of its character codes (certificate data are numbers)."""
+    return np.array([float(ord(ch)) for ch in name], dtype=np.float64)
+
+
 def _one(x: float) -> FloatArray:
     return np.array([float(x)])
 
@@ -148,6 +153,10 @@ def sos_chain_messages(chain: Sequence[_Set], model: object, *, shrink: float,
         tau_c = getattr(S, "tau_c", None)  # a moving centre's trim input; a rest set has none
         if tau_c is not None:
             data["tau_c"] = np.asarray(tau_c, np.float64)
+            # a moving set: its map and its caps turned with the centre's heading, both
+            # recorded as names (character codes); a rest set records neither (Euler, axes)
+            data["step_map"] = name_codes(str(getattr(S, "step_map", "euler")))
+            data["caps_frame"] = name_codes("heading")
         out.append(PolynomialSet(
             family=family, index=S.k, scenario=0, variables=DEVIATIONS, exponents=E,
             coefficients=c, level=1.0, sos=grams,
@@ -164,6 +173,7 @@ __all__ = [
     "SOS_FAMILY",
     "STATE_DEVIATIONS",
     "TERMINAL_KIND",
+    "name_codes",
     "quadratic_terms",
     "sos_chain_messages",
 ]

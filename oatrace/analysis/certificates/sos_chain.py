@@ -10,9 +10,16 @@ claim is re-derived here from the recorded numbers alone:
 
 - `sos_one_step`: the identity
   s (1 - Psi_{k-1}(F(w))) - (1 + d^T R d)(1 - d^T P_k d) = m(d)^T G m(d)
-  is rebuilt with this module's own Euler v-form (from the recorded T, m, r, I, R:
-  x+ = x + T v c, y+ = y + T v s, s+ = s + T c theta', c+ = c - T s theta',
-  v+ = v + T (tau1 + tau2)/(m r), theta'+ = theta' + T R (tau1 - tau2)/(I r)) in
+  is rebuilt with this module's own map F, the one the set's data names (``step_map``, a
+  name recorded as character codes; none recorded: "euler", the map of every chain before
+  the guide chains; any other name: inconclusive), from the recorded T, m, r, I, R:
+  "euler", x+ = x + T v c, y+ = y + T v s, s+ = s + T c theta', c+ = c - T s theta',
+  v+ = v + T (tau1 + tau2)/(m r), theta'+ = theta' + T R (tau1 - tau2)/(I r);
+  "trim_rotation" (``oatrace.controllers.sos.guide``), phi = T theta'_c of the recorded
+  centre, (s, c)+ = Rot(phi)(s, c) + T (theta' - theta'_c) Rot(phi)(c, -s),
+  (x, y)+ = (x, y) + T v Rot(phi/2)(c, s), v+ and theta'+ as Euler, with
+  Rot(a)(p, q) = (p cos a + q sin a, q cos a - p sin a) and cos, sin of phi, phi/2 taken
+  in floats (exact mode: those floats as rationals; the identity is proven for that map) in
   `oatrace.analysis.sos.Polynomial` arithmetic (nothing of the design's assembly), then
   G is re-checked with `check_gram` (float) or `check_gram_exact` (exact); also P_k PD,
   s > 0, R PSD (so that on E_k the right side and (1 + d^T R d)(1 - d^T P d) are >= 0 and
@@ -21,9 +28,12 @@ claim is re-derived here from the recorded numbers alone:
   psi - L^T P_{k-1} L is PSD, L = [I; K_{k-1}] (xi in {Psi <= 1} puts (xi, K xi) in
   E_{k-1}, so xi is in its projection T_{k-1}); psi - Q_0 PSD for k = 1;
 - `sos_limits`: |tau_c,i + d_tau_i| <= tau_max, |v_c + d_v| <= v_max and the recorded caps
-  |d_i| <= b on E_k: (P_k^{-1})_ii <= b^2 with the reduced bounds b = tau_max - |tau_c,i|,
-  v_max - |v_c| (exact, E_k being symmetric about its centre; a centre with b <= 0 is
-  violated), judged relative to b^2 with the recorded tolerance;
+  |u_i^T d| <= b on E_k: u_i^T P_k^{-1} u_i <= b^2 with the reduced bounds
+  b = tau_max - |tau_c,i|, v_max - |v_c| (exact, E_k being symmetric about its centre; a
+  centre with b <= 0 is violated), judged relative to b^2 with the recorded tolerance;
+  u_i = e_i, or, when the data's ``caps_frame`` is "heading" (a moving set), e_i turned by
+  the centre's heading atan2(s_c, c_c) ((x, y) and (c, s) rotated, as the design does;
+  any other frame name: inconclusive);
 - `sos_chain_complete`: every index 0..N declared by the metadata (``sos.sets``) is there
   once, and the ``end`` event closes the file.
 
@@ -98,7 +108,7 @@ class _Link:
 
     k: int
     msg: PolynomialSet
-    data: dict[str, np.ndarray] | None
+    data: dict[str, Any] | None
     tol: float
     problem: str = ""
 
@@ -133,7 +143,7 @@ def _read(rec: Recording) -> list[_Link] | str:
             out.append(_Link(msg.index, msg, None, math.nan, f"no {kind} data"))
             continue
         raw = cds[0].data
-        data: dict[str, np.ndarray] = {}
+        data: dict[str, Any] = {}
         problem = ""
         for key, shape in shapes.items():
             a = raw.get(key)
@@ -154,6 +164,15 @@ def _read(rec: Recording) -> list[_Link] | str:
             if tc_a.shape != (2,) or not np.all(np.isfinite(tc_a)):
                 problem = f"{kind} tau_c is not 2 finite numbers"
             data["tau_c"] = tc_a
+        if not problem and kind == ONE_STEP_KIND:
+            for key, default, known in (("step_map", "euler", STEP_MAPS),
+                                        ("caps_frame", "axes", CAPS_FRAMES)):
+                name = _name(raw.get(key), default)
+                if name not in known:
+                    problem = (f"{kind} {key} {name!r} is not one this checker can rebuild "
+                               f"({', '.join(known)})")
+                    break
+                data[key] = name
         caps = raw.get("caps")
         if not problem and kind == ONE_STEP_KIND:
             c = np.zeros((0, 2)) if caps is None else np.asarray(caps, np.float64).reshape(-1, 2)
@@ -164,6 +183,25 @@ def _read(rec: Recording) -> list[_Link] | str:
         tol = cert_tol(rec, cds[0].tolerance)
         out.append(_Link(msg.index, msg, None if problem else data, tol, problem))
     return sorted(out, key=lambda x: x.k)
+
+
+STEP_MAPS = ("euler", "trim_rotation")
+"""The one-step maps the identity can be rebuilt with (``step_map`` of the data)."""
+CAPS_FRAMES = ("axes", "heading")
+"""How the recorded caps are turned (``caps_frame``): along the axes of d, or with the
+centre's heading ((x, y) and (c, s) rotated by atan2(s_c, c_c))."""
+
+
+def _name(raw: Any, default: str) -> str:
+    """A name recorded as its character codes (floats); ``default`` when not recorded,
+    '?' when the numbers are not character codes."""
+    if raw is None:
+        return default
+    a = np.asarray(raw, dtype=np.float64).reshape(-1)
+    if a.size == 0 or not np.all(np.isfinite(a)) or np.any(a != np.round(a)) or np.any(
+            (a < 32) | (a > 126)):
+        return "?"
+    return "".join(chr(int(x)) for x in a)
 
 
 # --------------------------------------------------------------------------- exact helpers
@@ -181,8 +219,9 @@ def _psd_exact(A: list[list[Fraction]]) -> Definiteness:
     return ldl_psd(A).definiteness
 
 
-def _inverse_diag_exact(A: list[list[Fraction]], idx: Sequence[int]) -> list[Fraction]:
-    """(A^{-1})_ii for i in idx, exactly (Gauss-Jordan on rationals); A PD."""
+def _inverse_quads_exact(A: list[list[Fraction]], us: Sequence[Sequence[Fraction]]
+                        ) -> list[Fraction]:
+    """u^T A^{-1} u for u in us, exactly (Gauss-Jordan on rationals); A PD."""
     n = len(A)
     M = [row[:] + [Fraction(int(i == j)) for j in range(n)] for i, row in enumerate(A)]
     for c in range(n):
@@ -194,13 +233,15 @@ def _inverse_diag_exact(A: list[list[Fraction]], idx: Sequence[int]) -> list[Fra
             if r != c and M[r][c] != 0:
                 f = M[r][c]
                 M[r] = [x - f * y for x, y in zip(M[r], M[c], strict=True)]
-    return [M[i][n + i] for i in idx]
+    inv = [row[n:] for row in M]
+    return [sum((u[i] * inv[i][j] * u[j] for i in range(n) for j in range(n)), Fraction(0))
+            for u in us]
 
 
 # --------------------------------------------------------------------------- the identity
 
 
-def identity_target(data: dict[str, np.ndarray], *, exact: bool) -> Polynomial[Any]:
+def identity_target(data: dict[str, Any], *, exact: bool) -> Polynomial[Any]:
     """s (1 - Psi(F(w_c + d))) - (1 + d^T R d)(1 - d^T P d) in the 8 deviations d, from the
     recorded numbers (module docstring), float or exact (Fraction) coefficients; the trim
     w_c = (centre, tau_c) (tau_c = 0 when the data has none: a rest centre)."""
@@ -223,8 +264,23 @@ def identity_target(data: dict[str, np.ndarray], *, exact: bool) -> Polynomial[A
     wc = [_q(c, exact) for c in data["centre"]] + [_q(t, exact) for t in tau_c]
     w = [var(i) + const(wc[i]) for i in range(n)]
     x, y, s, c, v, th, t1, t2 = w
-    F = [x + (v * c).scale(T), y + (v * s).scale(T), s + (c * th).scale(T),
-         c - (s * th).scale(T), v + (t1 + t2).scale(T * kv), th + (t1 - t2).scale(T * kw)]
+    step_map = data.get("step_map", "euler")
+    if step_map == "euler":
+        F = [x + (v * c).scale(T), y + (v * s).scale(T), s + (c * th).scale(T),
+             c - (s * th).scale(T), v + (t1 + t2).scale(T * kv), th + (t1 - t2).scale(T * kw)]
+    elif step_map == "trim_rotation":
+        # F_phi, phi = T theta'_c: (s, c) turned by phi exactly at the trim (module docstring)
+        phi = float(data["dt"][0]) * float(data["centre"][5])
+        cp, sp = _q(math.cos(phi), exact), _q(math.sin(phi), exact)
+        ch, sh = _q(math.cos(0.5 * phi), exact), _q(math.sin(0.5 * phi), exact)
+        dth = var(5)
+        F = [x + (v * (c.scale(ch) - s.scale(sh))).scale(T),
+             y + (v * (s.scale(ch) + c.scale(sh))).scale(T),
+             s.scale(cp) + c.scale(sp) + (dth * (c.scale(cp) - s.scale(sp))).scale(T),
+             c.scale(cp) - s.scale(sp) - (dth * (s.scale(cp) + c.scale(sp))).scale(T),
+             v + (t1 + t2).scale(T * kv), th + (t1 - t2).scale(T * kw)]
+    else:
+        raise ValueError(f"unknown step map {step_map!r}")
     e = [F[a] - const(_q(data["psi_centre"][a], exact)) for a in range(N_STATE)]
     psi = data["psi"]
     quad = const(zero)
@@ -311,7 +367,7 @@ def _row(k: int, verdict: str, margin: float, reason: str, **extra: Any) -> dict
 
 
 def _checkable(links: list[_Link], rows: list[dict[str, Any]],
-               tols: list[float]) -> Iterator[tuple[_Link, dict[str, np.ndarray]]]:
+               tols: list[float]) -> Iterator[tuple[_Link, dict[str, Any]]]:
     """The sets k >= 1 whose data could be read, with it (their tolerance appended to
     ``tols``); an unreadable one becomes an inconclusive row of ``rows``."""
     for ln in links:
@@ -461,6 +517,23 @@ def sos_chain_links(rec: Recording) -> Certificate:
                    "L = [I; K_{k-1}])", t0, tol)
 
 
+def _cap_direction(i: int, d: dict[str, Any]) -> np.ndarray:
+    """The unit vector u (8,) of a limit on index i of d: e_i, or with ``caps_frame``
+    "heading" e_i turned by the centre's heading h = atan2(s_c, c_c) ((x, y) and (c, s)
+    rotated, as the moving design turns its caps). The trim limits (tau, v) are never
+    turned (the rotation leaves those indices alone)."""
+    u = np.zeros(N_EXT)
+    u[i] = 1.0
+    if d.get("caps_frame", "axes") != "heading":
+        return u
+    h = math.atan2(float(d["centre"][2]), float(d["centre"][3]))
+    ch, sh = math.cos(h), math.sin(h)
+    r = u.copy()
+    r[0], r[1] = ch * u[0] - sh * u[1], sh * u[0] + ch * u[1]
+    r[3], r[2] = ch * u[3] - sh * u[2], sh * u[3] + ch * u[2]
+    return r
+
+
 def sos_limits(rec: Recording) -> Certificate:
     """|tau_c,i + d_tau_i| <= tau_max, |v_c + d_v| <= v_max and the recorded caps |d_i| <= b
     on every E_k (module docstring); the margin is the worst 1 - (P^{-1})_ii / b^2, b the
@@ -495,18 +568,18 @@ def sos_limits(rec: Recording) -> Certificate:
         if np.linalg.eigvalsh(P)[0] <= 0:
             rows.append(_row(ln.k, "violated", -1.0, "P is not positive definite"))
             continue
-        idx = [i for i, _, _ in limits]
+        us = [_cap_direction(i, d) for i, _, _ in limits]
         if exact:
             Pq = _qmat(d["P"])
             if ldl_psd(Pq).definiteness is not Definiteness.PD:
                 rows.append(_row(ln.k, "violated", -1.0, "P is not positive definite (exact)"))
                 continue
-            h = _inverse_diag_exact(Pq, idx)
+            h = _inverse_quads_exact(Pq, [[Fraction(float(x)) for x in u] for u in us])
             slack = [float(1 - hi / Fraction(b) ** 2) for hi, b in zip(h, bounds, strict=True)]
         else:
             W = np.linalg.inv(P)
-            slack = [1.0 - float(W[i, i]) / float(b) ** 2 for (i, _, _), b in
-                     zip(limits, bounds, strict=True)]
+            slack = [1.0 - float(u @ W @ u) / float(b) ** 2 for u, b in
+                     zip(us, bounds, strict=True)]
         j = int(np.argmin(slack))
         ok = slack[j] >= -ln.tol
         lab = limits[j][2]

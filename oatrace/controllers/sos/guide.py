@@ -198,7 +198,9 @@ def turned_terminal(radii: Sequence[float], centre: FloatArray) -> SosSet:
     M = np.eye(N_STATE)
     M[0:2, 0:2] = [[c, -s], [s, c]]
     M[2:4, 2:4] = [[c, s], [-s, c]]
-    return SosSet(k=0, centre=np.asarray(centre, np.float64), Q=M @ np.diag(1.0 / r**2) @ M.T)
+    Q = M @ np.diag(1.0 / r**2) @ M.T
+    # exactly symmetric (the exact re-check of psi_1 - Q_0 refuses a rounding asymmetry)
+    return SosSet(k=0, centre=np.asarray(centre, np.float64), Q=0.5 * (Q + Q.T))
 
 
 def guide_chain(model: DynamicUnicycle, terminal: SosSet, waypoints: npt.ArrayLike, v0: float,

@@ -185,7 +185,8 @@ def main() -> None:
           f"{metres:.2f} m covered ({m / max(metres, 1e-9):.2f} sets/m); max Psi at the "
           f"on-circle centre {psi.max():.3g} (set {int(psi.argmax())}); worst clearance of "
           f"the (x, y) projections {worst[0]:.3f} m from {worst[1]} at set {k_worst} "
-          f"(robot radius {ROBOT_RADIUS} m: {'clear' if worst[0] >= ROBOT_RADIUS else 'NOT clear'})")
+          f"(robot radius {ROBOT_RADIUS} m: "
+          f"{'clear' if worst[0] >= ROBOT_RADIUS else 'NOT clear'})")
     recheck(chain, model, opts)
     h1 = math.atan2(W[1][1] - W[0][1], W[1][0] - W[0][0])
     q0 = np.array([W[0][0], W[0][1], h1, 0.0, 0.0, 0.0])

@@ -233,8 +233,8 @@ def _inverse_quads_exact(A: list[list[Fraction]], us: Sequence[Sequence[Fraction
             if r != c and M[r][c] != 0:
                 f = M[r][c]
                 M[r] = [x - f * y for x, y in zip(M[r], M[c], strict=True)]
-    inv = [row[n:] for row in M]
-    return [sum((u[i] * inv[i][j] * u[j] for i in range(n) for j in range(n)), Fraction(0))
+    Ainv = [row[n:] for row in M]
+    return [sum((u[i] * Ainv[i][j] * u[j] for i in range(n) for j in range(n)), Fraction(0))
             for u in us]
 
 

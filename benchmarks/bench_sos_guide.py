@@ -195,18 +195,19 @@ def main() -> None:
 
         e0 = plant_to_vform(q0) - chain[-1].centre
         start_level = float(e0 @ chain[-1].Q @ e0)
-        rec = guide_loop(chain, model, q0)
-        left = int(rec.left_predicted.sum())
-        pos = rec.plant[-1, :2] if rec.plant is not None else np.full(2, math.nan)
-        print(f"closed loop on the plant from ({W[0][0]}, {W[0][1]}) at rest, heading "
-              f"{math.degrees(h1):.1f} deg: stopped '{rec.stopped}' after {len(rec.tau)} "
-              f"steps at ({pos[0]:.2f}, {pos[1]:.2f}); {left} of {len(rec.tau)} steps left the "
-              f"predicted T_(k-1); worst landed level {rec.landed.max(initial=0):.4g}, worst "
-              f"predicted {rec.predicted.max(initial=0):.4g}; k(t) grew {rec.index_increases} "
-              f"times; start level in T_n {start_level:.3g}; "
-              f"max |tau| {np.abs(rec.tau).max(initial=0):.3f} N m")
-        ks = rec.ks
-        print(f"k(t) path: {ks[:3].tolist()} ... {ks[-3:].tolist()} ({len(ks)} entries)")
+        for ctl in ("online", "slice"):
+            rec = guide_loop(chain, model, q0, controller=ctl)
+            left = int(rec.left_predicted.sum())
+            pos = rec.plant[-1, :2] if rec.plant is not None else np.full(2, math.nan)
+            print(f"closed loop on the plant ({ctl}) from ({W[0][0]}, {W[0][1]}) at rest, "
+                  f"heading {math.degrees(h1):.1f} deg: stopped '{rec.stopped}' after "
+                  f"{len(rec.tau)} steps at ({pos[0]:.2f}, {pos[1]:.2f}); {left} of "
+                  f"{len(rec.tau)} steps left the predicted T_(k-1); worst landed level "
+                  f"{rec.landed.max(initial=0):.4g}, worst predicted "
+                  f"{rec.predicted.max(initial=0):.4g}; k(t) grew {rec.index_increases} times; "
+                  f"start level in T_n {start_level:.3g}; max |tau| "
+                  f"{np.abs(rec.tau).max(initial=0):.3f} N m; k(t) {rec.ks[:3].tolist()} .. "
+                  f"{rec.ks[-3:].tolist()}")
     else:
         print("closed loop not run: the chain is incomplete")
     sys.stdout.flush()

@@ -73,7 +73,14 @@ from oatrace.controllers.sos.moving import (
     rotation_angle,
     trims,
 )
-from oatrace.controllers.sos.online import LEVEL_TOL, LoopRecord, Model
+from oatrace.controllers.sos.online import (
+    LEVEL_TOL,
+    FastSet,
+    LoopRecord,
+    Model,
+    OnlineWeights,
+    solve_fast,
+)
 from oatrace.core import DesignError, FloatArray
 from oatrace.models import DynamicUnicycle, plant_to_vform
 
@@ -254,14 +261,22 @@ def on_circle_levels(chain: Sequence[SosSet]) -> FloatArray:
 
 
 def guide_loop(chain: Sequence[SosSet], model: DynamicUnicycle, start: npt.ArrayLike,
-               max_steps: int | None = None) -> LoopRecord:
+               max_steps: int | None = None, controller: str = "online",
+               weights: OnlineWeights | None = None) -> LoopRecord:
     """The closed loop ON THE PLANT (the exact flow of (18), ``DynamicUnicycle.step``) from
     the plant state ``start`` (6,) (x, y, theta, x', y', theta'): Step 10's
-    k(t) = min {k : xi in T_k}, then the slice-centre input tau = tau_c(k) + K_k (xi - xi_c(k))
-    (the minimiser of d^T P_k d, (55) with beta = 0; it puts (xi, tau) in E_k, so the design
-    map lands in T_{k-1}). ``predicted``: the level of F_k(xi, tau) in T_{k-1}; ``landed``:
-    of the plant's successor. Stops at T_0 ("terminal"), outside every set ("outside") or
-    after max_steps (default 2 n + 20)."""
+    k(t) = min {k : xi in T_k}, then the input of set k about its trim, tau = tau_c(k) + delta:
+    controller "online": delta the exact optimum of (55)-(57) (``solve_fast``, ``weights``)
+    in the deviation d = (xi - xi_c, delta) of E_k, the torque penalty (57) on delta (the
+    paper's rest sets have tau_c = 0, where this is (57) itself); "slice": the slice centre
+    delta = K_k (xi - xi_c(k)) (the minimiser of d^T P_k d). Both put (xi, tau) in E_k, so
+    the design map lands in T_{k-1}. ``predicted``: the level of F_k(xi, tau) in T_{k-1};
+    ``landed``: of the plant's successor. Stops at T_0 ("terminal"), outside every set
+    ("outside") or after max_steps (default 2 n + 20)."""
+    if controller not in ("online", "slice"):
+        raise DesignError(f"unknown controller {controller!r}: 'online' or 'slice'")
+    fast = [None if S.P is None else FastSet(S, weights or OnlineWeights(), model.tau_max)
+            for S in chain] if controller == "online" else []
     q = np.asarray(start, dtype=np.float64)
     xi = plant_to_vform(q)
     C = np.array([S.centre for S in chain])
@@ -290,7 +305,13 @@ def guide_loop(chain: Sequence[SosSet], model: DynamicUnicycle, start: npt.Array
         S = chain[k]
         assert S.K is not None
         tau_c = getattr(S, "tau_c", np.zeros(2))
-        tau = np.clip(tau_c + S.K @ (xi - S.centre), -model.tau_max, model.tau_max)
+        if controller == "online":
+            fs = fast[k]
+            assert fs is not None
+            delta = solve_fast(fs, xi, max(1.0, float(lv[k])))[0]
+        else:
+            delta = S.K @ (xi - S.centre)
+        tau = np.clip(tau_c + delta, -model.tau_max, model.tau_max)
         nxt_model = step_map_eval(model, S, xi, tau)
         q = model.step(q, tau, np.zeros(2))
         nxt = plant_to_vform(q)

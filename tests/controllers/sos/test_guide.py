@@ -118,10 +118,17 @@ def test_a_short_guide_certifies_and_holds_the_robots_states() -> None:
             assert not check_gram(identity_target(euler, exact=False), c.basis, c.gram,
                                   1e-8).holds
     assert on_circle_levels(chain).max() < 1e-12  # the centres are robot states
-    # the closed loop on the plant from the start at rest reaches T_0 inside the sets
+    # the closed loop on the plant from the start at rest reaches T_0, every plant step
+    # inside the predicted set (measured here: worst landed level 0.77, not a theorem)
     h1 = math.atan2(*(SHORT[1] - SHORT[0])[::-1])
-    rec = guide_loop(chain, MODEL, np.array([*SHORT[0], h1, 0.0, 0.0, 0.0]))
-    assert rec.stopped == "terminal", rec.stopped
-    assert rec.plant is not None and rec.plant[-1, :2] == pytest.approx(SHORT[-1], abs=0.3)
-    assert rec.predicted.max() <= 1.0 + 1e-9  # the design map lands in T_{k-1}
-    assert len(rec.tau) <= n
+    for controller in ("online", "slice"):
+        rec = guide_loop(chain, MODEL, np.array([*SHORT[0], h1, 0.0, 0.0, 0.0]),
+                         controller=controller)
+        assert rec.stopped == "terminal", rec.stopped
+        assert rec.plant is not None
+        assert rec.plant[-1, :2] == pytest.approx(SHORT[-1], abs=0.3)
+        assert rec.predicted.max() <= 1.0 + 1e-9  # the design map lands in T_{k-1}
+        assert not rec.left_predicted.any(), rec.landed.max()
+        assert len(rec.tau) <= n
+    with pytest.raises(DesignError, match="controller"):
+        guide_loop(chain, MODEL, np.zeros(6), controller="pid")

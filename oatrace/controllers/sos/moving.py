@@ -63,6 +63,13 @@ turn comes 10 sets after the goal; on the franze2015 guide, where it comes after
 sets (the c radius already shrunk), it does not (Psi 1.3 just after the corner, 5.6 at the
 start): past the corner that chain is certified for Euler only, not for the robot's states.
 
+Maps (``STEP_MAPS``): ``design_trim_step(..., step_map=...)`` proves the identity for the
+Euler v-form ("euler", the default, everything above) or for the trim-rotation map
+("trim_rotation", :func:`trim_rotation_polys`: the heading turned by exactly T theta'_c of
+the set's own trim, degree 2; phi = 0 is Euler), which keeps the trims of a turn on the
+circle: :mod:`oatrace.controllers.sos.guide` (the franze2015 guides, measured in
+``benchmarks/results/sos-guide.md``). A set records the map's name (``MovingSet.step_map``).
+
 The certificates are not re-checked here (controllers do not import analysis). A recorded
 moving chain (``oatrace offline franze2015 --moving``: each set with its tau_c) is
 re-certified by ``oatrace.analysis.certificates.sos_chain``: the identity about

@@ -89,6 +89,38 @@ def reprojected(model: Any, path: list[Any], yaw: np.ndarray) -> list[Any]:
     return out
 
 
+def perturbed(chain: list[Any], model: Any, q0: np.ndarray, n: int) -> None:
+    """Closed loops on the plant (online controller) from n seeded starts at rest: q0 with
+    (x, y, theta) moved along a random direction to level 0.9 (or less) in T_n."""
+    from oatrace.controllers.sos.guide import guide_loop
+    from oatrace.models import plant_to_vform
+
+    if n <= 0:
+        return
+    rng = np.random.default_rng(11)
+    S = chain[-1]
+    out = []
+    for _ in range(n):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        scale, q = 1.0, q0
+        for _ in range(60):  # the largest 0.9^j-scaled step, capped at 0.3 m / 0.3 rad
+            q = q0 + np.array([*(0.3 * scale * u), 0.0, 0.0, 0.0])
+            e = plant_to_vform(q) - S.centre
+            if float(e @ S.Q @ e) <= 0.9:
+                break
+            scale *= 0.9
+        rec = guide_loop(chain, model, q)
+        out.append((rec.stopped, len(rec.tau), int(rec.left_predicted.sum()),
+                    float(rec.landed.max(initial=0)), float(np.linalg.norm(q[:3] - q0[:3]))))
+    reached = sum(o[0] == "terminal" for o in out)
+    print(f"{n} seeded starts at rest in T_n (offsets |(dx, dy, dtheta)| "
+          f"{min(o[4] for o in out):.3f} .. {max(o[4] for o in out):.3f}): {reached} reached "
+          f"T_0; steps {min(o[1] for o in out)} .. {max(o[1] for o in out)}; steps outside the "
+          f"predicted set {sum(o[2] for o in out)} of {sum(o[1] for o in out)}; worst landed "
+          f"level {max(o[3] for o in out):.4g}; stops {sorted({o[0] for o in out})}")
+
+
 def recheck(chain: list[Any], model: Any, opts: Any) -> None:
     """Record the chain as the offline artefact does and run the recording checker's four
     SOS certificates on it (float)."""
@@ -134,6 +166,9 @@ def main() -> None:
     ap.add_argument("--reproject", action="store_true",
                     help="euler map: put the first centre after each turn back on the circle "
                          "(one set with an offset), the trims after it from there (variant d)")
+    ap.add_argument("--starts", type=int, default=8,
+                    help="also this many seeded starts at rest inside T_n (position and "
+                         "heading perturbed, level <= 0.9), online controller")
     ap.add_argument("--every", type=int, default=20)
     ap.add_argument("--max-sets", type=int, default=0, help="stop after this many (0: all)")
     args = ap.parse_args()
@@ -216,6 +251,7 @@ def main() -> None:
                   f"start level in T_n {start_level:.3g}; max |tau| "
                   f"{np.abs(rec.tau).max(initial=0):.3f} N m; k(t) {rec.ks[:3].tolist()} .. "
                   f"{rec.ks[-3:].tolist()}")
+        perturbed(chain, model, q0, args.starts)
     else:
         print("closed loop not run: the chain is incomplete")
     sys.stdout.flush()

@@ -14,6 +14,12 @@ from oatrace.controllers.sos.family import (
     SosFamily,
     family_along_path,
 )
+from oatrace.controllers.sos.guide import (
+    guide_chain,
+    guide_loop,
+    guide_trims,
+    turned_terminal,
+)
 from oatrace.controllers.sos.moving import (
     MovingSet,
     Trim,
@@ -35,6 +41,9 @@ __all__ = [
     "Trim",
     "design_trim_step",
     "extent_along_heading",
+    "guide_chain",
+    "guide_loop",
+    "guide_trims",
     "moving_chain",
     "one_step_chain",
     "path_extents",
@@ -42,4 +51,5 @@ __all__ = [
     "ramp_speeds",
     "terminal_set",
     "trims",
+    "turned_terminal",
 ]

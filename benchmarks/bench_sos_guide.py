@@ -112,13 +112,19 @@ def perturbed(chain: list[Any], model: Any, q0: np.ndarray, n: int) -> None:
             scale *= 0.9
         rec = guide_loop(chain, model, q)
         out.append((rec.stopped, len(rec.tau), int(rec.left_predicted.sum()),
-                    float(rec.landed.max(initial=0)), float(np.linalg.norm(q[:3] - q0[:3]))))
+                    float(rec.landed.max(initial=0)), float(np.linalg.norm(q[:3] - q0[:3])),
+                    int(rec.ks[-1]) if len(rec.ks) else -1,
+                    rec.plant[-1] if rec.plant is not None else q))
     reached = sum(o[0] == "terminal" for o in out)
     print(f"{n} seeded starts at rest in T_n (offsets |(dx, dy, dtheta)| "
           f"{min(o[4] for o in out):.3f} .. {max(o[4] for o in out):.3f}): {reached} reached "
           f"T_0; steps {min(o[1] for o in out)} .. {max(o[1] for o in out)}; steps outside the "
           f"predicted set {sum(o[2] for o in out)} of {sum(o[1] for o in out)}; worst landed "
           f"level {max(o[3] for o in out):.4g}; stops {sorted({o[0] for o in out})}")
+    for o in out:
+        if o[0] != "terminal":
+            print(f"  start offset {o[4]:.3f}: '{o[0]}' after {o[1]} steps, last k {o[5]}, "
+                  f"at ({o[6][0]:.2f}, {o[6][1]:.2f}), heading {math.degrees(o[6][2]):.1f} deg")
 
 
 def recheck(chain: list[Any], model: Any, opts: Any) -> None:

@@ -1,7 +1,7 @@
 """One SOS moving chain along a franze2015 guide, goal to start, and the closed loop on the plant.
 
 Run: python benchmarks/bench_sos_guide.py [--scenario 1|2] [--step-map trim_rotation|euler]
-[--turn-radius 2] [--v0 0.25] [--dv 0.05] [--radii ...] [--keep-radial] [--every 20]
+[--turn-radius 4] [--v0 0.25] [--dv 0.05] [--radii ...] [--keep-radial] [--every 20]
 (~225 sets per guide, 0.5 s per set on a quiet machine, several under load).
 
 Guides (experiments/franze2015-lti.toml's world): scenario 1 (20, 5) -> (18, 19) -> (5, 22),
@@ -162,7 +162,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenario", type=int, choices=(1, 2), default=1)
     ap.add_argument("--step-map", choices=("trim_rotation", "euler"), default="trim_rotation")
-    ap.add_argument("--turn-radius", type=float, default=2.0)
+    ap.add_argument("--turn-radius", type=float, default=4.0)
     ap.add_argument("--v0", type=float, default=0.25)
     ap.add_argument("--dv", type=float, default=0.05)
     ap.add_argument("--radii", type=float, nargs=6, default=list(RADII))

@@ -34,6 +34,14 @@ along the centre's heading. F_k is a design model like Euler, not the plant's ex
 (18): whether the robot's states follow is measured by :func:`guide_loop` on the plant
 (``benchmarks/bench_sos_guide.py``), not proven.
 
+Measured (``benchmarks/results/sos-guide.md``, radius 4 m, v0 0.25 m/s, dv 0.05): the
+franze2015 scenario-1 guide, 220 sets over 26.8 m (8.2 sets/m), scenario 2, 209 sets over
+25.4 m, every set certified and re-certified by the recording checker; the closed loop on
+the plant from the start at rest reaches T_0 on both (184 / 173 steps), and so do 8 of 8
+perturbed starts per guide; with Euler the same chains certify but the start lies in no
+set. A "midpoint" variant of the map (heading step T theta' + T^2 alpha / 2, mean speed)
+made the trims plant-exact but became infeasible after the corner, and was dropped.
+
 Geometry (:func:`guide_profile`). Waypoints start .. goal; every corner (turn a) becomes n
 sets of phi = a / n at the cruise speed v0, n = ceil(|a| / (T v0 / turn_radius)); the
 chords of length T v0 form a regular polygon inscribed in the circle of radius

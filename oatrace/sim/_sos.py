@@ -118,13 +118,13 @@ class SosFamilies:
     """``[families]``: the family's design inputs (`FamilySpec` of the seam)."""
 
     waypoints: FloatArray
-    """(p, 2) [m], start first, goal last (the straight chain uses the two ends)."""
+    """(p, 2) [m], start first, goal last: the guide the chain follows."""
     v0: float = 0.25
     """Cruise speed of the chain's centres [m/s] (< v_max)."""
-    dv: float = 0.2
+    dv: float = 0.05
     """Speed change per set on the start and goal ramps [m/s]."""
-    turn_radius: float = 2.0
-    """Radius of the guide's corners [m] (the guide chain's; unused by the straight one)."""
+    turn_radius: float = 4.0
+    """Radius of the arcs at the guide's corners [m]."""
     max_sets: int = 400
     """Refuse a family longer than this."""
     radii: tuple[float, ...] = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
@@ -326,6 +326,7 @@ class SosLoopController:
         self._online_steps = 0
 
     def step(self, t: float, z: FloatArray, scenario: int) -> StepResult:
+        from oatrace.controllers.sos.guide import step_map_eval
         from oatrace.controllers.sos.online import OutsideFamily
 
         del t, scenario
@@ -349,7 +350,7 @@ class SosLoopController:
                               decision={"level": np.array([st.level])})
         tau = st.tau + self._tau_c[k]
         pred = on.family[k - 1]
-        nxt = on.euler(xi, tau)
+        nxt = step_map_eval(self.model, on.family[k], xi, tau)
         e = nxt - pred.centre
         decision = {"level": np.array([st.level]), "gamma_z": np.array([st.gamma_z]),
                     "gamma_u": np.array([st.gamma_u]),
@@ -374,6 +375,7 @@ def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
     set of another kind, a missing index or missing data."""
     from oatrace.controllers.sos.moving import MovingSet
     from oatrace.trace import ONE_STEP_KIND, TERMINAL_KIND, PolynomialSet
+    from oatrace.trace._sos import name_codes
 
     by_k: dict[int, PolynomialSet] = {}
     for msg in msgs:
@@ -400,7 +402,8 @@ def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
                 k=k, centre=d["centre"], Q=d["Q"], P=d["P"], K=d["K"], psi_prev=d["psi"],
                 s=float(d["s"][0]), R=d["R"], certificates=tuple(msg.sos),  # type: ignore[arg-type]
                 margin=float(d["margin"][0]), prev_centre=d["psi_centre"],
-                tau_c=d.get("tau_c", np.zeros(2))))
+                tau_c=d.get("tau_c", np.zeros(2)),
+                step_map="".join(chr(int(c)) for c in d.get("step_map", name_codes("euler")))))
         except KeyError as e:
             raise OatraceError(f"recorded set {SET_FAMILY}[{k}] lacks {e.args[0]}") from None
     return out

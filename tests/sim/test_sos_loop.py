@@ -231,7 +231,7 @@ def test_vform_of_recast_states():
     ("scenarios = [0]", "scenarios = [0, 1]", "one scenario"),
     ("v0 = 0.25", "v0 = 0.45", "families.v0"),
     ("max_sets = 40", "max_sets = 40\nmax_set = 3", "did you mean 'max_sets'"),
-    ("waypoints = [[1.0, 1.0], [3.0, 2.5]]", "waypoints = [[1.5, 1.0], [3.0, 2.5]]",
+    ("waypoints = [[1.0, 1.0], [2.5, 1.0]", "waypoints = [[1.5, 1.0], [2.5, 1.0]",
      "must start at world.start"),
 ])
 def test_config_errors_are_one_line(old, new, msg):

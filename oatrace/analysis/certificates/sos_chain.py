@@ -167,7 +167,7 @@ def _read(rec: Recording) -> list[_Link] | str:
         if not problem and kind == ONE_STEP_KIND:
             for key, default, known in (("step_map", "euler", STEP_MAPS),
                                         ("caps_frame", "axes", CAPS_FRAMES)):
-                name = _name(raw.get(key), default)
+                name = recorded_name(raw.get(key), default)
                 if name not in known:
                     problem = (f"{kind} {key} {name!r} is not one this checker can rebuild "
                                f"({', '.join(known)})")
@@ -192,7 +192,7 @@ CAPS_FRAMES = ("axes", "heading")
 centre's heading ((x, y) and (c, s) rotated by atan2(s_c, c_c))."""
 
 
-def _name(raw: Any, default: str) -> str:
+def recorded_name(raw: Any, default: str) -> str:
     """A name recorded as its character codes (floats); ``default`` when not recorded,
     '?' when the numbers are not character codes."""
     if raw is None:

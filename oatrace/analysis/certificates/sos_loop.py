@@ -62,6 +62,7 @@ from oatrace.analysis.certificates._common import (
 )
 from oatrace.analysis.certificates._grid import per_sample
 from oatrace.analysis.certificates._verdict import MAX_TOL, Certificate, Verdict, inconclusive
+from oatrace.analysis.certificates.sos_chain import recorded_name
 from oatrace.trace import ONE_STEP_KIND, SOS_FAMILY, TERMINAL_KIND, PolynomialSet
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -93,6 +94,7 @@ class _Set:
     P: np.ndarray | None = None
     tau_c: np.ndarray | None = None
     physics: dict[str, float] | None = None
+    step_map: str = "euler"
 
 
 _PHYSICS = ("dt", "mass", "wheel_radius", "inertia", "arm", "v_max", "tau_max")
@@ -138,7 +140,8 @@ def _sets(rec: Recording) -> tuple[str, dict[int, _Set]]:
         except np.linalg.LinAlgError:
             continue
         out[msg.index] = _Set(msg.index, c, 0.5 * (S + S.T), P, tc,
-                              {k: float(v[0]) for k, v in phys.items() if v is not None})
+                              {k: float(v[0]) for k, v in phys.items() if v is not None},
+                              recorded_name(d.get("step_map"), "euler"))
     return fam, out
 
 
@@ -154,13 +157,24 @@ def vform(Z: np.ndarray) -> np.ndarray:
                      Z[:, 3] * Z[:, 7] + Z[:, 4] * Z[:, 6], Z[:, 5]], axis=1)
 
 
-def _euler(xi: np.ndarray, tau: np.ndarray, ph: dict[str, float]) -> np.ndarray:
-    """The Euler v-form successor F(xi, tau) (6,) with the recorded physics."""
+def _design_step(xi: np.ndarray, tau: np.ndarray, S: _Set) -> np.ndarray:
+    """The successor (6,) by set S's recorded design map (``step_map``: "euler", or
+    "trim_rotation": the heading turned by phi = T theta'_c at S's trim, as
+    ``sos_chain.identity_target`` rebuilds it); NaN for an unknown map (the figure is
+    reported, not certified)."""
+    ph = S.physics or {}
     T = ph["dt"]
     kv, kw = 1.0 / (ph["mass"] * ph["wheel_radius"]), ph["arm"] / (ph["inertia"]
                                                                     * ph["wheel_radius"])
     x, y, s, c, v, w = xi
-    return np.array([x + T * v * c, y + T * v * s, s + T * c * w, c - T * s * w,
+    phi = T * float(S.centre[5]) if S.step_map == "trim_rotation" else 0.0
+    if S.step_map not in ("euler", "trim_rotation"):
+        return np.full(6, math.nan)
+    cp, sp, ch, sh = math.cos(phi), math.sin(phi), math.cos(phi / 2), math.sin(phi / 2)
+    dw = w - float(S.centre[5]) if phi else w
+    return np.array([x + T * v * (c * ch - s * sh), y + T * v * (s * ch + c * sh),
+                     s * cp + c * sp + T * dw * (c * cp - s * sp),
+                     c * cp - s * sp - T * dw * (s * cp + c * sp),
                      v + T * kv * (tau[0] + tau[1]), w + T * kw * (tau[0] - tau[1])])
 
 
@@ -299,7 +313,7 @@ def sos_step_admissible(rec: Recording) -> Certificate:
                 continue
             d = np.concatenate([run.xi[i] - S.centre, run.tau[i] - S.tau_c])
             g = float(d @ S.P @ d)
-            model_lv = _level(prev, _euler(run.xi[i], run.tau[i], S.physics))
+            model_lv = _level(prev, _design_step(run.xi[i], run.tau[i], S))
             plant_lv = _level(prev, run.nxt[i]) if run.has_next[i] else math.nan
             rows.append({"t": run.t[i], "robot": run.robot, "k": k, "gamma": g,
                          "slack": 1.0 - g if math.isfinite(g) else -math.inf,

@@ -373,9 +373,8 @@ def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
     """The chain [T_0, ..., T_n] rebuilt from its recorded `PolynomialSet` messages (as
     ``oatrace.trace.sos_chain_messages`` wrote them). Raises OatraceError (one line) on a
     set of another kind, a missing index or missing data."""
-    from oatrace.controllers.sos.moving import MovingSet
+    from oatrace.controllers.sos.moving import recorded_set
     from oatrace.trace import ONE_STEP_KIND, TERMINAL_KIND, PolynomialSet
-    from oatrace.trace._sos import name_codes
 
     by_k: dict[int, PolynomialSet] = {}
     for msg in msgs:
@@ -386,24 +385,15 @@ def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
     if not by_k or sorted(by_k) != list(range(len(by_k))):
         raise OatraceError(f"the recorded chain /sets/{SET_FAMILY} is not the sets 0..n once "
                            f"each (indices {sorted(by_k)[:5]}...)")
-    out: list[Any] = []
+    out: list[SosSet] = []
     for k in range(len(by_k)):
         msg = by_k[k]
         kind = TERMINAL_KIND if k == 0 else ONE_STEP_KIND
         cd = next((c for c in msg.certificates if c.kind == kind), None)
         if cd is None:
             raise OatraceError(f"recorded set {SET_FAMILY}[{k}] has no {kind} data")
-        d = {key: np.asarray(v, np.float64) for key, v in cd.data.items()}
         try:
-            if k == 0:
-                out.append(MovingSet(k=0, centre=d["centre"], Q=d["Q"]))
-                continue
-            out.append(MovingSet(
-                k=k, centre=d["centre"], Q=d["Q"], P=d["P"], K=d["K"], psi_prev=d["psi"],
-                s=float(d["s"][0]), R=d["R"], certificates=tuple(msg.sos),  # type: ignore[arg-type]
-                margin=float(d["margin"][0]), prev_centre=d["psi_centre"],
-                tau_c=d.get("tau_c", np.zeros(2)),
-                step_map="".join(chr(int(c)) for c in d.get("step_map", name_codes("euler")))))
+            out.append(recorded_set(k, cd.data, [(g.name, g.basis, g.gram) for g in msg.sos]))
         except KeyError as e:
             raise OatraceError(f"recorded set {SET_FAMILY}[{k}] lacks {e.args[0]}") from None
     return out

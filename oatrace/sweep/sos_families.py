@@ -53,9 +53,17 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from oatrace.controllers.sos import ChainOptions, terminal_set
+from oatrace.controllers.sos import ChainOptions
 from oatrace.controllers.sos.design import SosSet
-from oatrace.controllers.sos.moving import MovingSet, Trim, design_trim_step, ramp_speeds, trims
+from oatrace.controllers.sos.guide import guide_trims, turned_terminal
+from oatrace.controllers.sos.moving import (
+    MovingSet,
+    Trim,
+    design_trim_step,
+    ramp_speeds,
+    recorded_set,
+    trims,
+)
 from oatrace.core import DesignError, OatraceError
 from oatrace.models import DynamicUnicycle
 
@@ -74,6 +82,7 @@ SCENARIO_GUIDES: dict[str, tuple[tuple[float, float], ...]] = {
 VERSIONED = ("oatrace", "numpy", "scipy", "cvxpy", "clarabel")
 """Packages whose versions enter `families_hash`."""
 HASHED_MODULES = ("oatrace.controllers.sos.design", "oatrace.controllers.sos.moving",
+                  "oatrace.controllers.sos.guide",
                   "oatrace.sets.sos", "oatrace.sets.poly", "oatrace.models._dynamic_unicycle",
                   "oatrace.trace._sos", "oatrace.sweep.sos_families")
 """Modules whose source bytes enter `families_hash` (a design change with the same package
@@ -93,6 +102,7 @@ class FamilySpec:
     trims: TrimSource
     radii: tuple[float, ...] = MOVING_RADII
     options: ChainOptions = FAMILY_OPTIONS
+    step_map: str = "euler"
 
 
 @dataclass(frozen=True)
@@ -120,6 +130,7 @@ class _Resolved:
     trims: tuple[Trim, ...]
     radii: tuple[float, ...]
     options: ChainOptions = field(default=FAMILY_OPTIONS)
+    step_map: str = "euler"
 
 
 def guide_length(waypoints: npt.ArrayLike) -> float:
@@ -157,12 +168,25 @@ def straight_spec(name: str, waypoints: Sequence[tuple[float, float]], *, v0: fl
     return FamilySpec(name, tuple(path), radii, options)
 
 
+def guide_spec(name: str, waypoints: Sequence[tuple[float, float]], *, v0: float = 0.25,
+               dv: float = 0.05, turn_radius: float = 4.0, n_sets: int | None = None,
+               radii: tuple[float, ...] = MOVING_RADII, options: ChainOptions = FAMILY_OPTIONS,
+               model: DynamicUnicycle | None = None) -> FamilySpec:
+    """The guide chain of ``waypoints`` (m, 2) [m] (start first): `guide_trims` (v0, dv
+    [m/s], corner arcs of ``turn_radius`` [m]) with the trim-rotation map, as the
+    ``franze2015`` experiment designs it; ``n_sets``: only the first n sets from the goal."""
+    m = DynamicUnicycle() if model is None else model
+    path = guide_trims(m, waypoints, v0, dv, turn_radius)
+    return FamilySpec(name, tuple(path if n_sets is None else path[:n_sets + 1]), radii,
+                      options, "trim_rotation")
+
+
 def experiment_specs(n_sets: int | None = None, v0: float = 0.25,
                      dv: float = 0.05) -> list[FamilySpec]:
-    """The franze2015 families today: one straight chain per scenario guide
-    (`SCENARIO_GUIDES`, ~220 sets each at v0 = 0.25, dv = 0.05 m/s; ``n_sets`` to shorten
-    them)."""
-    return [straight_spec(f"sos_{name}", wp, v0=v0, dv=dv, n_sets=n_sets)
+    """The franze2015 families: one guide chain per scenario guide (`SCENARIO_GUIDES`,
+    ~210-220 sets each at v0 = 0.25, dv = 0.05 m/s, corner arcs of 4 m; ``n_sets`` to
+    shorten them)."""
+    return [guide_spec(f"sos_{name}", wp, v0=v0, dv=dv, n_sets=n_sets)
             for name, wp in SCENARIO_GUIDES.items()]
 
 
@@ -175,7 +199,8 @@ def _resolve(specs: Sequence[FamilySpec], model: DynamicUnicycle) -> list[_Resol
                               "one set's trim")
         if float(path[0].centre[4]) != 0.0 or float(path[0].centre[5]) != 0.0:
             raise DesignError(f"family {sp.name}: trims[0] must be a rest state (T_0's centre)")
-        out.append(_Resolved(sp.name, path, tuple(float(r) for r in sp.radii), sp.options))
+        out.append(_Resolved(sp.name, path, tuple(float(r) for r in sp.radii), sp.options,
+                             sp.step_map))
     names = [r.name for r in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -227,7 +252,7 @@ class _Done:
 
 
 def _design_set(model: DynamicUnicycle, prev: SosSet | _Done, trim: Trim,
-                options: ChainOptions, k: int, name: str) -> _Done:
+                options: ChainOptions, k: int, name: str, step_map: str = "euler") -> _Done:
     """One task: E_k of family ``name`` from T_{k-1} = prev, accepted with the back-off."""
     if isinstance(prev, _Done):
         if prev.set is None:
@@ -236,7 +261,7 @@ def _design_set(model: DynamicUnicycle, prev: SosSet | _Done, trim: Trim,
     _one_blas_thread_once()
     c0 = time.process_time()
     try:
-        S = design_trim_step(model, prev, trim, options, k)
+        S = design_trim_step(model, prev, trim, options, k, step_map)
         accept(S, name)
     except DesignError as e:
         msg = str(e)
@@ -254,11 +279,11 @@ def _serial(model: DynamicUnicycle, fams: list[_Resolved],
             progress: Progress | None) -> list[Family]:
     out = []
     for f in fams:
-        t0 = terminal_set(f.radii, f.trims[0].centre)
+        t0 = turned_terminal(f.radii, f.trims[0].centre)
         done: list[_Done] = []
         for k, trim in enumerate(f.trims[1:], start=1):
             done.append(_design_set(model, done[-1] if done else t0, trim, f.options, k,
-                                    f.name))
+                                    f.name, f.step_map))
             if done[-1].error:
                 raise DesignError(done[-1].error)
             if progress is not None:
@@ -280,11 +305,11 @@ def _dask(model: DynamicUnicycle, fams: list[_Resolved], workers: int,
         futs: dict[Any, tuple[int, int]] = {}
         chains: list[list[Any]] = []
         for i, f in enumerate(fams):
-            prev: Any = terminal_set(f.radii, f.trims[0].centre)
+            prev: Any = turned_terminal(f.radii, f.trims[0].centre)
             chain = [prev]
             for k, trim in enumerate(f.trims[1:], start=1):
                 prev = client.submit(_design_set, model_f, prev, trim, f.options, k, f.name,
-                                     pure=False)
+                                     f.step_map, pure=False)
                 futs[prev] = (i, k)
                 chain.append(prev)
             chains.append(chain)
@@ -373,6 +398,7 @@ def families_hash(specs: Sequence[FamilySpec], model: DynamicUnicycle | None = N
                   ("dt", "tau_max", "v_max", "m", "r", "I", "R", "k_v", "k_w")},
         "families": [{"name": f.name, "radii": _hexes(f.radii),
                       "options": json.dumps(dataclasses.asdict(f.options), sort_keys=True),
+                      "step_map": f.step_map,
                       "trims": [[_hexes(t.centre), _hexes(t.tau)] for t in f.trims]}
                      for f in _resolve(specs, m)],
         "backoff": float(BACKOFF).hex(),
@@ -389,8 +415,7 @@ def _toml(families: Sequence[Family], model: DynamicUnicycle, digest: str) -> st
     lines += [f"{k} = {getattr(model, k)!r}"
               for k in ("dt", "tau_max", "v_max", "m", "r", "I", "R")]
     for f in families:
-        lines += ["", f'[family."{f.name}"]', f"sets = {f.n_sets}",
-                  f"radii = {list(float(1 / math.sqrt(q)) for q in np.diag(f.sets[0].Q))!r}"]
+        lines += ["", f'[family."{f.name}"]', f"sets = {f.n_sets}"]
         for fld in dataclasses.fields(f.options):
             v = getattr(f.options, fld.name)
             if isinstance(v, tuple):
@@ -445,28 +470,6 @@ def write_families(out: str | os.PathLike[str], families: Sequence[Family], dige
             rec.write(msg)
 
 
-def _set_from(msg: Any, options: ChainOptions) -> SosSet:
-    from oatrace.sets.poly import Poly
-    from oatrace.sets.sos import GramCertificate
-
-    d = msg.certificates[0].data
-    centre = np.asarray(d["centre"], dtype=np.float64)
-    if msg.index == 0:
-        return SosSet(k=0, centre=centre, Q=np.asarray(d["Q"], dtype=np.float64))
-    grams = tuple(GramCertificate(g.name, np.asarray(g.basis, dtype=np.int64),
-                                  np.asarray(g.gram, dtype=np.float64),
-                                  float(np.linalg.eigvalsh(np.asarray(g.gram))[0]), math.nan,
-                                  Poly(np.zeros((0, 8), np.int64), np.zeros(0), n_vars=8))
-                  for g in msg.sos)  # residual and polynomial are not recorded: nan, zero
-    return MovingSet(
-        k=int(msg.index), centre=centre, Q=np.asarray(d["Q"], np.float64),
-        P=np.asarray(d["P"], np.float64), K=np.asarray(d["K"], np.float64),
-        psi_prev=np.asarray(d["psi"], np.float64), s=float(np.asarray(d["s"]).ravel()[0]),
-        R=np.asarray(d["R"], np.float64), prev_centre=np.asarray(d["psi_centre"], np.float64),
-        certificates=grams, margin=float(np.asarray(d["margin"]).ravel()[0]),
-        tau_c=np.asarray(d.get("tau_c", np.zeros(2)), np.float64))
-
-
 def load_families(path: str | os.PathLike[str],
                   options: dict[str, ChainOptions] | None = None) -> tuple[str, list[Family]]:
     """(recorded hash, families) of an artefact of `write_families`. options: name -> the
@@ -475,6 +478,7 @@ def load_families(path: str | os.PathLike[str],
     (unreadable, cut short, a family or set missing)."""
     from oatrace.core import RecordingError
     from oatrace.record import load
+    from oatrace.trace import PolynomialSet
 
     p = os.fspath(path)
     try:
@@ -503,7 +507,10 @@ def load_families(path: str | os.PathLike[str],
             break
         opts = (options or {}).get(n, FAMILY_OPTIONS)
         try:
-            fams.append(Family(n, tuple(_set_from(s, opts) for s in msgs), opts))
+            sets = tuple(recorded_set(s.index, s.certificates[0].data,
+                                      [(g.name, g.basis, g.gram) for g in s.sos])
+                         for s in msgs if isinstance(s, PolynomialSet))
+            fams.append(Family(n, sets, opts))
         except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
             why = f"family {n}: a set's data is malformed ({type(e).__name__}: {e})"
             break

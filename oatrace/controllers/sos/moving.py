@@ -80,10 +80,13 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
+import numpy.typing as npt
 
 from oatrace.controllers.sos.design import (
     IC,
@@ -106,6 +109,7 @@ from oatrace.controllers.sos.design import (
 from oatrace.core import DesignError, FloatArray
 from oatrace.models import DynamicUnicycle
 from oatrace.sets.poly import Poly
+from oatrace.sets.sos import GramCertificate
 
 
 @dataclass(frozen=True)
@@ -125,6 +129,28 @@ class MovingSet(SosSet):
 
     tau_c: FloatArray = field(default_factory=lambda: np.zeros(2))
     step_map: str = "euler"
+
+
+def recorded_set(k: int, data: Mapping[str, Any],
+                 grams: Sequence[tuple[str, npt.ArrayLike, npt.ArrayLike]] = ()) -> SosSet:
+    """Set k of a chain rebuilt from its recorded certificate data (``oatrace.trace``'s
+    ``sos_terminal`` for k = 0, ``sos_one_step`` else: arrays by name, ``step_map`` as its
+    character codes) and Gram certificates (name, basis (N, 8), Gram (N, N)); the Gram
+    residual and polynomial are not recorded (nan, zero). Raises KeyError on missing data."""
+    d = {key: np.asarray(v, dtype=np.float64) for key, v in data.items()}
+    if k == 0:
+        return SosSet(k=0, centre=d["centre"], Q=d["Q"])
+    certs = tuple(GramCertificate(
+        name, np.asarray(basis, dtype=np.int64), np.asarray(G, dtype=np.float64),
+        float(np.linalg.eigvalsh(np.asarray(G, dtype=np.float64))[0]), math.nan,
+        Poly(np.zeros((0, N_EXT), np.int64), np.zeros(0), n_vars=N_EXT))
+        for name, basis, G in grams)
+    codes = d.get("step_map")
+    return MovingSet(
+        k=k, centre=d["centre"], Q=d["Q"], P=d["P"], K=d["K"], psi_prev=d["psi"],
+        s=float(d["s"].ravel()[0]), R=d["R"], prev_centre=d["psi_centre"], certificates=certs,
+        margin=float(d["margin"].ravel()[0]), tau_c=d.get("tau_c", np.zeros(2)),
+        step_map="euler" if codes is None else "".join(chr(int(c)) for c in codes.ravel()))
 
 
 def ramp_speeds(n: int, v_cruise: float, dv: float, rest_at_start: bool = False) -> FloatArray:

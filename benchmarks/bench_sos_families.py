@@ -1,9 +1,9 @@
 """The experiment's SOS families designed serially and on 2 Dask workers, in one run.
 
 Run: python benchmarks/bench_sos_families.py [--sets N] [--workers 2] [--out PATH]
-(defaults: the franze2015 families of ``oatrace.sweep.sos_families.experiment_specs``, one
-straight moving chain per scenario guide as long as the guide, v0 = 0.25 m/s, dv = 0.05 m/s:
-226 and 213 sets; ~0.5 s per set, so ~4 min serial; ``--sets`` shortens every family).
+(defaults: the franze2015 families of ``oatrace.sweep.sos_families.experiment_specs``, the
+guide chain of each scenario guide, v0 = 0.25 m/s, dv = 0.05 m/s, 4 m corner arcs: 220 and
+209 sets; ~0.4 s per set, so ~3 min serial; ``--sets`` shortens every family).
 
 Prints, for each engine, the wall time of the whole design (Dask: including the start and
 stop of its LocalCluster, also timed alone) and each family's finish time; the ratio

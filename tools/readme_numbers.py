@@ -49,7 +49,7 @@ def rows() -> list[str]:
             counts[c.verdict.value] = counts.get(c.verdict.value, 0) + 1
         verdicts = ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
         key: list[str] = []
-        u = certs.get("uub") or certs.get("uub_switching")
+        u = certs.get("uub") or certs.get("uub_switching") or certs.get("sos_uub")
         if u is not None and "entry_time_s" in u.values:
             key.append(f"T_0 entered at t = {u.values['entry_time_s']:g} s")
             key.append(f"bound certified by T_0 ≤ {fmt_hi(u.values['ultimate_bound_m'])} m")
@@ -71,6 +71,11 @@ def rows() -> list[str]:
             c = certs.get(name)
             if c is not None:
                 key.append(f"{name} {c.verdict.value}")
+        sa = certs.get("sos_step_admissible")
+        if sa is not None and "plant_steps" in sa.values:
+            key.append(f"plant successors outside the predicted set: "
+                       f"{sa.values['plant_left_predicted']:g} of {sa.values['plant_steps']:g} "
+                       f"(reported)")
         so = certs.get("sos_one_step")
         if so is not None and so.verdict.value == "holds":
             key.append(f"every SOS identity re-proven (Gram margin ≥ {fmt_lo(so.margin)})")

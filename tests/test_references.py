@@ -32,7 +32,7 @@ def test_a_reference_is_made_from_committed_code(path):
     assert meta["git_dirty"] == "false", f"{path.name} was made from a dirty tree"
     for k in ("grid.dt_ns", "grid.robots", "grid.per_step"):
         assert k in meta, f"{path.name} declares no sample grid ({k})"
-    if meta.get("controller", "").startswith("settheoretic"):
+    if meta.get("controller", "").startswith("settheoretic") or meta.get("controller") == "sos":
         assert "cvxpy_version" in meta and "clarabel_version" in meta
     if meta.get("controller") == "vpc":
         assert "casadi_version" in meta and "ipopt_version" in meta

@@ -9,15 +9,11 @@ what the run carried). Controller: Steps 10-15 on ONE family [T_0, E_1/T_1, ...,
 (``oatrace.controllers.sos.experiment.design_family``; scenario O1 only), sets in the v-form
 xi = (x, y, s, c, v, theta'), mapped from z exactly (``recast_to_vform``).
 
-The online program. ``SosOnline`` (controllers/sos/online.py) solves (55)-(57) in the
-deviation d = (xi - xi_c, tau), i.e. for sets whose trim input is 0. The moving chain's set
-k is about (xi_c, tau_c) with tau_c != 0 on the ramps, so here SosOnline is run on
-u = tau - tau_c and tau = tau_c + u is applied. That is (55)-(57) exactly when beta = 0:
-the objective alpha gamma_z (gamma_z = d^T P_k d) is the same function of u, and the box
-|u_i| <= tau_max that SosOnline keeps is implied on E_k by the design's reduced bound
-|u_i| <= tau_max - |tau_c,i| (so the true box |tau_c + u| <= tau_max holds too). With
-beta > 0 the term beta tau^T R_u tau is not a function of u alone: the config refuses
-beta != 0 (one line) until SosOnline takes the trim input.
+The online program. ``SosOnline`` (controllers/sos/online.py) solves (55)-(57) about each
+set's trim (xi_c, tau_c) (tau_c != 0 on the ramps and the turns of the guide chain):
+gamma_z = d^T P_k d with d = (xi - xi_c, tau - tau_c), gamma_u = tau^T R_u tau on the
+applied torque, the box |tau_i| <= tau_max; its tau is applied as it is. R_u = I (recorded
+in ``OnlineCost``); alpha > 0, beta >= 0 from ``[controller]``.
 
 k = 0 (T_0, no terminal controller in the design): the rest law tau = K_0 xi that stops
 the exact plant in one sample, tau1 + tau2 = -v / (T k_v), tau1 - tau2 = -theta' / (T k_w)
@@ -41,7 +37,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -137,8 +133,8 @@ class SosController:
 
     alpha: float = 1.0
     """Weight of gamma_z in (55) (> 0)."""
-    beta: float = 0.0
-    """Weight of gamma_u in (55); 0 (module docstring: exact for moving centres)."""
+    beta: float = 0.01
+    """Weight of gamma_u = tau^T R_u tau in (55) (>= 0; R_u = I)."""
     reference_every: int = 25
     """Solve every n-th online step also with the reference LMI (0: never)."""
 
@@ -242,10 +238,7 @@ def parse(raw: dict[str, Any], origin: str) -> SosSpec:
 
     craw = dict(check_keys("[controller]", raw.get("controller", {}), CONTROLLER_KEYS))
     alpha = positive("controller.alpha", craw.get("alpha", 1.0))
-    beta = positive("controller.beta", craw.get("beta", 0.0), allow_zero=True)
-    if beta != 0.0:
-        raise ConfigError("controller.beta must be 0: the online step on moving centres is "
-                          "(55)-(57) exactly only with beta = 0 (oatrace/sim/_sos.py)")
+    beta = positive("controller.beta", craw.get("beta", 0.01), allow_zero=True)
     every = _int("controller.reference_every", craw.get("reference_every", 25), 0)
     kraw = check_keys("[check]", raw.get("check", {}), CHECK_KEYS)
     check = SosCheck(**{k: positive(f"check.{k}", v) for k, v in kraw.items()})
@@ -305,20 +298,18 @@ class SosLoopController:
     family: Sequence[SosSet]
     model: DynamicUnicycle
     alpha: float
+    beta: float
     reference_every: int
     fail_at_steps: frozenset[int] = frozenset()
     _online: SosOnline | None = None
-    _tau_c: list[FloatArray] = field(default_factory=list)
     _i: int = 0
     _online_steps: int = 0
 
     def __post_init__(self) -> None:
         from oatrace.controllers.sos.online import OnlineWeights, SosOnline
 
-        self._online = SosOnline(self.family, self.model, OnlineWeights(alpha=self.alpha,
-                                                                        beta=0.0))
-        self._tau_c = [np.asarray(getattr(S, "tau_c", np.zeros(2)), np.float64)
-                       for S in self.family]
+        self._online = SosOnline(self.family, self.model,
+                                 OnlineWeights(alpha=self.alpha, beta=self.beta, R_u=np.eye(2)))
 
     def reset(self, z0: FloatArray, *, seed: int | None = None) -> None:
         del z0, seed
@@ -348,7 +339,7 @@ class SosLoopController:
             return StepResult(u=rest_law(self.model, xi), mode=Mode.LOCAL_GAIN,
                               stats=SolverStats.none(), membership=mem,
                               decision={"level": np.array([st.level])})
-        tau = st.tau + self._tau_c[k]
+        tau = st.tau
         pred = on.family[k - 1]
         nxt = step_map_eval(self.model, on.family[k], xi, tau)
         e = nxt - pred.centre
@@ -358,7 +349,7 @@ class SosLoopController:
         self._online_steps += 1
         if self.reference_every and (self._online_steps - 1) % self.reference_every == 0:
             ref = on.step_reference(xi)
-            tau_ref = ref.tau + self._tau_c[k]
+            tau_ref = ref.tau
             decision["tau_reference"] = tau_ref
             decision["reference_gap"] = np.array([float(np.max(np.abs(tau - tau_ref)))])
         stats = SolverStats("sos-fast", st.status, st.iterations, st.solve_s, st.objective)
@@ -443,7 +434,7 @@ class SosFamily:
     def controllers(self, prep: SosPrepared, robots: Sequence[str], *,
                     fail_at_steps: frozenset[int]) -> dict[str, SosLoopController]:
         c = prep.cfg.spec.controller
-        return {r: SosLoopController(prep.design.family, prep.cfg.spec.model, c.alpha,
+        return {r: SosLoopController(prep.design.family, prep.cfg.spec.model, c.alpha, c.beta,
                                      c.reference_every, fail_at_steps) for r in robots}
 
     def plant(self, prep: SosPrepared, robot: str) -> RecastPlant:

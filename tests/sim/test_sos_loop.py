@@ -227,7 +227,8 @@ def test_vform_of_recast_states():
 
 
 @pytest.mark.parametrize(("old", "new", "msg"), [
-    ("[controller]\n", "[controller]\nbeta = 0.01\n", "controller.beta must be 0"),
+    ("beta = 0.01 ", "beta = -0.01 ", "controller.beta must be >= 0"),
+    ("alpha = 1.0 ", "alpha = 0.0 ", "controller.alpha must be > 0"),
     ("scenarios = [0]", "scenarios = [0, 1]", "one scenario"),
     ("v0 = 0.25", "v0 = 0.45", "families.v0"),
     ("max_sets = 40", "max_sets = 40\nmax_set = 3", "did you mean 'max_sets'"),

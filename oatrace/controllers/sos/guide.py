@@ -82,12 +82,12 @@ from oatrace.controllers.sos.moving import (
     trims,
 )
 from oatrace.controllers.sos.online import (
-    LEVEL_TOL,
-    FastSet,
     LoopRecord,
     Model,
     OnlineWeights,
-    solve_fast,
+    OutsideFamily,
+    SosOnline,
+    set_trim_input,
 )
 from oatrace.core import DesignError, FloatArray
 from oatrace.models import DynamicUnicycle, plant_to_vform
@@ -273,53 +273,41 @@ def guide_loop(chain: Sequence[SosSet], model: DynamicUnicycle, start: npt.Array
                weights: OnlineWeights | None = None) -> LoopRecord:
     """The closed loop ON THE PLANT (the exact flow of (18), ``DynamicUnicycle.step``) from
     the plant state ``start`` (6,) (x, y, theta, x', y', theta'): Step 10's
-    k(t) = min {k : xi in T_k}, then the input of set k about its trim, tau = tau_c(k) + delta:
-    controller "online": delta the exact optimum of (55)-(57) (``solve_fast``, ``weights``)
-    in the deviation d = (xi - xi_c, delta) of E_k, the torque penalty (57) on delta (the
-    paper's rest sets have tau_c = 0, where this is (57) itself); "slice": the slice centre
-    delta = K_k (xi - xi_c(k)) (the minimiser of d^T P_k d). Both put (xi, tau) in E_k, so
-    the design map lands in T_{k-1}. ``predicted``: the level of F_k(xi, tau) in T_{k-1};
-    ``landed``: of the plant's successor. Stops at T_0 ("terminal"), outside every set
-    ("outside") or after max_steps (default 2 n + 20)."""
+    k(t) = min {k : xi in T_k} (``SosOnline.locate``), then the torque of set k about its
+    trim: controller "online": the exact optimum tau of (55)-(57) about (xi_c(k), tau_c(k))
+    (``SosOnline.step``, ``weights``; (57) on the applied torque tau); "slice": the slice
+    centre tau = tau_c(k) + K_k (xi - xi_c(k)) (the minimiser of d^T P_k d). Both put
+    (xi, tau) in E_k, so the design map lands in T_{k-1}. ``predicted``: the level of
+    F_k(xi, tau) in T_{k-1} (each set's own step map, ``step_map_eval``); ``landed``: of the
+    plant's successor. Stops at T_0 ("terminal"), outside every set ("outside") or after
+    max_steps (default 2 n + 20)."""
     if controller not in ("online", "slice"):
         raise DesignError(f"unknown controller {controller!r}: 'online' or 'slice'")
-    fast = [None if S.P is None else FastSet(S, weights or OnlineWeights(), model.tau_max)
-            for S in chain] if controller == "online" else []
+    online = SosOnline(chain, model, weights)
     q = np.asarray(start, dtype=np.float64)
     xi = plant_to_vform(q)
-    C = np.array([S.centre for S in chain])
-    Qs = np.array([S.Q for S in chain])
     n = len(chain) - 1
     limit = 2 * n + 20 if max_steps is None else max_steps
     ks: list[int] = []
     xs, qs, taus, pred, landed = [xi], [q], [], [], []
     stopped = "max_steps"
-
-    def levels(z: FloatArray) -> FloatArray:
-        e = z - C
-        return np.asarray(np.einsum("ki,kij,kj->k", e, Qs, e), dtype=np.float64)
-
     for _ in range(limit):
-        lv = levels(xi)
-        hit = lv <= 1.0 + LEVEL_TOL
-        if not hit.any():
+        try:
+            k, _level = online.locate(xi)
+        except OutsideFamily:
             stopped = "outside"
             break
-        k = int(hit.argmax())
         ks.append(k)
         if k == 0:
             stopped = "terminal"
             break
         S = chain[k]
-        assert S.K is not None
-        tau_c = getattr(S, "tau_c", np.zeros(2))
         if controller == "online":
-            fs = fast[k]
-            assert fs is not None
-            delta = solve_fast(fs, xi, max(1.0, float(lv[k])))[0]
+            tau = online.step(xi).tau
         else:
-            delta = S.K @ (xi - S.centre)
-        tau = np.clip(tau_c + delta, -model.tau_max, model.tau_max)
+            assert S.K is not None
+            tau = np.clip(set_trim_input(S) + S.K @ (xi - S.centre), -model.tau_max,
+                          model.tau_max)
         nxt_model = step_map_eval(model, S, xi, tau)
         q = model.step(q, tau, np.zeros(2))
         nxt = plant_to_vform(q)

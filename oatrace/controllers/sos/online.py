@@ -2,8 +2,10 @@
 
 Coordinates are those of :mod:`oatrace.controllers.sos.design`: the v-form
 xi = (x, y, s, c, v, theta') (6,) [m, m, -, -, m/s, rad/s] (``VFORM_STATE``), the input
-tau = (tau1, tau2) (2,) [N m], a set's centre xi_c (a rest equilibrium, input 0), the
-deviation e = xi - xi_c and d = (e, tau) (8,). The plant state q = (x, y, theta, x', y',
+tau = (tau1, tau2) (2,) [N m], a set's trim (xi_c, tau_c) (a rest equilibrium has tau_c = 0;
+a moving chain's braking ramp or a guide chain's turning trim has tau_c != 0,
+:class:`oatrace.controllers.sos.moving.MovingSet`), the deviation e = xi - xi_c,
+u = tau - tau_c and d = (e, u) (8,). The plant state q = (x, y, theta, x', y',
 theta') is mapped to xi exactly by :func:`oatrace.models.plant_to_vform`.
 
 Step 10, k(t) = min {k : xi(t) in T_k}, T_k = {e^T Q_k e <= 1} (level tolerance
@@ -19,26 +21,32 @@ whose successor lies in T_{k(t)-1}; in design.py's numbering that ellipsoid is
 E_k = {d^T P_k d <= 1} (E_k steers into T_{k-1}), so the paper's P_{k(t)-1} is P_k^{-1}:
 
     minimise_{tau, gamma_z, gamma_u}  alpha gamma_z + beta gamma_u                  (55)
-    s.t.  [[gamma_z, d^T], [d, P_k^{-1}]] >= 0,   d = (xi - xi_c, tau)             (56)
+    s.t.  [[gamma_z, d^T], [d, P_k^{-1}]] >= 0,   d = (xi - xi_c, tau - tau_c)     (56)
           [[gamma_u, tau^T], [tau, R_u^{-1}]] >= 0                                  (57)
           gamma_z <= 1,  |tau_i| <= tau_max                       (proof of Prop. 3)
 
-By Schur complements (56) is d^T P_k d <= gamma_z and (57) tau^T R_u tau <= gamma_u; both
-are tight at the optimum, so (55)-(57) is the convex quadratic program in tau in R^2
+gamma_u penalises the APPLIED torque tau, not the deviation u = tau - tau_c: (55) is the
+paper's input penalty (effort, the torques of Fig. 5), and its sets are about rest
+equilibria where the two coincide; on a moving trim the deviation would be a different
+program (it would pull tau towards tau_c, not towards 0). Both solvers take tau_c.
 
-    minimise f(tau) = alpha q(tau) + beta tau^T R_u tau   s.t.  q(tau) <= 1, box,
-    q(tau) = d^T P_k d = c0 + 2 b^T tau + tau^T P_uu tau,  b = P_ux e,  c0 = e^T P_xx e.
+By Schur complements (56) is d^T P_k d <= gamma_z and (57) tau^T R_u tau <= gamma_u; both
+are tight at the optimum, so (55)-(57) is the convex quadratic program in u in R^2
+
+    minimise f(u) = alpha q(u) + beta (tau_c + u)^T R_u (tau_c + u)  s.t.  q(u) <= 1, box,
+    q(u) = d^T P_k d = c0 + 2 b^T u + u^T P_uu u,  b = P_ux e,  c0 = e^T P_xx e,
+    box: -tau_max - tau_c,i <= u_i <= tau_max - tau_c,i.
 
 alpha, beta, R_u: the paper gives no values (alpha, beta in [0, 1]); :class:`OnlineWeights`
 defaults to the LTI controller's alpha = 1, beta = 0.01, R_u = I. alpha > 0 makes f strictly
 convex (P_uu > 0), so the optimum is unique. xi in T_k makes the program feasible: the
-slice centre tau_c = -P_uu^{-1} b = K_k e has q = e^T (P_xx - P_xu P_uu^{-1} P_ux) e, which is
+slice centre u_s = -P_uu^{-1} b = K_k e has q = e^T (P_xx - P_xu P_uu^{-1} P_ux) e, which is
 the level e^T Q_k e (Q_k = L^T P_k L, L = [I; K_k]) to rounding; a state accepted only by the
 tolerance (level in (1, 1 + LEVEL_TOL]) is given the bound gamma_z <= level instead of 1
 (both solvers), i.e. the slice shrinks to its centre.
 
 Reference solver (:class:`ReferenceLmi`): (55)-(57) literally, one cvxpy problem with
-Parameters (P_k^{-1}, e), DPP so it compiles once, solved by Clarabel at tolerance 1e-12.
+Parameters (P_k^{-1}, e, tau_c), DPP so it compiles once, solved by Clarabel at tolerance 1e-12.
 Measured (tests/controllers/sos/test_online.py, 150 seeded states with 1 - level >= 1e-6):
 at 1e-10 Clarabel says "optimal" with torques off the exact optimum by up to 8e-7 N m; at
 1e-12 it mostly says "almost solved" (kept as ``SolveStatus.INACCURATE``), torques within
@@ -50,25 +58,27 @@ whatever the tolerance.
 
 Fast exact solver (:func:`solve_fast`), derived here. Per set (:class:`FastSet`), simultaneous
 diagonalisation: G (2, 2) with G^T P_uu G = I and G^T R_u G = diag(m) (Cholesky of P_uu, then
-the eigenvectors of C^{-1} R_u C^{-T}). With tau = G y and h = G^T b:
+the eigenvectors of C^{-1} R_u C^{-T}). With u = G y, h = G^T b and w = beta G^T R_u tau_c:
 
     q = ||y + h||^2 + l,  l = c0 - ||h||^2  (the exact Schur level),
-    tau^T R_u tau = sum_i m_i y_i^2.
+    beta tau^T R_u tau = sum_i c_i y_i^2 + 2 w^T y + const,  c_i = beta m_i.
 
-1. Unconstrained minimiser of (55): y_i = -alpha h_i / (alpha + beta m_i); it solves the
-   program if q <= gamma_max (= 1), i.e. sum_i (a_i / (alpha + c_i))^2 <= r^2 with
-   a_i = beta m_i h_i, c_i = beta m_i, r^2 = gamma_max - l.
-2. Otherwise the ellipse (56) is active (KKT multiplier lambda > 0, t = alpha + lambda):
-   y_i(t) = -t h_i / (t + c_i), and t is the root in (alpha, inf) of the secular equation
-   p(t) = ||(a_i / (t + c_i))_i|| = r. 1/p(t) is concave and increasing in t (the classic
+Stationarity with the multiplier lambda of (56), t = alpha + lambda:
+t (y + h) + c y + w = 0, i.e. y_i + h_i = a_i / (t + c_i) with a_i = c_i h_i - w_i.
+
+1. Unconstrained minimiser of (55): t = alpha; it solves the program if q <= gamma_max
+   (= 1), i.e. sum_i (a_i / (alpha + c_i))^2 <= r^2, r^2 = gamma_max - l.
+2. Otherwise the ellipse (56) is active (lambda > 0): t is the root in (alpha, inf) of the
+   secular equation p(t) = ||(a_i / (t + c_i))_i|| = r. 1/p(t) is concave and increasing in t (the classic
    trust-region secular function), so Newton on phi(t) = 1/p(t) - 1/r from t = alpha
    (phi < 0 there) increases monotonically to the root with quadratic convergence (at most
    ``NEWTON_MAX`` iterations; in practice 3-6). r = 0 (the state on the boundary of T_k)
-   gives y = -h, tau = tau_c.
+   gives y = -h, the slice centre u = K_k e.
 3. The box |tau_i| <= tau_max is implied by gamma_z <= 1 for the designed sets (design.py
-   imposes it as an LMI on E_k) but is kept: if the solution of 1-2 leaves the box, the
-   optimum of the convex program is on a box face, and the best of the four 1-D problems
-   (tau_i fixed at +-tau_max, the other clipped to the face's interval inside the ellipse
+   and moving.py impose it as an LMI on E_k, about the trim: |u_i| <= tau_max - |tau_c,i|)
+   but is kept: if the solution of 1-2 leaves the box, the optimum of the convex program is
+   on a box face, and the best of the four 1-D problems (tau_i fixed at +-tau_max, the other
+   clipped to the face's interval inside the ellipse
    and the box: f is a convex parabola there) is the exact optimum, since the optimum is
    unique and every candidate is feasible. No feasible candidate: :class:`OnlineInfeasible`.
 
@@ -173,9 +183,11 @@ class OnlineStep:
 
 
 class FastSet:
-    """Per-set constants of :func:`solve_fast` (module docstring, steps 1-3)."""
+    """Per-set constants of :func:`solve_fast` (module docstring, steps 1-3): the shape P_k
+    (8, 8) of E_k, its trim (xi_c, tau_c) and the weights."""
 
-    __slots__ = ("centre", "Px", "Puu", "G", "g", "c", "alpha", "beta", "R", "tau_max")
+    __slots__ = ("centre", "tau_c", "Px", "Puu", "G", "g", "c", "w", "alpha", "beta", "R",
+                 "tau_max", "lo", "hi")
 
     def __init__(self, S: SosSet, weights: OnlineWeights, tau_max: float) -> None:
         if S.P is None:
@@ -187,13 +199,28 @@ class FastSet:
         M = Ci @ weights.R_u @ Ci.T
         m, V = np.linalg.eigh(0.5 * (M + M.T))
         self.centre = np.asarray(S.centre, dtype=np.float64)
+        self.tau_c = set_trim_input(S)
         self.Px = np.ascontiguousarray(P[:, :N_STATE])  # (8, 6): rows (P_xx; P_ux)
         self.Puu = Puu
         self.G = Ci.T @ V  # G^T Puu G = I, G^T R G = diag(m)
         self.g = tuple(float(x) for x in self.G.ravel())  # (G00, G01, G10, G11), plain floats
         self.c = (weights.beta * float(m[0]), weights.beta * float(m[1]))  # c_i = beta m_i
+        wv = weights.beta * (self.G.T @ weights.R_u @ self.tau_c)  # beta G^T R_u tau_c
+        self.w = (float(wv[0]), float(wv[1]))
         self.alpha, self.beta, self.R = float(weights.alpha), float(weights.beta), weights.R_u
         self.tau_max = float(tau_max)
+        # the box |tau_i| <= tau_max in u = tau - tau_c: lo_i <= u_i <= hi_i
+        self.lo = -self.tau_max - self.tau_c
+        self.hi = self.tau_max - self.tau_c
+
+
+def set_trim_input(S: SosSet) -> FloatArray:
+    """The trim input tau_c (2,) [N m] of set S (a ``MovingSet``'s ``tau_c``; 0 for a rest
+    set, which has none)."""
+    tc = np.asarray(getattr(S, "tau_c", np.zeros(2)), dtype=np.float64).reshape(-1)
+    if tc.shape != (2,) or not np.all(np.isfinite(tc)):
+        raise ConfigError(f"set {S.k}: tau_c must be 2 finite numbers, got {tc.tolist()!r}")
+    return tc
 
 
 def _secular(h0: float, h1: float, a0: float, a1: float, c0: float, c1: float,
@@ -214,14 +241,15 @@ def _secular(h0: float, h1: float, a0: float, a1: float, c0: float, c1: float,
             t = max(t, t_new)
             break
         t = t_new
-    return -t * h0 / (t + c0), -t * h1 / (t + c1), it
+    return a0 / (t + c0) - h0, a1 / (t + c1) - h1, it
 
 
 def solve_fast(fs: FastSet, xi: FloatArray, gamma_max: float = 1.0
                ) -> tuple[FloatArray, float, Active, int]:
-    """The exact optimum tau (2,) of (55)-(57) on E_k for the v-form state xi (6,), with the
-    bound gamma_z <= gamma_max; returns (tau, gamma_z = d^T P_k d at tau, active constraint,
-    Newton iterations). Raises OnlineInfeasible if the box and the slice do not meet."""
+    """The exact optimum of (55)-(57) on E_k for the v-form state xi (6,), with the bound
+    gamma_z <= gamma_max; returns (tau (2,) [N m], the APPLIED torque tau_c + u; gamma_z =
+    d^T P_k d at it; the active constraint; Newton iterations). Raises OnlineInfeasible if
+    the box and the slice do not meet."""
     e = xi - fs.centre
     v = fs.Px @ e
     c0 = float(v[:N_STATE] @ e)
@@ -235,32 +263,35 @@ def solve_fast(fs: FastSet, xi: FloatArray, gamma_max: float = 1.0
     r2 = gamma_max - level
     r = math.sqrt(r2) if r2 > 0.0 else 0.0
     c_0, c_1 = fs.c
-    a0, a1 = c_0 * h0, c_1 * h1
+    w0, w1 = fs.w
+    a0, a1 = c_0 * h0 - w0, c_1 * h1 - w1
     g0, g1 = a0 / (alpha + c_0), a1 / (alpha + c_1)
     it = 0
     if g0 * g0 + g1 * g1 <= r * r:
-        y0, y1 = -alpha * h0 / (alpha + c_0), -alpha * h1 / (alpha + c_1)
+        y0, y1 = g0 - h0, g1 - h1
         active = Active.INTERIOR
     else:
         y0, y1, it = _secular(h0, h1, a0, a1, c_0, c_1, alpha, r)
         active = Active.ELLIPSE
-    t0, t1 = G00 * y0 + G01 * y1, G10 * y0 + G11 * y1
-    tm = fs.tau_max + _BOX_TOL
-    if abs(t0) <= tm and abs(t1) <= tm:
-        u0, u1 = y0 + h0, y1 + h1
-        return np.array([t0, t1]), level + u0 * u0 + u1 * u1, active, it
-    tau = _box_faces(fs, c0, b, gamma_max)
-    return tau, _q(fs, c0, b, tau), Active.BOX, it
+    u0, u1 = G00 * y0 + G01 * y1, G10 * y0 + G11 * y1
+    lo, hi = fs.lo, fs.hi
+    if (lo[0] - _BOX_TOL <= u0 <= hi[0] + _BOX_TOL
+            and lo[1] - _BOX_TOL <= u1 <= hi[1] + _BOX_TOL):
+        s0, s1 = y0 + h0, y1 + h1
+        return (np.array([fs.tau_c[0] + u0, fs.tau_c[1] + u1]), level + s0 * s0 + s1 * s1,
+                active, it)
+    u = _box_faces(fs, c0, b, gamma_max)
+    return fs.tau_c + u, _q(fs, c0, b, u), Active.BOX, it
 
 
 def _box_faces(fs: FastSet, c0: float, b: FloatArray, gamma_max: float) -> FloatArray:
-    """Best of the four 1-D problems on the faces tau_i = +-tau_max (step 3)."""
-    Puu, R, alpha, beta, tm = fs.Puu, fs.R, fs.alpha, fs.beta, fs.tau_max
+    """Best u = tau - tau_c of the four 1-D problems on the faces tau_i = +-tau_max (step 3)."""
+    Puu, R, alpha, beta, tc = fs.Puu, fs.R, fs.alpha, fs.beta, fs.tau_c
     best, best_f = None, math.inf
     for i in (0, 1):
         j = 1 - i
-        for fix in (-tm, tm):
-            # q(tau) on the face, as a parabola in tau_j: qa tj^2 + qb tj + qc
+        for fix in (float(fs.lo[i]), float(fs.hi[i])):
+            # q on the face, as a parabola in u_j: qa uj^2 + qb uj + qc
             qa = float(Puu[j, j])
             qb = 2.0 * (float(b[j]) + float(Puu[i, j]) * fix)
             qc = c0 + 2.0 * float(b[i]) * fix + float(Puu[i, i]) * fix * fix
@@ -268,35 +299,41 @@ def _box_faces(fs: FastSet, c0: float, b: FloatArray, gamma_max: float) -> Float
             if disc < 0.0:
                 continue
             sq = math.sqrt(disc)
-            lo, hi = max(-tm, (-qb - sq) / (2 * qa)), min(tm, (-qb + sq) / (2 * qa))
+            lo = max(float(fs.lo[j]), (-qb - sq) / (2 * qa))
+            hi = min(float(fs.hi[j]), (-qb + sq) / (2 * qa))
             if lo > hi:
                 continue
+            # tau^T R tau with tau_i = tc_i + fix, tau_j = tc_j + u_j: R_jj uj^2 + 2 uj rb + ...
+            rb = float(R[i, j]) * (float(tc[i]) + fix) + float(R[j, j]) * float(tc[j])
             fa = alpha * qa + beta * float(R[j, j])
-            fb = alpha * qb + 2.0 * beta * float(R[i, j]) * fix
-            tj = min(max(-fb / (2.0 * fa), lo), hi)
-            tau = np.zeros(2)
-            tau[i], tau[j] = fix, tj
-            f = _objective(fs, c0, b, tau)
+            fb = alpha * qb + 2.0 * beta * rb
+            uj = min(max(-fb / (2.0 * fa), lo), hi)
+            u = np.zeros(2)
+            u[i], u[j] = fix, uj
+            f = _objective(fs, c0, b, u)
             if f < best_f:
-                best, best_f = tau, f
+                best, best_f = u, f
     if best is None:
-        raise OnlineInfeasible(f"(55)-(57) infeasible: the torque box |tau_i| <= {tm:g} misses "
-                               f"the slice of E_k at this state")
+        raise OnlineInfeasible(f"(55)-(57) infeasible: the torque box |tau_i| <= "
+                               f"{fs.tau_max:g} misses the slice of E_k at this state")
     return best
 
 
-def _q(fs: FastSet, c0: float, b: FloatArray, tau: FloatArray) -> float:
-    """q(tau) = d^T P_k d = c0 + 2 b^T tau + tau^T P_uu tau."""
-    return c0 + 2.0 * float(b @ tau) + float(tau @ fs.Puu @ tau)
+def _q(fs: FastSet, c0: float, b: FloatArray, u: FloatArray) -> float:
+    """q(u) = d^T P_k d = c0 + 2 b^T u + u^T P_uu u, u = tau - tau_c."""
+    return c0 + 2.0 * float(b @ u) + float(u @ fs.Puu @ u)
 
 
-def _objective(fs: FastSet, c0: float, b: FloatArray, tau: FloatArray) -> float:
-    return fs.alpha * _q(fs, c0, b, tau) + fs.beta * float(tau @ fs.R @ tau)
+def _objective(fs: FastSet, c0: float, b: FloatArray, u: FloatArray) -> float:
+    tau = fs.tau_c + u
+    return fs.alpha * _q(fs, c0, b, u) + fs.beta * float(tau @ fs.R @ tau)
 
 
 class ReferenceLmi:
-    """(55)-(57) literally: one cvxpy problem with Parameters P_k^{-1} (8, 8) and e (6,) (DPP,
-    compiled once for all sets), solved by Clarabel at tolerance ``tol``."""
+    """(55)-(57) literally: one cvxpy problem with Parameters P_k^{-1} (8, 8), e (6,) and the
+    trim input tau_c (2,) (DPP, compiled once for all sets), solved by Clarabel at tolerance
+    ``tol``. The variable is the applied torque tau: d = (e, tau - tau_c) in (56), tau itself
+    in (57) and in the box."""
 
     def __init__(self, weights: OnlineWeights, tau_max: float, tol: float = 1e-12) -> None:
         import cvxpy as cp
@@ -308,7 +345,8 @@ class ReferenceLmi:
         self.Pinv = cp.Parameter((N_EXT, N_EXT), symmetric=True, name="Pinv")
         self.e = cp.Parameter(N_STATE, name="e")
         self.gmax = cp.Parameter(name="gamma_max")
-        d = cp.reshape(cp.hstack([self.e, self.tau]), (N_EXT, 1), order="F")
+        self.tau_c = cp.Parameter(2, name="tau_c")
+        d = cp.reshape(cp.hstack([self.e, self.tau - self.tau_c]), (N_EXT, 1), order="F")
         t = cp.reshape(self.tau, (2, 1), order="F")
         Rinv = np.linalg.inv(weights.R_u)
         lmi_z = cp.bmat([[cp.reshape(self.gz, (1, 1), order="F"), d.T], [d, self.Pinv]])
@@ -323,13 +361,14 @@ class ReferenceLmi:
         self.opts = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=tol,
                          max_iter=200)
 
-    def solve(self, Pinv: FloatArray, e: FloatArray, gamma_max: float = 1.0
-              ) -> tuple[FloatArray | None, SolveStatus, int]:
-        """(tau or None, status, iterations) for the deviation e (6,) and E_k given by Pinv =
-        P_k^{-1} (8, 8)."""
+    def solve(self, Pinv: FloatArray, e: FloatArray, gamma_max: float = 1.0,
+              tau_c: FloatArray | None = None) -> tuple[FloatArray | None, SolveStatus, int]:
+        """(applied tau (2,) [N m] or None, status, iterations) for the deviation e (6,) and
+        E_k given by Pinv = P_k^{-1} (8, 8) about the trim input tau_c (2,) (default 0)."""
         cp = self._cp
         self.Pinv.value = Pinv
         self.e.value = e
+        self.tau_c.value = np.zeros(2) if tau_c is None else np.asarray(tau_c, np.float64)
         self.gmax.value = gamma_max
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
@@ -445,13 +484,15 @@ class SosOnline:
         assert pinv is not None
         t0 = time.perf_counter()
         gmax = max(1.0, level)
-        tau, status, it = self._ref.solve(pinv, x - self._centres[k], gmax)
+        fs = self._fast[k]
+        assert fs is not None
+        tau, status, it = self._ref.solve(pinv, x - self._centres[k], gmax, fs.tau_c)
         dt = time.perf_counter() - t0
         if tau is None:
             raise OnlineInfeasible(f"reference (55)-(57) at set {k}: {status.value}")
         S = self.family[k]
         assert S.P is not None
-        d = np.concatenate([x - S.centre, tau])
+        d = np.concatenate([x - S.centre, tau - fs.tau_c])
         gz = float(d @ S.P @ d)
         gu = float(tau @ self.weights.R_u @ tau)
         active = (Active.BOX if np.max(np.abs(tau)) >= self.tau_max - 1e-7 else
@@ -679,5 +720,6 @@ __all__ = [
     "SosOnline",
     "closed_loop",
     "select_candidate",
+    "set_trim_input",
     "solve_fast",
 ]

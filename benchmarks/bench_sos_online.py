@@ -1,10 +1,12 @@
 """SOS online step (seed 000 (55)-(57)): fast exact solver vs the cvxpy/Clarabel LMI, and the
 design-model/plant gap of the closed loop.
 
-Run: python benchmarks/bench_sos_online.py  (designs a 15-set v-form chain first, ~7 s).
-Timing: the same 200 seeded states inside the sets, each solved by both; the ratio of the
-two per-step times is measured in this run (solve only, and the whole step with Step 10's
-search over the family). Closed loops from 40 seeded states in T_n: on the Euler v-form
+Run: python benchmarks/bench_sos_online.py  (designs a 15-set v-form chain and a 6-set braking
+chain first, ~15 s). Timing: the same 200 seeded states inside the sets, each solved by both;
+the ratio of the two per-step times is measured in this run (solve only, and the whole step
+with Step 10's search over the family), on the rest chain (tau_c = 0) and on the braking
+chain's sets with tau_c != 0 (the program about the trim, gamma_u on the applied torque).
+Closed loops from 40 seeded states in T_n: on the Euler v-form
 (the map the certificates prove) and on the exact flow of (18).
 """
 
@@ -19,12 +21,14 @@ import warnings
 
 import numpy as np
 
-from oatrace.controllers.sos import one_step_chain, terminal_set
+from oatrace.controllers.sos import SosSet, one_step_chain, terminal_set
+from oatrace.controllers.sos.moving import moving_chain, ramp_speeds, trims
 from oatrace.controllers.sos.online import (
     LEVEL_TOL,
     Model,
     SosOnline,
     closed_loop,
+    set_trim_input,
     solve_fast,
 )
 from oatrace.models import DynamicUnicycle, plant_to_vform, vform_to_plant
@@ -38,19 +42,16 @@ def _in_set(Q: np.ndarray, centre: np.ndarray, rng: np.random.Generator, level: 
     return centre + np.sqrt(level) * np.linalg.solve(np.linalg.cholesky(Q).T, v)
 
 
-def main() -> None:
-    warnings.simplefilter("ignore", UserWarning)
-    model = DynamicUnicycle()
-    t0 = time.perf_counter()
-    chain = one_step_chain(model, terminal_set(), N_SETS)
-    print(f"design: {len(chain)} sets (T_0..T_{N_SETS}), {time.perf_counter() - t0:.1f} s")
+def _timing(label: str, chain: list[SosSet], model: DynamicUnicycle, ks_allowed: list[int]
+            ) -> None:
+    """Fast vs reference on 200 seeded states located in the sets ks_allowed."""
     online = SosOnline(chain, model)
     rng = np.random.default_rng(0)
     states = []
     while len(states) < 200:
-        k = int(rng.integers(1, N_SETS + 1))
+        k = int(rng.choice(ks_allowed))
         xi = _in_set(chain[k].Q, chain[k].centre, rng, float(rng.uniform(0.0, 1.0)))
-        if online.locate(xi)[0] >= 1:
+        if online.locate(xi)[0] in ks_allowed:
             states.append(xi)
     ks = [online.locate(xi)[0] for xi in states]
     online.step_reference(states[0])  # compile the DPP problem once
@@ -73,6 +74,7 @@ def main() -> None:
     t_ref_solve = float(np.mean([r.solve_s for r in ref]))
     err = max(float(np.max(np.abs(a.tau - b.tau))) for a, b in zip(fast, ref, strict=True))
     statuses = {s: sum(r.status.value == s for r in ref) for s in ("optimal", "inaccurate")}
+    print(f"\n{label}")
     print(f"fast exact solve      : {t_fast_solve * 1e6:9.2f} us")
     print(f"reference LMI solve   : {t_ref_solve * 1e6:9.2f} us   ratio "
           f"{t_ref_solve / t_fast_solve:7.0f}x  (cvxpy parameter update + Clarabel)")
@@ -81,6 +83,25 @@ def main() -> None:
           f"{t_ref_step / t_fast_step:7.0f}x")
     print(f"max |tau_fast - tau_ref| = {err:.2e} N m over {len(states)} states; reference "
           f"statuses {statuses}")
+
+
+def main() -> None:
+    warnings.simplefilter("ignore", UserWarning)
+    print(f"load average at start: {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} cores")
+    model = DynamicUnicycle()
+    t0 = time.perf_counter()
+    chain = one_step_chain(model, terminal_set(), N_SETS)
+    print(f"design: {len(chain)} sets (T_0..T_{N_SETS}), {time.perf_counter() - t0:.1f} s")
+    t0 = time.perf_counter()
+    radii = (0.1, 0.25, 0.05, 0.03, 0.05, 0.05)
+    braking = moving_chain(model, terminal_set(radii), trims(model, ramp_speeds(6, 0.25, 0.1)))
+    trim_ks = [k for k in range(1, len(braking)) if np.any(set_trim_input(braking[k]) != 0)]
+    print(f"design: braking chain of {len(braking) - 1} sets, tau_c != 0 in sets {trim_ks}, "
+          f"{time.perf_counter() - t0:.1f} s")
+    _timing(f"rest chain (tau_c = 0), sets 1..{N_SETS}", chain, model,
+            list(range(1, N_SETS + 1)))
+    _timing(f"braking chain, sets with tau_c != 0 {trim_ks}", braking, model, trim_ks)
+    online = SosOnline(chain, model)
 
     S = chain[N_SETS]
     for model_kind in (Model.DESIGN, Model.PLANT):
@@ -128,6 +149,7 @@ def main() -> None:
         pmax = max((float(r.predicted.max()) for r in recs if r.predicted.size),
                    default=float("nan"))
         print(f"  max predicted level in T_(k-1): {pmax:.12f}")
+    print(f"\nload average at the end: {os.getloadavg()[0]:.2f} (1 min)")
 
 
 if __name__ == "__main__":

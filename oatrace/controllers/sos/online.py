@@ -54,7 +54,9 @@ at 1e-10 Clarabel says "optimal" with torques off the exact optimum by up to 8e-
 one's except by its own infeasibility (gamma_z = 1 + 1e-11). Near the boundary of T_k
 (1 - level < 1e-6) the slice of E_k shrinks to a point, the program has no strictly feasible
 point there, and the interior-point solution is accurate only to ~5e-6 N m (measured)
-whatever the tolerance.
+whatever the tolerance. About trims with tau_c != 0 (a braking ramp and a guide chain's
+corner, tests/controllers/sos/test_online_trim.py): torques within 2.2e-7 N m inside, the
+fast solution a KKT point to 7.3e-13 (relative).
 
 Fast exact solver (:func:`solve_fast`), derived here. Per set (:class:`FastSet`), simultaneous
 diagonalisation: G (2, 2) with G^T P_uu G = I and G^T R_u G = diag(m) (Cholesky of P_uu, then
@@ -69,18 +71,18 @@ t (y + h) + c y + w = 0, i.e. y_i + h_i = a_i / (t + c_i) with a_i = c_i h_i - w
 1. Unconstrained minimiser of (55): t = alpha; it solves the program if q <= gamma_max
    (= 1), i.e. sum_i (a_i / (alpha + c_i))^2 <= r^2, r^2 = gamma_max - l.
 2. Otherwise the ellipse (56) is active (lambda > 0): t is the root in (alpha, inf) of the
-   secular equation p(t) = ||(a_i / (t + c_i))_i|| = r. 1/p(t) is concave and increasing in t (the classic
-   trust-region secular function), so Newton on phi(t) = 1/p(t) - 1/r from t = alpha
-   (phi < 0 there) increases monotonically to the root with quadratic convergence (at most
-   ``NEWTON_MAX`` iterations; in practice 3-6). r = 0 (the state on the boundary of T_k)
-   gives y = -h, the slice centre u = K_k e.
+   secular equation p(t) = ||(a_i / (t + c_i))_i|| = r. 1/p(t) is concave and increasing
+   in t (the classic trust-region secular function), so Newton on phi(t) = 1/p(t) - 1/r
+   from t = alpha (phi < 0 there) increases monotonically to the root with quadratic
+   convergence (at most ``NEWTON_MAX`` iterations; in practice 3-6). r = 0 (the state on
+   the boundary of T_k) gives y = -h, the slice centre u = K_k e.
 3. The box |tau_i| <= tau_max is implied by gamma_z <= 1 for the designed sets (design.py
    and moving.py impose it as an LMI on E_k, about the trim: |u_i| <= tau_max - |tau_c,i|)
    but is kept: if the solution of 1-2 leaves the box, the optimum of the convex program is
    on a box face, and the best of the four 1-D problems (tau_i fixed at +-tau_max, the other
-   clipped to the face's interval inside the ellipse
-   and the box: f is a convex parabola there) is the exact optimum, since the optimum is
-   unique and every candidate is feasible. No feasible candidate: :class:`OnlineInfeasible`.
+   clipped to the face's interval inside the ellipse and the box: f is a convex parabola
+   there) is the exact optimum, since the optimum is unique and every candidate is
+   feasible. No feasible candidate: :class:`OnlineInfeasible`.
 
 Steps 1-9 (:func:`select_candidate`, :class:`SosOaMpc`): the scenario in force curr and the
 candidate family among the stored ones of each scenario (:class:`ScenarioFamilies`), as

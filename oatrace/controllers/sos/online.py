@@ -188,8 +188,8 @@ class FastSet:
     """Per-set constants of :func:`solve_fast` (module docstring, steps 1-3): the shape P_k
     (8, 8) of E_k, its trim (xi_c, tau_c) and the weights."""
 
-    __slots__ = ("centre", "tau_c", "Px", "Puu", "G", "g", "c", "w", "alpha", "beta", "R",
-                 "tau_max", "lo", "hi")
+    __slots__ = ("centre", "tau_c", "tc", "Px", "Puu", "G", "g", "c", "w", "alpha", "beta",
+                 "R", "tau_max", "lo", "hi")
 
     def __init__(self, S: SosSet, weights: OnlineWeights, tau_max: float) -> None:
         if S.P is None:
@@ -211,9 +211,10 @@ class FastSet:
         self.w = (float(wv[0]), float(wv[1]))
         self.alpha, self.beta, self.R = float(weights.alpha), float(weights.beta), weights.R_u
         self.tau_max = float(tau_max)
-        # the box |tau_i| <= tau_max in u = tau - tau_c: lo_i <= u_i <= hi_i
-        self.lo = -self.tau_max - self.tau_c
-        self.hi = self.tau_max - self.tau_c
+        # the box |tau_i| <= tau_max in u = tau - tau_c: lo_i <= u_i <= hi_i (plain floats)
+        self.lo = (-self.tau_max - float(self.tau_c[0]), -self.tau_max - float(self.tau_c[1]))
+        self.hi = (self.tau_max - float(self.tau_c[0]), self.tau_max - float(self.tau_c[1]))
+        self.tc = (float(self.tau_c[0]), float(self.tau_c[1]))
 
 
 def set_trim_input(S: SosSet) -> FloatArray:
@@ -276,12 +277,12 @@ def solve_fast(fs: FastSet, xi: FloatArray, gamma_max: float = 1.0
         y0, y1, it = _secular(h0, h1, a0, a1, c_0, c_1, alpha, r)
         active = Active.ELLIPSE
     u0, u1 = G00 * y0 + G01 * y1, G10 * y0 + G11 * y1
-    lo, hi = fs.lo, fs.hi
-    if (lo[0] - _BOX_TOL <= u0 <= hi[0] + _BOX_TOL
-            and lo[1] - _BOX_TOL <= u1 <= hi[1] + _BOX_TOL):
+    (lo0, lo1), (hi0, hi1) = fs.lo, fs.hi
+    if (lo0 - _BOX_TOL <= u0 <= hi0 + _BOX_TOL
+            and lo1 - _BOX_TOL <= u1 <= hi1 + _BOX_TOL):
         s0, s1 = y0 + h0, y1 + h1
-        return (np.array([fs.tau_c[0] + u0, fs.tau_c[1] + u1]), level + s0 * s0 + s1 * s1,
-                active, it)
+        tc0, tc1 = fs.tc
+        return np.array([tc0 + u0, tc1 + u1]), level + s0 * s0 + s1 * s1, active, it
     u = _box_faces(fs, c0, b, gamma_max)
     return fs.tau_c + u, _q(fs, c0, b, u), Active.BOX, it
 
@@ -416,13 +417,11 @@ class SosOnline:
         self.tau_max = model.tau_max if tau_max is None else float(tau_max)
         self._centres = np.array([S.centre for S in family])
         self._Q = np.array([S.Q for S in family])
-        # sets sharing a centre (a whole one-step chain does): their levels are one
-        # matrix-vector product, Q_flat (n_g, 36) @ vec(e e^T), e the deviation from that centre
-        groups: dict[tuple[float, ...], list[int]] = {}
-        for i, S in enumerate(family):
-            groups.setdefault(tuple(float(c) for c in S.centre), []).append(i)
-        self._groups = [(np.array(c), np.array(ix), self._Q[ix].reshape(len(ix), -1))
-                        for c, ix in groups.items()]
+        # one shared centre (a whole rest one-step chain): the levels are one matrix-vector
+        # product, Q_flat (n + 1, 36) @ vec(e e^T)
+        same = bool(np.all(self._centres == self._centres[0]))
+        self._shared: tuple[FloatArray, FloatArray] | None = (
+            (self._centres[0], self._Q.reshape(len(family), -1)) if same else None)
         self._fast: list[FastSet | None] = [
             None if S.P is None else FastSet(S, self.weights, self.tau_max) for S in family]
         self._pinv: list[FloatArray | None] = [None if S.P is None else _sym_inv(S.P)
@@ -435,15 +434,12 @@ class SosOnline:
     def levels(self, xi: npt.ArrayLike) -> FloatArray:
         """(n + 1,) levels e^T Q_k e of xi (6,) in every T_k."""
         x = np.asarray(xi, dtype=np.float64)
-        if len(self._groups) == 1:
-            c, _, Qf = self._groups[0]
+        if self._shared is not None:
+            c, Qf = self._shared
             e = x - c
             return np.asarray(Qf @ (e[:, None] * e).ravel(), dtype=np.float64)
-        lv = np.empty(len(self.family))
-        for c, ix, Qf in self._groups:
-            e = x - c
-            lv[ix] = Qf @ (e[:, None] * e).ravel()
-        return lv
+        E = x - self._centres  # moving centres: one einsum over all sets
+        return np.asarray(np.einsum("ki,kij,kj->k", E, self._Q, E), dtype=np.float64)
 
     def locate(self, xi: npt.ArrayLike) -> tuple[int, float]:
         """Step 10: (k(t), level) with k(t) = min {k : level_k <= 1 + LEVEL_TOL}; raises

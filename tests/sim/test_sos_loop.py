@@ -295,3 +295,37 @@ def test_reproduce_refuses_a_chain_with_a_gap(short, prep):
                 if not (isinstance(m, PolynomialSet) and m.index == 3)], short)
     with pytest.raises(OatraceError, match="not the sets 0..n"):
         prepare_from_recorded(prep.cfg, rec.sets, rec.models)
+
+
+def test_the_run_applies_the_program_about_the_trim_with_beta(prep, short):
+    """The recorded cost is the config's (alpha 1, beta 0.01, R_u = I) and every online
+    torque is SosOnline's optimum of (55)-(57) about the set's trim with that beta, recomputed
+    from the recorded state; with beta = 0 the torques of the sets with tau_c != 0 differ (the
+    weight acts on the applied torque, it is not a no-op, if small)."""
+    from oatrace.controllers.sos.online import OnlineWeights, SosOnline, set_trim_input
+    from oatrace.models import DynamicUnicycle, recast_to_vform
+    from oatrace.trace import ModelInfo
+
+    (info,) = [m for m in short.messages if isinstance(m, ModelInfo)]
+    cost = info.params.cost
+    assert (cost.alpha, cost.beta) == (1.0, 0.01) and np.array_equal(cost.R_u, np.eye(2))
+    fam = prep.design.family
+    model: DynamicUnicycle = prep.cfg.spec.model
+    with_beta = SosOnline(fam, model, OnlineWeights(alpha=1.0, beta=0.01))
+    no_beta = SosOnline(fam, model, OnlineWeights(alpha=1.0, beta=0.0))
+    z = {m.t_ns: m.z for m in short.messages if isinstance(m, State)}
+    u = {m.t_ns: m.u for m in short.messages if isinstance(m, Input)}
+    steps = [m for m in short.messages if isinstance(m, ControllerStep)
+             and m.mode.value == "online_qp"]
+    assert len(steps) >= 10  # the short run: 20 online steps
+    trim_diff = 0.0
+    for cs in steps:
+        xi = recast_to_vform(z[cs.t_ns])
+        st = with_beta.step(xi)
+        assert st.k == cs.k
+        np.testing.assert_allclose(u[cs.t_ns], st.tau, rtol=0, atol=1e-12)
+        if np.any(set_trim_input(fam[st.k]) != 0):
+            trim_diff = max(trim_diff, float(np.max(np.abs(no_beta.step(xi).tau - st.tau))))
+    # measured 9.7e-6 N m (set 23, tau_c = 0.05): beta = 0.01 is small against P_uu (~1e3),
+    # yet far above the solver's agreement with the recording (1e-12)
+    assert trim_diff > 1e-7

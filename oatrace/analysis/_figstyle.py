@@ -39,6 +39,9 @@ UNITS = {
     "theta": "rad", "theta_r": "rad", "theta_p": "rad",
     "omega": "rad/s", "omega_r": "rad/s", "omega_p": "rad/s",
     "t": "s",
+    # the dynamic unicycle (18) and its recast (sos, franze2015): rates, heading, torques
+    "xdot": "m/s", "ydot": "m/s", "thetadot": "rad/s", "sin_theta": "-", "cos_theta": "-",
+    "tau1": "N m", "tau2": "N m",
 }
 """Unit of a recorded state or input, by name (the recording carries names, not units)."""
 
@@ -46,6 +49,8 @@ SYMBOLS = {
     "v": "$v$", "vx": "$v_x$", "vy": "$v_y$", "ax": "$a_x$", "ay": "$a_y$",
     "theta_r": r"$\theta_r$", "theta_p": r"$\theta_p$",
     "omega_r": r"$\omega_r$", "omega_p": r"$\omega_p$", "omega": r"$\omega$",
+    "xdot": r"$\dot x$", "ydot": r"$\dot y$", "thetadot": r"$\dot\theta$",
+    "tau1": r"$\tau_1$", "tau2": r"$\tau_2$",
 }
 
 TIME = "time [s]"

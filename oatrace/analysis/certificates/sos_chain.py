@@ -241,46 +241,61 @@ def _inverse_quads_exact(A: list[list[Fraction]], us: Sequence[Sequence[Fraction
 # --------------------------------------------------------------------------- the identity
 
 
-def identity_target(data: dict[str, Any], *, exact: bool) -> Polynomial[Any]:
-    """s (1 - Psi(F(w_c + d))) - (1 + d^T R d)(1 - d^T P d) in the 8 deviations d, from the
-    recorded numbers (module docstring), float or exact (Fraction) coefficients; the trim
-    w_c = (centre, tau_c) (tau_c = 0 when the data has none: a rest centre)."""
-    n = N_EXT
-    zero, one = _q(0.0, exact), _q(1.0, exact)
+def _const(c: Any) -> Polynomial[Any]:
+    return Polynomial(N_EXT, {(0,) * N_EXT: c})
 
-    def const(c: Any) -> Polynomial[Any]:
-        return Polynomial(n, {(0,) * n: c})
 
-    def var(i: int) -> Polynomial[Any]:
-        e = [0] * n
-        e[i] = 1
-        return Polynomial(n, {tuple(e): one})
+def _var(i: int, one: Any) -> Polynomial[Any]:
+    e = [0] * N_EXT
+    e[i] = 1
+    return Polynomial(N_EXT, {tuple(e): one})
 
+
+def step_polys(data: dict[str, Any], *, exact: bool) -> list[Polynomial[Any]]:
+    """The set's one-step map F (6 polynomials of the 8 deviations d = w - w_c, w = (xi (6,),
+    tau (2,)), w_c = (centre, tau_c)) by its recorded ``step_map`` ("euler" or
+    "trim_rotation", module docstring) from the recorded T, m, r, I, R, float or exact
+    coefficients. Raises ValueError on another map name (``_read`` refuses those first)."""
+    one = _q(1.0, exact)
     T = _q(data["dt"][0], exact)
     m, r = _q(data["mass"][0], exact), _q(data["wheel_radius"][0], exact)
     inertia, arm = _q(data["inertia"][0], exact), _q(data["arm"][0], exact)
     kv, kw = one / (m * r), arm / (inertia * r)
     tau_c = data.get("tau_c", np.zeros(2))
     wc = [_q(c, exact) for c in data["centre"]] + [_q(t, exact) for t in tau_c]
-    w = [var(i) + const(wc[i]) for i in range(n)]
-    x, y, s, c, v, th, t1, t2 = w
+    x, y, s, c, v, th, t1, t2 = (_var(i, one) + _const(wc[i]) for i in range(N_EXT))
     step_map = data.get("step_map", "euler")
     if step_map == "euler":
-        F = [x + (v * c).scale(T), y + (v * s).scale(T), s + (c * th).scale(T),
-             c - (s * th).scale(T), v + (t1 + t2).scale(T * kv), th + (t1 - t2).scale(T * kw)]
-    elif step_map == "trim_rotation":
+        return [x + (v * c).scale(T), y + (v * s).scale(T), s + (c * th).scale(T),
+                c - (s * th).scale(T), v + (t1 + t2).scale(T * kv),
+                th + (t1 - t2).scale(T * kw)]
+    if step_map == "trim_rotation":
         # F_phi, phi = T theta'_c: (s, c) turned by phi exactly at the trim (module docstring)
         phi = float(data["dt"][0]) * float(data["centre"][5])
         cp, sp = _q(math.cos(phi), exact), _q(math.sin(phi), exact)
         ch, sh = _q(math.cos(0.5 * phi), exact), _q(math.sin(0.5 * phi), exact)
-        dth = var(5)
-        F = [x + (v * (c.scale(ch) - s.scale(sh))).scale(T),
-             y + (v * (s.scale(ch) + c.scale(sh))).scale(T),
-             s.scale(cp) + c.scale(sp) + (dth * (c.scale(cp) - s.scale(sp))).scale(T),
-             c.scale(cp) - s.scale(sp) - (dth * (s.scale(cp) + c.scale(sp))).scale(T),
-             v + (t1 + t2).scale(T * kv), th + (t1 - t2).scale(T * kw)]
-    else:
-        raise ValueError(f"unknown step map {step_map!r}")
+        dth = _var(5, one)
+        return [x + (v * (c.scale(ch) - s.scale(sh))).scale(T),
+                y + (v * (s.scale(ch) + c.scale(sh))).scale(T),
+                s.scale(cp) + c.scale(sp) + (dth * (c.scale(cp) - s.scale(sp))).scale(T),
+                c.scale(cp) - s.scale(sp) - (dth * (s.scale(cp) + c.scale(sp))).scale(T),
+                v + (t1 + t2).scale(T * kv), th + (t1 - t2).scale(T * kw)]
+    raise ValueError(f"unknown step map {step_map!r}")
+
+
+def identity_target(data: dict[str, Any], *, exact: bool) -> Polynomial[Any]:
+    """s (1 - Psi(F(w_c + d))) - (1 + d^T R d)(1 - d^T P d) in the 8 deviations d, from the
+    recorded numbers (module docstring), float or exact (Fraction) coefficients; the trim
+    w_c = (centre, tau_c) (tau_c = 0 when the data has none: a rest centre); F is
+    :func:`step_polys`."""
+    n = N_EXT
+    zero, one = _q(0.0, exact), _q(1.0, exact)
+    const = _const
+
+    def var(i: int) -> Polynomial[Any]:
+        return _var(i, one)
+
+    F = step_polys(data, exact=exact)
     e = [F[a] - const(_q(data["psi_centre"][a], exact)) for a in range(N_STATE)]
     psi = data["psi"]
     quad = const(zero)
@@ -709,4 +724,5 @@ __all__ = [
     "sos_chain_links",
     "sos_limits",
     "sos_one_step",
+    "step_polys",
 ]

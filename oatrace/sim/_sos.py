@@ -226,6 +226,10 @@ def parse(raw: dict[str, Any], origin: str) -> SosSpec:
         raise ConfigError("families.waypoints must be at least two [x, y] points")
     if not (np.allclose(wpa[0], start) and np.allclose(wpa[-1], goal)):
         raise ConfigError("families.waypoints must start at world.start and end at world.goal")
+    out = np.any((wpa < lo) | (wpa > hi), axis=1)
+    if out.any():
+        raise ConfigError(f"families.waypoints {wpa[out][0].tolist()} is outside the "
+                          "environment box")
     for k in ("v0", "dv", "turn_radius"):
         if k in fraw:
             fraw[k] = positive(f"families.{k}", fraw[k])
@@ -419,8 +423,13 @@ class SosFamily:
 
     def prepare(self, cfg: ExperimentConfig[SosSpec], *, progress: Progress | None,
                 executor: Executor | None) -> SosDesign:
-        """``design_family(model, spec)``, serial (set k needs T_{k-1})."""
+        """``design_family(model, spec)``, serial (set k needs T_{k-1}), every set accepted
+        with the families' back-off (``oatrace.trace.backoff_problem``): a set whose
+        recorded certificate might not re-check is a DesignError (one line), not a run
+        whose chain certificates fail."""
         from oatrace.controllers.sos.experiment import design_family
+        from oatrace.core import DesignError
+        from oatrace.trace import backoff_problem
 
         del executor
         t0 = time.perf_counter()
@@ -430,6 +439,9 @@ class SosFamily:
                 progress(done, total, "SOS sets")
 
         fam = design_family(cfg.spec.model, family_spec(cfg.spec), on_set=on_set)
+        why = next((w for w in map(backoff_problem, fam) if w), "")
+        if why:
+            raise DesignError(f"the family's {why}")
         return SosDesign(tuple(fam), time.perf_counter() - t0)
 
     def from_recorded(self, cfg: ExperimentConfig[SosSpec],

@@ -66,14 +66,13 @@ from oatrace.controllers.sos.moving import (
 )
 from oatrace.core import DesignError, OatraceError
 from oatrace.models import DynamicUnicycle
+from oatrace.trace import BACKOFF
 
 ENGINES = ("serial", "dask")
 MOVING_RADII = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
 """Default T_0 radii (x, y, s, c, v, theta') [m, m, -, -, m/s, rad/s] (``offline --moving``)."""
 FAMILY_OPTIONS = ChainOptions(w_extent=0.0)
 """Default chain options of a family (the moving chain's measured settings)."""
-BACKOFF = 10.0
-"""Acceptance factor: residual <= tol / BACKOFF and Gram room >= BACKOFF tol (module)."""
 SCENARIO_GUIDES: dict[str, tuple[tuple[float, float], ...]] = {
     "scenario1": ((20.0, 5.0), (18.0, 19.0), (5.0, 22.0)),
     "scenario2": ((20.0, 5.0), (7.0, 10.5), (5.0, 22.0)),
@@ -226,18 +225,13 @@ def _one_blas_thread_once() -> None:
 
 def accept(S: SosSet, name: str) -> None:
     """The back-off (module docstring): raise DesignError (one line) unless every Gram
-    certificate of set S passes the checker's float rule with a factor `BACKOFF` of room."""
-    from oatrace.trace import ONE_STEP_TOL
+    certificate of set S passes the checker's float rule with a factor `BACKOFF` of room
+    (``oatrace.trace.backoff_problem``)."""
+    from oatrace.trace import backoff_problem
 
-    for g in S.certificates:
-        n = int(np.asarray(g.basis).shape[0])
-        room = float(g.min_eig) - n * float(g.residual)
-        if not (float(g.residual) <= ONE_STEP_TOL / BACKOFF and room >= BACKOFF * ONE_STEP_TOL):
-            raise DesignError(
-                f"family {name}, set {S.k}: Gram residual {g.residual:.3g} (<= "
-                f"{ONE_STEP_TOL / BACKOFF:.3g} needed) or room lambda_min - n res = {room:.3g} "
-                f"(>= {BACKOFF * ONE_STEP_TOL:.3g} needed) too small: the re-check could fail "
-                "on another machine")
+    why = backoff_problem(S)
+    if why:
+        raise DesignError(f"family {name}, {why}")
 
 
 @dataclass(frozen=True)

@@ -57,6 +57,7 @@ from oatrace.trace._params import (
 )
 from oatrace.trace._recorder import FanoutRecorder, MemoryRecorder, Recorder, RecorderBase, replay
 from oatrace.trace._sos import (
+    BACKOFF,
     DEVIATIONS,
     ONE_STEP_KIND,
     ONE_STEP_TOL,
@@ -64,10 +65,12 @@ from oatrace.trace._sos import (
     SOS_FAMILY,
     STATE_DEVIATIONS,
     TERMINAL_KIND,
+    backoff_problem,
     sos_chain_messages,
 )
 
 __all__ = [
+    "BACKOFF",
     "DEVIATIONS",
     "ONE_STEP_KIND",
     "ONE_STEP_TOL",
@@ -75,6 +78,7 @@ __all__ = [
     "SOS_FAMILY",
     "STATE_DEVIATIONS",
     "TERMINAL_KIND",
+    "backoff_problem",
     "sos_chain_messages",
     "FAMILY_KINDS",
     "SCHEMAS",

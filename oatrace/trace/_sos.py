@@ -53,6 +53,27 @@ ONE_STEP_TOL = 1e-8
 """Re-check tolerance of a chain's identities: the coefficient residual and eigenvalue
 slack of the float check (the design's Gram margin is ~1e-5 and Clarabel's residuals
 ~1e-10, measured on the committed artefact)."""
+BACKOFF = 10.0
+"""Design acceptance factor (issue 11 item 9): a designed set is kept only when every Gram
+certificate has residual <= ONE_STEP_TOL / BACKOFF and room lambda_min - n_basis residual
+>= BACKOFF ONE_STEP_TOL, so its re-check (> ONE_STEP_TOL needed) holds on another machine."""
+
+
+def backoff_problem(S: object, tolerance: float = ONE_STEP_TOL, factor: float = BACKOFF
+                    ) -> str:
+    """Why set S (its ``k`` and Gram ``certificates``, each with ``basis`` (N, 8),
+    ``residual`` and ``min_eig``) fails the acceptance of `BACKOFF`; "" when it passes."""
+    for g in getattr(S, "certificates", ()):
+        n = int(np.asarray(g.basis).shape[0])
+        room = float(g.min_eig) - n * float(g.residual)
+        if not (float(g.residual) <= tolerance / factor and room >= factor * tolerance):
+            return (f"set {getattr(S, 'k', '?')}: Gram residual {float(g.residual):.3g} (<= "
+                    f"{tolerance / factor:.3g} needed) or room lambda_min - n res = {room:.3g} "
+                    f"(>= {factor * tolerance:.3g} needed) too small: the re-check could fail "
+                    "on another machine")
+    return ""
+
+
 STATE_DEVIATIONS = ("dx", "dy", "dsin_theta", "dcos_theta", "dv", "dthetadot")
 DEVIATIONS = (*STATE_DEVIATIONS, "dtau1", "dtau2")
 MODEL_FIELDS = (("dt", "dt"), ("mass", "m"), ("wheel_radius", "r"), ("inertia", "I"),
@@ -165,6 +186,7 @@ def sos_chain_messages(chain: Sequence[_Set], model: object, *, shrink: float,
 
 
 __all__ = [
+    "BACKOFF",
     "DEVIATIONS",
     "MODEL_FIELDS",
     "ONE_STEP_KIND",
@@ -173,6 +195,7 @@ __all__ = [
     "SOS_FAMILY",
     "STATE_DEVIATIONS",
     "TERMINAL_KIND",
+    "backoff_problem",
     "name_codes",
     "quadratic_terms",
     "sos_chain_messages",

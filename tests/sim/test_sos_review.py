@@ -1,0 +1,60 @@
+"""The closed-loop SOS run's design and config, review of issue 11: the run's family is
+accepted with the families' back-off (a set whose recorded certificate might not re-check
+is one DesignError line, not a run whose chain certificates fail), and a guide waypoint
+outside the environment box is refused by the config."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from oatrace.controllers.sos.design import SosSet
+from oatrace.core import ConfigError, DesignError
+from oatrace.sim import parse_experiment
+from oatrace.sim.loop import prepare
+from oatrace.sets.sos import GramCertificate
+from oatrace.trace import BACKOFF, ONE_STEP_TOL, backoff_problem
+
+SHORT = Path(__file__).resolve().parents[2] / "experiments" / "franze2015-short.toml"
+
+
+def _set(residual: float, min_eig: float, k: int = 1) -> SosSet:
+    g = GramCertificate("step", np.zeros((10, 8), dtype=np.int64), np.eye(10), min_eig,
+                        residual, None)  # type: ignore[arg-type]
+    return SosSet(k=k, centre=np.zeros(6), Q=np.eye(6), certificates=(g,))
+
+
+def test_backoff_problem_names_the_set_without_room() -> None:
+    assert backoff_problem(_set(1e-11, 1e-5)) == ""
+    assert backoff_problem(SosSet(k=0, centre=np.zeros(6), Q=np.eye(6))) == ""
+    # within the checker's ONE_STEP_TOL, but not a factor BACKOFF inside it
+    for res, eig in ((2 * ONE_STEP_TOL / BACKOFF, 1e-5), (1e-12, 0.5 * BACKOFF * ONE_STEP_TOL)):
+        why = backoff_problem(_set(res, eig))
+        assert why.startswith("set 1: ") and "another machine" in why and "\n" not in why
+
+
+def test_the_run_refuses_a_family_without_room(monkeypatch: pytest.MonkeyPatch) -> None:
+    import oatrace.controllers.sos.experiment as ex
+
+    fam = [SosSet(k=0, centre=np.zeros(6), Q=np.eye(6)), _set(1e-11, 1e-5),
+           _set(2e-8, 1e-5, 2)]
+    monkeypatch.setattr(ex, "design_family", lambda *a, **k: fam)
+    cfg = parse_experiment(SHORT.read_text(), origin=str(SHORT))
+    with pytest.raises(DesignError, match=r"^the family's set 2: Gram residual 2e-08") as e:
+        prepare(cfg)
+    assert "\n" not in str(e.value)
+    monkeypatch.setattr(ex, "design_family", lambda *a, **k: fam[:2])
+    assert len(prepare(cfg).design.family) == 2
+
+
+def test_a_waypoint_outside_the_box_is_a_config_error() -> None:
+    src = SHORT.read_text()
+    old = "waypoints = [[1.0, 1.0], [2.5, 1.0], [2.5, 2.5]]"
+    assert old in src
+    with pytest.raises(ConfigError, match=r"families.waypoints \[6.0, 1.0\] is outside") as e:
+        parse_experiment(src.replace(old, "waypoints = [[1.0, 1.0], [6.0, 1.0], [2.5, 2.5]]"),
+                         origin="short")
+    assert "\n" not in str(e.value)
+

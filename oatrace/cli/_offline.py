@@ -16,11 +16,11 @@ each set records its tau_c, metadata ``sos.centres = moving`` and ``sos.v0``.
 
 One chain is serial: set k is designed from T_{k-1}. ``--families``
 (:func:`offline_families`): the experiment's families (``oatrace.sweep.sos_families``:
-today one straight moving chain per scenario guide), designed side by side on ``--workers``
-Dask processes (serial without ``distributed`` or with one worker), with a progress bar per
-family, written as one artefact carrying the hash of their inputs; an existing ``--out``
-whose hash matches is reused, one whose hash differs is designed again (one line says so),
-a corrupted one is one error line.
+the guide chain of each scenario guide, trim-rotation map), designed side by side on
+``--workers`` Dask processes (serial without ``distributed`` or with one worker), with a
+progress bar per family, written as one artefact carrying the hash of their inputs; an
+existing ``--out`` whose hash matches is reused, one whose hash differs is designed again
+(one line says so), a corrupted one is one error line.
 """
 
 from __future__ import annotations

@@ -761,9 +761,9 @@ def offline(
     --moving: the chain with moving centres (set k on a trim state one Euler step behind
     set k - 1) along a straight line at --v0 m/s; each set records its trim input.
 
-    --families: every family of the experiment (today a straight moving chain per scenario
-    guide, 0.25 m/s), designed in parallel on --workers Dask processes, in one artefact
-    with the hash of its inputs (an existing --out is reused when the hash matches).
+    --families: every family of the experiment (the guide chain of each scenario guide,
+    0.25 m/s, trim-rotation map), designed in parallel on --workers Dask processes, in one
+    artefact with the hash of its inputs (an existing --out is reused when the hash matches).
 
     Example: oatrace offline franze2015 --sets 40 --out recordings/franze2015-sos-chain.mcap
     """

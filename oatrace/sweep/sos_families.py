@@ -1,8 +1,9 @@
 """SOS families designed in parallel, cached as one MCAP artefact (issue 11, items 4, 8, 9).
 
-A *family* is one moving-centre chain (``oatrace.controllers.sos.moving``): T_0 (axis
-radii about the goal's rest state), then E_1 ... E_n, set k centred on trim k and designed
-from T_{k-1}. Sets of one family are sequential; families are independent. Each set is one
+A *family* is one moving-centre chain (``oatrace.controllers.sos.moving``): T_0 (radii
+about the goal's rest state, turned to its heading: ``guide.turned_terminal``), then
+E_1 ... E_n, set k centred on trim k and designed from T_{k-1} with the spec's map
+(``step_map``). Sets of one family are sequential; families are independent. Each set is one
 task whose input is the previous set's task, so with Dask (``distributed.LocalCluster``,
 processes, one thread each, one BLAS thread per worker) the families run side by side and
 the progress callback sees every set as it finishes; the serial engine runs the same
@@ -14,8 +15,9 @@ never bit equality across machines).
 Specs take their trims as data (a list of `Trim`) or as a callable ``model -> list[Trim]``
 resolved here, in the calling process, before any task is shipped (so a guide's trims,
 ``guide_trims(model, waypoints, v0, dv, turn_radius)``, plug in as a
-``functools.partial``). `straight_spec` makes today's stand-in: a straight chain ending at
-rest at a guide's last waypoint, heading along its last segment, as long as the guide.
+``functools.partial``). `guide_spec` makes the experiment's families (`experiment_specs`:
+the guide chain of each scenario guide, trim-rotation map); `straight_spec` a straight
+Euler chain ending at rest at a guide's last waypoint, as long as the guide (small tests).
 
 Back-off (item 9). Every set is solved with its Gram matrix strictly inside the PSD cone
 (``ChainOptions.margin_cap``, the least eigenvalue sought, 1e-5) and Psi_{k-1} shrunk by

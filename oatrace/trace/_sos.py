@@ -8,23 +8,29 @@ with no access to the design code:
 - index 0, T_0 = {xi : (xi - xi_c)^T Q_0 (xi - xi_c) <= 1}: the polynomial e^T Q_0 e in
   the 6 deviations e = xi - xi_c (`STATE_DEVIATIONS`), level 1, one `CertificateData`
   ``sos_terminal`` {centre (6,), Q (6, 6)};
-- index k >= 1, E_k = {w : d^T P_k d <= 1}, d = w - (xi_c, 0) in the 8 deviations of
+- index k >= 1, E_k = {w : d^T P_k d <= 1}, d = w - (xi_c, tau_c) in the 8 deviations of
   w = (xi, tau) (`DEVIATIONS`), level 1, its Gram certificate (`SosCertificate` ``step``:
   basis exponents over d (N, 8), Gram (N, N)), and one `CertificateData` ``sos_one_step``:
 
   ========================  ==========================================================
-  centre (6,)               xi_c of E_k (the deviation d is taken about (xi_c, 0))
+  centre (6,)               xi_c of E_k (the deviation d is taken about (xi_c, tau_c))
+  tau_c (2,)                the trim input [N m] of a moving set (absent: a rest set, 0)
   P (8, 8)                  E_k's shape
   K (2, 6), Q (6, 6)        the selector and T_k = L^T P_k L, L = [I; K] (display)
   psi (6, 6), psi_centre    Psi_{k-1}(xi) = (xi - psi_centre)^T psi (xi - psi_centre)
   s (1,), R (8, 8)          successor scale and multiplier shape of the identity
   shrink (1,)               psi = (1 + shrink) Q_{k-1} at design time
-  dt, mass, wheel_radius,   the Euler v-form model: T [s], m [kg], r [m], I [kg m^2],
+  dt, mass, wheel_radius,   the design model's numbers: T [s], m [kg], r [m], I [kg m^2],
   inertia, arm (1,) each    R [m] (``DynamicUnicycle``; a = (tau1 + tau2)/(m r),
                             alpha = R (tau1 - tau2)/(I r))
   tau_max, v_max (1,)       the input and speed limits imposed as LMIs on P_k
   caps (q, 2)               rows [index of w, bound]: |d_i| <= bound imposed on E_k
   margin_cap, margin (1,)   the Gram margin sought and reached by the design
+  step_map (n,)             a moving set's map F as character codes: "euler" (the v-form
+                            Euler step) or "trim_rotation" (``controllers.sos.guide``);
+                            absent: "euler"
+  caps_frame (n,)           a moving set's caps frame, "heading" (caps turned with the
+                            centre's heading); absent: "axes"
   ========================  ==========================================================
 
   with ``tolerance`` the design's re-check tolerance (`ONE_STEP_TOL`).
@@ -78,7 +84,7 @@ STATE_DEVIATIONS = ("dx", "dy", "dsin_theta", "dcos_theta", "dv", "dthetadot")
 DEVIATIONS = (*STATE_DEVIATIONS, "dtau1", "dtau2")
 MODEL_FIELDS = (("dt", "dt"), ("mass", "m"), ("wheel_radius", "r"), ("inertia", "I"),
                 ("arm", "R"), ("tau_max", "tau_max"), ("v_max", "v_max"))
-"""(recorded key, attribute of the model) of the numbers that rebuild the Euler v-form."""
+"""(recorded key, attribute of the model) of the numbers that rebuild the set's map F."""
 
 
 class _Gram(Protocol):

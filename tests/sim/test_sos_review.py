@@ -12,9 +12,9 @@ import pytest
 
 from oatrace.controllers.sos.design import SosSet
 from oatrace.core import ConfigError, DesignError
+from oatrace.sets.sos import GramCertificate
 from oatrace.sim import parse_experiment
 from oatrace.sim.loop import prepare
-from oatrace.sets.sos import GramCertificate
 from oatrace.trace import BACKOFF, ONE_STEP_TOL, backoff_problem
 
 SHORT = Path(__file__).resolve().parents[2] / "experiments" / "franze2015-short.toml"

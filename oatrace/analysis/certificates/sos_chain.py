@@ -2,10 +2,11 @@
 
 A recorded chain (``oatrace.trace._sos``: T_0, then E_1 ... E_n as `PolynomialSet`s with
 their ``sos_one_step`` data) claims, for every k >= 1 and every w in
-E_k = {d^T P_k d <= 1}, d = w - (xi_c, tau_c), that the Euler v-form successor F(w) lies in
-T_{k-1}. The trim (xi_c, tau_c) is the recorded ``centre`` and ``tau_c`` (2,) [N m]: a rest
-chain records no tau_c (read as 0, and its v_c is 0); a moving chain
-(``oatrace offline franze2015 --moving``) has v_c != 0 and tau_c != 0 where it brakes. Each
+E_k = {d^T P_k d <= 1}, d = w - (xi_c, tau_c), that the successor F(w) by the set's recorded
+map (Euler v-form or trim rotation, below) lies in T_{k-1}. The trim (xi_c, tau_c) is the
+recorded ``centre`` and ``tau_c`` (2,) [N m]: a rest chain records no tau_c (read as 0, and
+its v_c is 0); a moving chain (``oatrace offline franze2015 --moving``, the guide chains of
+``--families`` and of the franze2015 run) has v_c != 0 and tau_c != 0 on its ramps. Each
 claim is re-derived here from the recorded numbers alone:
 
 - `sos_one_step`: the identity

@@ -13,7 +13,9 @@ numbers, with this module's own maps:
   E_k = {d^T P_k d <= 1}, d = (xi - c_k, tau - tau_c,k) (tau_c absent: 0), whose projection
   T_k on xi has the shape of the Schur complement P_xx - P_xu P_uu^{-1} P_ux (computed from
   P_k alone, not from the recorded K or Q);
-- the Euler v-form successor F(xi, tau) from the set's recorded T, m, r, I, R.
+- the design-model successor F(xi, tau) by the set's recorded map ``step_map`` ("euler" or
+  "trim_rotation", the maps of `oatrace.analysis.certificates.sos_chain`) from its recorded
+  T, m, r, I, R.
 
 Certificates:
 
@@ -23,10 +25,11 @@ Certificates:
   SOS identity certifies F(xi, tau) in T_{k-1}. The model/plant gap is REPORTED here (values
   and reason: how many plant successors left T_{k-1}, the worst level, and the worst level
   of the design-model successor F). Why a figure and not a certificate: nothing recorded
-  claims the plant successor. The SOS identities prove the Euler v-form map (the paper's
-  design model); the exact flow of (18) differs from it by O(T^2), and the step's promise
-  holds for F only. What the robot's run is certified by is the per-sample evidence on the
-  plant's own states (membership, admissibility, bounds, clearance, UUB), each a certificate.
+  claims the plant successor. The SOS identities prove each set's design map F (Euler, the
+  paper's design model, or the guide chains' trim rotation); the exact flow of (18) differs
+  from it by O(T^2), and the step's promise holds for F only. What the robot's run is
+  certified by is the per-sample evidence on the plant's own states (membership,
+  admissibility, bounds, clearance, UUB), each a certificate.
   A plant successor outside T_{k-1} but inside another set is a weaker guarantee than the
   paper's (k(t) need not decrease), which the figure makes visible; one outside every set
   fails `sos_membership` at the next sample.

@@ -400,6 +400,8 @@ def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
             out.append(recorded_set(k, cd.data, [(g.name, g.basis, g.gram) for g in msg.sos]))
         except KeyError as e:
             raise OatraceError(f"recorded set {SET_FAMILY}[{k}] lacks {e.args[0]}") from None
+        except ValueError as e:
+            raise OatraceError(f"recorded set {SET_FAMILY}[{k}]: {e}".splitlines()[0]) from None
     return out
 
 

@@ -5,6 +5,8 @@ outside the environment box is refused by the config."""
 
 from __future__ import annotations
 
+import dataclasses
+import re
 from pathlib import Path
 
 import numpy as np
@@ -58,3 +60,37 @@ def test_a_waypoint_outside_the_box_is_a_config_error() -> None:
                          origin="short")
     assert "\n" not in str(e.value)
 
+
+
+def _committed_sets() -> list[object]:
+    from oatrace.record import load
+
+    rec = load(str(SHORT.parents[1] / "recordings" / "franze2015-sos-chain.mcap"))
+    return sorted(rec.sets["sos_chain"], key=lambda s: s.index)[:3]
+
+
+@pytest.mark.parametrize(("codes", "shown"), [
+    ([float("nan")], "'?'"), ([1e20], "'?'"), ([120.0, 121.0, 122.0], "'xyz'"), ([], "'?'")])
+def test_a_malformed_recorded_step_map_is_one_error_line(codes: list[float], shown: str) -> None:
+    """``oatrace reproduce`` / the families cache rebuild the sets from their data: a
+    step_map that is no known name is refused (it was a traceback on NaN or a huge code,
+    and an unknown name was run as Euler)."""
+    from oatrace.controllers.sos.moving import recorded_set
+    from oatrace.core import OatraceError
+    from oatrace.sim._sos import recorded_family
+    from oatrace.trace._sos import name_codes
+
+    msgs = _committed_sets()
+    cd = msgs[1].certificates[0]
+    good = recorded_set(1, {**cd.data, "step_map": name_codes("trim_rotation")})
+    assert good.step_map == "trim_rotation"
+    assert recorded_set(1, dict(cd.data)).step_map == "euler"
+    bad = {**cd.data, "step_map": np.array(codes)}
+    with pytest.raises(ValueError, match=re.escape(f"recorded step_map {shown} is not one of")):
+        recorded_set(1, bad)
+    tampered = [msgs[0], dataclasses.replace(msgs[1], certificates=(
+        dataclasses.replace(cd, data=bad),)), msgs[2]]
+    with pytest.raises(OatraceError,
+                       match=re.escape("recorded set sos_chain[1]: recorded step_map")) as e:
+        recorded_family(tampered)
+    assert "\n" not in str(e.value)

@@ -136,7 +136,8 @@ def recorded_set(k: int, data: Mapping[str, Any],
     """Set k of a chain rebuilt from its recorded certificate data (``oatrace.trace``'s
     ``sos_terminal`` for k = 0, ``sos_one_step`` else: arrays by name, ``step_map`` as its
     character codes) and Gram certificates (name, basis (N, 8), Gram (N, N)); the Gram
-    residual and polynomial are not recorded (nan, zero). Raises KeyError on missing data."""
+    residual and polynomial are not recorded (nan, zero). Raises KeyError on missing data,
+    ValueError (one line) on a ``step_map`` that is not the codes of a name in `STEP_MAPS`."""
     d = {key: np.asarray(v, dtype=np.float64) for key, v in data.items()}
     if k == 0:
         return SosSet(k=0, centre=d["centre"], Q=d["Q"])
@@ -145,12 +146,25 @@ def recorded_set(k: int, data: Mapping[str, Any],
         float(np.linalg.eigvalsh(np.asarray(G, dtype=np.float64))[0]), math.nan,
         Poly(np.zeros((0, N_EXT), np.int64), np.zeros(0), n_vars=N_EXT))
         for name, basis, G in grams)
-    codes = d.get("step_map")
+    step_map = _step_map_name(d.get("step_map"))
     return MovingSet(
         k=k, centre=d["centre"], Q=d["Q"], P=d["P"], K=d["K"], psi_prev=d["psi"],
         s=float(d["s"].ravel()[0]), R=d["R"], prev_centre=d["psi_centre"], certificates=certs,
         margin=float(d["margin"].ravel()[0]), tau_c=d.get("tau_c", np.zeros(2)),
-        step_map="euler" if codes is None else "".join(chr(int(c)) for c in codes.ravel()))
+        step_map=step_map)
+
+
+def _step_map_name(codes: FloatArray | None) -> str:
+    """The recorded map name (character codes; none recorded: "euler"), checked."""
+    if codes is None:
+        return "euler"
+    c = codes.ravel()
+    ok = c.size > 0 and bool(np.all(np.isfinite(c)) and np.all(c == np.round(c))
+                             and np.all((c >= 32) & (c <= 126)))
+    name = "".join(chr(int(x)) for x in c) if ok else "?"
+    if name not in STEP_MAPS:
+        raise ValueError(f"recorded step_map {name!r} is not one of {', '.join(STEP_MAPS)}")
+    return name
 
 
 def ramp_speeds(n: int, v_cruise: float, dv: float, rest_at_start: bool = False) -> FloatArray:

@@ -64,7 +64,6 @@ import numpy.typing as npt
 from oatrace.controllers.sos.design import (
     IC,
     IS,
-    IV,
     IW,
     IX,
     IY,
@@ -79,6 +78,7 @@ from oatrace.controllers.sos.moving import (
     Trim,
     design_trim_step,
     rotation_angle,
+    trim_input,
     trims,
 )
 from oatrace.controllers.sos.online import (
@@ -182,17 +182,11 @@ def guide_trims(model: DynamicUnicycle, waypoints: npt.ArrayLike, v0: float, dv:
     if step_map == "euler":
         return trims(model, prof.speeds, prof.yaw_rates, goal=goal, heading=goal_head)
     v, w = prof.speeds, prof.yaw_rates
-    T, kv, kw = model.dt, model.k_v, model.k_w
+    T = model.dt
     out = [Trim(rest_centre(goal[0], goal[1], goal_head), np.zeros(2))]
     for k in range(1, v.size):
         p = out[-1].centre
-        t_sum = (p[IV] - v[k]) / (T * kv)
-        t_dif = (p[IW] - w[k]) / (T * kw)
-        tau = np.array([0.5 * (t_sum + t_dif), 0.5 * (t_sum - t_dif)])
-        if np.abs(tau).max() >= model.tau_max or abs(v[k]) >= model.v_max:
-            raise DesignError(f"set {k}: trim input tau_c = ({tau[0]:.3g}, {tau[1]:.3g}) N m "
-                              f"at v = {v[k]:.3g} m/s is beyond |tau| < {model.tau_max} N m, "
-                              f"|v| < {model.v_max} m/s")
+        tau = trim_input(model, p, float(v[k]), float(w[k]), k)
         cph, sph, ch, sh = rotation_angle(model, float(w[k]))
         s = p[IS] * cph - p[IC] * sph  # Rot(-phi) of (s, c)_{k-1}
         c = p[IC] * cph + p[IS] * sph

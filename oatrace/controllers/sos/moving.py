@@ -178,6 +178,23 @@ def ramp_speeds(n: int, v_cruise: float, dv: float, rest_at_start: bool = False)
     return np.minimum(v, (n - k) * dv) if rest_at_start else v
 
 
+def trim_input(model: DynamicUnicycle, prev: FloatArray, v: float, yaw_rate: float,
+               k: int) -> FloatArray:
+    """tau_c (2,) [N m] of set k's trim: the torque that takes (v, theta') = (v, yaw_rate)
+    [m/s, rad/s] to set k - 1's (prev (6,)) in one step of v, theta' (exact in (18) and in
+    every design map), tau1 + tau2 = (v_{k-1} - v) / (T k_v), tau1 - tau2 =
+    (theta'_{k-1} - theta') / (T k_w). Raises DesignError (one line) when |tau_c| or |v|
+    is not strictly inside the limits."""
+    t_sum = (prev[IV] - v) / (model.dt * model.k_v)
+    t_dif = (prev[IW] - yaw_rate) / (model.dt * model.k_w)
+    tau = np.array([0.5 * (t_sum + t_dif), 0.5 * (t_sum - t_dif)])
+    if np.abs(tau).max() >= model.tau_max or abs(v) >= model.v_max:
+        raise DesignError(f"set {k}: trim input tau_c = ({tau[0]:.3g}, {tau[1]:.3g}) N m "
+                          f"at v = {v:.3g} m/s is beyond |tau| < {model.tau_max} N m, "
+                          f"|v| < {model.v_max} m/s")
+    return tau
+
+
 def trims(model: DynamicUnicycle, speeds: FloatArray, yaw_rates: FloatArray | None = None,
           goal: tuple[float, float] = (0.0, 0.0), heading: float = 0.0,
           on_circle: bool = False) -> list[Trim]:
@@ -194,17 +211,11 @@ def trims(model: DynamicUnicycle, speeds: FloatArray, yaw_rates: FloatArray | No
                           f"got {v.shape} and {w.shape}")
     if v[0] != 0.0 or w[0] != 0.0:
         raise DesignError("the goal's centre must be at rest (v_0 = theta'_0 = 0)")
-    T, kv, kw = model.dt, model.k_v, model.k_w
+    T = model.dt
     out = [Trim(rest_centre(goal[0], goal[1], heading), np.zeros(2))]
     for k in range(1, v.size):
         p = out[-1].centre
-        t_sum = (p[IV] - v[k]) / (T * kv)
-        t_dif = (p[IW] - w[k]) / (T * kw)
-        tau = np.array([0.5 * (t_sum + t_dif), 0.5 * (t_sum - t_dif)])
-        if np.abs(tau).max() >= model.tau_max or abs(v[k]) >= model.v_max:
-            raise DesignError(f"set {k}: trim input tau_c = ({tau[0]:.3g}, {tau[1]:.3g}) N m "
-                              f"at v = {v[k]:.3g} m/s is beyond |tau| < {model.tau_max} N m, "
-                              f"|v| < {model.v_max} m/s")
+        tau = trim_input(model, p, float(v[k]), float(w[k]), k)
         a = T * w[k]
         s = (p[IS] - a * p[IC]) / (1.0 + a * a)
         c = (p[IC] + a * p[IS]) / (1.0 + a * a)
@@ -361,6 +372,7 @@ __all__ = [
     "path_extents",
     "ramp_speeds",
     "rotation_angle",
+    "trim_input",
     "trim_polys",
     "trim_rotation_polys",
     "trims",

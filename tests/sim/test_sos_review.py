@@ -94,3 +94,44 @@ def test_a_malformed_recorded_step_map_is_one_error_line(codes: list[float], sho
                        match=re.escape("recorded set sos_chain[1]: recorded step_map")) as e:
         recorded_family(tampered)
     assert "\n" not in str(e.value)
+
+
+@pytest.fixture(scope="module")
+def short_run():  # type: ignore[no-untyped-def]
+    from oatrace.trace import MemoryRecorder
+
+    mem = MemoryRecorder()
+    with mem:
+        from oatrace.sim.loop import run
+
+        run(prepare(parse_experiment(SHORT.read_text(), origin=str(SHORT))), mem)
+    return mem
+
+
+def test_a_claim_on_another_family_is_not_skipped(short_run) -> None:  # type: ignore[no-untyped-def]
+    """A step whose ControllerStep names a family without recorded sets claims a set that
+    is not recorded: inconclusive. It was skipped as 'unclaimed', so a state moved out of
+    its set on a relabelled step let sos_membership and sos_step_admissible hold."""
+    from oatrace.analysis.certificates import Verdict
+    from oatrace.analysis.certificates.sos_loop import sos_membership, sos_step_admissible
+    from oatrace.record import recording_from_messages
+    from oatrace.trace import ControllerStep, State
+
+    msgs = list(short_run.messages)
+    steps = [i for i, m in enumerate(msgs) if isinstance(m, ControllerStep) and m.k >= 5]
+    j = steps[0]
+    t = msgs[j].t_ns
+    out = []
+    for i, m in enumerate(msgs):
+        if i == j:
+            m = dataclasses.replace(m, family="elsewhere")
+        elif isinstance(m, State) and m.t_ns == t:
+            z = m.z.copy()
+            z[1] += 1.0  # 1 m across the path: outside its set
+            m = dataclasses.replace(m, z=z)
+        out.append(m)
+    rec = recording_from_messages(out, dict(short_run.meta.extra), None, ())
+    for fn in (sos_membership, sos_step_admissible):
+        c = fn(rec)
+        assert c.verdict is Verdict.INCONCLUSIVE, (fn.__name__, c.verdict, c.reason)
+        assert "not recorded" in c.reason

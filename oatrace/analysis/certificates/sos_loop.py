@@ -20,7 +20,8 @@ numbers, with this module's own maps:
 Certificates:
 
 - `sos_membership`: every claimed sample's xi in T_{k(t)} (level <= 1 + tol). A claim whose
-  set is not recorded (or has no usable data) is inconclusive, never holds.
+  set is not recorded (or has no usable data, or that names another family than
+  ``sos.family``) is inconclusive, never holds.
 - `sos_step_admissible`: every online step (k >= 1): (xi(t), tau(t)) in E_k, the set whose
   SOS identity certifies F(xi, tau) in T_{k-1}. The model/plant gap is REPORTED here (values
   and reason: how many plant successors left T_{k-1}, the worst level, and the worst level
@@ -262,17 +263,18 @@ def sos_membership(rec: Recording) -> Certificate:
     for run in runs:
         for i in range(len(run.t)):
             k = int(run.k[i])
-            if k < 0 or run.family[i] != fam:
+            if k < 0:
                 unclaimed += 1
                 continue
-            S = sets.get(k)
+            # a claim on another family names a set that is not recorded here: missing
+            S = sets.get(k) if run.family[i] == fam else None
             if S is None:
                 missing.append((float(run.t[i]), k))
                 continue
             lv = _level(S, run.xi[i])
             rows.append({"t": run.t[i], "robot": run.robot, "k": k, "level": lv,
                          "slack": 1.0 - lv if math.isfinite(lv) else -math.inf})
-    note = f"; {unclaimed} steps claim no set of /sets/{fam}" if unclaimed else ""
+    note = f"; {unclaimed} steps claim no set (k < 0)" if unclaimed else ""
     if missing:
         t0, k0 = missing[0]
         return Certificate(name, Verdict.INCONCLUSIVE, math.nan, f"{fmt_t(t0)} set {k0}",
@@ -308,9 +310,9 @@ def sos_step_admissible(rec: Recording) -> Certificate:
     for run in runs:
         for i in range(len(run.t)):
             k = int(run.k[i])
-            if k < 1 or run.family[i] != fam:
+            if k < 1:
                 continue
-            S, prev = sets.get(k), sets.get(k - 1)
+            S, prev = (sets.get(k), sets.get(k - 1)) if run.family[i] == fam else (None, None)
             if S is None or prev is None or S.P is None or S.tau_c is None or S.physics is None:
                 missing += 1
                 continue

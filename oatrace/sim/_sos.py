@@ -32,8 +32,9 @@ exact solver, and decisions ``level`` (e^T Q_k e), ``gamma_z``, ``gamma_u``, ``p
 is also solved by the reference LMI (cvxpy + Clarabel) and records ``tau_reference`` (2,)
 and ``reference_gap`` = max_i |tau_i - tau_reference,i| [N m]. The sets are recorded by
 ``oatrace.trace.sos_chain_messages`` as ``oatrace offline`` writes them (the chain's
-certificates re-check them); the heading-turned range caps are not recorded (that format
-states caps along the axes only), so the recorded limits are the torque and speed bounds.
+certificates re-check them), each moving set with its trim input ``tau_c``, its map
+``step_map`` and its range caps turned with the centre's heading (``caps_frame``
+"heading").
 """
 
 from __future__ import annotations
@@ -474,12 +475,11 @@ class SosFamily:
     def params(self, prep: SosPrepared, robots: Sequence[str]) -> list[Message]:
         """ModelInfo (recast state, torque box, online cost), World, the sets, the design
         event."""
-        from oatrace.controllers.sos.design import ChainOptions
         from oatrace.trace import sos_chain_messages
 
         spec = prep.cfg.spec
         m, w = spec.model, spec.world
-        opts = ChainOptions(w_extent=0.0)
+        opts = family_spec(spec).options  # what the family was designed with
         info = ModelInfo(
             robot=ROBOT, name="dynamic_unicycle", state_names=RECAST_STATE, input_names=INPUTS,
             dt=m.dt, u_lower=m.u_lower, u_upper=m.u_upper, state_H=np.zeros((0, 8)),
@@ -492,7 +492,7 @@ class SosFamily:
                       scenarios=w.scenarios, robot_radius=w.robot_radius,
                       start=w.start, goal=w.goal)
         fam: list[Any] = list(prep.design.family)
-        sets = sos_chain_messages(fam, m, shrink=opts.shrink, caps=(),
+        sets = sos_chain_messages(fam, m, shrink=opts.shrink, caps=opts.caps,
                                   margin_cap=opts.margin_cap, family=SET_FAMILY)
         sets = [replace(s, scenario=w.scenarios[0]) for s in sets]
         return [*(replace(info, robot=r) for r in robots), world, *sets,

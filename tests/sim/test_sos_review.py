@@ -135,3 +135,35 @@ def test_a_claim_on_another_family_is_not_skipped(short_run) -> None:  # type: i
         c = fn(rec)
         assert c.verdict is Verdict.INCONCLUSIVE, (fn.__name__, c.verdict, c.reason)
         assert "not recorded" in c.reason
+
+
+def test_the_run_records_the_range_caps_it_designed_with(short_run) -> None:  # type: ignore[no-untyped-def]
+    """The run recorded caps = () although every set was designed with the range caps
+    |d_i| <= 0.1 on s, c, theta' (turned with the heading): sos_limits checked less than was
+    imposed. Now the caps are recorded and a tampered cap is caught."""
+    from oatrace.analysis.certificates import Verdict, sos_limits
+    from oatrace.controllers.sos.experiment import FamilySpec
+    from oatrace.record import recording_from_messages
+    from oatrace.trace import PolynomialSet
+
+    caps = FamilySpec(np.zeros((2, 2))).options.caps
+    msgs = list(short_run.messages)
+    sets = [m for m in msgs if isinstance(m, PolynomialSet) and m.index >= 1]
+    for s in sets:
+        d = s.certificates[0].data
+        assert np.array_equal(d["caps"], np.array(caps, dtype=float))
+        assert "".join(chr(int(x)) for x in d["caps_frame"]) == "heading"
+    rec = recording_from_messages(msgs, dict(short_run.meta.extra), None, ())
+    assert sos_limits(rec).verdict is Verdict.HOLDS
+    k = sets[len(sets) // 2].index
+    out = []
+    for m in msgs:
+        if isinstance(m, PolynomialSet) and m.index == k:
+            cd = m.certificates[0]
+            tight = np.array(cd.data["caps"], dtype=float)
+            tight[:, 1] = 1e-3
+            m = dataclasses.replace(m, certificates=(
+                dataclasses.replace(cd, data={**cd.data, "caps": tight}),))
+        out.append(m)
+    c = sos_limits(recording_from_messages(out, dict(short_run.meta.extra), None, ()))
+    assert c.verdict is Verdict.VIOLATED, c.reason

@@ -28,8 +28,9 @@ exact solver, and decisions ``level`` (e^T Q_k e), ``gamma_z``, ``gamma_u``, ``p
 is also solved by the reference LMI (cvxpy + Clarabel) and records ``tau_reference`` (2,)
 and ``reference_gap`` = max_i |tau_i - tau_reference,i| [N m]. The sets are recorded by
 ``oatrace.trace.sos_chain_messages`` as ``oatrace offline`` writes them (the chain's
-certificates re-check them); the heading-turned range caps are not recorded (that format
-states caps along the axes only), so the recorded limits are the torque and speed bounds.
+certificates re-check them), each moving set with its trim input ``tau_c``, its map
+``step_map`` and its range caps turned with the centre's heading (``caps_frame``
+"heading").
 """
 
 from __future__ import annotations
@@ -222,6 +223,10 @@ def parse(raw: dict[str, Any], origin: str) -> SosSpec:
         raise ConfigError("families.waypoints must be at least two [x, y] points")
     if not (np.allclose(wpa[0], start) and np.allclose(wpa[-1], goal)):
         raise ConfigError("families.waypoints must start at world.start and end at world.goal")
+    out = np.any((wpa < lo) | (wpa > hi), axis=1)
+    if out.any():
+        raise ConfigError(f"families.waypoints {wpa[out][0].tolist()} is outside the "
+                          "environment box")
     for k in ("v0", "dv", "turn_radius"):
         if k in fraw:
             fraw[k] = positive(f"families.{k}", fraw[k])
@@ -387,6 +392,8 @@ def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
             out.append(recorded_set(k, cd.data, [(g.name, g.basis, g.gram) for g in msg.sos]))
         except KeyError as e:
             raise OatraceError(f"recorded set {SET_FAMILY}[{k}] lacks {e.args[0]}") from None
+        except ValueError as e:
+            raise OatraceError(f"recorded set {SET_FAMILY}[{k}]: {e}".splitlines()[0]) from None
     return out
 
 
@@ -410,8 +417,13 @@ class SosFamily:
 
     def prepare(self, cfg: ExperimentConfig[SosSpec], *, progress: Progress | None,
                 executor: Executor | None) -> SosDesign:
-        """``design_family(model, spec)``, serial (set k needs T_{k-1})."""
+        """``design_family(model, spec)``, serial (set k needs T_{k-1}), every set accepted
+        with the families' back-off (``oatrace.trace.backoff_problem``): a set whose
+        recorded certificate might not re-check is a DesignError (one line), not a run
+        whose chain certificates fail."""
         from oatrace.controllers.sos.experiment import design_family
+        from oatrace.core import DesignError
+        from oatrace.trace import backoff_problem
 
         del executor
         t0 = time.perf_counter()
@@ -421,6 +433,9 @@ class SosFamily:
                 progress(done, total, "SOS sets")
 
         fam = design_family(cfg.spec.model, family_spec(cfg.spec), on_set=on_set)
+        why = next((w for w in map(backoff_problem, fam) if w), "")
+        if why:
+            raise DesignError(f"the family's {why}")
         return SosDesign(tuple(fam), time.perf_counter() - t0)
 
     def from_recorded(self, cfg: ExperimentConfig[SosSpec],
@@ -451,12 +466,11 @@ class SosFamily:
     def params(self, prep: SosPrepared, robots: Sequence[str]) -> list[Message]:
         """ModelInfo (recast state, torque box, online cost), World, the sets, the design
         event."""
-        from oatrace.controllers.sos.design import ChainOptions
         from oatrace.trace import sos_chain_messages
 
         spec = prep.cfg.spec
         m, w = spec.model, spec.world
-        opts = ChainOptions(w_extent=0.0)
+        opts = family_spec(spec).options  # what the family was designed with
         info = ModelInfo(
             robot=ROBOT, name="dynamic_unicycle", state_names=RECAST_STATE, input_names=INPUTS,
             dt=m.dt, u_lower=m.u_lower, u_upper=m.u_upper, state_H=np.zeros((0, 8)),
@@ -469,7 +483,7 @@ class SosFamily:
                       scenarios=w.scenarios, robot_radius=w.robot_radius,
                       start=w.start, goal=w.goal)
         fam: list[Any] = list(prep.design.family)
-        sets = sos_chain_messages(fam, m, shrink=opts.shrink, caps=(),
+        sets = sos_chain_messages(fam, m, shrink=opts.shrink, caps=opts.caps,
                                   margin_cap=opts.margin_cap, family=SET_FAMILY)
         sets = [replace(s, scenario=w.scenarios[0]) for s in sets]
         return [*(replace(info, robot=r) for r in robots), world, *sets,

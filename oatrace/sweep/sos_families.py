@@ -1,8 +1,9 @@
 """SOS families designed in parallel, cached as one MCAP artefact (issue 11, items 4, 8, 9).
 
-A *family* is one moving-centre chain (``oatrace.controllers.sos.moving``): T_0 (axis
-radii about the goal's rest state), then E_1 ... E_n, set k centred on trim k and designed
-from T_{k-1}. Sets of one family are sequential; families are independent. Each set is one
+A *family* is one moving-centre chain (``oatrace.controllers.sos.moving``): T_0 (radii
+about the goal's rest state, turned to its heading: ``guide.turned_terminal``), then
+E_1 ... E_n, set k centred on trim k and designed from T_{k-1} with the spec's map
+(``step_map``). Sets of one family are sequential; families are independent. Each set is one
 task whose input is the previous set's task, so with Dask (``distributed.LocalCluster``,
 processes, one thread each, one BLAS thread per worker) the families run side by side and
 the progress callback sees every set as it finishes; the serial engine runs the same
@@ -14,8 +15,9 @@ never bit equality across machines).
 Specs take their trims as data (a list of `Trim`) or as a callable ``model -> list[Trim]``
 resolved here, in the calling process, before any task is shipped (so a guide's trims,
 ``guide_trims(model, waypoints, v0, dv, turn_radius)``, plug in as a
-``functools.partial``). `straight_spec` makes today's stand-in: a straight chain ending at
-rest at a guide's last waypoint, heading along its last segment, as long as the guide.
+``functools.partial``). `guide_spec` makes the experiment's families (`experiment_specs`:
+the guide chain of each scenario guide, trim-rotation map); `straight_spec` a straight
+Euler chain ending at rest at a guide's last waypoint, as long as the guide (small tests).
 
 Back-off (item 9). Every set is solved with its Gram matrix strictly inside the PSD cone
 (``ChainOptions.margin_cap``, the least eigenvalue sought, 1e-5) and Psi_{k-1} shrunk by
@@ -66,14 +68,13 @@ from oatrace.controllers.sos.moving import (
 )
 from oatrace.core import DesignError, OatraceError
 from oatrace.models import DynamicUnicycle
+from oatrace.trace import BACKOFF
 
 ENGINES = ("serial", "dask")
 MOVING_RADII = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
 """Default T_0 radii (x, y, s, c, v, theta') [m, m, -, -, m/s, rad/s] (``offline --moving``)."""
 FAMILY_OPTIONS = ChainOptions(w_extent=0.0)
 """Default chain options of a family (the moving chain's measured settings)."""
-BACKOFF = 10.0
-"""Acceptance factor: residual <= tol / BACKOFF and Gram room >= BACKOFF tol (module)."""
 SCENARIO_GUIDES: dict[str, tuple[tuple[float, float], ...]] = {
     "scenario1": ((20.0, 5.0), (18.0, 19.0), (5.0, 22.0)),
     "scenario2": ((20.0, 5.0), (7.0, 10.5), (5.0, 22.0)),
@@ -226,18 +227,13 @@ def _one_blas_thread_once() -> None:
 
 def accept(S: SosSet, name: str) -> None:
     """The back-off (module docstring): raise DesignError (one line) unless every Gram
-    certificate of set S passes the checker's float rule with a factor `BACKOFF` of room."""
-    from oatrace.trace import ONE_STEP_TOL
+    certificate of set S passes the checker's float rule with a factor `BACKOFF` of room
+    (``oatrace.trace.backoff_problem``)."""
+    from oatrace.trace import backoff_problem
 
-    for g in S.certificates:
-        n = int(np.asarray(g.basis).shape[0])
-        room = float(g.min_eig) - n * float(g.residual)
-        if not (float(g.residual) <= ONE_STEP_TOL / BACKOFF and room >= BACKOFF * ONE_STEP_TOL):
-            raise DesignError(
-                f"family {name}, set {S.k}: Gram residual {g.residual:.3g} (<= "
-                f"{ONE_STEP_TOL / BACKOFF:.3g} needed) or room lambda_min - n res = {room:.3g} "
-                f"(>= {BACKOFF * ONE_STEP_TOL:.3g} needed) too small: the re-check could fail "
-                "on another machine")
+    why = backoff_problem(S)
+    if why:
+        raise DesignError(f"family {name}, {why}")
 
 
 @dataclass(frozen=True)

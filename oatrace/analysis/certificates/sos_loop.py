@@ -13,20 +13,24 @@ numbers, with this module's own maps:
   E_k = {d^T P_k d <= 1}, d = (xi - c_k, tau - tau_c,k) (tau_c absent: 0), whose projection
   T_k on xi has the shape of the Schur complement P_xx - P_xu P_uu^{-1} P_ux (computed from
   P_k alone, not from the recorded K or Q);
-- the Euler v-form successor F(xi, tau) from the set's recorded T, m, r, I, R.
+- the design-model successor F(xi, tau) by the set's recorded map ``step_map`` ("euler" or
+  "trim_rotation", the maps of `oatrace.analysis.certificates.sos_chain`) from its recorded
+  T, m, r, I, R.
 
 Certificates:
 
 - `sos_membership`: every claimed sample's xi in T_{k(t)} (level <= 1 + tol). A claim whose
-  set is not recorded (or has no usable data) is inconclusive, never holds.
+  set is not recorded (or has no usable data, or that names another family than
+  ``sos.family``) is inconclusive, never holds.
 - `sos_step_admissible`: every online step (k >= 1): (xi(t), tau(t)) in E_k, the set whose
   SOS identity certifies F(xi, tau) in T_{k-1}. The model/plant gap is REPORTED here (values
   and reason: how many plant successors left T_{k-1}, the worst level, and the worst level
   of the design-model successor F). Why a figure and not a certificate: nothing recorded
-  claims the plant successor. The SOS identities prove the Euler v-form map (the paper's
-  design model); the exact flow of (18) differs from it by O(T^2), and the step's promise
-  holds for F only. What the robot's run is certified by is the per-sample evidence on the
-  plant's own states (membership, admissibility, bounds, clearance, UUB), each a certificate.
+  claims the plant successor. The SOS identities prove each set's design map F (Euler, the
+  paper's design model, or the guide chains' trim rotation); the exact flow of (18) differs
+  from it by O(T^2), and the step's promise holds for F only. What the robot's run is
+  certified by is the per-sample evidence on the plant's own states (membership,
+  admissibility, bounds, clearance, UUB), each a certificate.
   A plant successor outside T_{k-1} but inside another set is a weaker guarantee than the
   paper's (k(t) need not decrease), which the figure makes visible; one outside every set
   fails `sos_membership` at the next sample.
@@ -259,17 +263,18 @@ def sos_membership(rec: Recording) -> Certificate:
     for run in runs:
         for i in range(len(run.t)):
             k = int(run.k[i])
-            if k < 0 or run.family[i] != fam:
+            if k < 0:
                 unclaimed += 1
                 continue
-            S = sets.get(k)
+            # a claim on another family names a set that is not recorded here: missing
+            S = sets.get(k) if run.family[i] == fam else None
             if S is None:
                 missing.append((float(run.t[i]), k))
                 continue
             lv = _level(S, run.xi[i])
             rows.append({"t": run.t[i], "robot": run.robot, "k": k, "level": lv,
                          "slack": 1.0 - lv if math.isfinite(lv) else -math.inf})
-    note = f"; {unclaimed} steps claim no set of /sets/{fam}" if unclaimed else ""
+    note = f"; {unclaimed} steps claim no set (k < 0)" if unclaimed else ""
     if missing:
         t0, k0 = missing[0]
         return Certificate(name, Verdict.INCONCLUSIVE, math.nan, f"{fmt_t(t0)} set {k0}",
@@ -305,9 +310,9 @@ def sos_step_admissible(rec: Recording) -> Certificate:
     for run in runs:
         for i in range(len(run.t)):
             k = int(run.k[i])
-            if k < 1 or run.family[i] != fam:
+            if k < 1:
                 continue
-            S, prev = sets.get(k), sets.get(k - 1)
+            S, prev = (sets.get(k), sets.get(k - 1)) if run.family[i] == fam else (None, None)
             if S is None or prev is None or S.P is None or S.tau_c is None or S.physics is None:
                 missing += 1
                 continue

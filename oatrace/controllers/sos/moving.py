@@ -136,7 +136,8 @@ def recorded_set(k: int, data: Mapping[str, Any],
     """Set k of a chain rebuilt from its recorded certificate data (``oatrace.trace``'s
     ``sos_terminal`` for k = 0, ``sos_one_step`` else: arrays by name, ``step_map`` as its
     character codes) and Gram certificates (name, basis (N, 8), Gram (N, N)); the Gram
-    residual and polynomial are not recorded (nan, zero). Raises KeyError on missing data."""
+    residual and polynomial are not recorded (nan, zero). Raises KeyError on missing data,
+    ValueError (one line) on a ``step_map`` that is not the codes of a name in `STEP_MAPS`."""
     d = {key: np.asarray(v, dtype=np.float64) for key, v in data.items()}
     if k == 0:
         return SosSet(k=0, centre=d["centre"], Q=d["Q"])
@@ -145,12 +146,25 @@ def recorded_set(k: int, data: Mapping[str, Any],
         float(np.linalg.eigvalsh(np.asarray(G, dtype=np.float64))[0]), math.nan,
         Poly(np.zeros((0, N_EXT), np.int64), np.zeros(0), n_vars=N_EXT))
         for name, basis, G in grams)
-    codes = d.get("step_map")
+    step_map = _step_map_name(d.get("step_map"))
     return MovingSet(
         k=k, centre=d["centre"], Q=d["Q"], P=d["P"], K=d["K"], psi_prev=d["psi"],
         s=float(d["s"].ravel()[0]), R=d["R"], prev_centre=d["psi_centre"], certificates=certs,
         margin=float(d["margin"].ravel()[0]), tau_c=d.get("tau_c", np.zeros(2)),
-        step_map="euler" if codes is None else "".join(chr(int(c)) for c in codes.ravel()))
+        step_map=step_map)
+
+
+def _step_map_name(codes: FloatArray | None) -> str:
+    """The recorded map name (character codes; none recorded: "euler"), checked."""
+    if codes is None:
+        return "euler"
+    c = codes.ravel()
+    ok = c.size > 0 and bool(np.all(np.isfinite(c)) and np.all(c == np.round(c))
+                             and np.all((c >= 32) & (c <= 126)))
+    name = "".join(chr(int(x)) for x in c) if ok else "?"
+    if name not in STEP_MAPS:
+        raise ValueError(f"recorded step_map {name!r} is not one of {', '.join(STEP_MAPS)}")
+    return name
 
 
 def ramp_speeds(n: int, v_cruise: float, dv: float, rest_at_start: bool = False) -> FloatArray:
@@ -162,6 +176,23 @@ def ramp_speeds(n: int, v_cruise: float, dv: float, rest_at_start: bool = False)
     k = np.arange(n + 1)
     v = np.minimum(k * dv, v_cruise)
     return np.minimum(v, (n - k) * dv) if rest_at_start else v
+
+
+def trim_input(model: DynamicUnicycle, prev: FloatArray, v: float, yaw_rate: float,
+               k: int) -> FloatArray:
+    """tau_c (2,) [N m] of set k's trim: the torque that takes (v, theta') = (v, yaw_rate)
+    [m/s, rad/s] to set k - 1's (prev (6,)) in one step of v, theta' (exact in (18) and in
+    every design map), tau1 + tau2 = (v_{k-1} - v) / (T k_v), tau1 - tau2 =
+    (theta'_{k-1} - theta') / (T k_w). Raises DesignError (one line) when |tau_c| or |v|
+    is not strictly inside the limits."""
+    t_sum = (prev[IV] - v) / (model.dt * model.k_v)
+    t_dif = (prev[IW] - yaw_rate) / (model.dt * model.k_w)
+    tau = np.array([0.5 * (t_sum + t_dif), 0.5 * (t_sum - t_dif)])
+    if np.abs(tau).max() >= model.tau_max or abs(v) >= model.v_max:
+        raise DesignError(f"set {k}: trim input tau_c = ({tau[0]:.3g}, {tau[1]:.3g}) N m "
+                          f"at v = {v:.3g} m/s is beyond |tau| < {model.tau_max} N m, "
+                          f"|v| < {model.v_max} m/s")
+    return tau
 
 
 def trims(model: DynamicUnicycle, speeds: FloatArray, yaw_rates: FloatArray | None = None,
@@ -180,17 +211,11 @@ def trims(model: DynamicUnicycle, speeds: FloatArray, yaw_rates: FloatArray | No
                           f"got {v.shape} and {w.shape}")
     if v[0] != 0.0 or w[0] != 0.0:
         raise DesignError("the goal's centre must be at rest (v_0 = theta'_0 = 0)")
-    T, kv, kw = model.dt, model.k_v, model.k_w
+    T = model.dt
     out = [Trim(rest_centre(goal[0], goal[1], heading), np.zeros(2))]
     for k in range(1, v.size):
         p = out[-1].centre
-        t_sum = (p[IV] - v[k]) / (T * kv)
-        t_dif = (p[IW] - w[k]) / (T * kw)
-        tau = np.array([0.5 * (t_sum + t_dif), 0.5 * (t_sum - t_dif)])
-        if np.abs(tau).max() >= model.tau_max or abs(v[k]) >= model.v_max:
-            raise DesignError(f"set {k}: trim input tau_c = ({tau[0]:.3g}, {tau[1]:.3g}) N m "
-                              f"at v = {v[k]:.3g} m/s is beyond |tau| < {model.tau_max} N m, "
-                              f"|v| < {model.v_max} m/s")
+        tau = trim_input(model, p, float(v[k]), float(w[k]), k)
         a = T * w[k]
         s = (p[IS] - a * p[IC]) / (1.0 + a * a)
         c = (p[IC] + a * p[IS]) / (1.0 + a * a)
@@ -347,6 +372,7 @@ __all__ = [
     "path_extents",
     "ramp_speeds",
     "rotation_angle",
+    "trim_input",
     "trim_polys",
     "trim_rotation_polys",
     "trims",

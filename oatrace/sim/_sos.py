@@ -26,11 +26,11 @@ the DESIGN model's successor is certified into; 0 at k = 0), the solver stats of
 exact solver, and decisions ``level`` (e^T Q_k e), ``gamma_z``, ``gamma_u``, ``predicted``
 (level in T_{k-1} of the successor by set k's own design map, ``step_map``); every
 ``reference_every``-th online step is also solved by the reference LMI (cvxpy + Clarabel)
-and records ``tau_reference`` (2,) and ``reference_gap`` = max_i |tau_i - tau_reference,i| [N m]. The sets are recorded by
-``oatrace.trace.sos_chain_messages`` as ``oatrace offline`` writes them (the chain's
-certificates re-check them), each moving set with its trim input ``tau_c``, its map
-``step_map`` and its range caps turned with the centre's heading (``caps_frame``
-"heading").
+and records ``tau_reference`` (2,) and ``reference_gap`` = max_i |tau_i - tau_reference,i|
+[N m]. The sets are recorded by ``oatrace.trace.sos_chain_messages`` as ``oatrace
+offline`` writes them (the chain's certificates re-check them), each moving set with its
+trim input ``tau_c``, its map ``step_map`` and its range caps turned with the centre's
+heading (``caps_frame`` "heading").
 """
 
 from __future__ import annotations

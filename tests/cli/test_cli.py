@@ -102,7 +102,7 @@ def test_run_small_end_to_end(tmp_path, monkeypatch, small_cfg):
     assert out.exists() and "holds" in r.output
 
 
-@pytest.mark.parametrize("name", ["lti-single", "franze2015-lti", "vpc2020-omega1",
+@pytest.mark.parametrize("name", ["franze2015", "lti-single", "franze2015-lti", "vpc2020-omega1",
                                   "vpc2020-omega2", "vpc2020-omega3"])
 def test_reproduce_re_runs_the_recorded_design(tmp_path, name):
     """Default reproduce: the online loop on the design stored in the file — the same data

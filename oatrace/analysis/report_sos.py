@@ -69,7 +69,8 @@ def speed_figure(rec: Recording, name: str) -> Figure:
     st = rec.states(robot)
     sets = rec.sets.get(rec.meta.get("sos.family", "sos_chain"), ())
     vmax = next((float(np.ravel(c.data["v_max"])[0]) for s in sets
-                 for c in getattr(s, "certificates", ()) if "v_max" in c.data), None)
+                 for c in getattr(s, "certificates", ())
+                 if np.size(c.data.get("v_max", ())) == 1), None)
     fig, ax = fs.new_figure(figsize=(7.6, 2.9))
     ax.plot(st["t"], np.hypot(st["xdot"], st["ydot"]), "k", lw=1.2,
             label=r"speed $\sqrt{\dot x^2 + \dot y^2}$")

@@ -32,10 +32,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from oatrace.controllers.sos.guide import TERMINAL_RADII
+
 N_SETS = 40
 """Default chain length of ``oatrace offline franze2015``."""
 EXPERIMENT = "franze2015"
-MOVING_RADII = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
+MOVING_RADII = TERMINAL_RADII
 """T_0 radii (x, y, s, c, v, theta') of the moving chain (a c radius of 0.03 collapses it)."""
 MOVING_DV = 0.2
 """Speed change per braking set [m/s] of the moving chain."""

@@ -125,7 +125,9 @@ class SosFamilies:
     max_sets: int = 400
     """Refuse a family longer than this."""
     radii: tuple[float, ...] = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
-    """T_0's radii in (along, across, s, c, v, theta') [m, m, -, -, m/s, rad/s]."""
+    """T_0's radii in (along, across, s, c, v, theta') [m, m, -, -, m/s, rad/s]: the
+    value of ``controllers.sos.guide.TERMINAL_RADII``, written out because this config
+    module loads without the solver stack (a test holds the two equal)."""
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,7 @@ import numpy.typing as npt
 
 from oatrace.controllers.sos import ChainOptions
 from oatrace.controllers.sos.design import SosSet
-from oatrace.controllers.sos.guide import guide_trims, turned_terminal
+from oatrace.controllers.sos.guide import TERMINAL_RADII, guide_trims, turned_terminal
 from oatrace.controllers.sos.moving import (
     MovingSet,
     Trim,
@@ -71,7 +71,7 @@ from oatrace.models import DynamicUnicycle
 from oatrace.trace import BACKOFF
 
 ENGINES = ("serial", "dask")
-MOVING_RADII = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
+MOVING_RADII = TERMINAL_RADII
 """Default T_0 radii (x, y, s, c, v, theta') [m, m, -, -, m/s, rad/s] (``offline --moving``)."""
 FAMILY_OPTIONS = ChainOptions(w_extent=0.0)
 """Default chain options of a family (the moving chain's measured settings)."""

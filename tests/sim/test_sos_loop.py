@@ -329,3 +329,12 @@ def test_the_run_applies_the_program_about_the_trim_with_beta(prep, short):
     # measured 9.7e-6 N m (set 23, tau_c = 0.05): beta = 0.01 is small against P_uu (~1e3),
     # yet far above the solver's agreement with the recording (1e-12)
     assert trim_diff > 1e-7
+
+
+def test_the_config_default_t0_radii_are_the_design_s():
+    from oatrace.controllers.sos.experiment import FamilySpec
+    from oatrace.controllers.sos.guide import TERMINAL_RADII
+    from oatrace.sim._sos import SosFamilies
+
+    assert SosFamilies(waypoints=np.zeros((2, 2))).radii == TERMINAL_RADII
+    assert FamilySpec(np.zeros((2, 2))).radii == TERMINAL_RADII

@@ -15,7 +15,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from oatrace.controllers.sos.design import ChainOptions, SosSet
-from oatrace.controllers.sos.guide import guide_chain, guide_trims, turned_terminal
+from oatrace.controllers.sos.guide import (
+    TERMINAL_RADII,
+    guide_chain,
+    guide_trims,
+    turned_terminal,
+)
 from oatrace.core import DesignError, FloatArray
 from oatrace.models import DynamicUnicycle
 
@@ -37,7 +42,7 @@ class FamilySpec:
     dv: float = 0.05
     turn_radius: float = 4.0
     max_sets: int = 400
-    radii: tuple[float, ...] = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
+    radii: tuple[float, ...] = TERMINAL_RADII
     options: ChainOptions = ChainOptions(w_extent=0.0)
     step_map: str = "trim_rotation"
 

@@ -196,6 +196,12 @@ def guide_trims(model: DynamicUnicycle, waypoints: npt.ArrayLike, v0: float, dv:
     return out
 
 
+TERMINAL_RADII = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
+"""The T_0 radii of the moving and guide chains, (along, across, s, c, v, theta') [m, m, -, -,
+m/s, rad/s] (the c radius 0.1: with 0.03 a chain collapsed at set ~145,
+``benchmarks/results/sos-moving.md``)."""
+
+
 def turned_terminal(radii: Sequence[float], centre: FloatArray) -> SosSet:
     """T_0: the ellipsoid with radii (6,) in (along, across, s-turn, c-turn, v, theta') about
     the rest ``centre`` (6,), turned rigidly to its heading ((x, y) and (c, s) rotated)."""
@@ -334,6 +340,7 @@ __all__ = [
     "guide_profile",
     "guide_trims",
     "on_circle_levels",
+    "TERMINAL_RADII",
     "step_map_eval",
     "turned_terminal",
 ]

@@ -87,6 +87,8 @@ UNITS: dict[str, str] = {
     "x_m": "m", "y_m": "m", "phi_m": "rad", "phi_r": "rad", "beta_r": "rad",
     "phi_L": "rad", "phi_R": "rad", "dphi_L": "rad/s", "dphi_R": "rad/s",
     "tau_L": "N m", "tau_R": "N m", **{f"tau_{i}": "N m" for i in range(1, 10)},
+    # the dynamic unicycle (seed 000 (18)): wheel torques, yaw rate
+    "tau1": "N m", "tau2": "N m", "thetadot": "rad/s",
 }
 """Units of the usual state and input names (SI; what the models record)."""
 

@@ -58,7 +58,7 @@ from oatrace.models import DynamicUnicycle, plant_to_recast, recast_to_vform
 from oatrace.models._dynamic_unicycle import INPUTS, RECAST_STATE
 from oatrace.sim.experiment import (
     ExperimentConfig,
-    ObstacleConfig,
+    WorldConfig,
     check_keys,
     check_tables,
     obstacle,
@@ -94,20 +94,6 @@ WORLD_KEYS = ("env_lo", "env_hi", "start", "goal", "robot_radius", "scenarios", 
 FAMILY_KEYS = ("waypoints", "v0", "dv", "turn_radius", "max_sets", "radii")
 CONTROLLER_KEYS = ("alpha", "beta", "reference_every")
 CHECK_KEYS = ("residual_tol", "reference_tol")
-
-
-@dataclass(frozen=True)
-class SosWorld:
-    """Environment box [m] (2,) each, start and goal positions (2,) [m], clearance radius
-    [m], obstacles (boxes or polygons) and the scenario ids (the first in force)."""
-
-    env_lo: FloatArray
-    env_hi: FloatArray
-    start: FloatArray
-    goal: FloatArray
-    robot_radius: float
-    obstacles: tuple[ObstacleConfig, ...]
-    scenarios: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -156,7 +142,7 @@ class SosCheck:
 @dataclass(frozen=True)
 class SosSpec:
     model: DynamicUnicycle
-    world: SosWorld
+    world: WorldConfig
     families: SosFamilies
     controller: SosController
     check: SosCheck
@@ -213,7 +199,7 @@ def parse(raw: dict[str, Any], origin: str) -> SosSpec:
             if o.polytope.contains(p, margin=radius):
                 raise ConfigError(f"world.{nm} {p.tolist()} is inside obstacle {o.name!r} "
                                   f"inflated by robot_radius {radius}")
-    world = SosWorld(lo, hi, start, goal, radius, obst, tuple(int(s) for s in scen))
+    world = WorldConfig(lo, hi, start, goal, radius, obst, tuple(int(s) for s in scen))
 
     fraw = dict(check_keys("[families]", raw.get("families", {}), FAMILY_KEYS))
     wp = np.asarray(fraw.pop("waypoints", [start.tolist(), goal.tolist()]), dtype=object)

@@ -69,9 +69,10 @@ class WorldConfig:
     env_hi: FloatArray
     """Upper corner of the environment box [m], shape (2,)."""
     start: FloatArray
-    """Initial state z(0) = (x, y, vx, vy)."""
+    """Initial state z(0) = (x, y, vx, vy); the position (x, y) [m] alone where the start
+    is at rest (the ``sos`` family: its heading comes from the design)."""
     goal: FloatArray
-    """Goal z_f = (x, y, 0, 0)."""
+    """Goal z_f = (x, y, 0, 0); (x, y) [m] alone for the ``sos`` family."""
     robot_radius: float
     """Required clearance between the robot centre and every obstacle [m]."""
     obstacles: tuple[ObstacleConfig, ...]

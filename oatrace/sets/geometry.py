@@ -243,11 +243,33 @@ def distance_to_polygon(vertices: FloatArray, p: FloatArray) -> tuple[float, Flo
     return float(dist[i]), near[i]
 
 
+SEPARATION_DIRECTIONS = 1440
+"""Unit directions tried by `ellipse_separation` (every 0.25 deg)."""
+
+
+def ellipse_separation(C: FloatArray, W: FloatArray, vertices: FloatArray) -> FloatArray:
+    """(N,) lower bounds [m] on the distance between the planar ellipses
+    {p : (p - c)^T W^{-1} (p - c) <= 1} (C: (N, 2), W: (N, 2, 2) symmetric > 0) and the
+    convex polygon of ``vertices`` (v, 2); negative where they may meet.
+
+    Each unit direction u gives a separating line: min_v u.v - (u.c + sqrt(u^T W u)) <= the
+    distance, so the maximum over `SEPARATION_DIRECTIONS` directions is a lower bound (the
+    true distance of disjoint sets is the maximum over all u; the grid loses at most
+    ~ (0.25 deg)^2 / 2 of the ellipse's extent)."""
+    th = np.arange(SEPARATION_DIRECTIONS) * (2.0 * np.pi / SEPARATION_DIRECTIONS)
+    U = np.stack([np.cos(th), np.sin(th)], axis=1)  # (M, 2)
+    C_a, W_a = np.asarray(C, dtype=np.float64), np.asarray(W, dtype=np.float64)
+    reach = np.sqrt(np.maximum(np.einsum("mi,nij,mj->nm", U, W_a, U), 0.0))
+    sep = np.min(U @ np.asarray(vertices, dtype=np.float64).T, axis=1) - (C_a @ U.T + reach)
+    return np.asarray(np.max(sep, axis=1), dtype=np.float64)
+
+
 __all__ = [
     "ELLIPSE_POINTS",
     "Ellipsoid",
     "Polytope",
     "distance_to_polygon",
     "ellipse_2d",
+    "ellipse_separation",
     "polygon_2d",
 ]

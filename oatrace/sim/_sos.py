@@ -56,6 +56,7 @@ from oatrace.core import (
 )
 from oatrace.models import DynamicUnicycle, plant_to_recast, recast_to_vform
 from oatrace.models._dynamic_unicycle import INPUTS, RECAST_STATE
+from oatrace.sim._switching import RequestedChanges
 from oatrace.sim.experiment import (
     ExperimentConfig,
     WorldConfig,
@@ -65,7 +66,7 @@ from oatrace.sim.experiment import (
     positive,
     vec,
 )
-from oatrace.sim.family import FixedScenario, Prepared, Progress, RobotStep, StepOutput
+from oatrace.sim.family import Prepared, Progress, RobotStep, StepOutput
 from oatrace.sim.loop import ROBOT
 from oatrace.trace import (
     ControllerStep,
@@ -88,32 +89,52 @@ if TYPE_CHECKING:
 NAME = "sos"
 SET_FAMILY = "sos_chain"
 """The recorded family (topic ``/sets/sos_chain``, metadata ``sos.family``)."""
-TABLES = ("model", "world", "families", "controller", "check")
+TABLES = ("model", "world", "families", "controller", "check", "switching")
 MODEL_KEYS = ("dt", "tau_max", "v_max", "m", "r", "I", "R")
 WORLD_KEYS = ("env_lo", "env_hi", "start", "goal", "robot_radius", "scenarios", "obstacles")
-FAMILY_KEYS = ("waypoints", "v0", "dv", "turn_radius", "max_sets", "radii")
+FAMILY_KEYS = ("waypoints", "guide", "v0", "dv", "turn_radius", "max_sets", "radii", "workers")
+GUIDE_KEYS = ("name", "kind", "scenario", "waypoints")
+GUIDE_KINDS = ("scenario", "switch")
 CONTROLLER_KEYS = ("alpha", "beta", "reference_every")
 CHECK_KEYS = ("residual_tol", "reference_tol")
 
 
 @dataclass(frozen=True)
-class SosFamilies:
-    """``[families]``: the family's design inputs (`FamilySpec` of the seam)."""
+class SosGuide:
+    """One family's guide (``[[families.guide]]``): its chain follows ``waypoints``.
 
+    name: the recorded family (``/sets/<name>``); kind: "scenario" (the scenario's own
+    sequence, the paper's T^i) or "switch" (a switching family into ``scenario``, the
+    paper's SW); scenario: the scenario whose obstacles the guide was laid out to avoid
+    (recorded; which scenarios may USE a family is decided from its sets: `route_limits`).
+    waypoints: (p, 2) [m], world.start first, world.goal last."""
+
+    name: str
+    kind: str
+    scenario: int
     waypoints: FloatArray
-    """(p, 2) [m], start first, goal last: the guide the chain follows."""
+
+
+@dataclass(frozen=True)
+class SosFamilies:
+    """``[families]``: the families' design inputs (one `FamilySpec` of the seam each)."""
+
+    guides: tuple[SosGuide, ...]
+    """The families, in design order; the first is followed from the start."""
     v0: float = 0.25
-    """Cruise speed of the chain's centres [m/s] (< v_max)."""
+    """Cruise speed of the chains' centres [m/s] (< v_max)."""
     dv: float = 0.05
     """Speed change per set on the start and goal ramps [m/s]."""
     turn_radius: float = 4.0
-    """Radius of the arcs at the guide's corners [m]."""
+    """Radius of the arcs at the guides' corners [m]."""
     max_sets: int = 400
     """Refuse a family longer than this."""
     radii: tuple[float, ...] = (0.1, 0.25, 0.1, 0.1, 0.1, 0.1)
     """T_0's radii in (along, across, s, c, v, theta') [m, m, -, -, m/s, rad/s]: the
     value of ``controllers.sos.guide.TERMINAL_RADII``, written out because this config
     module loads without the solver stack (a test holds the two equal)."""
+    workers: int = 2
+    """Processes designing the families side by side (1: one after the other)."""
 
 
 @dataclass(frozen=True)
@@ -146,6 +167,12 @@ class SosSpec:
     families: SosFamilies
     controller: SosController
     check: SosCheck
+    graph: tuple[tuple[int, int], ...] = ()
+    """Admissible switches i -> i' (``[switching] graph``)."""
+    schedule: tuple[tuple[float, int], ...] = ()
+    """Requested scenario changes (t [s], new scenario), increasing in t."""
+    assumption2: str = "defer"
+    """"defer", "refuse" or "force" a change that fails the admission test."""
     robots: tuple[str, ...] = (ROBOT,)
 
     @property
@@ -186,9 +213,6 @@ def parse(raw: dict[str, Any], origin: str) -> SosSpec:
     if not isinstance(scen, list) or not scen or not all(
             isinstance(s, int) and not isinstance(s, bool) for s in scen):
         raise ConfigError(f"world.scenarios must be a non-empty list of integers, got {scen!r}")
-    if len(scen) != 1:
-        raise ConfigError(f"world.scenarios {scen}: the sos family runs one scenario (O1) for "
-                          "now; the switching O1 -> O2 -> O1 is to come")
     unknown = sorted({o.scenario for o in obst} - set(scen))
     if unknown:
         raise ConfigError(f"world.scenarios {scen} does not list obstacle scenario(s) {unknown}")
@@ -202,32 +226,43 @@ def parse(raw: dict[str, Any], origin: str) -> SosSpec:
     world = WorldConfig(lo, hi, start, goal, radius, obst, tuple(int(s) for s in scen))
 
     fraw = dict(check_keys("[families]", raw.get("families", {}), FAMILY_KEYS))
-    wp = np.asarray(fraw.pop("waypoints", [start.tolist(), goal.tolist()]), dtype=object)
-    try:
-        wpa = np.asarray(wp.tolist(), dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError("families.waypoints must be a list of [x, y] points") from None
-    if wpa.ndim != 2 or wpa.shape[1] != 2 or len(wpa) < 2 or not np.all(np.isfinite(wpa)):
-        raise ConfigError("families.waypoints must be at least two [x, y] points")
-    if not (np.allclose(wpa[0], start) and np.allclose(wpa[-1], goal)):
-        raise ConfigError("families.waypoints must start at world.start and end at world.goal")
-    out = np.any((wpa < lo) | (wpa > hi), axis=1)
-    if out.any():
-        raise ConfigError(f"families.waypoints {wpa[out][0].tolist()} is outside the "
-                          "environment box")
+    if "waypoints" in fraw and "guide" in fraw:
+        raise ConfigError("[families]: give either waypoints (one family) or "
+                          "[[families.guide]] tables, not both")
+    if "guide" in fraw:
+        gtabs = fraw.pop("guide")
+        if not isinstance(gtabs, list) or not gtabs:
+            raise ConfigError("families.guide must be an array of tables [[families.guide]]")
+    else:  # one family along the waypoints, for the first scenario
+        gtabs = [{"name": SET_FAMILY, "kind": "scenario", "scenario": world.scenarios[0],
+                  "waypoints": fraw.pop("waypoints", [start.tolist(), goal.tolist()])}]
+    legacy = "guide" not in raw.get("families", {})
+    guides = tuple(_guide("families" if legacy else f"families.guide[{i}]", g, world)
+                   for i, g in enumerate(gtabs))
+    names = [g.name for g in guides]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"families.guide names must be unique, got {names}")
     for k in ("v0", "dv", "turn_radius"):
         if k in fraw:
             fraw[k] = positive(f"families.{k}", fraw[k])
-    if "max_sets" in fraw:
-        fraw["max_sets"] = _int("families.max_sets", fraw["max_sets"], 1)
+    for k in ("max_sets", "workers"):
+        if k in fraw:
+            fraw[k] = _int(f"families.{k}", fraw[k], 1)
     if "radii" in fraw:
         r = vec("families.radii", fraw["radii"], 6)
         if np.any(r <= 0):
             raise ConfigError("families.radii must be 6 numbers > 0")
         fraw["radii"] = tuple(r.tolist())
-    fams = SosFamilies(waypoints=wpa, **fraw)
+    fams = SosFamilies(guides=guides, **fraw)
     if fams.v0 >= model.v_max:
         raise ConfigError(f"families.v0 {fams.v0} must be below model.v_max {model.v_max}")
+    graph: tuple[tuple[int, int], ...] = ()
+    schedule: tuple[tuple[float, int], ...] = ()
+    a2 = "defer"
+    if "switching" in raw:
+        from oatrace.sim._switching import parse_switching
+
+        graph, schedule, a2 = parse_switching(raw["switching"], world.scenarios)
 
     craw = dict(check_keys("[controller]", raw.get("controller", {}), CONTROLLER_KEYS))
     alpha = positive("controller.alpha", craw.get("alpha", 1.0))
@@ -239,24 +274,99 @@ def parse(raw: dict[str, Any], origin: str) -> SosSpec:
     if isinstance(sim, dict) and sim.get("disturbance", "none") != "none":
         raise ConfigError('sim.disturbance must be "none" for the sos family (section 6 has '
                           "no disturbance)")
-    return SosSpec(model, world, fams, SosController(alpha, beta, every), check)
+    return SosSpec(model, world, fams, SosController(alpha, beta, every), check,
+                   graph=graph, schedule=schedule, assumption2=a2)
 
 
-def family_spec(spec: SosSpec) -> Any:
-    """The seam's `FamilySpec` of ``[families]``."""
+def _guide(where: str, g: Any, world: WorldConfig) -> SosGuide:
+    """One ``[[families.guide]]`` table (`SosGuide`); one ConfigError line on bad input."""
+    if not isinstance(g, dict):
+        raise ConfigError(f"{where} must be a table {{name, kind, scenario, waypoints}}")
+    check_keys(f"[{where}]", g, GUIDE_KEYS)
+    name = g.get("name")
+    if not isinstance(name, str) or not name or not name.replace("_", "").isalnum():
+        raise ConfigError(f"{where}.name must be a non-empty name of letters, digits and _, "
+                          f"got {name!r}")
+    kind = g.get("kind", "scenario")
+    if kind not in GUIDE_KINDS:
+        raise ConfigError(f"{where}.kind must be one of {GUIDE_KINDS}, got {kind!r}")
+    sc = g.get("scenario", world.scenarios[0])
+    if not isinstance(sc, int) or isinstance(sc, bool) or sc not in world.scenarios:
+        raise ConfigError(f"{where}.scenario must be one of world.scenarios "
+                          f"{list(world.scenarios)}, got {sc!r}")
+    try:
+        wpa = np.asarray(g.get("waypoints"), dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where}.waypoints must be a list of [x, y] points") from None
+    if wpa.ndim != 2 or wpa.shape[1] != 2 or len(wpa) < 2 or not np.all(np.isfinite(wpa)):
+        raise ConfigError(f"{where}.waypoints must be at least two [x, y] points")
+    if not (np.allclose(wpa[0], world.start) and np.allclose(wpa[-1], world.goal)):
+        raise ConfigError(f"{where}.waypoints must start at world.start and end at world.goal")
+    out = np.any((wpa < world.env_lo) | (wpa > world.env_hi), axis=1)
+    if out.any():
+        raise ConfigError(f"{where}.waypoints {wpa[out][0].tolist()} is outside the "
+                          "environment box")
+    return SosGuide(name, str(kind), int(sc), wpa)
+
+
+def family_specs(spec: SosSpec) -> dict[str, Any]:
+    """name -> the seam's `FamilySpec` of each ``[[families.guide]]``, in design order."""
     from oatrace.controllers.sos.experiment import FamilySpec
 
     f = spec.families
-    return FamilySpec(waypoints=f.waypoints, v0=f.v0, dv=f.dv, turn_radius=f.turn_radius,
-                      max_sets=f.max_sets, radii=f.radii)
+    return {g.name: FamilySpec(waypoints=g.waypoints, v0=f.v0, dv=f.dv,
+                               turn_radius=f.turn_radius, max_sets=f.max_sets, radii=f.radii)
+            for g in f.guides}
+
+
+ROUTE_MARGIN = 0.01
+"""A set counts as clear of an obstacle when its (x, y) projection is at least the robot
+radius plus this [m] from it (the checker recomputes the clearance with its own bounds)."""
+
+
+def route_limits(family: Sequence[SosSet], world: WorldConfig) -> dict[int, int]:
+    """scenario i -> K: the largest K with every set T_0 .. T_K of ``family`` clear of
+    every obstacle of i (`ROUTE_MARGIN`; -1: not even T_0). A claim T_k with k <= K is
+    ADMISSIBLE under i: the route the chain promises from T_k down to T_0 avoids O_i.
+
+    Each set's (x, y) projection is the ellipse of (Q_k^{-1})_pp about its centre; its
+    distance from a box is bounded below by `ellipse_separation` (separating lines)."""
+    from oatrace.sets.geometry import Polytope, ellipse_separation
+
+    C = np.array([S.centre[:2] for S in family])
+    W = np.array([np.linalg.inv(S.Q)[:2, :2] for S in family])
+    W = 0.5 * (W + W.transpose(0, 2, 1))
+    out: dict[int, int] = {}
+    for i in world.scenarios:
+        clear = np.ones(len(family), dtype=bool)
+        for o in world.obstacles:
+            if o.scenario == i:
+                V = Polytope(H=o.H, g=o.g).vertices_2d()
+                clear &= ellipse_separation(C, W, V) >= world.robot_radius + ROUTE_MARGIN
+        out[int(i)] = len(family) - 1 if clear.all() else int(np.argmin(clear)) - 1
+    return out
 
 
 @dataclass(frozen=True)
 class SosDesign:
-    """The family (set k at position k) and its design wall time [s]."""
+    """The families (name -> set k at position k, in design order), each family's
+    `route_limits`, and the design wall time [s]."""
 
-    family: tuple[SosSet, ...]
+    families: dict[str, tuple[SosSet, ...]]
+    routes: dict[str, dict[int, int]]
     design_s: float = 0.0
+
+    @property
+    def n_sets(self) -> int:
+        return sum(len(f) for f in self.families.values())
+
+
+def design(cfg: ExperimentConfig[SosSpec], families: Mapping[str, Sequence[SosSet]],
+           design_s: float = 0.0) -> SosDesign:
+    """`SosDesign` of designed (or recorded) families, with their route limits."""
+    w = cfg.spec.world
+    return SosDesign({n: tuple(f) for n, f in families.items()},
+                     {n: route_limits(f, w) for n, f in families.items()}, design_s)
 
 
 def rest_law(model: DynamicUnicycle, xi: FloatArray) -> FloatArray:
@@ -284,61 +394,130 @@ class RecastPlant:
         return plant_to_recast(self.model.step(z[:6], u, np.zeros(2)))
 
 
+@dataclass(frozen=True)
+class Claim:
+    """A set claimed for a state: family, index k, the state's level in T_k; ``admissible``:
+    k is within the family's route limit for the scenario (else the nearest set found)."""
+
+    family: str
+    k: int
+    level: float
+    admissible: bool
+
+
+def best_claim(onlines: Mapping[str, SosOnline], routes: Mapping[str, Mapping[int, int]],
+               xi: FloatArray, scenario: int, prefer: str | None = None) -> Claim | None:
+    """The admissible claim for the v-form state xi (6,) under ``scenario``: ``prefer``'s
+    (the current family's) least k containing xi if it is admissible, else the least such
+    k over all families (ties: design order). None when no admissible set contains xi: the
+    nearest admissible set is then returned with admissible False (None if no family has
+    an admissible set at all)."""
+    from oatrace.controllers.sos.online import LEVEL_TOL
+
+    best: Claim | None = None
+    near: Claim | None = None
+    order: list[str] = ([prefer] if prefer is not None and prefer in onlines else []) + [
+        n for n in onlines if n != prefer]
+    for name in order:
+        K = routes[name].get(scenario, -1)
+        if K < 0:
+            continue
+        lv = onlines[name].levels(xi)[: K + 1]
+        hit = lv <= 1.0 + LEVEL_TOL
+        if hit.any():
+            k = int(hit.argmax())
+            if name == prefer:
+                return Claim(name, k, float(lv[k]), True)
+            if best is None or k < best.k:
+                best = Claim(name, k, float(lv[k]), True)
+        else:
+            j = int(np.argmin(lv))
+            if near is None or lv[j] < near.level:
+                near = Claim(name, j, float(lv[j]), False)
+    return best if best is not None else near
+
+
 @dataclass
 class SosLoopController:
-    """Steps 10-15 on one family (module docstring); `Controller` protocol."""
+    """Steps 10-15 on several families (module docstring); `Controller` protocol.
 
-    family: Sequence[SosSet]
+    Each step claims `best_claim` under the scenario in force. When none is admissible
+    (only after a change forced against the admission test) the current family's own
+    least k is claimed regardless of its route (decision ``inadmissible`` = 1; the
+    checker's route certificate then fails); a state in no set is the rest-law fallback."""
+
+    families: Mapping[str, Sequence[SosSet]]
+    routes: Mapping[str, Mapping[int, int]]
     model: DynamicUnicycle
     alpha: float
     beta: float
     reference_every: int
     fail_at_steps: frozenset[int] = frozenset()
-    _online: SosOnline | None = None
+    _online: dict[str, SosOnline] | None = None
+    _current: str | None = None
     _i: int = 0
     _online_steps: int = 0
 
     def __post_init__(self) -> None:
         from oatrace.controllers.sos.online import OnlineWeights, SosOnline
 
-        self._online = SosOnline(self.family, self.model,
-                                 OnlineWeights(alpha=self.alpha, beta=self.beta, R_u=np.eye(2)))
+        w = OnlineWeights(alpha=self.alpha, beta=self.beta, R_u=np.eye(2))
+        self._online = {n: SosOnline(f, self.model, w) for n, f in self.families.items()}
+
+    @property
+    def onlines(self) -> dict[str, SosOnline]:
+        assert self._online is not None
+        return self._online
 
     def reset(self, z0: FloatArray, *, seed: int | None = None) -> None:
         del z0, seed
         self._i = 0
         self._online_steps = 0
+        self._current = next(iter(self.families), None)  # the start's family
+
+    def _claim(self, xi: FloatArray, scenario: int) -> Claim | None:
+        c = best_claim(self.onlines, self.routes, xi, scenario, self._current)
+        if c is not None and c.admissible:
+            return c
+        if self._current is not None:  # a forced change: keep the family, flagged
+            lv = self.onlines[self._current].levels(xi)
+            hit = lv <= 1.0 + 1e-9
+            if hit.any():
+                k = int(hit.argmax())
+                return Claim(self._current, k, float(lv[k]), False)
+        return None
 
     def step(self, t: float, z: FloatArray, scenario: int) -> StepResult:
         from oatrace.controllers.sos.guide import step_map_eval
-        from oatrace.controllers.sos.online import OutsideFamily
 
-        del t, scenario
-        on = self._online
-        assert on is not None
+        del t
         i, self._i = self._i, self._i + 1
         xi = recast_to_vform(z)
-        try:
-            if i in self.fail_at_steps:
-                raise OutsideFamily(math.inf, -1)
-            st = on.step(xi)
-        except OutsideFamily as exc:
+        c = None if i in self.fail_at_steps else self._claim(xi, scenario)
+        if c is None:
+            lv = min((float(np.min(o.levels(xi))) for o in self.onlines.values()),
+                     default=math.inf)
             return StepResult(u=rest_law(self.model, xi), mode=Mode.FALLBACK,
                               stats=SolverStats("sos-fast", SolveStatus.ERROR),
-                              decision={"level": np.array([exc.min_level])}, fallback=True)
-        k = st.k
-        mem = Membership(SET_FAMILY, k, SET_FAMILY, max(k - 1, 0))
+                              decision={"level": np.array([lv])}, fallback=True)
+        self._current = c.family
+        on = self.onlines[c.family]
+        k = c.k
+        mem = Membership(c.family, k, c.family, max(k - 1, 0))
+        flag = {} if c.admissible else {"inadmissible": np.array([1.0])}
         if k == 0:
             return StepResult(u=rest_law(self.model, xi), mode=Mode.LOCAL_GAIN,
                               stats=SolverStats.none(), membership=mem,
-                              decision={"level": np.array([st.level])})
+                              decision={"level": np.array([c.level]), **flag})
+        st = on.step(xi)  # Steps 10-13: T_k is the least set of the family holding xi
+        assert st.k == k
         tau = st.tau
         pred = on.family[k - 1]
         nxt = step_map_eval(self.model, on.family[k], xi, tau)
         e = nxt - pred.centre
         decision = {"level": np.array([st.level]), "gamma_z": np.array([st.gamma_z]),
                     "gamma_u": np.array([st.gamma_u]),
-                    "predicted": np.array([float(e @ pred.Q @ e)])}
+                    "predicted": np.array([float(e @ pred.Q @ e)]), **flag}
         self._online_steps += 1
         if self.reference_every and (self._online_steps - 1) % self.reference_every == 0:
             ref = on.step_reference(xi)
@@ -353,10 +532,46 @@ class SosLoopController:
 SosPrepared = Prepared[SosSpec, SosDesign, SosLoopController]
 
 
-def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
-    """The chain [T_0, ..., T_n] rebuilt from its recorded `PolynomialSet` messages (as
-    ``oatrace.trace.sos_chain_messages`` wrote them). Raises OatraceError (one line) on a
-    set of another kind, a missing index or missing data."""
+class SosSchedule(RequestedChanges):
+    """The requested scenario changes under the SOS admission test: a change to i' at t is
+    admissible when z(t) lies in an admissible set (`best_claim`: a set whose route to its
+    T_0 clears O_i') of some family, for every robot (`RequestedChanges` for what happens
+    otherwise)."""
+
+    def __init__(self, prep: SosPrepared) -> None:
+        from oatrace.controllers.sos.online import OnlineWeights, SosOnline
+
+        spec = prep.cfg.spec
+        super().__init__(spec.world.scenarios[0], spec.schedule, spec.assumption2)
+        self.routes = prep.design.routes
+        w = OnlineWeights()  # only the levels are used
+        self.onlines = {n: SosOnline(f, spec.model, w) for n, f in prep.design.families.items()}
+
+    def _claims(self, new: int, states: Mapping[str, FloatArray]) -> list[Claim | None]:
+        return [best_claim(self.onlines, self.routes, recast_to_vform(z), new)
+                for z in states.values()]
+
+    def admission(self, new: int, states: Mapping[str, FloatArray]) -> tuple[float, float, str]:
+        """(0 (no separate position test: an admissible set is clear of O_new), the worst
+        robot's level in its nearest admissible set (inf: none), that set's name)."""
+        cl = self._claims(new, states)
+        worst = max(cl, key=lambda c: math.inf if c is None else c.level)
+        if worst is None:
+            return 0.0, math.inf, "no set"
+        return 0.0, worst.level, f"{worst.family}_{worst.k}"
+
+    def admission_text(self, new: int, states: Mapping[str, FloatArray]) -> tuple[bool, str]:
+        cl = self._claims(new, states)
+        ok = all(c is not None and c.admissible for c in cl)
+        _, level, near = self.admission(new, states)
+        return ok, (f"z(t) level {level:.4g} in {near} (<= 1 in a set whose route to T_0 "
+                    f"clears O{new}: admissible)")
+
+
+def recorded_family(msgs: Sequence[SetMessage], name: str = SET_FAMILY) -> list[SosSet]:
+    """The chain [T_0, ..., T_n] of family ``name`` rebuilt from its recorded
+    `PolynomialSet` messages (as ``oatrace.trace.sos_chain_messages`` wrote them). Raises
+    OatraceError (one line) on a set of another kind, a missing index or missing data."""
     from oatrace.controllers.sos.moving import recorded_set
     from oatrace.trace import ONE_STEP_KIND, TERMINAL_KIND, PolynomialSet
 
@@ -367,7 +582,7 @@ def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
                                f"{type(msg).__name__}: an SOS chain is made of PolynomialSets")
         by_k[msg.index] = msg
     if not by_k or sorted(by_k) != list(range(len(by_k))):
-        raise OatraceError(f"the recorded chain /sets/{SET_FAMILY} is not the sets 0..n once "
+        raise OatraceError(f"the recorded chain /sets/{name} is not the sets 0..n once "
                            f"each (indices {sorted(by_k)[:5]}...)")
     out: list[SosSet] = []
     for k in range(len(by_k)):
@@ -375,27 +590,36 @@ def recorded_family(msgs: Sequence[SetMessage]) -> list[SosSet]:
         kind = TERMINAL_KIND if k == 0 else ONE_STEP_KIND
         cd = next((c for c in msg.certificates if c.kind == kind), None)
         if cd is None:
-            raise OatraceError(f"recorded set {SET_FAMILY}[{k}] has no {kind} data")
+            raise OatraceError(f"recorded set {name}[{k}] has no {kind} data")
         try:
             out.append(recorded_set(k, cd.data, [(g.name, g.basis, g.gram) for g in msg.sos]))
         except KeyError as e:
-            raise OatraceError(f"recorded set {SET_FAMILY}[{k}] lacks {e.args[0]}") from None
+            raise OatraceError(f"recorded set {name}[{k}] lacks {e.args[0]}") from None
         except ValueError as e:
-            raise OatraceError(f"recorded set {SET_FAMILY}[{k}]: {e}".splitlines()[0]) from None
+            raise OatraceError(f"recorded set {name}[{k}]: {e}".splitlines()[0]) from None
     return out
 
 
 def start_state(prep: SosPrepared) -> FloatArray:
-    """z(0) (8,): at rest on world.start, heading that of the family's last set's centre."""
-    c = prep.design.family[-1].centre
+    """z(0) (8,): at rest on world.start, heading that of the first family's last set's
+    centre."""
+    first = next(iter(prep.design.families.values()))
+    c = first[-1].centre
     th = math.atan2(float(c[2]), float(c[3]))
     p = prep.cfg.spec.world.start
     return plant_to_recast(np.array([p[0], p[1], th, 0.0, 0.0, 0.0]))
 
 
+def _design_one(job: tuple[DynamicUnicycle, Any]) -> list[SosSet]:
+    """One family (`design_family`), as an executor job (module-level: picklable)."""
+    from oatrace.controllers.sos.experiment import design_family
+
+    return design_family(job[0], job[1])
+
+
 @dataclass(frozen=True)
 class SosFamily:
-    """Hooks of ``sos`` (design: the seam's family)."""
+    """Hooks of ``sos`` (design: the seam's families)."""
 
     name: str = NAME
     per_step: tuple[str, ...] = ()
@@ -405,51 +629,73 @@ class SosFamily:
 
     def prepare(self, cfg: ExperimentConfig[SosSpec], *, progress: Progress | None,
                 executor: Executor | None) -> SosDesign:
-        """``design_family(model, spec)``, serial (set k needs T_{k-1}), every set accepted
-        with the families' back-off (``oatrace.trace.backoff_problem``): a set whose
-        recorded certificate might not re-check is a DesignError (one line), not a run
-        whose chain certificates fail."""
+        """``design_family(model, spec)`` for every guide -- serial inside a family (set k
+        needs T_{k-1}), families side by side on ``executor`` (default: a process pool of
+        ``[families] workers``) -- every set accepted with the families' back-off
+        (``oatrace.trace.backoff_problem``): a set whose recorded certificate might not
+        re-check is a DesignError (one line), not a run whose chain certificates fail."""
         from oatrace.controllers.sos.experiment import design_family
         from oatrace.core import DesignError
+        from oatrace.sim.parallel import executor_for
         from oatrace.trace import backoff_problem
 
-        del executor
         t0 = time.perf_counter()
+        specs = family_specs(cfg.spec)
+        model = cfg.spec.model
+        ex = executor if executor is not None else executor_for(cfg.spec.families.workers)
+        fams: dict[str, list[SosSet]] = {}
+        if ex.workers <= 1 or len(specs) == 1:
+            for name, fs in specs.items():
+                def on_set(done: int, total: int, name: str = name) -> None:
+                    if progress is not None:
+                        progress(done, total, f"SOS sets {name}")
 
-        def on_set(done: int, total: int) -> None:
-            if progress is not None:
-                progress(done, total, "SOS sets")
-
-        fam = design_family(cfg.spec.model, family_spec(cfg.spec), on_set=on_set)
-        why = next((w for w in map(backoff_problem, fam) if w), "")
-        if why:
-            raise DesignError(f"the family's {why}")
-        return SosDesign(tuple(fam), time.perf_counter() - t0)
+                fams[name] = design_family(model, fs, on_set=on_set)
+        else:
+            for j, (name, fam) in enumerate(zip(specs, ex.map(
+                    _design_one, [(model, fs) for fs in specs.values()]), strict=True)):
+                fams[name] = fam
+                if progress is not None:
+                    progress(j + 1, len(specs), "SOS families")
+        for name, fam in fams.items():
+            why = next((w for w in map(backoff_problem, fam) if w), "")
+            if why:
+                raise DesignError(f"family {name}'s {why}")
+        return design(cfg, fams, time.perf_counter() - t0)
 
     def from_recorded(self, cfg: ExperimentConfig[SosSpec],
                       sets: Mapping[str, Sequence[SetMessage]],
                       models: Mapping[str, ModelInfo]) -> SosDesign:
-        """The recorded chain (``oatrace reproduce``), nothing redesigned: every set from
+        """The recorded chains (``oatrace reproduce``), nothing redesigned: every set from
         its ``sos_terminal`` / ``sos_one_step`` data and Gram certificates."""
-        del cfg, models
-        return SosDesign(tuple(recorded_family(sets.get(SET_FAMILY, ()))))
+        del models
+        return design(cfg, {g.name: recorded_family(sets.get(g.name, ()), g.name)
+                            for g in cfg.spec.families.guides})
 
     def controllers(self, prep: SosPrepared, robots: Sequence[str], *,
                     fail_at_steps: frozenset[int]) -> dict[str, SosLoopController]:
         c = prep.cfg.spec.controller
-        return {r: SosLoopController(prep.design.family, prep.cfg.spec.model, c.alpha, c.beta,
-                                     c.reference_every, fail_at_steps) for r in robots}
+        d = prep.design
+        return {r: SosLoopController(d.families, d.routes, prep.cfg.spec.model, c.alpha,
+                                     c.beta, c.reference_every, fail_at_steps) for r in robots}
 
     def plant(self, prep: SosPrepared, robot: str) -> RecastPlant:
         del robot
         return RecastPlant(prep.cfg.spec.model, start_state(prep))
 
     def meta_extra(self, prep: SosPrepared) -> dict[str, str]:
-        """Metadata the sos certificates read (the family, its size, the tolerances)."""
+        """Metadata the sos certificates read: the families (``sos.families``, per family
+        ``sos.sets.<name>`` = n, ``sos.kind.<name>``, ``sos.scenario.<name>``), the
+        tolerances."""
         ck = prep.cfg.spec.check
-        return {"sos.family": SET_FAMILY, "sos.sets": str(len(prep.design.family) - 1),
-                "sos.centres": "moving", "sos.residual_tol": repr(ck.residual_tol),
+        meta = {"sos.families": ",".join(prep.design.families), "sos.centres": "moving",
+                "sos.residual_tol": repr(ck.residual_tol),
                 "sos.reference_tol": repr(ck.reference_tol)}
+        for g in prep.cfg.spec.families.guides:
+            meta[f"sos.sets.{g.name}"] = str(len(prep.design.families[g.name]) - 1)
+            meta[f"sos.kind.{g.name}"] = g.kind
+            meta[f"sos.scenario.{g.name}"] = str(g.scenario)
+        return meta
 
     def params(self, prep: SosPrepared, robots: Sequence[str]) -> list[Message]:
         """ModelInfo (recast state, torque box, online cost), World, the sets, the design
@@ -458,7 +704,6 @@ class SosFamily:
 
         spec = prep.cfg.spec
         m, w = spec.model, spec.world
-        opts = family_spec(spec).options  # what the family was designed with
         info = ModelInfo(
             robot=ROBOT, name="dynamic_unicycle", state_names=RECAST_STATE, input_names=INPUTS,
             dt=m.dt, u_lower=m.u_lower, u_upper=m.u_upper, state_H=np.zeros((0, 8)),
@@ -470,17 +715,24 @@ class SosFamily:
                                       for o in w.obstacles),
                       scenarios=w.scenarios, robot_radius=w.robot_radius,
                       start=w.start, goal=w.goal)
-        fam: list[Any] = list(prep.design.family)
-        sets = sos_chain_messages(fam, m, shrink=opts.shrink, caps=opts.caps,
-                                  margin_cap=opts.margin_cap, family=SET_FAMILY)
-        sets = [replace(s, scenario=w.scenarios[0]) for s in sets]
+        sets: list[Message] = []
+        specs = family_specs(spec)
+        for g in spec.families.guides:
+            opts = specs[g.name].options  # what the family was designed with
+            fam: list[Any] = list(prep.design.families[g.name])
+            sets += [replace(s, scenario=g.scenario) for s in sos_chain_messages(
+                fam, m, shrink=opts.shrink, caps=opts.caps, margin_cap=opts.margin_cap,
+                family=g.name)]
+        sizes = ", ".join(f"{n} {len(f)}" for n, f in prep.design.families.items())
+        routes = "; ".join(f"{n}: " + ", ".join(f"O{i} k <= {K}" for i, K in r.items())
+                           for n, r in prep.design.routes.items())
         return [*(replace(info, robot=r) for r in robots), world, *sets,
                 Event(t_ns=0, level="info", kind="design",
-                      text=f"{len(fam)} SOS sets (T_0 .. T_{len(fam) - 1}), family "
-                           f"{SET_FAMILY}")]
+                      text=f"{prep.design.n_sets} SOS sets ({sizes}); admissible routes "
+                           f"({routes})")]
 
-    def schedule(self, prep: SosPrepared) -> FixedScenario:
-        return FixedScenario(prep.cfg.spec.world.scenarios[0])
+    def schedule(self, prep: SosPrepared) -> SosSchedule:
+        return SosSchedule(prep)
 
     def step_messages(self, prep: SosPrepared, step: RobotStep[SosLoopController]
                       ) -> StepOutput:
@@ -498,11 +750,11 @@ class SosFamily:
         ]
         if res.fallback:
             msgs.append(Event(t_ns=t_ns, level="error", kind="fallback",
-                              text="state outside every set of the family; rest law applied"))
+                              text="state outside every admissible set; rest law applied"))
         arrived = None
         if mem is not None and mem.k == 0:
             arrived = Event(t_ns=t_ns, level="info", kind="terminal_set",
-                            text=f"entered T^{SET_FAMILY}_0 at t={step.t:g} s")
+                            text=f"entered T^{mem.family}_0 at t={step.t:g} s")
         return StepOutput(tuple(msgs), arrived)
 
     def end_messages(self, prep: SosPrepared, robot: str, t_ns: int,
@@ -516,10 +768,10 @@ class SosFamily:
         return f"; final distance to the goal {d:.4g} m"
 
     def design_summary(self, prep: SosPrepared) -> tuple[int, float]:
-        return len(prep.design.family), prep.design.design_s
+        return prep.design.n_sets, prep.design.design_s
 
 
 SOS = SosFamily()
 """The ``sos`` family."""
 
-__all__ = ["SOS", "SosFamily", "SosSpec", "parse", "rest_law"]
+__all__ = ["SOS", "SosFamily", "SosSpec", "best_claim", "parse", "rest_law", "route_limits"]

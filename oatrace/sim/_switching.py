@@ -105,6 +105,48 @@ class SwitchingSpec:
     """Robot ids; each starts at ``world.start`` with its own controller."""
 
 
+def parse_switching(sw: Any, scenarios: Sequence[int]
+                    ) -> tuple[tuple[tuple[int, int], ...], tuple[tuple[float, int], ...], str]:
+    """``[switching]`` -> (graph, schedule, assumption2) (module docstring); the first of
+    ``scenarios`` is in force at t = 0. One ConfigError line on bad input."""
+    scen = set(scenarios)
+    if not isinstance(sw, dict):
+        raise ConfigError("missing [switching] table (graph, schedule)")
+    check_keys("[switching]", sw, SWITCHING_KEYS)
+    graph = []
+    for e in sw.get("graph", []):
+        if not isinstance(e, list) or len(e) != 2 or not all(isinstance(v, int) for v in e):
+            raise ConfigError(f"switching.graph entries must be [i, j] scenario ids, got {e!r}")
+        if not set(e) <= scen or e[0] == e[1]:
+            raise ConfigError(f"switching.graph edge {e} must join two different scenarios "
+                              f"of world.scenarios {sorted(scen)}")
+        graph.append((int(e[0]), int(e[1])))
+    if not graph:
+        raise ConfigError("switching.graph must list at least one admissible switch")
+    sched = []
+    prev_t, cur = -1.0, scenarios[0]
+    schedule = sw.get("schedule", [])
+    if not isinstance(schedule, list):
+        raise ConfigError("switching.schedule must be a list [{t = .., scenario = ..}, ...]")
+    for i, s in enumerate(schedule):
+        check_keys(f"[switching.schedule[{i}]]", s, ("t", "scenario"))
+        if set(s) != {"t", "scenario"}:
+            raise ConfigError(f"switching.schedule[{i}] must be {{t = .., scenario = ..}}")
+        t, new = s["t"], s["scenario"]
+        if not isinstance(t, int | float) or t <= prev_t or t < 0:
+            raise ConfigError(f"switching.schedule[{i}].t must increase and be >= 0, got {t!r}")
+        if (cur, new) not in graph:
+            raise ConfigError(f"switching.schedule[{i}]: {cur} -> {new} at t={t:g} s is not an "
+                              f"admissible switch of switching.graph {graph}")
+        sched.append((float(t), int(new)))
+        prev_t, cur = float(t), int(new)
+    a2 = sw.get("assumption2", "defer")
+    if a2 not in ("defer", "refuse", "force"):
+        raise ConfigError(f"switching.assumption2 must be 'defer', 'refuse' or 'force', "
+                          f"got {a2!r}")
+    return tuple(graph), tuple(sched), a2
+
+
 def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
     from oatrace.controllers.settheoretic.config import SetTheoreticConfig
 
@@ -141,41 +183,7 @@ def parse(raw: dict[str, Any], origin: str) -> SwitchingSpec:
     workers = fam.get("workers", 1)
     if not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"families.workers must be an integer >= 1, got {workers!r}")
-    sw = raw.get("switching")
-    if not isinstance(sw, dict):
-        raise ConfigError("missing [switching] table (graph, schedule)")
-    check_keys("[switching]", sw, SWITCHING_KEYS)
-    graph = []
-    for e in sw.get("graph", []):
-        if not isinstance(e, list) or len(e) != 2 or not all(isinstance(v, int) for v in e):
-            raise ConfigError(f"switching.graph entries must be [i, j] scenario ids, got {e!r}")
-        if not set(e) <= scen or e[0] == e[1]:
-            raise ConfigError(f"switching.graph edge {e} must join two different scenarios "
-                              f"of world.scenarios {sorted(scen)}")
-        graph.append((int(e[0]), int(e[1])))
-    if not graph:
-        raise ConfigError("switching.graph must list at least one admissible switch")
-    sched = []
-    prev_t, cur = -1.0, lti.world.scenarios[0]
-    schedule = sw.get("schedule", [])
-    if not isinstance(schedule, list):
-        raise ConfigError("switching.schedule must be a list [{t = .., scenario = ..}, ...]")
-    for i, s in enumerate(schedule):
-        check_keys(f"[switching.schedule[{i}]]", s, ("t", "scenario"))
-        if set(s) != {"t", "scenario"}:
-            raise ConfigError(f"switching.schedule[{i}] must be {{t = .., scenario = ..}}")
-        t, new = s["t"], s["scenario"]
-        if not isinstance(t, int | float) or t <= prev_t or t < 0:
-            raise ConfigError(f"switching.schedule[{i}].t must increase and be >= 0, got {t!r}")
-        if (cur, new) not in graph:
-            raise ConfigError(f"switching.schedule[{i}]: {cur} -> {new} at t={t:g} s is not an "
-                              f"admissible switch of switching.graph {graph}")
-        sched.append((float(t), int(new)))
-        prev_t, cur = float(t), int(new)
-    a2 = sw.get("assumption2", "defer")
-    if a2 not in ("defer", "refuse", "force"):
-        raise ConfigError(f"switching.assumption2 must be 'defer', 'refuse' or 'force', "
-                          f"got {a2!r}")
+    graph, sched, a2 = parse_switching(raw.get("switching"), lti.world.scenarios)
     return SwitchingSpec(
         model=lti.model, world=lti.world, controller_params=lti.controller_params,
         family_params=params, ring_offset=float(ring), workers=workers, guides=guides,
@@ -263,58 +271,43 @@ def model_params(ccfg: SetTheoreticConfig, fams: Families) -> SetTheoreticParams
     )  # fmt: skip
 
 
-class SwitchingSchedule:
-    """The requested scenario changes of ``[switching] schedule``, under the admission test.
-
-    A change i -> i' due at or before t is ADMISSIBLE when, for every robot, (a) the
-    position is at least d from the new obstacles (the paper's Assumption 2, (58), with d
-    the design's (39)) and (b) the full state z(t) lies in the union of the families of i'
-    (`Families.cover` level <= 1; full-state Assumption 2 of this reconstruction, the
-    hypothesis Proposition 4's induction needs -- README "Switching"). An admissible change
-    is made (``scenario_change`` event with both numbers). An inadmissible one is, by
-    ``assumption2``:
+class RequestedChanges:
+    """The requested scenario changes of ``[switching] schedule``, under an admission test
+    (the families' own: `admission_text`). An admissible change is made (a
+    ``ScenarioChange`` and a ``scenario_change`` event with the test's numbers). An
+    inadmissible one is, by ``assumption2``:
 
     * ``"defer"`` (default): the environment obeys Assumption 2 -- the change waits for the
       first later sample at which it is admissible (one ``scenario_deferred`` warning);
     * ``"refuse"``: the run stops with `Assumption2Error` (one line);
     * ``"force"``: the change is made anyway (to study what the paper's rule does): an
-      ``scenario_inadmissible`` error event records the numbers; the controller then keeps
-      the old scenario's families (Steps 1-2, curr := prec), recorded per step as the
-      ControllerStep's scenario, and the checker's `switching_admissible` is violated.
+      ``scenario_inadmissible`` error event records the numbers; the checker's admission
+      certificate is then violated.
     """
 
-    def __init__(self, cfg: ExperimentConfig[SwitchingSpec], fams: Families) -> None:
-        self.cfg, self.fams = cfg, fams
-        self.position_index = list(build_model(cfg).position_index)
-        self.scenario = cfg.spec.world.scenarios[0]
-        self._pending = list(cfg.spec.schedule)
+    def __init__(self, initial: int, requests: Sequence[tuple[float, int]],
+                 assumption2: str) -> None:
+        self.scenario = initial
+        self.assumption2 = assumption2
+        self._pending = list(requests)
         self._deferred_logged: set[int] = set()
 
     @property
     def pending(self) -> bool:
         return bool(self._pending)
 
-    def admission(self, new: int, states: Mapping[str, FloatArray]) -> tuple[float, float, str]:
-        """(position slack of (58) [m], worst full-state level over the robots, the set
-        nearest the worst robot's state) of a change to scenario ``new``."""
-        w, d = self.cfg.spec.world, self.fams.d
-        obs = [o for o in w.obstacles if o.scenario == new]
-        slack = min(_a2_slack(z[self.position_index], obs, d) for z in states.values())
-        worst = max((self.fams.cover(z, new) for z in states.values()), key=lambda c: c[0])
-        return slack, worst[0], f"T^{worst[1]}_{worst[2]}"
+    def admission_text(self, new: int, states: Mapping[str, FloatArray]) -> tuple[bool, str]:
+        """(admissible, the test's numbers in words) of a change to scenario ``new``."""
+        raise NotImplementedError
 
     def advance(self, t: float, states: Mapping[str, FloatArray]) -> list[Message]:
-        d, spec = self.fams.d, self.cfg.spec
         t_ns = to_ns(t)
         out: list[Message] = []
         scenario = self.scenario
         while self._pending and self._pending[0][0] <= t + 1e-9:
             t_req, new = self._pending[0]
-            slack, level, near = self.admission(new, states)
-            ok = slack >= 0 and level <= 1.0
-            nums = (f"robot {slack + d:.3g} m from the new obstacles (d = {d:.3g}); "
-                    f"z(t) level {level:.4g} in {near} (<= 1: in a family of O{new})")
-            if ok or spec.assumption2 == "force":
+            ok, nums = self.admission_text(new, states)
+            if ok or self.assumption2 == "force":
                 out.append(ScenarioChange(t_ns=t_ns, scenario=new, previous=scenario))
                 out.append(Event(
                     t_ns=t_ns, level="info" if ok else "error",
@@ -325,7 +318,7 @@ class SwitchingSchedule:
                 scenario = new
                 self._pending.pop(0)
                 continue
-            if spec.assumption2 == "refuse":
+            if self.assumption2 == "refuse":
                 raise Assumption2Error(
                     f"scheduled change O{scenario} -> O{new} at t={t:g} s breaks Assumption 2: "
                     f"{nums}"
@@ -339,6 +332,39 @@ class SwitchingSchedule:
             break
         self.scenario = scenario
         return out
+
+
+class SwitchingSchedule(RequestedChanges):
+    """`RequestedChanges` of the LTI switching run. A change i -> i' due at or before t is
+    ADMISSIBLE when, for every robot, (a) the position is at least d from the new obstacles
+    (the paper's Assumption 2, (58), with d the design's (39)) and (b) the full state z(t)
+    lies in the union of the families of i' (`Families.cover` level <= 1; full-state
+    Assumption 2 of this reconstruction, the hypothesis Proposition 4's induction needs --
+    README "Switching"). Under ``"force"`` the controller keeps the old scenario's
+    families (Steps 1-2, curr := prec), recorded per step as the ControllerStep's scenario,
+    and the checker's `switching_admissible` is violated.
+    """
+
+    def __init__(self, cfg: ExperimentConfig[SwitchingSpec], fams: Families) -> None:
+        super().__init__(cfg.spec.world.scenarios[0], cfg.spec.schedule, cfg.spec.assumption2)
+        self.cfg, self.fams = cfg, fams
+        self.position_index = list(build_model(cfg).position_index)
+
+    def admission(self, new: int, states: Mapping[str, FloatArray]) -> tuple[float, float, str]:
+        """(position slack of (58) [m], worst full-state level over the robots, the set
+        nearest the worst robot's state) of a change to scenario ``new``."""
+        w, d = self.cfg.spec.world, self.fams.d
+        obs = [o for o in w.obstacles if o.scenario == new]
+        slack = min(_a2_slack(z[self.position_index], obs, d) for z in states.values())
+        worst = max((self.fams.cover(z, new) for z in states.values()), key=lambda c: c[0])
+        return slack, worst[0], f"T^{worst[1]}_{worst[2]}"
+
+    def admission_text(self, new: int, states: Mapping[str, FloatArray]) -> tuple[bool, str]:
+        d = self.fams.d
+        slack, level, near = self.admission(new, states)
+        return slack >= 0 and level <= 1.0, (
+            f"robot {slack + d:.3g} m from the new obstacles (d = {d:.3g}); "
+            f"z(t) level {level:.4g} in {near} (<= 1: in a family of O{new})")
 
 
 def out_family(mem: Any) -> str:

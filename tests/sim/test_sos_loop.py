@@ -82,7 +82,8 @@ def test_the_run_is_the_online_step_on_the_plant(short, prep):
         q = model.step(a.z[:6], u.u, np.zeros(2))
         assert np.allclose(b.z[:6], q, atol=1e-12)
     ks = [s.k for s in steps]
-    assert ks[0] == len(prep.design.family) - 1 or ks[0] < len(prep.design.family)
+    n = len(prep.design.families["sos_chain"])
+    assert ks[0] <= n - 1
     assert ks[-1] == 0 and min(ks) == 0
     first_terminal = ks.index(0)
     assert all(k == 0 for k in ks[first_terminal:])  # the rest law keeps it in T_0
@@ -229,7 +230,7 @@ def test_vform_of_recast_states():
 @pytest.mark.parametrize(("old", "new", "msg"), [
     ("beta = 0.01 ", "beta = -0.01 ", "controller.beta must be >= 0"),
     ("alpha = 1.0 ", "alpha = 0.0 ", "controller.alpha must be > 0"),
-    ("scenarios = [0]", "scenarios = [0, 1]", "one scenario"),
+    ("max_sets = 40", "max_sets = 40\nguide = []", "either waypoints"),
     ("v0 = 0.25", "v0 = 0.45", "families.v0"),
     ("max_sets = 40", "max_sets = 40\nmax_set = 3", "did you mean 'max_sets'"),
     ("waypoints = [[1.0, 1.0], [2.5, 1.0]", "waypoints = [[1.5, 1.0], [2.5, 1.0]",
@@ -276,7 +277,7 @@ def test_reproduce_reruns_the_recorded_chain(short, prep):
 
     rec = _rec(short.messages, short)
     again = prepare_from_recorded(prep.cfg, rec.sets, rec.models)
-    assert len(again.design.family) == len(prep.design.family)
+    assert len(again.design.families["sos_chain"]) == len(prep.design.families["sos_chain"])
     mem = _record(again)
     a = [m.z for m in short.messages if isinstance(m, State)]
     b = [m.z for m in mem.messages if isinstance(m, State)]
@@ -309,7 +310,7 @@ def test_the_run_applies_the_program_about_the_trim_with_beta(prep, short):
     (info,) = [m for m in short.messages if isinstance(m, ModelInfo)]
     cost = info.params.cost
     assert (cost.alpha, cost.beta) == (1.0, 0.01) and np.array_equal(cost.R_u, np.eye(2))
-    fam = prep.design.family
+    fam = prep.design.families["sos_chain"]
     model: DynamicUnicycle = prep.cfg.spec.model
     with_beta = SosOnline(fam, model, OnlineWeights(alpha=1.0, beta=0.01))
     no_beta = SosOnline(fam, model, OnlineWeights(alpha=1.0, beta=0.0))
@@ -336,5 +337,5 @@ def test_the_config_default_t0_radii_are_the_design_s():
     from oatrace.controllers.sos.guide import TERMINAL_RADII
     from oatrace.sim._sos import SosFamilies
 
-    assert SosFamilies(waypoints=np.zeros((2, 2))).radii == TERMINAL_RADII
+    assert SosFamilies(guides=()).radii == TERMINAL_RADII
     assert FamilySpec(np.zeros((2, 2))).radii == TERMINAL_RADII

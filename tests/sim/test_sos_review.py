@@ -44,11 +44,11 @@ def test_the_run_refuses_a_family_without_room(monkeypatch: pytest.MonkeyPatch) 
            _set(2e-8, 1e-5, 2)]
     monkeypatch.setattr(ex, "design_family", lambda *a, **k: fam)
     cfg = parse_experiment(SHORT.read_text(), origin=str(SHORT))
-    with pytest.raises(DesignError, match=r"^the family's set 2: Gram residual 2e-08") as e:
+    with pytest.raises(DesignError, match=r"^family sos_chain's set 2: Gram residual 2e-08") as e:
         prepare(cfg)
     assert "\n" not in str(e.value)
     monkeypatch.setattr(ex, "design_family", lambda *a, **k: fam[:2])
-    assert len(prepare(cfg).design.family) == 2
+    assert len(prepare(cfg).design.families["sos_chain"]) == 2
 
 
 def test_a_waypoint_outside_the_box_is_a_config_error() -> None:

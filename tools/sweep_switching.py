@@ -8,6 +8,10 @@
 * two changes i -> i' at t1, i' -> i at t2, for t1 every 5 s sample at which the first
   change is admissible and t2 every later 5 s sample of that run;
 
+``--scene sos`` the same on the SOS run ``recordings/franze2015.mcap`` (its recorded
+chains, `prepare_from_recorded`; the chains' design-only certificates are run once), one
+change at every 0.5 s sample and two changes at every 5 s sample;
+
 ``--scene tiny`` the same on the test scene ``tests/data/switching_tiny.{toml,mcap}`` with
 one change at every 0.5 s sample and two changes at every 1 s sample (t1 and t2);
 
@@ -39,6 +43,9 @@ SCENES = {
     "franze": (ROOT / "recordings" / "franze2015-lti.mcap",
                ROOT / "experiments" / "franze2015-lti.toml",
                ROOT / "benchmarks" / "results" / "franze2015-lti-sweep.json", 0.5, 5.0),
+    "sos": (ROOT / "recordings" / "franze2015.mcap",
+            ROOT / "experiments" / "franze2015.toml",
+            ROOT / "benchmarks" / "results" / "franze2015-sweep.json", 0.5, 5.0),
     "tiny": (ROOT / "tests" / "data" / "switching_tiny.mcap",
              ROOT / "tests" / "data" / "switching_tiny.toml",
              ROOT / "benchmarks" / "results" / "switching-tiny-sweep.json", 0.5, 1.0),
@@ -46,15 +53,18 @@ SCENES = {
 
 
 def design_digest(sets: dict) -> str:
-    """sha256 of every recorded set's family, index, centre and P (the design swept)."""
+    """sha256 of every recorded set's family, index and numbers (the design swept): centre
+    and P of an ellipsoid, the certificate data of an SOS set."""
     import numpy as np
 
     h = hashlib.sha256()
     for f in sorted(sets):
         for s in sorted(sets[f], key=lambda s: int(s.index)):
             h.update(f"{f}:{int(s.index)}".encode())
-            h.update(np.ascontiguousarray(np.asarray(s.center, float)).tobytes())
-            h.update(np.ascontiguousarray(np.asarray(s.P, float)).tobytes())
+            arrays = ([s.center, s.P] if hasattr(s, "P") else
+                      [v for c in s.certificates for _, v in sorted(dict(c.data).items())])
+            for a in arrays:
+                h.update(np.ascontiguousarray(np.asarray(a, float)).tobytes())
     return h.hexdigest()
 
 
@@ -64,17 +74,30 @@ def _grid(step: float, t_max: float) -> list[float]:
 
 def run_part(scene: str, initial: int | None, step2: float | None = None) -> dict:
     """Sweep the runs of ``scene`` that start in ``initial`` (None: both)."""
+    from oatrace.analysis.certificates import SUITES
     from oatrace.analysis.inmemory import certify_messages
     from oatrace.record.reader import load
     from oatrace.sim import load_experiment
     from oatrace.sim._switching import families_from_sets
+    from oatrace.sim.loop import prepare_from_recorded
     from oatrace.sim.switching_sweep import sweep
 
     rec_path, toml, _, step_1, step_2 = SCENES[scene]
     step_2 = step_2 if step2 is None else step2
     rec = load(str(rec_path))
     cfg = load_experiment(str(toml))
-    prep = families_from_sets(cfg, rec.sets, rec.models["robot0"].params.switching)
+    certify = certify_messages
+    if scene == "sos":
+        prep = prepare_from_recorded(cfg, rec.sets, rec.models)
+        once = ("sos_one_step", "sos_chain_links", "sos_limits")  # the sets only
+        design = {c.__name__: c(rec).verdict.value for c in SUITES["sos"] if c.__name__ in once}
+        if any(v != "holds" for v in design.values()):
+            raise SystemExit(f"the recorded chains do not certify: {design}")
+
+        def certify(meta, msgs, src, shared):  # type: ignore[no-redef]
+            return certify_messages(meta, msgs, src, shared, skip=once)
+    else:
+        prep = families_from_sets(cfg, rec.sets, rec.models["robot0"].params.switching)
     times = _grid(step_1, cfg.sim.duration_s)
     coarse = set(_grid(step_2, cfg.sim.duration_s))
     rows: list[dict] = []
@@ -91,7 +114,7 @@ def run_part(scene: str, initial: int | None, step2: float | None = None) -> dic
         if len(rows) % 25 == 0:
             print(f"{len(rows)} runs, {time.perf_counter() - t0:.0f} s", file=sys.stderr)
 
-    sweep(prep, times, certify_messages, two_changes=True,
+    sweep(prep, times, certify, two_changes=True,
           second_times=lambda t1: sorted(t for t in coarse if t > t1) if t1 in coarse else [],
           initials=None if initial is None else (initial,), progress=progress)
     return {"rows": rows, "wall_s": time.perf_counter() - t0,
@@ -137,8 +160,9 @@ def summarize(rows: list[dict]) -> dict:
             s["admitted_certified"] += not r["not_holding"]
         else:
             s["inadmissible"] += 1
-            s["inadmissible_flagged"] += r["not_holding"].get("switching_admissible") == \
-                "violated"
+            s["inadmissible_flagged"] += "violated" in (
+                r["not_holding"].get("switching_admissible"),
+                r["not_holding"].get("sos_switching_admissible"))
     return out
 
 

@@ -8,7 +8,9 @@ from typing import Any
 
 from oatrace.analysis.certificates import SUITES, family_of
 from oatrace.record.reader import recording_from_messages
-from oatrace.trace import EllipsoidSet
+from oatrace.trace import EllipsoidSet, PolynomialSet
+
+_SETS = (EllipsoidSet, PolynomialSet)
 
 
 def certify_messages(meta: dict[str, str], messages: Sequence[Any], source: str,
@@ -25,10 +27,10 @@ def certify_messages(meta: dict[str, str], messages: Sequence[Any], source: str,
         if shared_sets is not None:
             shared_sets.update(rec.sets)
     else:
-        own = sum(isinstance(m, EllipsoidSet) for m in messages)
+        own = sum(isinstance(m, _SETS) for m in messages)
         if own != sum(len(v) for v in shared_sets.values()):
             raise ValueError("the run's sets are not those of the shared design")
-        rec = recording_from_messages([m for m in messages if not isinstance(m, EllipsoidSet)],
+        rec = recording_from_messages([m for m in messages if not isinstance(m, _SETS)],
                                       meta, source)
         rec = dataclasses.replace(rec, sets=dict(shared_sets))
     skip = set(skip)

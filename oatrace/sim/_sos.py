@@ -470,18 +470,26 @@ class SosLoopController:
         return self._online
 
     def reset(self, z0: FloatArray, *, seed: int | None = None) -> None:
-        del z0, seed
+        """A new run from z0 (8,): the current family is the first (design order) with a set
+        holding z0 (the start state is built on `start_family`'s chain)."""
+        del seed
+        from oatrace.controllers.sos.online import LEVEL_TOL
+
         self._i = 0
         self._online_steps = 0
-        self._current = next(iter(self.families), None)  # the start's family
+        xi = recast_to_vform(z0)
+        self._current = next((n for n, o in self.onlines.items()
+                              if np.min(o.levels(xi)) <= 1.0 + LEVEL_TOL), None)
 
     def _claim(self, xi: FloatArray, scenario: int) -> Claim | None:
+        from oatrace.controllers.sos.online import LEVEL_TOL
+
         c = best_claim(self.onlines, self.routes, xi, scenario, self._current)
         if c is not None and c.admissible:
             return c
         if self._current is not None:  # a forced change: keep the family, flagged
             lv = self.onlines[self._current].levels(xi)
-            hit = lv <= 1.0 + 1e-9
+            hit = lv <= 1.0 + LEVEL_TOL
             if hit.any():
                 k = int(hit.argmax())
                 return Claim(self._current, k, float(lv[k]), False)
@@ -600,11 +608,19 @@ def recorded_family(msgs: Sequence[SetMessage], name: str = SET_FAMILY) -> list[
     return out
 
 
+def start_family(spec: SosSpec) -> str:
+    """The family the robot starts on: the first scenario family of the scenario in force
+    at t = 0 (world.scenarios[0]), else the first guide."""
+    first = spec.world.scenarios[0]
+    g = next((g for g in spec.families.guides if g.kind == "scenario" and g.scenario == first),
+             spec.families.guides[0])
+    return g.name
+
+
 def start_state(prep: SosPrepared) -> FloatArray:
-    """z(0) (8,): at rest on world.start, heading that of the first family's last set's
-    centre."""
-    first = next(iter(prep.design.families.values()))
-    c = first[-1].centre
+    """z(0) (8,): at rest on world.start, heading that of the start family's last set's
+    centre (`start_family`)."""
+    c = prep.design.families[start_family(prep.cfg.spec)][-1].centre
     th = math.atan2(float(c[2]), float(c[3]))
     p = prep.cfg.spec.world.start
     return plant_to_recast(np.array([p[0], p[1], th, 0.0, 0.0, 0.0]))

@@ -172,9 +172,12 @@ def offline_families(out: Path, console: Any, *, workers: int, n_sets: int | Non
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from oatrace.core import DesignError, OatraceError
+    from oatrace.sim import load_experiment
     from oatrace.sweep.sos_families import ensure_families, experiment_specs
 
-    specs = experiment_specs(n_sets)
+    f = load_experiment("franze2015").spec.families  # the run's own guides
+    specs = experiment_specs(n_sets, f.v0, f.dv, {g.name: g.waypoints for g in f.guides},
+                             f.turn_radius)
     with Progress(TextColumn("{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
                   console=console, transient=True, disable=not console.is_terminal) as bar:

@@ -208,7 +208,7 @@ def test_a_cut_or_foreign_artefact_is_one_error_line(tmp_path: Path) -> None:
     r = runner.invoke(app, ["offline", "franze2015", "--families", "--sets", "1",
                             "--workers", "1", "--redesign", "--out", str(cut)])
     assert r.exit_code == 0 and "wrote" in r.output, r.output
-    assert [f.n_sets for f in sf.load_families(cut)[1]] == [1, 1]
+    assert [f.n_sets for f in sf.load_families(cut)[1]] == [1, 1, 1]  # T1, T2, SW21
 
 
 def test_the_cli_designs_all_families_then_reuses_them(tmp_path: Path) -> None:
@@ -217,8 +217,8 @@ def test_the_cli_designs_all_families_then_reuses_them(tmp_path: Path) -> None:
             "--out", str(out)]
     r = runner.invoke(app, args)
     assert r.exit_code == 0, r.output
-    assert "wrote" in r.output and "2 families" in r.output, r.output
-    assert load(out).meta["sos.families"] == "sos_scenario1,sos_scenario2"
+    assert "wrote" in r.output and "3 families" in r.output, r.output
+    assert load(out).meta["sos.families"] == "T1,T2,SW21"  # the experiment's guides
     assert _verdicts(out) == ALL_HOLD
     r = runner.invoke(app, args)
     assert r.exit_code == 0 and "reusing" in r.output and "reused" in r.output, r.output

@@ -15,7 +15,8 @@ Layout, by kind:
   admission test and the clearance of every claimed set;
 - `vpc`: visual predictive control, seed 001;
 - `sos_chain`: the SOS one-step chain of seed 000 on the unicycle's v-form (issue 11),
-  float or exact (`exact_mode`);
+  float or exact (`exact_mode`); `sos_loop`: the closed-loop SOS run (one or several
+  families); `sos_switching`: its routes' clearance and its scenario changes' admission;
 - `_suites`: the table of suites and solver-status policies, one entry per family.
 
 ``SUITES`` is a plain dict (no registry filled by importing), each suite in the order the
@@ -68,6 +69,10 @@ from oatrace.analysis.certificates.sos_chain import (
     sos_limits,
     sos_one_step,
 )
+from oatrace.analysis.certificates.sos_switching import (
+    sos_route_clearance,
+    sos_switching_admissible,
+)
 from oatrace.analysis.certificates.switching import (
     displacement,
     family_sets,
@@ -118,6 +123,8 @@ __all__ = [
     "sos_chain_links",
     "sos_limits",
     "sos_one_step",
+    "sos_route_clearance",
+    "sos_switching_admissible",
     "state_bounds",
     "suite_for",
     "switching_admissible",

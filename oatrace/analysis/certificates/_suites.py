@@ -44,6 +44,10 @@ from oatrace.analysis.certificates.settheoretic import (
 )
 from oatrace.analysis.certificates.sos_chain import SOS_CHAIN_CERTIFICATES
 from oatrace.analysis.certificates.sos_loop import SOS_LOOP_CERTIFICATES
+from oatrace.analysis.certificates.sos_switching import (
+    sos_route_clearance,
+    sos_switching_admissible,
+)
 from oatrace.analysis.certificates.switching import (
     displacement,
     family_sets,
@@ -214,6 +218,7 @@ SUITES: dict[str, tuple[CertificateFn, ...]] = {
     "sos-offline": SOS_CHAIN_CERTIFICATES,
     # the closed loop on the unicycle (experiment franze2015): the run, then its chain
     "sos": (completeness, input_bounds, state_bounds, obstacle_clearance,
+            sos_route_clearance, sos_switching_admissible,
             *SOS_LOOP_CERTIFICATES, sos_solver_status, *SOS_CHAIN_CERTIFICATES),
 }
 """Controller name (metadata key ``controller``) -> the certificates that apply to its runs.

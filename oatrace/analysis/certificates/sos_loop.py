@@ -74,6 +74,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "SOS_LOOP_CERTIFICATES",
+    "family_names",
+    "recorded_family_sets",
     "recorded_sets",
     "sos_membership",
     "sos_recast",
@@ -112,12 +114,19 @@ def _arr(d: dict[str, Any], key: str, shape: tuple[int, ...]) -> np.ndarray | No
     return a if a.shape == shape and np.all(np.isfinite(a)) else None
 
 
-def _sets(rec: Recording) -> tuple[str, dict[int, _Set]]:
-    """(family, index -> usable set); a set whose data are missing or malformed is left out
-    (its claims are then inconclusive)."""
-    fam = str((getattr(rec, "meta", None) or {}).get("sos.family") or SOS_FAMILY)
+def family_names(rec: Recording) -> list[str]:
+    """The recorded families in design order: meta ``sos.families`` (comma-separated), else
+    the legacy single family ``sos.family`` (default ``sos_chain``)."""
+    meta = getattr(rec, "meta", None) or {}
+    names = [n.strip() for n in str(meta.get("sos.families", "")).split(",") if n.strip()]
+    return names or [str(meta.get("sos.family") or SOS_FAMILY)]
+
+
+def _family_sets(msgs: Any) -> dict[int, _Set]:
+    """index -> usable set of one family's messages; a set whose data are missing or
+    malformed is left out (its claims are then inconclusive)."""
     out: dict[int, _Set] = {}
-    for msg in (getattr(rec, "sets", None) or {}).get(fam, ()):
+    for msg in msgs:
         if not isinstance(msg, PolynomialSet):
             continue
         kind = TERMINAL_KIND if msg.index == 0 else ONE_STEP_KIND
@@ -146,13 +155,26 @@ def _sets(rec: Recording) -> tuple[str, dict[int, _Set]]:
         out[msg.index] = _Set(msg.index, c, 0.5 * (S + S.T), P, tc,
                               {k: float(v[0]) for k, v in phys.items() if v is not None},
                               recorded_name(d.get("step_map"), "euler"))
-    return fam, out
+    return out
+
+
+def _sets(rec: Recording) -> dict[str, dict[int, _Set]]:
+    """family -> (index -> usable set), for every family of `family_names` (a family with no
+    recorded set maps to {}); a step's claim is read in its own family only."""
+    recorded = getattr(rec, "sets", None) or {}
+    return {f: _family_sets(recorded.get(f, ())) for f in family_names(rec)}
+
+
+def recorded_family_sets(rec: Recording) -> dict[str, dict[int, tuple[np.ndarray, np.ndarray]]]:
+    """family -> index -> (centre (6,), Q (6, 6)) of every usable recorded T_k (the
+    projection of E_k for k >= 1, module docstring), for the report."""
+    return {f: {k: (S.centre, S.Q) for k, S in sets.items()} for f, sets in _sets(rec).items()}
 
 
 def recorded_sets(rec: Recording) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    """index -> (centre (6,), Q (6, 6)) of every usable recorded T_k (the projection of
-    E_k for k >= 1, module docstring), for the report."""
-    return {k: (S.centre, S.Q) for k, S in _sets(rec)[1].items()}
+    """index -> (centre (6,), Q (6, 6)) of the first family's usable T_k (the only family of
+    a legacy recording; `recorded_family_sets` gives every family)."""
+    return recorded_family_sets(rec)[family_names(rec)[0]]
 
 
 def vform(Z: np.ndarray) -> np.ndarray:
@@ -185,6 +207,12 @@ def _design_step(xi: np.ndarray, tau: np.ndarray, S: _Set) -> np.ndarray:
 def _level(S: _Set, xi: np.ndarray) -> float:
     e = xi - S.centre
     return float(e @ S.Q @ e)
+
+
+def _set_label(sets: dict[str, dict[int, _Set]], family: str, k: int, letter: str = "T"
+               ) -> str:
+    """``T_k`` in a single-family recording, ``T^F_k`` when several families are recorded."""
+    return f"{letter}_{k}" if len(sets) == 1 else f"{letter}^{family}_{k}"
 
 
 @dataclass(frozen=True)
@@ -253,12 +281,12 @@ def sos_membership(rec: Recording) -> Certificate:
     """Every claimed sample's v-form state in its claimed set T_{k(t)}."""
     name = "sos_membership"
     tol = check_tol(rec)
-    fam, sets = _sets(rec)
+    sets = _sets(rec)
     runs = _runs(rec)
     if not runs:
         return inconclusive(name, "no recast states (8,) with steps and inputs recorded")
     rows: list[dict[str, Any]] = []
-    missing: list[tuple[float, int]] = []
+    missing: list[tuple[float, str, int]] = []
     unclaimed = 0
     for run in runs:
         for i in range(len(run.t)):
@@ -266,33 +294,35 @@ def sos_membership(rec: Recording) -> Certificate:
             if k < 0:
                 unclaimed += 1
                 continue
-            # a claim on another family names a set that is not recorded here: missing
-            S = sets.get(k) if run.family[i] == fam else None
+            # a claim on a family that is not recorded names a set that is not: missing
+            fam = str(run.family[i])
+            S = sets.get(fam, {}).get(k)
             if S is None:
-                missing.append((float(run.t[i]), k))
+                missing.append((float(run.t[i]), fam, k))
                 continue
             lv = _level(S, run.xi[i])
-            rows.append({"t": run.t[i], "robot": run.robot, "k": k, "level": lv,
+            rows.append({"t": run.t[i], "robot": run.robot, "family": fam, "k": k, "level": lv,
                          "slack": 1.0 - lv if math.isfinite(lv) else -math.inf})
     note = f"; {unclaimed} steps claim no set (k < 0)" if unclaimed else ""
     if missing:
-        t0, k0 = missing[0]
-        return Certificate(name, Verdict.INCONCLUSIVE, math.nan, f"{fmt_t(t0)} set {k0}",
+        t0, f0, k0 = missing[0]
+        return Certificate(name, Verdict.INCONCLUSIVE, math.nan, f"{fmt_t(t0)} {f0} set {k0}",
                            f"{len(missing)} claims name a set that is not recorded or has no "
-                           f"usable data (first T_{k0} at {fmt_t(t0)}){note}", None,
+                           f"usable data (first T^{f0}_{k0} at {fmt_t(t0)}){note}", None,
                            {"missing_sets": float(len(missing))}, tol)
     if not rows:
-        return inconclusive(name, f"no step claims a set of /sets/{fam}{note}")
+        return inconclusive(name, f"no step claims a set of /sets/{','.join(sets)}{note}")
     ev = pd.DataFrame(rows)
     j = int(np.argmin(ev["slack"].to_numpy()))
     w = ev.iloc[j]
     n_bad = int(np.sum(ev["slack"].to_numpy() < -tol))
+    wset = _set_label(sets, str(w["family"]), int(w["k"]))
     return make(name, float(w["slack"]), tol,
-                f"{fmt_t(w['t'])} robot {w['robot']} T_{int(w['k'])}",
+                f"{fmt_t(w['t'])} robot {w['robot']} {wset}",
                 f"{len(ev)} claimed samples inside their T_k (worst level "
                 f"{w['level']:.6g}){note}",
                 f"{n_bad} of {len(ev)} samples outside the claimed T_k; worst level "
-                f"{w['level']:.6g} in T_{int(w['k'])} at {fmt_t(w['t'])}{note}",
+                f"{w['level']:.6g} in {wset} at {fmt_t(w['t'])}{note}",
                 ev, {"worst_level": float(w["level"])})
 
 
@@ -301,7 +331,7 @@ def sos_step_admissible(rec: Recording) -> Certificate:
     """Every online step's (xi, tau) in E_k; the model/plant gap reported (module)."""
     name = "sos_step_admissible"
     tol = check_tol(rec)
-    fam, sets = _sets(rec)
+    sets = _sets(rec)
     runs = _runs(rec)
     if not runs:
         return inconclusive(name, "no recast states (8,) with steps and inputs recorded")
@@ -312,7 +342,9 @@ def sos_step_admissible(rec: Recording) -> Certificate:
             k = int(run.k[i])
             if k < 1:
                 continue
-            S, prev = (sets.get(k), sets.get(k - 1)) if run.family[i] == fam else (None, None)
+            fam = str(run.family[i])
+            chain = sets.get(fam, {})
+            S, prev = chain.get(k), chain.get(k - 1)
             if S is None or prev is None or S.P is None or S.tau_c is None or S.physics is None:
                 missing += 1
                 continue
@@ -320,7 +352,7 @@ def sos_step_admissible(rec: Recording) -> Certificate:
             g = float(d @ S.P @ d)
             model_lv = _level(prev, _design_step(run.xi[i], run.tau[i], S))
             plant_lv = _level(prev, run.nxt[i]) if run.has_next[i] else math.nan
-            rows.append({"t": run.t[i], "robot": run.robot, "k": k, "gamma": g,
+            rows.append({"t": run.t[i], "robot": run.robot, "family": fam, "k": k, "gamma": g,
                          "slack": 1.0 - g if math.isfinite(g) else -math.inf,
                          "design_successor_level": model_lv, "plant_successor_level": plant_lv})
     if missing:
@@ -329,7 +361,7 @@ def sos_step_admissible(rec: Recording) -> Certificate:
                            "recorded or has no usable data", None,
                            {"missing_sets": float(missing)}, tol)
     if not rows:
-        return inconclusive(name, f"no online step (k >= 1) of /sets/{fam}")
+        return inconclusive(name, f"no online step (k >= 1) of /sets/{','.join(sets)}")
     ev = pd.DataFrame(rows)
     j = int(np.argmin(ev["slack"].to_numpy()))
     w = ev.iloc[j]
@@ -342,8 +374,9 @@ def sos_step_admissible(rec: Recording) -> Certificate:
            f"plant successors left the predicted T_k-1 (worst level {worst_plant:.4g}; "
            f"design-model successor worst level {worst_model:.4g})")
     n_bad = int(np.sum(ev["slack"].to_numpy() < -tol))
+    wset = _set_label(sets, str(w["family"]), int(w["k"]), "E")
     return make(name, float(w["slack"]), tol,
-                f"{fmt_t(w['t'])} robot {w['robot']} E_{int(w['k'])}",
+                f"{fmt_t(w['t'])} robot {w['robot']} {wset}",
                 f"{len(ev)} online steps with (xi, tau) in E_k (worst d^T P d "
                 f"{w['gamma']:.6g}){gap}",
                 f"{n_bad} of {len(ev)} online steps outside E_k; worst d^T P d "
@@ -359,8 +392,8 @@ def sos_speed(rec: Recording) -> Certificate:
     """sqrt(x'^2 + y'^2) <= v_max at every sample (v_max: the sets' recorded bound)."""
     name = "sos_speed"
     tol = check_tol(rec)
-    _fam, sets = _sets(rec)
-    vmax = {S.physics["v_max"] for S in sets.values() if S.physics is not None}
+    vmax = {S.physics["v_max"] for chain in _sets(rec).values() for S in chain.values()
+            if S.physics is not None}
     if not vmax:
         return inconclusive(name, "no recorded set states the speed bound v_max")
     vm = min(vmax)
@@ -422,20 +455,30 @@ def sos_recast(rec: Recording) -> Certificate:
                 {"worst_residual": float(w["residual"]), "residual_tol": tol})
 
 
+def _t0_bound(T0: _Set, goal: np.ndarray) -> float:
+    """||c_p - goal|| + sqrt(lambda_max((Q_0^{-1})_pp)) [m]: every position of T_0's (x, y)
+    projection lies this close to the goal."""
+    W = np.linalg.inv(T0.Q)[:2, :2]
+    return float(np.linalg.norm(T0.centre[:2] - goal)) + math.sqrt(
+        max(float(np.linalg.eigvalsh(0.5 * (W + W.T)).max()), 0.0))
+
+
 @per_sample("state", "step")
 def sos_uub(rec: Recording) -> Certificate:
-    """Entry into T_0, staying inside afterwards, and the bound T_0 certifies."""
+    """Entry into the union of the families' T_0s, staying in that union afterwards, and the
+    bound the union certifies (the largest of the T_0s' bounds)."""
     name = "sos_uub"
     tol = check_tol(rec)
-    _fam, sets = _sets(rec)
-    T0 = sets.get(0)
-    if T0 is None:
+    terminal = {f: chain[0] for f, chain in _sets(rec).items() if 0 in chain}
+    if not terminal:
         return inconclusive(name, "no terminal set T_0 recorded")
     world = getattr(rec, "world", None)
-    goal = np.asarray(world.goal, np.float64)[:2] if world is not None else T0.centre[:2]
-    W = np.linalg.inv(T0.Q)[:2, :2]
-    bound = float(np.linalg.norm(T0.centre[:2] - goal)) + math.sqrt(
-        max(float(np.linalg.eigvalsh(0.5 * (W + W.T)).max()), 0.0))
+    first = next(iter(terminal.values()))
+    goal = np.asarray(world.goal, np.float64)[:2] if world is not None else first.centre[:2]
+    bounds = {f: _t0_bound(T0, goal) for f, T0 in terminal.items()}
+    bound = max(bounds.values())
+    several = len(terminal) > 1
+    what = f"the union of {len(terminal)} T_0s ({', '.join(terminal)})" if several else "T_0"
     results = []
     for robot in robots(rec):
         st = state_matrix(rec, robot)
@@ -443,17 +486,19 @@ def sos_uub(rec: Recording) -> Certificate:
             continue
         _ns, t, Z, _ = st
         XI = vform(Z)
-        e = XI - T0.centre
-        level = np.einsum("ni,ij,nj->n", e, T0.Q, e)
-        level = np.where(np.isfinite(level), level, np.inf)
+        levels = np.column_stack([np.einsum("ni,ij,nj->n", XI - T0.centre, T0.Q,
+                                            XI - T0.centre) for T0 in terminal.values()])
+        levels = np.where(np.isfinite(levels), levels, np.inf)
+        level = levels.min(axis=1)
+        nearest = np.asarray(list(terminal), dtype=object)[np.argmin(levels, axis=1)]
         inside = level <= 1.0 + tol
         dist = np.hypot(Z[:, 0] - goal[0], Z[:, 1] - goal[1])
-        ev = pd.DataFrame({"t": t, "robot": robot, "level": level, "dist_goal_m": dist,
-                           "slack": 1.0 - level})
+        ev = pd.DataFrame({"t": t, "robot": robot, "level": level, "terminal": nearest,
+                           "dist_goal_m": dist, "slack": 1.0 - level})
         if not inside.any():
             verdict = Verdict.INCONCLUSIVE if is_truncated(rec) else Verdict.VIOLATED
             results.append(Certificate(name, verdict, float(1.0 - level.min()),
-                                       f"robot {robot}", f"never entered T_0 (min level "
+                                       f"robot {robot}", f"never entered {what} (min level "
                                        f"{level.min():.4g})", ev, {"ultimate_bound_m": bound}))
             continue
         e0 = int(np.argmax(inside))
@@ -462,12 +507,15 @@ def sos_uub(rec: Recording) -> Certificate:
                 "observed_max_m": float(dist[e0:].max()),
                 "max_level_after_entry": float(after.max())}
         n_out = int(np.sum(after > 1.0 + tol))
+        entered = f"{what} (in {nearest[e0]}'s)" if several else what
+        per = ("; per T_0: " + ", ".join(f"{f} {b:.4g} m" for f, b in bounds.items())
+               if several else "")
         results.append(make(name, float(1.0 - after.max()), tol,
-                            f"robot {robot} entered T_0 at {fmt_t(t[e0])}",
-                            f"entered T_0 at {fmt_t(t[e0])} and stayed inside for "
+                            f"robot {robot} entered {what} at {fmt_t(t[e0])}",
+                            f"entered {entered} at {fmt_t(t[e0])} and stayed inside for "
                             f"{t[-1] - t[e0]:.6g} s; ||p - goal|| <= {bound:.4g} m certified by "
-                            f"T_0 (observed {dist[e0:].max():.4g} m)",
-                            f"entered T_0 at {fmt_t(t[e0])} but left it at {n_out} later "
+                            f"{what} (observed {dist[e0:].max():.4g} m){per}",
+                            f"entered {entered} at {fmt_t(t[e0])} but left it at {n_out} later "
                             f"samples (worst level {after.max():.4g})", ev, vals))
     if not results:
         return inconclusive(name, "no recast states (8,) recorded")

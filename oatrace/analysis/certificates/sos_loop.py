@@ -2,10 +2,12 @@
 
 The run records the plant's states in the recast z = (x, y, theta, x', y', theta', z7, z8)
 (8,) of seed 000 section 2.3, the torques tau (2,) [N m], one ControllerStep per sample
-(family ``sos.family``, k(t), decisions) and the chain as ``PolynomialSet`` messages with
-their ``sos_terminal`` / ``sos_one_step`` data (``oatrace.trace._sos``; re-checked as a chain
-by `oatrace.analysis.certificates.sos_chain`). Everything below is recomputed from those
-numbers, with this module's own maps:
+(its family F and k(t), decisions) and each chain as ``PolynomialSet`` messages on
+``/sets/F`` with their ``sos_terminal`` / ``sos_one_step`` data (``oatrace.trace._sos``;
+re-checked as chains by `oatrace.analysis.certificates.sos_chain`). The families are those
+of the metadata ``sos.families`` (comma-separated; the multi-family switching run), or the
+one ``sos.family`` of a legacy recording (`family_names`); a step's claim (F, k) is read in F
+alone. Everything below is recomputed from those numbers, with this module's own maps:
 
 - the v-form of a recorded state: xi = (x, y, z7, z8, v, theta'), v = z4 z8 + z5 z7 (the
   forward speed; exact on the manifold, where the recast and v-form agree);
@@ -19,9 +21,9 @@ numbers, with this module's own maps:
 
 Certificates:
 
-- `sos_membership`: every claimed sample's xi in T_{k(t)} (level <= 1 + tol). A claim whose
-  set is not recorded (or has no usable data, or that names another family than
-  ``sos.family``) is inconclusive, never holds.
+- `sos_membership`: every claimed sample's xi in T^F_{k(t)} of its own family F (level
+  <= 1 + tol). A claim whose set is not recorded (or has no usable data, or whose family is
+  not one of the recorded families) is inconclusive, never holds.
 - `sos_step_admissible`: every online step (k >= 1): (xi(t), tau(t)) in E_k, the set whose
   SOS identity certifies F(xi, tau) in T_{k-1}. The model/plant gap is REPORTED here (values
   and reason: how many plant successors left T_{k-1}, the worst level, and the worst level
@@ -39,8 +41,10 @@ Certificates:
   constant (DynamicUnicycle's exact flow), so the samples bound the whole run.
 - `sos_recast`: z7^2 + z8^2 - 1 (62), the nonholonomic z4 z7 - z5 z8 (17) and
   z7 - sin z3, z8 - cos z3 within the recorded ``sos.residual_tol`` (clamped to MAX_TOL).
-- `sos_uub`: entry into T_0 and staying after; the bound certified by T_0 is
-  ||c_p - goal|| + sqrt(lambda_max((Q_0^{-1})_pp)) [m].
+- `sos_uub`: entry into the union of the families' T_0s and staying in that union after
+  (each chain ends in its own T_0 at the goal, and the rest law keeps each); the bound
+  certified is the largest over the T_0s of ||c_p - goal|| + sqrt(lambda_max((Q_0^{-1})_pp))
+  [m].
 - `sos_reference`: on the steps that record ``tau_reference`` (the reference LMI (55)-(57)
   solved beside the fast exact solver), |tau - tau_reference| <= ``sos.reference_tol``.
 """

@@ -283,9 +283,11 @@ def sos_route_clearance(rec: Recording) -> Certificate:
                            f"(lower bound {fmt_lo(margin)} m, upper bound >= 0){note}", ev,
                            values, tol)
     fams = sorted(set(ev["family"]))
+    n_sc = int(values["scenarios"])
     return Certificate(name, Verdict.HOLDS, margin, where_of(w),
-                       f"{len(ev)} claims in {len(fams)} families ({', '.join(fams)}) under "
-                       f"{int(values['scenarios'])} scenarios: every route set F_0..F_k "
+                       f"{len(ev)} claims in {len(fams)} famil{'y' if len(fams) == 1 else 'ies'} "
+                       f"({', '.join(fams)}) under {n_sc} scenario{'' if n_sc == 1 else 's'}: "
+                       f"every route set F_0..F_k "
                        f"(+ robot radius) clear of the obstacles in force by >= "
                        f"{fmt_lo(margin)} m, every logged scenario the one in force{note}",
                        ev, values, tol)

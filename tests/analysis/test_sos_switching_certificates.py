@@ -251,6 +251,15 @@ def test_a_missing_route_set_is_inconclusive(short):
     assert set(ev[(ev["family"] == "B") & (ev["k"] < 5)]["route"]) == {"clear"}
 
 
+def test_a_scenario_the_world_does_not_list_is_inconclusive(short):
+    """A change to scenario 7 (no obstacles of it recorded): its routes have no evidence."""
+    rec = multi(short, changes=((T_C, 7),))
+    c = sos_route_clearance(rec)
+    assert c.verdict is Verdict.INCONCLUSIVE and "does not list" in c.reason
+    a = sos_switching_admissible(rec)
+    assert a.verdict is Verdict.INCONCLUSIVE and "not in the world" in a.reason
+
+
 # --------------------------------------------------------------------------- admission
 
 

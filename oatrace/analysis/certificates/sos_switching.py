@@ -207,6 +207,7 @@ def sos_route_clearance(rec: Recording) -> Certificate:
     if problem:
         return inconclusive(name, problem)
     starts, scen = scenario_schedule(rec)
+    known = {int(x) for x in rec.world.scenarios} if rec.world is not None else set()
     rows: list[tuple[Any, ...]] = []
     unclaimed = 0
     for robot in robots(rec):
@@ -222,6 +223,8 @@ def sos_route_clearance(rec: Recording) -> Certificate:
                 unclaimed += 1
                 continue
             status, lo, up, j, ob = geo.status(str(fam[n]), k, int(sc[n]), tol)
+            if int(sc[n]) not in known:  # its obstacles are not in the world: no evidence
+                status, lo, up, j, ob = "unknown scenario", math.nan, math.nan, -1, ""
             if int(logged[n]) != int(sc[n]):
                 status, lo = "wrong scenario", -math.inf
             rows.append((t[n], robot, str(fam[n]), k, int(sc[n]), int(logged[n]), status,
@@ -276,6 +279,14 @@ def sos_route_clearance(rec: Recording) -> Certificate:
                            f"recorded or not usable (first {_label(m['family'], m['k'])} at "
                            f"{fmt_t(m['t'])}: no evidence of its clearance){note}", ev, values,
                            tol)
+    unknown = ev[ev["route"] == "unknown scenario"]
+    if len(unknown):
+        u = unknown.iloc[0]
+        return Certificate(name, Verdict.INCONCLUSIVE, margin,
+                           f"{fmt_t(u['t'])} robot {u['robot']}: scenario {u['scenario']}",
+                           f"{len(unknown)} claims under a scenario the world does not list "
+                           f"(first {u['scenario']} at {fmt_t(u['t'])}: its obstacles are "
+                           f"unknown){note}", ev, values, tol)
     undecided = ev[ev["route"] == "undecided"]
     if len(undecided):
         return Certificate(name, Verdict.INCONCLUSIVE, margin, where_of(w),

@@ -1,5 +1,8 @@
 """Figures of a closed-loop SOS run (family ``sos``, experiment ``franze2015``), from the
-recording alone (seed 000 Figs. 3-6 for scenario O1):
+recording alone. A multi-family recording (metadata ``sos.families``: the switching run
+O1 -> O2 -> O1) gets seed 000 Figs. 2-6 from `oatrace.analysis.report_sos_switching`
+(scenario signal, every family's sets, k(t) with the grey zone) with the speed and torques
+below; a legacy single-chain recording (``sos.family``) gets Figs. 3-6 for scenario O1:
 
 - ``fig_sos_path.png``: environment, boxes, the (x, y) projections of the recorded T_k
   (those the run claimed in blue, the others grey) and the path;
@@ -19,6 +22,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from oatrace.analysis import _figstyle as fs
+from oatrace.analysis import report_sos_switching as sw
 from oatrace.analysis.certificates.sos_loop import recorded_sets, sos_step_admissible
 from oatrace.sets.geometry import ellipse_2d
 from oatrace.trace import palette as pal
@@ -64,10 +68,10 @@ def path_figure(rec: Recording, name: str) -> Figure:
 
 
 def speed_figure(rec: Recording, name: str) -> Figure:
-    """Speed against the recorded bound v_max."""
+    """Seed 000 Fig. 4: speed against the bound v_max recorded with the sets (66)."""
     robot, _ = fs.first_robot(rec)
     st = rec.states(robot)
-    sets = rec.sets.get(rec.meta.get("sos.family", "sos_chain"), ())
+    sets = [s for f in sw.family_names(rec) for s in rec.sets.get(f, ())]
     vmax = next((float(np.ravel(c.data["v_max"])[0]) for s in sets
                  for c in getattr(s, "certificates", ())
                  if np.size(c.data.get("v_max", ())) == 1), None)
@@ -107,11 +111,27 @@ def membership_figure(rec: Recording, name: str) -> Figure:
 
 
 def sos_figures(rec: Recording, name: str | None = None) -> dict[str, Figure]:
-    """The sos figures by PNG file name."""
+    """The sos figures by PNG file name (seed 000 Figs. 2-6 for a multi-family recording,
+    Figs. 3-6 for a legacy single chain)."""
     name = name or rec.meta.get("experiment", Path(str(rec.path or "")).stem)
+    inputs = fs.inputs_figure(rec, f"{name}: torques against ±τ_max")
+    if sw.is_multi_family(rec):
+        return {
+            "fig_sos_scenario.png": sw.scenario_figure(rec, name),
+            "fig_sos_path.png": sw.path_figure(rec, name),
+            "fig_sos_speed.png": speed_figure(rec, name),
+            "fig_sos_inputs.png": inputs,
+            "fig_sos_membership.png": sw.membership_figure(rec, name),
+        }
     return {
         "fig_sos_path.png": path_figure(rec, name),
         "fig_sos_speed.png": speed_figure(rec, name),
-        "fig_sos_inputs.png": fs.inputs_figure(rec, f"{name}: torques against ±τ_max"),
+        "fig_sos_inputs.png": inputs,
         "fig_sos_membership.png": membership_figure(rec, name),
     }
+
+
+def sos_markdown(rec: Recording) -> list[str]:
+    """The lines `oatrace report` adds to report.md for an SOS run: the family-length table
+    against the paper's, with sets per metre (`report_sos_switching.family_table_markdown`)."""
+    return sw.family_table_markdown(rec)

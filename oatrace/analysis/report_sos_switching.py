@@ -97,14 +97,13 @@ def family_kinds(rec: Recording) -> dict[str, str]:
 
 
 def _design_scenario(rec: Recording, name: str) -> int | None:
-    raw = rec.meta.get(f"sos.scenario.{name}")
-    if raw is None and not is_multi_family(rec) and rec.world is not None \
-            and len(rec.world.scenarios):
-        return int(rec.world.scenarios[0])  # the legacy chain: the first scenario's guide
+    """``sos.scenario.NAME``, else the scenario field its sets share (0 = not set: None)."""
     try:
-        return int(str(raw))
-    except (TypeError, ValueError):
-        return None
+        return int(str(rec.meta[f"sos.scenario.{name}"]))
+    except (KeyError, ValueError):
+        pass
+    sc = {int(getattr(m, "scenario", 0)) for m in rec.sets.get(name, ())}
+    return sc.pop() if len(sc) == 1 and 0 not in sc else None
 
 
 @dataclass(frozen=True)
@@ -253,26 +252,43 @@ def _styles(rec: Recording) -> dict[str, tuple[str, str]]:
 # --------------------------------------------------------------------------- figures
 
 
+def _event_times(rec: Recording, kind: str) -> list[float]:
+    ev = rec.events()
+    return sorted(float(t) for t, k in zip(ev["t"], ev["kind"], strict=True)
+                  if k == kind) if len(ev) else []
+
+
+def scenario_requests(rec: Recording, t_end: float) -> list[tuple[float, float, int | None]]:
+    """(requested at [s], made at [s], scenario) of every recorded change after t = 0: a
+    change is requested at the first ``scenario_deferred`` event since the previous change
+    (else at the change itself); a deferral after the last change is a request still
+    pending at ``t_end`` (scenario None: the events do not carry it as a number)."""
+    periods = _scenario_periods(rec, t_end)
+    deferred = _event_times(rec, "scenario_deferred")
+    out: list[tuple[float, float, int | None]] = []
+    for (a, _b, s), (prev_a, _, _) in zip(periods[1:], periods, strict=False):
+        asked = [t for t in deferred if prev_a < t <= a]
+        out.append((asked[0] if asked else a, a, s))
+    last = periods[-1][0] if periods else -math.inf
+    pending = [t for t in deferred if t > last]
+    if pending:
+        out.append((pending[0], t_end, None))
+    return out
+
+
 def scenario_figure(rec: Recording, name: str) -> Figure:
     """Seed 000 Fig. 2: sc(t) in force and requested, deferred requests marked."""
     st = rec.states(fs.first_robot(rec)[0])
     t_end = float(st["t"].max()) if len(st) else 0.0
     periods = _scenario_periods(rec, t_end)
-    ev = rec.events()
-    deferred = sorted(float(t) for t, k in zip(ev["t"], ev["kind"], strict=True)
-                      if k == "scenario_deferred") if len(ev) else []
-    forced = sorted(float(t) for t, k in zip(ev["t"], ev["kind"], strict=True)
-                    if k == "scenario_inadmissible") if len(ev) else []
+    deferred, forced = (_event_times(rec, k) for k in ("scenario_deferred",
+                                                        "scenario_inadmissible"))
     fig, ax = fs.new_figure(figsize=(7.6, 2.6))
     xs = [p[0] for p in periods] + [t_end]
     ys = [p[2] for p in periods]
     ax.step(xs, ys + ys[-1:], "k", where="post", lw=1.5, label="sc(t) in force")
-    # the requested signal: each change requested at its first deferral since the previous
-    req_x, req_y = [xs[0]], [ys[0]]
-    for (a, _b, s), (prev_a, _, _) in zip(periods[1:], periods, strict=False):
-        asked = [t for t in deferred if prev_a < t <= a]
-        req_x.append(asked[0] if asked else a)
-        req_y.append(s)
+    req = [(a, s) for a, _made, s in scenario_requests(rec, t_end) if s is not None]
+    req_x, req_y = [xs[0], *[a for a, _ in req]], [ys[0], *[s for _, s in req]]
     ax.step(req_x + [t_end], req_y + req_y[-1:], color="tab:orange", ls="--", lw=1.1,
             where="post", label="sc(t) requested")
     for t in deferred:
@@ -406,7 +422,8 @@ def membership_figure(rec: Recording, name: str) -> Figure:
 
 def _shade(rec: Recording, ax: Axes, t: np.ndarray, fams: np.ndarray,
            kinds: Mapping[str, str], t_end: float, legend: bool = True) -> None:
-    """The light band of every later scenario in force and the grey zone."""
+    """The light band of every later scenario in force, a hatched band while a requested
+    change waits (`scenario_requests`) and the grey zone (`switching_zone`)."""
     first = rec.world.scenarios[0] if rec.world is not None and rec.world.scenarios else None
     scen = list(rec.world.scenarios) if rec.world is not None else []
     seen: set[int] = set()
@@ -417,6 +434,11 @@ def _shade(rec: Recording, ax: Axes, t: np.ndarray, fams: np.ndarray,
             ax.axvspan(a, b, color=c, alpha=0.12, lw=0, zorder=0,
                        label=f"O{s} in force" if legend and s not in seen else "_nolegend_")
             seen.add(s)
+    waits = [(a, b) for a, b, _s in scenario_requests(rec, t_end) if b > a]
+    for j, (a, b) in enumerate(waits):
+        ax.axvspan(a, b, fc="none", ec="0.7", hatch="//", lw=0, zorder=0,
+                   label="a requested change waits (deferred)" if legend and j == 0
+                   else "_nolegend_")
     for j, (a, b) in enumerate(zone_intervals(t, switching_zone(fams, kinds), _period(t))):
         ax.axvspan(a, b, color="0.45", alpha=0.3, lw=0, zorder=1,
                    label="grey zone: on a switching family" if legend and j == 0
@@ -426,5 +448,6 @@ def _shade(rec: Recording, ax: Axes, t: np.ndarray, fams: np.ndarray,
 __all__ = [
     "EVERY_MAX", "PAPER_FAMILY_LENGTHS", "FamilyLength", "family_kinds", "family_lengths",
     "family_names", "family_sets", "family_table_markdown", "guide_length", "is_multi_family",
-    "membership_figure", "path_figure", "scenario_figure", "switching_zone", "zone_intervals",
+    "membership_figure", "path_figure", "scenario_figure", "scenario_requests",
+    "switching_zone", "zone_intervals",
 ]

@@ -27,6 +27,7 @@ from oatrace.analysis.report_sos_switching import (
     family_kinds,
     family_lengths,
     guide_length,
+    scenario_requests,
     switching_zone,
     zone_intervals,
 )
@@ -136,6 +137,16 @@ def test_zone_intervals_split_at_gaps():
         False, True, False, True]
 
 
+def test_requests_are_dated_by_their_deferral(multi, short):
+    assert scenario_requests(multi, 29.5) == [(2.0, 3.0, 2), (7.0, 7.0, 1)]
+    # a deferral after the last change: a request still pending at the end
+    msgs, meta = multi_family(short)
+    msgs = [m for m in msgs if not (isinstance(m, ScenarioChange) and m.t_ns == T_O1)]
+    msgs.append(Event(9 * NS, "warning", "scenario_deferred", "O2 -> O1 deferred"))
+    rec = recording_from_messages(msgs, meta, None, ())
+    assert scenario_requests(rec, 29.5) == [(2.0, 3.0, 2), (9.0, 29.5, None)]
+
+
 def test_the_family_table_lists_both_families_with_their_counts(multi, short):
     n = int(short.meta.extra["sos.sets"])
     rows = {r.name: r for r in family_lengths(multi) if r.name}
@@ -202,6 +213,7 @@ def test_the_report_draws_figs_2_to_6(multi, short, tmp_path):
     assert spans["grey zone: on a switching family"] == pytest.approx(
         [SW_STEPS[0] * 0.5, SW_STEPS[-1] * 0.5 + 0.5])
     assert spans["O2 in force"] == pytest.approx([3.0, 7.0])
+    assert spans["a requested change waits (deferred)"] == pytest.approx([2.0, 3.0])
     # Fig. 2: in force steps at 3 s and 7 s; requested at the deferral (2 s)
     a = figs["fig_sos_scenario.png"].axes[0]
     lines = {ln.get_label(): ln for ln in a.lines}

@@ -11,10 +11,10 @@ claims (``family``, ``k``). The figures (seed 000 Figs. 2-6):
   ScenarioChange messages, right-continuous) and the requested one (a ``scenario_deferred``
   event marks a request the run could not admit at its time; the request is drawn from
   there to the change that admitted it);
-- ``fig_sos_path.png`` (Figs. 3, 5 of the paper's path plot): every family's (x, y)
-  projections of T_k (every n-th, one colour per family), every scenario's boxes (a box of
-  a later scenario dashed, one shared by scenarios hatched), start, goal, the path, the
-  times of the scenario and family changes;
+- ``fig_sos_path.png`` (Fig. 3): every family's (x, y) projections of T_k (every n-th, one
+  colour per family), every scenario's boxes (a box of a later scenario dashed, one shared
+  by scenarios hatched), start, goal, the path, the times of the scenario and family
+  changes;
 - ``fig_sos_membership.png`` (Fig. 6): k(t) coloured by the family in use, the GREY ZONE
   (`switching_zone`: the samples on a family of kind "switch") and a light band where a
   later scenario (O2) is in force; below, the level of the state in its claimed set.

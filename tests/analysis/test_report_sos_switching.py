@@ -119,6 +119,19 @@ def multi(short):
     return recording_from_messages(msgs, meta, None, ())
 
 
+@pytest.fixture(scope="module")
+def multi_mcap(short, tmp_path_factory) -> tuple[Path, dict[str, str]]:
+    """The multi-family recording written as an MCAP file (path, metadata)."""
+    msgs, meta = multi_family(short)
+    path = tmp_path_factory.mktemp("multi") / "multi.mcap"
+    assert short.meta is not None
+    with McapRecorder(str(path)) as w:
+        w.open(dataclasses.replace(short.meta, extra=meta))
+        for m in msgs:
+            w.write(m)
+    return path, meta
+
+
 def test_the_grey_zone_is_the_relabelled_samples(multi):
     steps = multi.steps()
     zone = switching_zone(steps["family"], family_kinds(multi))
@@ -180,14 +193,8 @@ def test_guide_length_of_a_polyline():
     assert guide_length({0: sets[0]}) == 0.0
 
 
-def test_the_report_draws_figs_2_to_6(multi, short, tmp_path):
-    msgs, meta = multi_family(short)
-    path = tmp_path / "multi.mcap"
-    assert short.meta is not None
-    with McapRecorder(str(path)) as w:
-        w.open(dataclasses.replace(short.meta, extra=meta))
-        for m in msgs:
-            w.write(m)
+def test_the_report_draws_figs_2_to_6(multi_mcap, tmp_path):
+    path, meta = multi_mcap
     md = write_report(str(path), str(tmp_path / "rep"))
     names = ("fig_sos_scenario.png", "fig_sos_path.png", "fig_sos_speed.png",
              "fig_sos_inputs.png", "fig_sos_membership.png")
@@ -225,15 +232,8 @@ def test_the_report_draws_figs_2_to_6(multi, short, tmp_path):
 
 @pytest.mark.xfail(strict=True, reason="report.py's _summary does not call "
                    "report_sos.sos_markdown yet (the lead wires it at merge)")
-def test_report_md_carries_the_family_table(multi, short, tmp_path):
-    msgs, meta = multi_family(short)
-    path = tmp_path / "multi.mcap"
-    assert short.meta is not None
-    with McapRecorder(str(path)) as w:
-        w.open(dataclasses.replace(short.meta, extra=meta))
-        for m in msgs:
-            w.write(m)
-    md = Path(write_report(str(path), str(tmp_path / "rep"))).read_text()
+def test_report_md_carries_the_family_table(multi, multi_mcap, tmp_path):
+    md = Path(write_report(str(multi_mcap[0]), str(tmp_path / "rep"))).read_text()
     assert "\n".join(sos_markdown(multi)) in md
 
 

@@ -164,6 +164,31 @@ def offline_franze2015(out: Path, n_sets: int, console: Any, v0: float | None = 
     return len(chain) - 1
 
 
+def run_specs(spec: Any, n_sets: int | None = None) -> list[Any]:
+    """The families artefact's specs of an ``sos`` experiment (`SosSpec`): one guide chain
+    per ``[[families.guide]]``, with its speeds, arcs and T_0 radii."""
+    from oatrace.sweep.sos_families import experiment_specs
+
+    f = spec.families
+    return experiment_specs(n_sets, f.v0, f.dv, {g.name: g.waypoints for g in f.guides},
+                            f.turn_radius, f.radii, spec.model)
+
+
+def prepared_from_families(cfg: Any, path: Path, console: Any) -> Any:
+    """The `Prepared` of an ``sos`` run whose families come from the artefact ``path``
+    (`ensure_families`: reused when its hash matches the experiment's guides, else designed
+    on ``[families] workers`` processes and written there)."""
+    from oatrace.sim._sos import SOS, design
+    from oatrace.sim.family import Prepared
+    from oatrace.sweep.sos_families import ensure_families
+
+    fams, _ = ensure_families(path, run_specs(cfg.spec),
+                              say=lambda t: console.print(t, highlight=False),
+                              workers=cfg.spec.families.workers, model=cfg.spec.model)
+    return Prepared(cfg=cfg, design=design(cfg, {f.name: f.sets for f in fams},
+                                           sum(f.wall_s for f in fams)), family=SOS)
+
+
 def offline_families(out: Path, console: Any, *, workers: int, n_sets: int | None = None,
                      redesign: bool = False) -> tuple[list[Any], bool]:
     """(families, reused) of ``--families`` (module docstring): n_sets shortens every family
@@ -173,11 +198,10 @@ def offline_families(out: Path, console: Any, *, workers: int, n_sets: int | Non
 
     from oatrace.core import DesignError, OatraceError
     from oatrace.sim import load_experiment
-    from oatrace.sweep.sos_families import ensure_families, experiment_specs
+    from oatrace.sweep.sos_families import ensure_families
 
-    f = load_experiment("franze2015").spec.families  # the run's own guides
-    specs = experiment_specs(n_sets, f.v0, f.dv, {g.name: g.waypoints for g in f.guides},
-                             f.turn_radius)
+    spec = load_experiment("franze2015").spec
+    specs = run_specs(spec, n_sets)  # the run's own guides
     with Progress(TextColumn("{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
                   console=console, transient=True, disable=not console.is_terminal) as bar:
@@ -188,7 +212,8 @@ def offline_families(out: Path, console: Any, *, workers: int, n_sets: int | Non
 
         try:
             return ensure_families(out, specs, say=lambda t: console.print(t, highlight=False),
-                                   redesign=redesign, workers=workers, progress=progress)
+                                   redesign=redesign, workers=workers, progress=progress,
+                                   model=spec.model)
         except OatraceError as e:
             if isinstance(e, DesignError) or not out.exists() or redesign:
                 raise
@@ -196,4 +221,5 @@ def offline_families(out: Path, console: Any, *, workers: int, n_sets: int | Non
 
 
 __all__ = ["MOVING_DV", "MOVING_RADII", "N_SETS", "chain_artefact", "design_chain",
-           "design_moving_chain", "offline_families", "offline_franze2015", "write_chain"]
+           "design_moving_chain", "offline_families", "offline_franze2015",
+           "prepared_from_families", "run_specs", "write_chain"]

@@ -288,6 +288,12 @@ def run(
     check: Annotated[
         bool, typer.Option(metavar=FLAG, help="Check the recording after the run.")
     ] = True,
+    families: Annotated[
+        Path | None,
+        typer.Option(metavar="PATH", help="SOS runs: reuse the families artefact PATH when "
+                     "its hash matches the experiment's guides (else design them and write "
+                     "it), as `oatrace offline franze2015 --families` writes it.")
+    ] = None,
 ) -> None:
     """Run an experiment, record it and check it.
 
@@ -309,8 +315,12 @@ def run(
             raise _fail(str(e)) from None
         out = out or Path("runs") / f"{cfg.name}.mcap"
         _need_writable(out)
+        if families is not None and cfg.controller != "sos":
+            raise _fail(f"--families is for SOS runs; {cfg.name} is a {cfg.controller} run")
+        if families is not None:
+            _need_writable(families)
         try:
-            summary = _run_to(cfg, out, seed=seed, rrd=not no_rrd)
+            summary = _run_to(cfg, out, seed=seed, rrd=not no_rrd, families=families)
         except OatraceError as e:
             raise _fail(str(e)) from None
         except OSError as e:
@@ -378,7 +388,8 @@ class _Stages:
             self.bar.update(self.tasks[key], total=self.done[key], completed=self.done[key])
 
 
-def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool, cmd: str = "run"):
+def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool, cmd: str = "run",
+            families: Path | None = None):
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     with _needs(cmd), _one_blas_thread():
@@ -396,7 +407,12 @@ def _run_to(cfg, out: Path, *, seed: int | None, rrd: bool, cmd: str = "run"):
             disable=not err.is_terminal,
         ) as bar:
             stages = _Stages(bar)
-            prep = prepare(cfg, progress=stages)  # DesignError here: nothing written yet
+            if families is not None:
+                from oatrace.cli._offline import prepared_from_families
+
+                prep = prepared_from_families(cfg, families, err)
+            else:
+                prep = prepare(cfg, progress=stages)  # DesignError here: nothing written yet
             stages.finish()
             with FanoutRecorder(_sinks(out, rrd)) as rec:
                 summary = run_loop(prep, rec, seed=seed, progress=stages)

@@ -183,16 +183,17 @@ def guide_spec(name: str, waypoints: Sequence[tuple[float, float]], *, v0: float
 
 
 def experiment_specs(n_sets: int | None = None, v0: float = 0.25, dv: float = 0.05,
-                     guides: Mapping[str, Any] | None = None,
-                     turn_radius: float = 4.0) -> list[FamilySpec]:
+                     guides: Mapping[str, Any] | None = None, turn_radius: float = 4.0,
+                     radii: tuple[float, ...] = MOVING_RADII,
+                     model: DynamicUnicycle | None = None) -> list[FamilySpec]:
     """The franze2015 families: one guide chain per guide (name -> waypoints (m, 2) [m],
     default `SCENARIO_GUIDES` as ``sos_<name>``; ``oatrace offline --families`` passes the
     experiment's ``[[families.guide]]``), ~210-240 sets each at v0 = 0.25, dv = 0.05 m/s,
     corner arcs of 4 m; ``n_sets`` to shorten them."""
     named = ({f"sos_{n}": wp for n, wp in SCENARIO_GUIDES.items()} if guides is None
              else dict(guides))
-    return [guide_spec(name, wp, v0=v0, dv=dv, turn_radius=turn_radius, n_sets=n_sets)
-            for name, wp in named.items()]
+    return [guide_spec(name, wp, v0=v0, dv=dv, turn_radius=turn_radius, n_sets=n_sets,
+                       radii=radii, model=model) for name, wp in named.items()]
 
 
 def _resolve(specs: Sequence[FamilySpec], model: DynamicUnicycle) -> list[_Resolved]:

@@ -250,7 +250,9 @@ def test_the_franze2015_config_parses():
     assert spec.model.tau_max == 0.45 and spec.model.v_max == 0.4 and spec.model.dt == 0.5
     assert cfg.sim.duration_s == 120.0
     assert spec.world.start.tolist() == [20.0, 5.0] and spec.world.goal.tolist() == [5.0, 22.0]
-    assert [o.name for o in spec.world.obstacles] == ["Ob1_1", "Ob1_2"]
+    assert [o.name for o in spec.world.obstacles] == ["Ob1_1", "Ob1_2", "Ob2_1", "Ob2_2"]
+    assert [g.name for g in spec.families.guides] == ["T1", "T2", "SW21"]
+    assert spec.schedule == ((56.0, 2), (90.0, 1)) and spec.assumption2 == "defer"
 
 
 def test_the_mcap_file_checks_and_reports(tmp_path, prep):

@@ -277,3 +277,25 @@ def test_trims_may_come_from_a_callable_resolved_before_any_task() -> None:
     np.testing.assert_array_equal(fam.sets[-1].Q, _serial()[0].sets[-1].Q)
     with pytest.raises(DesignError, match="rest state"):
         sf.design_families([sf.FamilySpec("b", lambda m: list(made.trims)[1:])], engine="serial")
+
+
+def test_the_run_reuses_its_families_artefact(tmp_path: Path) -> None:
+    """Item 4: ``oatrace run NAME --families PATH`` designs the families and writes PATH,
+    then a second run reuses PATH (its hash matches) and records the same data."""
+    from oatrace.record.reader import load as load_rec
+
+    short = str(Path(__file__).resolve().parents[2] / "experiments" / "franze2015-short.toml")
+    art = tmp_path / "fams.mcap"
+    outs = [tmp_path / "a.mcap", tmp_path / "b.mcap"]
+    r = runner.invoke(app, ["run", short, "--families", str(art), "--out", str(outs[0]),
+                            "--no-rrd"])
+    assert r.exit_code == 0, r.output
+    assert art.exists() and "reusing" not in r.output
+    r = runner.invoke(app, ["run", short, "--families", str(art), "--out", str(outs[1]),
+                            "--no-rrd"])
+    assert r.exit_code == 0 and "reusing" in r.output, r.output
+    a, b = (load_rec(str(p)) for p in outs)
+    assert a.states().equals(b.states()) and a.inputs().equals(b.inputs())
+    r = runner.invoke(app, ["run", "lti-single", "--families", str(art), "--out",
+                            str(tmp_path / "c.mcap")])
+    assert r.exit_code == 2 and "--families is for SOS runs" in r.output

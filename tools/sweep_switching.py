@@ -69,7 +69,9 @@ def design_digest(sets: dict) -> str:
 
 
 def _grid(step: float, t_max: float) -> list[float]:
-    return [round(step * i, 9) for i in range(1, int(t_max / step) + 1)]
+    """step, 2 step, ... before t_max [s] (a change due at the end of the run is never made)."""
+    return [round(step * i, 9) for i in range(1, int(t_max / step) + 1)
+            if step * i < t_max - 1e-9]
 
 
 def run_part(scene: str, initial: int | None, step2: float | None = None) -> dict:

@@ -165,3 +165,77 @@ def test_config_errors_are_one_line(old, new, msg):
     with pytest.raises(ConfigError) as e:
         parse_experiment(src.replace(old, new, 1), origin="t")
     assert msg in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_change_at_any_second_is_safe_and_every_failure_is_flagged(prep):
+    """Counter-examples near the boundaries: a change requested at every 1 s of the small
+    scene, both directions, forced where inadmissible. Every admitted run keeps the robot
+    and its claimed routes clear of the obstacles in force; a run in which the plant leaves
+    every set of its family (this scene's 1.5 m arcs: the plant's gap from the design map at
+    a turn's end, README "Switching times") is flagged, never "holds"; every forced change
+    is flagged. The franze2015 sweep (4 m arcs) has no such run: `test_committed_sweep_result`.
+    """
+    from oatrace.analysis.inmemory import certify_messages
+    from oatrace.sim.switching_sweep import sweep
+
+    once = ("sos_one_step", "sos_chain_links", "sos_limits")
+    fell: list[bool] = []
+
+    def certify(meta, msgs, src, shared):
+        fell.append(any(isinstance(m, ControllerStep) and m.fallback for m in msgs))
+        return certify_messages(meta, msgs, src, shared, skip=once)
+
+    runs = sweep(prep, [float(t) for t in range(1, 31)], certify, two_changes=False)
+    fell = fell[1:]  # the first call certifies the shared prefix run
+    assert {r.initial for r in runs} == {1, 2} and len(runs) >= 50 and len(fell) == len(runs)
+    admitted = [(r, f) for r, f in zip(runs, fell, strict=True) if r.admitted]
+    for r, f in admitted:
+        assert r.verdicts["obstacle_clearance"] == "holds", r.schedule
+        assert r.verdicts["sos_route_clearance"] == "holds", r.schedule
+        assert r.verdicts["sos_switching_admissible"] == "holds", r.schedule
+        assert (r.verdicts["sos_solver_status"] == "violated") == f, r.schedule
+        assert r.certified == (not f), (r.schedule, r.verdicts)
+    assert sum(not f for _, f in admitted) >= 0.9 * len(admitted)
+    flagged = [r for r in runs if not r.admitted]
+    assert flagged, "no inadmissible change: the flagging is untested"
+    assert all(r.verdicts["sos_switching_admissible"] == "violated" for r in flagged)
+
+
+def test_committed_sweep_result():
+    """The franze2015 sweep (tools/sweep_switching.py --scene sos, committed in
+    benchmarks/results/franze2015-sweep.json): made on today's reference design, internally
+    consistent, every admitted run certified, every forced one flagged; three of its runs
+    repeated here."""
+    import sys
+
+    root = Path(__file__).resolve().parents[2]
+    sys.path.insert(0, str(root / "tools"))
+    import sweep_switching
+
+    from oatrace.analysis.inmemory import certify_messages
+    from oatrace.record.reader import load
+    from oatrace.sim import load_experiment
+    from oatrace.sim.loop import prepare_from_recorded
+    from oatrace.sim.switching_sweep import reusing_controllers, run_messages
+
+    path = root / "benchmarks" / "results" / "franze2015-sweep.json"
+    res = sweep_switching.read(path)
+    rec = load(str(root / "recordings" / "franze2015.mcap"))
+    assert res["design_sha256"] == sweep_switching.design_digest(rec.sets)
+    rows = res["rows"]
+    assert res["summary"] == sweep_switching.summarize(rows)
+    assert {r["initial"] for r in rows} == {1, 2} and any(len(r["schedule"]) == 2 for r in rows)
+    admitted = [r for r in rows if all(r["admissible"])]
+    flagged = [r for r in rows if not all(r["admissible"])]
+    assert admitted and flagged
+    assert all(not r["not_holding"] for r in admitted)
+    assert all(r["not_holding"].get("sos_switching_admissible") == "violated" for r in flagged)
+    prep = reusing_controllers(prepare_from_recorded(
+        load_experiment(str(root / "experiments" / "franze2015.toml")), rec.sets, rec.models))
+    once = ("sos_one_step", "sos_chain_links", "sos_limits")
+    again = [admitted[0], flagged[0], next(r for r in reversed(rows) if len(r["schedule"]) == 2)]
+    for r in again:
+        sched = tuple((float(t), int(s)) for t, s in r["schedule"])
+        meta, msgs = run_messages(with_schedule(prep, int(r["initial"]), sched))
+        v = certify_messages(meta, msgs, prep.cfg.source, skip=once)
+        assert {k: x for k, x in v.items() if x != "holds"} == r["not_holding"], sched

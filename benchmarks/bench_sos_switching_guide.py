@@ -55,11 +55,18 @@ RECORDING = ROOT / "recordings" / "franze2015.mcap"
 WORLD_TOML = ROOT / "experiments" / "franze2015-lti.toml"
 GUIDE1 = [(20.0, 5.0), (18.0, 19.0), (5.0, 22.0)]
 GUIDE2 = [(20.0, 5.0), (7.0, 10.5), (5.0, 22.0)]
-# SW21: guide 1 to its corner and 0.32 of the way along leg 2 ((18, 19) + 0.32 (-13, 3),
-# exactly on the leg), then north-west round Ob2_1's top, then to the goal
+# SW21 (chosen): guide 1 to its corner and 0.33 of the way along leg 2 ((18, 19) + 0.33 (-13, 3),
+# exactly on the leg), then north-west round Ob2_1's top, then to the goal. D's place makes
+# the straight between the two arcs a whole cruise set (no speed dip, see the results note).
+# The alternatives tried: a (the early candidate) and b-d have a one-set speed dip between
+# the arcs (v_c 0.073-0.156 m/s); f is dip-free like SW21, further north.
 CANDIDATES: dict[str, list[tuple[float, float]]] = {
-    "SW21": [(20.0, 5.0), (18.0, 19.0), (13.84, 19.96), (11.0, 23.5), (5.0, 22.0)],
+    "SW21": [(20.0, 5.0), (18.0, 19.0), (13.71, 19.99), (9.5, 25.75), (5.0, 22.0)],
+    "SW21-a": [(20.0, 5.0), (18.0, 19.0), (13.84, 19.96), (11.0, 23.5), (5.0, 22.0)],
     "SW21-b": [(20.0, 5.0), (18.0, 19.0), (13.71, 19.99), (11.0, 24.0), (5.0, 22.0)],
+    "SW21-c": [(20.0, 5.0), (18.0, 19.0), (13.58, 20.02), (10.0, 26.0), (5.0, 22.0)],
+    "SW21-d": [(20.0, 5.0), (18.0, 19.0), (13.32, 20.08), (9.5, 28.0), (5.0, 22.0)],
+    "SW21-f": [(20.0, 5.0), (18.0, 19.0), (13.58, 20.02), (9.0, 27.25), (5.0, 22.0)],
 }
 SWITCH_T = 56.0
 N_BOUNDARY = 2048
@@ -277,7 +284,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cache", type=Path, default=None)
     ap.add_argument("--only", nargs="*", default=None, help="SW21 candidates to run")
-    ap.add_argument("--every", type=int, default=2, help="closed loops from every n-th "
+    ap.add_argument("--every", type=int, default=1, help="closed loops from every n-th "
                     "admissible sample")
     ap.add_argument("--png", type=Path, default=ROOT / "benchmarks" / "results"
                     / "sos-switching-guide.png")
@@ -309,8 +316,11 @@ def main() -> None:
         n, m = len(ch) - 1, path_length(ch)
         wall = "recorded" if math.isnan(walls[nm]) else f"{walls[nm]:.1f} s " \
             f"({walls[nm] / n:.2f} s/set)"
+        v = np.array([S.centre[4] for S in ch])
         print(f"{nm}: waypoints {guides[nm]}; {n} sets, {m:.2f} m, {n / m:.2f} sets/m, "
-              f"design {wall}")
+              f"design {wall}; centre speeds: largest step between neighbours "
+              f"{np.abs(np.diff(v)).max():.3f} m/s, least off the end ramps "
+              f"{v[5:-5].min():.3f} m/s (set {5 + int(v[5:-5].argmin())})")
         for sc in (1, 2):
             cl, near = clearances(ch, boxes[sc], radius)
             clear[(nm, sc)] = cl

@@ -67,6 +67,8 @@ CANDIDATES: dict[str, list[tuple[float, float]]] = {
     "SW21-c": [(20.0, 5.0), (18.0, 19.0), (13.58, 20.02), (10.0, 26.0), (5.0, 22.0)],
     "SW21-d": [(20.0, 5.0), (18.0, 19.0), (13.32, 20.08), (9.5, 28.0), (5.0, 22.0)],
     "SW21-f": [(20.0, 5.0), (18.0, 19.0), (13.58, 20.02), (9.0, 27.25), (5.0, 22.0)],
+    "SW21-g": [(20.0, 5.0), (18.0, 19.0), (13.424, 20.056), (9.0, 28.0), (5.0, 22.0)],
+    "SW21-h": [(20.0, 5.0), (18.0, 19.0), (13.424, 20.056), (9.5, 27.0), (5.0, 22.0)],
 }
 SWITCH_T = 56.0
 N_BOUNDARY = 2048
@@ -183,21 +185,21 @@ def design(name: str, waypoints: Sequence[tuple[float, float]], model: Any,
     from oatrace.trace import backoff_problem
 
     key = repr([tuple(map(float, w)) for w in waypoints])
-    path = None if cache is None else cache / f"{name}.mcap"
-    if path is not None and path.exists() and (cache / f"{name}.key").read_text() == key:
-        wall = float((cache / f"{name}.wall").read_text())
-        return list(load_families(path)[1][0].sets), wall
+    if cache is not None:
+        path, kpath, wpath = (cache / f"{name}.{x}" for x in ("mcap", "key", "wall"))
+        if path.exists() and kpath.exists() and kpath.read_text() == key:
+            return list(load_families(path)[1][0].sets), float(wpath.read_text())
     t = time.perf_counter()
     chain = design_family(model, FamilySpec(waypoints=np.asarray(waypoints, np.float64)))
     wall = time.perf_counter() - t
     bad = [w for w in map(backoff_problem, chain) if w]
     if bad:
         print(f"{name}: {len(bad)} sets fail the back-off rule, first: {bad[0]}")
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
+    if cache is not None:
+        cache.mkdir(parents=True, exist_ok=True)
         write_families(path, [Family(name, tuple(chain), FAMILY_OPTIONS, wall)], key, model)
-        (cache / f"{name}.key").write_text(key)
-        (cache / f"{name}.wall").write_text(repr(wall))
+        kpath.write_text(key)
+        wpath.write_text(repr(wall))
     return list(chain), wall
 
 
@@ -232,47 +234,67 @@ def hunt(chain: Sequence[Any], model: Any, starts: np.ndarray, times: np.ndarray
 
 
 def figure(out: Path, chains: dict[str, list[Any]], guides: dict[str, Sequence[Any]],
-           boxes: dict[int, list[tuple[str, tuple[float, ...]]]], run_xy: np.ndarray) -> None:
-    """Guides, every 5th set's (x, y) ellipse, both scenarios' boxes, the reference run."""
+           boxes: dict[int, list[tuple[str, tuple[float, ...]]]], run_xy: np.ndarray,
+           loop_xy: np.ndarray, radius: float) -> None:
+    """Left: guides, every 5th set's (x, y) ellipse, both scenarios' boxes, the reference run
+    and SW21's plant loop from the robot's state at 56 s. Right: the divergence near Ob2_1,
+    every set of SW21, the box inflated by the robot radius."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import FancyBboxPatch, Rectangle
 
-    fig, ax = plt.subplots(figsize=(8, 9))
+    fig, axes = plt.subplots(1, 2, figsize=(14, 7.6), width_ratios=[1.0, 1.1],
+                             layout="constrained")
     colours = {"T1": "tab:blue", "T2": "tab:green"}
     t = np.linspace(0.0, 2 * math.pi, 100)
-    for name, chain in chains.items():
-        col = colours.get(name, "tab:red")
-        c, W = projections(chain)
-        for k in range(0, len(chain), 5):
-            L = np.linalg.cholesky(W[k])
-            e = c[k] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
-            ax.plot(e[:, 0], e[:, 1], color=col, lw=0.5, alpha=0.6)
-        ax.plot(c[:, 0], c[:, 1], color=col, lw=1.2,
-                label=f"{name} centres ({len(chain) - 1} sets)")
-        g = np.asarray(guides[name])
-        ax.plot(g[:, 0], g[:, 1], "--", color=col, lw=0.8, marker="o", ms=3)
-    for sc, style in ((1, dict(fc="0.55", ec="k", hatch="//")),
-                      (2, dict(fc="none", ec="tab:red", hatch="\\\\"))):
-        for name, b in boxes[sc]:
-            ax.add_patch(Rectangle((b[0], b[2]), b[1] - b[0], b[3] - b[2], alpha=0.5, **style))
-            ax.text(b[0] + 0.1, b[2] + 0.15 + (0.6 if sc == 2 else 0), f"{name}", fontsize=7)
-    ax.plot(run_xy[:, 0], run_xy[:, 1], color="k", lw=0.8, label="reference run (T1 under O1)")
     i56 = int(round(SWITCH_T / 0.5))
-    ax.plot(*run_xy[i56], "k*", ms=10, label=f"robot at {SWITCH_T:g} s")
-    ax.set_xlim(0, 25)
-    ax.set_ylim(0, 30)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title("franze2015: guides 1 (T1), 2 (T2) and the switching family SW21\n"
-                 "every 5th set's (x, y) projection; grey O1, red-hatched O2 boxes")
-    ax.legend(loc="lower left", fontsize=7)
-    fig.tight_layout()
+    for ax, every, zoom in ((axes[0], 5, False), (axes[1], 1, True)):
+        for name, chain in chains.items():
+            if zoom and name == "T2":
+                continue
+            col = colours.get(name, "tab:red")
+            c, W = projections(chain)
+            for k in range(0, len(chain), every):
+                L = np.linalg.cholesky(W[k])
+                e = c[k] + (L @ np.vstack([np.cos(t), np.sin(t)])).T
+                ax.plot(e[:, 0], e[:, 1], color=col, lw=0.4 if zoom else 0.5, alpha=0.5)
+            ax.plot(c[:, 0], c[:, 1], color=col, lw=1.2,
+                    label=f"{name} centres ({len(chain) - 1} sets)")
+            g = np.asarray(guides[name])
+            ax.plot(g[:, 0], g[:, 1], "--", color=col, lw=0.8, marker="o", ms=3)
+        styles: dict[int, dict[str, Any]] = {1: dict(fc="0.55", ec="k", hatch="//"),
+                                              2: dict(fc="none", ec="tab:red", hatch="\\\\")}
+        for sc, style in styles.items():
+            for name, b in boxes[sc]:
+                ax.add_patch(Rectangle((b[0], b[2]), b[1] - b[0], b[3] - b[2], alpha=0.5,
+                                       **style))
+                ax.text(b[0] + 0.1, b[2] + 0.15 + (0.6 if sc == 2 else 0), name, fontsize=7,
+                        clip_on=True)
+                if zoom and sc == 2:
+                    ax.add_patch(FancyBboxPatch(
+                        (b[0], b[2]), b[1] - b[0], b[3] - b[2],
+                        boxstyle=f"round,pad={radius}", fc="none", ec="tab:red", ls=":"))
+        ax.plot(run_xy[:, 0], run_xy[:, 1], color="k", lw=0.8,
+                label="reference run (T1 under O1)")
+        ax.plot(loop_xy[:, 0], loop_xy[:, 1], color="tab:purple", lw=1.2, ls="-.",
+                label=f"SW21's plant loop from the state at {SWITCH_T:g} s")
+        ax.plot(*run_xy[i56], "k*", ms=10, label=f"robot at {SWITCH_T:g} s")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+    axes[0].set_xlim(0, 25)
+    axes[0].set_ylim(0, 30)
+    axes[0].set_title("guides 1 (T1), 2 (T2) and the switching family SW21: every 5th set's "
+                      "(x, y) projection;\ngrey O1, red-hatched O2 boxes", fontsize=9)
+    axes[0].legend(loc="lower left", fontsize=7)
+    axes[1].set_xlim(10.5, 17.0)
+    axes[1].set_ylim(17.5, 24.5)
+    axes[1].set_title("SW21 leaves guide 1 before Ob2_1: every set; dotted: Ob2_1 inflated by "
+                      f"the robot radius {radius:g} m", fontsize=9)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=130)
+    fig.savefig(out, dpi=100)
     plt.close(fig)
 
 
@@ -337,10 +359,10 @@ def main() -> None:
     print(f"\n3. switching zone O1 -> O2 over the reference run ({len(times)} samples)")
     lev = {nm: levels(ch, XI) for nm, ch in chains.items()}
     k2 = {nm: k_max(clear[(nm, 2)]) for nm in chains}
-    by = {}
+    by: dict[str, np.ndarray] = {}
     for nm in chains:
         adm = lev[nm][:, :k2[nm] + 1] <= 1.0 if k2[nm] >= 0 else np.zeros((len(times), 1), bool)
-        by[nm] = adm.any(axis=1)
+        by[nm] = np.asarray(adm.any(axis=1))
     dt = float(times[1] - times[0])
     i56 = int(round(SWITCH_T / dt))
     for nm in names:
@@ -357,14 +379,21 @@ def main() -> None:
               f"{k2['T1']}) {intervals(times, by['T1'], dt)}; by T2 "
               f"{intervals(times, by['T2'], dt)}; {where}; at 56 s the least level in "
               f"{nm} is {lv56.min():.3f} (set {int(lv56.argmin())}), the robot in T1's set "
-              f"{int(np.argmax(lev['T1'][i56] <= 1))}")
-        print(f"\n4. counter-example hunt, {nm}: from every {args.every}th sample of {nm}'s "
-              "own admissible samples")
+              f"{int(np.argmax(lev['T1'][i56] <= 1))}; least level in {nm} at "
+              + ", ".join(f"{times[i]:g} s {lev[nm][i, :k2[nm] + 1].min():.3f}"
+                          for i in range(i56 - 4, i56 + 9, 2)))
+        which = "each" if args.every == 1 else f"every {args.every}-th"
+        print(f"\n4. counter-example hunt, {nm}: from {which} of {nm}'s own admissible "
+              "samples")
         idx = np.flatnonzero(by[nm])[::args.every]
         hunt(chains[nm], model, Z[idx, :6], times[idx], boxes[2], radius)
     if names:
+        from oatrace.controllers.sos.guide import guide_loop
+
+        loop = guide_loop(chains[names[0]], model, Z[i56, :6])
+        assert loop.plant is not None
         figure(args.png, {k: chains[k] for k in ("T1", "T2", names[0])}, guides, boxes,
-               Z[:, :2])
+               Z[:, :2], loop.plant[:, :2], radius)
         print(f"\n5. wrote {args.png}")
     sys.stdout.flush()
 

@@ -1,9 +1,10 @@
 """The experiment's SOS families designed serially and on 2 Dask workers, in one run.
 
 Run: python benchmarks/bench_sos_families.py [--sets N] [--workers 2] [--out PATH]
-(defaults: the franze2015 families of ``oatrace.sweep.sos_families.experiment_specs``, the
-guide chain of each scenario guide, v0 = 0.25 m/s, dv = 0.05 m/s, 4 m corner arcs: 220 and
-209 sets; ~0.4 s per set, so ~3 min serial; ``--sets`` shortens every family).
+[--scenario-guides] (defaults: the families of ``experiments/franze2015.toml``, the guide
+chains T1, T2, SW21 as ``oatrace offline franze2015 --families`` designs them, 220, 209 and
+236 sets; ~0.4 s per set, so ~4.5 min serial; ``--scenario-guides``: the two scenario
+guides of ``SCENARIO_GUIDES`` measured before SW21; ``--sets`` shortens every family).
 
 Prints, for each engine, the wall time of the whole design (Dask: including the start and
 stop of its LocalCluster, also timed alone) and each family's finish time; the ratio
@@ -64,6 +65,8 @@ def main() -> None:
     ap.add_argument("--sets", type=int, default=None, help="sets per family (default: guide)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="artefact (default: a temp file)")
+    ap.add_argument("--scenario-guides", action="store_true",
+                    help="the two scenario guides only (the measurement before SW21)")
     args = ap.parse_args()
 
     from oatrace.analysis.check import check_recording
@@ -71,7 +74,15 @@ def main() -> None:
     from oatrace.sweep._engines import DaskEngine
     from oatrace.sweep.sos_families import experiment_specs, families_hash, write_families
 
-    specs = experiment_specs(args.sets)
+    if args.scenario_guides:
+        specs = experiment_specs(args.sets)
+    else:
+        from oatrace.cli._offline import run_specs
+        from oatrace.sim import load_experiment
+
+        root = Path(__file__).resolve().parents[1]
+        specs = run_specs(load_experiment(str(root / "experiments" / "franze2015.toml")).spec,
+                          args.sets)
     print(f"load before: {_uptime()}")
     print("families: " + ", ".join(f"{s.name} {len(s.trims) - 1} sets" for s in specs))  # type: ignore[arg-type]
     t0 = time.perf_counter()

@@ -28,7 +28,7 @@ from oatrace.analysis.certificates import family_of
 from oatrace.analysis.check import check_recording
 from oatrace.analysis.report_defoort import defoort_figures
 from oatrace.analysis.report_li2005 import li2005_figures
-from oatrace.analysis.report_sos import sos_figures
+from oatrace.analysis.report_sos import sos_figures, sos_markdown
 from oatrace.analysis.report_vpc import vpc_figures
 from oatrace.core import RecordingError
 from oatrace.sets.geometry import ellipse_2d, polygon_2d
@@ -43,6 +43,8 @@ FIGURES: dict[str, Callable[..., dict[str, Figure]]] = {}
 """Controller family (metadata ``controller``) -> ``figures(rec, name) -> {png name: Figure}``;
 a recording of a family not listed here is an error (`UnknownFamilyError`, exit 2). Filled
 below, explicitly."""
+MARKDOWN: dict[str, Callable[[Recording], list[str]]] = {}
+"""Controller family -> the lines it adds to report.md after the certificate table."""
 
 SCENARIO_COLORS = pal.SCENARIO_COLORS
 """The obstacles of the i-th scenario (shared with the rerun view and Foxglove)."""
@@ -433,6 +435,9 @@ def _summary(rec: Recording, out: Path, path: str, figures: list[str]) -> str:
                      f"| {_cell(c.reason)} |")
     if res.problems:
         lines += ["", "Problems:", *[f"- {p}" for p in res.problems]]
+    extra = MARKDOWN.get(family_of(rec, FIGURES))
+    if extra is not None:
+        lines += ["", *extra(rec)]
     lines += ["", *[f"![{Path(f).stem}]({f})" for f in figures], ""]
     md = out / "report.md"
     md.write_text("\n".join(lines))
@@ -445,3 +450,4 @@ FIGURES["vpc"] = vpc_figures
 FIGURES["defoort"] = defoort_figures
 FIGURES["li2005"] = li2005_figures
 FIGURES["sos"] = sos_figures
+MARKDOWN["sos"] = sos_markdown

@@ -105,8 +105,9 @@ def multi_family(short: MemoryRecorder) -> tuple[list, dict[str, str]]:
                     out += [ScenarioChange(t, new, old),
                             Event(t, "info", "scenario_change", f"O{old} -> O{new}")]
         out.append(m)
-    meta = {k: v for k, v in short.meta.extra.items() if k not in ("sos.family", "sos.sets")}
-    n = short.meta.extra["sos.sets"]
+    meta = {k: v for k, v in short.meta.extra.items() if not k.startswith("sos.")
+            or k in ("sos.centres", "sos.residual_tol", "sos.reference_tol")}
+    n = short.meta.extra["sos.sets.sos_chain"]  # the short run's one family
     meta.update({"sos.families": "T1,SW21", "sos.sets.T1": n, "sos.sets.SW21": n,
                  "sos.kind.T1": "scenario", "sos.kind.SW21": "switch",
                  "sos.scenario.T1": "1", "sos.scenario.SW21": "2"})
@@ -161,7 +162,7 @@ def test_requests_are_dated_by_their_deferral(multi, short):
 
 
 def test_the_family_table_lists_both_families_with_their_counts(multi, short):
-    n = int(short.meta.extra["sos.sets"])
+    n = int(short.meta.extra["sos.sets.sos_chain"])
     rows = {r.name: r for r in family_lengths(multi) if r.name}
     assert set(rows) == {"T1", "SW21"}
     assert (rows["T1"].n, rows["T1"].recorded, rows["T1"].paper, rows["T1"].paper_n) == (
@@ -230,8 +231,6 @@ def test_the_report_draws_figs_2_to_6(multi_mcap, tmp_path):
     assert lines["request deferred (not admissible yet)"].get_xdata().tolist() == [2.0]
 
 
-@pytest.mark.xfail(strict=True, reason="report.py's _summary does not call "
-                   "report_sos.sos_markdown yet (the lead wires it at merge)")
 def test_report_md_carries_the_family_table(multi, multi_mcap, tmp_path):
     md = Path(write_report(str(multi_mcap[0]), str(tmp_path / "rep"))).read_text()
     assert "\n".join(sos_markdown(multi)) in md
@@ -268,13 +267,16 @@ def test_the_figures_follow_the_report_style(multi, tmp_path):
     assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
 
 
-def test_the_legacy_recording_reports_as_before(tmp_path):
+def test_the_reference_reports_its_three_families(tmp_path):
     path = ROOT / "recordings" / "franze2015.mcap"
     rec = load(str(path))
     figs = build_figures(rec, str(path))
     assert sorted(figs) == ["fig_sos_inputs.png", "fig_sos_membership.png",
-                            "fig_sos_path.png", "fig_sos_speed.png"]
-    (row,) = [r for r in family_lengths(rec) if r.name]
-    assert (row.name, row.paper, row.paper_n) == ("sos_chain", "T^1", 167)
-    assert row.n == int(rec.meta["sos.sets"]) and row.recorded == row.n + 1
-    assert math.isfinite(row.sets_per_m) and row.sets_per_m > 0
+                            "fig_sos_path.png", "fig_sos_scenario.png", "fig_sos_speed.png"]
+    rows = {r.name: r for r in family_lengths(rec) if r.name}
+    assert {n: (r.paper, r.paper_n) for n, r in rows.items()} == {
+        "T1": ("T^1", 167), "T2": ("T^2", 150), "SW21": ("T^SW2_1", 36)}
+    for name, row in rows.items():
+        assert row.n == int(rec.meta[f"sos.sets.{name}"]) and row.recorded == row.n + 1
+        assert math.isfinite(row.sets_per_m) and row.sets_per_m > 0
+

@@ -5,9 +5,16 @@ Plant: the exact flow of (18) under the torque held over T (``DynamicUnicycle.st
 recorded in the recast coordinates z = (x, y, theta, x', y', theta', sin theta, cos theta)
 (8,) of section 2.3 (`RECAST_STATE`); z7, z8 are recomputed from theta after every step
 (the plant has no such states; recording them lets the checker measure (62) and (17) on
-what the run carried). Controller: Steps 10-15 on ONE family [T_0, E_1/T_1, ..., E_n/T_n]
-(``oatrace.controllers.sos.experiment.design_family``; scenario O1 only), sets in the v-form
-xi = (x, y, s, c, v, theta'), mapped from z exactly (``recast_to_vform``).
+what the run carried). Controller: Steps 10-15 on the families of ``[[families.guide]]``,
+each a chain [T_0, E_1/T_1, ..., E_n/T_n] (``oatrace.controllers.sos.experiment.design_family``
+once per guide), sets in the v-form xi = (x, y, s, c, v, theta'), mapped from z exactly
+(``recast_to_vform``).
+
+Scenarios (``[switching]``, the LTI run's table: graph, schedule, assumption2). A set T_k of
+a family may be claimed under scenario i when its route T_0 .. T_k clears O_i
+(`route_limits`); the controller claims `best_claim` under the scenario in force; a
+requested change is admitted when z(t) lies in such a set (`SosSchedule`), else deferred,
+refused or forced (`RequestedChanges`).
 
 The online program. ``SosOnline`` (controllers/sos/online.py) solves (55)-(57) about each
 set's trim (xi_c, tau_c) (tau_c != 0 on the ramps and the turns of the guide chain):
@@ -21,7 +28,7 @@ the exact plant in one sample, tau1 + tau2 = -v / (T k_v), tau1 - tau2 = -theta'
 to the box; mode ``local_gain``, no solver. A state in no set (``OutsideFamily``): the same
 law as a fallback (mode ``fallback``), which the status certificate flags.
 
-Per step the ControllerStep carries k(t) (family ``sos_chain``), target_k = k - 1 (the set
+Per step the ControllerStep carries the claimed family and k(t), target_k = k - 1 (the set
 the DESIGN model's successor is certified into; 0 at k = 0), the solver stats of the fast
 exact solver, and decisions ``level`` (e^T Q_k e), ``gamma_z``, ``gamma_u``, ``predicted``
 (level in T_{k-1} of the successor by set k's own design map, ``step_map``); every

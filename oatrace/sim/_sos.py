@@ -524,8 +524,7 @@ class SosLoopController:
             return StepResult(u=rest_law(self.model, xi), mode=Mode.LOCAL_GAIN,
                               stats=SolverStats.none(), membership=mem,
                               decision={"level": np.array([c.level]), **flag})
-        st = on.step(xi)  # Steps 10-13: T_k is the least set of the family holding xi
-        assert st.k == k
+        st = on.step(xi, (k, c.level))  # Step 10 is the claim: xi located once
         tau = st.tau
         pred = on.family[k - 1]
         nxt = step_map_eval(self.model, on.family[k], xi, tau)
@@ -535,7 +534,7 @@ class SosLoopController:
                     "predicted": np.array([float(e @ pred.Q @ e)]), **flag}
         self._online_steps += 1
         if self.reference_every and (self._online_steps - 1) % self.reference_every == 0:
-            ref = on.step_reference(xi)
+            ref = on.step_reference(xi, (k, c.level))
             tau_ref = ref.tau
             decision["tau_reference"] = tau_ref
             decision["reference_gap"] = np.array([float(np.max(np.abs(tau - tau_ref)))])

@@ -452,10 +452,11 @@ class SosOnline:
             raise OutsideFamily(float(lv[j]), j)
         return k, float(lv[k])
 
-    def step(self, xi: npt.ArrayLike) -> OnlineStep:
-        """Steps 10-13 with the fast exact solver."""
+    def step(self, xi: npt.ArrayLike, at: tuple[int, float] | None = None) -> OnlineStep:
+        """Steps 10-13 with the fast exact solver; at: (k, level) of Step 10 when the caller
+        has located xi already (default: `locate`)."""
         x = np.asarray(xi, dtype=np.float64)
-        k, level = self.locate(x)
+        k, level = self.locate(x) if at is None else at
         if k == 0:
             return self._terminal(level)
         fs = self._fast[k]
@@ -470,10 +471,11 @@ class SosOnline:
                           objective=fs.alpha * gz + fs.beta * gu, active=active,
                           status=SolveStatus.OPTIMAL, iterations=it, solve_s=dt)
 
-    def step_reference(self, xi: npt.ArrayLike) -> OnlineStep:
-        """Steps 10-13 with the reference LMI (55)-(57) (cvxpy + Clarabel)."""
+    def step_reference(self, xi: npt.ArrayLike, at: tuple[int, float] | None = None
+                       ) -> OnlineStep:
+        """Steps 10-13 with the reference LMI (55)-(57) (cvxpy + Clarabel); at: as `step`."""
         x = np.asarray(xi, dtype=np.float64)
-        k, level = self.locate(x)
+        k, level = self.locate(x) if at is None else at
         if k == 0:
             return self._terminal(level)
         if self._ref is None:
